@@ -1,0 +1,105 @@
+use std::f64::consts::FRAC_PI_2;
+
+use super::{Controller, Mode};
+use crate::model::{Params, State, Terms};
+
+/// The swing-up gains of (5.21).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    pub kp: f64,
+    pub kd: f64,
+    pub ke: f64,
+}
+
+impl Gains {
+    /// The book's simulation gains (section 5.7).
+    pub const BOOK_SIMULATION: Gains = Gains {
+        kp: 1.0,
+        kd: 1.0,
+        ke: 5.0,
+    };
+}
+
+/// A condition of the theory with its two sides: it holds when `lhs > rhs`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Condition {
+    pub lhs: f64,
+    pub rhs: f64,
+}
+
+impl Condition {
+    pub fn holds(&self) -> bool {
+        self.lhs > self.rhs
+    }
+}
+
+/// The energy-based swing-up of Fantoni and Lozano (5.33).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EnergySwingUp {
+    pub params: Params,
+    pub gains: Gains,
+}
+
+impl EnergySwingUp {
+    pub fn new(params: Params, gains: Gains) -> Self {
+        Self { params, gains }
+    }
+
+    /// `V = kE/2 E~^2 + kD/2 dq1^2 + kP/2 q1~^2` (5.21).
+    #[inline]
+    pub fn lyapunov(&self, x: &State, energy: f64) -> f64 {
+        let Gains { kp, kd, ke } = self.gains;
+        let e = energy - self.params.energy_top();
+        let q1 = x.q1 - FRAC_PI_2;
+        0.5 * (ke * e * e + kd * x.dq1 * x.dq1 + kp * q1 * q1)
+    }
+
+    /// The denominator of (5.33), `Delta kE E~ + kD theta2`; the law is defined while
+    /// it stays positive.
+    #[inline]
+    pub fn denominator(&self, terms: &Terms) -> f64 {
+        let e = terms.energy - self.params.energy_top();
+        terms.delta * self.gains.ke * e + self.gains.kd * self.params.theta[1]
+    }
+
+    /// (5.29): the denominator cannot vanish if `kD / kE > 2 (theta4 + theta5) g theta1`.
+    pub fn singularity_free(&self) -> Condition {
+        let [t1, _, _, t4, t5] = self.params.theta;
+        Condition {
+            lhs: self.gains.kd / self.gains.ke,
+            rhs: 2.0 * (t4 + t5) * self.params.g * t1,
+        }
+    }
+
+    /// (5.30)-(5.32): the motion stays in the band `|E~| < c` for all time if
+    /// `V(0) < kE c^2 / 2`. Returned with the sides swapped so that `holds` means it.
+    pub fn region(&self, x0: &State) -> Condition {
+        let c = self.params.energy_band();
+        Condition {
+            lhs: 0.5 * self.gains.ke * c * c,
+            rhs: self.lyapunov(x0, self.params.energy(x0)),
+        }
+    }
+}
+
+impl Controller for EnergySwingUp {
+    /// `tau1 = -(kD F + Delta (dq1 + kP q1~)) / (Delta kE E~ + kD theta2)` (5.33).
+    #[inline]
+    fn torque(&self, _t: f64, x: &State, terms: &Terms) -> f64 {
+        let Gains { kp, kd, .. } = self.gains;
+        let q1 = x.q1 - FRAC_PI_2;
+        -(kd * terms.f + terms.delta * (x.dq1 + kp * q1)) / self.denominator(terms)
+    }
+
+    fn mode(&self) -> Mode {
+        Mode::Swing
+    }
+
+    fn margin(&self, _x: &State, terms: &Terms) -> Option<f64> {
+        Some(self.denominator(terms))
+    }
+
+    fn lyapunov(&self, x: &State, terms: &Terms) -> f64 {
+        EnergySwingUp::lyapunov(self, x, terms.energy)
+    }
+}

@@ -1,0 +1,154 @@
+use nalgebra::{Matrix4, Vector4};
+
+use super::{Controller, EnergySwingUp, LinearBalancer, PflSwingUp};
+use crate::model::{State, Terms};
+
+/// Which law drives the arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    Swing,
+    Balance,
+}
+
+impl Mode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Swing => "swing",
+            Mode::Balance => "balance",
+        }
+    }
+}
+
+/// The swing-up law in use.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SwingUp {
+    /// Fantoni and Lozano's energy law (5.33).
+    Energy,
+    /// Spong and Block's partial feedback linearization.
+    Pfl(PflSwingUp),
+}
+
+/// How the balancing gain is chosen (the scenario's `balance.law`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BalancerChoice {
+    /// LQR from the Riccati equation with `Q = diag(q)`, `R = r`.
+    Riccati { q: [f64; 4], r: f64 },
+    /// The book's printed gains, sign-corrected.
+    Book,
+    /// No balancer: the swing-up runs for ever.
+    None,
+}
+
+/// When to hand over to the balancer: every wrapped error component inside its bound
+/// (the book's box), and optionally `e^T P e <= level` for the balancer's quadratic
+/// Lyapunov function.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwitchRule {
+    /// Bounds on `|q1 - pi/2|, |dq1|, |q2|, |dq2|` (angles wrapped).
+    pub bounds: [f64; 4],
+    pub lyapunov: Option<(Matrix4<f64>, f64)>,
+}
+
+impl SwitchRule {
+    /// The book's box: `|q1~| <= 0.2, |dq1| <= 0.2, |q2| <= 0.3, |dq2| <= 0.2`.
+    pub const BOOK_BOX: [f64; 4] = [0.2, 0.2, 0.3, 0.2];
+
+    pub fn inside_box(&self, x: &State) -> bool {
+        x.error_from_top()
+            .iter()
+            .zip(&self.bounds)
+            .all(|(e, b)| e.abs() <= *b)
+    }
+
+    pub fn admits(&self, x: &State) -> bool {
+        if !self.inside_box(x) {
+            return false;
+        }
+        match &self.lyapunov {
+            None => true,
+            Some((p, level)) => {
+                let e = Vector4::from(x.error_from_top());
+                (e.transpose() * p * e)[0] <= *level
+            }
+        }
+    }
+}
+
+/// Swing up until the switching rule admits the state, then balance (for good: the
+/// book switches once).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Supervisor {
+    /// The energy law; always present, since its V (5.21) is reported for any law.
+    pub energy: EnergySwingUp,
+    pub swing: SwingUp,
+    pub balancer: Option<LinearBalancer>,
+    pub rule: SwitchRule,
+    mode: Mode,
+}
+
+impl Supervisor {
+    pub fn new(
+        energy: EnergySwingUp,
+        swing: SwingUp,
+        balancer: Option<LinearBalancer>,
+        rule: SwitchRule,
+    ) -> Self {
+        Self {
+            energy,
+            swing,
+            balancer,
+            rule,
+            mode: Mode::Swing,
+        }
+    }
+
+    /// Back to swinging, as at the start of a run.
+    pub fn reset(&mut self) {
+        self.mode = Mode::Swing;
+    }
+
+    /// Enters the given mode: balancing without a balancer stays swinging.
+    pub fn set_mode(&mut self, mode: Mode) {
+        self.mode = if self.balancer.is_some() {
+            mode
+        } else {
+            Mode::Swing
+        };
+    }
+}
+
+impl Controller for Supervisor {
+    #[inline]
+    fn torque(&self, t: f64, x: &State, terms: &Terms) -> f64 {
+        match (self.mode, &self.balancer, &self.swing) {
+            (Mode::Balance, Some(b), _) => b.torque(t, x, terms),
+            (_, _, SwingUp::Energy) => self.energy.torque(t, x, terms),
+            (_, _, SwingUp::Pfl(p)) => p.torque(t, x, terms),
+        }
+    }
+
+    #[inline]
+    fn after_step(&mut self, _t: f64, x: &State) -> bool {
+        if self.mode == Mode::Swing && self.balancer.is_some() && self.rule.admits(x) {
+            self.mode = Mode::Balance;
+            return true;
+        }
+        false
+    }
+
+    fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    #[inline]
+    fn margin(&self, _x: &State, terms: &Terms) -> Option<f64> {
+        match (self.mode, self.swing) {
+            (Mode::Swing, SwingUp::Energy) => Some(self.energy.denominator(terms)),
+            _ => None,
+        }
+    }
+
+    fn lyapunov(&self, x: &State, terms: &Terms) -> f64 {
+        self.energy.lyapunov(x, terms.energy)
+    }
+}

@@ -1,0 +1,12 @@
+//! Pendubot Lab: the energy-based swing-up of Fantoni and Lozano (2002, ch. 5) for the
+//! pendubot, with a linear balancer at the top; simulated, and shown on the GPU.
+//!
+//! Data flows one way: [`scenario`] -> [`model`] + [`control`] -> [`sim`] -> frames.
+
+pub mod cli;
+pub mod control;
+pub mod export;
+pub mod model;
+pub mod scenario;
+pub mod sim;
+pub mod summary;

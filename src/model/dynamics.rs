@@ -1,0 +1,117 @@
+use super::{Model, Params, State};
+
+/// The trigonometric and inertia terms of one state, computed once and shared by the
+/// dynamics and the controllers (each RK stage evaluates them exactly once).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Terms {
+    pub s1: f64,
+    pub c1: f64,
+    pub s2: f64,
+    pub c2: f64,
+    /// sin(q1 + q2), cos(q1 + q2).
+    pub s12: f64,
+    pub c12: f64,
+    /// `Delta = theta1 theta2 - theta3^2 cos^2 q2 > 0` (5.18).
+    pub delta: f64,
+    /// `F` of (5.17): the drift of `Delta ddq1` when `tau1 = 0`.
+    pub f: f64,
+    /// Total energy `E` (5.13).
+    pub energy: f64,
+}
+
+/// Joint accelerations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Accelerations {
+    pub ddq1: f64,
+    pub ddq2: f64,
+}
+
+impl Params {
+    /// `D(q)` (5.5).
+    pub fn inertia(&self, q2: f64) -> [[f64; 2]; 2] {
+        let [t1, t2, t3, _, _] = self.theta;
+        let c2 = q2.cos();
+        [[t1 + t2 + 2.0 * t3 * c2, t2 + t3 * c2], [t2 + t3 * c2, t2]]
+    }
+
+    /// `C(q, dq)` (5.6).
+    pub fn coriolis(&self, x: &State) -> [[f64; 2]; 2] {
+        let h = self.theta[2] * x.q2.sin();
+        [[-h * x.dq2, -h * (x.dq1 + x.dq2)], [h * x.dq1, 0.0]]
+    }
+
+    /// `g(q)` (5.7).
+    pub fn gravity(&self, x: &State) -> [f64; 2] {
+        let [_, _, _, t4, t5] = self.theta;
+        let c12 = (x.q1 + x.q2).cos();
+        [
+            t4 * self.g * x.q1.cos() + t5 * self.g * c12,
+            t5 * self.g * c12,
+        ]
+    }
+
+    /// Every term of one state (see [`Terms`]).
+    #[inline]
+    pub fn terms(&self, x: &State) -> Terms {
+        let [t1, t2, t3, t4, t5] = self.theta;
+        let g = self.g;
+        let (s1, c1) = x.q1.sin_cos();
+        let (s2, c2) = x.q2.sin_cos();
+        let s12 = s1 * c2 + c1 * s2;
+        let c12 = c1 * c2 - s1 * s2;
+        let delta = t1 * t2 - t3 * t3 * c2 * c2;
+        let w12 = x.dq1 + x.dq2;
+        let f = t2 * t3 * s2 * w12 * w12 + t3 * t3 * c2 * s2 * x.dq1 * x.dq1 - t2 * t4 * g * c1
+            + t3 * t5 * g * c2 * c12;
+        // E = 1/2 dq^T D dq + theta4 g sin q1 + theta5 g sin(q1 + q2)   (5.13)
+        let kinetic = 0.5
+            * ((t1 + t2 + 2.0 * t3 * c2) * x.dq1 * x.dq1
+                + 2.0 * (t2 + t3 * c2) * x.dq1 * x.dq2
+                + t2 * x.dq2 * x.dq2);
+        let energy = kinetic + t4 * g * s1 + t5 * g * s12;
+        Terms {
+            s1,
+            c1,
+            s2,
+            c2,
+            s12,
+            c12,
+            delta,
+            f,
+            energy,
+        }
+    }
+
+    /// Total energy `E` (5.13).
+    pub fn energy(&self, x: &State) -> f64 {
+        self.terms(x).energy
+    }
+
+    /// The accelerations (5.17)-(5.18) under shoulder torque `tau1`, without friction.
+    pub fn accelerations(&self, x: &State, tau1: f64) -> Accelerations {
+        Model::new(*self).accelerations(x, &self.terms(x), tau1)
+    }
+}
+
+impl Model {
+    /// The accelerations (5.17)-(5.18), plus viscous friction `-b1 dq1`, `-b2 dq2` at
+    /// the joints (zero by default, in which case these are the book's formulas).
+    #[inline]
+    pub fn accelerations(&self, x: &State, t: &Terms, tau1: f64) -> Accelerations {
+        let [t1, t2, t3, t4, t5] = self.params.theta;
+        let g = self.params.g;
+        let [b1, b2] = self.friction;
+        let d12 = t2 + t3 * t.c2;
+        let d11 = t1 + t2 + 2.0 * t3 * t.c2;
+        let u1 = tau1 - b1 * x.dq1;
+        let u2 = -b2 * x.dq2;
+        let w12 = x.dq1 + x.dq2;
+        let ddq1 = (t2 * u1 + t.f - d12 * u2) / t.delta;
+        let ddq2 = (-t3 * d12 * t.s2 * w12 * w12 - t3 * (t1 + t3 * t.c2) * t.s2 * x.dq1 * x.dq1
+            + d12 * (t4 * g * t.c1 - u1)
+            - (t1 + t3 * t.c2) * t5 * g * t.c12
+            + d11 * u2)
+            / t.delta;
+        Accelerations { ddq1, ddq2 }
+    }
+}

@@ -1,0 +1,318 @@
+//! The simulator: fixed-step RK4 with the control evaluated at every stage (continuous
+//! feedback) or held over a sampling period (zero-order hold), its events, traces and
+//! the worker thread that owns a running simulation for the app.
+
+mod trace;
+// pub mod worker;
+
+pub use trace::{Decimated, Trace, TraceSet};
+
+use thiserror::Error;
+
+use crate::control::{Controller, Mode, Supervisor};
+use crate::model::{Model, State, Terms};
+
+/// A joint speed beyond this (rad/s) counts as a runaway: no pendubot survives it, and
+/// the integrator would soon lose all accuracy.
+pub const RUNAWAY_SPEED: f64 = 1.0e3;
+
+/// How the integrator applies the controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimConfig {
+    /// Integration step, seconds.
+    pub dt: f64,
+    /// Zero-order hold: the torque is computed once every this many steps and held
+    /// (physics.md, fact 2). None: continuous feedback, evaluated at every RK stage.
+    pub hold_steps: Option<u32>,
+    /// Actuator saturation, N m. None: no limit.
+    pub torque_limit: Option<f64>,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            dt: 1e-3,
+            hold_steps: None,
+            torque_limit: None,
+        }
+    }
+}
+
+/// Why a run stopped early.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum Divergence {
+    #[error(
+        "the state became non-finite at t = {t:.3} s (the controller's denominator may have crossed zero)"
+    )]
+    NonFinite { t: f64 },
+    #[error("runaway at t = {t:.3} s: |dq| = {speed:.3e} rad/s exceeds {RUNAWAY_SPEED} rad/s")]
+    Runaway { t: f64, speed: f64 },
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StepEvent {
+    Continue,
+    /// The controller handed over to the balancer at the end of this step.
+    Switched {
+        t: f64,
+        state: State,
+    },
+}
+
+/// One sample of a run, as the traces, the CSV and the UI show it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub t: f64,
+    pub state: State,
+    pub tau: f64,
+    pub energy_error: f64,
+    pub lyapunov: f64,
+    pub mode: Mode,
+}
+
+/// A running simulation. It owns the state; everything else reads [`Sample`]s.
+#[derive(Debug, Clone)]
+pub struct Simulation<C = Supervisor> {
+    pub model: Model,
+    pub controller: C,
+    pub config: SimConfig,
+    t: f64,
+    steps: u64,
+    state: State,
+    held_tau: f64,
+    /// `integral of dq1 tau dt`, the work the motor did (integrated with the state).
+    work: f64,
+    /// `integral of dq1^2 dt`, which (5.26) says V loses.
+    dissipation: f64,
+    peak_tau: f64,
+    min_margin: f64,
+    switched: Option<(f64, State)>,
+    diverged: Option<Divergence>,
+}
+
+#[derive(Clone, Copy)]
+struct Derivative {
+    dq1: f64,
+    ddq1: f64,
+    dq2: f64,
+    ddq2: f64,
+    power: f64,
+    dissipation: f64,
+}
+
+impl<C: Controller> Simulation<C> {
+    pub fn new(model: Model, controller: C, config: SimConfig, initial: State) -> Self {
+        Self {
+            model,
+            controller,
+            config,
+            t: 0.0,
+            steps: 0,
+            state: initial,
+            held_tau: 0.0,
+            work: 0.0,
+            dissipation: 0.0,
+            peak_tau: 0.0,
+            min_margin: f64::INFINITY,
+            switched: None,
+            diverged: None,
+        }
+    }
+
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    pub fn state(&self) -> State {
+        self.state
+    }
+    pub fn work(&self) -> f64 {
+        self.work
+    }
+    pub fn dissipation(&self) -> f64 {
+        self.dissipation
+    }
+    pub fn peak_tau(&self) -> f64 {
+        self.peak_tau
+    }
+    /// The smallest denominator of (5.33) seen while the energy law was active
+    /// (infinite if it never was).
+    pub fn min_margin(&self) -> f64 {
+        self.min_margin
+    }
+    pub fn switched(&self) -> Option<(f64, State)> {
+        self.switched
+    }
+    pub fn diverged(&self) -> Option<&Divergence> {
+        self.diverged.as_ref()
+    }
+
+    #[inline]
+    fn saturate(&self, tau: f64) -> f64 {
+        match self.config.torque_limit {
+            Some(limit) => tau.clamp(-limit, limit),
+            None => tau,
+        }
+    }
+
+    /// The torque the controller asks for at this time and state, saturated.
+    #[inline]
+    fn control(&self, t: f64, x: &State, terms: &Terms) -> f64 {
+        self.saturate(self.controller.torque(t, x, terms))
+    }
+
+    #[inline]
+    fn derivative(&self, t: f64, x: &State, held: Option<f64>) -> Derivative {
+        let terms = self.model.params.terms(x);
+        let tau = held.unwrap_or_else(|| self.control(t, x, &terms));
+        let acc = self.model.accelerations(x, &terms, tau);
+        Derivative {
+            dq1: x.dq1,
+            ddq1: acc.ddq1,
+            dq2: x.dq2,
+            ddq2: acc.ddq2,
+            power: x.dq1 * tau,
+            dissipation: x.dq1 * x.dq1,
+        }
+    }
+
+    /// The torque applied now: the held value under sampled control, else the law
+    /// evaluated at the current state.
+    pub fn torque_now(&self) -> f64 {
+        match self.config.hold_steps {
+            Some(_) => self.held_tau,
+            None => {
+                let terms = self.model.params.terms(&self.state);
+                self.control(self.t, &self.state, &terms)
+            }
+        }
+    }
+
+    /// The current sample.
+    pub fn sample(&self) -> Sample {
+        let terms = self.model.params.terms(&self.state);
+        Sample {
+            t: self.t,
+            state: self.state,
+            tau: self.torque_now(),
+            energy_error: terms.energy - self.model.params.energy_top(),
+            lyapunov: self.controller.lyapunov(&self.state, &terms),
+            mode: self.controller.mode(),
+        }
+    }
+
+    /// One RK4 step of `dt`. After a divergence the simulation stays where it stopped
+    /// and returns the divergence again.
+    pub fn step(&mut self) -> Result<StepEvent, Divergence> {
+        if let Some(d) = &self.diverged {
+            return Err(d.clone());
+        }
+        let dt = self.config.dt;
+        let (t, x) = (self.t, self.state);
+        let terms = self.model.params.terms(&x);
+        if let Some(margin) = self.controller.margin(&x, &terms) {
+            self.min_margin = self.min_margin.min(margin);
+        }
+        let held = match self.config.hold_steps {
+            Some(n) => {
+                if self.steps % u64::from(n) == 0 {
+                    self.held_tau = self.control(t, &x, &terms);
+                }
+                Some(self.held_tau)
+            }
+            None => None,
+        };
+        let tau0 = held.unwrap_or_else(|| self.control(t, &x, &terms));
+        self.peak_tau = self.peak_tau.max(tau0.abs());
+
+        let acc = self.model.accelerations(&x, &terms, tau0);
+        let k1 = Derivative {
+            dq1: x.dq1,
+            ddq1: acc.ddq1,
+            dq2: x.dq2,
+            ddq2: acc.ddq2,
+            power: x.dq1 * tau0,
+            dissipation: x.dq1 * x.dq1,
+        };
+        let shift = |k: &Derivative, h: f64| {
+            State::new(
+                x.q1 + h * k.dq1,
+                x.dq1 + h * k.ddq1,
+                x.q2 + h * k.dq2,
+                x.dq2 + h * k.ddq2,
+            )
+        };
+        let k2 = self.derivative(t + 0.5 * dt, &shift(&k1, 0.5 * dt), held);
+        let k3 = self.derivative(t + 0.5 * dt, &shift(&k2, 0.5 * dt), held);
+        let k4 = self.derivative(t + dt, &shift(&k3, dt), held);
+        let w = dt / 6.0;
+        let sum = |f: fn(&Derivative) -> f64| f(&k1) + 2.0 * f(&k2) + 2.0 * f(&k3) + f(&k4);
+        let next = State::new(
+            x.q1 + w * sum(|k| k.dq1),
+            x.dq1 + w * sum(|k| k.ddq1),
+            x.q2 + w * sum(|k| k.dq2),
+            x.dq2 + w * sum(|k| k.ddq2),
+        );
+        self.work += w * sum(|k| k.power);
+        self.dissipation += w * sum(|k| k.dissipation);
+        self.steps += 1;
+        // t = steps * dt, not a running sum, so times stay exact multiples of dt.
+        let t_next = self.steps as f64 * dt;
+
+        if !next.is_finite() {
+            let d = Divergence::NonFinite { t: t_next };
+            self.diverged = Some(d.clone());
+            return Err(d);
+        }
+        let speed = next.dq1.abs().max(next.dq2.abs());
+        if speed > RUNAWAY_SPEED {
+            let d = Divergence::Runaway { t: t_next, speed };
+            self.diverged = Some(d.clone());
+            return Err(d);
+        }
+        self.t = t_next;
+        self.state = next;
+        if self.controller.after_step(t_next, &next) {
+            self.switched.get_or_insert((t_next, next));
+            return Ok(StepEvent::Switched {
+                t: t_next,
+                state: next,
+            });
+        }
+        Ok(StepEvent::Continue)
+    }
+
+    /// The number of steps from now to time `t_end` (rounded to the nearest step).
+    pub fn steps_until(&self, t_end: f64) -> u64 {
+        let target = (t_end / self.config.dt).round();
+        if target <= self.steps as f64 {
+            0
+        } else {
+            target as u64 - self.steps
+        }
+    }
+
+    /// Runs to `t_end`, calling `on_step` with each step's event.
+    pub fn run_until(
+        &mut self,
+        t_end: f64,
+        mut on_step: impl FnMut(&Self, StepEvent),
+    ) -> Result<(), Divergence> {
+        for _ in 0..self.steps_until(t_end) {
+            let event = self.step()?;
+            on_step(self, event);
+        }
+        Ok(())
+    }
+}
+
+impl Simulation<Supervisor> {
+    /// Starts again from `initial` at t = 0, keeping the model, controller and config.
+    pub fn reset(&mut self, initial: State) {
+        self.controller.reset();
+        *self = Simulation::new(self.model, self.controller, self.config, initial);
+    }
+}
