@@ -27,6 +27,8 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// List the built-in scenarios.
     Scenarios,
+    /// Map which starts or gains swing up: many simulations at once, on the GPU or CPU.
+    Basin(crate::batch::cli::BasinArgs),
 }
 
 /// Which scenario, and changes to it.
@@ -55,10 +57,10 @@ pub struct SimulateArgs {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
     /// Simulated time in seconds (default: the scenario's sim.duration).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Integration step in seconds (default: the scenario's sim.dt).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub dt: Option<f64>,
     /// Write the trace as CSV to FILE, or to standard output with -.
     #[arg(long, value_name = "FILE|-")]
@@ -84,6 +86,7 @@ pub fn run(cli: Cli) -> Result<i32> {
             Ok(0)
         }
         Some(Command::Simulate(args)) => simulate(args),
+        Some(Command::Basin(args)) => crate::batch::cli::run(args),
     }
 }
 
@@ -108,10 +111,11 @@ fn simulate(args: SimulateArgs) -> Result<i32> {
         csv_row(out, &sim.sample())?;
         let mut io_error = None;
         let result = sim.run_until(duration, |sim, _| {
-            if io_error.is_none() && sim.steps() % every == 0 {
-                if let Err(e) = csv_row(out, &sim.sample()) {
-                    io_error = Some(e);
-                }
+            if io_error.is_none()
+                && sim.steps().is_multiple_of(every)
+                && let Err(e) = csv_row(out, &sim.sample())
+            {
+                io_error = Some(e);
             }
         });
         if let Some(e) = io_error {

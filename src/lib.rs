@@ -3,9 +3,11 @@
 //!
 //! Data flows one way: [`scenario`] -> [`model`] + [`control`] -> [`sim`] -> frames.
 
+pub mod batch;
 pub mod cli;
 pub mod control;
 pub mod export;
+pub mod gpu;
 pub mod model;
 pub mod scenario;
 pub mod sim;

@@ -46,7 +46,7 @@ impl EnergySwingUp {
     }
 
     /// `V = kE/2 E~^2 + kD/2 dq1^2 + kP/2 q1~^2` (5.21).
-    #[inline]
+    #[inline(always)]
     pub fn lyapunov(&self, x: &State, energy: f64) -> f64 {
         let Gains { kp, kd, ke } = self.gains;
         let e = energy - self.params.energy_top();
@@ -56,7 +56,7 @@ impl EnergySwingUp {
 
     /// The denominator of (5.33), `Delta kE E~ + kD theta2`; the law is defined while
     /// it stays positive.
-    #[inline]
+    #[inline(always)]
     pub fn denominator(&self, terms: &Terms) -> f64 {
         let e = terms.energy - self.params.energy_top();
         terms.delta * self.gains.ke * e + self.gains.kd * self.params.theta[1]
@@ -84,7 +84,7 @@ impl EnergySwingUp {
 
 impl Controller for EnergySwingUp {
     /// `tau1 = -(kD F + Delta (dq1 + kP q1~)) / (Delta kE E~ + kD theta2)` (5.33).
-    #[inline]
+    #[inline(always)]
     fn torque(&self, _t: f64, x: &State, terms: &Terms) -> f64 {
         let Gains { kp, kd, .. } = self.gains;
         let q1 = x.q1 - FRAC_PI_2;

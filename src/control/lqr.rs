@@ -136,7 +136,7 @@ pub fn solve_riccati(lin: &Linearization, q: &[f64; 4], r: f64) -> Result<Riccat
     let k = b.transpose() * p / r;
     let closed = a - b * k;
     let eigenvalues: Vec<Complex<f64>> = closed.complex_eigenvalues().iter().copied().collect();
-    if eigenvalues.iter().any(|l| !(l.re < 0.0)) {
+    if eigenvalues.iter().any(|l| l.re.is_nan() || l.re >= 0.0) {
         return Err(LqrError::NoSolution(
             "the closed loop A - BK is not stable (is (A, B) controllable?)",
         ));
@@ -170,7 +170,7 @@ impl LinearBalancer {
 }
 
 impl Controller for LinearBalancer {
-    #[inline]
+    #[inline(always)]
     fn torque(&self, _t: f64, x: &State, _terms: &Terms) -> f64 {
         let e = x.error_from_top();
         -(self.k[0] * e[0] + self.k[1] * e[1] + self.k[2] * e[2] + self.k[3] * e[3])

@@ -30,7 +30,7 @@ impl PflSwingUp {
 }
 
 impl Controller for PflSwingUp {
-    #[inline]
+    #[inline(always)]
     fn torque(&self, _t: f64, x: &State, terms: &Terms) -> f64 {
         let [t1, t2, t3, t4, t5] = self.params.theta;
         let g = self.params.g;

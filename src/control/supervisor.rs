@@ -54,6 +54,10 @@ impl SwitchRule {
     pub const BOOK_BOX: [f64; 4] = [0.2, 0.2, 0.3, 0.2];
 
     pub fn inside_box(&self, x: &State) -> bool {
+        // The speeds first: they rule out most states without wrapping any angle.
+        if x.dq1.abs() > self.bounds[1] || x.dq2.abs() > self.bounds[3] {
+            return false;
+        }
         x.error_from_top()
             .iter()
             .zip(&self.bounds)
@@ -118,7 +122,7 @@ impl Supervisor {
 }
 
 impl Controller for Supervisor {
-    #[inline]
+    #[inline(always)]
     fn torque(&self, t: f64, x: &State, terms: &Terms) -> f64 {
         match (self.mode, &self.balancer, &self.swing) {
             (Mode::Balance, Some(b), _) => b.torque(t, x, terms),
@@ -127,7 +131,7 @@ impl Controller for Supervisor {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn after_step(&mut self, _t: f64, x: &State) -> bool {
         if self.mode == Mode::Swing && self.balancer.is_some() && self.rule.admits(x) {
             self.mode = Mode::Balance;
@@ -140,7 +144,7 @@ impl Controller for Supervisor {
         self.mode
     }
 
-    #[inline]
+    #[inline(always)]
     fn margin(&self, _x: &State, terms: &Terms) -> Option<f64> {
         match (self.mode, self.swing) {
             (Mode::Swing, SwingUp::Energy) => Some(self.energy.denominator(terms)),

@@ -13,6 +13,8 @@ pub struct Terms {
     pub c12: f64,
     /// `Delta = theta1 theta2 - theta3^2 cos^2 q2 > 0` (5.18).
     pub delta: f64,
+    /// `1 / Delta`, computed once: both accelerations divide by it.
+    pub inv_delta: f64,
     /// `F` of (5.17): the drift of `Delta ddq1` when `tau1 = 0`.
     pub f: f64,
     /// Total energy `E` (5.13).
@@ -51,12 +53,19 @@ impl Params {
     }
 
     /// Every term of one state (see [`Terms`]).
-    #[inline]
+    #[inline(always)]
     pub fn terms(&self, x: &State) -> Terms {
-        let [t1, t2, t3, t4, t5] = self.theta;
-        let g = self.g;
         let (s1, c1) = x.q1.sin_cos();
         let (s2, c2) = x.q2.sin_cos();
+        self.terms_with_trig(x, [s1, c1, s2, c2])
+    }
+
+    /// The terms of `x`, given `[sin q1, cos q1, sin q2, cos q2]` (the integrator gets
+    /// them cheaply for its inner stages, see [`rotate`]).
+    #[inline(always)]
+    pub fn terms_with_trig(&self, x: &State, [s1, c1, s2, c2]: [f64; 4]) -> Terms {
+        let [t1, t2, t3, t4, t5] = self.theta;
+        let g = self.g;
         let s12 = s1 * c2 + c1 * s2;
         let c12 = c1 * c2 - s1 * s2;
         let delta = t1 * t2 - t3 * t3 * c2 * c2;
@@ -77,6 +86,7 @@ impl Params {
             s12,
             c12,
             delta,
+            inv_delta: 1.0 / delta,
             f,
             energy,
         }
@@ -96,7 +106,7 @@ impl Params {
 impl Model {
     /// The accelerations (5.17)-(5.18), plus viscous friction `-b1 dq1`, `-b2 dq2` at
     /// the joints (zero by default, in which case these are the book's formulas).
-    #[inline]
+    #[inline(always)]
     pub fn accelerations(&self, x: &State, t: &Terms, tau1: f64) -> Accelerations {
         let [t1, t2, t3, t4, t5] = self.params.theta;
         let g = self.params.g;
@@ -106,12 +116,32 @@ impl Model {
         let u1 = tau1 - b1 * x.dq1;
         let u2 = -b2 * x.dq2;
         let w12 = x.dq1 + x.dq2;
-        let ddq1 = (t2 * u1 + t.f - d12 * u2) / t.delta;
+        let ddq1 = (t2 * u1 + t.f - d12 * u2) * t.inv_delta;
         let ddq2 = (-t3 * d12 * t.s2 * w12 * w12 - t3 * (t1 + t3 * t.c2) * t.s2 * x.dq1 * x.dq1
             + d12 * (t4 * g * t.c1 - u1)
             - (t1 + t3 * t.c2) * t5 * g * t.c12
             + d11 * u2)
-            / t.delta;
+            * t.inv_delta;
         Accelerations { ddq1, ddq2 }
     }
+}
+
+/// `(sin(a + d), cos(a + d))` from `(sin a, cos a)` and a small step `d`, by the
+/// addition formulas: the RK stages move each angle by `h dq`, far less than a radian,
+/// and a short series for `d` costs much less than a full `sin_cos`.
+#[inline(always)]
+pub fn rotate(sin_a: f64, cos_a: f64, d: f64) -> (f64, f64) {
+    let (sd, cd) = if d.abs() < 0.015625 {
+        // Taylor to d^7 and d^8 (Estrin's scheme, for a short dependency chain): for
+        // |d| < 2^-6 the first omitted terms are below 2^-60 of the result.
+        let d2 = d * d;
+        let d4 = d2 * d2;
+        let sd = d * ((1.0 - d2 * (1.0 / 6.0)) + d4 * ((1.0 / 120.0) - d2 * (1.0 / 5040.0)));
+        let cd =
+            (1.0 - 0.5 * d2) + d4 * (((1.0 / 24.0) - d2 * (1.0 / 720.0)) + d4 * (1.0 / 40_320.0));
+        (sd, cd)
+    } else {
+        d.sin_cos()
+    };
+    (sin_a * cd + cos_a * sd, cos_a * cd - sin_a * sd)
 }

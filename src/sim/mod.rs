@@ -10,7 +10,7 @@ pub use trace::{Decimated, Trace, TraceSet};
 use thiserror::Error;
 
 use crate::control::{Controller, Mode, Supervisor};
-use crate::model::{Model, State, Terms};
+use crate::model::{Model, State, Terms, rotate};
 
 /// A joint speed beyond this (rad/s) counts as a runaway: no pendubot survives it, and
 /// the integrator would soon lose all accuracy.
@@ -150,7 +150,7 @@ impl<C: Controller> Simulation<C> {
         self.diverged.as_ref()
     }
 
-    #[inline]
+    #[inline(always)]
     fn saturate(&self, tau: f64) -> f64 {
         match self.config.torque_limit {
             Some(limit) => tau.clamp(-limit, limit),
@@ -159,24 +159,32 @@ impl<C: Controller> Simulation<C> {
     }
 
     /// The torque the controller asks for at this time and state, saturated.
-    #[inline]
+    #[inline(always)]
     fn control(&self, t: f64, x: &State, terms: &Terms) -> f64 {
         self.saturate(self.controller.torque(t, x, terms))
     }
 
-    #[inline]
-    fn derivative(&self, t: f64, x: &State, held: Option<f64>) -> Derivative {
-        let terms = self.model.params.terms(x);
+    /// The derivative at a stage state, whose trig values are `trig`.
+    #[inline(always)]
+    fn derivative(
+        &self,
+        t: f64,
+        x: &State,
+        trig: [f64; 4],
+        held: Option<f64>,
+    ) -> (Derivative, f64) {
+        let terms = self.model.params.terms_with_trig(x, trig);
         let tau = held.unwrap_or_else(|| self.control(t, x, &terms));
         let acc = self.model.accelerations(x, &terms, tau);
-        Derivative {
+        let k = Derivative {
             dq1: x.dq1,
             ddq1: acc.ddq1,
             dq2: x.dq2,
             ddq2: acc.ddq2,
             power: x.dq1 * tau,
             dissipation: x.dq1 * x.dq1,
-        }
+        };
+        (k, tau)
     }
 
     /// The torque applied now: the held value under sampled control, else the law
@@ -212,42 +220,59 @@ impl<C: Controller> Simulation<C> {
         }
         let dt = self.config.dt;
         let (t, x) = (self.t, self.state);
-        let terms = self.model.params.terms(&x);
+        let (s1, c1) = x.q1.sin_cos();
+        let (s2, c2) = x.q2.sin_cos();
+        let trig0 = [s1, c1, s2, c2];
+        let terms = self.model.params.terms_with_trig(&x, trig0);
         if let Some(margin) = self.controller.margin(&x, &terms) {
             self.min_margin = self.min_margin.min(margin);
         }
         let held = match self.config.hold_steps {
             Some(n) => {
-                if self.steps % u64::from(n) == 0 {
+                if self.steps.is_multiple_of(u64::from(n)) {
                     self.held_tau = self.control(t, &x, &terms);
                 }
                 Some(self.held_tau)
             }
             None => None,
         };
-        let tau0 = held.unwrap_or_else(|| self.control(t, &x, &terms));
+        let (k1, tau0) = match held {
+            // Under a hold the law was just evaluated (or is held): reuse the terms.
+            Some(tau) => {
+                let acc = self.model.accelerations(&x, &terms, tau);
+                let k = Derivative {
+                    dq1: x.dq1,
+                    ddq1: acc.ddq1,
+                    dq2: x.dq2,
+                    ddq2: acc.ddq2,
+                    power: x.dq1 * tau,
+                    dissipation: x.dq1 * x.dq1,
+                };
+                (k, tau)
+            }
+            None => self.derivative(t, &x, trig0, None),
+        };
         self.peak_tau = self.peak_tau.max(tau0.abs());
-
-        let acc = self.model.accelerations(&x, &terms, tau0);
-        let k1 = Derivative {
-            dq1: x.dq1,
-            ddq1: acc.ddq1,
-            dq2: x.dq2,
-            ddq2: acc.ddq2,
-            power: x.dq1 * tau0,
-            dissipation: x.dq1 * x.dq1,
-        };
-        let shift = |k: &Derivative, h: f64| {
-            State::new(
-                x.q1 + h * k.dq1,
-                x.dq1 + h * k.ddq1,
-                x.q2 + h * k.dq2,
-                x.dq2 + h * k.ddq2,
-            )
-        };
-        let k2 = self.derivative(t + 0.5 * dt, &shift(&k1, 0.5 * dt), held);
-        let k3 = self.derivative(t + 0.5 * dt, &shift(&k2, 0.5 * dt), held);
-        let k4 = self.derivative(t + dt, &shift(&k3, dt), held);
+        // A stage state x + h k, with its trig values from the step's own by rotation.
+        #[inline(always)]
+        fn stage(
+            x: &State,
+            [s1, c1, s2, c2]: [f64; 4],
+            k: &Derivative,
+            h: f64,
+        ) -> (State, [f64; 4]) {
+            let (d1, d2) = (h * k.dq1, h * k.dq2);
+            let (s1, c1) = rotate(s1, c1, d1);
+            let (s2, c2) = rotate(s2, c2, d2);
+            let y = State::new(x.q1 + d1, x.dq1 + h * k.ddq1, x.q2 + d2, x.dq2 + h * k.ddq2);
+            (y, [s1, c1, s2, c2])
+        }
+        let (y2, trig2) = stage(&x, trig0, &k1, 0.5 * dt);
+        let (k2, _) = self.derivative(t + 0.5 * dt, &y2, trig2, held);
+        let (y3, trig3) = stage(&x, trig0, &k2, 0.5 * dt);
+        let (k3, _) = self.derivative(t + 0.5 * dt, &y3, trig3, held);
+        let (y4, trig4) = stage(&x, trig0, &k3, dt);
+        let (k4, _) = self.derivative(t + dt, &y4, trig4, held);
         let w = dt / 6.0;
         let sum = |f: fn(&Derivative) -> f64| f(&k1) + 2.0 * f(&k2) + 2.0 * f(&k3) + f(&k4);
         let next = State::new(

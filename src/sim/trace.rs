@@ -121,7 +121,7 @@ impl Trace {
     /// (or one block) per column.
     pub fn decimate(&self, t_from: f64, t_to: f64, columns: usize) -> Decimated {
         let n = self.len();
-        if n == 0 || columns == 0 || !(t_to > t_from) {
+        if n == 0 || columns == 0 || t_to.is_nan() || t_from.is_nan() || t_to <= t_from {
             return Decimated::default();
         }
         // The sample range in view, clamped to what exists.

@@ -1,0 +1,3 @@
+//! Many pendubots at once: basin and gain maps (CPU with rayon, GPU compute).
+
+pub mod cli;

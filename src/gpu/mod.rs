@@ -1,0 +1,219 @@
+//! Adapter and device policy, and reading a texture back into RGBA bytes.
+//!
+//! The window asks for hardware first and falls back to software; the headless path
+//! and the tests ask for a software adapter first, for repeatable pixels. Both honour
+//! `WGPU_BACKEND`, and an explicit adapter name overrides the order.
+
+use std::time::Duration;
+
+use thiserror::Error;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AdapterPolicy {
+    /// Hardware first, software as fallback (the window).
+    HardwareFirst,
+    /// Software (CPU) adapters first (headless, tests, CI).
+    SoftwareFirst,
+}
+
+#[derive(Debug, Error)]
+pub enum GpuError {
+    #[error(
+        "no GPU adapter found (tried backends {backends}; adapters seen: {seen}). Install a software renderer, e.g. `apt-get install mesa-vulkan-drivers` for lavapipe, or set WGPU_BACKEND=gl for llvmpipe"
+    )]
+    NoAdapter { backends: String, seen: String },
+    #[error("no adapter named like '{wanted}'; the adapters are: {seen}")]
+    NoSuchAdapter { wanted: String, seen: String },
+    #[error("the adapter {adapter} refused a device: {message}")]
+    Device { adapter: String, message: String },
+    #[error("reading the frame back from the GPU failed: {0}")]
+    Readback(String),
+}
+
+/// An adapter with its device and queue.
+pub struct Gpu {
+    pub instance: wgpu::Instance,
+    pub adapter: wgpu::Adapter,
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+}
+
+/// A one-line description of an adapter, for logs and errors.
+pub fn describe(info: &wgpu::AdapterInfo) -> String {
+    format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type)
+}
+
+fn rank(policy: AdapterPolicy, info: &wgpu::AdapterInfo) -> u32 {
+    use wgpu::DeviceType::*;
+    let device = match (policy, info.device_type) {
+        (AdapterPolicy::SoftwareFirst, Cpu) => 0,
+        (AdapterPolicy::SoftwareFirst, DiscreteGpu) => 1,
+        (AdapterPolicy::SoftwareFirst, _) => 2,
+        (AdapterPolicy::HardwareFirst, DiscreteGpu) => 0,
+        (AdapterPolicy::HardwareFirst, IntegratedGpu) => 1,
+        (AdapterPolicy::HardwareFirst, Cpu) => 3,
+        (AdapterPolicy::HardwareFirst, _) => 2,
+    };
+    // Vulkan before GL: better coverage in wgpu, and what the reference images use.
+    let backend = match info.backend {
+        wgpu::Backend::Vulkan | wgpu::Backend::Metal | wgpu::Backend::Dx12 => 0,
+        _ => 1,
+    };
+    device * 2 + backend
+}
+
+/// Picks an adapter by `policy` (or by name), optionally one that can present to
+/// `surface`, and opens a device with the adapter's own limits.
+pub fn request(
+    instance: wgpu::Instance,
+    policy: AdapterPolicy,
+    adapter_name: Option<&str>,
+    surface: Option<&wgpu::Surface<'_>>,
+) -> Result<Gpu, GpuError> {
+    let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all());
+    let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
+    let seen = adapters
+        .iter()
+        .map(|a| describe(&a.get_info()))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let seen = if seen.is_empty() {
+        "none".to_string()
+    } else {
+        seen
+    };
+    if let Some(s) = surface {
+        adapters.retain(|a| a.is_surface_supported(s));
+    }
+    let adapter = match adapter_name {
+        Some(wanted) => {
+            let w = wanted.to_lowercase();
+            adapters
+                .into_iter()
+                .find(|a| a.get_info().name.to_lowercase().contains(&w))
+                .ok_or_else(|| GpuError::NoSuchAdapter {
+                    wanted: wanted.to_string(),
+                    seen: seen.clone(),
+                })?
+        }
+        None => {
+            adapters.sort_by_key(|a| rank(policy, &a.get_info()));
+            adapters
+                .into_iter()
+                .next()
+                .ok_or_else(|| GpuError::NoAdapter {
+                    backends: format!("{backends:?}"),
+                    seen: seen.clone(),
+                })?
+        }
+    };
+    let info = adapter.get_info();
+    log::info!("adapter: {}", describe(&info));
+    let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        label: Some("pendubot"),
+        required_limits: adapter.limits(),
+        ..Default::default()
+    }))
+    .map_err(|e| GpuError::Device {
+        adapter: describe(&info),
+        message: e.to_string(),
+    })?;
+    Ok(Gpu {
+        instance,
+        adapter,
+        device,
+        queue,
+    })
+}
+
+/// A headless device: software first.
+pub fn headless(adapter_name: Option<&str>) -> Result<Gpu, GpuError> {
+    let instance =
+        wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    request(instance, AdapterPolicy::SoftwareFirst, adapter_name, None)
+}
+
+/// Software rasterizers are slow: wait generously.
+pub const POLL_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// Waits for `submission` to finish.
+pub fn wait(device: &wgpu::Device, submission: wgpu::SubmissionIndex) -> Result<(), GpuError> {
+    device
+        .poll(wgpu::PollType::Wait {
+            submission_index: Some(submission),
+            timeout: Some(POLL_TIMEOUT),
+        })
+        .map(|_| ())
+        .map_err(|e| GpuError::Readback(e.to_string()))
+}
+
+/// Copies an RGBA8 texture into tightly packed rows (the copy pads rows to 256 bytes).
+pub fn read_rgba(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    texture: &wgpu::Texture,
+) -> Result<Vec<u8>, GpuError> {
+    let (w, h) = (texture.width(), texture.height());
+    let row = w * 4;
+    let padded =
+        row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size: u64::from(padded) * u64::from(h),
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+        label: Some("readback"),
+    });
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(padded),
+                rows_per_image: None,
+            },
+        },
+        wgpu::Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: 1,
+        },
+    );
+    let submission = queue.submit([encoder.finish()]);
+    read_buffer(device, &buffer, submission, |bytes| {
+        let mut out = Vec::with_capacity((row * h) as usize);
+        for r in bytes.chunks_exact(padded as usize) {
+            out.extend_from_slice(&r[..row as usize]);
+        }
+        out
+    })
+}
+
+/// Maps `buffer` after `submission` and hands its bytes to `read`.
+pub fn read_buffer<T>(
+    device: &wgpu::Device,
+    buffer: &wgpu::Buffer,
+    submission: wgpu::SubmissionIndex,
+    read: impl FnOnce(&[u8]) -> T,
+) -> Result<T, GpuError> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    buffer.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    wait(device, submission)?;
+    rx.recv_timeout(POLL_TIMEOUT)
+        .map_err(|e| GpuError::Readback(e.to_string()))?
+        .map_err(|e| GpuError::Readback(e.to_string()))?;
+    let out = {
+        let view = buffer
+            .slice(..)
+            .get_mapped_range()
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        read(&view)
+    };
+    buffer.unmap();
+    Ok(out)
+}
