@@ -6,9 +6,13 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 
-use crate::export::{CSV_HEADER, csv_row, write_atomic};
+use crate::export::{CSV_HEADER, csv_row, write_atomic, write_png};
+use crate::headless::{
+    ClipTarget, FrameMaker, FrameSpec, GifWriter, Recording, check_time, frame_times, parse_size,
+};
 use crate::scenario::{DEFAULT_PRESET, PRESETS, Scenario};
 use crate::summary;
+use crate::ui::ViewMode;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -23,6 +27,12 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Open the window on a scenario and run it (the default).
+    App(AppArgs),
+    /// Render one frame of the app, offscreen, to a PNG (no display needed).
+    Render(RenderArgs),
+    /// Render a clip: numbered PNG frames into a folder, or an animated GIF.
+    Export(ExportArgs),
     /// Run a scenario without a window and print a summary (optionally a CSV trace).
     Simulate(SimulateArgs),
     /// List the built-in scenarios.
@@ -70,6 +80,124 @@ pub struct SimulateArgs {
     pub every: u64,
 }
 
+#[derive(Debug, Args)]
+pub struct AppArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ViewArg {
+    Full,
+    Arm,
+    Phase,
+    Traces,
+}
+
+impl From<ViewArg> for ViewMode {
+    fn from(v: ViewArg) -> Self {
+        match v {
+            ViewArg::Full => ViewMode::Full,
+            ViewArg::Arm => ViewMode::Arm,
+            ViewArg::Phase => ViewMode::Phase,
+            ViewArg::Traces => ViewMode::Traces,
+        }
+    }
+}
+
+/// How a frame looks.
+#[derive(Debug, Clone, Args)]
+pub struct FrameArgs {
+    /// Frame size in pixels.
+    #[arg(long, value_name = "WxH", default_value = "1280x720")]
+    pub size: String,
+    /// What to draw: the whole window, or one part of it.
+    #[arg(long, value_enum, default_value = "full")]
+    pub view: ViewArg,
+    /// UI scale (pixels per point), e.g. 2 for HiDPI or a projector.
+    #[arg(
+        long,
+        value_name = "F",
+        default_value_t = 1.0,
+        allow_negative_numbers = true
+    )]
+    pub scale: f32,
+    /// Light theme instead of dark.
+    #[arg(long)]
+    pub light: bool,
+    /// Use the adapter whose name contains this (default: a software adapter first).
+    #[arg(long, value_name = "NAME")]
+    pub adapter: Option<String>,
+}
+
+impl FrameArgs {
+    fn spec(&self) -> Result<FrameSpec> {
+        Ok(FrameSpec {
+            size: parse_size(&self.size)?,
+            scale: self.scale,
+            view: self.view.into(),
+            dark: !self.light,
+        })
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Simulated time of the frame, seconds (the traces show everything up to it).
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub at: f64,
+    #[command(flatten)]
+    pub frame: FrameArgs,
+    /// The PNG to write.
+    #[arg(long, value_name = "FILE.png")]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Simulated time of the first frame, seconds.
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub from: f64,
+    /// Simulated time of the last frame (default: the scenario's duration).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub to: Option<f64>,
+    /// Frames per second of the clip.
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 30.0,
+        allow_negative_numbers = true
+    )]
+    pub fps: f64,
+    /// Simulated seconds per second of clip (time-lapse above 1).
+    #[arg(
+        long,
+        value_name = "X",
+        default_value_t = 1.0,
+        allow_negative_numbers = true
+    )]
+    pub speed: f64,
+    #[command(flatten)]
+    pub frame: FrameArgs,
+    /// A folder for frame_00000.png, ... (created if needed), or FILE.gif.
+    #[arg(long, value_name = "DIR|FILE.gif")]
+    pub out: PathBuf,
+}
+
 /// An error that is the user's to fix: printed, exit code 2.
 pub const EXIT_USAGE: i32 = 2;
 /// The simulation ran but diverged.
@@ -77,7 +205,15 @@ pub const EXIT_DIVERGED: i32 = 1;
 
 pub fn run(cli: Cli) -> Result<i32> {
     match cli.command {
-        None => anyhow::bail!("the window is not built yet; use `pendubot simulate`"),
+        None => app(AppArgs {
+            scenario: ScenarioArgs {
+                scenario: DEFAULT_PRESET.to_string(),
+                set: Vec::new(),
+            },
+        }),
+        Some(Command::App(args)) => app(args),
+        Some(Command::Render(args)) => render(args),
+        Some(Command::Export(args)) => export(args),
         Some(Command::Scenarios) => {
             for (name, _) in PRESETS {
                 let s = Scenario::preset(name)?;
@@ -149,4 +285,118 @@ fn simulate(args: SimulateArgs) -> Result<i32> {
     } else {
         0
     })
+}
+
+fn app(args: AppArgs) -> Result<i32> {
+    let scenario = args.scenario.load()?;
+    crate::ui::window::run(scenario)?;
+    Ok(0)
+}
+
+fn render(args: RenderArgs) -> Result<i32> {
+    let scenario = args.scenario.load()?;
+    check_time("--at", args.at, scenario.sim.duration)?;
+    let spec = args.frame.spec()?;
+    if !args
+        .out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+    {
+        anyhow::bail!(
+            "--out {}: give a file name ending in .png",
+            args.out.display()
+        );
+    }
+    let mut maker = FrameMaker::new(args.frame.adapter.as_deref())?;
+    maker.check(&spec)?;
+    let mut recording = Recording::new(scenario)?;
+    recording.advance_to(args.at);
+    let mut app = recording.app();
+    let rgba = maker.render(&mut app, &spec)?;
+    write_png(&args.out, spec.size[0], spec.size[1], &rgba).context("--out")?;
+    eprintln!(
+        "wrote {} ({}x{}, t = {} s, {})",
+        args.out.display(),
+        spec.size[0],
+        spec.size[1],
+        recording.sim.time(),
+        maker.adapter_name()
+    );
+    Ok(0)
+}
+
+fn export(args: ExportArgs) -> Result<i32> {
+    let scenario = args.scenario.load()?;
+    let duration = scenario.sim.duration;
+    let to = args.to.unwrap_or(duration);
+    check_time("--from", args.from, duration)?;
+    check_time("--to", to, duration)?;
+    if to < args.from {
+        anyhow::bail!("--to {to} is before --from {}", args.from);
+    }
+    if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= 240.0) {
+        anyhow::bail!("--fps {}: give a frame rate from 1 to 240", args.fps);
+    }
+    if !(args.speed.is_finite() && args.speed > 0.0) {
+        anyhow::bail!(
+            "--speed {}: give a positive number of simulated seconds per clip second",
+            args.speed
+        );
+    }
+    let spec = args.frame.spec()?;
+    let mut maker = FrameMaker::new(args.frame.adapter.as_deref())?;
+    maker.check(&spec)?;
+    let times = frame_times(args.from, to, args.fps, args.speed);
+    let target = ClipTarget::of(&args.out);
+    let progress = indicatif::ProgressBar::new(times.len() as u64);
+    progress.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let mut recording = Recording::new(scenario)?;
+    let started = std::time::Instant::now();
+    match target {
+        ClipTarget::Frames(dir) => {
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("--out: cannot create the folder {}", dir.display()))?;
+            for (k, &t) in times.iter().enumerate() {
+                recording.advance_to(t);
+                let mut app = recording.app();
+                let rgba = maker.render(&mut app, &spec)?;
+                write_png(
+                    &dir.join(format!("frame_{k:05}.png")),
+                    spec.size[0],
+                    spec.size[1],
+                    &rgba,
+                )?;
+                progress.inc(1);
+            }
+        }
+        ClipTarget::Gif(path) => {
+            write_atomic(&path, |w| {
+                let mut gif = GifWriter::new(w, spec.size, args.fps)?;
+                for &t in &times {
+                    recording.advance_to(t);
+                    let mut app = recording.app();
+                    let mut rgba = maker.render(&mut app, &spec)?;
+                    gif.frame(spec.size, &mut rgba)?;
+                    progress.inc(1);
+                }
+                Ok(())
+            })
+            .context("--out")?;
+        }
+    }
+    progress.finish_and_clear();
+    let secs = started.elapsed().as_secs_f64();
+    eprintln!(
+        "wrote {} frames to {} in {secs:.1} s ({:.1} frames/s, {})",
+        times.len(),
+        args.out.display(),
+        times.len() as f64 / secs.max(1e-9),
+        maker.adapter_name()
+    );
+    Ok(0)
 }

@@ -67,3 +67,17 @@ pub fn csv_row(w: &mut (impl Write + ?Sized), s: &Sample) -> std::io::Result<()>
         s.mode.as_str()
     )
 }
+
+/// Writes RGBA8 pixels as a PNG, atomically.
+pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
+    write_atomic(path, |w| {
+        let mut encoder = png::Encoder::new(w, width, height);
+        encoder.set_color(png::ColorType::Rgba);
+        encoder.set_depth(png::BitDepth::Eight);
+        encoder.set_compression(png::Compression::Fast);
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(rgba)?;
+        writer.finish()?;
+        Ok(())
+    })
+}

@@ -70,8 +70,20 @@ pub fn request(
     adapter_name: Option<&str>,
     surface: Option<&wgpu::Surface<'_>>,
 ) -> Result<Gpu, GpuError> {
-    let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all());
-    let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
+    // Vulkan, Metal or DX12 first; GL only where none of them has an adapter (probing
+    // GL/EGL is slow and noisy). WGPU_BACKEND chooses outright.
+    let (backends, mut adapters) = match wgpu::Backends::from_env() {
+        Some(b) => (b, pollster::block_on(instance.enumerate_adapters(b))),
+        None => {
+            let primary = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::PRIMARY));
+            if primary.is_empty() {
+                let all = wgpu::Backends::all();
+                (all, pollster::block_on(instance.enumerate_adapters(all)))
+            } else {
+                (wgpu::Backends::PRIMARY, primary)
+            }
+        }
+    };
     let seen = adapters
         .iter()
         .map(|a| describe(&a.get_info()))

@@ -3,7 +3,7 @@
 //! the worker thread that owns a running simulation for the app.
 
 mod trace;
-// pub mod worker;
+pub mod worker;
 
 pub use trace::{Decimated, Trace, TraceSet};
 

@@ -1,0 +1,220 @@
+//! The headless path: the app's own frames rendered offscreen, with no window, to PNG
+//! files and GIF clips. The frame is `LabApp::ui` through the same frame routine as
+//! the window, drawn into an offscreen texture.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context as _, Result, bail};
+use thiserror::Error;
+
+use crate::gpu::{self, GpuError};
+use crate::render::Offscreen;
+use crate::scenario::Scenario;
+use crate::sim::{Sample, Simulation};
+use crate::ui::{LabApp, ViewMode};
+
+/// A bad frame request: the user's to fix.
+#[derive(Debug, Error, PartialEq)]
+pub enum FrameError {
+    #[error("--size {0}: expected WIDTHxHEIGHT in pixels, e.g. 1280x720")]
+    MalformedSize(String),
+    #[error("--size {0}x{1}: both sides must be at least 1 pixel")]
+    ZeroSize(u32, u32),
+    #[error("--size {w}x{h}: this adapter draws at most {max} pixels a side")]
+    TooLarge { w: u32, h: u32, max: u32 },
+    #[error("--scale {0}: the UI scale must be a number from 0.25 to 8")]
+    BadScale(f32),
+}
+
+/// Parses `WxH`.
+pub fn parse_size(text: &str) -> Result<[u32; 2], FrameError> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .ok_or_else(|| FrameError::MalformedSize(text.to_string()))?;
+    let parse = |s: &str| {
+        s.trim()
+            .parse::<u32>()
+            .map_err(|_| FrameError::MalformedSize(text.to_string()))
+    };
+    let (w, h) = (parse(w)?, parse(h)?);
+    if w == 0 || h == 0 {
+        return Err(FrameError::ZeroSize(w, h));
+    }
+    Ok([w, h])
+}
+
+/// What a frame shows and how big.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameSpec {
+    pub size: [u32; 2],
+    /// Pixels per point: the UI scale.
+    pub scale: f32,
+    pub view: ViewMode,
+    pub dark: bool,
+}
+
+/// An offscreen renderer of the app's frames.
+pub struct FrameMaker {
+    offscreen: Offscreen,
+}
+
+impl FrameMaker {
+    /// A software adapter first (for repeatable pixels), or the one named.
+    pub fn new(adapter: Option<&str>) -> Result<Self, GpuError> {
+        Ok(Self {
+            offscreen: Offscreen::new(gpu::headless(adapter)?),
+        })
+    }
+
+    pub fn adapter_name(&self) -> String {
+        gpu::describe(&self.offscreen.gpu.adapter.get_info())
+    }
+
+    pub fn check(&self, spec: &FrameSpec) -> Result<(), FrameError> {
+        let max = self.offscreen.max_side();
+        let [w, h] = spec.size;
+        if w > max || h > max {
+            return Err(FrameError::TooLarge { w, h, max });
+        }
+        if !(spec.scale.is_finite() && (0.25..=8.0).contains(&spec.scale)) {
+            return Err(FrameError::BadScale(spec.scale));
+        }
+        Ok(())
+    }
+
+    /// Renders `app` as it stands; RGBA8, rows packed.
+    pub fn render(&mut self, app: &mut LabApp, spec: &FrameSpec) -> Result<Vec<u8>> {
+        self.check(spec)?;
+        app.view = spec.view;
+        app.settings.dark = spec.dark;
+        // A fresh context per frame, and a few passes so that the layout settles:
+        // the same inputs give the same pixels.
+        let ctx = egui::Context::default();
+        let points = egui::vec2(
+            spec.size[0] as f32 / spec.scale,
+            spec.size[1] as f32 / spec.scale,
+        );
+        let input = || {
+            let mut raw = egui::RawInput {
+                screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, points)),
+                time: Some(0.0),
+                predicted_dt: 1.0 / 60.0,
+                ..Default::default()
+            };
+            if let Some(v) = raw.viewports.get_mut(&egui::ViewportId::ROOT) {
+                v.native_pixels_per_point = Some(spec.scale);
+            }
+            raw
+        };
+        let mut output = ctx.run_ui(input(), |ui| app.ui(ui));
+        for _ in 0..2 {
+            let mut next = ctx.run_ui(input(), |ui| app.ui(ui));
+            // Keep every texture upload: later passes only send what changed.
+            let mut deltas = std::mem::take(&mut output.textures_delta);
+            deltas.append(std::mem::take(&mut next.textures_delta));
+            next.textures_delta = deltas;
+            output = next;
+        }
+        Ok(self.offscreen.render(&ctx, output, spec.size)?)
+    }
+}
+
+/// A simulation with every sample kept for the traces, advanced in simulated time.
+pub struct Recording {
+    pub scenario: Scenario,
+    pub sim: Simulation,
+    samples: Vec<Sample>,
+}
+
+impl Recording {
+    pub fn new(scenario: Scenario) -> Result<Self> {
+        let sim = scenario.setup()?.simulation();
+        let first = sim.sample();
+        Ok(Self {
+            scenario,
+            sim,
+            samples: vec![first],
+        })
+    }
+
+    /// Runs to time `t` (a divergence stops the run where it happened).
+    pub fn advance_to(&mut self, t: f64) {
+        let samples = &mut self.samples;
+        let _ = self.sim.run_until(t, |sim, _| samples.push(sim.sample()));
+    }
+
+    /// The app as it would show the run up to now.
+    pub fn app(&self) -> LabApp {
+        LabApp::offline(
+            self.scenario.clone(),
+            self.samples.iter().copied(),
+            &self.sim,
+        )
+    }
+}
+
+/// Checks a time against the scenario's duration.
+pub fn check_time(flag: &str, t: f64, duration: f64) -> Result<()> {
+    if !t.is_finite() || t < 0.0 {
+        bail!("{flag} {t}: a time must be zero or positive (seconds)");
+    }
+    if t > duration + 1e-9 {
+        bail!(
+            "{flag} {t}: beyond the scenario's duration of {duration} s; raise it with --set sim.duration={}",
+            t.ceil()
+        );
+    }
+    Ok(())
+}
+
+/// Where an export goes.
+pub enum ClipTarget {
+    Frames(PathBuf),
+    Gif(PathBuf),
+}
+
+impl ClipTarget {
+    pub fn of(path: &Path) -> ClipTarget {
+        let gif = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("gif"));
+        if gif {
+            ClipTarget::Gif(path.to_path_buf())
+        } else {
+            ClipTarget::Frames(path.to_path_buf())
+        }
+    }
+}
+
+/// The simulated time of every frame: frame k shows `from + k * speed / fps`.
+pub fn frame_times(from: f64, to: f64, fps: f64, speed: f64) -> Vec<f64> {
+    let step = speed / fps;
+    let n = ((to - from) / step + 1e-9).floor() as usize + 1;
+    (0..n).map(|k| from + k as f64 * step).collect()
+}
+
+/// Encodes frames into a GIF as they come (memory does not grow with the clip).
+pub struct GifWriter<W: std::io::Write> {
+    encoder: gif::Encoder<W>,
+    delay_cs: u16,
+}
+
+impl<W: std::io::Write> GifWriter<W> {
+    pub fn new(w: W, size: [u32; 2], fps: f64) -> Result<Self> {
+        let width = u16::try_from(size[0]).context("a GIF is at most 65535 pixels wide")?;
+        let height = u16::try_from(size[1]).context("a GIF is at most 65535 pixels high")?;
+        let mut encoder = gif::Encoder::new(w, width, height, &[])?;
+        encoder.set_repeat(gif::Repeat::Infinite)?;
+        Ok(Self {
+            encoder,
+            delay_cs: (100.0 / fps).round().clamp(1.0, 65535.0) as u16,
+        })
+    }
+
+    pub fn frame(&mut self, size: [u32; 2], rgba: &mut [u8]) -> Result<()> {
+        let mut frame = gif::Frame::from_rgba_speed(size[0] as u16, size[1] as u16, rgba, 20);
+        frame.delay = self.delay_cs;
+        self.encoder.write_frame(&frame)?;
+        Ok(())
+    }
+}

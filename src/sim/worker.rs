@@ -1,0 +1,429 @@
+//! The worker thread that owns a running simulation. The UI sends [`Command`]s over a
+//! bounded channel and receives [`Batch`]es of samples with a [`Snapshot`]; it never
+//! touches the integrator's state, and no lock is shared.
+
+use std::panic::AssertUnwindSafe;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crate::control::{Controller, Gains, Mode};
+use crate::model::State;
+use crate::scenario::{Scenario, ScenarioError, Setup};
+use crate::sim::{Sample, Simulation};
+
+/// How fast simulated time runs against the wall clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TimeScale {
+    /// Simulated seconds per wall second (0.1 to 100 in the app).
+    Factor(f64),
+    /// As many steps as the cap allows, every tick.
+    AsFastAsPossible,
+}
+
+/// What the UI asks of the worker.
+#[derive(Debug, Clone)]
+pub enum Command {
+    /// A new scenario: rebuild and start again from its initial state.
+    Load(Box<Scenario>),
+    /// Changed gains, balancer, switching rule, limits: they act on the running
+    /// simulation at once. A changed initial state resets it.
+    Update(Box<Scenario>),
+    Play,
+    Pause,
+    /// Advance this many steps (when paused: single step).
+    Step(u64),
+    Reset,
+    SetTimeScale(TimeScale),
+    Shutdown,
+}
+
+/// The state of the worker as the UI shows it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Snapshot {
+    /// Increments on every reset, so the UI knows to clear its traces.
+    pub generation: u64,
+    pub sample: Sample,
+    pub running: bool,
+    pub time_scale: TimeScale,
+    /// Simulated seconds per wall second over the last half second.
+    pub real_time_factor: f64,
+    /// The worker could not keep the requested pace (capped steps per tick).
+    pub behind: bool,
+    pub switched: Option<(f64, State)>,
+    pub peak_tau: f64,
+    pub min_margin: f64,
+    /// The denominator of (5.33) now (None when the energy law is not active).
+    pub margin_now: Option<f64>,
+    /// The gains the running controller uses.
+    pub gains: Gains,
+    pub dt: f64,
+    /// Why the run stopped: a divergence, or a panic inside the worker.
+    pub stopped: Option<String>,
+}
+
+/// Samples since the last batch, every step, and the snapshot after them.
+#[derive(Debug, Clone)]
+pub struct Batch {
+    pub samples: Vec<Sample>,
+    pub snapshot: Snapshot,
+}
+
+/// A source of wall-clock time (mocked in tests).
+pub trait Clock: Send + 'static {
+    fn now(&self) -> Duration;
+}
+
+/// The real clock.
+pub struct SystemClock(Instant);
+
+impl SystemClock {
+    pub fn new() -> Self {
+        Self(Instant::now())
+    }
+}
+
+impl Default for SystemClock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Clock for SystemClock {
+    fn now(&self) -> Duration {
+        self.0.elapsed()
+    }
+}
+
+/// Keeps simulated time at the requested pace without spiralling: at most `cap`
+/// steps a tick; when that is not enough, it drops the debt and says it is behind.
+#[derive(Debug, Clone)]
+pub struct Pacer {
+    pub scale: TimeScale,
+    pub cap: u64,
+    anchor_wall: Duration,
+    anchor_steps: u64,
+}
+
+impl Pacer {
+    pub fn new(scale: TimeScale, cap: u64, now: Duration, steps: u64) -> Self {
+        Self {
+            scale,
+            cap,
+            anchor_wall: now,
+            anchor_steps: steps,
+        }
+    }
+
+    /// Re-anchors at `now` (after a pause, a reset or a change of scale).
+    pub fn restart(&mut self, now: Duration, steps: u64) {
+        self.anchor_wall = now;
+        self.anchor_steps = steps;
+    }
+
+    /// The steps due at `now`, given the steps done so far; and whether the pace had
+    /// to be capped.
+    pub fn due(&mut self, now: Duration, steps_done: u64, dt: f64) -> (u64, bool) {
+        match self.scale {
+            TimeScale::AsFastAsPossible => (self.cap, false),
+            TimeScale::Factor(f) => {
+                let sim_elapsed = (now.saturating_sub(self.anchor_wall)).as_secs_f64() * f;
+                let target = self.anchor_steps + (sim_elapsed / dt).floor() as u64;
+                let due = target.saturating_sub(steps_done);
+                if due > self.cap {
+                    // Falling behind: run the cap and forget the rest of the debt, so a
+                    // slow moment never turns into an ever-growing backlog.
+                    self.restart(now, steps_done + self.cap);
+                    (self.cap, true)
+                } else {
+                    (due, false)
+                }
+            }
+        }
+    }
+}
+
+/// The handle the UI holds.
+pub struct Worker {
+    commands: SyncSender<Command>,
+    batches: Receiver<Batch>,
+    thread: Option<JoinHandle<()>>,
+}
+
+/// Steps per tick at most; at the app's ~4 ms ticks this allows far beyond 100x.
+pub const STEP_CAP: u64 = 20_000;
+const TICK: Duration = Duration::from_millis(4);
+
+impl Worker {
+    /// Starts a worker on `scenario`, running at `scale`.
+    pub fn spawn(
+        scenario: Scenario,
+        scale: TimeScale,
+        running: bool,
+    ) -> Result<Worker, ScenarioError> {
+        Self::spawn_with_clock(scenario, scale, running, SystemClock::new())
+    }
+
+    pub fn spawn_with_clock(
+        scenario: Scenario,
+        scale: TimeScale,
+        running: bool,
+        clock: impl Clock,
+    ) -> Result<Worker, ScenarioError> {
+        let setup = scenario.setup()?;
+        let (cmd_tx, cmd_rx) = sync_channel::<Command>(64);
+        let (batch_tx, batch_rx) = sync_channel::<Batch>(8);
+        let thread = std::thread::Builder::new()
+            .name("pendubot-sim".into())
+            .spawn(move || {
+                let mut state = WorkerState::new(scenario, setup, scale, running, clock);
+                state.run(cmd_rx, batch_tx);
+            })
+            .map_err(|e| ScenarioError::Invalid {
+                key: "worker".into(),
+                message: format!("cannot start the simulation thread: {e}"),
+            })?;
+        Ok(Worker {
+            commands: cmd_tx,
+            batches: batch_rx,
+            thread: Some(thread),
+        })
+    }
+
+    /// Sends a command; false if the worker has gone.
+    pub fn send(&self, command: Command) -> bool {
+        self.commands.send(command).is_ok()
+    }
+
+    /// Every batch waiting, without blocking.
+    pub fn drain(&self) -> Vec<Batch> {
+        self.batches.try_iter().collect()
+    }
+
+    /// Waits up to `timeout` for one batch.
+    pub fn recv_timeout(&self, timeout: Duration) -> Option<Batch> {
+        self.batches.recv_timeout(timeout).ok()
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        let _ = self.commands.send(Command::Shutdown);
+        // Unblock a worker waiting to deliver a batch.
+        while self.batches.try_recv().is_ok() {}
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+struct WorkerState<C: Clock> {
+    scenario: Scenario,
+    setup: Setup,
+    sim: Simulation,
+    generation: u64,
+    running: bool,
+    pacer: Pacer,
+    clock: C,
+    pending: Vec<Sample>,
+    stopped: Option<String>,
+    behind: bool,
+    rate_window: (Duration, f64),
+    real_time_factor: f64,
+}
+
+fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic".to_string()
+    }
+}
+
+impl<C: Clock> WorkerState<C> {
+    fn new(scenario: Scenario, setup: Setup, scale: TimeScale, running: bool, clock: C) -> Self {
+        let sim = setup.simulation();
+        let now = clock.now();
+        let first = sim.sample();
+        Self {
+            scenario,
+            setup,
+            sim,
+            generation: 0,
+            running,
+            pacer: Pacer::new(scale, STEP_CAP, now, 0),
+            clock,
+            pending: vec![first],
+            stopped: None,
+            behind: false,
+            rate_window: (now, 0.0),
+            real_time_factor: 0.0,
+        }
+    }
+
+    fn reset(&mut self) {
+        self.sim = self.setup.simulation();
+        self.generation += 1;
+        self.stopped = None;
+        self.pending.clear();
+        self.pending.push(self.sim.sample());
+        self.pacer.restart(self.clock.now(), 0);
+        self.rate_window = (self.clock.now(), 0.0);
+    }
+
+    fn apply(&mut self, command: Command) -> bool {
+        match command {
+            Command::Load(s) => {
+                if let Ok(setup) = s.setup() {
+                    self.scenario = *s;
+                    self.setup = setup;
+                    self.reset();
+                }
+            }
+            Command::Update(s) => {
+                if let Ok(setup) = s.setup() {
+                    let restart =
+                        s.initial != self.scenario.initial || s.sim.dt != self.scenario.sim.dt;
+                    self.scenario = *s;
+                    self.setup = setup;
+                    if restart {
+                        self.reset();
+                    } else {
+                        // Keep the state and the mode; swap model, controller and config.
+                        let mode = self.sim.controller.mode();
+                        let mut supervisor = self.setup.supervisor;
+                        supervisor.set_mode(mode);
+                        self.sim.model = self.setup.model;
+                        self.sim.controller = supervisor;
+                        self.sim.config = self.setup.config;
+                    }
+                }
+            }
+            Command::Play => {
+                self.running = true;
+                self.pacer.restart(self.clock.now(), self.sim.steps());
+            }
+            Command::Pause => self.running = false,
+            Command::Step(n) => {
+                self.advance(n);
+            }
+            Command::Reset => self.reset(),
+            Command::SetTimeScale(scale) => {
+                self.pacer.scale = scale;
+                self.pacer.restart(self.clock.now(), self.sim.steps());
+            }
+            Command::Shutdown => return false,
+        }
+        true
+    }
+
+    /// Runs `n` steps, keeping every sample; a divergence or a panic stops the run.
+    fn advance(&mut self, n: u64) {
+        if self.stopped.is_some() {
+            return;
+        }
+        let sim = &mut self.sim;
+        let pending = &mut self.pending;
+        let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
+            for _ in 0..n {
+                sim.step()?;
+                pending.push(sim.sample());
+            }
+            Ok::<(), crate::sim::Divergence>(())
+        }));
+        match result {
+            Ok(Ok(())) => {}
+            Ok(Err(divergence)) => {
+                self.stopped = Some(format!("The simulation diverged: {divergence}."));
+                self.running = false;
+            }
+            Err(p) => {
+                self.stopped = Some(format!(
+                    "The simulation crashed: {}.",
+                    panic_message(p.as_ref())
+                ));
+                self.running = false;
+            }
+        }
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        let terms = self.sim.model.params.terms(&self.sim.state());
+        let margin_now = match self.sim.controller.mode() {
+            Mode::Swing => self.sim.controller.margin(&self.sim.state(), &terms),
+            Mode::Balance => None,
+        };
+        Snapshot {
+            generation: self.generation,
+            sample: self.sim.sample(),
+            running: self.running,
+            time_scale: self.pacer.scale,
+            real_time_factor: self.real_time_factor,
+            behind: self.behind,
+            switched: self.sim.switched(),
+            peak_tau: self.sim.peak_tau(),
+            min_margin: self.sim.min_margin(),
+            margin_now,
+            gains: self.sim.controller.energy.gains,
+            dt: self.sim.config.dt,
+            stopped: self.stopped.clone(),
+        }
+    }
+
+    fn run(&mut self, commands: Receiver<Command>, batches: SyncSender<Batch>) {
+        let mut held: Option<Batch> = None;
+        loop {
+            // Commands first; when idle, wait for one instead of spinning.
+            let idle = !self.running && held.is_none() && self.pending.is_empty();
+            let first = if idle {
+                match commands.recv_timeout(Duration::from_millis(250)) {
+                    Ok(c) => Some(c),
+                    Err(RecvTimeoutError::Timeout) => None,
+                    Err(RecvTimeoutError::Disconnected) => return,
+                }
+            } else {
+                None
+            };
+            for c in first.into_iter().chain(commands.try_iter()) {
+                if !self.apply(c) {
+                    return;
+                }
+            }
+            let started = self.sim.time();
+            if self.running {
+                let (due, behind) =
+                    self.pacer
+                        .due(self.clock.now(), self.sim.steps(), self.sim.config.dt);
+                self.behind = behind;
+                self.advance(due);
+            }
+            self.measure_rate(self.sim.time() - started);
+            // Deliver; if the UI is busy, keep accumulating rather than drop samples.
+            let snapshot = self.snapshot();
+            let mut batch = held.take().unwrap_or(Batch {
+                samples: Vec::new(),
+                snapshot: snapshot.clone(),
+            });
+            batch.samples.append(&mut self.pending);
+            batch.snapshot = snapshot;
+            match batches.try_send(batch) {
+                Ok(()) => {}
+                Err(TrySendError::Full(b)) => held = Some(b),
+                Err(TrySendError::Disconnected(_)) => return,
+            }
+            std::thread::sleep(TICK);
+        }
+    }
+
+    fn measure_rate(&mut self, advanced: f64) {
+        let now = self.clock.now();
+        self.rate_window.1 += advanced;
+        let span = now.saturating_sub(self.rate_window.0).as_secs_f64();
+        if span >= 0.5 {
+            self.real_time_factor = self.rate_window.1 / span;
+            self.rate_window = (now, 0.0);
+        }
+    }
+}

@@ -1,0 +1,104 @@
+//! What the UI keeps of the simulation: traces and short histories, fed by batches.
+
+use std::collections::VecDeque;
+
+use crate::model::wrap_angle;
+use crate::sim::worker::{Batch, Snapshot};
+use crate::sim::{Sample, TraceSet};
+
+/// Phase-plot and trail histories are kept at this interval (seconds).
+const HISTORY_INTERVAL: f64 = 0.01;
+/// The phase plot keeps this much history at most (seconds).
+pub const PHASE_SPAN: f64 = 120.0;
+/// The arm's trail shows link 2's tip over this long (seconds).
+pub const TRAIL_SPAN: f64 = 1.5;
+
+/// The simulation as the UI sees it: built only from samples and snapshots.
+pub struct ViewData {
+    pub traces: TraceSet,
+    /// (t, q2 wrapped, dq2).
+    pub phase: VecDeque<[f64; 3]>,
+    /// (t, x, y) of link 2's tip.
+    pub trail: VecDeque<[f64; 3]>,
+    pub snapshot: Option<Snapshot>,
+    pub latest: Option<Sample>,
+    generation: u64,
+    last_kept: f64,
+    lengths: [f64; 2],
+}
+
+impl ViewData {
+    pub fn new(dt: f64, lengths: [f64; 2]) -> Self {
+        Self {
+            traces: TraceSet::new(dt),
+            phase: VecDeque::new(),
+            trail: VecDeque::new(),
+            snapshot: None,
+            latest: None,
+            generation: 0,
+            last_kept: f64::NEG_INFINITY,
+            lengths,
+        }
+    }
+
+    /// Starts again (a reset): empty traces at the new step.
+    pub fn clear(&mut self, dt: f64, lengths: [f64; 2]) {
+        *self = ViewData {
+            generation: self.generation,
+            ..ViewData::new(dt, lengths)
+        };
+    }
+
+    pub fn set_lengths(&mut self, lengths: [f64; 2]) {
+        self.lengths = lengths;
+    }
+
+    pub fn ingest(&mut self, batch: Batch) {
+        if batch.snapshot.generation != self.generation
+            || (self.traces.q1.interval() - batch.snapshot.dt).abs() > 1e-15
+        {
+            self.generation = batch.snapshot.generation;
+            self.clear(batch.snapshot.dt, self.lengths);
+        }
+        for s in &batch.samples {
+            self.push(s);
+        }
+        if let Some((t, _)) = batch.snapshot.switched
+            && self.traces.switches.last() != Some(&t)
+        {
+            self.traces.switches.push(t);
+        }
+        self.snapshot = Some(batch.snapshot);
+    }
+
+    pub fn push(&mut self, s: &Sample) {
+        // The traces take every sample; times must follow on (a trace is uniform).
+        let expected = if self.traces.q1.is_empty() {
+            0.0
+        } else {
+            self.traces.last_time() + self.traces.q1.interval()
+        };
+        if (s.t - expected).abs() > 0.5 * self.traces.q1.interval() {
+            return;
+        }
+        self.traces.push(s);
+        self.latest = Some(*s);
+        if s.t >= self.last_kept + HISTORY_INTERVAL - 1e-12 {
+            self.last_kept = s.t;
+            let x = s.state;
+            self.phase.push_back([s.t, wrap_angle(x.q2), x.dq2]);
+            while self.phase.front().is_some_and(|p| p[0] < s.t - PHASE_SPAN) {
+                self.phase.pop_front();
+            }
+            let [l1, l2] = self.lengths;
+            let tip = [
+                l1 * x.q1.cos() + l2 * (x.q1 + x.q2).cos(),
+                l1 * x.q1.sin() + l2 * (x.q1 + x.q2).sin(),
+            ];
+            self.trail.push_back([s.t, tip[0], tip[1]]);
+            while self.trail.front().is_some_and(|p| p[0] < s.t - TRAIL_SPAN) {
+                self.trail.pop_front();
+            }
+        }
+    }
+}

@@ -1,0 +1,294 @@
+//! The desktop window: winit event loop, a wgpu surface, egui through egui-winit, and
+//! the shared frame routine. The simulation runs on the worker thread.
+
+use std::sync::Arc;
+
+use anyhow::{Context as _, Result};
+use winit::application::ApplicationHandler;
+use winit::event::WindowEvent;
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::window::{Fullscreen, Window, WindowId};
+
+use super::LabApp;
+use crate::gpu::{self, AdapterPolicy, Gpu};
+use crate::render::FrameRenderer;
+use crate::scenario::Scenario;
+use crate::sim::worker::Worker;
+
+/// Opens the window on `scenario` and runs until it is closed.
+pub fn run(scenario: Scenario) -> Result<()> {
+    let event_loop = EventLoop::new().map_err(|e| {
+        anyhow::anyhow!(
+            "cannot open a window: no display ({e}). Run it on a desktop (or under xvfb-run), or use the headless commands: `pendubot simulate`, `pendubot render --out frame.png`, `pendubot export --out clip/`"
+        )
+    })?;
+    event_loop.set_control_flow(ControlFlow::Wait);
+    let mut app = WindowApp {
+        scenario: Some(scenario),
+        running: None,
+        error: None,
+    };
+    event_loop
+        .run_app(&mut app)
+        .context("the window's event loop failed")?;
+    match app.error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+struct WindowApp {
+    scenario: Option<Scenario>,
+    running: Option<Running>,
+    error: Option<anyhow::Error>,
+}
+
+struct Running {
+    window: Arc<Window>,
+    surface: wgpu::Surface<'static>,
+    gpu: Gpu,
+    config: wgpu::SurfaceConfiguration,
+    frame: FrameRenderer,
+    egui_state: egui_winit::State,
+    lab: LabApp,
+    visible: bool,
+}
+
+impl Running {
+    fn new(event_loop: &ActiveEventLoop, scenario: Scenario) -> Result<Running> {
+        let attributes = Window::default_attributes()
+            .with_title("Pendubot Lab")
+            .with_inner_size(winit::dpi::LogicalSize::new(1280.0, 800.0));
+        let window = Arc::new(
+            event_loop
+                .create_window(attributes)
+                .context("cannot create the window")?,
+        );
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(
+                Box::new(event_loop.owned_display_handle()),
+            ));
+        let surface = instance
+            .create_surface(window.clone())
+            .context("cannot create a drawing surface for the window")?;
+        let gpu = gpu::request(instance, AdapterPolicy::HardwareFirst, None, Some(&surface))?;
+        let size = window.inner_size();
+        let caps = surface.get_capabilities(&gpu.adapter);
+        // egui wants a non-sRGB target.
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(|f| !f.is_srgb())
+            .or_else(|| caps.formats.first().copied())
+            .context("the surface offers no texture format")?;
+        let config = wgpu::SurfaceConfiguration {
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            format,
+            color_space: Default::default(),
+            width: size.width.max(1),
+            height: size.height.max(1),
+            present_mode: wgpu::PresentMode::AutoVsync,
+            desired_maximum_frame_latency: 2,
+            alpha_mode: caps
+                .alpha_modes
+                .first()
+                .copied()
+                .unwrap_or(wgpu::CompositeAlphaMode::Auto),
+            view_formats: vec![],
+        };
+        surface.configure(&gpu.device, &config);
+        let frame = FrameRenderer::new(&gpu.device, format, egui_wgpu::RendererOptions::default());
+        let ctx = egui::Context::default();
+        let egui_state = egui_winit::State::new(
+            ctx,
+            egui::ViewportId::ROOT,
+            &window,
+            Some(window.scale_factor() as f32),
+            None,
+            Some(gpu.device.limits().max_texture_dimension_2d as usize),
+        );
+        let worker = Worker::spawn(
+            scenario.clone(),
+            super::Settings::default().time_scale(),
+            true,
+        )?;
+        let lab = LabApp::new(scenario, Some(worker));
+        Ok(Running {
+            window,
+            surface,
+            gpu,
+            config,
+            frame,
+            egui_state,
+            lab,
+            visible: true,
+        })
+    }
+
+    fn resize(&mut self, width: u32, height: u32) {
+        if width == 0 || height == 0 {
+            // Minimized: draw nothing until it comes back.
+            self.visible = false;
+            return;
+        }
+        self.visible = true;
+        self.config.width = width;
+        self.config.height = height;
+        self.surface.configure(&self.gpu.device, &self.config);
+    }
+
+    fn redraw(&mut self) {
+        if !self.visible {
+            return;
+        }
+        let raw = self.egui_state.take_egui_input(&self.window);
+        let ctx = self.egui_state.egui_ctx().clone();
+        let lab = &mut self.lab;
+        let mut output = ctx.run_ui(raw, |ui| lab.ui(ui));
+        self.egui_state
+            .handle_platform_output(&self.window, std::mem::take(&mut output.platform_output));
+        let requests = std::mem::take(&mut self.lab.requests);
+        if requests.toggle_fullscreen {
+            let full = self.window.fullscreen().is_some();
+            self.window.set_fullscreen(if full {
+                None
+            } else {
+                Some(Fullscreen::Borderless(None))
+            });
+        }
+        let texture = match self.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                // Reconfigure and try again on the next frame.
+                self.surface.configure(&self.gpu.device, &self.config);
+                output.textures_delta.clear();
+                self.window.request_redraw();
+                return;
+            }
+            wgpu::CurrentSurfaceTexture::Timeout
+            | wgpu::CurrentSurfaceTexture::Occluded
+            | wgpu::CurrentSurfaceTexture::Validation => {
+                output.textures_delta.clear();
+                return;
+            }
+        };
+        let size = [self.config.width, self.config.height];
+        let repaint = output
+            .viewport_output
+            .get(&egui::ViewportId::ROOT)
+            .is_some_and(|v| v.repaint_delay.is_zero());
+        let shot = requests.screenshot.then(|| {
+            let mut copy = output.clone();
+            copy.textures_delta = Default::default();
+            copy
+        });
+        let view = texture
+            .texture
+            .create_view(&wgpu::TextureViewDescriptor::default());
+        self.frame
+            .render(&self.gpu.device, &self.gpu.queue, &view, &ctx, output, size);
+        self.window.pre_present_notify();
+        self.gpu.queue.present(texture);
+        if let Some(copy) = shot {
+            self.lab.status = match self.screenshot(&ctx, copy, size) {
+                Ok(path) => format!("Screenshot saved to {path}."),
+                Err(e) => format!("Screenshot failed: {e:#}"),
+            };
+        }
+        if repaint || self.lab.running() {
+            self.window.request_redraw();
+        }
+    }
+
+    /// Renders the same frame once more into a texture and saves it as PNG.
+    fn screenshot(
+        &mut self,
+        ctx: &egui::Context,
+        output: egui::FullOutput,
+        size: [u32; 2],
+    ) -> Result<String> {
+        let texture = self.gpu.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("screenshot"),
+            size: wgpu::Extent3d {
+                width: size[0],
+                height: size[1],
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: self.config.format,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let submission =
+            self.frame
+                .render(&self.gpu.device, &self.gpu.queue, &view, ctx, output, size);
+        gpu::wait(&self.gpu.device, submission)?;
+        let mut rgba = gpu::read_rgba(&self.gpu.device, &self.gpu.queue, &texture)?;
+        if matches!(
+            self.config.format,
+            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+        ) {
+            for px in rgba.chunks_exact_mut(4) {
+                px.swap(0, 2);
+            }
+        }
+        let stamp = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0);
+        let path = format!("pendubot-screenshot-{stamp}.png");
+        crate::export::write_png(std::path::Path::new(&path), size[0], size[1], &rgba)?;
+        Ok(path)
+    }
+}
+
+impl ApplicationHandler for WindowApp {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        let Some(scenario) = self.scenario.take() else {
+            return;
+        };
+        match Running::new(event_loop, scenario) {
+            Ok(r) => {
+                r.window.request_redraw();
+                self.running = Some(r);
+            }
+            Err(e) => {
+                self.error = Some(e);
+                event_loop.exit();
+            }
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let Some(r) = self.running.as_mut() else {
+            return;
+        };
+        let response = r.egui_state.on_window_event(&r.window, &event);
+        match event {
+            WindowEvent::CloseRequested => {
+                // Dropping the app stops the worker cleanly (it joins the thread).
+                self.running = None;
+                event_loop.exit();
+                return;
+            }
+            WindowEvent::Resized(size) => r.resize(size.width, size.height),
+            WindowEvent::Occluded(occluded) => {
+                r.visible = !occluded && r.config.width > 0;
+                if r.visible {
+                    r.window.request_redraw();
+                }
+            }
+            WindowEvent::ScaleFactorChanged { .. } => r.window.request_redraw(),
+            WindowEvent::RedrawRequested => r.redraw(),
+            _ => {}
+        }
+        if response.repaint {
+            r.window.request_redraw();
+        }
+    }
+}
