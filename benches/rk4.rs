@@ -9,10 +9,7 @@ fn closed_loop(c: &mut Criterion) {
     let mut group = c.benchmark_group("closed-loop RK4");
     group.throughput(Throughput::Elements(STEPS));
     for name in ["book-sim", "pfl"] {
-        let setup = Scenario::preset(name)
-            .expect("preset")
-            .setup()
-            .expect("valid");
+        let setup = Scenario::preset(name).expect("preset").setup().expect("valid");
         group.bench_function(format!("{name}, {STEPS} steps at 1 ms"), |b| {
             b.iter(|| {
                 let mut sim = setup.simulation();
@@ -25,10 +22,7 @@ fn closed_loop(c: &mut Criterion) {
             })
         });
     }
-    let setup = Scenario::preset("book-sim")
-        .expect("preset")
-        .setup()
-        .expect("valid");
+    let setup = Scenario::preset("book-sim").expect("preset").setup().expect("valid");
     group.bench_function("book-sim, sample() every step (the app's worker)", |b| {
         b.iter(|| {
             let mut sim = setup.simulation();

@@ -58,12 +58,28 @@ fn vs_main(@builtin(vertex_index) v: u32, s: Shape) -> VsOut {
         vec2<f32>(0.0, 1.0), vec2<f32>(1.0, 0.0), vec2<f32>(1.0, 1.0),
     );
     let ppp = globals.ppp;
-    let bb = bounds(s);
-    // One pixel of margin for the antialiased edge.
+    // One pixel and a half of margin for the antialiased edge.
     let margin = 1.5 / ppp;
-    let lo = bb.xy - vec2<f32>(margin);
-    let hi = bb.zw + vec2<f32>(margin);
-    let pt = mix(lo, hi, corners[v]);
+    let c = corners[v];
+    var pt: vec2<f32>;
+    if s.kind == 0u {
+        // A capsule gets a quad along its axis: a diagonal link then covers only its
+        // own pixels, not its whole bounding box (software rasterizers feel this).
+        let ab = s.b - s.a;
+        let len = length(ab);
+        var u = vec2<f32>(1.0, 0.0);
+        if len > 0.0 {
+            u = ab / len;
+        }
+        let n = vec2<f32>(-u.y, u.x);
+        let e = s.r + margin;
+        let along = mix(-e, len + e, c.x);
+        let across = mix(-e, e, c.y);
+        pt = s.a + u * along + n * across;
+    } else {
+        let bb = bounds(s);
+        pt = mix(bb.xy - vec2<f32>(margin), bb.zw + vec2<f32>(margin), c);
+    }
     var out: VsOut;
     let ndc = pt / globals.size_points * 2.0 - 1.0;
     out.position = vec4<f32>(ndc.x, -ndc.y, 0.0, 1.0);

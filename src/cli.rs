@@ -7,9 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 
 use crate::export::{CSV_HEADER, csv_row, write_atomic, write_png};
-use crate::headless::{
-    ClipTarget, FrameMaker, FrameSpec, GifWriter, Recording, check_time, frame_times, parse_size,
-};
+use crate::headless::{ClipTarget, FrameMaker, FrameSpec, GifWriter, Recording, check_time, frame_times, parse_size};
 use crate::scenario::{DEFAULT_PRESET, PRESETS, Scenario};
 use crate::summary;
 use crate::ui::ViewMode;
@@ -115,12 +113,7 @@ pub struct FrameArgs {
     #[arg(long, value_enum, default_value = "full")]
     pub view: ViewArg,
     /// UI scale (pixels per point), e.g. 2 for HiDPI or a projector.
-    #[arg(
-        long,
-        value_name = "F",
-        default_value_t = 1.0,
-        allow_negative_numbers = true
-    )]
+    #[arg(long, value_name = "F", default_value_t = 1.0, allow_negative_numbers = true)]
     pub scale: f32,
     /// Light theme instead of dark.
     #[arg(long)]
@@ -146,12 +139,7 @@ pub struct RenderArgs {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
     /// Simulated time of the frame, seconds (the traces show everything up to it).
-    #[arg(
-        long,
-        value_name = "SECONDS",
-        default_value_t = 0.0,
-        allow_negative_numbers = true
-    )]
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0, allow_negative_numbers = true)]
     pub at: f64,
     #[command(flatten)]
     pub frame: FrameArgs,
@@ -165,31 +153,16 @@ pub struct ExportArgs {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
     /// Simulated time of the first frame, seconds.
-    #[arg(
-        long,
-        value_name = "S",
-        default_value_t = 0.0,
-        allow_negative_numbers = true
-    )]
+    #[arg(long, value_name = "S", default_value_t = 0.0, allow_negative_numbers = true)]
     pub from: f64,
     /// Simulated time of the last frame (default: the scenario's duration).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub to: Option<f64>,
     /// Frames per second of the clip.
-    #[arg(
-        long,
-        value_name = "N",
-        default_value_t = 30.0,
-        allow_negative_numbers = true
-    )]
+    #[arg(long, value_name = "N", default_value_t = 30.0, allow_negative_numbers = true)]
     pub fps: f64,
     /// Simulated seconds per second of clip (time-lapse above 1).
-    #[arg(
-        long,
-        value_name = "X",
-        default_value_t = 1.0,
-        allow_negative_numbers = true
-    )]
+    #[arg(long, value_name = "X", default_value_t = 1.0, allow_negative_numbers = true)]
     pub speed: f64,
     #[command(flatten)]
     pub frame: FrameArgs,
@@ -280,11 +253,7 @@ fn simulate(args: SimulateArgs) -> Result<i32> {
     } else {
         print!("{report}");
     }
-    Ok(if sim.diverged().is_some() {
-        EXIT_DIVERGED
-    } else {
-        0
-    })
+    Ok(if sim.diverged().is_some() { EXIT_DIVERGED } else { 0 })
 }
 
 fn app(args: AppArgs) -> Result<i32> {
@@ -297,22 +266,14 @@ fn render(args: RenderArgs) -> Result<i32> {
     let scenario = args.scenario.load()?;
     check_time("--at", args.at, scenario.sim.duration)?;
     let spec = args.frame.spec()?;
-    if !args
-        .out
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"))
-    {
-        anyhow::bail!(
-            "--out {}: give a file name ending in .png",
-            args.out.display()
-        );
+    if !args.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+        anyhow::bail!("--out {}: give a file name ending in .png", args.out.display());
     }
     let mut maker = FrameMaker::new(args.frame.adapter.as_deref())?;
     maker.check(&spec)?;
     let mut recording = Recording::new(scenario)?;
     recording.advance_to(args.at);
-    let mut app = recording.app();
-    let rgba = maker.render(&mut app, &spec)?;
+    let rgba = maker.render(&mut recording.app, &spec)?;
     write_png(&args.out, spec.size[0], spec.size[1], &rgba).context("--out")?;
     eprintln!(
         "wrote {} ({}x{}, t = {} s, {})",
@@ -350,10 +311,8 @@ fn export(args: ExportArgs) -> Result<i32> {
     let target = ClipTarget::of(&args.out);
     let progress = indicatif::ProgressBar::new(times.len() as u64);
     progress.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let mut recording = Recording::new(scenario)?;
     let started = std::time::Instant::now();
@@ -363,8 +322,7 @@ fn export(args: ExportArgs) -> Result<i32> {
                 .with_context(|| format!("--out: cannot create the folder {}", dir.display()))?;
             for (k, &t) in times.iter().enumerate() {
                 recording.advance_to(t);
-                let mut app = recording.app();
-                let rgba = maker.render(&mut app, &spec)?;
+                let rgba = maker.render(&mut recording.app, &spec)?;
                 write_png(
                     &dir.join(format!("frame_{k:05}.png")),
                     spec.size[0],
@@ -379,8 +337,7 @@ fn export(args: ExportArgs) -> Result<i32> {
                 let mut gif = GifWriter::new(w, spec.size, args.fps)?;
                 for &t in &times {
                     recording.advance_to(t);
-                    let mut app = recording.app();
-                    let mut rgba = maker.render(&mut app, &spec)?;
+                    let mut rgba = maker.render(&mut recording.app, &spec)?;
                     gif.frame(spec.size, &mut rgba)?;
                     progress.inc(1);
                 }

@@ -12,10 +12,7 @@ use crate::sim::Sample;
 
 /// Writes `path` through `write`, atomically: nothing appears at `path` unless every
 /// byte was written.
-pub fn write_atomic(
-    path: &Path,
-    write: impl FnOnce(&mut BufWriter<File>) -> Result<()>,
-) -> Result<()> {
+pub fn write_atomic(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> Result<()>) -> Result<()> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -26,14 +23,9 @@ pub fn write_atomic(
     if path.is_dir() {
         anyhow::bail!("{} is a directory; give a file name", path.display());
     }
-    let tmp = dir.join(format!(
-        ".{}.tmp-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    let tmp = dir.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
     let result = (|| -> Result<()> {
-        let file =
-            File::create(&tmp).with_context(|| format!("cannot write to {}", dir.display()))?;
+        let file = File::create(&tmp).with_context(|| format!("cannot write to {}", dir.display()))?;
         let mut w = BufWriter::new(file);
         write(&mut w)?;
         w.flush()?;

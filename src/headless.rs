@@ -10,7 +10,7 @@ use thiserror::Error;
 use crate::gpu::{self, GpuError};
 use crate::render::Offscreen;
 use crate::scenario::Scenario;
-use crate::sim::{Sample, Simulation};
+use crate::sim::Simulation;
 use crate::ui::{LabApp, ViewMode};
 
 /// A bad frame request: the user's to fix.
@@ -53,9 +53,11 @@ pub struct FrameSpec {
     pub dark: bool,
 }
 
-/// An offscreen renderer of the app's frames.
+/// An offscreen renderer of the app's frames. It keeps one egui context, so fonts
+/// are rasterized and uploaded once per clip rather than once per frame.
 pub struct FrameMaker {
     offscreen: Offscreen,
+    ctx: egui::Context,
 }
 
 impl FrameMaker {
@@ -63,6 +65,7 @@ impl FrameMaker {
     pub fn new(adapter: Option<&str>) -> Result<Self, GpuError> {
         Ok(Self {
             offscreen: Offscreen::new(gpu::headless(adapter)?),
+            ctx: egui::Context::default(),
         })
     }
 
@@ -87,13 +90,9 @@ impl FrameMaker {
         self.check(spec)?;
         app.view = spec.view;
         app.settings.dark = spec.dark;
-        // A fresh context per frame, and a few passes so that the layout settles:
-        // the same inputs give the same pixels.
-        let ctx = egui::Context::default();
-        let points = egui::vec2(
-            spec.size[0] as f32 / spec.scale,
-            spec.size[1] as f32 / spec.scale,
-        );
+        // A few passes so that the layout settles: the same inputs give the same pixels.
+        let ctx = self.ctx.clone();
+        let points = egui::vec2(spec.size[0] as f32 / spec.scale, spec.size[1] as f32 / spec.scale);
         let input = || {
             let mut raw = egui::RawInput {
                 screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, points)),
@@ -119,37 +118,25 @@ impl FrameMaker {
     }
 }
 
-/// A simulation with every sample kept for the traces, advanced in simulated time.
+/// A simulation whose every sample goes into an offline app's traces as it runs, so
+/// a frame at any time shows the history up to it.
 pub struct Recording {
-    pub scenario: Scenario,
     pub sim: Simulation,
-    samples: Vec<Sample>,
+    pub app: LabApp,
 }
 
 impl Recording {
     pub fn new(scenario: Scenario) -> Result<Self> {
         let sim = scenario.setup()?.simulation();
-        let first = sim.sample();
-        Ok(Self {
-            scenario,
-            sim,
-            samples: vec![first],
-        })
+        let app = LabApp::offline(scenario, [sim.sample()], &sim);
+        Ok(Self { sim, app })
     }
 
     /// Runs to time `t` (a divergence stops the run where it happened).
     pub fn advance_to(&mut self, t: f64) {
-        let samples = &mut self.samples;
-        let _ = self.sim.run_until(t, |sim, _| samples.push(sim.sample()));
-    }
-
-    /// The app as it would show the run up to now.
-    pub fn app(&self) -> LabApp {
-        LabApp::offline(
-            self.scenario.clone(),
-            self.samples.iter().copied(),
-            &self.sim,
-        )
+        let data = &mut self.app.data;
+        let _ = self.sim.run_until(t, |sim, _| data.push(&sim.sample()));
+        self.app.show_finished(&self.sim);
     }
 }
 
@@ -175,9 +162,7 @@ pub enum ClipTarget {
 
 impl ClipTarget {
     pub fn of(path: &Path) -> ClipTarget {
-        let gif = path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("gif"));
+        let gif = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("gif"));
         if gif {
             ClipTarget::Gif(path.to_path_buf())
         } else {

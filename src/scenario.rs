@@ -7,18 +7,15 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::control::{
-    BalancerChoice, EnergySwingUp, Gains, LinearBalancer, LqrError, PflSwingUp, Supervisor,
-    SwingUp, SwitchRule, lyapunov_matrix, solve_riccati,
+    BalancerChoice, EnergySwingUp, Gains, LinearBalancer, LqrError, PflSwingUp, Supervisor, SwingUp, SwitchRule,
+    lyapunov_matrix, solve_riccati,
 };
 use crate::model::{Model, ParamError, Params, Physical, State};
 use crate::sim::{SimConfig, Simulation};
 
 /// The built-in presets: (name, TOML text).
 pub const PRESETS: [(&str, &str); 5] = [
-    (
-        "book-sim",
-        include_str!("../assets/scenarios/book-sim.toml"),
-    ),
+    ("book-sim", include_str!("../assets/scenarios/book-sim.toml")),
     (
         "book-sim-book-k",
         include_str!("../assets/scenarios/book-sim-book-k.toml"),
@@ -312,9 +309,7 @@ impl Scenario {
     pub fn preset(name: &str) -> Result<Scenario, ScenarioError> {
         match PRESETS.iter().find(|(n, _)| *n == name) {
             Some((_, text)) => Scenario::from_toml(text, &format!("preset {name}")),
-            None => Err(ScenarioError::UnknownPreset {
-                name: name.to_string(),
-            }),
+            None => Err(ScenarioError::UnknownPreset { name: name.to_string() }),
         }
     }
 
@@ -362,10 +357,7 @@ impl Scenario {
         }
         let known = Scenario::keys();
         if !known.iter().any(|k| k == key) {
-            return Err(format!(
-                "unknown key '{key}'; the keys are: {}",
-                known.join(", ")
-            ));
+            return Err(format!("unknown key '{key}'; the keys are: {}", known.join(", ")));
         }
         let mut table = toml::Table::try_from(self.clone()).map_err(|e| e.to_string())?;
         let mut node = &mut table;
@@ -379,8 +371,9 @@ impl Scenario {
         let last = parts[parts.len() - 1];
         // Integers are fine where floats are meant (--set gains.ke=32).
         let value = match (value, node.get(last)) {
-            (toml::Value::Integer(i), Some(toml::Value::Float(_)))
-            | (toml::Value::Integer(i), None) => toml::Value::Float(i as f64),
+            (toml::Value::Integer(i), Some(toml::Value::Float(_))) | (toml::Value::Integer(i), None) => {
+                toml::Value::Float(i as f64)
+            }
             (v, _) => v,
         };
         node.insert(last.to_string(), value);
@@ -396,8 +389,7 @@ impl Scenario {
     pub fn keys() -> Vec<String> {
         let mut keys = vec!["name".to_string(), "description".to_string()];
         for p in [
-            "theta1", "theta2", "theta3", "theta4", "theta5", "g", "m1", "m2", "l1", "l2", "lc1",
-            "lc2", "i1", "i2",
+            "theta1", "theta2", "theta3", "theta4", "theta5", "g", "m1", "m2", "l1", "l2", "lc1", "lc2", "i1", "i2",
         ] {
             keys.push(format!("params.{p}"));
         }
@@ -423,12 +415,7 @@ impl Scenario {
     pub fn numeric_keys() -> Vec<String> {
         Scenario::keys()
             .into_iter()
-            .filter(|k| {
-                !matches!(
-                    k.as_str(),
-                    "name" | "description" | "swing.law" | "balance.law"
-                )
-            })
+            .filter(|k| !matches!(k.as_str(), "name" | "description" | "swing.law" | "balance.law"))
             .collect()
     }
 
@@ -578,9 +565,7 @@ impl Scenario {
             if n < 1.0 || ((n * dt - period).abs() > 1e-9 * period.max(dt)) {
                 return Err(invalid(
                     "sim.control_period",
-                    format!(
-                        "{period} s must be a whole multiple of sim.dt = {dt} s (or 0 for continuous feedback)"
-                    ),
+                    format!("{period} s must be a whole multiple of sim.dt = {dt} s (or 0 for continuous feedback)"),
                 ));
             }
             Some(n as u32)

@@ -101,10 +101,9 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
     match (&c.balancer, scenario.balancer_choice()) {
         (Some((k, eig)), choice) => {
             let what = match choice {
-                BalancerChoice::Riccati { q, r } => format!(
-                    "Riccati LQR, Q = diag({}, {}, {}, {}), R = {r}",
-                    q[0], q[1], q[2], q[3]
-                ),
+                BalancerChoice::Riccati { q, r } => {
+                    format!("Riccati LQR, Q = diag({}, {}, {}, {}), R = {r}", q[0], q[1], q[2], q[3])
+                }
                 _ => "the book's gains, sign-corrected".to_string(),
             };
             let _ = writeln!(s, "balancer        {what}");
@@ -119,10 +118,7 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
             );
         }
         (None, _) => {
-            let _ = writeln!(
-                s,
-                "balancer        none: the swing-up runs for the whole duration"
-            );
+            let _ = writeln!(s, "balancer        none: the swing-up runs for the whole duration");
         }
     }
     let _ = writeln!(s, "conditions");
@@ -177,11 +173,7 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
         fmt_state(&x)
     );
     let _ = writeln!(s, "final E - E_top {:.6e}", terms.energy - p.energy_top());
-    let _ = writeln!(
-        s,
-        "final V         {:.6e}",
-        sim.controller.lyapunov(&x, &terms)
-    );
+    let _ = writeln!(s, "final V         {:.6e}", sim.controller.lyapunov(&x, &terms));
     let _ = writeln!(s, "peak |tau|      {:.4} N m", sim.peak_tau());
     if sim.min_margin().is_finite() {
         let note = if sim.min_margin() > 0.0 {

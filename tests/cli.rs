@@ -42,19 +42,10 @@ fn scenarios_lists_every_preset_one_line_each() {
     let o = pendubot(&["scenarios"]);
     assert!(o.status.success());
     let out = stdout(&o);
-    let names: Vec<&str> = out
-        .lines()
-        .map(|l| l.split_whitespace().next().unwrap_or(""))
-        .collect();
+    let names: Vec<&str> = out.lines().map(|l| l.split_whitespace().next().unwrap_or("")).collect();
     assert_eq!(
         names,
-        [
-            "book-sim",
-            "book-sim-book-k",
-            "book-experiment",
-            "hanging",
-            "pfl"
-        ]
+        ["book-sim", "book-sim-book-k", "book-experiment", "hanging", "pfl"]
     );
 }
 
@@ -64,15 +55,9 @@ fn simulate_summarizes_book_sim() {
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
     assert!(out.contains("(5.29) no singularity      holds"), "{out}");
-    assert!(
-        out.contains("V(0) < kE c^2 / 2   fails: V(0) = 21.1892"),
-        "{out}"
-    );
+    assert!(out.contains("V(0) < kE c^2 / 2   fails: V(0) = 21.1892"), "{out}");
     assert!(out.contains("V(0)            21.189218"), "{out}");
-    let switched = out
-        .lines()
-        .find(|l| l.starts_with("switched"))
-        .expect("switch line");
+    let switched = out.lines().find(|l| l.starts_with("switched")).expect("switch line");
     assert!(switched.contains("at t = 159."), "{switched}");
     assert!(out.contains("peak |tau|"));
     assert!(out.contains("final E - E_top"));
@@ -96,10 +81,7 @@ fn csv_has_the_header_and_full_precision_rows() {
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&csv).expect("csv written");
     let mut lines = text.lines();
-    assert_eq!(
-        lines.next(),
-        Some("t,q1,dq1,q2,dq2,tau,E_minus_Etop,V,mode")
-    );
+    assert_eq!(lines.next(), Some("t,q1,dq1,q2,dq2,tau,E_minus_Etop,V,mode"));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 101, "t = 0, 0.01, ..., 1");
     assert_eq!(rows[0][0], "0");
@@ -141,10 +123,7 @@ fn bad_value_is_rejected() {
         "gains.kd: must be positive, got -1",
     );
     assert_rejected(&["simulate", "--set", "gains.ke"], "expected KEY=VALUE");
-    assert_rejected(
-        &["simulate", "--dt", "0"],
-        "--dt 0: sim.dt: must be positive",
-    );
+    assert_rejected(&["simulate", "--dt", "0"], "--dt 0: sim.dt: must be positive");
     assert_rejected(
         &["simulate", "--duration", "-3"],
         "sim.duration: must be zero or positive",
@@ -157,10 +136,7 @@ fn bad_value_is_rejected() {
 
 #[test]
 fn invalid_parameters_are_rejected() {
-    assert_rejected(
-        &["simulate", "--set", "params.theta3=0.05"],
-        "theta1 * theta2",
-    );
+    assert_rejected(&["simulate", "--set", "params.theta3=0.05"], "theta1 * theta2");
     assert_rejected(
         &["simulate", "--set", "params.theta2=0"],
         "params.theta2 must be positive",
@@ -176,11 +152,7 @@ fn unreadable_or_missing_scenarios_are_rejected() {
     let dir = tempfile::tempdir().expect("temp dir");
     // A directory cannot be read as a file.
     assert_rejected(
-        &[
-            "simulate",
-            "--scenario",
-            dir.path().to_str().expect("utf-8"),
-        ],
+        &["simulate", "--scenario", dir.path().to_str().expect("utf-8")],
         "cannot read scenario file",
     );
 }
@@ -190,10 +162,7 @@ fn malformed_file_names_the_line() {
     let dir = tempfile::tempdir().expect("temp dir");
     let path = dir.path().join("bad.toml");
     std::fs::write(&path, "[gains]\nkp = 1.0\nkd = = 2\n").expect("write");
-    assert_rejected(
-        &["simulate", "--scenario", path.to_str().expect("utf-8")],
-        "line 3",
-    );
+    assert_rejected(&["simulate", "--scenario", path.to_str().expect("utf-8")], "line 3");
     std::fs::write(&path, "[gains]\nkq = 1.0\n").expect("write");
     assert_rejected(
         &["simulate", "--scenario", path.to_str().expect("utf-8")],
@@ -203,13 +172,7 @@ fn malformed_file_names_the_line() {
 
 #[test]
 fn unwritable_csv_is_an_error_and_leaves_nothing() {
-    let o = pendubot(&[
-        "simulate",
-        "--duration",
-        "0.01",
-        "--csv",
-        "/nonexistent-dir/x.csv",
-    ]);
+    let o = pendubot(&["simulate", "--duration", "0.01", "--csv", "/nonexistent-dir/x.csv"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("/nonexistent-dir"), "{}", stderr(&o));
     assert!(!Path::new("/nonexistent-dir/x.csv").exists());

@@ -3,9 +3,7 @@
 use std::f64::consts::FRAC_PI_2;
 
 use nalgebra::{Matrix2, Vector2};
-use pendubot::control::{
-    Controller, EnergySwingUp, Gains, LinearBalancer, OpenLoop, lyapunov_matrix, solve_riccati,
-};
+use pendubot::control::{Controller, EnergySwingUp, Gains, LinearBalancer, OpenLoop, lyapunov_matrix, solve_riccati};
 use pendubot::model::{Model, ParamError, Params, Physical, State, controllable, wrap_angle};
 use pendubot::sim::{SimConfig, Simulation};
 
@@ -18,24 +16,15 @@ fn equilibrium_energies_match_5_16() {
     let cases = [
         (State::new(FRAC_PI_2, 0.0, 0.0, 0.0), (t4 + t5) * p.g),
         (State::new(-FRAC_PI_2, 0.0, 0.0, 0.0), -(t4 + t5) * p.g),
-        (
-            State::new(-FRAC_PI_2, 0.0, std::f64::consts::PI, 0.0),
-            (t5 - t4) * p.g,
-        ),
-        (
-            State::new(FRAC_PI_2, 0.0, std::f64::consts::PI, 0.0),
-            (t4 - t5) * p.g,
-        ),
+        (State::new(-FRAC_PI_2, 0.0, std::f64::consts::PI, 0.0), (t5 - t4) * p.g),
+        (State::new(FRAC_PI_2, 0.0, std::f64::consts::PI, 0.0), (t4 - t5) * p.g),
     ];
     for ((x, e), table) in cases.iter().zip(p.equilibrium_energies()) {
         assert!((p.energy(x) - e).abs() < 1e-12, "{x:?}");
         assert!((table - e).abs() < 1e-12);
         // Equilibria: zero acceleration with zero torque.
         let acc = p.accelerations(x, 0.0);
-        assert!(
-            acc.ddq1.abs() < 1e-9 && acc.ddq2.abs() < 1e-9,
-            "{x:?}: {acc:?}"
-        );
+        assert!(acc.ddq1.abs() < 1e-9 && acc.ddq2.abs() < 1e-9, "{x:?}: {acc:?}");
     }
     assert!((p.energy_top() - 0.288 * 9.81).abs() < 1e-12);
 }
@@ -54,18 +43,11 @@ fn accelerations_agree_with_solving_d_ddq_directly() {
         let g = p.gravity(x);
         let dm = Matrix2::new(d[0][0], d[0][1], d[1][0], d[1][1]);
         let cm = Matrix2::new(c[0][0], c[0][1], c[1][0], c[1][1]);
-        let rhs =
-            Vector2::new(tau, 0.0) - cm * Vector2::new(x.dq1, x.dq2) - Vector2::new(g[0], g[1]);
+        let rhs = Vector2::new(tau, 0.0) - cm * Vector2::new(x.dq1, x.dq2) - Vector2::new(g[0], g[1]);
         let ddq = dm.lu().solve(&rhs).expect("D is invertible");
         let acc = p.accelerations(x, tau);
-        assert!(
-            (acc.ddq1 - ddq[0]).abs() < 1e-9 * (1.0 + ddq[0].abs()),
-            "{x:?}"
-        );
-        assert!(
-            (acc.ddq2 - ddq[1]).abs() < 1e-9 * (1.0 + ddq[1].abs()),
-            "{x:?}"
-        );
+        assert!((acc.ddq1 - ddq[0]).abs() < 1e-9 * (1.0 + ddq[0].abs()), "{x:?}");
+        assert!((acc.ddq2 - ddq[1]).abs() < 1e-9 * (1.0 + ddq[1].abs()), "{x:?}");
         // D - 2C is skew-symmetric (5.11): dD/dt = -theta3 sin q2 dq2 [[2, 1], [1, 0]].
         let h = -p.theta[2] * x.q2.sin() * x.dq2;
         let ddot = Matrix2::new(2.0 * h, h, h, 0.0);
@@ -86,9 +68,8 @@ fn friction_enters_as_joint_torques() {
     let g = BOOK.gravity(&x);
     let dm = Matrix2::new(d[0][0], d[0][1], d[1][0], d[1][1]);
     let cm = Matrix2::new(c[0][0], c[0][1], c[1][0], c[1][1]);
-    let rhs = Vector2::new(0.8 - 0.05 * x.dq1, -0.02 * x.dq2)
-        - cm * Vector2::new(x.dq1, x.dq2)
-        - Vector2::new(g[0], g[1]);
+    let rhs =
+        Vector2::new(0.8 - 0.05 * x.dq1, -0.02 * x.dq2) - cm * Vector2::new(x.dq1, x.dq2) - Vector2::new(g[0], g[1]);
     let ddq = dm.lu().solve(&rhs).expect("D is invertible");
     assert!((with.ddq1 - ddq[0]).abs() < 1e-9 && (with.ddq2 - ddq[1]).abs() < 1e-9);
 }
@@ -96,12 +77,7 @@ fn friction_enters_as_joint_torques() {
 #[test]
 fn energy_is_conserved_without_torque() {
     let x0 = State::new(0.3, 0.5, 1.0, -0.4);
-    let mut sim = Simulation::new(
-        Model::new(BOOK),
-        OpenLoop(|_| 0.0),
-        SimConfig::default(),
-        x0,
-    );
+    let mut sim = Simulation::new(Model::new(BOOK), OpenLoop(|_| 0.0), SimConfig::default(), x0);
     let e0 = BOOK.energy(&x0);
     sim.run_until(10.0, |_, _| {}).expect("no divergence");
     assert_eq!(sim.steps(), 10_000);
@@ -161,9 +137,7 @@ fn sampled_control_breaks_the_lyapunov_decrease() {
     let x = sampled.state();
     let v_sampled = ctl.lyapunov(&x, BOOK.energy(&x));
     let mut continuous = Simulation::new(Model::new(BOOK), ctl, SimConfig::default(), x0);
-    continuous
-        .run_until(50.0, |_, _| {})
-        .expect("no divergence");
+    continuous.run_until(50.0, |_, _| {}).expect("no divergence");
     let y = continuous.state();
     let v_cont = ctl.lyapunov(&y, BOOK.energy(&y));
     assert!((v0 - 0.20).abs() < 0.01, "V(0) = {v0}");
@@ -228,11 +202,7 @@ fn riccati_gain_stabilizes_and_solves_the_equation() {
     let mut re: Vec<f64> = ric.eigenvalues.iter().map(|l| l.re).collect();
     re.sort_by(f64::total_cmp);
     for (got, want) in re.iter().zip([-80.66, -6.22, -6.22, -1.76]) {
-        assert!(
-            (got - want).abs() < 0.01,
-            "eigenvalues {:?}",
-            ric.eigenvalues
-        );
+        assert!((got - want).abs() < 0.01, "eigenvalues {:?}", ric.eigenvalues);
     }
     // P is symmetric positive definite.
     assert!((ric.p - ric.p.transpose()).norm() < 1e-9);
@@ -252,10 +222,7 @@ fn the_book_gain_stabilizes_only_with_the_corrected_sign() {
     let printed = [16.46, 3.13, 16.24, 2.07];
     let as_printed = LinearBalancer { k: printed }.closed_loop_eigenvalues(&lin);
     let max_re = as_printed.iter().map(|l| l.re).fold(f64::MIN, f64::max);
-    assert!(
-        (max_re - 40.3).abs() < 0.1,
-        "tau = -K e is unstable: {as_printed:?}"
-    );
+    assert!((max_re - 40.3).abs() < 0.1, "tau = -K e is unstable: {as_printed:?}");
     let corrected = LinearBalancer::BOOK.closed_loop_eigenvalues(&lin);
     assert!(corrected.iter().all(|l| l.re < 0.0), "{corrected:?}");
     let mut re: Vec<f64> = corrected.iter().map(|l| l.re).collect();
@@ -299,17 +266,11 @@ fn parameter_validation_names_the_field() {
     let bad = |theta: [f64; 5]| Params::new(theta, 9.81).unwrap_err();
     assert!(matches!(
         bad([f64::NAN, 0.0125, 0.01, 0.215, 0.073]),
-        ParamError::NotFinite {
-            field: "theta1",
-            ..
-        }
+        ParamError::NotFinite { field: "theta1", .. }
     ));
     assert!(matches!(
         bad([0.034, -0.0125, 0.01, 0.215, 0.073]),
-        ParamError::NotPositive {
-            field: "theta2",
-            ..
-        }
+        ParamError::NotPositive { field: "theta2", .. }
     ));
     assert!(matches!(
         bad([0.034, 0.0125, 0.03, 0.215, 0.073]),

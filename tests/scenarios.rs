@@ -23,10 +23,7 @@ fn assert_balanced(sim: &Simulation) {
 
 #[test]
 fn book_sim_switches_near_160_s_and_balances() {
-    let setup = Scenario::preset("book-sim")
-        .expect("preset")
-        .setup()
-        .expect("valid");
+    let setup = Scenario::preset("book-sim").expect("preset").setup().expect("valid");
     let mut sim = setup.simulation();
     let t = run_to_switch(&mut sim, 170.0).expect("switches before 170 s");
     assert!((150.0..170.0).contains(&t), "switched at {t}");
@@ -40,30 +37,20 @@ fn book_sim_switches_near_160_s_and_balances() {
 
 #[test]
 fn hanging_swings_up_and_balances_within_600_s() {
-    let setup = Scenario::preset("hanging")
-        .expect("preset")
-        .setup()
-        .expect("valid");
+    let setup = Scenario::preset("hanging").expect("preset").setup().expect("valid");
     let mut sim = setup.simulation();
     let t = run_to_switch(&mut sim, 600.0).expect("switches within 600 s");
     // physics.md fact 5: about 485 s, peak |tau| 7.84 N m.
     assert!((470.0..500.0).contains(&t), "switched at {t}");
     sim.run_until(t + 10.0, |_, _| {}).expect("no divergence");
     assert_balanced(&sim);
-    assert!(
-        (sim.peak_tau() - 7.84).abs() < 0.05,
-        "peak |tau| {}",
-        sim.peak_tau()
-    );
+    assert!((sim.peak_tau() - 7.84).abs() < 0.05, "peak |tau| {}", sim.peak_tau());
     assert!(sim.state().q2.abs() > 100.0 || sim.switched().expect("switched").1.q2.abs() > 100.0);
 }
 
 #[test]
 fn pfl_swings_up_and_balances() {
-    let setup = Scenario::preset("pfl")
-        .expect("preset")
-        .setup()
-        .expect("valid");
+    let setup = Scenario::preset("pfl").expect("preset").setup().expect("valid");
     let mut sim = setup.simulation();
     let t = run_to_switch(&mut sim, setup.duration).expect("Spong's PFL reaches the box");
     sim.run_until(t + 10.0, |_, _| {}).expect("no divergence");
@@ -93,8 +80,7 @@ fn every_preset_file_is_valid_and_named_after_itself() {
         let s = Scenario::from_toml(text, name).expect("valid preset");
         assert_eq!(s.name, name);
         assert!(!s.description.is_empty());
-        let file = std::fs::read_to_string(format!("assets/scenarios/{name}.toml"))
-            .expect("shipped as a file");
+        let file = std::fs::read_to_string(format!("assets/scenarios/{name}.toml")).expect("shipped as a file");
         assert_eq!(file, text);
     }
 }
@@ -126,10 +112,7 @@ fn physical_parameters_give_thetas_and_lengths() {
     assert!((m.params.theta[4] - 0.075).abs() < 1e-12);
     let mixed = "[params]\ntheta1 = 0.03\nm1 = 1.0\n";
     let err = Scenario::from_toml(mixed, "mixed").unwrap_err().to_string();
-    assert!(
-        err.contains("either theta1..theta5 or the physical"),
-        "{err}"
-    );
+    assert!(err.contains("either theta1..theta5 or the physical"), "{err}");
 }
 
 #[test]

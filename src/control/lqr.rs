@@ -26,8 +26,7 @@ impl Riccati {
     /// `A^T P + P A - P B R^-1 B^T P + Q`, which is zero at the solution.
     pub fn residual(&self, lin: &Linearization, q: &[f64; 4], r: f64) -> Matrix4<f64> {
         let (a, b, p) = (lin.a, lin.b, self.p);
-        a.transpose() * p + p * a - p * b * b.transpose() * p / r
-            + Matrix4::from_diagonal(&Vector4::from(*q))
+        a.transpose() * p + p * a - p * b * b.transpose() * p / r + Matrix4::from_diagonal(&Vector4::from(*q))
     }
 }
 
@@ -54,12 +53,7 @@ fn solve_lyapunov(m: &Matrix4<f64>, n: &Matrix4<f64>) -> Option<Matrix4<f64>> {
 
 /// The quadratic Lyapunov function `e^T P e` of the closed loop `A - B K`:
 /// `(A - BK)^T P + P (A - BK) = -(Q + K^T R K)`. None if `A - B K` is not Hurwitz.
-pub fn lyapunov_matrix(
-    lin: &Linearization,
-    k: &[f64; 4],
-    q: &[f64; 4],
-    r: f64,
-) -> Option<Matrix4<f64>> {
+pub fn lyapunov_matrix(lin: &Linearization, k: &[f64; 4], q: &[f64; 4], r: f64) -> Option<Matrix4<f64>> {
     let kr = RowVector4::from(*k);
     let closed = lin.a - lin.b * kr;
     if closed.complex_eigenvalues().iter().any(|l| l.re >= 0.0) {
@@ -73,9 +67,7 @@ pub fn lyapunov_matrix(
 /// Hamiltonian gives the stabilizing solution, Newton-Kleinman steps refine it.
 pub fn solve_riccati(lin: &Linearization, q: &[f64; 4], r: f64) -> Result<Riccati, LqrError> {
     if !(r.is_finite() && r > 0.0) {
-        return Err(LqrError::Weights(format!(
-            "R = {r} must be a positive number"
-        )));
+        return Err(LqrError::Weights(format!("R = {r} must be a positive number")));
     }
     if q.iter().any(|v| !(v.is_finite() && *v >= 0.0)) || q.iter().all(|v| *v == 0.0) {
         return Err(LqrError::Weights(format!(
@@ -107,15 +99,12 @@ pub fn solve_riccati(lin: &Linearization, q: &[f64; 4], r: f64) -> Result<Riccat
     // sign(H) = W: P solves [W12; W22 + I] P = -[W11 + I; W21] (least squares).
     let id = DMatrix::<f64>::identity(4, 4);
     let mut lhs = DMatrix::<f64>::zeros(8, 4);
-    lhs.view_mut((0, 0), (4, 4))
-        .copy_from(&z.view((0, 4), (4, 4)));
-    lhs.view_mut((4, 0), (4, 4))
-        .copy_from(&(z.view((4, 4), (4, 4)) + &id));
+    lhs.view_mut((0, 0), (4, 4)).copy_from(&z.view((0, 4), (4, 4)));
+    lhs.view_mut((4, 0), (4, 4)).copy_from(&(z.view((4, 4), (4, 4)) + &id));
     let mut rhs = DMatrix::<f64>::zeros(8, 4);
     rhs.view_mut((0, 0), (4, 4))
         .copy_from(&(-(z.view((0, 0), (4, 4)) + &id)));
-    rhs.view_mut((4, 0), (4, 4))
-        .copy_from(&(-z.view((4, 0), (4, 4))));
+    rhs.view_mut((4, 0), (4, 4)).copy_from(&(-z.view((4, 0), (4, 4))));
     let p = (lhs.transpose() * &lhs)
         .lu()
         .solve(&(lhs.transpose() * rhs))

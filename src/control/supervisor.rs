@@ -58,10 +58,7 @@ impl SwitchRule {
         if x.dq1.abs() > self.bounds[1] || x.dq2.abs() > self.bounds[3] {
             return false;
         }
-        x.error_from_top()
-            .iter()
-            .zip(&self.bounds)
-            .all(|(e, b)| e.abs() <= *b)
+        x.error_from_top().iter().zip(&self.bounds).all(|(e, b)| e.abs() <= *b)
     }
 
     pub fn admits(&self, x: &State) -> bool {
@@ -91,12 +88,7 @@ pub struct Supervisor {
 }
 
 impl Supervisor {
-    pub fn new(
-        energy: EnergySwingUp,
-        swing: SwingUp,
-        balancer: Option<LinearBalancer>,
-        rule: SwitchRule,
-    ) -> Self {
+    pub fn new(energy: EnergySwingUp, swing: SwingUp, balancer: Option<LinearBalancer>, rule: SwitchRule) -> Self {
         Self {
             energy,
             swing,
@@ -113,11 +105,7 @@ impl Supervisor {
 
     /// Enters the given mode: balancing without a balancer stays swinging.
     pub fn set_mode(&mut self, mode: Mode) {
-        self.mode = if self.balancer.is_some() {
-            mode
-        } else {
-            Mode::Swing
-        };
+        self.mode = if self.balancer.is_some() { mode } else { Mode::Swing };
     }
 }
 

@@ -89,11 +89,7 @@ pub fn request(
         .map(|a| describe(&a.get_info()))
         .collect::<Vec<_>>()
         .join(", ");
-    let seen = if seen.is_empty() {
-        "none".to_string()
-    } else {
-        seen
-    };
+    let seen = if seen.is_empty() { "none".to_string() } else { seen };
     if let Some(s) = surface {
         adapters.retain(|a| a.is_surface_supported(s));
     }
@@ -110,13 +106,10 @@ pub fn request(
         }
         None => {
             adapters.sort_by_key(|a| rank(policy, &a.get_info()));
-            adapters
-                .into_iter()
-                .next()
-                .ok_or_else(|| GpuError::NoAdapter {
-                    backends: format!("{backends:?}"),
-                    seen: seen.clone(),
-                })?
+            adapters.into_iter().next().ok_or_else(|| GpuError::NoAdapter {
+                backends: format!("{backends:?}"),
+                seen: seen.clone(),
+            })?
         }
     };
     let info = adapter.get_info();
@@ -140,8 +133,7 @@ pub fn request(
 
 /// A headless device: software first.
 pub fn headless(adapter_name: Option<&str>) -> Result<Gpu, GpuError> {
-    let instance =
-        wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
     request(instance, AdapterPolicy::SoftwareFirst, adapter_name, None)
 }
 
@@ -159,29 +151,44 @@ pub fn wait(device: &wgpu::Device, submission: wgpu::SubmissionIndex) -> Result<
         .map_err(|e| GpuError::Readback(e.to_string()))
 }
 
+/// Bytes per row of a texture copy: rows are padded to 256 bytes.
+pub fn padded_row(width: u32) -> u32 {
+    (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
+}
+
+/// A buffer to read a `width` x `height` RGBA8 texture back into.
+pub fn readback_buffer(device: &wgpu::Device, width: u32, height: u32) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size: u64::from(padded_row(width)) * u64::from(height),
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    })
+}
+
 /// Copies an RGBA8 texture into tightly packed rows (the copy pads rows to 256 bytes).
-pub fn read_rgba(
+pub fn read_rgba(device: &wgpu::Device, queue: &wgpu::Queue, texture: &wgpu::Texture) -> Result<Vec<u8>, GpuError> {
+    let buffer = readback_buffer(device, texture.width(), texture.height());
+    read_rgba_into(device, queue, texture, &buffer)
+}
+
+/// As [`read_rgba`], through a buffer made by [`readback_buffer`] for this size.
+pub fn read_rgba_into(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
     texture: &wgpu::Texture,
+    buffer: &wgpu::Buffer,
 ) -> Result<Vec<u8>, GpuError> {
     let (w, h) = (texture.width(), texture.height());
     let row = w * 4;
-    let padded =
-        row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("readback"),
-        size: u64::from(padded) * u64::from(h),
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
+    let padded = padded_row(w);
     let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
         label: Some("readback"),
     });
     encoder.copy_texture_to_buffer(
         texture.as_image_copy(),
         wgpu::TexelCopyBufferInfo {
-            buffer: &buffer,
+            buffer,
             layout: wgpu::TexelCopyBufferLayout {
                 offset: 0,
                 bytes_per_row: Some(padded),
@@ -195,7 +202,7 @@ pub fn read_rgba(
         },
     );
     let submission = queue.submit([encoder.finish()]);
-    read_buffer(device, &buffer, submission, |bytes| {
+    read_buffer(device, buffer, submission, |bytes| {
         let mut out = Vec::with_capacity((row * h) as usize);
         for r in bytes.chunks_exact(padded as usize) {
             out.extend_from_slice(&r[..row as usize]);

@@ -46,10 +46,7 @@ impl Params {
     pub fn gravity(&self, x: &State) -> [f64; 2] {
         let [_, _, _, t4, t5] = self.theta;
         let c12 = (x.q1 + x.q2).cos();
-        [
-            t4 * self.g * x.q1.cos() + t5 * self.g * c12,
-            t5 * self.g * c12,
-        ]
+        [t4 * self.g * x.q1.cos() + t5 * self.g * c12, t5 * self.g * c12]
     }
 
     /// Every term of one state (see [`Terms`]).
@@ -70,13 +67,11 @@ impl Params {
         let c12 = c1 * c2 - s1 * s2;
         let delta = t1 * t2 - t3 * t3 * c2 * c2;
         let w12 = x.dq1 + x.dq2;
-        let f = t2 * t3 * s2 * w12 * w12 + t3 * t3 * c2 * s2 * x.dq1 * x.dq1 - t2 * t4 * g * c1
-            + t3 * t5 * g * c2 * c12;
+        let f =
+            t2 * t3 * s2 * w12 * w12 + t3 * t3 * c2 * s2 * x.dq1 * x.dq1 - t2 * t4 * g * c1 + t3 * t5 * g * c2 * c12;
         // E = 1/2 dq^T D dq + theta4 g sin q1 + theta5 g sin(q1 + q2)   (5.13)
         let kinetic = 0.5
-            * ((t1 + t2 + 2.0 * t3 * c2) * x.dq1 * x.dq1
-                + 2.0 * (t2 + t3 * c2) * x.dq1 * x.dq2
-                + t2 * x.dq2 * x.dq2);
+            * ((t1 + t2 + 2.0 * t3 * c2) * x.dq1 * x.dq1 + 2.0 * (t2 + t3 * c2) * x.dq1 * x.dq2 + t2 * x.dq2 * x.dq2);
         let energy = kinetic + t4 * g * s1 + t5 * g * s12;
         Terms {
             s1,
@@ -137,8 +132,7 @@ pub fn rotate(sin_a: f64, cos_a: f64, d: f64) -> (f64, f64) {
         let d2 = d * d;
         let d4 = d2 * d2;
         let sd = d * ((1.0 - d2 * (1.0 / 6.0)) + d4 * ((1.0 / 120.0) - d2 * (1.0 / 5040.0)));
-        let cd =
-            (1.0 - 0.5 * d2) + d4 * (((1.0 / 24.0) - d2 * (1.0 / 720.0)) + d4 * (1.0 / 40_320.0));
+        let cd = (1.0 - 0.5 * d2) + d4 * (((1.0 / 24.0) - d2 * (1.0 / 720.0)) + d4 * (1.0 / 40_320.0));
         (sd, cd)
     } else {
         d.sin_cos()

@@ -46,12 +46,7 @@ impl State {
     /// The error from the top, `e = (q1 - pi/2, dq1, q2, dq2)`, with both angles
     /// wrapped into (-pi, pi] so that a link that has turned over counts as upright.
     pub fn error_from_top(&self) -> [f64; 4] {
-        [
-            wrap_angle(self.q1 - FRAC_PI_2),
-            self.dq1,
-            wrap_angle(self.q2),
-            self.dq2,
-        ]
+        [wrap_angle(self.q1 - FRAC_PI_2), self.dq1, wrap_angle(self.q2), self.dq2]
     }
 }
 

@@ -13,9 +13,7 @@ pub enum ParamError {
         "theta1 * theta2 = {product} must exceed theta3^2 = {theta3_sq}, or the inertia matrix D(q) is not positive definite"
     )]
     NotPositiveDefinite { product: f64, theta3_sq: f64 },
-    #[error(
-        "{lc} = {lc_value} is beyond the link length {l} = {l_value}: the centre of mass must lie on the link"
-    )]
+    #[error("{lc} = {lc_value} is beyond the link length {l} = {l_value}: the centre of mass must lie on the link")]
     CentreBeyondLink {
         lc: &'static str,
         lc_value: f64,

@@ -38,14 +38,7 @@ impl ShapeInstance {
     }
 
     /// An arc about `c`, `start` and `sweep` in radians, counter-clockwise on screen.
-    pub fn arc(
-        c: Vec2,
-        radius: f32,
-        thickness: f32,
-        start: f32,
-        sweep: f32,
-        color: [f32; 4],
-    ) -> Self {
+    pub fn arc(c: Vec2, radius: f32, thickness: f32, start: f32, sweep: f32, color: [f32; 4]) -> Self {
         Self {
             kind: ARC,
             a: c.into(),
@@ -206,21 +199,11 @@ impl ArmScene {
             let a = layout.to_view(w[0][0], w[0][1]);
             let b = layout.to_view(w[1][0], w[1][1]);
             let fade = (1.0 - age).powf(1.5);
-            out.push(ShapeInstance::capsule(
-                a,
-                b,
-                0.28 * r,
-                with_alpha(pal.trail, fade),
-            ));
+            out.push(ShapeInstance::capsule(a, b, 0.28 * r, with_alpha(pal.trail, fade)));
         }
         // The motor at the shoulder, and the torque as an arc whose length and colour
         // follow tau (counter-clockwise for positive tau, which drives q1 up).
-        out.push(ShapeInstance::rounded_box(
-            o,
-            Vec2::splat(2.0 * r),
-            0.7 * r,
-            pal.motor,
-        ));
+        out.push(ShapeInstance::rounded_box(o, Vec2::splat(2.0 * r), 0.7 * r, pal.motor));
         let frac = (self.tau / self.tau_full_scale.max(1e-9)).clamp(-1.0, 1.0) as f32;
         if frac.abs() > 1e-3 {
             let color = if frac > 0.0 {

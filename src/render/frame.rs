@@ -1,6 +1,6 @@
 //! The frame routine shared by the window and the headless path.
 
-use crate::gpu::{Gpu, GpuError, read_rgba};
+use crate::gpu::{Gpu, GpuError, read_rgba_into, readback_buffer};
 use crate::render::ArmResources;
 
 /// egui's renderer with our arm pipeline installed in its callback resources.
@@ -13,11 +13,7 @@ pub struct FrameRenderer {
 pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
 impl FrameRenderer {
-    pub fn new(
-        device: &wgpu::Device,
-        format: wgpu::TextureFormat,
-        options: egui_wgpu::RendererOptions,
-    ) -> Self {
+    pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat, options: egui_wgpu::RendererOptions) -> Self {
         let mut renderer = egui_wgpu::Renderer::new(device, format, options);
         renderer
             .callback_resources
@@ -48,9 +44,7 @@ impl FrameRenderer {
                 self.renderer.update_texture(device, queue, id, delta);
             }
         }
-        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("frame"),
-        });
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         let user = self
             .renderer
             .update_buffers(device, queue, &mut encoder, &primitives, &screen);
@@ -90,16 +84,12 @@ impl FrameRenderer {
 pub struct Offscreen {
     pub gpu: Gpu,
     pub frame: FrameRenderer,
-    target: Option<(wgpu::Texture, [u32; 2])>,
+    target: Option<(wgpu::Texture, wgpu::Buffer, [u32; 2])>,
 }
 
 impl Offscreen {
     pub fn new(gpu: Gpu) -> Self {
-        let frame = FrameRenderer::new(
-            &gpu.device,
-            OFFSCREEN_FORMAT,
-            egui_wgpu::RendererOptions::PREDICTABLE,
-        );
+        let frame = FrameRenderer::new(&gpu.device, OFFSCREEN_FORMAT, egui_wgpu::RendererOptions::PREDICTABLE);
         Self {
             gpu,
             frame,
@@ -112,8 +102,9 @@ impl Offscreen {
         self.gpu.device.limits().max_texture_dimension_2d
     }
 
-    fn texture(&mut self, size_px: [u32; 2]) -> &wgpu::Texture {
-        let stale = !matches!(&self.target, Some((_, s)) if *s == size_px);
+    /// The target texture and its readback buffer, made again only when the size changes.
+    fn target(&mut self, size_px: [u32; 2]) -> (wgpu::Texture, wgpu::Buffer) {
+        let stale = !matches!(&self.target, Some((_, _, s)) if *s == size_px);
         if stale {
             let texture = self.gpu.device.create_texture(&wgpu::TextureDescriptor {
                 label: Some("offscreen frame"),
@@ -129,10 +120,11 @@ impl Offscreen {
                 usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
                 view_formats: &[],
             });
-            self.target = Some((texture, size_px));
+            let buffer = readback_buffer(&self.gpu.device, size_px[0], size_px[1]);
+            self.target = Some((texture, buffer, size_px));
         }
         match &self.target {
-            Some((t, _)) => t,
+            Some((t, b, _)) => (t.clone(), b.clone()),
             None => unreachable!("the target was just made"),
         }
     }
@@ -144,17 +136,12 @@ impl Offscreen {
         output: egui::FullOutput,
         size_px: [u32; 2],
     ) -> Result<Vec<u8>, GpuError> {
-        let texture = self.texture(size_px).clone();
+        let (texture, buffer) = self.target(size_px);
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        let submission = self.frame.render(
-            &self.gpu.device,
-            &self.gpu.queue,
-            &view,
-            ctx,
-            output,
-            size_px,
-        );
+        let submission = self
+            .frame
+            .render(&self.gpu.device, &self.gpu.queue, &view, ctx, output, size_px);
         crate::gpu::wait(&self.gpu.device, submission)?;
-        read_rgba(&self.gpu.device, &self.gpu.queue, &texture)
+        read_rgba_into(&self.gpu.device, &self.gpu.queue, &texture, &buffer)
     }
 }

@@ -5,7 +5,10 @@
 mod trace;
 pub mod worker;
 
-pub use trace::{Decimated, Trace, TraceSet};
+pub use trace::{Decimated, LEVEL_CAPACITY, Trace, TraceSet};
+
+/// The entries per trace level, for tests that need to pass a ring's end.
+pub const LEVEL_CAPACITY_FOR_TESTS: usize = LEVEL_CAPACITY;
 
 use thiserror::Error;
 
@@ -41,9 +44,7 @@ impl Default for SimConfig {
 /// Why a run stopped early.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum Divergence {
-    #[error(
-        "the state became non-finite at t = {t:.3} s (the controller's denominator may have crossed zero)"
-    )]
+    #[error("the state became non-finite at t = {t:.3} s (the controller's denominator may have crossed zero)")]
     NonFinite { t: f64 },
     #[error("runaway at t = {t:.3} s: |dq| = {speed:.3e} rad/s exceeds {RUNAWAY_SPEED} rad/s")]
     Runaway { t: f64, speed: f64 },
@@ -166,13 +167,7 @@ impl<C: Controller> Simulation<C> {
 
     /// The derivative at a stage state, whose trig values are `trig`.
     #[inline(always)]
-    fn derivative(
-        &self,
-        t: f64,
-        x: &State,
-        trig: [f64; 4],
-        held: Option<f64>,
-    ) -> (Derivative, f64) {
+    fn derivative(&self, t: f64, x: &State, trig: [f64; 4], held: Option<f64>) -> (Derivative, f64) {
         let terms = self.model.params.terms_with_trig(x, trig);
         let tau = held.unwrap_or_else(|| self.control(t, x, &terms));
         let acc = self.model.accelerations(x, &terms, tau);
@@ -255,12 +250,7 @@ impl<C: Controller> Simulation<C> {
         self.peak_tau = self.peak_tau.max(tau0.abs());
         // A stage state x + h k, with its trig values from the step's own by rotation.
         #[inline(always)]
-        fn stage(
-            x: &State,
-            [s1, c1, s2, c2]: [f64; 4],
-            k: &Derivative,
-            h: f64,
-        ) -> (State, [f64; 4]) {
+        fn stage(x: &State, [s1, c1, s2, c2]: [f64; 4], k: &Derivative, h: f64) -> (State, [f64; 4]) {
             let (d1, d2) = (h * k.dq1, h * k.dq2);
             let (s1, c1) = rotate(s1, c1, d1);
             let (s2, c2) = rotate(s2, c2, d2);
@@ -302,10 +292,7 @@ impl<C: Controller> Simulation<C> {
         self.state = next;
         if self.controller.after_step(t_next, &next) {
             self.switched.get_or_insert((t_next, next));
-            return Ok(StepEvent::Switched {
-                t: t_next,
-                state: next,
-            });
+            return Ok(StepEvent::Switched { t: t_next, state: next });
         }
         Ok(StepEvent::Continue)
     }
@@ -321,11 +308,7 @@ impl<C: Controller> Simulation<C> {
     }
 
     /// Runs to `t_end`, calling `on_step` with each step's event.
-    pub fn run_until(
-        &mut self,
-        t_end: f64,
-        mut on_step: impl FnMut(&Self, StepEvent),
-    ) -> Result<(), Divergence> {
+    pub fn run_until(&mut self, t_end: f64, mut on_step: impl FnMut(&Self, StepEvent)) -> Result<(), Divergence> {
         for _ in 0..self.steps_until(t_end) {
             let event = self.step()?;
             on_step(self, event);

@@ -83,6 +83,11 @@ impl Trace {
         self.len() == 0
     }
 
+    /// Levels in use (memory grows with their count, logarithmically in time).
+    pub fn levels(&self) -> usize {
+        self.levels.len()
+    }
+
     pub fn interval(&self) -> f64 {
         self.interval
     }

@@ -156,11 +156,7 @@ const TICK: Duration = Duration::from_millis(4);
 
 impl Worker {
     /// Starts a worker on `scenario`, running at `scale`.
-    pub fn spawn(
-        scenario: Scenario,
-        scale: TimeScale,
-        running: bool,
-    ) -> Result<Worker, ScenarioError> {
+    pub fn spawn(scenario: Scenario, scale: TimeScale, running: bool) -> Result<Worker, ScenarioError> {
         Self::spawn_with_clock(scenario, scale, running, SystemClock::new())
     }
 
@@ -284,8 +280,7 @@ impl<C: Clock> WorkerState<C> {
             }
             Command::Update(s) => {
                 if let Ok(setup) = s.setup() {
-                    let restart =
-                        s.initial != self.scenario.initial || s.sim.dt != self.scenario.sim.dt;
+                    let restart = s.initial != self.scenario.initial || s.sim.dt != self.scenario.sim.dt;
                     self.scenario = *s;
                     self.setup = setup;
                     if restart {
@@ -340,10 +335,7 @@ impl<C: Clock> WorkerState<C> {
                 self.running = false;
             }
             Err(p) => {
-                self.stopped = Some(format!(
-                    "The simulation crashed: {}.",
-                    panic_message(p.as_ref())
-                ));
+                self.stopped = Some(format!("The simulation crashed: {}.", panic_message(p.as_ref())));
                 self.running = false;
             }
         }
@@ -393,9 +385,7 @@ impl<C: Clock> WorkerState<C> {
             }
             let started = self.sim.time();
             if self.running {
-                let (due, behind) =
-                    self.pacer
-                        .due(self.clock.now(), self.sim.steps(), self.sim.config.dt);
+                let (due, behind) = self.pacer.due(self.clock.now(), self.sim.steps(), self.sim.config.dt);
                 self.behind = behind;
                 self.advance(due);
             }

@@ -54,8 +54,7 @@ impl ViewData {
     }
 
     pub fn ingest(&mut self, batch: Batch) {
-        if batch.snapshot.generation != self.generation
-            || (self.traces.q1.interval() - batch.snapshot.dt).abs() > 1e-15
+        if batch.snapshot.generation != self.generation || (self.traces.q1.interval() - batch.snapshot.dt).abs() > 1e-15
         {
             self.generation = batch.snapshot.generation;
             self.clear(batch.snapshot.dt, self.lengths);

@@ -110,10 +110,7 @@ impl LabApp {
     /// An app driven by a worker thread.
     pub fn new(scenario: Scenario, worker: Option<Worker>) -> Self {
         let setup = scenario.setup().ok();
-        let lengths = setup
-            .as_ref()
-            .map(|s| s.model.lengths)
-            .unwrap_or([0.137, 0.257]);
+        let lengths = setup.as_ref().map(|s| s.model.lengths).unwrap_or([0.137, 0.257]);
         let dt = scenario.sim.dt;
         Self {
             conditions: setup.as_ref().map(Conditions::of),
@@ -132,26 +129,29 @@ impl LabApp {
         }
     }
 
-    /// An app with no worker, showing a finished simulation (the headless path):
-    /// every sample of `sim`'s run is fed as the worker would.
-    pub fn offline(
-        scenario: Scenario,
-        samples: impl IntoIterator<Item = Sample>,
-        sim: &Simulation,
-    ) -> Self {
+    /// An app with no worker, showing a simulation run elsewhere (the headless
+    /// path): `samples` are fed as the worker would feed them.
+    pub fn offline(scenario: Scenario, samples: impl IntoIterator<Item = Sample>, sim: &Simulation) -> Self {
         let mut app = LabApp::new(scenario, None);
         for s in samples {
             app.data.push(&s);
         }
-        if let Some((t, _)) = sim.switched() {
-            app.data.traces.switches.push(t);
-        }
-        let sample = sim.sample();
-        let terms = sim.model.params.terms(&sim.state());
+        app.show_finished(sim);
+        app
+    }
+
+    /// Shows `sim` as it stands now: its switch and a snapshot of it.
+    pub fn show_finished(&mut self, sim: &Simulation) {
         use crate::control::Controller;
-        app.data.snapshot = Some(crate::sim::worker::Snapshot {
+        if let Some((t, _)) = sim.switched()
+            && self.data.traces.switches.last() != Some(&t)
+        {
+            self.data.traces.switches.push(t);
+        }
+        let terms = sim.model.params.terms(&sim.state());
+        self.data.snapshot = Some(crate::sim::worker::Snapshot {
             generation: 0,
-            sample,
+            sample: sim.sample(),
             running: false,
             time_scale: TimeScale::Factor(1.0),
             real_time_factor: 0.0,
@@ -162,11 +162,8 @@ impl LabApp {
             margin_now: sim.controller.margin(&sim.state(), &terms),
             gains: sim.controller.energy.gains,
             dt: sim.config.dt,
-            stopped: sim
-                .diverged()
-                .map(|d| format!("The simulation diverged: {d}.")),
+            stopped: sim.diverged().map(|d| format!("The simulation diverged: {d}.")),
         });
-        app
     }
 
     fn send(&self, command: Command) {
@@ -231,11 +228,7 @@ impl LabApp {
     }
 
     fn toggle_play(&mut self) {
-        self.send(if self.running() {
-            Command::Pause
-        } else {
-            Command::Play
-        });
+        self.send(if self.running() { Command::Pause } else { Command::Play });
     }
 
     fn reset(&mut self) {
@@ -370,12 +363,7 @@ impl LabApp {
             ui.allocate_ui(Vec2::new(ui.available_width(), top), |ui| {
                 ui.columns(2, |cols| {
                     self.arm_ui(&mut cols[0]);
-                    plots::phase_ui(
-                        &mut cols[1],
-                        &self.data,
-                        &self.params(),
-                        self.settings.history,
-                    );
+                    plots::phase_ui(&mut cols[1], &self.data, &self.params(), self.settings.history);
                 });
             });
             plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v);
@@ -392,11 +380,7 @@ impl LabApp {
             {
                 self.toggle_play();
             }
-            if ui
-                .button("Step")
-                .on_hover_text("S: one step of dt")
-                .clicked()
-            {
+            if ui.button("Step").on_hover_text("S: one step of dt").clicked() {
                 self.send(Command::Pause);
                 self.send(Command::Step(1));
             }
@@ -413,10 +397,7 @@ impl LabApp {
                 })
                 .show_ui(ui, |ui| {
                     for (name, _) in PRESETS {
-                        if ui
-                            .selectable_label(self.scenario.name == name, name)
-                            .clicked()
-                        {
+                        if ui.selectable_label(self.scenario.name == name, name).clicked() {
                             chosen = Some(name);
                         }
                     }
@@ -429,20 +410,12 @@ impl LabApp {
             ui.separator();
             ui.label("time scale");
             let mut scale = self.settings.time_scale;
-            let slider = egui::Slider::new(&mut scale, 0.1..=100.0)
-                .logarithmic(true)
-                .suffix("x");
-            if ui
-                .add_enabled(!self.settings.as_fast_as_possible, slider)
-                .changed()
-            {
+            let slider = egui::Slider::new(&mut scale, 0.1..=100.0).logarithmic(true).suffix("x");
+            if ui.add_enabled(!self.settings.as_fast_as_possible, slider).changed() {
                 self.set_time_scale(scale);
             }
             if ui
-                .checkbox(
-                    &mut self.settings.as_fast_as_possible,
-                    "as fast as possible",
-                )
+                .checkbox(&mut self.settings.as_fast_as_possible, "as fast as possible")
                 .changed()
             {
                 self.send(Command::SetTimeScale(self.settings.time_scale()));
@@ -459,10 +432,7 @@ impl LabApp {
             }
             ui.checkbox(&mut self.settings.log_v, "log V");
             ui.separator();
-            if ui
-                .button(if self.settings.dark { "Light" } else { "Dark" })
-                .clicked()
-            {
+            if ui.button(if self.settings.dark { "Light" } else { "Dark" }).clicked() {
                 self.settings.dark = !self.settings.dark;
             }
             ui.label("UI scale");
@@ -560,10 +530,7 @@ impl LabApp {
             .add(egui::Slider::new(&mut s.switch.dq2, 0.01..=2.0).text("|dq2| <="))
             .changed();
         edited |= ui
-            .add(
-                egui::Slider::new(&mut s.switch.lyapunov_level, 0.0..=50.0)
-                    .text("e'Pe <= (0: off)"),
-            )
+            .add(egui::Slider::new(&mut s.switch.lyapunov_level, 0.0..=50.0).text("e'Pe <= (0: off)"))
             .changed();
         ui.separator();
         ui.heading("Balancer");
@@ -603,10 +570,7 @@ impl LabApp {
         ui.separator();
         ui.heading("Actuator and plant");
         edited |= ui
-            .add(
-                egui::Slider::new(&mut s.actuator.torque_limit, 0.0..=20.0)
-                    .text("torque limit N m (0: none)"),
-            )
+            .add(egui::Slider::new(&mut s.actuator.torque_limit, 0.0..=20.0).text("torque limit N m (0: none)"))
             .changed();
         edited |= ui
             .add(egui::Slider::new(&mut s.friction.shoulder, 0.0..=0.05).text("friction shoulder"))
@@ -617,10 +581,7 @@ impl LabApp {
         let dt_ms = s.sim.dt * 1000.0;
         let mut hold = (s.sim.control_period / s.sim.dt).round() as u32;
         let hold_changed = ui
-            .add(
-                egui::Slider::new(&mut hold, 0..=50)
-                    .text(format!("sampled control: x {dt_ms} ms (0: continuous)")),
-            )
+            .add(egui::Slider::new(&mut hold, 0..=50).text(format!("sampled control: x {dt_ms} ms (0: continuous)")))
             .changed();
         if hold_changed {
             s.sim.control_period = f64::from(hold) * s.sim.dt;
@@ -694,31 +655,27 @@ impl LabApp {
                 }
             }
             ui.label(format!("simulated time {}", fmt_time(snap.sample.t)));
-            let achieved = snap.real_time_factor;
-            let wanted = match snap.time_scale {
-                TimeScale::Factor(f) => format!("{f:.1}x asked"),
-                TimeScale::AsFastAsPossible => "as fast as possible".to_string(),
-            };
-            ui.label(format!("real-time factor {achieved:.1}x ({wanted})"));
+            if self.worker.is_some() {
+                let achieved = snap.real_time_factor;
+                let wanted = match snap.time_scale {
+                    TimeScale::Factor(f) => format!("{f:.1}x asked"),
+                    TimeScale::AsFastAsPossible => "as fast as possible".to_string(),
+                };
+                ui.label(format!("real-time factor {achieved:.1}x ({wanted})"));
+            } else {
+                ui.label("rendered offline (no live simulation)");
+            }
             if snap.behind {
-                ui.colored_label(
-                    warn,
-                    "The simulation cannot keep this pace: it runs as fast as it can.",
-                );
+                ui.colored_label(warn, "The simulation cannot keep this pace: it runs as fast as it can.");
             }
             ui.separator();
             ui.heading("Now");
             ui.label(format!("V = {:.5}", snap.sample.lyapunov));
             ui.label(format!("E - E_top = {:+.5} J", snap.sample.energy_error));
-            ui.label(format!(
-                "tau = {:+.4} N m (peak {:.3})",
-                snap.sample.tau, snap.peak_tau
-            ));
+            ui.label(format!("tau = {:+.4} N m (peak {:.3})", snap.sample.tau, snap.peak_tau));
             match snap.margin_now {
                 Some(m) if m > 0.0 => {
-                    ui.label(format!(
-                        "denominator of (5.33): {m:.5} (positive: the law is defined)"
-                    ));
+                    ui.label(format!("denominator of (5.33): {m:.5} (positive: the law is defined)"));
                 }
                 Some(m) => {
                     ui.colored_label(
@@ -731,10 +688,7 @@ impl LabApp {
                 }
             }
             if snap.min_margin.is_finite() {
-                ui.label(format!(
-                    "smallest denominator so far: {:.5}",
-                    snap.min_margin
-                ));
+                ui.label(format!("smallest denominator so far: {:.5}", snap.min_margin));
             }
             ui.label(format!(
                 "gains in use: kP = {}, kD = {}, kE = {}",
@@ -746,10 +700,7 @@ impl LabApp {
         if let Some(c) = &self.conditions {
             let sf = c.singularity_free;
             if sf.holds() {
-                ui.colored_label(
-                    good,
-                    "(5.29) holds: the swing-up law can never divide by zero.",
-                );
+                ui.colored_label(good, "(5.29) holds: the swing-up law can never divide by zero.");
             } else {
                 ui.colored_label(
                     bad,
@@ -762,10 +713,7 @@ impl LabApp {
             ));
             let r = c.region;
             if r.holds() {
-                ui.colored_label(
-                    good,
-                    "V(0) < kE c^2/2: the energy stays in the safe band for all time.",
-                );
+                ui.colored_label(good, "V(0) < kE c^2/2: the energy stays in the safe band for all time.");
             } else {
                 ui.colored_label(
                     warn,
@@ -774,10 +722,7 @@ impl LabApp {
             }
             ui.label(format!("V(0) = {:.4} vs kE c^2/2 = {:.4}", r.rhs, r.lhs));
             if !c.controllable {
-                ui.colored_label(
-                    bad,
-                    "(A, B) is not controllable: no linear balancer exists.",
-                );
+                ui.colored_label(bad, "(A, B) is not controllable: no linear balancer exists.");
             }
             match &c.balancer {
                 Some((k, _)) => {
@@ -798,11 +743,7 @@ impl LabApp {
     fn arm_ui(&mut self, ui: &mut egui::Ui) {
         let size = ui.available_size().max(Vec2::splat(32.0));
         let (rect, response) = ui.allocate_exact_size(size, egui::Sense::drag());
-        let lengths = self
-            .scenario
-            .model()
-            .map(|m| m.lengths)
-            .unwrap_or([0.137, 0.257]);
+        let lengths = self.scenario.model().map(|m| m.lengths).unwrap_or([0.137, 0.257]);
         let layout = ArmLayout::new(glam::Vec2::new(rect.width(), rect.height()), lengths);
         let (mut q1, mut q2, tau) = match self.data.latest {
             Some(s) => (s.state.q1, s.state.q2, s.tau),
@@ -811,8 +752,7 @@ impl LabApp {
         // Dragging poses the initial state: near the elbow moves link 1, else link 2.
         if let Some(pos) = response.interact_pointer_pos() {
             let p = glam::Vec2::new(pos.x - rect.left(), pos.y - rect.top());
-            let (elbow, tip) =
-                layout.joints(lengths, self.scenario.initial.q1, self.scenario.initial.q2);
+            let (elbow, tip) = layout.joints(lengths, self.scenario.initial.q1, self.scenario.initial.q2);
             if response.drag_started() {
                 self.drag = Some(if p.distance(elbow) < p.distance(tip) {
                     Drag::Link1
@@ -846,8 +786,7 @@ impl LabApp {
             }
         }
         let visuals = ui.visuals();
-        ui.painter()
-            .rect_filled(rect, 4.0, visuals.extreme_bg_color);
+        ui.painter().rect_filled(rect, 4.0, visuals.extreme_bg_color);
         let trail: Vec<[f64; 2]> = if self.drag.is_some() {
             Vec::new()
         } else {
@@ -913,11 +852,7 @@ impl LabApp {
 pub fn next_scale(current: f64, up: bool) -> f64 {
     const LADDER: [f64; 10] = [0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0];
     if up {
-        LADDER
-            .iter()
-            .copied()
-            .find(|&s| s > current * 1.0001)
-            .unwrap_or(100.0)
+        LADDER.iter().copied().find(|&s| s > current * 1.0001).unwrap_or(100.0)
     } else {
         LADDER
             .iter()

@@ -67,11 +67,16 @@ pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: Hi
                 }
                 seg.clear();
             };
+            // Thin the path to points at least ~1/400 of the view apart: the eye
+            // sees no difference and the rasterizer draws far fewer segments.
+            let (dx, dy) = (2.0 * std::f64::consts::PI / 400.0, 30.0 / 400.0);
             for p in data.phase.iter().filter(|p| p[0] >= from) {
-                if let Some(last) = segment.last()
-                    && (p[1] - last[0]).abs() > std::f64::consts::PI
-                {
-                    flush(&mut segment, plot);
+                if let Some(last) = segment.last() {
+                    if (p[1] - last[0]).abs() > std::f64::consts::PI {
+                        flush(&mut segment, plot);
+                    } else if (p[1] - last[0]).abs() < dx && (p[2] - last[1]).abs() < dy {
+                        continue;
+                    }
                 }
                 segment.push([p[1], p[2]]);
             }
@@ -87,13 +92,7 @@ pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: Hi
         });
 }
 
-fn series(
-    trace: &Trace,
-    from: f64,
-    to: f64,
-    columns: usize,
-    map: impl Fn(f64) -> f64,
-) -> Vec<[f64; 2]> {
+fn series(trace: &Trace, from: f64, to: f64, columns: usize, map: impl Fn(f64) -> f64) -> Vec<[f64; 2]> {
     trace
         .decimate(from, to, columns)
         .points
@@ -141,13 +140,7 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
                 plot.set_auto_bounds([false, true]);
                 let map = |v: f64| if log { v.max(1e-300).log10() } else { v };
                 let name = if id == "angles" { "q1" } else { label };
-                plot.line(
-                    Line::new(
-                        name,
-                        PlotPoints::from(series(trace, from, to, columns, map)),
-                    )
-                    .width(1.2),
-                );
+                plot.line(Line::new(name, PlotPoints::from(series(trace, from, to, columns, map))).width(1.2));
                 if id == "angles" {
                     plot.line(
                         Line::new(

@@ -28,9 +28,7 @@ pub fn run(scenario: Scenario) -> Result<()> {
         running: None,
         error: None,
     };
-    event_loop
-        .run_app(&mut app)
-        .context("the window's event loop failed")?;
+    event_loop.run_app(&mut app).context("the window's event loop failed")?;
     match app.error {
         Some(e) => Err(e),
         None => Ok(()),
@@ -64,10 +62,9 @@ impl Running {
                 .create_window(attributes)
                 .context("cannot create the window")?,
         );
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(
-                Box::new(event_loop.owned_display_handle()),
-            ));
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(
+            event_loop.owned_display_handle(),
+        )));
         let surface = instance
             .create_surface(window.clone())
             .context("cannot create a drawing surface for the window")?;
@@ -108,11 +105,7 @@ impl Running {
             None,
             Some(gpu.device.limits().max_texture_dimension_2d as usize),
         );
-        let worker = Worker::spawn(
-            scenario.clone(),
-            super::Settings::default().time_scale(),
-            true,
-        )?;
+        let worker = Worker::spawn(scenario.clone(), super::Settings::default().time_scale(), true)?;
         let lab = LabApp::new(scenario, Some(worker));
         Ok(Running {
             window,
@@ -151,15 +144,11 @@ impl Running {
         let requests = std::mem::take(&mut self.lab.requests);
         if requests.toggle_fullscreen {
             let full = self.window.fullscreen().is_some();
-            self.window.set_fullscreen(if full {
-                None
-            } else {
-                Some(Fullscreen::Borderless(None))
-            });
+            self.window
+                .set_fullscreen(if full { None } else { Some(Fullscreen::Borderless(None)) });
         }
         let texture = match self.surface.get_current_texture() {
-            wgpu::CurrentSurfaceTexture::Success(t)
-            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
+            wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
             wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
                 // Reconfigure and try again on the next frame.
                 self.surface.configure(&self.gpu.device, &self.config);
@@ -184,9 +173,7 @@ impl Running {
             copy.textures_delta = Default::default();
             copy
         });
-        let view = texture
-            .texture
-            .create_view(&wgpu::TextureViewDescriptor::default());
+        let view = texture.texture.create_view(&wgpu::TextureViewDescriptor::default());
         self.frame
             .render(&self.gpu.device, &self.gpu.queue, &view, &ctx, output, size);
         self.window.pre_present_notify();
@@ -203,12 +190,7 @@ impl Running {
     }
 
     /// Renders the same frame once more into a texture and saves it as PNG.
-    fn screenshot(
-        &mut self,
-        ctx: &egui::Context,
-        output: egui::FullOutput,
-        size: [u32; 2],
-    ) -> Result<String> {
+    fn screenshot(&mut self, ctx: &egui::Context, output: egui::FullOutput, size: [u32; 2]) -> Result<String> {
         let texture = self.gpu.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("screenshot"),
             size: wgpu::Extent3d {
@@ -224,9 +206,9 @@ impl Running {
             view_formats: &[],
         });
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        let submission =
-            self.frame
-                .render(&self.gpu.device, &self.gpu.queue, &view, ctx, output, size);
+        let submission = self
+            .frame
+            .render(&self.gpu.device, &self.gpu.queue, &view, ctx, output, size);
         gpu::wait(&self.gpu.device, submission)?;
         let mut rgba = gpu::read_rgba(&self.gpu.device, &self.gpu.queue, &texture)?;
         if matches!(

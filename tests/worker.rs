@@ -1,0 +1,232 @@
+//! The worker's pacing (with a mock clock), its commands, and trace decimation.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use pendubot::scenario::Scenario;
+use pendubot::sim::worker::{Clock, Command, Pacer, STEP_CAP, TimeScale, Worker};
+use pendubot::sim::{LEVEL_CAPACITY_FOR_TESTS, Trace};
+
+#[derive(Clone, Default)]
+struct MockClock(Arc<AtomicU64>);
+
+impl MockClock {
+    fn advance(&self, d: Duration) {
+        self.0.fetch_add(d.as_nanos() as u64, Ordering::SeqCst);
+    }
+}
+
+impl Clock for MockClock {
+    fn now(&self) -> Duration {
+        Duration::from_nanos(self.0.load(Ordering::SeqCst))
+    }
+}
+
+#[test]
+fn pacer_keeps_wall_clock_pace() {
+    let dt = 1e-3;
+    let mut p = Pacer::new(TimeScale::Factor(10.0), 100_000, Duration::ZERO, 0);
+    // 0.1 s of wall time at 10x is 1 simulated second: 1000 steps.
+    let (due, behind) = p.due(Duration::from_millis(100), 0, dt);
+    assert_eq!((due, behind), (1000, false));
+    // Having done them, nothing more is due until the clock moves.
+    assert_eq!(p.due(Duration::from_millis(100), 1000, dt), (0, false));
+    assert_eq!(p.due(Duration::from_millis(150), 1000, dt), (500, false));
+    let mut slow = Pacer::new(TimeScale::Factor(0.1), 100_000, Duration::ZERO, 0);
+    assert_eq!(slow.due(Duration::from_secs(1), 0, dt), (100, false));
+}
+
+#[test]
+fn pacer_caps_steps_and_does_not_spiral() {
+    let dt = 1e-3;
+    let mut p = Pacer::new(TimeScale::Factor(100.0), 5_000, Duration::ZERO, 0);
+    // One wall second at 100x asks 100 000 steps: capped, and marked behind.
+    assert_eq!(p.due(Duration::from_secs(1), 0, dt), (5_000, true));
+    // The debt is dropped: 10 ms later only the new 1 000 steps are due, not 96 000.
+    assert_eq!(p.due(Duration::from_millis(1010), 5_000, dt), (1_000, false));
+    let mut fast = Pacer::new(TimeScale::AsFastAsPossible, 5_000, Duration::ZERO, 0);
+    assert_eq!(fast.due(Duration::from_millis(1), 0, dt), (5_000, false));
+}
+
+/// Waits for a snapshot that satisfies `ok`.
+#[track_caller]
+fn wait_for(worker: &Worker, ok: impl Fn(&pendubot::sim::worker::Snapshot) -> bool) -> pendubot::sim::worker::Snapshot {
+    for _ in 0..400 {
+        if let Some(b) = worker.recv_timeout(Duration::from_millis(50))
+            && ok(&b.snapshot)
+        {
+            return b.snapshot;
+        }
+    }
+    panic!("the worker never reached the expected state");
+}
+
+#[test]
+fn worker_follows_the_mock_clock_and_delivers_every_sample() {
+    let clock = MockClock::default();
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let worker = Worker::spawn_with_clock(scenario, TimeScale::Factor(2.0), true, clock.clone()).expect("worker");
+    // The first batch (t = 0) comes before the clock moves.
+    let first = worker.recv_timeout(Duration::from_secs(5)).expect("a first batch");
+    let mut samples = first.samples.len();
+    let mut last_t = first.samples.last().map(|s| s.t).unwrap_or(-1.0);
+    clock.advance(Duration::from_millis(500));
+    // 0.5 s of wall time at 2x: simulated time reaches exactly 1 s and stops there.
+    for _ in 0..400 {
+        if let Some(b) = worker.recv_timeout(Duration::from_millis(50)) {
+            for s in &b.samples {
+                assert!(s.t > last_t, "samples in order");
+                last_t = s.t;
+            }
+            samples += b.samples.len();
+            if b.snapshot.sample.t >= 1.0 - 1e-9 {
+                break;
+            }
+        }
+    }
+    assert_eq!(samples, 1001, "t = 0 and every step to 1 s");
+    std::thread::sleep(Duration::from_millis(50));
+    let later: usize = worker.drain().iter().map(|b| b.samples.len()).sum();
+    assert_eq!(later, 0, "no steps beyond the clock");
+}
+
+#[test]
+fn worker_commands_act_on_the_running_simulation() {
+    let clock = MockClock::default();
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let worker =
+        Worker::spawn_with_clock(scenario.clone(), TimeScale::Factor(1.0), false, clock.clone()).expect("worker");
+    let s = wait_for(&worker, |s| !s.running);
+    assert_eq!(s.sample.t, 0.0);
+    worker.send(Command::Step(3));
+    let s = wait_for(&worker, |s| s.sample.t > 0.0);
+    assert!((s.sample.t - 0.003).abs() < 1e-12);
+    // A gain change acts at once and keeps the state.
+    let mut changed = scenario.clone();
+    changed.gains.ke = 32.0;
+    worker.send(Command::Update(Box::new(changed.clone())));
+    let s = wait_for(&worker, |s| s.gains.ke == 32.0);
+    assert!((s.sample.t - 0.003).abs() < 1e-12, "not reset by a gain change");
+    // A new initial state resets.
+    changed.initial.q1 = 0.5;
+    worker.send(Command::Update(Box::new(changed)));
+    let s = wait_for(&worker, |s| s.generation == 1);
+    assert_eq!(s.sample.t, 0.0);
+    assert_eq!(s.sample.state.q1, 0.5);
+    worker.send(Command::Play);
+    let _ = wait_for(&worker, |s| s.running);
+    clock.advance(Duration::from_millis(20));
+    let s = wait_for(&worker, |s| s.running && s.sample.t >= 0.02 - 1e-9);
+    assert!(s.sample.t < 0.021);
+    worker.send(Command::Pause);
+    let _ = wait_for(&worker, |s| !s.running);
+}
+
+#[test]
+fn worker_reports_divergence_and_recovers_on_reset() {
+    let mut scenario = Scenario::preset("book-experiment").expect("preset");
+    // Start where the singular law throws the arm at once.
+    scenario.set("initial.dq1=60").expect("dq1");
+    scenario.set("balance.law=none").expect("law");
+    let worker = Worker::spawn(scenario, TimeScale::AsFastAsPossible, true).expect("worker");
+    let s = wait_for(&worker, |s| s.stopped.is_some());
+    assert!(
+        s.stopped.as_deref().is_some_and(|m| m.contains("diverged")),
+        "{:?}",
+        s.stopped
+    );
+    assert!(!s.running);
+    worker.send(Command::Reset);
+    let s = wait_for(&worker, |s| s.generation == 1);
+    assert!(s.stopped.is_none());
+    drop(worker); // joins the thread: no hang on shutdown
+}
+
+#[test]
+fn pacing_cap_is_far_above_100x_at_app_tick() {
+    // The worker ticks every 4 ms; 100x at 1 ms steps is 400 steps a tick.
+    const { assert!(STEP_CAP >= 400) };
+}
+
+/// A deterministic pseudo-random sequence.
+fn lcg(seed: &mut u64) -> f64 {
+    *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    ((*seed >> 11) as f64) / ((1u64 << 53) as f64)
+}
+
+#[test]
+fn decimation_keeps_every_extreme() {
+    let dt = 1e-3;
+    let n = 3 * LEVEL_CAPACITY_FOR_TESTS * 8 + 123; // far beyond level 0's ring
+    let mut trace = Trace::new(0.0, dt);
+    let mut raw = Vec::with_capacity(n);
+    let mut seed = 7;
+    for i in 0..n {
+        let mut v = (i as f64 * 0.01).sin() + 0.1 * lcg(&mut seed);
+        // Isolated spikes, one sample wide.
+        if i % 9_973 == 0 {
+            v = if i % 2 == 0 {
+                5.0 + lcg(&mut seed)
+            } else {
+                -5.0 - lcg(&mut seed)
+            };
+        }
+        let v = v as f32 as f64;
+        raw.push(v);
+        trace.push(v);
+    }
+    let t_end = (n - 1) as f64 * dt;
+    for (from, to, columns) in [
+        (t_end - 10.0, t_end, 800),
+        (t_end - 100.0, t_end, 1200),
+        (0.0, t_end, 500),
+        (0.0, t_end, 3000),
+    ] {
+        let d = trace.decimate(from, to, columns);
+        assert!(
+            d.points.len() <= 2 * columns + 2,
+            "{} points for {columns} columns",
+            d.points.len()
+        );
+        assert!(d.points.len() >= columns, "about two points per column");
+        let values: Vec<f64> = d.points.iter().map(|p| p[1]).collect();
+        let i0 = (from / dt).floor().max(0.0) as usize;
+        // Every spike in view survives, exactly.
+        let mut spikes = 0;
+        for i in (i0..n).filter(|i| i % 9_973 == 0) {
+            // Skip spikes in a column only partly in view at the start.
+            if (i as f64 * dt) < from + (to - from) / columns as f64 {
+                continue;
+            }
+            spikes += 1;
+            assert!(
+                values.contains(&raw[i]),
+                "spike at sample {i} ({}) lost in view {from}..{to}",
+                raw[i]
+            );
+        }
+        assert!(spikes > 0);
+        // Nothing is invented: every point is a raw value at its time.
+        for p in &d.points {
+            let i = (p[0] / dt).round() as usize;
+            let block = 1usize << d.level;
+            let window = &raw[i..(i + block).min(n)];
+            assert!(window.contains(&p[1]), "point {p:?} is not a raw value of its block");
+        }
+        // The global extremes in view are there.
+        let max = raw[i0..].iter().cloned().fold(f64::MIN, f64::max);
+        let min = raw[i0..].iter().cloned().fold(f64::MAX, f64::min);
+        assert!(values.contains(&max) && values.contains(&min));
+    }
+}
+
+#[test]
+fn trace_memory_is_bounded() {
+    let mut trace = Trace::new(0.0, 1e-3);
+    for i in 0..5_000_000u64 {
+        trace.push((i % 1000) as f64);
+    }
+    assert!(trace.levels() <= 24, "{} levels", trace.levels());
+    assert_eq!(trace.len(), 5_000_000);
+}
