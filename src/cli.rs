@@ -269,6 +269,7 @@ fn render(args: RenderArgs) -> Result<i32> {
     if !args.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
         anyhow::bail!("--out {}: give a file name ending in .png", args.out.display());
     }
+    check_parent("--out", &args.out)?;
     let mut maker = FrameMaker::new(args.frame.adapter.as_deref())?;
     maker.check(&spec)?;
     let mut recording = Recording::new(scenario)?;
@@ -305,6 +306,7 @@ fn export(args: ExportArgs) -> Result<i32> {
         );
     }
     let spec = args.frame.spec()?;
+    check_parent("--out", &args.out)?;
     let mut maker = FrameMaker::new(args.frame.adapter.as_deref())?;
     maker.check(&spec)?;
     let times = frame_times(args.from, to, args.fps, args.speed);
@@ -356,4 +358,19 @@ fn export(args: ExportArgs) -> Result<i32> {
         maker.adapter_name()
     );
     Ok(0)
+}
+
+/// Fails early, before any work, when the output's folder does not exist.
+fn check_parent(flag: &str, path: &std::path::Path) -> Result<()> {
+    if let Some(parent) = path.parent()
+        && !parent.as_os_str().is_empty()
+        && !parent.is_dir()
+    {
+        anyhow::bail!(
+            "{flag} {}: the folder {} does not exist",
+            path.display(),
+            parent.display()
+        );
+    }
+    Ok(())
 }

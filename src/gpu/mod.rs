@@ -131,10 +131,36 @@ pub fn request(
     })
 }
 
-/// A headless device: software first.
+/// A headless device: software first. Without `WGPU_BACKEND`, Vulkan (lavapipe) is
+/// tried before GL (llvmpipe), whose probing is slow and noisy on machines without it.
 pub fn headless(adapter_name: Option<&str>) -> Result<Gpu, GpuError> {
-    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-    request(instance, AdapterPolicy::SoftwareFirst, adapter_name, None)
+    let instance_for = |backends: wgpu::Backends| {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        desc.backends = backends;
+        wgpu::Instance::new(desc)
+    };
+    if wgpu::Backends::from_env().is_some() {
+        return request(
+            instance_for(wgpu::Backends::all()),
+            AdapterPolicy::SoftwareFirst,
+            adapter_name,
+            None,
+        );
+    }
+    match request(
+        instance_for(wgpu::Backends::PRIMARY),
+        AdapterPolicy::SoftwareFirst,
+        adapter_name,
+        None,
+    ) {
+        Err(GpuError::NoAdapter { .. } | GpuError::NoSuchAdapter { .. }) => request(
+            instance_for(wgpu::Backends::all()),
+            AdapterPolicy::SoftwareFirst,
+            adapter_name,
+            None,
+        ),
+        other => other,
+    }
 }
 
 /// Software rasterizers are slow: wait generously.

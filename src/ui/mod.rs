@@ -344,27 +344,40 @@ impl LabApp {
     }
 
     fn full_ui(&mut self, ui: &mut egui::Ui) {
+        let width = ui.available_width();
         egui::Panel::top("toolbar").show(ui, |ui| self.toolbar_ui(ui));
-        egui::Panel::left("controls")
-            .resizable(true)
-            .default_size(280.0)
-            .show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| self.controls_ui(ui));
-            });
-        egui::Panel::right("indicators")
-            .resizable(true)
-            .default_size(270.0)
-            .show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| self.indicators_ui(ui));
-            });
+        // Side panels take at most a quarter of the width each, so a small window
+        // (or a small headless frame) still leaves room for the arm and the plots.
+        let side = (0.25 * width).clamp(120.0, 300.0);
+        if width >= 640.0 {
+            egui::Panel::left("controls")
+                .resizable(true)
+                .default_size(side.min(280.0))
+                .max_size(0.4 * width)
+                .show(ui, |ui| {
+                    egui::ScrollArea::vertical().show(ui, |ui| self.controls_ui(ui));
+                });
+            egui::Panel::right("indicators")
+                .resizable(true)
+                .default_size(side.min(270.0))
+                .max_size(0.4 * width)
+                .show(ui, |ui| {
+                    egui::ScrollArea::vertical().show(ui, |ui| self.indicators_ui(ui));
+                });
+        }
         egui::CentralPanel::default().show(ui, |ui| {
             let total = ui.available_height();
-            let top = (total * 0.5).max(120.0);
-            ui.allocate_ui(Vec2::new(ui.available_width(), top), |ui| {
-                ui.columns(2, |cols| {
-                    self.arm_ui(&mut cols[0]);
-                    plots::phase_ui(&mut cols[1], &self.data, &self.params(), self.settings.history);
-                });
+            let top = (total * 0.5).max(60.0);
+            let w = ui.available_width().max(1.0);
+            ui.allocate_ui(Vec2::new(w, top), |ui| {
+                if w >= 160.0 {
+                    ui.columns(2, |cols| {
+                        self.arm_ui(&mut cols[0]);
+                        plots::phase_ui(&mut cols[1], &self.data, &self.params(), self.settings.history);
+                    });
+                } else {
+                    self.arm_ui(ui);
+                }
             });
             plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v);
         });
@@ -389,7 +402,7 @@ impl LabApp {
             }
             ui.separator();
             let mut chosen = None;
-            egui::ComboBox::from_id_salt("preset")
+            egui::ComboBox::from_label("scenario")
                 .selected_text(if self.scenario.name.is_empty() {
                     "scenario"
                 } else {
@@ -505,11 +518,11 @@ impl LabApp {
             .add(egui::Slider::new(&mut s.initial.dq2, -10.0..=10.0).text("dq2 (rad/s)"))
             .changed();
         ui.horizontal(|ui| {
-            if ui.button("horizontal").clicked() {
+            if ui.button("horizontal at rest").clicked() {
                 s.initial = Default::default();
                 edited = true;
             }
-            if ui.button("hanging").clicked() {
+            if ui.button("hanging at rest").clicked() {
                 s.initial = Default::default();
                 s.initial.q1 = -FRAC_PI_2;
                 edited = true;

@@ -1,0 +1,418 @@
+//! Headless rendering: regression images, a geometric check that no stale reference
+//! can fool, determinism, and the `render`/`export` commands' bad inputs.
+//!
+//! The references in tests/snapshots/ come from the software renderer CI uses (Mesa's
+//! lavapipe). On a mismatch the test writes NAME.new.png and NAME.diff.png beside the
+//! reference; `UPDATE_SNAPSHOTS=1 cargo test` rewrites the references.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::{Mutex, OnceLock};
+
+use glam::Vec2;
+use pendubot::headless::{FrameMaker, FrameSpec, Recording};
+use pendubot::render::{ArmLayout, ArmPalette};
+use pendubot::scenario::Scenario;
+use pendubot::ui::ViewMode;
+
+/// One renderer for the whole file: a software adapter, or a loud failure.
+fn maker() -> &'static Mutex<FrameMaker> {
+    static MAKER: OnceLock<Mutex<FrameMaker>> = OnceLock::new();
+    MAKER.get_or_init(|| {
+        let m = FrameMaker::new(None).unwrap_or_else(|e| {
+            panic!("rendering tests need a software adapter (apt-get install mesa-vulkan-drivers): {e}")
+        });
+        eprintln!("rendering on {}", m.adapter_name());
+        Mutex::new(m)
+    })
+}
+
+fn render(scenario: Scenario, at: f64, spec: FrameSpec) -> Vec<u8> {
+    let mut rec = Recording::new(scenario).expect("valid scenario");
+    rec.advance_to(at);
+    let mut m = maker().lock().unwrap_or_else(|p| p.into_inner());
+    // A fresh renderer state per image, so each image stands alone.
+    *m = FrameMaker::new(None).expect("software adapter");
+    m.render(&mut rec.app, &spec).expect("rendered")
+}
+
+fn spec(w: u32, h: u32, view: ViewMode) -> FrameSpec {
+    FrameSpec {
+        size: [w, h],
+        scale: 1.0,
+        view,
+        dark: true,
+    }
+}
+
+fn read_png(path: &Path) -> Option<(u32, u32, Vec<u8>)> {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).ok()?));
+    let mut reader = decoder.read_info().ok()?;
+    let mut buf = vec![0; reader.output_buffer_size()?];
+    let info = reader.next_frame(&mut buf).ok()?;
+    buf.truncate(info.buffer_size());
+    Some((info.width, info.height, buf))
+}
+
+fn write_png(path: &Path, w: u32, h: u32, rgba: &[u8]) {
+    pendubot::export::write_png(path, w, h, rgba).expect("png written");
+}
+
+/// Per pixel: a channel off by more than THRESHOLD fails the pixel; up to
+/// MAX_FAILED_FRACTION of the pixels may fail (text antialiasing, rasterizer jitter).
+const THRESHOLD: u8 = 24;
+const MAX_FAILED_FRACTION: f64 = 0.002;
+
+fn check_snapshot(name: &str, [w, h]: [u32; 2], rgba: &[u8]) {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots");
+    let reference = dir.join(format!("{name}.png"));
+    let new = dir.join(format!("{name}.new.png"));
+    let diff = dir.join(format!("{name}.diff.png"));
+    let update = std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v == "1" || v == "true");
+    if update {
+        write_png(&reference, w, h, rgba);
+        let _ = std::fs::remove_file(&new);
+        let _ = std::fs::remove_file(&diff);
+        return;
+    }
+    let Some((rw, rh, old)) = read_png(&reference) else {
+        write_png(&new, w, h, rgba);
+        panic!(
+            "no reference {}: wrote {}; run UPDATE_SNAPSHOTS=1 cargo test to accept it",
+            reference.display(),
+            new.display()
+        );
+    };
+    assert_eq!((rw, rh), (w, h), "{name}: size changed");
+    let mut failed = 0usize;
+    let mut diff_img = vec![0u8; rgba.len()];
+    for (i, (a, b)) in rgba.chunks_exact(4).zip(old.chunks_exact(4)).enumerate() {
+        let bad = a.iter().zip(b).any(|(x, y)| x.abs_diff(*y) > THRESHOLD);
+        let px = &mut diff_img[4 * i..4 * i + 4];
+        if bad {
+            failed += 1;
+            px.copy_from_slice(&[255, 0, 255, 255]);
+        } else {
+            px.copy_from_slice(&[a[0] / 4, a[1] / 4, a[2] / 4, 255]);
+        }
+    }
+    let allowed = (MAX_FAILED_FRACTION * f64::from(w * h)) as usize;
+    if failed > allowed {
+        write_png(&new, w, h, rgba);
+        write_png(&diff, w, h, &diff_img);
+        panic!(
+            "{name}: {failed} pixels differ (allowed {allowed}); see {} and {}",
+            new.display(),
+            diff.display()
+        );
+    }
+    let _ = std::fs::remove_file(&new);
+    let _ = std::fs::remove_file(&diff);
+}
+
+fn upright() -> Scenario {
+    let mut s = Scenario::preset("book-sim").expect("preset");
+    s.set("initial.q1=1.5707963267948966").expect("q1");
+    s
+}
+
+#[test]
+fn snapshot_upright_pose() {
+    let px = render(upright(), 0.0, spec(480, 480, ViewMode::Arm));
+    check_snapshot("upright", [480, 480], &px);
+}
+
+#[test]
+fn snapshot_hanging_pose() {
+    let px = render(
+        Scenario::preset("hanging").expect("preset"),
+        0.0,
+        spec(480, 480, ViewMode::Arm),
+    );
+    check_snapshot("hanging", [480, 480], &px);
+}
+
+#[test]
+fn snapshot_book_sim_at_5_s() {
+    let px = render(
+        Scenario::preset("book-sim").expect("preset"),
+        5.0,
+        spec(1280, 720, ViewMode::Full),
+    );
+    check_snapshot("book_sim_5s", [1280, 720], &px);
+}
+
+#[test]
+fn snapshot_after_balancing() {
+    let px = render(
+        Scenario::preset("book-sim").expect("preset"),
+        165.0,
+        spec(1280, 720, ViewMode::Full),
+    );
+    check_snapshot("balanced", [1280, 720], &px);
+}
+
+#[test]
+fn snapshot_phase_plot() {
+    let px = render(
+        Scenario::preset("book-sim").expect("preset"),
+        60.0,
+        spec(640, 480, ViewMode::Phase),
+    );
+    check_snapshot("phase", [640, 480], &px);
+}
+
+#[test]
+fn snapshot_traces() {
+    let px = render(
+        Scenario::preset("hanging").expect("preset"),
+        20.0,
+        spec(800, 600, ViewMode::Traces),
+    );
+    check_snapshot("traces", [800, 600], &px);
+}
+
+fn pixel(rgba: &[u8], w: u32, p: Vec2) -> [u8; 3] {
+    let (x, y) = (p.x.round() as u32, p.y.round() as u32);
+    let i = 4 * (y * w + x) as usize;
+    [rgba[i], rgba[i + 1], rgba[i + 2]]
+}
+
+fn close(a: [u8; 3], c: [f32; 4]) -> bool {
+    a.iter().zip(c).all(|(x, y)| (f32::from(*x) - y * 255.0).abs() < 40.0)
+}
+
+#[test]
+fn links_and_joints_lie_where_the_kinematics_put_them() {
+    // Known angles, no history (t = 0): link 1 at 0.4 rad, link 2 at 1.9 rad from it.
+    let (q1, q2) = (0.4, 1.9);
+    let mut s = Scenario::preset("book-sim").expect("preset");
+    s.set(&format!("initial.q1={q1}")).expect("q1");
+    s.set(&format!("initial.q2={q2}")).expect("q2");
+    let (w, h) = (500u32, 400u32);
+    let px = render(s.clone(), 0.0, spec(w, h, ViewMode::Arm));
+    let lengths = s.model().expect("model").lengths;
+    // The arm view fills the central panel, inset by the panel's margin.
+    let margin = 8.0;
+    let size = Vec2::new(w as f32 - 2.0 * margin, h as f32 - 2.0 * margin);
+    let layout = ArmLayout::new(size, lengths);
+    let at = |p: Vec2| p + Vec2::splat(margin);
+    let pal = ArmPalette::new(true);
+    let (elbow, tip) = layout.joints(lengths, q1, q2);
+    let shoulder = layout.shoulder;
+    let mid1 = shoulder.lerp(elbow, 0.6);
+    let mid2 = elbow.lerp(tip, 0.5);
+    assert!(
+        close(pixel(&px, w, at(mid1)), pal.link1),
+        "link 1 at {mid1}: {:?}",
+        pixel(&px, w, at(mid1))
+    );
+    assert!(
+        close(pixel(&px, w, at(mid2)), pal.link2),
+        "link 2 at {mid2}: {:?}",
+        pixel(&px, w, at(mid2))
+    );
+    assert!(
+        close(pixel(&px, w, at(elbow)), pal.joint),
+        "elbow at {elbow}: {:?}",
+        pixel(&px, w, at(elbow))
+    );
+    assert!(
+        close(pixel(&px, w, at(tip)), pal.link2),
+        "tip at {tip}: {:?}",
+        pixel(&px, w, at(tip))
+    );
+    // And nothing of the arm where the mirrored angles would put it.
+    let (elbow_m, tip_m) = layout.joints(lengths, std::f64::consts::PI - q1, -q2);
+    for p in [shoulder.lerp(elbow_m, 0.6), elbow_m.lerp(tip_m, 0.5)] {
+        let c = pixel(&px, w, at(p));
+        assert!(
+            !close(c, pal.link1) && !close(c, pal.link2),
+            "unexpected arm pixels at {p}: {c:?}"
+        );
+    }
+    // The link widths follow the layout: just beyond the radius is background.
+    let n = (elbow - shoulder).normalize().perp();
+    let outside = at(mid1 + n * (layout.link_radius() + 3.0));
+    assert!(!close(pixel(&px, w, outside), pal.link1), "link 1 too thick");
+}
+
+#[test]
+fn the_same_frame_gives_the_same_pixels() {
+    let a = render(
+        Scenario::preset("book-sim").expect("preset"),
+        2.0,
+        spec(640, 400, ViewMode::Full),
+    );
+    let b = render(
+        Scenario::preset("book-sim").expect("preset"),
+        2.0,
+        spec(640, 400, ViewMode::Full),
+    );
+    assert!(a == b, "two renders of one frame differ");
+    // And the frame is not blank: several distinct colours.
+    let mut colours: Vec<&[u8]> = a.chunks_exact(4).collect();
+    colours.sort();
+    colours.dedup();
+    assert!(colours.len() > 50);
+}
+
+fn pendubot(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pendubot"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+/// Exit code 2, the message, and an empty output folder.
+fn assert_rejected(args: &[&str], out_name: &str, message: &str) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join(out_name);
+    let mut all = args.to_vec();
+    let out_s = out.to_str().expect("utf-8");
+    all.extend(["--out", out_s]);
+    let o = pendubot(&all);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(message), "{args:?}: expected '{message}' in {err}");
+    assert!(!err.contains("panicked"));
+    let left: Vec<_> = std::fs::read_dir(dir.path()).expect("dir").collect();
+    assert!(left.is_empty(), "{args:?} left {left:?}");
+}
+
+#[test]
+fn render_rejects_bad_input() {
+    assert_rejected(
+        &["render", "--size", "0x100"],
+        "f.png",
+        "--size 0x100: both sides must be at least 1 pixel",
+    );
+    assert_rejected(
+        &["render", "--size", "100"],
+        "f.png",
+        "--size 100: expected WIDTHxHEIGHT",
+    );
+    assert_rejected(&["render", "--size", "axb"], "f.png", "expected WIDTHxHEIGHT");
+    assert_rejected(
+        &["render", "--size", "100000x100"],
+        "f.png",
+        "this adapter draws at most",
+    );
+    assert_rejected(
+        &["render", "--at", "-1"],
+        "f.png",
+        "--at -1: a time must be zero or positive",
+    );
+    assert_rejected(
+        &["render", "--at", "999"],
+        "f.png",
+        "beyond the scenario's duration of 200 s",
+    );
+    assert_rejected(&["render", "--scale", "0"], "f.png", "--scale 0");
+    assert_rejected(&["render"], "f.jpg", "give a file name ending in .png");
+    assert_rejected(&["render", "--set", "gains.kq=1"], "f.png", "unknown key 'gains.kq'");
+    assert_rejected(&["export", "--fps", "0"], "clip", "--fps 0");
+    assert_rejected(
+        &["export", "--from", "5", "--to", "1"],
+        "clip",
+        "--to 1 is before --from 5",
+    );
+}
+
+#[test]
+fn render_to_an_unwritable_place_fails_cleanly() {
+    let o = pendubot(&["render", "--size", "64x64", "--out", "/nonexistent-dir/f.png"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent-dir"));
+}
+
+#[test]
+fn render_and_export_write_what_they_say() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let png = dir.path().join("frame.png");
+    let o = pendubot(&[
+        "render",
+        "--size",
+        "320x200",
+        "--view",
+        "arm",
+        "--at",
+        "1",
+        "--out",
+        png.to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (w, h, _) = read_png(&png).expect("a PNG");
+    assert_eq!((w, h), (320, 200));
+    // The same command gives the same bytes.
+    let png2 = dir.path().join("frame2.png");
+    let o = pendubot(&[
+        "render",
+        "--size",
+        "320x200",
+        "--view",
+        "arm",
+        "--at",
+        "1",
+        "--out",
+        png2.to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success());
+    assert_eq!(std::fs::read(&png).expect("read"), std::fs::read(&png2).expect("read"));
+    // Frames exact in simulated time: from 0 to 1 s at 4 fps, speed 2: t = 0, 0.5, 1.
+    let clip = dir.path().join("clip");
+    let o = pendubot(&[
+        "export",
+        "--size",
+        "160x120",
+        "--view",
+        "arm",
+        "--to",
+        "1",
+        "--fps",
+        "4",
+        "--speed",
+        "2",
+        "--out",
+        clip.to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut names: Vec<String> = std::fs::read_dir(&clip)
+        .expect("clip folder")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["frame_00000.png", "frame_00001.png", "frame_00002.png"]);
+    let gif = dir.path().join("clip.gif");
+    let o = pendubot(&[
+        "export",
+        "--size",
+        "160x120",
+        "--view",
+        "arm",
+        "--to",
+        "1",
+        "--fps",
+        "4",
+        "--speed",
+        "2",
+        "--out",
+        gif.to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(&gif).expect("gif");
+    assert_eq!(&bytes[..6], b"GIF89a");
+}
+
+#[test]
+fn frame_times_are_exact_in_simulated_time() {
+    let t = pendubot::headless::frame_times(0.0, 600.0, 30.0, 20.0);
+    assert_eq!(
+        t.len(),
+        901,
+        "8 minutes at 20x in 30 s of clip: 900 steps plus the first"
+    );
+    assert_eq!(t[0], 0.0);
+    assert!((t[1] - 2.0 / 3.0).abs() < 1e-12);
+    assert!((t[900] - 600.0).abs() < 1e-9);
+}

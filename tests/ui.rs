@@ -1,0 +1,114 @@
+//! The app's UI with egui_kittest, driving a real worker thread.
+
+use std::time::{Duration, Instant};
+
+use egui::accesskit::Role;
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use pendubot::scenario::Scenario;
+use pendubot::sim::worker::{Snapshot, TimeScale, Worker};
+use pendubot::ui::LabApp;
+
+fn harness(scenario: &str, running: bool) -> Harness<'static, LabApp> {
+    let scenario = Scenario::preset(scenario).expect("preset");
+    let worker = Worker::spawn(scenario.clone(), TimeScale::Factor(1.0), running).expect("worker");
+    let app = LabApp::new(scenario, Some(worker));
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1280.0, 800.0))
+        .build_ui_state(|ui, app: &mut LabApp| app.ui(ui), app);
+    h.step();
+    h
+}
+
+/// Steps the UI until the worker's snapshot satisfies `ok`.
+#[track_caller]
+fn step_until(h: &mut Harness<'_, LabApp>, ok: impl Fn(&Snapshot) -> bool) -> Snapshot {
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(10) {
+        h.step();
+        if let Some(s) = h.state().data.snapshot.clone()
+            && ok(&s)
+        {
+            return s;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    panic!(
+        "the snapshot never reached the expected state: {:?}",
+        h.state().data.snapshot
+    );
+}
+
+#[test]
+fn play_and_pause_reach_the_worker() {
+    let mut h = harness("book-sim", true);
+    let s = step_until(&mut h, |s| s.running && s.sample.t > 0.0);
+    assert!(s.running);
+    h.get_by_label("Pause").click();
+    step_until(&mut h, |s| !s.running);
+    let t = h.state().data.snapshot.as_ref().map(|s| s.sample.t).unwrap_or(-1.0);
+    std::thread::sleep(Duration::from_millis(100));
+    let s = step_until(&mut h, |s| !s.running);
+    assert_eq!(s.sample.t, t, "paused time stands still");
+    h.get_by_label("Play").click();
+    step_until(&mut h, |s| s.running && s.sample.t > t);
+    // Space toggles too.
+    h.key_press(egui::Key::Space);
+    step_until(&mut h, |s| !s.running);
+}
+
+#[test]
+fn typing_into_the_ke_slider_changes_the_gain_the_worker_uses() {
+    let mut h = harness("book-sim", false);
+    step_until(&mut h, |s| s.gains.ke == 5.0);
+    // The slider's value field (a spin button) shows 5.0; focus it and type.
+    h.get_by(|n| n.role() == Role::SpinButton && n.numeric_value() == Some(5.0))
+        .focus();
+    h.step();
+    h.key_press(egui::Key::A);
+    h.get_by(|n| n.is_focused()).type_text("32");
+    h.key_press(egui::Key::Enter);
+    let s = step_until(&mut h, |s| s.gains.ke == 32.0);
+    assert_eq!(s.gains.ke, 32.0);
+    assert_eq!(h.state().scenario.gains.ke, 32.0);
+    // kD/kE = 1/32 breaks (5.29), and the window says so in words.
+    h.step();
+    assert!(h.query_by_label_contains("(5.29) is broken").is_some());
+}
+
+#[test]
+fn preset_switching_loads_and_runs_the_preset() {
+    let mut h = harness("book-sim", false);
+    step_until(&mut h, |s| s.sample.state.q1 == 0.0);
+    h.get_by_label("scenario").click();
+    h.step();
+    h.get_by_label("hanging").click();
+    let s = step_until(&mut h, |s| s.generation >= 1 && s.running);
+    assert_eq!(h.state().scenario.name, "hanging");
+    // The hanging start: q1 = -pi/2 at t = 0 of the new run.
+    assert!(s.sample.t < 1.0);
+    assert!((h.state().scenario.initial.q1 + std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+}
+
+#[test]
+fn a_broken_condition_is_shown_in_words() {
+    let mut h = harness("book-experiment", false);
+    h.step();
+    assert!(h.query_by_label_contains("(5.29) is broken").is_some());
+    assert!(h.query_by_label_contains("kD/kE = 0.0312").is_some());
+    let mut ok = harness("book-sim", false);
+    ok.step();
+    assert!(ok.query_by_label_contains("(5.29) holds").is_some());
+    assert!(ok.query_by_label_contains("(5.29) is broken").is_none());
+}
+
+#[test]
+fn reset_and_help_keys_work() {
+    let mut h = harness("book-sim", true);
+    step_until(&mut h, |s| s.sample.t > 0.05);
+    h.key_press(egui::Key::R);
+    step_until(&mut h, |s| s.generation >= 1);
+    h.key_press(egui::Key::H);
+    h.step();
+    assert!(h.query_by_label_contains("play / pause").is_some());
+}
