@@ -15,8 +15,23 @@ use crate::render::FrameRenderer;
 use crate::scenario::Scenario;
 use crate::sim::worker::Worker;
 
-/// Opens the window on `scenario` and runs until it is closed.
-pub fn run(scenario: Scenario) -> Result<()> {
+/// How the window starts.
+pub struct Options {
+    pub scenario: Scenario,
+    pub time_scale: f64,
+    /// Log pace and memory every 10 s and close after this long (a benchmark).
+    pub bench_seconds: Option<f64>,
+}
+
+/// Resident memory of this process in bytes (Linux), for the benchmark log.
+fn resident_bytes() -> Option<u64> {
+    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
+    let pages: u64 = statm.split_whitespace().nth(1)?.parse().ok()?;
+    Some(pages * 4096)
+}
+
+/// Opens the window and runs until it is closed.
+pub fn run(options: Options) -> Result<()> {
     let event_loop = EventLoop::new().map_err(|e| {
         anyhow::anyhow!(
             "cannot open a window: no display ({e}). Run it on a desktop (or under xvfb-run), or use the headless commands: `pendubot simulate`, `pendubot render --out frame.png`, `pendubot export --out clip/`"
@@ -24,7 +39,7 @@ pub fn run(scenario: Scenario) -> Result<()> {
     })?;
     event_loop.set_control_flow(ControlFlow::Wait);
     let mut app = WindowApp {
-        scenario: Some(scenario),
+        options: Some(options),
         running: None,
         error: None,
     };
@@ -36,7 +51,7 @@ pub fn run(scenario: Scenario) -> Result<()> {
 }
 
 struct WindowApp {
-    scenario: Option<Scenario>,
+    options: Option<Options>,
     running: Option<Running>,
     error: Option<anyhow::Error>,
 }
@@ -50,10 +65,20 @@ struct Running {
     egui_state: egui_winit::State,
     lab: LabApp,
     visible: bool,
+    bench: Option<Bench>,
+}
+
+/// The `--bench-seconds` log: pace, frame times and memory.
+struct Bench {
+    started: std::time::Instant,
+    until: f64,
+    next_log: f64,
+    frames: Vec<f64>,
 }
 
 impl Running {
-    fn new(event_loop: &ActiveEventLoop, scenario: Scenario) -> Result<Running> {
+    fn new(event_loop: &ActiveEventLoop, options: Options) -> Result<Running> {
+        let scenario = options.scenario;
         let attributes = Window::default_attributes()
             .with_title("Pendubot Lab")
             .with_inner_size(winit::dpi::LogicalSize::new(1280.0, 800.0));
@@ -105,8 +130,19 @@ impl Running {
             None,
             Some(gpu.device.limits().max_texture_dimension_2d as usize),
         );
-        let worker = Worker::spawn(scenario.clone(), super::Settings::default().time_scale(), true)?;
-        let lab = LabApp::new(scenario, Some(worker));
+        let settings = super::Settings {
+            time_scale: options.time_scale,
+            ..Default::default()
+        };
+        let worker = Worker::spawn(scenario.clone(), settings.time_scale(), true)?;
+        let mut lab = LabApp::new(scenario, Some(worker));
+        lab.settings = settings;
+        let bench = options.bench_seconds.map(|until| Bench {
+            started: std::time::Instant::now(),
+            until,
+            next_log: 10.0,
+            frames: Vec::new(),
+        });
         Ok(Running {
             window,
             surface,
@@ -116,6 +152,7 @@ impl Running {
             egui_state,
             lab,
             visible: true,
+            bench,
         })
     }
 
@@ -135,6 +172,7 @@ impl Running {
         if !self.visible {
             return;
         }
+        let frame_start = std::time::Instant::now();
         let raw = self.egui_state.take_egui_input(&self.window);
         let ctx = self.egui_state.egui_ctx().clone();
         let lab = &mut self.lab;
@@ -184,9 +222,41 @@ impl Running {
                 Err(e) => format!("Screenshot failed: {e:#}"),
             };
         }
-        if repaint || self.lab.running() {
+        if let Some(b) = &mut self.bench {
+            b.frames.push(frame_start.elapsed().as_secs_f64());
+        }
+        if repaint || self.lab.running() || self.bench.is_some() {
             self.window.request_redraw();
         }
+    }
+
+    /// Logs the benchmark's numbers; true when it is time to close.
+    fn bench_tick(&mut self) -> bool {
+        let Some(b) = &mut self.bench else {
+            return false;
+        };
+        let elapsed = b.started.elapsed().as_secs_f64();
+        if elapsed >= b.next_log {
+            b.next_log += 10.0;
+            let mut frames = std::mem::take(&mut b.frames);
+            frames.sort_by(f64::total_cmp);
+            let median = frames.get(frames.len() / 2).copied().unwrap_or(0.0);
+            let snap = self.lab.data.snapshot.as_ref();
+            log::info!(
+                "bench t_wall = {elapsed:.0} s: simulated {:.1} s, real-time factor {:.1}x{}, {} frames (median {:.2} ms), resident {:.1} MiB",
+                snap.map(|s| s.sample.t).unwrap_or(0.0),
+                snap.map(|s| s.real_time_factor).unwrap_or(0.0),
+                if snap.is_some_and(|s| s.behind) {
+                    " (behind)"
+                } else {
+                    ""
+                },
+                frames.len(),
+                median * 1e3,
+                resident_bytes().unwrap_or(0) as f64 / (1024.0 * 1024.0),
+            );
+        }
+        elapsed >= b.until
     }
 
     /// Renders the same frame once more into a texture and saves it as PNG.
@@ -231,10 +301,10 @@ impl Running {
 
 impl ApplicationHandler for WindowApp {
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {
-        let Some(scenario) = self.scenario.take() else {
+        let Some(options) = self.options.take() else {
             return;
         };
-        match Running::new(event_loop, scenario) {
+        match Running::new(event_loop, options) {
             Ok(r) => {
                 r.window.request_redraw();
                 self.running = Some(r);
@@ -266,7 +336,14 @@ impl ApplicationHandler for WindowApp {
                 }
             }
             WindowEvent::ScaleFactorChanged { .. } => r.window.request_redraw(),
-            WindowEvent::RedrawRequested => r.redraw(),
+            WindowEvent::RedrawRequested => {
+                r.redraw();
+                if r.bench_tick() {
+                    self.running = None;
+                    event_loop.exit();
+                    return;
+                }
+            }
             _ => {}
         }
         if response.repaint {
