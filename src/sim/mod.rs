@@ -165,21 +165,26 @@ impl<C: Controller> Simulation<C> {
         self.saturate(self.controller.torque(t, x, terms))
     }
 
-    /// The derivative at a stage state, whose trig values are `trig`.
+    /// The derivative at a state whose terms are known, under torque `tau`.
     #[inline(always)]
-    fn derivative(&self, t: f64, x: &State, trig: [f64; 4], held: Option<f64>) -> (Derivative, f64) {
-        let terms = self.model.params.terms_with_trig(x, trig);
-        let tau = held.unwrap_or_else(|| self.control(t, x, &terms));
-        let acc = self.model.accelerations(x, &terms, tau);
-        let k = Derivative {
+    fn derivative_from(&self, x: &State, terms: &Terms, tau: f64) -> Derivative {
+        let acc = self.model.accelerations(x, terms, tau);
+        Derivative {
             dq1: x.dq1,
             ddq1: acc.ddq1,
             dq2: x.dq2,
             ddq2: acc.ddq2,
             power: x.dq1 * tau,
             dissipation: x.dq1 * x.dq1,
-        };
-        (k, tau)
+        }
+    }
+
+    /// The derivative at a stage state, whose trig values are `trig`.
+    #[inline(always)]
+    fn derivative(&self, t: f64, x: &State, trig: [f64; 4], held: Option<f64>) -> Derivative {
+        let terms = self.model.params.terms_with_trig(x, trig);
+        let tau = held.unwrap_or_else(|| self.control(t, x, &terms));
+        self.derivative_from(x, &terms, tau)
     }
 
     /// The torque applied now: the held value under sampled control, else the law
@@ -231,22 +236,9 @@ impl<C: Controller> Simulation<C> {
             }
             None => None,
         };
-        let (k1, tau0) = match held {
-            // Under a hold the law was just evaluated (or is held): reuse the terms.
-            Some(tau) => {
-                let acc = self.model.accelerations(&x, &terms, tau);
-                let k = Derivative {
-                    dq1: x.dq1,
-                    ddq1: acc.ddq1,
-                    dq2: x.dq2,
-                    ddq2: acc.ddq2,
-                    power: x.dq1 * tau,
-                    dissipation: x.dq1 * x.dq1,
-                };
-                (k, tau)
-            }
-            None => self.derivative(t, &x, trig0, None),
-        };
+        // The first stage reuses the terms just computed.
+        let tau0 = held.unwrap_or_else(|| self.control(t, &x, &terms));
+        let k1 = self.derivative_from(&x, &terms, tau0);
         self.peak_tau = self.peak_tau.max(tau0.abs());
         // A stage state x + h k, with its trig values from the step's own by rotation.
         #[inline(always)]
@@ -258,11 +250,11 @@ impl<C: Controller> Simulation<C> {
             (y, [s1, c1, s2, c2])
         }
         let (y2, trig2) = stage(&x, trig0, &k1, 0.5 * dt);
-        let (k2, _) = self.derivative(t + 0.5 * dt, &y2, trig2, held);
+        let k2 = self.derivative(t + 0.5 * dt, &y2, trig2, held);
         let (y3, trig3) = stage(&x, trig0, &k2, 0.5 * dt);
-        let (k3, _) = self.derivative(t + 0.5 * dt, &y3, trig3, held);
+        let k3 = self.derivative(t + 0.5 * dt, &y3, trig3, held);
         let (y4, trig4) = stage(&x, trig0, &k3, dt);
-        let (k4, _) = self.derivative(t + dt, &y4, trig4, held);
+        let k4 = self.derivative(t + dt, &y4, trig4, held);
         let w = dt / 6.0;
         let sum = |f: fn(&Derivative) -> f64| f(&k1) + 2.0 * f(&k2) + 2.0 * f(&k3) + f(&k4);
         let next = State::new(
