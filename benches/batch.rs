@@ -1,1 +1,42 @@
-fn main() {}
+//! Pendubot-steps per second of the batch: the CPU on all cores (rayon, f64; goal
+//! 2e7 on the 2-core CI machine) and the GPU compute shader (f32; here a software
+//! adapter, lavapipe). A 32 x 32 start map of book-sim over 5 s: 5.1 million steps.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use pendubot::batch::{Axis, MapSpec, run_cpu, run_gpu};
+use pendubot::scenario::Scenario;
+
+fn spec() -> MapSpec {
+    MapSpec {
+        x: Axis::parse("initial.q1:-3.1416:3.1416").expect("axis"),
+        y: Axis::parse("initial.q2:-3.1416:3.1416").expect("axis"),
+        width: 32,
+        height: 32,
+        duration: 5.0,
+    }
+}
+
+fn batch(c: &mut Criterion) {
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let spec = spec();
+    let steps = (spec.cells() as f64 * (spec.duration / scenario.sim.dt).round()) as u64;
+    let mut group = c.benchmark_group("batch");
+    group.sample_size(10);
+    group.throughput(Throughput::Elements(steps));
+    group.bench_function(
+        format!(
+            "CPU f64, {} threads, 32x32 x 5 s",
+            rayon::current_num_threads()
+        ),
+        |b| b.iter(|| std::hint::black_box(run_cpu(&scenario, &spec).expect("CPU map"))),
+    );
+    let gpu = pendubot::gpu::headless(None).expect("a GPU adapter (software is fine)");
+    let name = gpu.adapter.get_info().name;
+    group.bench_function(format!("GPU f32, {name}, 32x32 x 5 s"), |b| {
+        b.iter(|| std::hint::black_box(run_gpu(&gpu, &scenario, &spec).expect("GPU map")))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, batch);
+criterion_main!(benches);

@@ -1,0 +1,368 @@
+//! The batch in a wgpu compute shader (`shaders/batch.wgsl`), f32, one invocation per
+//! cell. Long runs go in several dispatches (the state stays in a storage buffer), so
+//! that no dispatch runs long enough to trip a driver's watchdog; grids beyond the
+//! device's limits go in several batches.
+
+use bytemuck::{Pod, Zeroable};
+use wgpu::util::DeviceExt;
+
+use super::{BALANCE_TOLERANCE, BatchError, Map, MapSpec, Outcome, cell_setups};
+use crate::control::SwingUp;
+use crate::gpu::{Gpu, read_buffer, wait};
+use crate::model::State;
+use crate::scenario::{Scenario, Setup};
+
+const WORKGROUP: u32 = 64;
+
+/// Tuning of the GPU batch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GpuBatchOptions {
+    /// RK4 steps per dispatch, at most.
+    pub steps_per_dispatch: u32,
+    /// Cell-steps per dispatch, at most: a big batch takes fewer steps per dispatch, so
+    /// that each stays well inside the poll timeout even on a software adapter
+    /// (lavapipe does about 5e7 a second on 2 cores).
+    pub work_per_dispatch: u64,
+    /// At most this many cells per batch (besides the device's own limits).
+    pub max_cells_per_batch: usize,
+}
+
+impl Default for GpuBatchOptions {
+    fn default() -> Self {
+        Self {
+            steps_per_dispatch: 2000,
+            work_per_dispatch: 20_000_000,
+            max_cells_per_batch: 1 << 20,
+        }
+    }
+}
+
+/// Everything that may vary between cells (the shader's `Cell`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct CellGpu {
+    theta: [f32; 4],
+    theta5_g_b: [f32; 4],
+    gains: [f32; 4],
+    k: [f32; 4],
+    bounds: [f32; 4],
+    p: [[f32; 4]; 4],
+    misc: [f32; 4],
+    flags: [u32; 4],
+}
+
+/// A run's state between dispatches (the shader's `Run`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct RunGpu {
+    x: [f32; 4],
+    comp: [f32; 4],
+    stats: [f32; 4],
+    flags: [u32; 4],
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct DispatchGpu {
+    cell_count: u32,
+    step_begin: u32,
+    step_end: u32,
+    pad: u32,
+}
+
+const NO_MARGIN: f32 = 3.0e38;
+
+fn steps_of(setup: &Setup, duration: f64) -> Result<u32, BatchError> {
+    let dt = setup.config.dt;
+    let steps = (duration / dt).round();
+    if steps > f64::from(u32::MAX) {
+        return Err(BatchError::TooManySteps {
+            duration,
+            dt,
+            steps,
+        });
+    }
+    Ok(steps as u32)
+}
+
+fn pack(setup: &Setup, steps: u32) -> CellGpu {
+    let sup = &setup.supervisor;
+    let [t1, t2, t3, t4, t5] = setup.model.params.theta;
+    let g = setup.model.params.g;
+    let [b1, b2] = setup.model.friction;
+    let gains = sup.energy.gains;
+    let (law, pfl_kp, pfl_kd) = match sup.swing {
+        SwingUp::Energy => (0, 0.0, 0.0),
+        SwingUp::Pfl(p) => (1, p.kp, p.kd),
+    };
+    let k = sup.balancer.map_or([0.0; 4], |b| b.k);
+    let (p, level) = match &sup.rule.lyapunov {
+        Some((p, level)) => {
+            let mut cols = [[0.0f32; 4]; 4];
+            for (j, col) in cols.iter_mut().enumerate() {
+                for (i, v) in col.iter_mut().enumerate() {
+                    *v = p[(i, j)] as f32;
+                }
+            }
+            (cols, *level)
+        }
+        None => ([[0.0; 4]; 4], 0.0),
+    };
+    let f = |v: [f64; 4]| v.map(|a| a as f32);
+    CellGpu {
+        theta: f([t1, t2, t3, t4]),
+        theta5_g_b: f([t5, g, b1, b2]),
+        gains: f([
+            gains.kp,
+            gains.kd,
+            gains.ke,
+            setup.config.torque_limit.unwrap_or(0.0),
+        ]),
+        k: f(k),
+        bounds: f(sup.rule.bounds),
+        p,
+        misc: f([level, setup.config.dt, pfl_kp, pfl_kd]),
+        flags: [
+            steps,
+            setup.config.hold_steps.unwrap_or(0),
+            law,
+            u32::from(sup.balancer.is_some()),
+        ],
+    }
+}
+
+fn initial_run(x: &State) -> RunGpu {
+    // q2 wrapped, as the shader keeps it (only its sin and cos enter the dynamics).
+    let x = [x.q1, x.dq1, crate::model::wrap_angle(x.q2), x.dq2];
+    RunGpu {
+        x: x.map(|v| v as f32),
+        comp: [0.0; 4],
+        stats: [0.0, NO_MARGIN, 0.0, 0.0],
+        flags: [0; 4],
+    }
+}
+
+fn outcome(run: &RunGpu, dt: f64) -> Outcome {
+    let x = State::new(
+        f64::from(run.x[0]),
+        f64::from(run.x[1]),
+        f64::from(run.x[2]),
+        f64::from(run.x[3]),
+    );
+    let diverged = run.flags[1] != 0;
+    let balanced = !diverged
+        && run.flags[0] == 1
+        && x.error_from_top()
+            .iter()
+            .all(|e| e.abs() < BALANCE_TOLERANCE);
+    let min_margin = f64::from(run.stats[1]);
+    Outcome {
+        switch_time: (run.flags[2] != 0).then(|| f64::from(run.flags[2]) * dt),
+        balanced,
+        diverged,
+        peak_tau: f64::from(run.stats[0]),
+        min_margin: if min_margin >= f64::from(NO_MARGIN) {
+            f64::INFINITY
+        } else {
+            min_margin
+        },
+    }
+}
+
+/// The map on the GPU with the default options.
+pub fn run_gpu(gpu: &Gpu, scenario: &Scenario, spec: &MapSpec) -> Result<Map, BatchError> {
+    run_gpu_with(gpu, scenario, spec, GpuBatchOptions::default())
+}
+
+/// The compute pipeline and its bind group layout.
+struct Pipeline {
+    layout: wgpu::BindGroupLayout,
+    pipeline: wgpu::ComputePipeline,
+}
+
+fn pipeline(device: &wgpu::Device) -> Result<Pipeline, BatchError> {
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = device.create_shader_module(wgpu::include_wgsl!("../../shaders/batch.wgsl"));
+    let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("batch"),
+        entries: &[
+            entry(0, wgpu::BufferBindingType::Uniform),
+            entry(1, wgpu::BufferBindingType::Storage { read_only: true }),
+            entry(2, wgpu::BufferBindingType::Storage { read_only: false }),
+        ],
+    });
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("batch"),
+        bind_group_layouts: &[Some(&layout)],
+        immediate_size: 0,
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("batch"),
+        layout: Some(&pipeline_layout),
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        return Err(BatchError::Device(format!(
+            "the batch shader did not compile: {e}"
+        )));
+    }
+    Ok(Pipeline { layout, pipeline })
+}
+
+/// The most cells one batch may hold on this device.
+fn cells_per_batch(limits: &wgpu::Limits, options: &GpuBatchOptions) -> usize {
+    let by_groups = limits.max_compute_workgroups_per_dimension as u64 * u64::from(WORKGROUP);
+    let by_binding = limits.max_storage_buffer_binding_size / size_of::<CellGpu>() as u64;
+    let by_buffer = limits.max_buffer_size / size_of::<CellGpu>() as u64;
+    let n = by_groups.min(by_binding).min(by_buffer);
+    (n as usize).min(options.max_cells_per_batch).max(1)
+}
+
+/// The map on the GPU, f32, with explicit batch sizes (tests use small ones to check
+/// that split runs give the same result).
+pub fn run_gpu_with(
+    gpu: &Gpu,
+    scenario: &Scenario,
+    spec: &MapSpec,
+    options: GpuBatchOptions,
+) -> Result<Map, BatchError> {
+    let setups = cell_setups(scenario, spec)?;
+    let device = &gpu.device;
+    let pipeline = pipeline(device)?;
+    let per_batch = cells_per_batch(&device.limits(), &options);
+    let mut cells = Vec::with_capacity(setups.len());
+    for batch in setups.chunks(per_batch) {
+        let packed = batch
+            .iter()
+            .map(|s| Ok(pack(s, steps_of(s, spec.duration)?)))
+            .collect::<Result<Vec<_>, BatchError>>()?;
+        let runs: Vec<RunGpu> = batch.iter().map(|s| initial_run(&s.initial)).collect();
+        let total_steps = packed.iter().map(|c| c.flags[0]).max().unwrap_or(0);
+        let by_work =
+            (options.work_per_dispatch / batch.len() as u64).clamp(1, u64::from(u32::MAX));
+        let steps_per_dispatch = options.steps_per_dispatch.min(by_work as u32).max(1);
+        let runs = run_batch(
+            gpu,
+            &pipeline,
+            &packed,
+            &runs,
+            total_steps,
+            steps_per_dispatch,
+        )?;
+        cells.extend(runs.iter().zip(batch).map(|(r, s)| outcome(r, s.config.dt)));
+    }
+    Ok(Map {
+        spec: spec.clone(),
+        cells,
+    })
+}
+
+fn run_batch(
+    gpu: &Gpu,
+    pipeline: &Pipeline,
+    cells: &[CellGpu],
+    runs: &[RunGpu],
+    total_steps: u32,
+    steps_per_dispatch: u32,
+) -> Result<Vec<RunGpu>, BatchError> {
+    let (device, queue) = (&gpu.device, &gpu.queue);
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let cell_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("batch cells"),
+        contents: bytemuck::cast_slice(cells),
+        usage: wgpu::BufferUsages::STORAGE,
+    });
+    let run_bytes: &[u8] = bytemuck::cast_slice(runs);
+    let run_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("batch runs"),
+        contents: run_bytes,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+    });
+    let uniform = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("batch dispatch"),
+        size: size_of::<DispatchGpu>() as u64,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let readback = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("batch readback"),
+        size: run_bytes.len() as u64,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("batch"),
+        layout: &pipeline.layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: uniform.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: cell_buffer.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: run_buffer.as_entire_binding(),
+            },
+        ],
+    });
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        return Err(BatchError::Device(format!(
+            "cannot allocate a batch of {} cells: {e}",
+            cells.len()
+        )));
+    }
+    let cell_count = cells.len() as u32;
+    let groups = cell_count.div_ceil(WORKGROUP);
+    let mut begin = 0u32;
+    loop {
+        let end = begin.saturating_add(steps_per_dispatch).min(total_steps);
+        let last = end >= total_steps;
+        let params = DispatchGpu {
+            cell_count,
+            step_begin: begin,
+            step_end: end,
+            pad: 0,
+        };
+        queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("batch"),
+        });
+        if end > begin {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("batch"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&pipeline.pipeline);
+            pass.set_bind_group(0, &bind_group, &[]);
+            pass.dispatch_workgroups(groups, 1, 1);
+        }
+        if last {
+            encoder.copy_buffer_to_buffer(&run_buffer, 0, &readback, 0, run_bytes.len() as u64);
+            let submission = queue.submit([encoder.finish()]);
+            return Ok(read_buffer(device, &readback, submission, |bytes| {
+                bytemuck::pod_collect_to_vec::<u8, RunGpu>(bytes)
+            })?);
+        }
+        // One dispatch in flight at a time: the queue stays short and the poll's
+        // timeout bounds each piece of work.
+        let submission = queue.submit([encoder.finish()]);
+        wait(device, submission)?;
+        begin = end;
+    }
+}
