@@ -24,10 +24,7 @@ fn batch(c: &mut Criterion) {
     group.sample_size(10);
     group.throughput(Throughput::Elements(steps));
     group.bench_function(
-        format!(
-            "CPU f64, {} threads, 32x32 x 5 s",
-            rayon::current_num_threads()
-        ),
+        format!("CPU f64, {} threads, 32x32 x 5 s", rayon::current_num_threads()),
         |b| b.iter(|| std::hint::black_box(run_cpu(&scenario, &spec).expect("CPU map"))),
     );
     let gpu = pendubot::gpu::headless(None).expect("a GPU adapter (software is fine)");

@@ -63,10 +63,18 @@ pub struct FrameMaker {
 impl FrameMaker {
     /// A software adapter first (for repeatable pixels), or the one named.
     pub fn new(adapter: Option<&str>) -> Result<Self, GpuError> {
+        let ctx = egui::Context::default();
+        // No animations: a frame shows the final state of every fade and slide.
+        ctx.all_styles_mut(|s| s.animation_time = 0.0);
         Ok(Self {
             offscreen: Offscreen::new(gpu::headless(adapter)?),
-            ctx: egui::Context::default(),
+            ctx,
         })
+    }
+
+    /// The egui context frames are built in (textures made for a frame belong to it).
+    pub fn context(&self) -> &egui::Context {
+        &self.ctx
     }
 
     pub fn adapter_name(&self) -> String {

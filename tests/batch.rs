@@ -6,17 +6,16 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 use pendubot::batch::{
-    self, Axis, GpuBatchOptions, MapSpec, OutcomeClass, cell_scenario, heatmap_rgba, run_cpu,
-    run_gpu, run_gpu_with, simulate_cell,
+    self, Axis, GpuBatchOptions, MapSpec, OutcomeClass, cell_scenario, heatmap_rgba, run_cpu, run_gpu, run_gpu_with,
+    simulate_cell,
 };
 use pendubot::gpu::Gpu;
 use pendubot::scenario::Scenario;
 
 /// The software adapter the tests run on; no adapter is a failure, never a skip.
 fn software_gpu() -> Gpu {
-    let gpu = pendubot::gpu::headless(None).unwrap_or_else(|e| {
-        panic!("the batch tests need a software adapter (lavapipe or llvmpipe): {e}")
-    });
+    let gpu = pendubot::gpu::headless(None)
+        .unwrap_or_else(|e| panic!("the batch tests need a software adapter (lavapipe or llvmpipe): {e}"));
     let info = gpu.adapter.get_info();
     assert_eq!(
         info.device_type,
@@ -77,10 +76,7 @@ fn gpu_and_cpu_agree_on_a_small_start_map() {
         if let (Some(tg), Some(tc)) = (g.switch_time, c.switch_time)
             && tc < 1.0
         {
-            assert!(
-                (tg - tc).abs() < 0.05,
-                "switch at {tg} on the GPU, {tc} on the CPU"
-            );
+            assert!((tg - tc).abs() < 0.05, "switch at {tg} on the GPU, {tc} on the CPU");
             assert!((g.peak_tau - c.peak_tau).abs() < 1e-3 * c.peak_tau.max(1.0));
         }
     }
@@ -209,25 +205,13 @@ fn basin_rejects_bad_input_with_exit_code_2() {
         "unknown key 'initial.q9'; the numeric keys are: ",
     );
     assert_rejected(&["--x", Q1, "--y", "gains.kd"], "expected KEY:MIN:MAX");
-    assert_rejected(
-        &["--x", Q1, "--y", "gains.kd:a:2"],
-        "'a' is not a finite number",
-    );
-    assert_rejected(
-        &["--x", "gains.ke:40:1", "--y", Q2],
-        "empty or inverted range",
-    );
-    assert_rejected(
-        &["--x", "gains.ke:1:1", "--y", Q2],
-        "empty or inverted range",
-    );
+    assert_rejected(&["--x", Q1, "--y", "gains.kd:a:2"], "'a' is not a finite number");
+    assert_rejected(&["--x", "gains.ke:40:1", "--y", Q2], "empty or inverted range");
+    assert_rejected(&["--x", "gains.ke:1:1", "--y", Q2], "empty or inverted range");
     assert_rejected(&["--x", Q1, "--y", Q1], "both axes sweep initial.q1");
     assert_rejected(&["--x", Q1, "--y", Q2, "--grid", "0"], "zero grid");
     assert_rejected(&["--x", Q1, "--y", Q2, "--grid", "8x0"], "zero grid");
-    assert_rejected(
-        &["--x", Q1, "--y", Q2, "--grid", "big"],
-        "expected N or WxH",
-    );
+    assert_rejected(&["--x", Q1, "--y", Q2, "--grid", "big"], "expected N or WxH");
     assert_rejected(
         &["--x", Q1, "--y", Q2, "--grid", "5000"],
         "more than the 16777216 a map may have",
@@ -240,17 +224,12 @@ fn basin_rejects_bad_input_with_exit_code_2() {
         &["--x", "gains.ke:-5:5", "--y", Q2, "--grid", "4"],
         "gains.ke = -3.75: gains.ke: must be positive",
     );
-    assert_rejected(
-        &["--x", Q1, "--y", Q2, "--scenario", "nope"],
-        "unknown scenario 'nope'",
-    );
+    assert_rejected(&["--x", Q1, "--y", Q2, "--scenario", "nope"], "unknown scenario 'nope'");
     assert_rejected(&["--x", Q1, "--y", Q2, "--size", "10x10"], "--size 10x10");
 }
 
 fn read_png(path: &Path) -> (u32, u32, Vec<u8>) {
-    let decoder = png::Decoder::new(std::io::BufReader::new(
-        std::fs::File::open(path).expect("png exists"),
-    ));
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).expect("png exists")));
     let mut reader = decoder.read_info().expect("png header");
     let mut buf = vec![0; reader.output_buffer_size().expect("size")];
     let info = reader.next_frame(&mut buf).expect("png frame");
@@ -300,9 +279,6 @@ fn basin_writes_the_csv_and_the_png() {
         assert!(rows.iter().any(|r| !r[2].is_empty()), "{text}");
         let (w, h, pixels) = read_png(&png);
         assert_eq!((w, h), (480, 360));
-        assert!(
-            pixels.chunks_exact(4).any(|p| p != &pixels[..4]),
-            "uniform PNG"
-        );
+        assert!(pixels.chunks_exact(4).any(|p| p != &pixels[..4]), "uniform PNG");
     }
 }

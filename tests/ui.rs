@@ -112,3 +112,47 @@ fn reset_and_help_keys_work() {
     h.step();
     assert!(h.query_by_label_contains("play / pause").is_some());
 }
+
+#[test]
+fn maps_refine_in_the_background_and_a_click_loads_the_cell() {
+    let mut h = harness("book-sim", false);
+    h.state_mut().maps.grids = vec![4, 8];
+    h.state_mut().maps.duration = 1.0;
+    h.key_press(egui::Key::M);
+    h.step();
+    h.get_by_label("Compute").click();
+    let start = Instant::now();
+    while h.state().maps.received.len() < 2 && start.elapsed() < Duration::from_secs(60) {
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Coarse first, then refined; the window kept stepping all the while.
+    assert_eq!(h.state().maps.received, [4, 8]);
+    assert!(h.query_by_label_contains("8x8 cells").is_some());
+    h.step();
+    // Click the image's bottom-left cell: initial q1 and q2 near -pi + pi/8.
+    let rect = h.get_by_role(Role::Image).rect();
+    h.get_by_role(Role::Image).hover();
+    let corner = egui::pos2(rect.left() + 2.0, rect.bottom() - 2.0);
+    h.event(egui::Event::PointerMoved(corner));
+    h.event(egui::Event::PointerButton {
+        pos: corner,
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: Default::default(),
+    });
+    h.event(egui::Event::PointerButton {
+        pos: corner,
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: Default::default(),
+    });
+    let expected = -std::f64::consts::PI + std::f64::consts::PI / 8.0;
+    let s = step_until(&mut h, |s| {
+        (s.sample.state.q1 - expected).abs() < 1e-9 || s.generation >= 1
+    });
+    let initial = h.state().scenario.initial;
+    assert!((initial.q1 - expected).abs() < 1e-9, "q1 = {}", initial.q1);
+    assert!((initial.q2 - expected).abs() < 1e-9, "q2 = {}", initial.q2);
+    assert!(s.generation >= 1, "the main simulation was reloaded");
+}

@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
-use super::{Axis, BatchError, Map, MapSpec, agreement, heatmap_rgba, run_cpu, run_gpu, write_png};
+use super::{Axis, BatchError, Map, MapSpec, agreement, heatmap_rgba, run_cpu, run_gpu};
 use crate::cli::ScenarioArgs;
 use crate::export::write_atomic;
 use crate::scenario::Scenario;
@@ -64,10 +64,7 @@ pub fn parse_grid(text: &str) -> Result<(usize, usize), BatchError> {
     };
     match (w, h) {
         (Some(w), Some(h)) if w > 0 && h > 0 => Ok((w, h)),
-        (Some(w), Some(h)) => Err(BatchError::ZeroGrid {
-            width: w,
-            height: h,
-        }),
+        (Some(w), Some(h)) => Err(BatchError::ZeroGrid { width: w, height: h }),
         _ => Err(BatchError::GridSyntax(text.to_string())),
     }
 }
@@ -170,12 +167,7 @@ pub fn run(args: BasinArgs) -> Result<i32> {
             .map_err(|m| anyhow::anyhow!("--duration {duration}: {m}"))?;
     }
     // Every cell's scenario must be valid before anything runs (e.g. gains > 0).
-    for (ix, iy) in [
-        (0, 0),
-        (width - 1, height - 1),
-        (0, height - 1),
-        (width - 1, 0),
-    ] {
+    for (ix, iy) in [(0, 0), (width - 1, height - 1), (0, height - 1), (width - 1, 0)] {
         super::cell_scenario(&scenario, &spec, ix, iy)?;
     }
     let steps_per_run = (duration / scenario.sim.dt).round();
@@ -208,7 +200,7 @@ pub fn run(args: BasinArgs) -> Result<i32> {
             Backend::Cpu => "CPU f64",
         };
         let (rgba, w, h) = heatmap_rgba(&main.map, &scenario, backend, png_w, png_h);
-        write_png(path, &rgba, w, h).context("--out")?;
+        crate::export::write_png(path, w, h, &rgba).context("--out")?;
         println!("wrote {}", path.display());
     }
     Ok(0)

@@ -12,11 +12,7 @@ pub fn outcome_of(sim: &Simulation) -> Outcome {
     let diverged = sim.diverged().is_some();
     let balanced = !diverged
         && sim.controller.mode() == Mode::Balance
-        && sim
-            .state()
-            .error_from_top()
-            .iter()
-            .all(|e| e.abs() < BALANCE_TOLERANCE);
+        && sim.state().error_from_top().iter().all(|e| e.abs() < BALANCE_TOLERANCE);
     Outcome {
         switch_time: sim.switched().map(|(t, _)| t),
         balanced,

@@ -76,11 +76,7 @@ fn steps_of(setup: &Setup, duration: f64) -> Result<u32, BatchError> {
     let dt = setup.config.dt;
     let steps = (duration / dt).round();
     if steps > f64::from(u32::MAX) {
-        return Err(BatchError::TooManySteps {
-            duration,
-            dt,
-            steps,
-        });
+        return Err(BatchError::TooManySteps { duration, dt, steps });
     }
     Ok(steps as u32)
 }
@@ -112,12 +108,7 @@ fn pack(setup: &Setup, steps: u32) -> CellGpu {
     CellGpu {
         theta: f([t1, t2, t3, t4]),
         theta5_g_b: f([t5, g, b1, b2]),
-        gains: f([
-            gains.kp,
-            gains.kd,
-            gains.ke,
-            setup.config.torque_limit.unwrap_or(0.0),
-        ]),
+        gains: f([gains.kp, gains.kd, gains.ke, setup.config.torque_limit.unwrap_or(0.0)]),
         k: f(k),
         bounds: f(sup.rule.bounds),
         p,
@@ -150,11 +141,7 @@ fn outcome(run: &RunGpu, dt: f64) -> Outcome {
         f64::from(run.x[3]),
     );
     let diverged = run.flags[1] != 0;
-    let balanced = !diverged
-        && run.flags[0] == 1
-        && x.error_from_top()
-            .iter()
-            .all(|e| e.abs() < BALANCE_TOLERANCE);
+    let balanced = !diverged && run.flags[0] == 1 && x.error_from_top().iter().all(|e| e.abs() < BALANCE_TOLERANCE);
     let min_margin = f64::from(run.stats[1]);
     Outcome {
         switch_time: (run.flags[2] != 0).then(|| f64::from(run.flags[2]) * dt),
@@ -215,9 +202,7 @@ fn pipeline(device: &wgpu::Device) -> Result<Pipeline, BatchError> {
         cache: None,
     });
     if let Some(e) = pollster::block_on(scope.pop()) {
-        return Err(BatchError::Device(format!(
-            "the batch shader did not compile: {e}"
-        )));
+        return Err(BatchError::Device(format!("the batch shader did not compile: {e}")));
     }
     Ok(Pipeline { layout, pipeline })
 }
@@ -251,17 +236,9 @@ pub fn run_gpu_with(
             .collect::<Result<Vec<_>, BatchError>>()?;
         let runs: Vec<RunGpu> = batch.iter().map(|s| initial_run(&s.initial)).collect();
         let total_steps = packed.iter().map(|c| c.flags[0]).max().unwrap_or(0);
-        let by_work =
-            (options.work_per_dispatch / batch.len() as u64).clamp(1, u64::from(u32::MAX));
+        let by_work = (options.work_per_dispatch / batch.len() as u64).clamp(1, u64::from(u32::MAX));
         let steps_per_dispatch = options.steps_per_dispatch.min(by_work as u32).max(1);
-        let runs = run_batch(
-            gpu,
-            &pipeline,
-            &packed,
-            &runs,
-            total_steps,
-            steps_per_dispatch,
-        )?;
+        let runs = run_batch(gpu, &pipeline, &packed, &runs, total_steps, steps_per_dispatch)?;
         cells.extend(runs.iter().zip(batch).map(|(r, s)| outcome(r, s.config.dt)));
     }
     Ok(Map {
@@ -340,9 +317,7 @@ fn run_batch(
             pad: 0,
         };
         queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
-        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("batch"),
-        });
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("batch") });
         if end > begin {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("batch"),

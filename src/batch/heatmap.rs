@@ -3,8 +3,6 @@
 //! boundary: (5.29) on a gain map, the region V(0) < kE c^2 / 2 (5.32) on a start map.
 //! One RGBA routine serves the PNG writer and the app.
 
-use std::path::Path;
-
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
 
 use super::{Map, MapSpec, OutcomeClass, unit_of};
@@ -36,11 +34,7 @@ const VIRIDIS: [Rgb; 9] = [
 
 /// The colour of a swing-up time as a fraction `s` of the map's duration.
 pub fn time_colour(s: f64) -> Rgb {
-    let s = if s.is_finite() {
-        s.clamp(0.0, 1.0)
-    } else {
-        1.0
-    };
+    let s = if s.is_finite() { s.clamp(0.0, 1.0) } else { 1.0 };
     let f = s * (VIRIDIS.len() - 1) as f64;
     let i = (f.floor() as usize).min(VIRIDIS.len() - 2);
     let u = f - i as f64;
@@ -56,9 +50,7 @@ pub fn cell_colour(map: &Map, ix: usize, iy: usize) -> Rgb {
             OutcomeClass::Diverged => DIVERGED,
             OutcomeClass::Never => NEVER,
             OutcomeClass::Lost => LOST,
-            OutcomeClass::Balanced => {
-                time_colour(o.switch_time.unwrap_or(map.spec.duration) / map.spec.duration)
-            }
+            OutcomeClass::Balanced => time_colour(o.switch_time.unwrap_or(map.spec.duration) / map.spec.duration),
         },
     }
 }
@@ -245,10 +237,7 @@ fn boundary(spec: &MapSpec, scenario: &Scenario) -> Option<Boundary> {
             let c = law.singularity_free();
             c.lhs - c.rhs
         };
-        return Some((
-            Box::new(f),
-            &["(5.29)", "kD/kE =", "2 (theta4+theta5) g theta1"],
-        ));
+        return Some((Box::new(f), &["(5.29)", "kD/kE =", "2 (theta4+theta5) g theta1"]));
     }
     if spec.is_start_map() {
         // (5.32): V(0) < kE c^2 / 2 keeps |E~| < c for all time.
@@ -320,16 +309,10 @@ pub fn heatmap_rgba(
     cv.text(&title, left as f32, 30.0 * unit, big, 0.0, INK);
 
     // Cells, and the theory's boundary on top.
-    let xv = |px: i32| {
-        spec.x.min + (f64::from(px - left) + 0.5) / f64::from(pw) * (spec.x.max - spec.x.min)
-    };
-    let yv = |py: i32| {
-        spec.y.max - (f64::from(py - top) + 0.5) / f64::from(ph) * (spec.y.max - spec.y.min)
-    };
+    let xv = |px: i32| spec.x.min + (f64::from(px - left) + 0.5) / f64::from(pw) * (spec.x.max - spec.x.min);
+    let yv = |py: i32| spec.y.max - (f64::from(py - top) + 0.5) / f64::from(ph) * (spec.y.max - spec.y.min);
     for py in top..bottom {
-        let iy = spec.height
-            - 1
-            - ((py - top) as usize * spec.height / ph as usize).min(spec.height - 1);
+        let iy = spec.height - 1 - ((py - top) as usize * spec.height / ph as usize).min(spec.height - 1);
         for px in left..right {
             let ix = ((px - left) as usize * spec.width / pw as usize).min(spec.width - 1);
             cv.put(px, py, cell_colour(map, ix, iy));
@@ -394,8 +377,7 @@ pub fn heatmap_rgba(
         (f64::from(pw) / (90.0 * f64::from(unit))).max(2.0),
     );
     for v in xt {
-        let px =
-            left + ((v - spec.x.min) / (spec.x.max - spec.x.min) * f64::from(pw)).round() as i32;
+        let px = left + ((v - spec.x.min) / (spec.x.max - spec.x.min) * f64::from(pw)).round() as i32;
         cv.rect(px, bottom, px + 1, bottom + tick, INK);
         cv.text(
             &format!("{v:.xd$}"),
@@ -412,8 +394,7 @@ pub fn heatmap_rgba(
         (f64::from(ph) / (70.0 * f64::from(unit))).max(2.0),
     );
     for v in yt {
-        let py =
-            bottom - ((v - spec.y.min) / (spec.y.max - spec.y.min) * f64::from(ph)).round() as i32;
+        let py = bottom - ((v - spec.y.min) / (spec.y.max - spec.y.min) * f64::from(ph)).round() as i32;
         cv.rect(left - tick, py, left, py + 1, INK);
         cv.text(
             &format!("{v:.yd$}"),
@@ -510,35 +491,11 @@ pub fn heatmap_rgba(
         // The first line beside the swatch, the formula below it.
         let mut ty = mid as f32 + 0.35 * small;
         for (i, line) in label.iter().enumerate() {
-            let x = if i == 0 {
-                (lx + sw + 6) as f32
-            } else {
-                lx as f32
-            };
+            let x = if i == 0 { (lx + sw + 6) as f32 } else { lx as f32 };
             cv.text(line, x, ty, small, 0.0, INK);
             ty += 1.35 * small;
         }
-        cv.text(
-            "holds on the hatched side",
-            lx as f32,
-            ty,
-            small * 0.9,
-            0.0,
-            GRID_INK,
-        );
+        cv.text("holds on the hatched side", lx as f32, ty, small * 0.9, 0.0, GRID_INK);
     }
     (cv.px, w, h)
-}
-
-/// Writes RGBA8 pixels as a PNG, atomically.
-pub fn write_png(path: &Path, rgba: &[u8], width: u32, height: u32) -> anyhow::Result<()> {
-    crate::export::write_atomic(path, |w| {
-        let mut enc = png::Encoder::new(w, width, height);
-        enc.set_color(png::ColorType::Rgba);
-        enc.set_depth(png::BitDepth::Eight);
-        let mut writer = enc.write_header()?;
-        writer.write_image_data(rgba)?;
-        writer.finish()?;
-        Ok(())
-    })
 }

@@ -11,7 +11,7 @@ pub mod heatmap;
 
 pub use cpu::{outcome_of, run_cpu, simulate_cell};
 pub use gpu::{GpuBatchOptions, run_gpu, run_gpu_with};
-pub use heatmap::{heatmap_rgba, write_png};
+pub use heatmap::heatmap_rgba;
 
 use thiserror::Error;
 
@@ -30,9 +30,7 @@ pub const BALANCE_TOLERANCE: f64 = 0.05;
 pub enum BatchError {
     #[error("unknown key '{key}'; the numeric keys are: {}", known.join(", "))]
     UnknownKey { key: String, known: Vec<String> },
-    #[error(
-        "axis '{text}': expected KEY:MIN:MAX, for example initial.q1:-3.1416:3.1416 ({reason})"
-    )]
+    #[error("axis '{text}': expected KEY:MIN:MAX, for example initial.q1:-3.1416:3.1416 ({reason})")]
     AxisSyntax { text: String, reason: String },
     #[error("axis {key}: empty or inverted range {min}..{max}; MIN must be below MAX")]
     EmptyRange { key: String, min: f64, max: f64 },
@@ -41,25 +39,15 @@ pub enum BatchError {
     #[error("grid {width}x{height}: zero grid, each side needs at least one cell")]
     ZeroGrid { width: usize, height: usize },
     #[error("grid {width}x{height} has {cells} cells, more than the {MAX_CELLS} a map may have")]
-    GridTooLarge {
-        width: usize,
-        height: usize,
-        cells: u128,
-    },
+    GridTooLarge { width: usize, height: usize, cells: u128 },
     #[error("grid '{0}': expected N or WxH, for example 64 or 128x96")]
     GridSyntax(String),
     #[error("duration {0}: must be a positive, finite number of seconds")]
     Duration(f64),
-    #[error(
-        "duration {duration} s at dt = {dt} s is {steps} steps, more than the GPU batch counts (2^32 - 1)"
-    )]
+    #[error("duration {duration} s at dt = {dt} s is {steps} steps, more than the GPU batch counts (2^32 - 1)")]
     TooManySteps { duration: f64, dt: f64, steps: f64 },
     #[error("cell ({ix}, {iy}): {message}")]
-    Cell {
-        ix: usize,
-        iy: usize,
-        message: String,
-    },
+    Cell { ix: usize, iy: usize, message: String },
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
     #[error(transparent)]
@@ -357,18 +345,10 @@ pub fn agreement(a: &Map, b: &Map) -> Agreement {
 
 /// The scenario of cell `(ix, iy)`: the two keys set to the cell's centre and
 /// `sim.duration` to the map's, so that the app can load the run behind a cell.
-pub fn cell_scenario(
-    scenario: &Scenario,
-    spec: &MapSpec,
-    ix: usize,
-    iy: usize,
-) -> Result<Scenario, BatchError> {
+pub fn cell_scenario(scenario: &Scenario, spec: &MapSpec, ix: usize, iy: usize) -> Result<Scenario, BatchError> {
     let cell_err = |message: String| BatchError::Cell { ix, iy, message };
     if ix >= spec.width || iy >= spec.height {
-        return Err(cell_err(format!(
-            "outside the {}x{} grid",
-            spec.width, spec.height
-        )));
+        return Err(cell_err(format!("outside the {}x{} grid", spec.width, spec.height)));
     }
     let mut s = scenario.clone();
     let x = spec.x.value(ix, spec.width);

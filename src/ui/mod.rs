@@ -3,6 +3,7 @@
 //! window's frames and the headless path's.
 
 pub mod data;
+pub mod maps;
 pub mod plots;
 pub mod window;
 
@@ -94,6 +95,7 @@ pub struct LabApp {
     pub file_path: String,
     pub requests: WindowRequests,
     drag: Option<Drag>,
+    pub maps: maps::MapsPanel,
     applied_zoom: f32,
     applied_dark: Option<bool>,
 }
@@ -124,6 +126,7 @@ impl LabApp {
             file_path: String::from("scenario.toml"),
             requests: WindowRequests::default(),
             drag: None,
+            maps: maps::MapsPanel::default(),
             applied_zoom: 0.0,
             applied_dark: None,
         }
@@ -247,7 +250,7 @@ impl LabApp {
             return;
         }
         use egui::{Key, Modifiers};
-        let (space, r, s, plus, minus, f, shot, help, esc) = ui.input_mut(|i| {
+        let (space, r, s, plus, minus, f, shot, help, esc, m) = ui.input_mut(|i| {
             (
                 i.consume_key(Modifiers::NONE, Key::Space),
                 i.consume_key(Modifiers::NONE, Key::R),
@@ -260,8 +263,12 @@ impl LabApp {
                 i.consume_key(Modifiers::COMMAND, Key::S),
                 i.consume_key(Modifiers::NONE, Key::H) || i.consume_key(Modifiers::NONE, Key::F1),
                 i.consume_key(Modifiers::NONE, Key::Escape),
+                i.consume_key(Modifiers::NONE, Key::M),
             )
         });
+        if m {
+            self.maps.open = !self.maps.open;
+        }
         if space {
             self.toggle_play();
         }
@@ -330,6 +337,9 @@ impl LabApp {
         }
         if self.settings.show_help {
             self.help_ui(ui.ctx());
+        }
+        if self.maps.open {
+            self.maps_ui(ui.ctx());
         }
         if self.running() {
             ui.ctx().request_repaint();
@@ -454,6 +464,9 @@ impl LabApp {
                     .range(0.5..=3.0)
                     .speed(0.01),
             );
+            if ui.button("Maps (M)").clicked() {
+                self.maps.open = !self.maps.open;
+            }
             if ui.button("Help (H)").clicked() {
                 self.settings.show_help = !self.settings.show_help;
             }
@@ -832,6 +845,24 @@ impl LabApp {
         );
     }
 
+    /// The Maps window: which starts or gains swing up, computed in the background.
+    fn maps_ui(&mut self, ctx: &egui::Context) {
+        let mut open = self.maps.open;
+        let mut load = None;
+        let current = self.scenario.clone();
+        egui::Window::new("Maps")
+            .open(&mut open)
+            .default_width(420.0)
+            .default_height(520.0)
+            .show(ctx, |ui| {
+                load = self.maps.ui(ui, &current);
+            });
+        self.maps.open = open;
+        if let Some(s) = load {
+            self.load_scenario(s, "the run of a map cell");
+        }
+    }
+
     fn help_ui(&mut self, ctx: &egui::Context) {
         let mut open = self.settings.show_help;
         egui::Window::new("Keys")
@@ -848,6 +879,7 @@ impl LabApp {
                         ("+ / -", "time scale up / down"),
                         ("F", "fullscreen"),
                         ("Ctrl+S", "screenshot of the window (PNG)"),
+                        ("M", "maps: which starts or gains swing up"),
                         ("H or F1", "this help"),
                         ("drag the arm", "pose the initial state"),
                     ] {

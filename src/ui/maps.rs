@@ -1,0 +1,256 @@
+//! The Maps panel: a basin or gain map of the current scenario, computed on a
+//! background thread, coarse first and refined step by step; hover a cell to read it,
+//! click it to load its start or gains into the main simulation.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, channel};
+
+use crate::batch::heatmap::cell_colour;
+use crate::batch::{Axis, Map, MapSpec, OutcomeClass, cell_scenario, run_cpu};
+use crate::scenario::Scenario;
+
+/// The grids a map goes through, coarse to fine.
+pub const REFINEMENT: [usize; 4] = [8, 16, 32, 64];
+
+/// What kind of map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MapKind {
+    /// Initial q1 against initial q2.
+    Start,
+    /// kE against kD.
+    Gains,
+}
+
+impl MapKind {
+    pub fn axes(self) -> (Axis, Axis) {
+        let axis = |key: &str, min: f64, max: f64| Axis {
+            key: key.to_string(),
+            min,
+            max,
+        };
+        match self {
+            MapKind::Start => (
+                axis("initial.q1", -std::f64::consts::PI, std::f64::consts::PI),
+                axis("initial.q2", -std::f64::consts::PI, std::f64::consts::PI),
+            ),
+            MapKind::Gains => (axis("gains.ke", 1.0, 40.0), axis("gains.kd", 0.1, 2.0)),
+        }
+    }
+}
+
+/// A map being computed: each finished refinement arrives on `maps`.
+struct Job {
+    maps: Receiver<Result<Map, String>>,
+    cancel: Arc<AtomicBool>,
+}
+
+impl Drop for Job {
+    fn drop(&mut self) {
+        self.cancel.store(true, Ordering::Relaxed);
+    }
+}
+
+pub struct MapsPanel {
+    pub open: bool,
+    /// The grids, coarse to fine (default [`REFINEMENT`]).
+    pub grids: Vec<usize>,
+    /// Grids received so far for the current map.
+    pub received: Vec<usize>,
+    pub kind: MapKind,
+    pub duration: f64,
+    /// The scenario the map was made from (cells load from it).
+    scenario: Option<Scenario>,
+    pub map: Option<Map>,
+    texture: Option<egui::TextureHandle>,
+    job: Option<Job>,
+    pub message: String,
+}
+
+impl Default for MapsPanel {
+    fn default() -> Self {
+        Self {
+            open: false,
+            grids: REFINEMENT.to_vec(),
+            received: Vec::new(),
+            kind: MapKind::Start,
+            duration: 60.0,
+            scenario: None,
+            map: None,
+            texture: None,
+            job: None,
+            message: String::new(),
+        }
+    }
+}
+
+impl MapsPanel {
+    /// Starts computing a map of `scenario` in the background (cancelling any other).
+    pub fn start(&mut self, scenario: &Scenario) {
+        let (x, y) = self.kind.axes();
+        let duration = self.duration;
+        let grids = self.grids.clone();
+        self.received.clear();
+        let (tx, rx) = channel();
+        let cancel = Arc::new(AtomicBool::new(false));
+        let stop = cancel.clone();
+        let base = scenario.clone();
+        self.scenario = Some(scenario.clone());
+        self.map = None;
+        self.texture = None;
+        self.message = "computing...".into();
+        let spawned = std::thread::Builder::new().name("pendubot-map".into()).spawn(move || {
+            for n in grids {
+                if stop.load(Ordering::Relaxed) {
+                    return;
+                }
+                let spec = MapSpec {
+                    x: x.clone(),
+                    y: y.clone(),
+                    width: n,
+                    height: n,
+                    duration,
+                };
+                let result = run_cpu(&base, &spec).map_err(|e| e.to_string());
+                let failed = result.is_err();
+                if tx.send(result).is_err() || failed {
+                    return;
+                }
+            }
+        });
+        match spawned {
+            Ok(_) => {
+                self.job = Some(Job { maps: rx, cancel });
+            }
+            Err(e) => self.message = format!("cannot start the map thread: {e}"),
+        }
+    }
+
+    pub fn busy(&self) -> bool {
+        self.job.is_some()
+    }
+
+    /// Takes in finished refinements.
+    pub fn poll(&mut self, ctx: &egui::Context) {
+        let Some(job) = &self.job else {
+            return;
+        };
+        let mut done = false;
+        loop {
+            match job.maps.try_recv() {
+                Ok(Ok(map)) => {
+                    let n = map.spec.width;
+                    self.received.push(n);
+                    self.message = if n == self.grids.last().copied().unwrap_or(0) {
+                        done = true;
+                        format!("{n}x{n} cells, {} s each", map.spec.duration)
+                    } else {
+                        format!("{n}x{n} cells so far, refining...")
+                    };
+                    self.texture = Some(ctx.load_texture("map", image(&map), egui::TextureOptions::NEAREST));
+                    self.map = Some(map);
+                }
+                Ok(Err(e)) => {
+                    self.message = format!("the map failed: {e}");
+                    done = true;
+                    break;
+                }
+                Err(std::sync::mpsc::TryRecvError::Empty) => break,
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                    done = true;
+                    break;
+                }
+            }
+        }
+        if done {
+            self.job = None;
+        } else {
+            ctx.request_repaint_after(std::time::Duration::from_millis(100));
+        }
+    }
+
+    /// The panel; returns a scenario to load when a cell is clicked.
+    pub fn ui(&mut self, ui: &mut egui::Ui, current: &Scenario) -> Option<Scenario> {
+        self.poll(ui.ctx());
+        let mut load = None;
+        ui.horizontal(|ui| {
+            ui.selectable_value(&mut self.kind, MapKind::Start, "start map (q1, q2)");
+            ui.selectable_value(&mut self.kind, MapKind::Gains, "gain map (kE, kD)");
+        });
+        ui.horizontal(|ui| {
+            ui.label("seconds per run");
+            ui.add(egui::DragValue::new(&mut self.duration).range(1.0..=600.0).speed(1.0));
+            let label = if self.busy() { "Restart" } else { "Compute" };
+            if ui.button(label).clicked() {
+                self.start(current);
+            }
+        });
+        ui.label(&self.message);
+        let (Some(map), Some(texture)) = (&self.map, &self.texture) else {
+            return None;
+        };
+        let side = ui.available_width().min(ui.available_height() - 60.0).max(64.0);
+        let response = ui.add(egui::Image::new((texture.id(), egui::vec2(side, side))).sense(egui::Sense::click()));
+        let rect = response.rect;
+        let spec = &map.spec;
+        let cell_at = |pos: egui::Pos2| {
+            let u = ((pos.x - rect.left()) / rect.width()).clamp(0.0, 0.9999);
+            let v = ((rect.bottom() - pos.y) / rect.height()).clamp(0.0, 0.9999);
+            ((u * spec.width as f32) as usize, (v * spec.height as f32) as usize)
+        };
+        if let Some(pos) = response.hover_pos() {
+            let (ix, iy) = cell_at(pos);
+            if let Some(o) = map.get(ix, iy) {
+                let what = match o.class() {
+                    OutcomeClass::Balanced => {
+                        format!("swung up at {:.1} s, balanced", o.switch_time.unwrap_or(f64::NAN))
+                    }
+                    OutcomeClass::Lost => "entered the box, not balanced at the end".into(),
+                    OutcomeClass::Never => "never entered the box".into(),
+                    OutcomeClass::Diverged => "diverged".into(),
+                };
+                response.clone().on_hover_text(format!(
+                    "{} = {:.3}, {} = {:.3}\n{what}\npeak |tau| {:.2} N m\nclick to load this run",
+                    spec.x.key,
+                    spec.x.value(ix, spec.width),
+                    spec.y.key,
+                    spec.y.value(iy, spec.height),
+                    o.peak_tau
+                ));
+            }
+        }
+        if response.clicked()
+            && let (Some(pos), Some(base)) = (response.interact_pointer_pos(), &self.scenario)
+        {
+            let (ix, iy) = cell_at(pos);
+            match cell_scenario(base, spec, ix, iy) {
+                Ok(mut s) => {
+                    // The map's short runs set the duration; the app keeps the scenario's.
+                    s.sim.duration = base.sim.duration;
+                    load = Some(s);
+                }
+                Err(e) => self.message = e.to_string(),
+            }
+        }
+        ui.label(format!(
+            "x: {} from {:.3} to {:.3}; y: {} from {:.3} to {:.3}",
+            spec.x.key, spec.x.min, spec.x.max, spec.y.key, spec.y.min, spec.y.max
+        ));
+        ui.label("colour: swing-up time (dark early, yellow late); grey never; red diverged; pink lost");
+        load
+    }
+}
+
+/// The map as an image, one pixel per cell, y up.
+fn image(map: &Map) -> egui::ColorImage {
+    let (w, h) = (map.spec.width, map.spec.height);
+    let mut pixels = Vec::with_capacity(w * h);
+    for row in 0..h {
+        let iy = h - 1 - row;
+        for ix in 0..w {
+            let [r, g, b] = cell_colour(map, ix, iy);
+            pixels.push(egui::Color32::from_rgb(r, g, b));
+        }
+    }
+    egui::ColorImage::new([w, h], pixels)
+}
