@@ -90,7 +90,14 @@ pub struct Simulation<C = Supervisor> {
     min_margin: f64,
     switched: Option<(f64, State)>,
     diverged: Option<Divergence>,
+    /// `[sin q1, cos q1, sin q2, cos q2]` of the current state, carried from step to
+    /// step by rotation and recomputed exactly every [`EXACT_TRIG_EVERY`] steps.
+    trig: Option<[f64; 4]>,
 }
+
+/// How often the carried sines and cosines are recomputed from scratch: rotation
+/// adds about an ulp a step, so the carried values never drift beyond ~1e-14.
+const EXACT_TRIG_EVERY: u64 = 64;
 
 #[derive(Clone, Copy)]
 struct Derivative {
@@ -118,6 +125,7 @@ impl<C: Controller> Simulation<C> {
             min_margin: f64::INFINITY,
             switched: None,
             diverged: None,
+            trig: None,
         }
     }
 
@@ -220,9 +228,14 @@ impl<C: Controller> Simulation<C> {
         }
         let dt = self.config.dt;
         let (t, x) = (self.t, self.state);
-        let (s1, c1) = x.q1.sin_cos();
-        let (s2, c2) = x.q2.sin_cos();
-        let trig0 = [s1, c1, s2, c2];
+        let trig0 = match self.trig {
+            Some(trig) if !self.steps.is_multiple_of(EXACT_TRIG_EVERY) => trig,
+            _ => {
+                let (s1, c1) = x.q1.sin_cos();
+                let (s2, c2) = x.q2.sin_cos();
+                [s1, c1, s2, c2]
+            }
+        };
         let terms = self.model.params.terms_with_trig(&x, trig0);
         if let Some(margin) = self.controller.margin(&x, &terms) {
             self.min_margin = self.min_margin.min(margin);
@@ -281,6 +294,9 @@ impl<C: Controller> Simulation<C> {
             return Err(d);
         }
         self.t = t_next;
+        let (s1, c1) = rotate(trig0[0], trig0[1], next.q1 - x.q1);
+        let (s2, c2) = rotate(trig0[2], trig0[3], next.q2 - x.q2);
+        self.trig = Some([s1, c1, s2, c2]);
         self.state = next;
         if self.controller.after_step(t_next, &next) {
             self.switched.get_or_insert((t_next, next));
