@@ -339,6 +339,8 @@ fn export(args: ExportArgs) -> Result<i32> {
     );
     let mut recording = Recording::new(scenario)?;
     let started = std::time::Instant::now();
+    let mut sim_time = std::time::Duration::ZERO;
+    let mut encode_time = std::time::Duration::ZERO;
     match target {
         ClipTarget::Frames(dir) => {
             std::fs::create_dir_all(&dir)
@@ -359,9 +361,13 @@ fn export(args: ExportArgs) -> Result<i32> {
             write_atomic(&path, |w| {
                 let mut gif = GifWriter::new(w, spec.size, args.fps)?;
                 for &t in &times {
+                    let sim_started = std::time::Instant::now();
                     recording.advance_to(t);
+                    sim_time += sim_started.elapsed();
                     let mut rgba = maker.render(&mut recording.app, &spec)?;
+                    let started = std::time::Instant::now();
                     gif.frame(spec.size, &mut rgba)?;
+                    encode_time += started.elapsed();
                     progress.inc(1);
                 }
                 Ok(())
@@ -377,6 +383,18 @@ fn export(args: ExportArgs) -> Result<i32> {
         args.out.display(),
         times.len() as f64 / secs.max(1e-9),
         maker.adapter_name()
+    );
+    eprintln!(
+        "time: simulation {:.1} s, UI build {:.1} s, render and readback {:.1} s, encoding {:.1} s{}",
+        sim_time.as_secs_f64(),
+        maker.timings.ui.as_secs_f64(),
+        maker.timings.gpu.as_secs_f64(),
+        encode_time.as_secs_f64(),
+        if matches!(ClipTarget::of(&args.out), ClipTarget::Frames(_)) {
+            " (PNG, on its own thread)"
+        } else {
+            " (GIF)"
+        }
     );
     Ok(0)
 }

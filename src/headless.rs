@@ -58,6 +58,17 @@ pub struct FrameSpec {
 pub struct FrameMaker {
     offscreen: Offscreen,
     ctx: egui::Context,
+    /// Where the time went, summed over the frames made.
+    pub timings: FrameTimings,
+}
+
+/// Time spent per phase of making frames.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FrameTimings {
+    /// Building the UI (every pass), decimation and tessellation.
+    pub ui: std::time::Duration,
+    /// Drawing on the adapter and reading the pixels back.
+    pub gpu: std::time::Duration,
 }
 
 impl FrameMaker {
@@ -69,6 +80,7 @@ impl FrameMaker {
         Ok(Self {
             offscreen: Offscreen::new(gpu::headless(adapter)?),
             ctx,
+            timings: FrameTimings::default(),
         })
     }
 
@@ -113,6 +125,7 @@ impl FrameMaker {
             }
             raw
         };
+        let started = std::time::Instant::now();
         let mut output = ctx.run_ui(input(), |ui| app.ui(ui));
         for _ in 0..2 {
             let mut next = ctx.run_ui(input(), |ui| app.ui(ui));
@@ -122,7 +135,11 @@ impl FrameMaker {
             next.textures_delta = deltas;
             output = next;
         }
-        Ok(self.offscreen.render(&ctx, output, spec.size)?)
+        let built = std::time::Instant::now();
+        self.timings.ui += built - started;
+        let pixels = self.offscreen.render(&ctx, output, spec.size)?;
+        self.timings.gpu += built.elapsed();
+        Ok(pixels)
     }
 }
 

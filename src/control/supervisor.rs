@@ -53,6 +53,7 @@ impl SwitchRule {
     /// The book's box: `|q1~| <= 0.2, |dq1| <= 0.2, |q2| <= 0.3, |dq2| <= 0.2`.
     pub const BOOK_BOX: [f64; 4] = [0.2, 0.2, 0.3, 0.2];
 
+    #[inline]
     pub fn inside_box(&self, x: &State) -> bool {
         // The speeds first: they rule out most states without wrapping any angle.
         if x.dq1.abs() > self.bounds[1] || x.dq2.abs() > self.bounds[3] {
@@ -61,6 +62,7 @@ impl SwitchRule {
         x.error_from_top().iter().zip(&self.bounds).all(|(e, b)| e.abs() <= *b)
     }
 
+    #[inline]
     pub fn admits(&self, x: &State) -> bool {
         if !self.inside_box(x) {
             return false;
@@ -112,10 +114,14 @@ impl Supervisor {
 impl Controller for Supervisor {
     #[inline(always)]
     fn torque(&self, t: f64, x: &State, terms: &Terms) -> f64 {
-        match (self.mode, &self.balancer, &self.swing) {
-            (Mode::Balance, Some(b), _) => b.torque(t, x, terms),
-            (_, _, SwingUp::Energy) => self.energy.torque(t, x, terms),
-            (_, _, SwingUp::Pfl(p)) => p.torque(t, x, terms),
+        if self.mode == Mode::Balance
+            && let Some(b) = &self.balancer
+        {
+            return b.torque(t, x, terms);
+        }
+        match &self.swing {
+            SwingUp::Energy => self.energy.torque(t, x, terms),
+            SwingUp::Pfl(p) => p.torque(t, x, terms),
         }
     }
 

@@ -39,18 +39,22 @@ impl State {
         Self::new(a[0], a[1], a[2], a[3])
     }
 
+    #[inline]
     pub fn is_finite(&self) -> bool {
-        self.to_array().iter().all(|v| v.is_finite())
+        // A sum is finite only if every term is (NaN and infinities propagate).
+        (self.q1 + self.dq1 + self.q2 + self.dq2).is_finite()
     }
 
     /// The error from the top, `e = (q1 - pi/2, dq1, q2, dq2)`, with both angles
     /// wrapped into (-pi, pi] so that a link that has turned over counts as upright.
+    #[inline]
     pub fn error_from_top(&self) -> [f64; 4] {
         [wrap_angle(self.q1 - FRAC_PI_2), self.dq1, wrap_angle(self.q2), self.dq2]
     }
 }
 
 /// An angle wrapped into (-pi, pi].
+#[inline]
 pub fn wrap_angle(a: f64) -> f64 {
     let w = a - 2.0 * PI * ((a + PI) / (2.0 * PI)).floor();
     // floor puts exactly -pi at -pi; the interval is closed at +pi.

@@ -778,8 +778,11 @@ impl LabApp {
         // Dragging poses the initial state: near the elbow moves link 1, else link 2.
         if let Some(pos) = response.interact_pointer_pos() {
             let p = glam::Vec2::new(pos.x - rect.left(), pos.y - rect.top());
-            let (elbow, tip) = layout.joints(lengths, self.scenario.initial.q1, self.scenario.initial.q2);
             if response.drag_started() {
+                // Start from the pose on screen: grab the link nearer the pointer.
+                self.scenario.initial.q1 = crate::model::wrap_angle(q1);
+                self.scenario.initial.q2 = crate::model::wrap_angle(q2);
+                let (elbow, tip) = layout.joints(lengths, q1, q2);
                 self.drag = Some(if p.distance(elbow) < p.distance(tip) {
                     Drag::Link1
                 } else {

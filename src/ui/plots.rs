@@ -131,6 +131,7 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
             .link_cursor("time", [true, false])
             .y_axis_label(label)
             .y_axis_min_width(48.0)
+            .y_axis_formatter(|mark, _| compact(mark.value))
             .legend(Legend::default().position(egui_plot::Corner::LeftTop))
             .allow_drag(false)
             .allow_zoom(false)
@@ -158,5 +159,18 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
                     );
                 }
             });
+    }
+}
+
+/// Axis numbers short enough to read: scientific notation for the very small and large.
+pub fn compact(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 {
+        "0".to_string()
+    } else if !(1e-3..1e5).contains(&a) {
+        format!("{v:.1e}")
+    } else {
+        let s = format!("{v:.4}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
     }
 }
