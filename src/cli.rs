@@ -345,17 +345,46 @@ fn export(args: ExportArgs) -> Result<i32> {
         ClipTarget::Frames(dir) => {
             std::fs::create_dir_all(&dir)
                 .with_context(|| format!("--out: cannot create the folder {}", dir.display()))?;
+            // PNG encoding runs on a second thread while the next frame renders; the
+            // bounded channel keeps at most two frames in memory.
+            let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Vec<u8>)>(1);
+            let size = spec.size;
+            let bar = progress.clone();
+            let writer = std::thread::spawn(move || -> Result<std::time::Duration> {
+                let mut busy = std::time::Duration::ZERO;
+                for (k, rgba) in rx {
+                    let started = std::time::Instant::now();
+                    write_png(&dir.join(format!("frame_{k:05}.png")), size[0], size[1], &rgba)?;
+                    busy += started.elapsed();
+                    bar.inc(1);
+                }
+                Ok(busy)
+            });
+            let mut rendered: Result<()> = Ok(());
             for (k, &t) in times.iter().enumerate() {
+                let sim_started = std::time::Instant::now();
                 recording.advance_to(t);
-                let rgba = maker.render(&mut recording.app, &spec)?;
-                write_png(
-                    &dir.join(format!("frame_{k:05}.png")),
-                    spec.size[0],
-                    spec.size[1],
-                    &rgba,
-                )?;
-                progress.inc(1);
+                sim_time += sim_started.elapsed();
+                match maker.render(&mut recording.app, &spec) {
+                    // A send fails only when the writer stopped on an error: its
+                    // result says which.
+                    Ok(rgba) => {
+                        if tx.send((k, rgba)).is_err() {
+                            break;
+                        }
+                    }
+                    Err(e) => {
+                        rendered = Err(e);
+                        break;
+                    }
+                }
             }
+            drop(tx);
+            let written = writer
+                .join()
+                .map_err(|_| anyhow::anyhow!("the PNG writer thread crashed"))?;
+            rendered?;
+            encode_time = written?;
         }
         ClipTarget::Gif(path) => {
             write_atomic(&path, |w| {
