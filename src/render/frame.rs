@@ -104,8 +104,12 @@ impl Offscreen {
 
     /// The target texture and its readback buffer, made again only when the size changes.
     fn target(&mut self, size_px: [u32; 2]) -> (wgpu::Texture, wgpu::Buffer) {
-        let stale = !matches!(&self.target, Some((_, _, s)) if *s == size_px);
-        if stale {
+        if let Some((t, b, s)) = &self.target
+            && *s == size_px
+        {
+            return (t.clone(), b.clone());
+        }
+        {
             let texture = self.gpu.device.create_texture(&wgpu::TextureDescriptor {
                 label: Some("offscreen frame"),
                 size: wgpu::Extent3d {
@@ -121,11 +125,8 @@ impl Offscreen {
                 view_formats: &[],
             });
             let buffer = readback_buffer(&self.gpu.device, size_px[0], size_px[1]);
-            self.target = Some((texture, buffer, size_px));
-        }
-        match &self.target {
-            Some((t, b, _)) => (t.clone(), b.clone()),
-            None => unreachable!("the target was just made"),
+            self.target = Some((texture.clone(), buffer.clone(), size_px));
+            (texture, buffer)
         }
     }
 
