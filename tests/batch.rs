@@ -3,7 +3,8 @@
 
 use std::collections::HashSet;
 use std::path::Path;
-use std::process::{Command, Output};
+mod common;
+use common::{assert_rejected_with, pendubot, stderr};
 
 use pendubot::batch::{
     self, Axis, GpuBatchOptions, MapSpec, OutcomeClass, cell_scenario, heatmap_rgba, run_cpu, run_gpu, run_gpu_with,
@@ -159,40 +160,12 @@ fn heatmap_has_the_requested_size_and_shows_the_boundary() {
     assert!(distinct.len() > 20, "{} colours", distinct.len());
 }
 
-fn pendubot(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pendubot"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// A bad input: exit code 2, the message, and no output file left behind.
+/// A bad `basin` input: exit code 2, the message, and no PNG or CSV left behind.
+#[track_caller]
 fn assert_rejected(args: &[&str], message: &str) {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let png = dir.path().join("map.png");
-    let csv = dir.path().join("map.csv");
     let mut all = vec!["basin"];
     all.extend_from_slice(args);
-    all.extend([
-        "--out",
-        png.to_str().expect("utf-8"),
-        "--csv",
-        csv.to_str().expect("utf-8"),
-    ]);
-    let o = pendubot(&all);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
-    assert!(
-        stderr(&o).contains(message),
-        "{args:?}: expected '{message}' in: {}",
-        stderr(&o)
-    );
-    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
-    let left: Vec<_> = std::fs::read_dir(dir.path()).expect("dir").collect();
-    assert!(left.is_empty(), "{args:?} left files behind: {left:?}");
+    assert_rejected_with(&all, &[("--out", "map.png"), ("--csv", "map.csv")], message);
 }
 
 const Q1: &str = "initial.q1:-3.1416:3.1416";

@@ -1,40 +1,19 @@
 //! `pendubot simulate` and `pendubot scenarios` through the real binary.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn pendubot(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pendubot"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+mod common;
+use common::{assert_rejected_with, pendubot, stderr};
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+/// A bad input: exit code 2, the message, and no CSV file left behind.
+#[track_caller]
+fn assert_rejected(args: &[&str], message: &str) {
+    assert_rejected_with(args, &[("--csv", "out.csv")], message);
 }
 
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-/// A bad input: exit code 2, the message, and no CSV file left behind.
-fn assert_rejected(args: &[&str], message: &str) {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let csv = dir.path().join("out.csv");
-    let csv_arg = csv.to_str().expect("utf-8 path");
-    let mut all: Vec<&str> = args.to_vec();
-    all.extend(["--csv", csv_arg]);
-    let o = pendubot(&all);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
-    assert!(
-        stderr(&o).contains(message),
-        "{args:?}: expected '{message}' in: {}",
-        stderr(&o)
-    );
-    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
-    let left: Vec<_> = std::fs::read_dir(dir.path()).expect("dir").collect();
-    assert!(left.is_empty(), "{args:?} left files behind: {left:?}");
 }
 
 #[test]

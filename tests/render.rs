@@ -6,7 +6,8 @@
 //! reference; `UPDATE_SNAPSHOTS=1 cargo test` rewrites the references.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::{assert_rejected_with, pendubot};
 use std::sync::{Mutex, OnceLock};
 
 use glam::Vec2;
@@ -257,27 +258,10 @@ fn the_same_frame_gives_the_same_pixels() {
     assert!(colours.len() > 50);
 }
 
-fn pendubot(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pendubot"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
 /// Exit code 2, the message, and an empty output folder.
+#[track_caller]
 fn assert_rejected(args: &[&str], out_name: &str, message: &str) {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let out = dir.path().join(out_name);
-    let mut all = args.to_vec();
-    let out_s = out.to_str().expect("utf-8");
-    all.extend(["--out", out_s]);
-    let o = pendubot(&all);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(message), "{args:?}: expected '{message}' in {err}");
-    assert!(!err.contains("panicked"));
-    let left: Vec<_> = std::fs::read_dir(dir.path()).expect("dir").collect();
-    assert!(left.is_empty(), "{args:?} left {left:?}");
+    assert_rejected_with(args, &[("--out", out_name)], message);
 }
 
 #[test]
