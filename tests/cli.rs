@@ -170,3 +170,31 @@ fn a_copied_preset_file_runs_like_the_preset() {
     assert!(a.status.success() && b.status.success());
     assert_eq!(stdout(&a), stdout(&b));
 }
+
+#[test]
+fn a_diverging_run_says_so_and_exits_1() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let csv = dir.path().join("run.csv");
+    let o = pendubot(&[
+        "simulate",
+        "--set",
+        "initial.dq2=2000",
+        "--duration",
+        "1",
+        "--csv",
+        csv.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("DIVERGED        runaway at t = 0.00"), "{out}");
+    assert!(out.contains("exceeds 1000 rad/s"), "{out}");
+    // The trace up to the divergence is kept, and every row in it is finite.
+    let text = std::fs::read_to_string(&csv).expect("csv");
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert!((1..=3).contains(&rows.len()), "{} rows", rows.len());
+    for r in rows {
+        for v in r.split(',').take(8) {
+            assert!(v.parse::<f64>().expect("number").is_finite(), "{r}");
+        }
+    }
+}
