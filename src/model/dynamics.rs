@@ -70,8 +70,10 @@ impl Params {
         let f =
             t2 * t3 * s2 * w12 * w12 + t3 * t3 * c2 * s2 * x.dq1 * x.dq1 - t2 * t4 * g * c1 + t3 * t5 * g * c2 * c12;
         // E = 1/2 dq^T D dq + theta4 g sin q1 + theta5 g sin(q1 + q2)   (5.13)
-        let kinetic = 0.5
-            * ((t1 + t2 + 2.0 * t3 * c2) * x.dq1 * x.dq1 + 2.0 * (t2 + t3 * c2) * x.dq1 * x.dq2 + t2 * x.dq2 * x.dq2);
+        // 1/2 dq^T D dq, grouped so the speeds pass through few dependent operations
+        // (the integrator's stages wait on this value through the control law).
+        let kinetic =
+            x.dq1 * (0.5 * (t1 + t2 + 2.0 * t3 * c2) * x.dq1 + (t2 + t3 * c2) * x.dq2) + (0.5 * t2) * (x.dq2 * x.dq2);
         let energy = kinetic + t4 * g * s1 + t5 * g * s12;
         Terms {
             s1,
@@ -108,15 +110,18 @@ impl Model {
         let [b1, b2] = self.friction;
         let d12 = t2 + t3 * t.c2;
         let d11 = t1 + t2 + 2.0 * t3 * t.c2;
-        let u1 = tau1 - b1 * x.dq1;
         let u2 = -b2 * x.dq2;
         let w12 = x.dq1 + x.dq2;
-        let ddq1 = (t2 * u1 + t.f - d12 * u2) * t.inv_delta;
-        let ddq2 = (-t3 * d12 * t.s2 * w12 * w12 - t3 * (t1 + t3 * t.c2) * t.s2 * x.dq1 * x.dq1
-            + d12 * (t4 * g * t.c1 - u1)
+        // Both accelerations are affine in tau1: the parts without it are ready before
+        // the controller's division ends, so tau1 enters through one multiply-add.
+        let free1 = (t.f - t2 * b1 * x.dq1 - d12 * u2) * t.inv_delta;
+        let free2 = (-t3 * d12 * t.s2 * w12 * w12 - t3 * (t1 + t3 * t.c2) * t.s2 * x.dq1 * x.dq1
+            + d12 * (t4 * g * t.c1 + b1 * x.dq1)
             - (t1 + t3 * t.c2) * t5 * g * t.c12
             + d11 * u2)
             * t.inv_delta;
+        let ddq1 = (t2 * t.inv_delta) * tau1 + free1;
+        let ddq2 = (-d12 * t.inv_delta) * tau1 + free2;
         Accelerations { ddq1, ddq2 }
     }
 }
