@@ -109,25 +109,23 @@ impl Offscreen {
         {
             return (t.clone(), b.clone());
         }
-        {
-            let texture = self.gpu.device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("offscreen frame"),
-                size: wgpu::Extent3d {
-                    width: size_px[0],
-                    height: size_px[1],
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: OFFSCREEN_FORMAT,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-                view_formats: &[],
-            });
-            let buffer = readback_buffer(&self.gpu.device, size_px[0], size_px[1]);
-            self.target = Some((texture.clone(), buffer.clone(), size_px));
-            (texture, buffer)
-        }
+        let texture = self.gpu.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("offscreen frame"),
+            size: wgpu::Extent3d {
+                width: size_px[0],
+                height: size_px[1],
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: OFFSCREEN_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let buffer = readback_buffer(&self.gpu.device, size_px[0], size_px[1]);
+        self.target = Some((texture.clone(), buffer.clone(), size_px));
+        (texture, buffer)
     }
 
     /// Renders `output` and returns its RGBA8 pixels, rows packed.

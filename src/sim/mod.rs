@@ -198,22 +198,24 @@ impl<C: Controller> Simulation<C> {
     /// The torque applied now: the held value under sampled control, else the law
     /// evaluated at the current state.
     pub fn torque_now(&self) -> f64 {
+        self.torque_with(&self.model.params.terms(&self.state))
+    }
+
+    /// As [`Self::torque_now`], given the current state's terms.
+    fn torque_with(&self, terms: &Terms) -> f64 {
         match self.config.hold_steps {
             Some(_) => self.held_tau,
-            None => {
-                let terms = self.model.params.terms(&self.state);
-                self.control(self.t, &self.state, &terms)
-            }
+            None => self.control(self.t, &self.state, terms),
         }
     }
 
-    /// The current sample.
+    /// The current sample (the worker takes one every step: the terms once).
     pub fn sample(&self) -> Sample {
         let terms = self.model.params.terms(&self.state);
         Sample {
             t: self.t,
             state: self.state,
-            tau: self.torque_now(),
+            tau: self.torque_with(&terms),
             energy_error: terms.energy - self.model.params.energy_top(),
             lyapunov: self.controller.lyapunov(&self.state, &terms),
             mode: self.controller.mode(),
