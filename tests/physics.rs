@@ -319,3 +319,97 @@ fn simulation_is_deterministic() {
     };
     assert_eq!(run(), run());
 }
+
+#[test]
+fn rotation_by_a_small_angle_matches_sin_cos() {
+    use pendubot::model::{rotate, rotate_pair};
+    // Angles of every size, steps from tiny to past the series' bound (2^-6).
+    let steps = [1e-9, -3.7e-4, 2.5e-3, -0.0099, 0.015, -0.0156, 0.02, -0.4, 1.3];
+    for k in 0..200 {
+        let a = -7.0 + 0.07 * k as f64;
+        let (sa, ca) = a.sin_cos();
+        for &d in &steps {
+            let (s, c) = rotate(sa, ca, d);
+            let (se, ce) = (a + d).sin_cos();
+            // sin_cos(a + d) itself rounds a + d: allow a few ulps of the angle's size.
+            let tol = 4.0 * f64::EPSILON * (1.0 + a.abs());
+            assert!(
+                (s - se).abs() < tol && (c - ce).abs() < tol,
+                "a = {a}, d = {d}: {s} {c} vs {se} {ce}"
+            );
+            // The paired form gives the same bits as two single rotations.
+            let (b, e) = (a * 0.37 + 0.1, -d * 0.61);
+            let (sb, cb) = b.sin_cos();
+            let (ps, pc) = rotate_pair([sa, sb], [ca, cb], [d, e]);
+            let (s2, c2) = rotate(sb, cb, e);
+            assert_eq!(
+                [ps[0], ps[1], pc[0], pc[1]].map(f64::to_bits),
+                [s, s2, c, c2].map(f64::to_bits),
+                "a = {a}, d = {d}"
+            );
+        }
+    }
+}
+
+#[test]
+fn denominator_and_numerator_of_5_33_match_their_definitions() {
+    let ctl = EnergySwingUp::new(
+        BOOK,
+        Gains {
+            kp: 10.0,
+            kd: 1.0,
+            ke: 32.0,
+        },
+    );
+    for k in 0..500 {
+        let f = k as f64;
+        let x = State::new(
+            (0.37 * f).sin() * 4.0,
+            (0.11 * f).cos() * 9.0,
+            (0.23 * f).sin() * 6.0,
+            (0.05 * f).cos() * 15.0,
+        );
+        let terms = BOOK.terms(&x);
+        let [t1, t2, t3, t4, t5] = BOOK.theta;
+        let delta = t1 * t2 - (t3 * x.q2.cos()).powi(2);
+        let e = BOOK.energy(&x) - BOOK.energy_top();
+        let den = delta * 32.0 * e + 1.0 * t2;
+        assert!(
+            (ctl.denominator(&x, &terms) - den).abs() < 1e-12 * (1.0 + den.abs()),
+            "{x:?}"
+        );
+        // F of (5.17), as the book prints it.
+        let (s2, c2, c1, c12) = (x.q2.sin(), x.q2.cos(), x.q1.cos(), (x.q1 + x.q2).cos());
+        let big_f = t2 * t3 * s2 * (x.dq1 + x.dq2).powi(2) + t3 * t3 * c2 * s2 * x.dq1 * x.dq1 - t2 * t4 * BOOK.g * c1
+            + t3 * t5 * BOOK.g * c2 * c12;
+        let num = 1.0 * big_f + delta * (x.dq1 + 10.0 * (x.q1 - FRAC_PI_2));
+        assert!((terms.f - big_f).abs() < 1e-12 * (1.0 + big_f.abs()), "{x:?}");
+        assert!(
+            (ctl.numerator(&x, &terms) - num).abs() < 1e-12 * (1.0 + num.abs()),
+            "{x:?}"
+        );
+    }
+}
+
+#[test]
+fn the_step_compiled_for_this_cpu_gives_the_portable_steps_bits() {
+    use pendubot::scenario::Scenario;
+    for name in ["book-sim", "pfl", "book-experiment"] {
+        let setup = Scenario::preset(name).expect("preset").setup().expect("valid");
+        let (mut fast, mut portable) = (setup.simulation(), setup.simulation());
+        for _ in 0..30_000 {
+            let (a, b) = (fast.step(), portable.step_portable());
+            assert_eq!(a, b, "{name}");
+            if a.is_err() {
+                break;
+            }
+        }
+        let bits = |s: &pendubot::sim::Simulation| {
+            let mut v = s.state().to_array().map(f64::to_bits).to_vec();
+            v.extend([s.work(), s.dissipation(), s.peak_tau(), s.min_margin()].map(f64::to_bits));
+            v
+        };
+        assert_eq!(bits(&fast), bits(&portable), "{name}");
+        assert!(fast.time() > 0.0);
+    }
+}

@@ -56,10 +56,25 @@ impl EnergySwingUp {
 
     /// The denominator of (5.33), `Delta kE E~ + kD theta2`; the law is defined while
     /// it stays positive.
+    ///
+    /// Written as a quadratic form in the speeds whose coefficients come from the
+    /// angles alone: in the integrator a stage's angles are known a stage before its
+    /// speeds, so the speeds reach the division through four operations (not the eight
+    /// of `E`, then `E~`, then the products).
     #[inline(always)]
-    pub fn denominator(&self, terms: &Terms) -> f64 {
-        let e = terms.energy - self.params.energy_top();
-        terms.delta * self.gains.ke * e + self.gains.kd * self.params.theta[1]
+    pub fn denominator(&self, x: &State, terms: &Terms) -> f64 {
+        let k = terms.delta * self.gains.ke;
+        let t2 = self.params.theta[1];
+        // kE Delta E~ = k (1/2 D11 dq1^2 + D12 dq1 dq2 + 1/2 theta2 dq2^2 + P - E_top)
+        let constant = k * (terms.potential - self.params.energy_top()) + self.gains.kd * t2;
+        x.dq1 * ((0.5 * k * terms.d11) * x.dq1 + (k * terms.d12) * x.dq2) + ((0.5 * k * t2) * x.dq2 * x.dq2 + constant)
+    }
+
+    /// The numerator of (5.33), `kD F + Delta (dq1 + kP q1~)`.
+    #[inline(always)]
+    pub fn numerator(&self, x: &State, terms: &Terms) -> f64 {
+        let Gains { kp, kd, .. } = self.gains;
+        kd * terms.f + terms.delta * (x.dq1 + kp * (x.q1 - FRAC_PI_2))
     }
 
     /// (5.29): the denominator cannot vanish if `kD / kE > 2 (theta4 + theta5) g theta1`.
@@ -86,17 +101,15 @@ impl Controller for EnergySwingUp {
     /// `tau1 = -(kD F + Delta (dq1 + kP q1~)) / (Delta kE E~ + kD theta2)` (5.33).
     #[inline(always)]
     fn torque(&self, _t: f64, x: &State, terms: &Terms) -> f64 {
-        let Gains { kp, kd, .. } = self.gains;
-        let q1 = x.q1 - FRAC_PI_2;
-        -(kd * terms.f + terms.delta * (x.dq1 + kp * q1)) / self.denominator(terms)
+        -self.numerator(x, terms) / self.denominator(x, terms)
     }
 
     fn mode(&self) -> Mode {
         Mode::Swing
     }
 
-    fn margin(&self, _x: &State, terms: &Terms) -> Option<f64> {
-        Some(self.denominator(terms))
+    fn margin(&self, x: &State, terms: &Terms) -> Option<f64> {
+        Some(self.denominator(x, terms))
     }
 
     fn lyapunov(&self, x: &State, terms: &Terms) -> f64 {

@@ -139,9 +139,9 @@ impl Controller for Supervisor {
     }
 
     #[inline(always)]
-    fn margin(&self, _x: &State, terms: &Terms) -> Option<f64> {
+    fn margin(&self, x: &State, terms: &Terms) -> Option<f64> {
         match (self.mode, self.swing) {
-            (Mode::Swing, SwingUp::Energy) => Some(self.energy.denominator(terms)),
+            (Mode::Swing, SwingUp::Energy) => Some(self.energy.denominator(x, terms)),
             _ => None,
         }
     }

@@ -1,3 +1,5 @@
+use wide::f64x2;
+
 use super::{Model, Params, State};
 
 /// The trigonometric and inertia terms of one state, computed once and shared by the
@@ -15,8 +17,16 @@ pub struct Terms {
     pub delta: f64,
     /// `1 / Delta`, computed once: both accelerations divide by it.
     pub inv_delta: f64,
-    /// `F` of (5.17): the drift of `Delta ddq1` when `tau1 = 0`.
+    /// `D11 = theta1 + theta2 + 2 theta3 cos q2` and `D12 = theta2 + theta3 cos q2` (5.5).
+    pub d11: f64,
+    pub d12: f64,
+    /// The bias forces `-C(q, dq) dq - g(q)`: `D ddq = (tau1, 0) + bias` (5.4).
+    pub bias: [f64; 2],
+    /// `F` of (5.17), `theta2 bias1 - D12 bias2`: the drift of `Delta ddq1` when
+    /// `tau1 = 0`.
     pub f: f64,
+    /// Potential energy `theta4 g sin q1 + theta5 g sin(q1 + q2)`.
+    pub potential: f64,
     /// Total energy `E` (5.13).
     pub energy: f64,
 }
@@ -26,6 +36,27 @@ pub struct Terms {
 pub struct Accelerations {
     pub ddq1: f64,
     pub ddq2: f64,
+}
+
+/// The accelerations of one state as affine functions of the shoulder torque:
+/// `ddq = free + gain tau1` ((5.17)-(5.18) are linear in `tau1`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AffineAccelerations {
+    /// The accelerations under zero torque.
+    pub free: [f64; 2],
+    /// `d ddq / d tau1 = (theta2, -D12) / Delta`.
+    pub gain: [f64; 2],
+}
+
+impl AffineAccelerations {
+    /// The accelerations under torque `tau1`.
+    #[inline(always)]
+    pub fn at(&self, tau1: f64) -> Accelerations {
+        Accelerations {
+            ddq1: self.gain[0] * tau1 + self.free[0],
+            ddq2: self.gain[1] * tau1 + self.free[1],
+        }
+    }
 }
 
 impl Params {
@@ -66,15 +97,19 @@ impl Params {
         let s12 = s1 * c2 + c1 * s2;
         let c12 = c1 * c2 - s1 * s2;
         let delta = t1 * t2 - t3 * t3 * c2 * c2;
-        let w12 = x.dq1 + x.dq2;
-        let f =
-            t2 * t3 * s2 * w12 * w12 + t3 * t3 * c2 * s2 * x.dq1 * x.dq1 - t2 * t4 * g * c1 + t3 * t5 * g * c2 * c12;
+        let d11 = t1 + t2 + 2.0 * t3 * c2;
+        let d12 = t2 + t3 * c2;
+        // -C dq - g from (5.6)-(5.7), with h = theta3 sin q2.
+        let h = t3 * s2;
+        let g2 = t5 * g * c12;
+        let bias1 = h * (x.dq2 * (2.0 * x.dq1 + x.dq2)) - (t4 * g * c1 + g2);
+        let bias2 = -(h * (x.dq1 * x.dq1) + g2);
+        // Inverting D = [[D11, D12], [D12, theta2]] gives Delta ddq1 = theta2 tau1 + F.
+        let f = t2 * bias1 - d12 * bias2;
         // E = 1/2 dq^T D dq + theta4 g sin q1 + theta5 g sin(q1 + q2)   (5.13)
-        // 1/2 dq^T D dq, grouped so the speeds pass through few dependent operations
-        // (the integrator's stages wait on this value through the control law).
-        let kinetic =
-            x.dq1 * (0.5 * (t1 + t2 + 2.0 * t3 * c2) * x.dq1 + (t2 + t3 * c2) * x.dq2) + (0.5 * t2) * (x.dq2 * x.dq2);
-        let energy = kinetic + t4 * g * s1 + t5 * g * s12;
+        // 1/2 dq^T D dq, grouped so the speeds pass through few dependent operations.
+        let kinetic = x.dq1 * (0.5 * d11 * x.dq1 + d12 * x.dq2) + (0.5 * t2) * (x.dq2 * x.dq2);
+        let potential = t4 * g * s1 + t5 * g * s12;
         Terms {
             s1,
             c1,
@@ -84,8 +119,12 @@ impl Params {
             c12,
             delta,
             inv_delta: 1.0 / delta,
+            d11,
+            d12,
+            bias: [bias1, bias2],
             f,
-            energy,
+            potential,
+            energy: kinetic + potential,
         }
     }
 
@@ -105,24 +144,26 @@ impl Model {
     /// the joints (zero by default, in which case these are the book's formulas).
     #[inline(always)]
     pub fn accelerations(&self, x: &State, t: &Terms, tau1: f64) -> Accelerations {
-        let [t1, t2, t3, t4, t5] = self.params.theta;
-        let g = self.params.g;
+        self.affine_accelerations(x, t).at(tau1)
+    }
+
+    /// The accelerations as affine functions of `tau1`. The integrator computes the
+    /// parts without the torque while the controller's division is still running, so
+    /// the torque enters the next stage's speeds through one multiply-add.
+    #[inline(always)]
+    pub fn affine_accelerations(&self, x: &State, t: &Terms) -> AffineAccelerations {
+        let t2 = self.params.theta[1];
         let [b1, b2] = self.friction;
-        let d12 = t2 + t3 * t.c2;
-        let d11 = t1 + t2 + 2.0 * t3 * t.c2;
-        let u2 = -b2 * x.dq2;
-        let w12 = x.dq1 + x.dq2;
-        // Both accelerations are affine in tau1: the parts without it are ready before
-        // the controller's division ends, so tau1 enters through one multiply-add.
-        let free1 = (t.f - t2 * b1 * x.dq1 - d12 * u2) * t.inv_delta;
-        let free2 = (-t3 * d12 * t.s2 * w12 * w12 - t3 * (t1 + t3 * t.c2) * t.s2 * x.dq1 * x.dq1
-            + d12 * (t4 * g * t.c1 + b1 * x.dq1)
-            - (t1 + t3 * t.c2) * t5 * g * t.c12
-            + d11 * u2)
-            * t.inv_delta;
-        let ddq1 = (t2 * t.inv_delta) * tau1 + free1;
-        let ddq2 = (-d12 * t.inv_delta) * tau1 + free2;
-        Accelerations { ddq1, ddq2 }
+        let (d11, d12) = (t.d11, t.d12);
+        // ddq = D^-1 ((tau1, 0) + bias - (b1 dq1, b2 dq2)), D^-1 = [[theta2, -D12],
+        // [-D12, D11]] / Delta; the first row without friction is F (5.17).
+        let (u1, u2) = (b1 * x.dq1, b2 * x.dq2);
+        let free1 = (t.f - (t2 * u1 - d12 * u2)) * t.inv_delta;
+        let free2 = (d11 * (t.bias[1] - u2) - d12 * (t.bias[0] - u1)) * t.inv_delta;
+        AffineAccelerations {
+            free: [free1, free2],
+            gain: [t2 * t.inv_delta, -d12 * t.inv_delta],
+        }
     }
 }
 
@@ -131,16 +172,50 @@ impl Model {
 /// and a short series for `d` costs much less than a full `sin_cos`.
 #[inline(always)]
 pub fn rotate(sin_a: f64, cos_a: f64, d: f64) -> (f64, f64) {
-    let (sd, cd) = if d.abs() < 0.015625 {
-        // Taylor to d^7 and d^8 (Estrin's scheme, for a short dependency chain): for
-        // |d| < 2^-6 the first omitted terms are below 2^-60 of the result.
-        let d2 = d * d;
-        let d4 = d2 * d2;
-        let sd = d * ((1.0 - d2 * (1.0 / 6.0)) + d4 * ((1.0 / 120.0) - d2 * (1.0 / 5040.0)));
-        let cd = (1.0 - 0.5 * d2) + d4 * (((1.0 / 24.0) - d2 * (1.0 / 720.0)) + d4 * (1.0 / 40_320.0));
-        (sd, cd)
+    let (sd, cd) = if d.abs() < ROTATE_SERIES_BOUND {
+        small_sin_cos(d)
     } else {
         d.sin_cos()
     };
     (sin_a * cd + cos_a * sd, cos_a * cd - sin_a * sd)
+}
+
+/// [`rotate`] for both joint angles at once, `[q1, q2]`, the two lanes side by side in
+/// one vector register: the same IEEE operations lane by lane, so the same bits as two
+/// calls of [`rotate`], for half the instructions.
+#[inline(always)]
+pub fn rotate_pair(sin_a: [f64; 2], cos_a: [f64; 2], d: [f64; 2]) -> ([f64; 2], [f64; 2]) {
+    if d[0].abs() < ROTATE_SERIES_BOUND && d[1].abs() < ROTATE_SERIES_BOUND {
+        let (s, c, d) = (f64x2::new(sin_a), f64x2::new(cos_a), f64x2::new(d));
+        let d2 = d * d;
+        let sd = d - (d * d2) * (f64x2::splat(1.0 / 6.0) - d2 * f64x2::splat(1.0 / 120.0));
+        let cd = f64x2::ONE - d2 * (f64x2::HALF - d2 * (f64x2::splat(1.0 / 24.0) - d2 * f64x2::splat(1.0 / 720.0)));
+        ((s * cd + c * sd).to_array(), (c * cd - s * sd).to_array())
+    } else {
+        let (s1, c1) = rotate(sin_a[0], cos_a[0], d[0]);
+        let (s2, c2) = rotate(sin_a[1], cos_a[1], d[1]);
+        ([s1, s2], [c1, c2])
+    }
+}
+
+/// Below this the series of [`small_sin_cos`] is exact to the last bit or so.
+const ROTATE_SERIES_BOUND: f64 = 0.015625;
+
+/// Taylor to d^5 and d^6: for |d| < 2^-6 the first omitted terms, d^7 / 7! and
+/// d^8 / 8!, are below 2^-54, half an ulp of a sine near 1 (and far below for the
+/// usual |d| ~ 1e-3).
+#[inline(always)]
+fn small_sin_cos(d: f64) -> (f64, f64) {
+    let d2 = d * d;
+    (sin_series(d, d2), cos_series(d2))
+}
+
+#[inline(always)]
+fn sin_series(d: f64, d2: f64) -> f64 {
+    d - (d * d2) * ((1.0 / 6.0) - d2 * (1.0 / 120.0))
+}
+
+#[inline(always)]
+fn cos_series(d2: f64) -> f64 {
+    1.0 - d2 * (0.5 - d2 * ((1.0 / 24.0) - d2 * (1.0 / 720.0)))
 }

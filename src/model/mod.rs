@@ -5,7 +5,7 @@ mod dynamics;
 mod linear;
 mod params;
 
-pub use dynamics::{Accelerations, Terms, rotate};
+pub use dynamics::{Accelerations, AffineAccelerations, Terms, rotate, rotate_pair};
 pub use linear::{Linearization, controllable};
 pub use params::{ParamError, Params, Physical};
 

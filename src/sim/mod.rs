@@ -13,7 +13,7 @@ pub const LEVEL_CAPACITY_FOR_TESTS: usize = LEVEL_CAPACITY;
 use thiserror::Error;
 
 use crate::control::{Controller, Mode, Supervisor};
-use crate::model::{Model, State, Terms, rotate};
+use crate::model::{AffineAccelerations, Model, State, Terms, rotate_pair};
 
 /// A joint speed beyond this (rad/s) counts as a runaway: no pendubot survives it, and
 /// the integrator would soon lose all accuracy.
@@ -99,14 +99,42 @@ pub struct Simulation<C = Supervisor> {
 /// adds about an ulp a step, so the carried values never drift beyond ~1e-14.
 const EXACT_TRIG_EVERY: u64 = 64;
 
+/// The derivative at one RK stage: the speeds, and the accelerations kept as
+/// `free + gain tau` so that the stage after can take the torque in late.
 #[derive(Clone, Copy)]
 struct Derivative {
     dq1: f64,
-    ddq1: f64,
     dq2: f64,
-    ddq2: f64,
-    power: f64,
-    dissipation: f64,
+    acc: AffineAccelerations,
+    tau: f64,
+}
+
+impl Derivative {
+    #[inline(always)]
+    fn ddq1(&self) -> f64 {
+        self.acc.gain[0] * self.tau + self.acc.free[0]
+    }
+    #[inline(always)]
+    fn ddq2(&self) -> f64 {
+        self.acc.gain[1] * self.tau + self.acc.free[1]
+    }
+    #[inline(always)]
+    fn power(&self) -> f64 {
+        self.dq1 * self.tau
+    }
+    #[inline(always)]
+    fn dissipation(&self) -> f64 {
+        self.dq1 * self.dq1
+    }
+    /// `dq + h ddq`, summed so that the torque, the last value ready, enters through one
+    /// multiply-add (the rest is ready while the controller divides).
+    #[inline(always)]
+    fn speeds_after(&self, dq1: f64, dq2: f64, h: f64) -> (f64, f64) {
+        (
+            (dq1 + h * self.acc.free[0]) + (h * self.acc.gain[0]) * self.tau,
+            (dq2 + h * self.acc.free[1]) + (h * self.acc.gain[1]) * self.tau,
+        )
+    }
 }
 
 impl<C: Controller> Simulation<C> {
@@ -176,14 +204,11 @@ impl<C: Controller> Simulation<C> {
     /// The derivative at a state whose terms are known, under torque `tau`.
     #[inline(always)]
     fn derivative_from(&self, x: &State, terms: &Terms, tau: f64) -> Derivative {
-        let acc = self.model.accelerations(x, terms, tau);
         Derivative {
             dq1: x.dq1,
-            ddq1: acc.ddq1,
             dq2: x.dq2,
-            ddq2: acc.ddq2,
-            power: x.dq1 * tau,
-            dissipation: x.dq1 * x.dq1,
+            acc: self.model.affine_accelerations(x, terms),
+            tau,
         }
     }
 
@@ -224,7 +249,34 @@ impl<C: Controller> Simulation<C> {
 
     /// One RK4 step of `dt`. After a divergence the simulation stays where it stopped
     /// and returns the divergence again.
+    ///
+    /// On x86-64 CPUs with AVX2 the step runs as code compiled for it: the same IEEE
+    /// operations in the same order (Rust never fuses or reorders them), so the result
+    /// is bit-identical to [`Self::step_portable`], but the three-operand encoding and
+    /// wider registers need about half the instructions of baseline SSE2.
+    #[inline]
     pub fn step(&mut self) -> Result<StepEvent, Divergence> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has the feature `step_avx2` is compiled for.
+            return unsafe { self.step_avx2() };
+        }
+        self.step_portable()
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn step_avx2(&mut self) -> Result<StepEvent, Divergence> {
+        self.step_body()
+    }
+
+    /// [`Self::step`] compiled for the baseline CPU of the target.
+    pub fn step_portable(&mut self) -> Result<StepEvent, Divergence> {
+        self.step_body()
+    }
+
+    #[inline(always)]
+    fn step_body(&mut self) -> Result<StepEvent, Divergence> {
         if let Some(d) = &self.diverged {
             return Err(d.clone());
         }
@@ -259,9 +311,9 @@ impl<C: Controller> Simulation<C> {
         #[inline(always)]
         fn stage(x: &State, [s1, c1, s2, c2]: [f64; 4], k: &Derivative, h: f64) -> (State, [f64; 4]) {
             let (d1, d2) = (h * k.dq1, h * k.dq2);
-            let (s1, c1) = rotate(s1, c1, d1);
-            let (s2, c2) = rotate(s2, c2, d2);
-            let y = State::new(x.q1 + d1, x.dq1 + h * k.ddq1, x.q2 + d2, x.dq2 + h * k.ddq2);
+            let ([s1, s2], [c1, c2]) = rotate_pair([s1, s2], [c1, c2], [d1, d2]);
+            let (dq1, dq2) = k.speeds_after(x.dq1, x.dq2, h);
+            let y = State::new(x.q1 + d1, dq1, x.q2 + d2, dq2);
             (y, [s1, c1, s2, c2])
         }
         let (y2, trig2) = stage(&x, trig0, &k1, 0.5 * dt);
@@ -272,14 +324,17 @@ impl<C: Controller> Simulation<C> {
         let k4 = self.derivative(t + dt, &y4, trig4, held);
         let w = dt / 6.0;
         let sum = |f: fn(&Derivative) -> f64| f(&k1) + 2.0 * f(&k2) + 2.0 * f(&k3) + f(&k4);
-        let next = State::new(
-            x.q1 + w * sum(|k| k.dq1),
-            x.dq1 + w * sum(|k| k.ddq1),
-            x.q2 + w * sum(|k| k.dq2),
-            x.dq2 + w * sum(|k| k.ddq2),
+        // The speeds as x + w (k1 + 2 k2 + 2 k3 + free4) + w gain4 tau4: the last torque
+        // enters through one multiply-add, as in the stages.
+        let sum3 = |f: fn(&Derivative) -> f64| f(&k1) + 2.0 * f(&k2) + 2.0 * f(&k3);
+        let (dq1, dq2) = k4.speeds_after(
+            x.dq1 + w * sum3(Derivative::ddq1),
+            x.dq2 + w * sum3(Derivative::ddq2),
+            w,
         );
-        self.work += w * sum(|k| k.power);
-        self.dissipation += w * sum(|k| k.dissipation);
+        let next = State::new(x.q1 + w * sum(|k| k.dq1), dq1, x.q2 + w * sum(|k| k.dq2), dq2);
+        self.work += w * sum(Derivative::power);
+        self.dissipation += w * sum(Derivative::dissipation);
         self.steps += 1;
         // t = steps * dt, not a running sum, so times stay exact multiples of dt.
         let t_next = self.steps as f64 * dt;
@@ -296,8 +351,11 @@ impl<C: Controller> Simulation<C> {
             return Err(d);
         }
         self.t = t_next;
-        let (s1, c1) = rotate(trig0[0], trig0[1], next.q1 - x.q1);
-        let (s2, c2) = rotate(trig0[2], trig0[3], next.q2 - x.q2);
+        let ([s1, s2], [c1, c2]) = rotate_pair(
+            [trig0[0], trig0[2]],
+            [trig0[1], trig0[3]],
+            [next.q1 - x.q1, next.q2 - x.q2],
+        );
         self.trig = Some([s1, c1, s2, c2]);
         self.state = next;
         if self.controller.after_step(t_next, &next) {
