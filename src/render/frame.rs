@@ -39,6 +39,27 @@ impl FrameRenderer {
         };
         let shapes = std::mem::take(&mut output.shapes);
         let primitives = ctx.tessellate(shapes, ppp);
+        if std::env::var_os("DEBUG_AREA").is_some() {
+            let mut total = 0.0f64;
+            let mut tris = 0usize;
+            for p in &primitives {
+                if let egui::epaint::Primitive::Mesh(m) = &p.primitive {
+                    let mut area = 0.0f64;
+                    for t in m.indices.chunks(3) {
+                        let [a, b, c] = [t[0], t[1], t[2]].map(|i| m.vertices[i as usize].pos);
+                        area += (((b - a).x * (c - a).y - (b - a).y * (c - a).x) as f64).abs() * 0.5;
+                    }
+                    tris += m.indices.len() / 3;
+                    total += area;
+                    if area * (ppp as f64).powi(2) > 20000.0 || m.indices.len() > 3000 {
+                        eprintln!("mesh clip {:?} tris {} area_px {:.0}", p.clip_rect, m.indices.len() / 3, area * (ppp as f64).powi(2));
+                    }
+                } else {
+                    eprintln!("callback {:?}", p.clip_rect);
+                }
+            }
+            eprintln!("TOTAL tris {tris} area_px {:.0} (frame {} px)", total * (ppp as f64).powi(2), size_px[0] * size_px[1]);
+        }
         for (id, deltas) in output.textures_delta.set.drain() {
             for delta in &deltas {
                 self.renderer.update_texture(device, queue, id, delta);

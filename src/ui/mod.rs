@@ -322,15 +322,15 @@ impl LabApp {
         match self.view {
             ViewMode::Full => self.full_ui(ui),
             ViewMode::Arm => {
-                egui::CentralPanel::default().show(ui, |ui| self.arm_ui(ui));
+                egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style()))).show(ui, |ui| self.arm_ui(ui));
             }
             ViewMode::Phase => {
-                egui::CentralPanel::default().show(ui, |ui| {
+                egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style()))).show(ui, |ui| {
                     plots::phase_ui(ui, &self.data, &self.params(), self.settings.history)
                 });
             }
             ViewMode::Traces => {
-                egui::CentralPanel::default().show(ui, |ui| {
+                egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style()))).show(ui, |ui| {
                     plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v)
                 });
             }
@@ -355,12 +355,13 @@ impl LabApp {
 
     fn full_ui(&mut self, ui: &mut egui::Ui) {
         let width = ui.available_width();
-        egui::Panel::top("toolbar").show(ui, |ui| self.toolbar_ui(ui));
+        egui::Panel::top("toolbar").frame(bare(egui::Frame::side_top_panel(ui.style()))).show(ui, |ui| self.toolbar_ui(ui));
         // Side panels take at most a quarter of the width each, so a small window
         // (or a small headless frame) still leaves room for the arm and the plots.
         let side = (0.25 * width).clamp(120.0, 300.0);
         if width >= 640.0 {
             egui::Panel::left("controls")
+                .frame(bare(egui::Frame::side_top_panel(ui.style())))
                 .resizable(true)
                 .default_size(side.min(280.0))
                 .max_size(0.4 * width)
@@ -368,6 +369,7 @@ impl LabApp {
                     egui::ScrollArea::vertical().show(ui, |ui| self.controls_ui(ui));
                 });
             egui::Panel::right("indicators")
+                .frame(bare(egui::Frame::side_top_panel(ui.style())))
                 .resizable(true)
                 .default_size(side.min(270.0))
                 .max_size(0.4 * width)
@@ -375,7 +377,7 @@ impl LabApp {
                     egui::ScrollArea::vertical().show(ui, |ui| self.indicators_ui(ui));
                 });
         }
-        egui::CentralPanel::default().show(ui, |ui| {
+        egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style()))).show(ui, |ui| {
             let total = ui.available_height();
             let top = (total * 0.5).max(60.0);
             let w = ui.available_width().max(1.0);
@@ -909,4 +911,11 @@ pub fn next_scale(current: f64, up: bool) -> f64 {
             .find(|&s| s < current * 0.9999)
             .unwrap_or(0.1)
     }
+}
+
+/// A panel's frame without its fill: the frame routine clears the target to the same
+/// colour (`panel_fill`), and a software rasterizer pays for every pixel painted twice
+/// (the panels' fills alone covered the whole frame once more).
+fn bare(frame: egui::Frame) -> egui::Frame {
+    frame.fill(egui::Color32::TRANSPARENT)
 }
