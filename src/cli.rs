@@ -8,6 +8,7 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::export::{CSV_HEADER, csv_row, write_atomic, write_png};
 use crate::headless::{ClipTarget, FrameMaker, FrameSpec, GifWriter, Recording, check_time, frame_times, parse_size};
+use crate::render::PendingFrame;
 use crate::scenario::{DEFAULT_PRESET, PRESETS, Scenario};
 use crate::summary;
 use crate::ui::ViewMode;
@@ -345,9 +346,11 @@ fn export(args: ExportArgs) -> Result<i32> {
         ClipTarget::Frames(dir) => {
             std::fs::create_dir_all(&dir)
                 .with_context(|| format!("--out: cannot create the folder {}", dir.display()))?;
-            // PNG encoding runs on a second thread while the next frame renders; the
-            // bounded channel keeps at most two frames in memory.
+            // PNG encoding runs on a second thread while the next frames render; the
+            // bounded channels keep at most four frames in memory, and the writer hands
+            // each frame's buffer back for reuse.
             let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Vec<u8>)>(1);
+            let (give_back, recycled) = std::sync::mpsc::sync_channel::<Vec<u8>>(2);
             let size = spec.size;
             let bar = progress.clone();
             let writer = std::thread::spawn(move || -> Result<std::time::Duration> {
@@ -357,24 +360,39 @@ fn export(args: ExportArgs) -> Result<i32> {
                     write_png(&dir.join(format!("frame_{k:05}.png")), size[0], size[1], &rgba)?;
                     busy += started.elapsed();
                     bar.inc(1);
+                    let _ = give_back.try_send(rgba);
                 }
                 Ok(busy)
             });
             let mut rendered: Result<()> = Ok(());
-            for (k, &t) in times.iter().enumerate() {
-                let sim_started = std::time::Instant::now();
-                recording.advance_to(t);
-                sim_time += sim_started.elapsed();
-                match maker.render(&mut recording.app, &spec) {
-                    // A send fails only when the writer stopped on an error: its
-                    // result says which.
-                    Ok(rgba) => {
-                        if tx.send((k, rgba)).is_err() {
-                            break;
+            // Frame k is built and submitted before frame k - 1 is read back, so the UI
+            // work of one frame overlaps the rasterizing of the one before.
+            let mut pending: Option<(usize, PendingFrame)> = None;
+            for item in times.iter().enumerate().map(Some).chain([None]) {
+                let next = match item {
+                    Some((k, &t)) => {
+                        let sim_started = std::time::Instant::now();
+                        recording.advance_to(t);
+                        sim_time += sim_started.elapsed();
+                        match maker.begin(&mut recording.app, &spec) {
+                            Ok(p) => Some((k, p)),
+                            Err(e) => {
+                                rendered = Err(e);
+                                break;
+                            }
                         }
                     }
-                    Err(e) => {
+                    None => None,
+                };
+                if let Some((done, frame)) = std::mem::replace(&mut pending, next) {
+                    let mut rgba = recycled.try_recv().unwrap_or_default();
+                    if let Err(e) = maker.finish(frame, &mut rgba) {
                         rendered = Err(e);
+                        break;
+                    }
+                    // A send fails only when the writer stopped on an error: its
+                    // result says which.
+                    if tx.send((done, rgba)).is_err() {
                         break;
                     }
                 }

@@ -8,7 +8,7 @@ use anyhow::{Context as _, Result, bail};
 use thiserror::Error;
 
 use crate::gpu::{self, GpuError};
-use crate::render::Offscreen;
+use crate::render::{Offscreen, PendingFrame};
 use crate::scenario::Scenario;
 use crate::sim::Simulation;
 use crate::ui::{LabApp, ViewMode};
@@ -107,6 +107,25 @@ impl FrameMaker {
 
     /// Renders `app` as it stands; RGBA8, rows packed.
     pub fn render(&mut self, app: &mut LabApp, spec: &FrameSpec) -> Result<Vec<u8>> {
+        let pending = self.begin(app, spec)?;
+        let mut pixels = Vec::new();
+        self.finish(pending, &mut pixels)?;
+        Ok(pixels)
+    }
+
+    /// Waits for a frame from [`Self::begin`] and puts its pixels (RGBA8, rows packed)
+    /// into `pixels`, reusing its allocation.
+    pub fn finish(&mut self, pending: PendingFrame, pixels: &mut Vec<u8>) -> Result<()> {
+        let started = std::time::Instant::now();
+        self.offscreen.read(pending, pixels)?;
+        self.timings.gpu += started.elapsed();
+        Ok(())
+    }
+
+    /// Builds the frame of `app` as it stands and submits it to the adapter, returning
+    /// at once: the caller may prepare the next frame while this one is drawn (at most
+    /// two pending), then collect it with [`Self::finish`].
+    pub fn begin(&mut self, app: &mut LabApp, spec: &FrameSpec) -> Result<PendingFrame> {
         self.check(spec)?;
         app.view = spec.view;
         app.settings.dark = spec.dark;
@@ -137,9 +156,9 @@ impl FrameMaker {
         }
         let built = std::time::Instant::now();
         self.timings.ui += built - started;
-        let pixels = self.offscreen.render(&ctx, output, spec.size)?;
+        let pending = self.offscreen.submit(&ctx, output, spec.size);
         self.timings.gpu += built.elapsed();
-        Ok(pixels)
+        Ok(pending)
     }
 }
 

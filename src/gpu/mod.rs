@@ -211,22 +211,7 @@ pub fn read_rgba_into(
     let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
         label: Some("readback"),
     });
-    encoder.copy_texture_to_buffer(
-        texture.as_image_copy(),
-        wgpu::TexelCopyBufferInfo {
-            buffer,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(padded),
-                rows_per_image: None,
-            },
-        },
-        wgpu::Extent3d {
-            width: w,
-            height: h,
-            depth_or_array_layers: 1,
-        },
-    );
+    copy_to_buffer(&mut encoder, texture, buffer);
     let submission = queue.submit([encoder.finish()]);
     read_buffer(device, buffer, submission, |bytes| {
         let mut out = Vec::with_capacity((row * h) as usize);
@@ -235,6 +220,22 @@ pub fn read_rgba_into(
         }
         out
     })
+}
+
+/// Records the copy of a whole RGBA8 texture into a buffer made by [`readback_buffer`].
+pub fn copy_to_buffer(encoder: &mut wgpu::CommandEncoder, texture: &wgpu::Texture, buffer: &wgpu::Buffer) {
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(padded_row(texture.width())),
+                rows_per_image: None,
+            },
+        },
+        texture.size(),
+    );
 }
 
 /// Maps `buffer` after `submission` and hands its bytes to `read`.

@@ -1,6 +1,6 @@
 //! The frame routine shared by the window and the headless path.
 
-use crate::gpu::{Gpu, GpuError, read_rgba_into, readback_buffer};
+use crate::gpu::{Gpu, GpuError, copy_to_buffer, padded_row, readback_buffer};
 use crate::render::ArmResources;
 
 /// egui's renderer with our arm pipeline installed in its callback resources.
@@ -29,8 +29,24 @@ impl FrameRenderer {
         queue: &wgpu::Queue,
         view: &wgpu::TextureView,
         ctx: &egui::Context,
+        output: egui::FullOutput,
+        size_px: [u32; 2],
+    ) -> wgpu::SubmissionIndex {
+        self.render_then(device, queue, view, ctx, output, size_px, |_| {})
+    }
+
+    /// As [`Self::render`], with `then` recording more commands after the frame's pass
+    /// into the same submission (the headless path's copy to its readback buffer).
+    #[allow(clippy::too_many_arguments)]
+    pub fn render_then(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        view: &wgpu::TextureView,
+        ctx: &egui::Context,
         mut output: egui::FullOutput,
         size_px: [u32; 2],
+        then: impl FnOnce(&mut wgpu::CommandEncoder),
     ) -> wgpu::SubmissionIndex {
         let ppp = output.pixels_per_point;
         let screen = egui_wgpu::ScreenDescriptor {
@@ -39,27 +55,6 @@ impl FrameRenderer {
         };
         let shapes = std::mem::take(&mut output.shapes);
         let primitives = ctx.tessellate(shapes, ppp);
-        if std::env::var_os("DEBUG_AREA").is_some() {
-            let mut total = 0.0f64;
-            let mut tris = 0usize;
-            for p in &primitives {
-                if let egui::epaint::Primitive::Mesh(m) = &p.primitive {
-                    let mut area = 0.0f64;
-                    for t in m.indices.chunks(3) {
-                        let [a, b, c] = [t[0], t[1], t[2]].map(|i| m.vertices[i as usize].pos);
-                        area += (((b - a).x * (c - a).y - (b - a).y * (c - a).x) as f64).abs() * 0.5;
-                    }
-                    tris += m.indices.len() / 3;
-                    total += area;
-                    if area * (ppp as f64).powi(2) > 20000.0 || m.indices.len() > 3000 {
-                        eprintln!("mesh clip {:?} tris {} area_px {:.0}", p.clip_rect, m.indices.len() / 3, area * (ppp as f64).powi(2));
-                    }
-                } else {
-                    eprintln!("callback {:?}", p.clip_rect);
-                }
-            }
-            eprintln!("TOTAL tris {tris} area_px {:.0} (frame {} px)", total * (ppp as f64).powi(2), size_px[0] * size_px[1]);
-        }
         for (id, deltas) in output.textures_delta.set.drain() {
             for delta in &deltas {
                 self.renderer.update_texture(device, queue, id, delta);
@@ -93,6 +88,7 @@ impl FrameRenderer {
                 .forget_lifetime();
             self.renderer.render(&mut pass, &primitives, &screen);
         }
+        then(&mut encoder);
         let submission = queue.submit(user.into_iter().chain([encoder.finish()]));
         for id in output.textures_delta.free.drain() {
             self.renderer.free_texture(&id);
@@ -102,10 +98,28 @@ impl FrameRenderer {
 }
 
 /// An offscreen target: the frame routine draws into a texture, which is read back.
+///
+/// Two targets take turns, so that a caller can build and submit the next frame while
+/// the adapter still draws this one ([`Offscreen::submit`], then [`Offscreen::read`]).
 pub struct Offscreen {
     pub gpu: Gpu,
     pub frame: FrameRenderer,
-    target: Option<(wgpu::Texture, wgpu::Buffer, [u32; 2])>,
+    targets: [Option<Target>; 2],
+    next: usize,
+}
+
+struct Target {
+    texture: wgpu::Texture,
+    buffer: wgpu::Buffer,
+    size: [u32; 2],
+}
+
+/// A frame submitted to the adapter, its pixels on their way to a mapped buffer.
+#[must_use = "read the frame back with Offscreen::read"]
+pub struct PendingFrame {
+    slot: usize,
+    submission: wgpu::SubmissionIndex,
+    mapped: std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>,
 }
 
 impl Offscreen {
@@ -114,7 +128,8 @@ impl Offscreen {
         Self {
             gpu,
             frame,
-            target: None,
+            targets: [None, None],
+            next: 0,
         }
     }
 
@@ -123,30 +138,92 @@ impl Offscreen {
         self.gpu.device.limits().max_texture_dimension_2d
     }
 
-    /// The target texture and its readback buffer, made again only when the size changes.
-    fn target(&mut self, size_px: [u32; 2]) -> (wgpu::Texture, wgpu::Buffer) {
-        if let Some((t, b, s)) = &self.target
-            && *s == size_px
-        {
-            return (t.clone(), b.clone());
-        }
-        let texture = self.gpu.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("offscreen frame"),
-            size: wgpu::Extent3d {
-                width: size_px[0],
-                height: size_px[1],
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: OFFSCREEN_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
+    /// Target `slot`, made again only when the size changes.
+    fn target(&mut self, slot: usize, size_px: [u32; 2]) -> &Target {
+        let device = &self.gpu.device;
+        let target = self.targets[slot]
+            .take()
+            .filter(|t| t.size == size_px)
+            .unwrap_or_else(|| Target {
+                texture: device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("offscreen frame"),
+                    size: wgpu::Extent3d {
+                        width: size_px[0],
+                        height: size_px[1],
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: OFFSCREEN_FORMAT,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                    view_formats: &[],
+                }),
+                buffer: readback_buffer(device, size_px[0], size_px[1]),
+                size: size_px,
+            });
+        self.targets[slot].insert(target)
+    }
+
+    /// Draws `output` into the next free target and copies it to that target's
+    /// readback buffer, in one submission; returns at once. At most two frames may be
+    /// pending: read one back before submitting a third.
+    pub fn submit(&mut self, ctx: &egui::Context, output: egui::FullOutput, size_px: [u32; 2]) -> PendingFrame {
+        let slot = self.next;
+        self.next = 1 - slot;
+        let (texture, buffer) = {
+            let t = self.target(slot, size_px);
+            (t.texture.clone(), t.buffer.clone())
+        };
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let submission = self.frame.render_then(
+            &self.gpu.device,
+            &self.gpu.queue,
+            &view,
+            ctx,
+            output,
+            size_px,
+            |encoder| copy_to_buffer(encoder, &texture, &buffer),
+        );
+        let (tx, mapped) = std::sync::mpsc::channel();
+        buffer.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
         });
-        let buffer = readback_buffer(&self.gpu.device, size_px[0], size_px[1]);
-        self.target = Some((texture.clone(), buffer.clone(), size_px));
-        (texture, buffer)
+        PendingFrame {
+            slot,
+            submission,
+            mapped,
+        }
+    }
+
+    /// Waits for `pending` and puts its RGBA8 pixels, rows packed, into `out` (whose
+    /// allocation is reused: a clip does not ask the system for fresh pages per frame).
+    pub fn read(&mut self, pending: PendingFrame, out: &mut Vec<u8>) -> Result<(), GpuError> {
+        crate::gpu::wait(&self.gpu.device, pending.submission)?;
+        pending
+            .mapped
+            .recv_timeout(crate::gpu::POLL_TIMEOUT)
+            .map_err(|e| GpuError::Readback(e.to_string()))?
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let Some(target) = &self.targets[pending.slot] else {
+            return Err(GpuError::Readback("the frame's target is gone".into()));
+        };
+        let [w, h] = target.size;
+        let (row, padded) = ((w * 4) as usize, padded_row(w) as usize);
+        {
+            let view = target
+                .buffer
+                .slice(..)
+                .get_mapped_range()
+                .map_err(|e| GpuError::Readback(e.to_string()))?;
+            out.clear();
+            out.reserve(row * h as usize);
+            for r in view.chunks_exact(padded) {
+                out.extend_from_slice(&r[..row]);
+            }
+        }
+        target.buffer.unmap();
+        Ok(())
     }
 
     /// Renders `output` and returns its RGBA8 pixels, rows packed.
@@ -156,12 +233,9 @@ impl Offscreen {
         output: egui::FullOutput,
         size_px: [u32; 2],
     ) -> Result<Vec<u8>, GpuError> {
-        let (texture, buffer) = self.target(size_px);
-        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        let submission = self
-            .frame
-            .render(&self.gpu.device, &self.gpu.queue, &view, ctx, output, size_px);
-        crate::gpu::wait(&self.gpu.device, submission)?;
-        read_rgba_into(&self.gpu.device, &self.gpu.queue, &texture, &buffer)
+        let pending = self.submit(ctx, output, size_px);
+        let mut out = Vec::new();
+        self.read(pending, &mut out)?;
+        Ok(out)
     }
 }

@@ -6,4 +6,4 @@ pub mod arm;
 pub mod frame;
 
 pub use arm::{ArmCallback, ArmLayout, ArmPalette, ArmResources, ArmScene, ShapeInstance};
-pub use frame::{FrameRenderer, Offscreen};
+pub use frame::{FrameRenderer, Offscreen, PendingFrame};

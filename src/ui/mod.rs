@@ -322,17 +322,23 @@ impl LabApp {
         match self.view {
             ViewMode::Full => self.full_ui(ui),
             ViewMode::Arm => {
-                egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style()))).show(ui, |ui| self.arm_ui(ui));
+                egui::CentralPanel::default()
+                    .frame(bare(egui::Frame::central_panel(ui.style())))
+                    .show(ui, |ui| self.arm_ui(ui));
             }
             ViewMode::Phase => {
-                egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style()))).show(ui, |ui| {
-                    plots::phase_ui(ui, &self.data, &self.params(), self.settings.history)
-                });
+                egui::CentralPanel::default()
+                    .frame(bare(egui::Frame::central_panel(ui.style())))
+                    .show(ui, |ui| {
+                        plots::phase_ui(ui, &self.data, &self.params(), self.settings.history)
+                    });
             }
             ViewMode::Traces => {
-                egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style()))).show(ui, |ui| {
-                    plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v)
-                });
+                egui::CentralPanel::default()
+                    .frame(bare(egui::Frame::central_panel(ui.style())))
+                    .show(ui, |ui| {
+                        plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v)
+                    });
             }
         }
         if self.settings.show_help {
@@ -355,7 +361,9 @@ impl LabApp {
 
     fn full_ui(&mut self, ui: &mut egui::Ui) {
         let width = ui.available_width();
-        egui::Panel::top("toolbar").frame(bare(egui::Frame::side_top_panel(ui.style()))).show(ui, |ui| self.toolbar_ui(ui));
+        egui::Panel::top("toolbar")
+            .frame(bare(egui::Frame::side_top_panel(ui.style())))
+            .show(ui, |ui| self.toolbar_ui(ui));
         // Side panels take at most a quarter of the width each, so a small window
         // (or a small headless frame) still leaves room for the arm and the plots.
         let side = (0.25 * width).clamp(120.0, 300.0);
@@ -377,22 +385,24 @@ impl LabApp {
                     egui::ScrollArea::vertical().show(ui, |ui| self.indicators_ui(ui));
                 });
         }
-        egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style()))).show(ui, |ui| {
-            let total = ui.available_height();
-            let top = (total * 0.5).max(60.0);
-            let w = ui.available_width().max(1.0);
-            ui.allocate_ui(Vec2::new(w, top), |ui| {
-                if w >= 160.0 {
-                    ui.columns(2, |cols| {
-                        self.arm_ui(&mut cols[0]);
-                        plots::phase_ui(&mut cols[1], &self.data, &self.params(), self.settings.history);
-                    });
-                } else {
-                    self.arm_ui(ui);
-                }
+        egui::CentralPanel::default()
+            .frame(bare(egui::Frame::central_panel(ui.style())))
+            .show(ui, |ui| {
+                let total = ui.available_height();
+                let top = (total * 0.5).max(60.0);
+                let w = ui.available_width().max(1.0);
+                ui.allocate_ui(Vec2::new(w, top), |ui| {
+                    if w >= 160.0 {
+                        ui.columns(2, |cols| {
+                            self.arm_ui(&mut cols[0]);
+                            plots::phase_ui(&mut cols[1], &self.data, &self.params(), self.settings.history);
+                        });
+                    } else {
+                        self.arm_ui(ui);
+                    }
+                });
+                plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v);
             });
-            plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v);
-        });
     }
 
     fn toolbar_ui(&mut self, ui: &mut egui::Ui) {

@@ -35,6 +35,18 @@ pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: Hi
         History::LastSeconds(s) => now - s,
         History::Everything => f64::NEG_INFINITY,
     };
+    let ppp = f64::from(ui.ctx().pixels_per_point());
+    let size_px = [
+        f64::from(ui.available_width()) * ppp,
+        f64::from(ui.available_height()) * ppp,
+    ];
+    let path: Vec<[f64; 2]> = data
+        .phase
+        .iter()
+        .filter(|p| p[0] >= from)
+        .map(|p| [p[1], p[2]])
+        .collect();
+    let units = units_per_pixel(&path, None, size_px);
     Plot::new("phase")
         .legend(Legend::default().position(egui_plot::Corner::RightTop))
         .x_axis_label("q2 wrapped (rad)")
@@ -60,25 +72,21 @@ pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: Hi
             let flush = |seg: &mut Vec<[f64; 2]>, plot: &mut egui_plot::PlotUi| {
                 if seg.len() > 1 {
                     plot.line(
-                        Line::new("link 2", PlotPoints::from(std::mem::take(seg)))
+                        Line::new("link 2", PlotPoints::from(simplify(seg, units, SIMPLIFY_TOLERANCE)))
                             .color(colour)
                             .width(1.2),
                     );
                 }
                 seg.clear();
             };
-            // Thin the path to points at least ~1/400 of the view apart: the eye
-            // sees no difference and the rasterizer draws far fewer segments.
-            let (dx, dy) = (2.0 * std::f64::consts::PI / 400.0, 30.0 / 400.0);
-            for p in data.phase.iter().filter(|p| p[0] >= from) {
-                if let Some(last) = segment.last() {
-                    if (p[1] - last[0]).abs() > std::f64::consts::PI {
-                        flush(&mut segment, plot);
-                    } else if (p[1] - last[0]).abs() < dx && (p[2] - last[1]).abs() < dy {
-                        continue;
-                    }
+            for p in &path {
+                if segment
+                    .last()
+                    .is_some_and(|last| (p[0] - last[0]).abs() > std::f64::consts::PI)
+                {
+                    flush(&mut segment, plot);
                 }
-                segment.push([p[1], p[2]]);
+                segment.push(*p);
             }
             flush(&mut segment, plot);
             if let Some(s) = data.latest {
@@ -92,13 +100,80 @@ pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: Hi
         });
 }
 
-fn series(trace: &Trace, from: f64, to: f64, columns: usize, map: impl Fn(f64) -> f64) -> Vec<[f64; 2]> {
-    trace
-        .decimate(from, to, columns)
+/// Drops the points of a polyline that lie within `tolerance` pixels of the line
+/// through the points kept around them (Ramer, Douglas and Peucker), given the data
+/// units per pixel on each axis. The line looks the same; a smooth stretch needs a
+/// handful of segments instead of one per pixel column, and a software rasterizer
+/// pays for every segment (six triangles each, with egui's feathering).
+pub fn simplify(points: &[[f64; 2]], units_per_pixel: [f64; 2], tolerance: f64) -> Vec<[f64; 2]> {
+    let n = points.len();
+    if n < 3 || !(units_per_pixel[0] > 0.0 && units_per_pixel[1] > 0.0) {
+        return points.to_vec();
+    }
+    let px = |p: &[f64; 2]| [p[0] / units_per_pixel[0], p[1] / units_per_pixel[1]];
+    let mut keep = vec![false; n];
+    keep[0] = true;
+    keep[n - 1] = true;
+    let mut stack = vec![(0, n - 1)];
+    while let Some((first, last)) = stack.pop() {
+        let (a, b) = (px(&points[first]), px(&points[last]));
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let length = dx.hypot(dy);
+        let mut farthest = (0.0, first);
+        for (i, p) in points.iter().enumerate().take(last).skip(first + 1) {
+            let q = px(p);
+            let d = if length > 0.0 {
+                ((q[0] - a[0]) * dy - (q[1] - a[1]) * dx).abs() / length
+            } else {
+                (q[0] - a[0]).hypot(q[1] - a[1])
+            };
+            if d > farthest.0 {
+                farthest = (d, i);
+            }
+        }
+        if farthest.0 > tolerance {
+            keep[farthest.1] = true;
+            stack.push((first, farthest.1));
+            stack.push((farthest.1, last));
+        }
+    }
+    points.iter().zip(keep).filter(|(_, k)| *k).map(|(p, _)| *p).collect()
+}
+
+/// How far (pixels) a simplified line may stray from the full one.
+const SIMPLIFY_TOLERANCE: f64 = 0.2;
+
+/// Data units per pixel of `points` drawn into `size_px`, from their own extent: the
+/// plot's bounds contain it (with margins), so the true scale is never finer.
+fn units_per_pixel(points: &[[f64; 2]], x_range: Option<[f64; 2]>, size_px: [f64; 2]) -> [f64; 2] {
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    for p in points {
+        for k in 0..2 {
+            if p[k].is_finite() {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+    }
+    if let Some([a, b]) = x_range {
+        (lo[0], hi[0]) = (a, b);
+    }
+    [0, 1].map(|k| (hi[k] - lo[k]).max(0.0) / size_px[k].max(1.0))
+}
+
+fn series(trace: &Trace, from: f64, to: f64, size_px: [f64; 2], map: impl Fn(f64) -> f64) -> Vec<[f64; 2]> {
+    let points: Vec<[f64; 2]> = trace
+        .decimate(from, to, size_px[0] as usize)
         .points
         .into_iter()
         .map(|[t, v]| [t, map(v)])
-        .collect()
+        .collect();
+    simplify(
+        &points,
+        units_per_pixel(&points, Some([from, to]), size_px),
+        SIMPLIFY_TOLERANCE,
+    )
 }
 
 /// The traces: E - E_top, V (optionally log10), tau, and q1, q2 against time, their
@@ -110,8 +185,10 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
         History::Everything => 0.0,
     };
     let to = now.max(from + 1e-3);
-    let columns = (ui.available_width() * ui.ctx().pixels_per_point()).max(16.0) as usize;
+    let ppp = f64::from(ui.ctx().pixels_per_point());
+    let columns = (f64::from(ui.available_width()) * ppp).max(16.0);
     let height = ((ui.available_height() - 12.0) / 4.0).max(40.0);
+    let size_px = [columns, f64::from(height) * ppp];
     let switches = &data.traces.switches;
     let rows: [(&str, &str, &Trace, bool); 4] = [
         ("energy", "E - E_top (J)", &data.traces.energy_error, false),
@@ -141,12 +218,12 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
                 plot.set_auto_bounds([false, true]);
                 let map = |v: f64| if log { v.max(1e-300).log10() } else { v };
                 let name = if id == "angles" { "q1" } else { label };
-                plot.line(Line::new(name, PlotPoints::from(series(trace, from, to, columns, map))).width(1.2));
+                plot.line(Line::new(name, PlotPoints::from(series(trace, from, to, size_px, map))).width(1.2));
                 if id == "angles" {
                     plot.line(
                         Line::new(
                             "q2",
-                            PlotPoints::from(series(&data.traces.q2, from, to, columns, |v| v)),
+                            PlotPoints::from(series(&data.traces.q2, from, to, size_px, |v| v)),
                         )
                         .width(1.2),
                     );
