@@ -110,18 +110,18 @@ pub fn simplify(points: &[[f64; 2]], units_per_pixel: [f64; 2], tolerance: f64) 
     if n < 3 || !(units_per_pixel[0] > 0.0 && units_per_pixel[1] > 0.0) {
         return points.to_vec();
     }
-    let px = |p: &[f64; 2]| [p[0] / units_per_pixel[0], p[1] / units_per_pixel[1]];
+    let (sx, sy) = (1.0 / units_per_pixel[0], 1.0 / units_per_pixel[1]);
+    let px: Vec<[f64; 2]> = points.iter().map(|p| [p[0] * sx, p[1] * sy]).collect();
     let mut keep = vec![false; n];
     keep[0] = true;
     keep[n - 1] = true;
     let mut stack = vec![(0, n - 1)];
     while let Some((first, last)) = stack.pop() {
-        let (a, b) = (px(&points[first]), px(&points[last]));
+        let (a, b) = (px[first], px[last]);
         let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
         let length = dx.hypot(dy);
         let mut farthest = (0.0, first);
-        for (i, p) in points.iter().enumerate().take(last).skip(first + 1) {
-            let q = px(p);
+        for (i, q) in px.iter().enumerate().take(last).skip(first + 1) {
             let d = if length > 0.0 {
                 ((q[0] - a[0]) * dy - (q[1] - a[1]) * dx).abs() / length
             } else {
