@@ -126,8 +126,9 @@ fn worker_commands_act_on_the_running_simulation() {
 #[test]
 fn worker_reports_divergence_and_recovers_on_reset() {
     let mut scenario = Scenario::preset("book-experiment").expect("preset");
-    // Start where the singular law throws the arm at once.
-    scenario.set("initial.dq1=60").expect("dq1");
+    // Start beyond the runaway speed: the first step diverges, whatever the law does
+    // (a singular law's blow-up is chaotic, so it makes no dependable test).
+    scenario.set("initial.dq2=2000").expect("dq2");
     scenario.set("balance.law=none").expect("law");
     let worker = Worker::spawn(scenario, TimeScale::AsFastAsPossible, true).expect("worker");
     let s = wait_for(&worker, |s| s.stopped.is_some());

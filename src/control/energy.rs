@@ -66,15 +66,18 @@ impl EnergySwingUp {
         let k = terms.delta * self.gains.ke;
         let t2 = self.params.theta[1];
         // kE Delta E~ = k (1/2 D11 dq1^2 + D12 dq1 dq2 + 1/2 theta2 dq2^2 + P - E_top)
-        let constant = k * (terms.potential - self.params.energy_top()) + self.gains.kd * t2;
-        x.dq1 * ((0.5 * k * terms.d11) * x.dq1 + (k * terms.d12) * x.dq2) + ((0.5 * k * t2) * x.dq2 * x.dq2 + constant)
+        let constant = k.mul_add(terms.potential - self.params.energy_top(), self.gains.kd * t2);
+        x.dq1.mul_add(
+            (0.5 * k * terms.d11).mul_add(x.dq1, (k * terms.d12) * x.dq2),
+            ((0.5 * k * t2) * x.dq2).mul_add(x.dq2, constant),
+        )
     }
 
     /// The numerator of (5.33), `kD F + Delta (dq1 + kP q1~)`.
     #[inline(always)]
     pub fn numerator(&self, x: &State, terms: &Terms) -> f64 {
         let Gains { kp, kd, .. } = self.gains;
-        kd * terms.f + terms.delta * (x.dq1 + kp * (x.q1 - FRAC_PI_2))
+        kd.mul_add(terms.f, terms.delta * kp.mul_add(x.q1 - FRAC_PI_2, x.dq1))
     }
 
     /// (5.29): the denominator cannot vanish if `kD / kE > 2 (theta4 + theta5) g theta1`.

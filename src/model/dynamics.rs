@@ -53,8 +53,8 @@ impl AffineAccelerations {
     #[inline(always)]
     pub fn at(&self, tau1: f64) -> Accelerations {
         Accelerations {
-            ddq1: self.gain[0] * tau1 + self.free[0],
-            ddq2: self.gain[1] * tau1 + self.free[1],
+            ddq1: self.gain[0].mul_add(tau1, self.free[0]),
+            ddq2: self.gain[1].mul_add(tau1, self.free[1]),
         }
     }
 }
@@ -94,22 +94,27 @@ impl Params {
     pub fn terms_with_trig(&self, x: &State, [s1, c1, s2, c2]: [f64; 4]) -> Terms {
         let [t1, t2, t3, t4, t5] = self.theta;
         let g = self.g;
-        let s12 = s1 * c2 + c1 * s2;
-        let c12 = c1 * c2 - s1 * s2;
-        let delta = t1 * t2 - t3 * t3 * c2 * c2;
-        let d11 = t1 + t2 + 2.0 * t3 * c2;
-        let d12 = t2 + t3 * c2;
+        // Products and sums fused as `a.mul_add(b, c)` = a b + c rounded once: fewer
+        // operations for the integrator, and the same bits on every CPU (see
+        // `Simulation::step`).
+        let s12 = s1.mul_add(c2, c1 * s2);
+        let c12 = c1.mul_add(c2, -(s1 * s2));
+        let delta = (-(t3 * t3) * c2).mul_add(c2, t1 * t2);
+        let d11 = (2.0 * t3).mul_add(c2, t1 + t2);
+        let d12 = t3.mul_add(c2, t2);
         // -C dq - g from (5.6)-(5.7), with h = theta3 sin q2.
         let h = t3 * s2;
         let g2 = t5 * g * c12;
-        let bias1 = h * (x.dq2 * (2.0 * x.dq1 + x.dq2)) - (t4 * g * c1 + g2);
-        let bias2 = -(h * (x.dq1 * x.dq1) + g2);
+        let bias1 = h.mul_add(x.dq2 * 2.0f64.mul_add(x.dq1, x.dq2), -(t4 * g).mul_add(c1, g2));
+        let bias2 = -h.mul_add(x.dq1 * x.dq1, g2);
         // Inverting D = [[D11, D12], [D12, theta2]] gives Delta ddq1 = theta2 tau1 + F.
-        let f = t2 * bias1 - d12 * bias2;
+        let f = t2.mul_add(bias1, -(d12 * bias2));
         // E = 1/2 dq^T D dq + theta4 g sin q1 + theta5 g sin(q1 + q2)   (5.13)
         // 1/2 dq^T D dq, grouped so the speeds pass through few dependent operations.
-        let kinetic = x.dq1 * (0.5 * d11 * x.dq1 + d12 * x.dq2) + (0.5 * t2) * (x.dq2 * x.dq2);
-        let potential = t4 * g * s1 + t5 * g * s12;
+        let kinetic = x
+            .dq1
+            .mul_add((0.5 * d11).mul_add(x.dq1, d12 * x.dq2), (0.5 * t2) * (x.dq2 * x.dq2));
+        let potential = (t4 * g).mul_add(s1, t5 * g * s12);
         Terms {
             s1,
             c1,
@@ -158,8 +163,8 @@ impl Model {
         // ddq = D^-1 ((tau1, 0) + bias - (b1 dq1, b2 dq2)), D^-1 = [[theta2, -D12],
         // [-D12, D11]] / Delta; the first row without friction is F (5.17).
         let (u1, u2) = (b1 * x.dq1, b2 * x.dq2);
-        let free1 = (t.f - (t2 * u1 - d12 * u2)) * t.inv_delta;
-        let free2 = (d11 * (t.bias[1] - u2) - d12 * (t.bias[0] - u1)) * t.inv_delta;
+        let free1 = (t.f - t2.mul_add(u1, -(d12 * u2))) * t.inv_delta;
+        let free2 = d11.mul_add(t.bias[1] - u2, -(d12 * (t.bias[0] - u1))) * t.inv_delta;
         AffineAccelerations {
             free: [free1, free2],
             gain: [t2 * t.inv_delta, -d12 * t.inv_delta],

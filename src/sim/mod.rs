@@ -112,11 +112,11 @@ struct Derivative {
 impl Derivative {
     #[inline(always)]
     fn ddq1(&self) -> f64 {
-        self.acc.gain[0] * self.tau + self.acc.free[0]
+        self.acc.gain[0].mul_add(self.tau, self.acc.free[0])
     }
     #[inline(always)]
     fn ddq2(&self) -> f64 {
-        self.acc.gain[1] * self.tau + self.acc.free[1]
+        self.acc.gain[1].mul_add(self.tau, self.acc.free[1])
     }
     #[inline(always)]
     fn power(&self) -> f64 {
@@ -131,8 +131,8 @@ impl Derivative {
     #[inline(always)]
     fn speeds_after(&self, dq1: f64, dq2: f64, h: f64) -> (f64, f64) {
         (
-            (dq1 + h * self.acc.free[0]) + (h * self.acc.gain[0]) * self.tau,
-            (dq2 + h * self.acc.free[1]) + (h * self.acc.gain[1]) * self.tau,
+            (h * self.acc.gain[0]).mul_add(self.tau, h.mul_add(self.acc.free[0], dq1)),
+            (h * self.acc.gain[1]).mul_add(self.tau, h.mul_add(self.acc.free[1], dq2)),
         )
     }
 }
@@ -257,15 +257,15 @@ impl<C: Controller> Simulation<C> {
     #[inline]
     pub fn step(&mut self) -> Result<StepEvent, Divergence> {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has the feature `step_avx2` is compiled for.
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has the features `step_avx2` is compiled for.
             return unsafe { self.step_avx2() };
         }
         self.step_portable()
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     fn step_avx2(&mut self) -> Result<StepEvent, Divergence> {
         self.step_body()
     }
@@ -323,18 +323,23 @@ impl<C: Controller> Simulation<C> {
         let (y4, trig4) = stage(&x, trig0, &k3, dt);
         let k4 = self.derivative(t + dt, &y4, trig4, held);
         let w = dt / 6.0;
-        let sum = |f: fn(&Derivative) -> f64| f(&k1) + 2.0 * f(&k2) + 2.0 * f(&k3) + f(&k4);
+        let sum = |f: fn(&Derivative) -> f64| 2.0f64.mul_add(f(&k2) + f(&k3), f(&k1) + f(&k4));
         // The speeds as x + w (k1 + 2 k2 + 2 k3 + free4) + w gain4 tau4: the last torque
         // enters through one multiply-add, as in the stages.
-        let sum3 = |f: fn(&Derivative) -> f64| f(&k1) + 2.0 * f(&k2) + 2.0 * f(&k3);
+        let sum3 = |f: fn(&Derivative) -> f64| 2.0f64.mul_add(f(&k2) + f(&k3), f(&k1));
         let (dq1, dq2) = k4.speeds_after(
-            x.dq1 + w * sum3(Derivative::ddq1),
-            x.dq2 + w * sum3(Derivative::ddq2),
+            w.mul_add(sum3(Derivative::ddq1), x.dq1),
+            w.mul_add(sum3(Derivative::ddq2), x.dq2),
             w,
         );
-        let next = State::new(x.q1 + w * sum(|k| k.dq1), dq1, x.q2 + w * sum(|k| k.dq2), dq2);
-        self.work += w * sum(Derivative::power);
-        self.dissipation += w * sum(Derivative::dissipation);
+        let next = State::new(
+            w.mul_add(sum(|k| k.dq1), x.q1),
+            dq1,
+            w.mul_add(sum(|k| k.dq2), x.q2),
+            dq2,
+        );
+        self.work = w.mul_add(sum(Derivative::power), self.work);
+        self.dissipation = w.mul_add(sum(Derivative::dissipation), self.dissipation);
         self.steps += 1;
         // t = steps * dt, not a running sum, so times stay exact multiples of dt.
         let t_next = self.steps as f64 * dt;
