@@ -33,13 +33,43 @@ pub fn simulate_cell(setup: &Setup, duration: f64) -> Outcome {
     outcome_of(&sim)
 }
 
+/// Runs several cells' setups to `duration` on one thread, a step of each in turn:
+/// one run's RK stages form a single chain of dependent operations, and the core
+/// overlaps two independent chains better (the same steps, so the same outcomes).
+pub fn simulate_cells(setups: &[Setup], duration: f64) -> Vec<Outcome> {
+    let mut runs: Vec<(Simulation, u64)> = setups
+        .iter()
+        .map(|s| {
+            let sim = s.simulation();
+            let steps = sim.steps_until(duration);
+            (sim, steps)
+        })
+        .collect();
+    loop {
+        let mut stepping = false;
+        for (sim, left) in &mut runs {
+            if *left > 0 {
+                *left = if sim.step().is_err() { 0 } else { *left - 1 };
+                stepping = true;
+            }
+        }
+        if !stepping {
+            break;
+        }
+    }
+    runs.iter().map(|(sim, _)| outcome_of(sim)).collect()
+}
+
+/// Cells stepped in turn on one thread by [`simulate_cells`].
+const CELLS_IN_TURN: usize = 2;
+
 /// The map on the CPU, f64, every cell in parallel (rayon).
 pub fn run_cpu(scenario: &Scenario, spec: &MapSpec) -> Result<Map, BatchError> {
     let setups = cell_setups(scenario, spec)?;
     let cells = setups
-        .par_iter()
+        .par_chunks(CELLS_IN_TURN)
         .with_min_len(1)
-        .map(|s| simulate_cell(s, spec.duration))
+        .flat_map_iter(|chunk| simulate_cells(chunk, spec.duration))
         .collect();
     Ok(Map {
         spec: spec.clone(),
