@@ -250,10 +250,13 @@ impl<C: Controller> Simulation<C> {
     /// One RK4 step of `dt`. After a divergence the simulation stays where it stopped
     /// and returns the divergence again.
     ///
-    /// On x86-64 CPUs with AVX2 the step runs as code compiled for it: the same IEEE
-    /// operations in the same order (Rust never fuses or reorders them), so the result
-    /// is bit-identical to [`Self::step_portable`], but the three-operand encoding and
-    /// wider registers need about half the instructions of baseline SSE2.
+    /// On x86-64 CPUs with AVX2 and FMA the step runs as code compiled for them: the
+    /// same IEEE operations in the same order (Rust never fuses or reorders them on its
+    /// own; the fused multiply-adds are written out as `mul_add`, rounded once
+    /// wherever they run), so the result is bit-identical to [`Self::step_portable`].
+    /// The three-operand encoding cut a step's instructions by a fifth (counted with
+    /// callgrind) and the fused ones by a few percent more; on baseline SSE2 each
+    /// `mul_add` is a call into the C library.
     #[inline]
     pub fn step(&mut self) -> Result<StepEvent, Divergence> {
         #[cfg(target_arch = "x86_64")]
