@@ -198,6 +198,11 @@ fn plot_lines_are_simplified_within_a_fraction_of_a_pixel() {
         let d = distance_to_polyline(*p, &kept, unit);
         assert!(d <= 0.2 + 1e-9, "{p:?} is {d} px from the simplified line");
     }
+    // A constant trace has no vertical extent to scale by, and is still a straight line.
+    use pendubot::ui::plots::units_per_pixel;
+    let flat: Vec<[f64; 2]> = (0..500).map(|i| [i as f64, 0.25]).collect();
+    let unit = units_per_pixel(&flat, Some([0.0, 499.0]), [500.0, 60.0]);
+    assert_eq!(simplify(&flat, unit, 0.2), vec![flat[0], flat[499]]);
     // A zigzag a pixel tall at every column is all corners: nothing may go.
     let zigzag: Vec<[f64; 2]> = (0..200).map(|i| [i as f64, (i % 2) as f64]).collect();
     assert_eq!(simplify(&zigzag, [1.0, 1.0], 0.2).len(), 200);

@@ -145,7 +145,7 @@ const SIMPLIFY_TOLERANCE: f64 = 0.2;
 
 /// Data units per pixel of `points` drawn into `size_px`, from their own extent: the
 /// plot's bounds contain it (with margins), so the true scale is never finer.
-fn units_per_pixel(points: &[[f64; 2]], x_range: Option<[f64; 2]>, size_px: [f64; 2]) -> [f64; 2] {
+pub fn units_per_pixel(points: &[[f64; 2]], x_range: Option<[f64; 2]>, size_px: [f64; 2]) -> [f64; 2] {
     let mut lo = [f64::INFINITY; 2];
     let mut hi = [f64::NEG_INFINITY; 2];
     for p in points {
@@ -159,7 +159,16 @@ fn units_per_pixel(points: &[[f64; 2]], x_range: Option<[f64; 2]>, size_px: [f64
     if let Some([a, b]) = x_range {
         (lo[0], hi[0]) = (a, b);
     }
-    [0, 1].map(|k| (hi[k] - lo[k]).max(0.0) / size_px[k].max(1.0))
+    // A flat extent (a constant trace) gives no scale; any will do, as every point
+    // shares that coordinate.
+    [0, 1].map(|k| {
+        let extent = hi[k] - lo[k];
+        if extent > 0.0 {
+            extent / size_px[k].max(1.0)
+        } else {
+            1.0
+        }
+    })
 }
 
 fn series(trace: &Trace, from: f64, to: f64, size_px: [f64; 2], map: impl Fn(f64) -> f64) -> Vec<[f64; 2]> {
