@@ -347,8 +347,8 @@ fn export(args: ExportArgs) -> Result<i32> {
             std::fs::create_dir_all(&dir)
                 .with_context(|| format!("--out: cannot create the folder {}", dir.display()))?;
             // PNG encoding runs on a second thread while the next frames render; the
-            // bounded channels keep at most four frames in memory, and the writer hands
-            // each frame's buffer back for reuse.
+            // bounded channels keep memory at a few frames whatever the clip's length,
+            // and the writer hands each frame's buffer back for reuse.
             let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Vec<u8>)>(1);
             let (give_back, recycled) = std::sync::mpsc::sync_channel::<Vec<u8>>(2);
             let size = spec.size;
@@ -364,39 +364,33 @@ fn export(args: ExportArgs) -> Result<i32> {
                 }
                 Ok(busy)
             });
-            let mut rendered: Result<()> = Ok(());
+            // Reads frame `k` back and hands it to the writer; false when the writer
+            // has stopped (on an error, which its result says).
+            let deliver = |maker: &mut FrameMaker, k: usize, frame: PendingFrame| -> Result<bool> {
+                let mut rgba = recycled.try_recv().unwrap_or_default();
+                maker.finish(frame, &mut rgba)?;
+                Ok(tx.send((k, rgba)).is_ok())
+            };
             // Frame k is built and submitted before frame k - 1 is read back, so the UI
             // work of one frame overlaps the rasterizing of the one before.
-            let mut pending: Option<(usize, PendingFrame)> = None;
-            for item in times.iter().enumerate().map(Some).chain([None]) {
-                let next = match item {
-                    Some((k, &t)) => {
-                        let sim_started = std::time::Instant::now();
-                        recording.advance_to(t);
-                        sim_time += sim_started.elapsed();
-                        match maker.begin(&mut recording.app, &spec) {
-                            Ok(p) => Some((k, p)),
-                            Err(e) => {
-                                rendered = Err(e);
-                                break;
-                            }
-                        }
-                    }
-                    None => None,
-                };
-                if let Some((done, frame)) = std::mem::replace(&mut pending, next) {
-                    let mut rgba = recycled.try_recv().unwrap_or_default();
-                    if let Err(e) = maker.finish(frame, &mut rgba) {
-                        rendered = Err(e);
-                        break;
-                    }
-                    // A send fails only when the writer stopped on an error: its
-                    // result says which.
-                    if tx.send((done, rgba)).is_err() {
-                        break;
+            let rendered: Result<()> = (|| {
+                let mut pending: Option<(usize, PendingFrame)> = None;
+                for (k, &t) in times.iter().enumerate() {
+                    let sim_started = std::time::Instant::now();
+                    recording.advance_to(t);
+                    sim_time += sim_started.elapsed();
+                    let frame = maker.begin(&mut recording.app, &spec)?;
+                    if let Some((done, previous)) = pending.replace((k, frame))
+                        && !deliver(&mut maker, done, previous)?
+                    {
+                        return Ok(());
                     }
                 }
-            }
+                if let Some((done, last)) = pending {
+                    deliver(&mut maker, done, last)?;
+                }
+                Ok(())
+            })();
             drop(tx);
             let written = writer
                 .join()

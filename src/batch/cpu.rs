@@ -24,30 +24,26 @@ pub fn outcome_of(sim: &Simulation) -> Outcome {
 
 /// Runs one cell's setup to `duration` with the core's [`Simulation::step`].
 pub fn simulate_cell(setup: &Setup, duration: f64) -> Outcome {
-    let mut sim = setup.simulation();
-    for _ in 0..sim.steps_until(duration) {
-        if sim.step().is_err() {
-            break;
-        }
-    }
-    outcome_of(&sim)
+    let mut sims = [setup.simulation()];
+    run_in_turn(&mut sims, duration);
+    outcome_of(&sims[0])
 }
 
-/// Runs several cells' setups to `duration` on one thread, a step of each in turn:
+/// Runs several cells' setups to `duration` on one thread (see [`run_in_turn`]).
+pub fn simulate_cells(setups: &[Setup], duration: f64) -> Vec<Outcome> {
+    let mut sims: Vec<Simulation> = setups.iter().map(Setup::simulation).collect();
+    run_in_turn(&mut sims, duration);
+    sims.iter().map(outcome_of).collect()
+}
+
+/// Steps each simulation to `duration` (or its divergence), a step of each in turn:
 /// one run's RK stages form a single chain of dependent operations, and the core
 /// overlaps two independent chains better (the same steps, so the same outcomes).
-pub fn simulate_cells(setups: &[Setup], duration: f64) -> Vec<Outcome> {
-    let mut runs: Vec<(Simulation, u64)> = setups
-        .iter()
-        .map(|s| {
-            let sim = s.simulation();
-            let steps = sim.steps_until(duration);
-            (sim, steps)
-        })
-        .collect();
+fn run_in_turn(sims: &mut [Simulation], duration: f64) {
+    let mut left: Vec<u64> = sims.iter().map(|s| s.steps_until(duration)).collect();
     loop {
         let mut stepping = false;
-        for (sim, left) in &mut runs {
+        for (sim, left) in sims.iter_mut().zip(&mut left) {
             if *left > 0 {
                 *left = if sim.step().is_err() { 0 } else { *left - 1 };
                 stepping = true;
@@ -57,7 +53,6 @@ pub fn simulate_cells(setups: &[Setup], duration: f64) -> Vec<Outcome> {
             break;
         }
     }
-    runs.iter().map(|(sim, _)| outcome_of(sim)).collect()
 }
 
 /// Cells stepped in turn on one thread by [`simulate_cells`].

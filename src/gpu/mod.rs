@@ -195,31 +195,27 @@ pub fn readback_buffer(device: &wgpu::Device, width: u32, height: u32) -> wgpu::
 /// Copies an RGBA8 texture into tightly packed rows (the copy pads rows to 256 bytes).
 pub fn read_rgba(device: &wgpu::Device, queue: &wgpu::Queue, texture: &wgpu::Texture) -> Result<Vec<u8>, GpuError> {
     let buffer = readback_buffer(device, texture.width(), texture.height());
-    read_rgba_into(device, queue, texture, &buffer)
-}
-
-/// As [`read_rgba`], through a buffer made by [`readback_buffer`] for this size.
-pub fn read_rgba_into(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    texture: &wgpu::Texture,
-    buffer: &wgpu::Buffer,
-) -> Result<Vec<u8>, GpuError> {
-    let (w, h) = (texture.width(), texture.height());
-    let row = w * 4;
-    let padded = padded_row(w);
     let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
         label: Some("readback"),
     });
-    copy_to_buffer(&mut encoder, texture, buffer);
+    copy_to_buffer(&mut encoder, texture, &buffer);
     let submission = queue.submit([encoder.finish()]);
-    read_buffer(device, buffer, submission, |bytes| {
-        let mut out = Vec::with_capacity((row * h) as usize);
-        for r in bytes.chunks_exact(padded as usize) {
-            out.extend_from_slice(&r[..row as usize]);
-        }
-        out
-    })
+    let mut out = Vec::new();
+    read_buffer(device, &buffer, submission, |bytes| {
+        pack_rows(bytes, texture.width(), &mut out)
+    })?;
+    Ok(out)
+}
+
+/// The rows of a copy made by [`copy_to_buffer`] for a texture `width` wide, without
+/// their padding, into `out` (cleared first; its allocation is reused).
+pub fn pack_rows(padded_bytes: &[u8], width: u32, out: &mut Vec<u8>) {
+    let (row, padded) = ((width * 4) as usize, padded_row(width) as usize);
+    out.clear();
+    out.reserve(row * (padded_bytes.len() / padded));
+    for r in padded_bytes.chunks_exact(padded) {
+        out.extend_from_slice(&r[..row]);
+    }
 }
 
 /// Records the copy of a whole RGBA8 texture into a buffer made by [`readback_buffer`].
@@ -245,12 +241,35 @@ pub fn read_buffer<T>(
     submission: wgpu::SubmissionIndex,
     read: impl FnOnce(&[u8]) -> T,
 ) -> Result<T, GpuError> {
+    let mapped = request_map(buffer);
+    read_mapped(device, buffer, submission, mapped, read)
+}
+
+/// The answer to a [`request_map`].
+pub type MapRequest = std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>;
+
+/// Asks for `buffer` to be mapped for reading once the work submitted so far is done;
+/// returns at once.
+pub fn request_map(buffer: &wgpu::Buffer) -> MapRequest {
     let (tx, rx) = std::sync::mpsc::channel();
     buffer.slice(..).map_async(wgpu::MapMode::Read, move |r| {
         let _ = tx.send(r);
     });
+    rx
+}
+
+/// Waits for `submission` and the mapping asked for by `mapped`, hands the buffer's
+/// bytes to `read`, and unmaps it.
+pub fn read_mapped<T>(
+    device: &wgpu::Device,
+    buffer: &wgpu::Buffer,
+    submission: wgpu::SubmissionIndex,
+    mapped: MapRequest,
+    read: impl FnOnce(&[u8]) -> T,
+) -> Result<T, GpuError> {
     wait(device, submission)?;
-    rx.recv_timeout(POLL_TIMEOUT)
+    mapped
+        .recv_timeout(POLL_TIMEOUT)
         .map_err(|e| GpuError::Readback(e.to_string()))?
         .map_err(|e| GpuError::Readback(e.to_string()))?;
     let out = {

@@ -1,6 +1,6 @@
 //! The frame routine shared by the window and the headless path.
 
-use crate::gpu::{Gpu, GpuError, copy_to_buffer, padded_row, readback_buffer};
+use crate::gpu::{Gpu, GpuError, MapRequest, copy_to_buffer, pack_rows, read_mapped, readback_buffer, request_map};
 use crate::render::ArmResources;
 
 /// egui's renderer with our arm pipeline installed in its callback resources.
@@ -119,7 +119,7 @@ struct Target {
 pub struct PendingFrame {
     slot: usize,
     submission: wgpu::SubmissionIndex,
-    mapped: std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>,
+    mapped: MapRequest,
 }
 
 impl Offscreen {
@@ -185,45 +185,26 @@ impl Offscreen {
             size_px,
             |encoder| copy_to_buffer(encoder, &texture, &buffer),
         );
-        let (tx, mapped) = std::sync::mpsc::channel();
-        buffer.slice(..).map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
         PendingFrame {
             slot,
             submission,
-            mapped,
+            mapped: request_map(&buffer),
         }
     }
 
     /// Waits for `pending` and puts its RGBA8 pixels, rows packed, into `out` (whose
     /// allocation is reused: a clip does not ask the system for fresh pages per frame).
     pub fn read(&mut self, pending: PendingFrame, out: &mut Vec<u8>) -> Result<(), GpuError> {
-        crate::gpu::wait(&self.gpu.device, pending.submission)?;
-        pending
-            .mapped
-            .recv_timeout(crate::gpu::POLL_TIMEOUT)
-            .map_err(|e| GpuError::Readback(e.to_string()))?
-            .map_err(|e| GpuError::Readback(e.to_string()))?;
         let Some(target) = &self.targets[pending.slot] else {
             return Err(GpuError::Readback("the frame's target is gone".into()));
         };
-        let [w, h] = target.size;
-        let (row, padded) = ((w * 4) as usize, padded_row(w) as usize);
-        {
-            let view = target
-                .buffer
-                .slice(..)
-                .get_mapped_range()
-                .map_err(|e| GpuError::Readback(e.to_string()))?;
-            out.clear();
-            out.reserve(row * h as usize);
-            for r in view.chunks_exact(padded) {
-                out.extend_from_slice(&r[..row]);
-            }
-        }
-        target.buffer.unmap();
-        Ok(())
+        read_mapped(
+            &self.gpu.device,
+            &target.buffer,
+            pending.submission,
+            pending.mapped,
+            |bytes| pack_rows(bytes, target.size[0], out),
+        )
     }
 
     /// Renders `output` and returns its RGBA8 pixels, rows packed.
