@@ -2,7 +2,7 @@
 //! history at 1 kHz in every trace (issue: median under 4 ms).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use pendubot::headless::Recording;
+use pendubot::cli::headless::Recording;
 use pendubot::scenario::Scenario;
 use pendubot::ui::{History, ViewMode};
 

@@ -1,14 +1,16 @@
 //! Pendubot Lab: the energy-based swing-up of Fantoni and Lozano (2002, ch. 5) for the
 //! pendubot, with a linear balancer at the top; simulated, and shown on the GPU.
 //!
-//! Data flows one way: [`scenario`] -> [`model`] + [`control`] -> [`sim`] -> frames.
+//! Data flows one way, and each module imports only those listed above it:
+//! [`model`] -> [`control`] -> [`sim`] -> [`scenario`] -> [`summary`], [`export`] ->
+//! [`gpu`] -> [`batch`] -> [`app`] (the worker thread) -> [`render`] -> [`ui`] -> [`cli`].
 
+pub mod app;
 pub mod batch;
 pub mod cli;
 pub mod control;
 pub mod export;
 pub mod gpu;
-pub mod headless;
 pub mod model;
 pub mod render;
 pub mod scenario;

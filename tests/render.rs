@@ -11,7 +11,7 @@ use common::{assert_rejected_with, pendubot};
 use std::sync::{Mutex, OnceLock};
 
 use glam::Vec2;
-use pendubot::headless::{FrameMaker, FrameSpec, Recording};
+use pendubot::cli::headless::{FrameMaker, FrameSpec, Recording};
 use pendubot::render::{ArmLayout, ArmPalette};
 use pendubot::scenario::Scenario;
 use pendubot::ui::ViewMode;
@@ -390,7 +390,7 @@ fn render_and_export_write_what_they_say() {
 
 #[test]
 fn frame_times_are_exact_in_simulated_time() {
-    let t = pendubot::headless::frame_times(0.0, 600.0, 30.0, 20.0);
+    let t = pendubot::cli::headless::frame_times(0.0, 600.0, 30.0, 20.0);
     assert_eq!(
         t.len(),
         901,

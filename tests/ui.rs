@@ -5,8 +5,8 @@ use std::time::{Duration, Instant};
 use egui::accesskit::Role;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
+use pendubot::app::worker::{Snapshot, TimeScale, Worker};
 use pendubot::scenario::Scenario;
-use pendubot::sim::worker::{Snapshot, TimeScale, Worker};
 use pendubot::ui::LabApp;
 
 fn harness(scenario: &str, running: bool) -> Harness<'static, LabApp> {

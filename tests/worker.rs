@@ -4,8 +4,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
+use pendubot::app::worker::{Clock, Command, Pacer, STEP_CAP, TimeScale, Worker};
 use pendubot::scenario::Scenario;
-use pendubot::sim::worker::{Clock, Command, Pacer, STEP_CAP, TimeScale, Worker};
 use pendubot::sim::{LEVEL_CAPACITY_FOR_TESTS, Trace};
 
 #[derive(Clone, Default)]
@@ -51,7 +51,7 @@ fn pacer_caps_steps_and_does_not_spiral() {
 
 /// Waits for a snapshot that satisfies `ok`.
 #[track_caller]
-fn wait_for(worker: &Worker, ok: impl Fn(&pendubot::sim::worker::Snapshot) -> bool) -> pendubot::sim::worker::Snapshot {
+fn wait_for(worker: &Worker, ok: impl Fn(&pendubot::app::worker::Snapshot) -> bool) -> pendubot::app::worker::Snapshot {
     for _ in 0..400 {
         if let Some(b) = worker.recv_timeout(Duration::from_millis(50))
             && ok(&b.snapshot)

@@ -4,7 +4,6 @@
 //! exactly the core's [`Simulation`](crate::sim::Simulation)) or in a wgpu compute
 //! shader in f32 ([`run_gpu`], `shaders/batch.wgsl`).
 
-pub mod cli;
 mod cpu;
 mod gpu;
 pub mod heatmap;

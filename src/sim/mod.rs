@@ -1,9 +1,8 @@
 //! The simulator: fixed-step RK4 with the control evaluated at every stage (continuous
-//! feedback) or held over a sampling period (zero-order hold), its events, traces and
-//! the worker thread that owns a running simulation for the app.
+//! feedback) or held over a sampling period (zero-order hold), its events and traces.
+//! No threads here: the worker that runs a simulation for the app is in `app`.
 
 mod trace;
-pub mod worker;
 
 pub use trace::{Decimated, LEVEL_CAPACITY, Trace, TraceSet};
 

@@ -2,8 +2,8 @@
 
 use std::collections::VecDeque;
 
+use crate::app::worker::{Batch, Snapshot};
 use crate::model::wrap_angle;
-use crate::sim::worker::{Batch, Snapshot};
 use crate::sim::{Sample, TraceSet};
 
 /// Phase-plot and trail histories are kept at this interval (seconds).

@@ -14,10 +14,10 @@ use egui::{Color32, RichText, Vec2};
 pub use data::ViewData;
 pub use plots::History;
 
+use crate::app::worker::{Batch, Command, TimeScale, Worker};
 use crate::control::Mode;
 use crate::render::{ArmCallback, ArmLayout, ArmPalette, ArmScene};
 use crate::scenario::{BalanceLaw, PRESETS, Scenario, SwingLaw};
-use crate::sim::worker::{Batch, Command, TimeScale, Worker};
 use crate::sim::{Sample, Simulation};
 use crate::summary::Conditions;
 
@@ -152,7 +152,7 @@ impl LabApp {
             self.data.traces.switches.push(t);
         }
         let terms = sim.model.params.terms(&sim.state());
-        self.data.snapshot = Some(crate::sim::worker::Snapshot {
+        self.data.snapshot = Some(crate::app::worker::Snapshot {
             generation: 0,
             sample: sim.sample(),
             running: false,

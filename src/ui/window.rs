@@ -10,10 +10,10 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::window::{Fullscreen, Window, WindowId};
 
 use super::LabApp;
+use crate::app::worker::Worker;
 use crate::gpu::{self, AdapterPolicy, Gpu};
 use crate::render::FrameRenderer;
 use crate::scenario::Scenario;
-use crate::sim::worker::Worker;
 
 /// How the window starts.
 pub struct Options {

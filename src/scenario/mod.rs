@@ -15,17 +15,17 @@ use crate::sim::{SimConfig, Simulation};
 
 /// The built-in presets: (name, TOML text).
 pub const PRESETS: [(&str, &str); 5] = [
-    ("book-sim", include_str!("../assets/scenarios/book-sim.toml")),
+    ("book-sim", include_str!("../../assets/scenarios/book-sim.toml")),
     (
         "book-sim-book-k",
-        include_str!("../assets/scenarios/book-sim-book-k.toml"),
+        include_str!("../../assets/scenarios/book-sim-book-k.toml"),
     ),
     (
         "book-experiment",
-        include_str!("../assets/scenarios/book-experiment.toml"),
+        include_str!("../../assets/scenarios/book-experiment.toml"),
     ),
-    ("hanging", include_str!("../assets/scenarios/hanging.toml")),
-    ("pfl", include_str!("../assets/scenarios/pfl.toml")),
+    ("hanging", include_str!("../../assets/scenarios/hanging.toml")),
+    ("pfl", include_str!("../../assets/scenarios/pfl.toml")),
 ];
 
 /// The scenario the app and the commands use when none is named.

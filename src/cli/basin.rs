@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
-use super::{Axis, BatchError, Map, MapSpec, agreement, heatmap_rgba, run_cpu, run_gpu};
+use crate::batch::{Axis, BatchError, Map, MapSpec, agreement, cell_scenario, heatmap_rgba, run_cpu, run_gpu};
 use crate::cli::ScenarioArgs;
 use crate::export::write_atomic;
 use crate::scenario::Scenario;
@@ -140,7 +140,7 @@ fn summary(run: &Run, steps_per_run: f64) {
     );
 }
 
-pub fn run(args: BasinArgs) -> Result<i32> {
+pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     let mut scenario = args.scenario.load()?;
     let x = Axis::parse(&args.x).context("--x")?;
     let y = Axis::parse(&args.y).context("--y")?;
@@ -168,7 +168,7 @@ pub fn run(args: BasinArgs) -> Result<i32> {
     }
     // Every cell's scenario must be valid before anything runs (e.g. gains > 0).
     for (ix, iy) in [(0, 0), (width - 1, height - 1), (0, height - 1), (width - 1, 0)] {
-        super::cell_scenario(&scenario, &spec, ix, iy)?;
+        cell_scenario(&scenario, &spec, ix, iy)?;
     }
     let steps_per_run = (duration / scenario.sim.dt).round();
     let main = compute(args.backend, &args, &scenario, &spec)?;

@@ -1,0 +1,49 @@
+//! `pendubot render`: one frame of the app, offscreen, to a PNG.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+use super::headless::{FrameMaker, Recording, check_time};
+use super::{FrameArgs, ScenarioArgs, check_parent};
+use crate::export::write_png;
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Simulated time of the frame, seconds (the traces show everything up to it).
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub at: f64,
+    #[command(flatten)]
+    pub frame: FrameArgs,
+    /// The PNG to write.
+    #[arg(long, value_name = "FILE.png")]
+    pub out: PathBuf,
+}
+
+pub(crate) fn run(args: RenderArgs) -> Result<i32> {
+    let scenario = args.scenario.load()?;
+    check_time("--at", args.at, scenario.sim.duration)?;
+    let spec = args.frame.spec()?;
+    if !args.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+        anyhow::bail!("--out {}: give a file name ending in .png", args.out.display());
+    }
+    check_parent("--out", &args.out)?;
+    let mut maker = FrameMaker::new(args.frame.adapter.as_deref())?;
+    maker.check(&spec)?;
+    let mut recording = Recording::new(scenario)?;
+    recording.advance_to(args.at);
+    let rgba = maker.render(&mut recording.app, &spec)?;
+    write_png(&args.out, spec.size[0], spec.size[1], &rgba).context("--out")?;
+    eprintln!(
+        "wrote {} ({}x{}, t = {} s, {})",
+        args.out.display(),
+        spec.size[0],
+        spec.size[1],
+        recording.sim.time(),
+        maker.adapter_name()
+    );
+    Ok(0)
+}
