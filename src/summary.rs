@@ -175,16 +175,16 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
     let _ = writeln!(s, "final E - E_top {:.6e}", terms.energy - p.energy_top());
     let _ = writeln!(s, "final V         {:.6e}", sim.controller.lyapunov(&x, &terms));
     let _ = writeln!(s, "peak |tau|      {:.4} N m", sim.peak_tau());
-    if sim.min_margin().is_finite() {
-        let note = if sim.min_margin() > 0.0 {
+    if sim.min_denominator().is_finite() {
+        let note = if sim.min_denominator() > 0.0 {
             "it stayed positive"
         } else {
             "it crossed zero: the law was singular, as (5.29) warns"
         };
         let _ = writeln!(
             s,
-            "min margin      {:.6} (smallest denominator of (5.33); {note})",
-            sim.min_margin()
+            "min denominator {:.6} (the smallest seen, of (5.33); {note})",
+            sim.min_denominator()
         );
     }
     s

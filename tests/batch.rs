@@ -242,7 +242,7 @@ fn basin_writes_the_csv_and_the_png() {
         let mut lines = text.lines();
         assert_eq!(
             lines.next(),
-            Some("initial.q1,initial.q2,switch_time,balanced,diverged,peak_tau,min_margin")
+            Some("initial.q1,initial.q2,switch_time,balanced,diverged,peak_tau,min_denominator")
         );
         let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
         assert_eq!(rows.len(), 20);

@@ -258,7 +258,7 @@ fn conditions_of_the_book_gains() {
     assert!((BOOK.energy(&x) - BOOK.energy_top() + 2.825).abs() < 1e-3);
     // The controller's denominator is kD theta2 + Delta kE E~.
     let terms = BOOK.terms(&x);
-    assert!(sim.margin(&x, &terms).is_some());
+    assert!(Controller::denominator(&sim, &x, &terms).is_some());
 }
 
 #[test]
@@ -406,7 +406,7 @@ fn the_step_compiled_for_this_cpu_gives_the_portable_steps_bits() {
         }
         let bits = |s: &pendubot::sim::Simulation| {
             let mut v = s.state().to_array().map(f64::to_bits).to_vec();
-            v.extend([s.work(), s.dissipation(), s.peak_tau(), s.min_margin()].map(f64::to_bits));
+            v.extend([s.work(), s.dissipation(), s.peak_tau(), s.min_denominator()].map(f64::to_bits));
             v
         };
         assert_eq!(bits(&fast), bits(&portable), "{name}");

@@ -52,9 +52,9 @@ pub struct Snapshot {
     pub behind: bool,
     pub switched: Option<(f64, State)>,
     pub peak_tau: f64,
-    pub min_margin: f64,
+    pub min_denominator: f64,
     /// The denominator of (5.33) now (None when the energy law is not active).
-    pub margin_now: Option<f64>,
+    pub denominator_now: Option<f64>,
     /// The gains the running controller uses.
     pub gains: Gains,
     pub dt: f64,
@@ -343,8 +343,8 @@ impl<C: Clock> WorkerState<C> {
 
     fn snapshot(&self) -> Snapshot {
         let terms = self.sim.model.params.terms(&self.sim.state());
-        let margin_now = match self.sim.controller.mode() {
-            Mode::Swing => self.sim.controller.margin(&self.sim.state(), &terms),
+        let denominator_now = match self.sim.controller.mode() {
+            Mode::Swing => self.sim.controller.denominator(&self.sim.state(), &terms),
             Mode::Balance => None,
         };
         Snapshot {
@@ -356,8 +356,8 @@ impl<C: Clock> WorkerState<C> {
             behind: self.behind,
             switched: self.sim.switched(),
             peak_tau: self.sim.peak_tau(),
-            min_margin: self.sim.min_margin(),
-            margin_now,
+            min_denominator: self.sim.min_denominator(),
+            denominator_now,
             gains: self.sim.controller.energy.gains,
             dt: self.sim.config.dt,
             stopped: self.stopped.clone(),

@@ -18,7 +18,7 @@ pub fn outcome_of(sim: &Simulation) -> Outcome {
         balanced,
         diverged,
         peak_tau: sim.peak_tau(),
-        min_margin: sim.min_margin(),
+        min_denominator: sim.min_denominator(),
     }
 }
 

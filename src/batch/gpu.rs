@@ -70,7 +70,7 @@ struct DispatchGpu {
     pad: u32,
 }
 
-const NO_MARGIN: f32 = 3.0e38;
+const NO_DENOMINATOR: f32 = 3.0e38;
 
 fn steps_of(setup: &Setup, duration: f64) -> Result<u32, BatchError> {
     let dt = setup.config.dt;
@@ -128,7 +128,7 @@ fn initial_run(x: &State) -> RunGpu {
     RunGpu {
         x: x.map(|v| v as f32),
         comp: [0.0; 4],
-        stats: [0.0, NO_MARGIN, 0.0, 0.0],
+        stats: [0.0, NO_DENOMINATOR, 0.0, 0.0],
         flags: [0; 4],
     }
 }
@@ -142,16 +142,16 @@ fn outcome(run: &RunGpu, dt: f64) -> Outcome {
     );
     let diverged = run.flags[1] != 0;
     let balanced = !diverged && run.flags[0] == 1 && x.error_from_top().iter().all(|e| e.abs() < BALANCE_TOLERANCE);
-    let min_margin = f64::from(run.stats[1]);
+    let min_denominator = f64::from(run.stats[1]);
     Outcome {
         switch_time: (run.flags[2] != 0).then(|| f64::from(run.flags[2]) * dt),
         balanced,
         diverged,
         peak_tau: f64::from(run.stats[0]),
-        min_margin: if min_margin >= f64::from(NO_MARGIN) {
+        min_denominator: if min_denominator >= f64::from(NO_DENOMINATOR) {
             f64::INFINITY
         } else {
-            min_margin
+            min_denominator
         },
     }
 }

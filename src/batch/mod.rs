@@ -211,7 +211,7 @@ pub struct Outcome {
     /// Peak |tau1|, N m.
     pub peak_tau: f64,
     /// Smallest denominator of (5.33) while the energy law ran (infinite if never).
-    pub min_margin: f64,
+    pub min_denominator: f64,
 }
 
 /// The class of an outcome, as maps compare and colour them.

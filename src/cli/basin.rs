@@ -79,12 +79,12 @@ fn image_size(text: &str) -> Result<(u32, u32)> {
     }
 }
 
-/// The CSV of a map: `X_KEY,Y_KEY,switch_time,balanced,diverged,peak_tau,min_margin`.
+/// The CSV of a map: `X_KEY,Y_KEY,switch_time,balanced,diverged,peak_tau,min_denominator`.
 pub fn write_csv(w: &mut dyn Write, map: &Map) -> std::io::Result<()> {
     let s = &map.spec;
     writeln!(
         w,
-        "{},{},switch_time,balanced,diverged,peak_tau,min_margin",
+        "{},{},switch_time,balanced,diverged,peak_tau,min_denominator",
         s.x.key, s.y.key
     )?;
     for (i, o) in map.cells.iter().enumerate() {
@@ -98,7 +98,7 @@ pub fn write_csv(w: &mut dyn Write, map: &Map) -> std::io::Result<()> {
             o.balanced,
             o.diverged,
             o.peak_tau,
-            o.min_margin
+            o.min_denominator
         )?;
     }
     Ok(())

@@ -111,7 +111,7 @@ impl Controller for EnergySwingUp {
         Mode::Swing
     }
 
-    fn margin(&self, x: &State, terms: &Terms) -> Option<f64> {
+    fn denominator(&self, x: &State, terms: &Terms) -> Option<f64> {
         Some(self.denominator(x, terms))
     }
 

@@ -36,7 +36,7 @@ pub trait Controller {
     }
 
     /// The denominator of (5.33) at this state, where the energy law is active.
-    fn margin(&self, _x: &State, _terms: &Terms) -> Option<f64> {
+    fn denominator(&self, _x: &State, _terms: &Terms) -> Option<f64> {
         None
     }
 

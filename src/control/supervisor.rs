@@ -139,7 +139,7 @@ impl Controller for Supervisor {
     }
 
     #[inline(always)]
-    fn margin(&self, x: &State, terms: &Terms) -> Option<f64> {
+    fn denominator(&self, x: &State, terms: &Terms) -> Option<f64> {
         match (self.mode, self.swing) {
             (Mode::Swing, SwingUp::Energy) => Some(self.energy.denominator(x, terms)),
             _ => None,

@@ -86,7 +86,7 @@ pub struct Simulation<C = Supervisor> {
     /// `integral of dq1^2 dt`, which (5.26) says V loses.
     dissipation: f64,
     peak_tau: f64,
-    min_margin: f64,
+    min_denominator: f64,
     switched: Option<(f64, State)>,
     diverged: Option<Divergence>,
     /// `[sin q1, cos q1, sin q2, cos q2]` of the current state, carried from step to
@@ -149,7 +149,7 @@ impl<C: Controller> Simulation<C> {
             work: 0.0,
             dissipation: 0.0,
             peak_tau: 0.0,
-            min_margin: f64::INFINITY,
+            min_denominator: f64::INFINITY,
             switched: None,
             diverged: None,
             trig: None,
@@ -176,8 +176,8 @@ impl<C: Controller> Simulation<C> {
     }
     /// The smallest denominator of (5.33) seen while the energy law was active
     /// (infinite if it never was).
-    pub fn min_margin(&self) -> f64 {
-        self.min_margin
+    pub fn min_denominator(&self) -> f64 {
+        self.min_denominator
     }
     pub fn switched(&self) -> Option<(f64, State)> {
         self.switched
@@ -293,8 +293,8 @@ impl<C: Controller> Simulation<C> {
             }
         };
         let terms = self.model.params.terms_with_trig(&x, trig0);
-        if let Some(margin) = self.controller.margin(&x, &terms) {
-            self.min_margin = self.min_margin.min(margin);
+        if let Some(denominator) = self.controller.denominator(&x, &terms) {
+            self.min_denominator = self.min_denominator.min(denominator);
         }
         let held = match self.config.hold_steps {
             Some(n) => {

@@ -161,8 +161,8 @@ impl LabApp {
             behind: false,
             switched: sim.switched(),
             peak_tau: sim.peak_tau(),
-            min_margin: sim.min_margin(),
-            margin_now: sim.controller.margin(&sim.state(), &terms),
+            min_denominator: sim.min_denominator(),
+            denominator_now: sim.controller.denominator(&sim.state(), &terms),
             gains: sim.controller.energy.gains,
             dt: sim.config.dt,
             stopped: sim.diverged().map(|d| format!("The simulation diverged: {d}.")),
@@ -711,7 +711,7 @@ impl LabApp {
             ui.label(format!("V = {:.5}", snap.sample.lyapunov));
             ui.label(format!("E - E_top = {:+.5} J", snap.sample.energy_error));
             ui.label(format!("tau = {:+.4} N m (peak {:.3})", snap.sample.tau, snap.peak_tau));
-            match snap.margin_now {
+            match snap.denominator_now {
                 Some(m) if m > 0.0 => {
                     ui.label(format!("denominator of (5.33): {m:.5} (positive: the law is defined)"));
                 }
@@ -725,8 +725,8 @@ impl LabApp {
                     ui.label("denominator of (5.33): not in use (balancing or PFL)");
                 }
             }
-            if snap.min_margin.is_finite() {
-                ui.label(format!("smallest denominator so far: {:.5}", snap.min_margin));
+            if snap.min_denominator.is_finite() {
+                ui.label(format!("smallest denominator so far: {:.5}", snap.min_denominator));
             }
             ui.label(format!(
                 "gains in use: kP = {}, kD = {}, kE = {}",
