@@ -1,42 +1,225 @@
-//! Writers for what the program produces. Every file is written to a temporary name
-//! beside its destination and renamed into place, so a failure never leaves a
-//! half-written file.
+//! Writers for what the program produces, and the one policy for every output path:
+//!
+//! - a regular file or a new path: written to a temporary name beside it and renamed
+//!   into place, so a failure or an interruption never leaves a half-written file;
+//! - a symbolic link: followed, and its target written the same way (the link stays);
+//! - a character device or a FIFO (`/dev/null`, `/dev/stdout`, a named pipe): written
+//!   in place, never replaced by a file;
+//! - anything else (a folder, a socket, a block device): refused in words.
 
-use std::fs::File;
+pub mod cancel;
+
+use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
+use std::os::unix::fs::{FileTypeExt, MetadataExt};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
+use thiserror::Error;
 
 use crate::sim::Sample;
 
-/// Writes `path` through `write`, atomically: nothing appears at `path` unless every
-/// byte was written.
+/// An output path the program cannot write: the user's to fix.
+#[derive(Debug, Error)]
+pub enum OutputError {
+    #[error("{0} is a folder; give a file name")]
+    Folder(PathBuf),
+    #[error("{path} is {what}; give a regular file, a new file name, a device or a FIFO")]
+    Unsupported { path: PathBuf, what: &'static str },
+    #[error("{path}: the folder {folder} does not exist; create it first")]
+    NoFolder { path: PathBuf, folder: PathBuf },
+    #[error("{path}: {folder} is a file, not a folder")]
+    NotAFolder { path: PathBuf, folder: PathBuf },
+    #[error("{0} has no file name; give one")]
+    NoFileName(PathBuf),
+    #[error("cannot look at {path}: {error}")]
+    Inspect { path: PathBuf, error: std::io::Error },
+}
+
+/// How an output is written, from what is at its path now.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Destination {
+    /// A regular file (or none yet) at this path, the link followed: temp, then rename.
+    Replace(PathBuf),
+    /// A character device or FIFO: opened and written where it is.
+    InPlace(PathBuf),
+}
+
+impl Destination {
+    /// Where the bytes end up.
+    pub fn path(&self) -> &Path {
+        match self {
+            Destination::Replace(p) | Destination::InPlace(p) => p,
+        }
+    }
+}
+
+fn what_is(ft: std::fs::FileType) -> &'static str {
+    if ft.is_socket() {
+        "a socket"
+    } else if ft.is_block_device() {
+        "a block device"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// Decides how `path` is written (see the module's policy), before any work begins.
+pub fn destination(path: &Path) -> Result<Destination, OutputError> {
+    if path.as_os_str().is_empty() || path.file_name().is_none() {
+        return Err(OutputError::NoFileName(path.to_path_buf()));
+    }
+    match std::fs::metadata(path) {
+        Ok(m) => {
+            let ft = m.file_type();
+            if ft.is_dir() {
+                Err(OutputError::Folder(path.to_path_buf()))
+            } else if ft.is_char_device() || ft.is_fifo() {
+                Ok(Destination::InPlace(path.to_path_buf()))
+            } else if ft.is_file() {
+                // `/dev/stdout` redirected to a file, or another /proc link: the file is
+                // the caller's open descriptor, so it is written through, not replaced.
+                if path.starts_with("/dev") || path.starts_with("/proc") {
+                    return Ok(Destination::InPlace(path.to_path_buf()));
+                }
+                let real = std::fs::canonicalize(path).map_err(|error| OutputError::Inspect {
+                    path: path.to_path_buf(),
+                    error,
+                })?;
+                Ok(Destination::Replace(real))
+            } else {
+                Err(OutputError::Unsupported {
+                    path: path.to_path_buf(),
+                    what: what_is(ft),
+                })
+            }
+        }
+        Err(e) if matches!(e.kind(), std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory) => {
+            // A new path, or a link to one that does not exist yet: write the target.
+            let mut target = path.to_path_buf();
+            for _ in 0..40 {
+                match std::fs::read_link(&target) {
+                    Ok(next) => {
+                        target = match target.parent() {
+                            Some(dir) if next.is_relative() => dir.join(next),
+                            _ => next,
+                        }
+                    }
+                    Err(_) => break,
+                }
+            }
+            check_folder(path, &target)?;
+            Ok(Destination::Replace(target))
+        }
+        Err(error) => Err(OutputError::Inspect {
+            path: path.to_path_buf(),
+            error,
+        }),
+    }
+}
+
+/// The folder a new file would go into exists and is a folder.
+fn check_folder(path: &Path, target: &Path) -> Result<(), OutputError> {
+    let Some(folder) = target.parent().filter(|p| !p.as_os_str().is_empty()) else {
+        return Ok(());
+    };
+    match std::fs::metadata(folder) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(_) => Err(OutputError::NotAFolder {
+            path: path.to_path_buf(),
+            folder: folder.to_path_buf(),
+        }),
+        Err(_) => Err(OutputError::NoFolder {
+            path: path.to_path_buf(),
+            folder: folder.to_path_buf(),
+        }),
+    }
+}
+
+/// Whether two paths name the same file: the same device and inode where both exist,
+/// else the same place once their folders are resolved.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    if let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+        return ma.dev() == mb.dev() && ma.ino() == mb.ino();
+    }
+    let resolved = |p: &Path| -> Option<PathBuf> {
+        match destination(p).ok()? {
+            Destination::Replace(t) | Destination::InPlace(t) => {
+                let dir = t.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+                Some(std::fs::canonicalize(dir).ok()?.join(t.file_name()?))
+            }
+        }
+    };
+    match (resolved(a), resolved(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// Writes `path` through `write` by the module's policy: for a regular file nothing
+/// appears at `path` unless every byte was written.
 pub fn write_atomic(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> Result<()>) -> Result<()> {
-    let dir = match path.parent() {
+    write_output(path, false, write)
+}
+
+/// As [`write_atomic`]; with `part_of_clip`, the finished file stays registered as this
+/// run's output, removed if the run is interrupted before the clip is complete.
+pub fn write_output(
+    path: &Path,
+    part_of_clip: bool,
+    write: impl FnOnce(&mut BufWriter<File>) -> Result<()>,
+) -> Result<()> {
+    let written = match destination(path)? {
+        Destination::InPlace(target) => write_in_place(&target, write),
+        Destination::Replace(target) => write_replacing(&target, part_of_clip, write),
+    };
+    written.with_context(|| format!("writing {}", path.display()))
+}
+
+fn write_in_place(target: &Path, write: impl FnOnce(&mut BufWriter<File>) -> Result<()>) -> Result<()> {
+    let file = OpenOptions::new()
+        .write(true)
+        .append(true)
+        .open(target)
+        .context("cannot open it")?;
+    let mut w = BufWriter::new(file);
+    write(&mut w)?;
+    w.flush()?;
+    Ok(())
+}
+
+fn write_replacing(
+    target: &Path,
+    part_of_clip: bool,
+    write: impl FnOnce(&mut BufWriter<File>) -> Result<()>,
+) -> Result<()> {
+    let dir = match target.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let name = path
+    let name = target
         .file_name()
-        .with_context(|| format!("{} is not a file name", path.display()))?;
-    if path.is_dir() {
-        anyhow::bail!("{} is a directory; give a file name", path.display());
-    }
-    let tmp = dir.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let registry = cancel::in_progress();
+    registry.track(&tmp);
     let result = (|| -> Result<()> {
-        let file = File::create(&tmp).with_context(|| format!("cannot write to {}", dir.display()))?;
+        // A stop requested before the file is begun: begin nothing.
+        cancel::check()?;
+        let file = File::create(&tmp).with_context(|| format!("cannot create a file in {}", dir.display()))?;
         let mut w = BufWriter::new(file);
         write(&mut w)?;
         w.flush()?;
-        w.get_ref().sync_all().ok();
-        std::fs::rename(&tmp, path).with_context(|| format!("cannot create {}", path.display()))?;
+        w.get_ref().sync_all()?;
+        registry.commit(&tmp, target, part_of_clip, || std::fs::rename(&tmp, target))?;
         Ok(())
     })();
     if result.is_err() {
-        std::fs::remove_file(&tmp).ok();
+        let _ = std::fs::remove_file(&tmp);
+        registry.forget(&tmp);
     }
-    result.with_context(|| format!("writing {}", path.display()))
+    result
 }
 
 /// The CSV header of `simulate --csv`.
@@ -60,16 +243,23 @@ pub fn csv_row(w: &mut (impl Write + ?Sized), s: &Sample) -> std::io::Result<()>
     )
 }
 
-/// Writes RGBA8 pixels as a PNG, atomically.
+/// Writes RGBA8 pixels as a PNG, by the output policy.
 pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
-    write_atomic(path, |w| {
-        let mut encoder = png::Encoder::new(w, width, height);
-        encoder.set_color(png::ColorType::Rgba);
-        encoder.set_depth(png::BitDepth::Eight);
-        encoder.set_compression(png::Compression::Fast);
-        let mut writer = encoder.write_header()?;
-        writer.write_image_data(rgba)?;
-        writer.finish()?;
-        Ok(())
-    })
+    write_output(path, false, |w| encode_png(w, width, height, rgba))
+}
+
+/// Writes one frame of a clip as a PNG: removed again if the clip is not completed.
+pub fn write_frame_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
+    write_output(path, true, |w| encode_png(w, width, height, rgba))
+}
+
+fn encode_png(w: &mut BufWriter<File>, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
+    let mut encoder = png::Encoder::new(w, width, height);
+    encoder.set_color(png::ColorType::Rgba);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::Fast);
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(rgba)?;
+    writer.finish()?;
+    Ok(())
 }

@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
 use crate::batch::{Axis, BatchError, Map, MapSpec, agreement, cell_scenario, heatmap_rgba, run_cpu, run_gpu};
-use crate::cli::ScenarioArgs;
+use crate::cli::{LARGE_STEPS, MAX_STEPS, ScenarioArgs, check_distinct, check_output, check_steps};
 use crate::export::write_atomic;
 use crate::scenario::Scenario;
 
@@ -140,6 +140,38 @@ fn summary(run: &Run, steps_per_run: f64) {
     );
 }
 
+/// The outputs can be written, are two different files, and the picture is a PNG.
+fn check_basin_outputs(args: &BasinArgs) -> Result<()> {
+    if let Some(out) = &args.out {
+        if !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+            anyhow::bail!("--out {}: give a file name ending in .png", out.display());
+        }
+        check_output("--out", out)?;
+    }
+    if let Some(csv) = &args.csv {
+        check_output("--csv", csv)?;
+    }
+    if let (Some(out), Some(csv)) = (&args.out, &args.csv) {
+        check_distinct(("--csv", csv), ("--out", out))?;
+    }
+    Ok(())
+}
+
+/// A map's work, refused beyond [`MAX_STEPS`] steps in all and stated when large.
+fn check_basin_steps(cells: usize, duration: f64, dt: f64) -> Result<()> {
+    let per_run = check_steps("--duration", duration, dt)?;
+    let total = cells as f64 * per_run as f64;
+    if total > MAX_STEPS {
+        anyhow::bail!(
+            "{cells} cells of {per_run} steps is {total:.3e} steps, more than the {MAX_STEPS:.3e} (2^40) a map may take; use a smaller --grid or a shorter --duration"
+        );
+    }
+    if total > LARGE_STEPS * 100.0 {
+        let _ = writeln!(std::io::stderr(), "basin: {cells} cells of {per_run} steps ({total:.1e} steps)");
+    }
+    Ok(())
+}
+
 pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     let mut scenario = args.scenario.load()?;
     let x = Axis::parse(&args.x).context("--x")?;
@@ -171,6 +203,8 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         cell_scenario(&scenario, &spec, ix, iy)?;
     }
     let steps_per_run = (duration / scenario.sim.dt).round();
+    check_basin_outputs(&args)?;
+    check_basin_steps(width * height, duration, scenario.sim.dt)?;
     let main = compute(args.backend, &args, &scenario, &spec)?;
     summary(&main, steps_per_run);
     if args.compare {

@@ -1,13 +1,15 @@
 //! `pendubot export`: a clip, as numbered PNG frames or an animated GIF.
 
-use std::path::PathBuf;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
 
 use super::headless::{ClipTarget, FrameMaker, GifWriter, Recording, check_time, frame_times};
-use super::{FrameArgs, ScenarioArgs, check_parent};
-use crate::export::{write_atomic, write_png};
+use super::{FrameArgs, ScenarioArgs, check_output, check_steps};
+use crate::export::cancel;
+use crate::export::{write_atomic, write_frame_png};
 use crate::render::PendingFrame;
 
 #[derive(Debug, Args)]
@@ -28,9 +30,62 @@ pub struct ExportArgs {
     pub speed: f64,
     #[command(flatten)]
     pub frame: FrameArgs,
-    /// A folder for frame_00000.png, ... (created if needed), or FILE.gif.
+    /// A folder for frame_00000.png, ... (created, with its parents, if needed), or FILE.gif.
     #[arg(long, value_name = "DIR|FILE.gif")]
     pub out: PathBuf,
+    /// Export into a folder that holds frames already (they are removed first).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The `frame_*.png` files in `dir` (none if it does not exist).
+fn old_frames(dir: &Path) -> Result<Vec<PathBuf>> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e).with_context(|| format!("--out {}: cannot read the folder", dir.display())),
+    };
+    let mut frames = Vec::new();
+    for entry in entries {
+        let path = entry.with_context(|| format!("--out {}: cannot read the folder", dir.display()))?.path();
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        if name.starts_with("frame_") && name.ends_with(".png") {
+            frames.push(path);
+        }
+    }
+    Ok(frames)
+}
+
+/// Checks the frames folder before any work: not a file, and no frames of an older
+/// clip in it unless `force`.
+fn check_frames_folder(dir: &Path, force: bool) -> Result<Vec<PathBuf>> {
+    if dir.exists() && !dir.is_dir() {
+        anyhow::bail!(
+            "--out {}: this is a file, not a folder; give a folder for the frames or a name ending in .gif",
+            dir.display()
+        );
+    }
+    let old = old_frames(dir)?;
+    if !old.is_empty() && !force {
+        anyhow::bail!(
+            "--out {}: the folder holds {} frames of an earlier export; add --force to replace them, or give another folder",
+            dir.display(),
+            old.len()
+        );
+    }
+    Ok(old)
+}
+
+/// Creates `dir` and its missing parents, each registered so that an interrupted or
+/// failed export removes the folders it made.
+fn create_folders(dir: &Path) -> Result<()> {
+    let mut missing: Vec<&Path> = dir.ancestors().take_while(|a| !a.as_os_str().is_empty() && !a.exists()).collect();
+    missing.reverse();
+    for folder in missing {
+        std::fs::create_dir(folder).with_context(|| format!("--out: cannot create the folder {}", folder.display()))?;
+        cancel::in_progress().track_folder(folder);
+    }
+    Ok(())
 }
 
 pub(crate) fn run(args: ExportArgs) -> Result<i32> {
@@ -51,25 +106,37 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
             args.speed
         );
     }
+    check_steps("--to", to, scenario.sim.dt)?;
     let spec = args.frame.spec()?;
-    check_parent("--out", &args.out)?;
+    let times = frame_times(args.from, to, args.fps, args.speed)?;
+    let frame_count = times.len();
+    let target = ClipTarget::of(&args.out);
+    let old = match &target {
+        ClipTarget::Gif(path) => {
+            check_output("--out", path)?;
+            Vec::new()
+        }
+        ClipTarget::Frames(dir) => check_frames_folder(dir, args.force)?,
+    };
     let mut maker = FrameMaker::new(args.frame.adapter.as_deref())?;
     maker.check(&spec)?;
-    let times = frame_times(args.from, to, args.fps, args.speed);
-    let target = ClipTarget::of(&args.out);
-    let progress = indicatif::ProgressBar::new(times.len() as u64);
+    let progress = indicatif::ProgressBar::new(frame_count as u64);
     progress.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames, {per_sec}, eta {eta}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let mut recording = Recording::new(scenario)?;
+    // The frame bar counts; the steps between two frames are too few for a bar of their own.
+    let hidden = indicatif::ProgressBar::hidden();
     let started = std::time::Instant::now();
     let mut sim_time = std::time::Duration::ZERO;
     let mut encode_time = std::time::Duration::ZERO;
     match target {
         ClipTarget::Frames(dir) => {
-            std::fs::create_dir_all(&dir)
-                .with_context(|| format!("--out: cannot create the folder {}", dir.display()))?;
+            for path in &old {
+                std::fs::remove_file(path).with_context(|| format!("--force: cannot remove {}", path.display()))?;
+            }
+            create_folders(&dir)?;
             // PNG encoding runs on a second thread while the next frames render; the
             // bounded channels keep memory at a few frames whatever the clip's length,
             // and the writer hands each frame's buffer back for reuse.
@@ -81,7 +148,7 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
                 let mut busy = std::time::Duration::ZERO;
                 for (k, rgba) in rx {
                     let started = std::time::Instant::now();
-                    write_png(&dir.join(format!("frame_{k:05}.png")), size[0], size[1], &rgba)?;
+                    write_frame_png(&dir.join(format!("frame_{k:05}.png")), size[0], size[1], &rgba)?;
                     busy += started.elapsed();
                     bar.inc(1);
                     let _ = give_back.try_send(rgba);
@@ -99,9 +166,10 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
             // work of one frame overlaps the rasterizing of the one before.
             let rendered: Result<()> = (|| {
                 let mut pending: Option<(usize, PendingFrame)> = None;
-                for (k, &t) in times.iter().enumerate() {
+                for (k, t) in times.enumerate() {
+                    cancel::check()?;
                     let sim_started = std::time::Instant::now();
-                    recording.advance_to(t);
+                    recording.advance_polling(t, &hidden)?;
                     sim_time += sim_started.elapsed();
                     let frame = maker.begin(&mut recording.app, &spec)?;
                     if let Some((done, previous)) = pending.replace((k, frame))
@@ -125,9 +193,10 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
         ClipTarget::Gif(path) => {
             write_atomic(&path, |w| {
                 let mut gif = GifWriter::new(w, spec.size, args.fps)?;
-                for &t in &times {
+                for t in times {
+                    cancel::check()?;
                     let sim_started = std::time::Instant::now();
-                    recording.advance_to(t);
+                    recording.advance_polling(t, &hidden)?;
                     sim_time += sim_started.elapsed();
                     let mut rgba = maker.render(&mut recording.app, &spec)?;
                     let started = std::time::Instant::now();
@@ -140,16 +209,20 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
             .context("--out")?;
         }
     }
+    // The clip is complete: its frames and folders are the user's now.
+    cancel::in_progress().keep_all();
     progress.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
-    eprintln!(
-        "wrote {} frames to {} in {secs:.1} s ({:.1} frames/s, {})",
-        times.len(),
+    let mut err = std::io::stderr();
+    let _ = writeln!(
+        err,
+        "wrote {frame_count} frames to {} in {secs:.1} s ({:.1} frames/s, {})",
         args.out.display(),
-        times.len() as f64 / secs.max(1e-9),
+        frame_count as f64 / secs.max(1e-9),
         maker.adapter_name()
     );
-    eprintln!(
+    let _ = writeln!(
+        err,
         "time: simulation {:.1} s, UI build {:.1} s, render and readback {:.1} s, encoding {:.1} s{}",
         sim_time.as_secs_f64(),
         maker.timings.ui.as_secs_f64(),

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context as _, Result, bail};
 use thiserror::Error;
 
+use crate::export::cancel::{self, Interrupted};
 use crate::gpu::{self, GpuError};
 use crate::render::{Offscreen, PendingFrame};
 use crate::scenario::Scenario;
@@ -24,7 +25,16 @@ pub enum FrameError {
     TooLarge { w: u32, h: u32, max: u32 },
     #[error("--scale {0}: the UI scale must be a number from 0.25 to 8")]
     BadScale(f32),
+    #[error(
+        "{count:.3e} frames ({seconds} simulated seconds at {per_frame:e} s a frame), more than the {MAX_FRAMES} a clip may have; raise --speed, lower --fps or shorten --from..--to"
+    )]
+    TooManyFrames { count: f64, seconds: f64, per_frame: f64 },
+    #[error("the clip from --from to --to has no frame at {per_frame:e} s a frame; give --to after --from")]
+    NoFrames { per_frame: f64 },
 }
+
+/// The most frames one clip may have (at 30 frames/s, about four days of clip).
+pub const MAX_FRAMES: u64 = 10_000_000;
 
 /// Parses `WxH`.
 pub fn parse_size(text: &str) -> Result<[u32; 2], FrameError> {
@@ -182,6 +192,42 @@ impl Recording {
         let _ = self.sim.run_until(t, |sim, _| data.push(&sim.sample()));
         self.app.show_finished(&self.sim);
     }
+
+    /// As [`Self::advance_to`], in chunks: stops when a signal asks, and moves
+    /// `progress` on by the steps taken.
+    pub fn advance_polling(&mut self, t: f64, progress: &indicatif::ProgressBar) -> Result<(), Interrupted> {
+        let data = &mut self.app.data;
+        let result = run_polling(&mut self.sim, t, progress, |sim| data.push(&sim.sample()));
+        self.app.show_finished(&self.sim);
+        result
+    }
+}
+
+/// Steps between two polls of the stop flag (well under a millisecond of work).
+const POLL_STEPS: u64 = 20_000;
+
+/// Runs `sim` to `t_end` as [`Simulation::run_until`] does, polling the stop flag
+/// every [`POLL_STEPS`] steps; a divergence ends the run where it happened.
+pub fn run_polling(
+    sim: &mut Simulation,
+    t_end: f64,
+    progress: &indicatif::ProgressBar,
+    mut on_step: impl FnMut(&Simulation),
+) -> Result<(), Interrupted> {
+    let dt = sim.config.dt;
+    let last = sim.steps() + sim.steps_until(t_end);
+    while sim.steps() < last && sim.diverged().is_none() {
+        cancel::check()?;
+        let before = sim.steps();
+        let next = (before + POLL_STEPS).min(last);
+        // `steps_until` rounds (next * dt) / dt back to `next` exactly.
+        let diverged = sim.run_until(next as f64 * dt, |sim, _| on_step(sim)).is_err();
+        progress.inc(sim.steps() - before);
+        if diverged || sim.steps() == before {
+            break;
+        }
+    }
+    Ok(())
 }
 
 /// Checks a time against the scenario's duration.
@@ -215,11 +261,56 @@ impl ClipTarget {
     }
 }
 
-/// The simulated time of every frame: frame k shows `from + k * speed / fps`.
-pub fn frame_times(from: f64, to: f64, fps: f64, speed: f64) -> Vec<f64> {
+/// The simulated times of a clip's frames, made as they are needed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameTimes {
+    from: f64,
+    step: f64,
+    next: u64,
+    count: u64,
+}
+
+impl Iterator for FrameTimes {
+    type Item = f64;
+
+    fn next(&mut self) -> Option<f64> {
+        (self.next < self.count).then(|| {
+            let t = self.from + self.next as f64 * self.step;
+            self.next += 1;
+            t
+        })
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let left = usize::try_from(self.count - self.next).unwrap_or(usize::MAX);
+        (left, Some(left))
+    }
+}
+
+impl ExactSizeIterator for FrameTimes {}
+
+/// The simulated time of every frame: frame k shows `from + k * speed / fps`. The
+/// count is checked before anything is made: at least one frame, at most
+/// [`MAX_FRAMES`].
+pub fn frame_times(from: f64, to: f64, fps: f64, speed: f64) -> Result<FrameTimes, FrameError> {
     let step = speed / fps;
-    let n = ((to - from) / step + 1e-9).floor() as usize + 1;
-    (0..n).map(|k| from + k as f64 * step).collect()
+    let count = ((to - from) / step + 1e-9).floor() + 1.0;
+    if !(count >= 1.0) {
+        return Err(FrameError::NoFrames { per_frame: step });
+    }
+    if !(count <= MAX_FRAMES as f64) {
+        return Err(FrameError::TooManyFrames {
+            count,
+            seconds: to - from,
+            per_frame: step,
+        });
+    }
+    Ok(FrameTimes {
+        from,
+        step,
+        next: 0,
+        count: count as u64,
+    })
 }
 
 /// Encodes frames into a GIF as they come (memory does not grow with the clip).

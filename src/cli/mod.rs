@@ -7,10 +7,15 @@ pub mod basin;
 mod export;
 pub mod headless;
 mod render;
+mod signals;
 mod simulate;
+
+use std::io::Write;
+use std::path::Path;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
+use thiserror::Error;
 
 pub use app::AppArgs;
 pub use basin::BasinArgs;
@@ -18,6 +23,9 @@ pub use export::ExportArgs;
 pub use render::RenderArgs;
 pub use simulate::SimulateArgs;
 
+use crate::batch::BatchError;
+use crate::export::cancel::{self, Interrupted};
+use crate::gpu::GpuError;
 use crate::scenario::{DEFAULT_PRESET, PRESETS, Scenario};
 use crate::ui::ViewMode;
 use headless::{FrameSpec, parse_size};
@@ -120,10 +128,108 @@ impl FrameArgs {
     }
 }
 
-/// An error that is the user's to fix: printed, exit code 2.
-pub const EXIT_USAGE: i32 = 2;
 /// The simulation ran but diverged.
 pub const EXIT_DIVERGED: i32 = 1;
+/// An error that is the user's to fix: printed, exit code 2.
+pub const EXIT_USAGE: i32 = 2;
+/// A failure of the machine, not of the input: no GPU adapter, a lost device, a
+/// failed readback.
+pub const EXIT_MACHINE: i32 = 3;
+
+/// The whole program after logging is set up: parses the command line, runs the
+/// command, and returns the exit code (see the README's "Reliability" section).
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            // `--help` and `--version` print to standard output and exit 0, unless
+            // that output cannot be written; usage errors print to stderr, exit 2.
+            let code = e.exit_code();
+            return match e.print() {
+                Ok(()) => code,
+                Err(io) if io.kind() == std::io::ErrorKind::BrokenPipe => 0,
+                Err(io) => {
+                    report(&format!("cannot write to standard output: {io}"));
+                    EXIT_USAGE
+                }
+            };
+        }
+    };
+    // The window and the scenario list do not poll the stop flag: a signal ends them
+    // at once. The other commands stop at their next poll and clean up.
+    let polls = !matches!(cli.command, None | Some(Command::App(_)) | Some(Command::Scenarios));
+    if let Err(e) = signals::install(polls) {
+        report(&message(&e));
+        return EXIT_MACHINE;
+    }
+    match run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            cancel::in_progress().remove_all();
+            let code = exit_code(&e);
+            match e.chain().find_map(|c| c.downcast_ref::<Interrupted>()) {
+                // What it was doing when stopped is not the news.
+                Some(i) => report(&i.to_string()),
+                None if code != 0 => report(&message(&e)),
+                None => {}
+            }
+            code
+        }
+    }
+}
+
+/// One line on stderr; if stderr itself cannot be written there is nowhere left to
+/// say so, and the exit code still tells.
+fn report(line: &str) {
+    let _ = writeln!(std::io::stderr(), "error: {line}");
+}
+
+/// The error's chain as one message, each cause once: a cause whose text the message
+/// already holds (a wrapper that prints its source) is not repeated.
+pub fn message(e: &anyhow::Error) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if !parts.iter().any(|p| p.contains(&text)) {
+            parts.push(text);
+        }
+    }
+    parts.join(": ")
+}
+
+/// The exit code of an error, by its type: 0 for a closed standard output (as `head`
+/// expects of a writer), 128 + n for signal n, 3 for the machine's failures, else 2.
+pub fn exit_code(e: &anyhow::Error) -> i32 {
+    for cause in e.chain() {
+        if let Some(i) = cause.downcast_ref::<Interrupted>() {
+            return i.exit_code();
+        }
+        if let Some(io) = cause.downcast_ref::<std::io::Error>()
+            && io.kind() == std::io::ErrorKind::BrokenPipe
+        {
+            return 0;
+        }
+        if let Some(g) = cause.downcast_ref::<GpuError>() {
+            return gpu_exit_code(g);
+        }
+        if let Some(b) = cause.downcast_ref::<BatchError>() {
+            match b {
+                BatchError::Gpu(g) => return gpu_exit_code(g),
+                BatchError::Device(_) => return EXIT_MACHINE,
+                _ => {}
+            }
+        }
+    }
+    EXIT_USAGE
+}
+
+fn gpu_exit_code(e: &GpuError) -> i32 {
+    match e {
+        // A name or a setting the user gave.
+        GpuError::NoSuchAdapter { .. } | GpuError::BadBackendVariable { .. } => EXIT_USAGE,
+        GpuError::NoAdapter { .. } | GpuError::Device { .. } | GpuError::Readback(_) => EXIT_MACHINE,
+    }
+}
 
 pub fn run(cli: Cli) -> Result<i32> {
     match cli.command {
@@ -139,10 +245,12 @@ pub fn run(cli: Cli) -> Result<i32> {
         Some(Command::Render(args)) => render::run(args),
         Some(Command::Export(args)) => export::run(args),
         Some(Command::Scenarios) => {
+            let mut list = String::new();
             for (name, _) in PRESETS {
                 let s = Scenario::preset(name)?;
-                println!("{name:<18} {}", s.description);
+                list += &format!("{name:<18} {}\n", s.description);
             }
+            Stdout::print(list)?;
             Ok(0)
         }
         Some(Command::Simulate(args)) => simulate::run(args),
@@ -150,17 +258,115 @@ pub fn run(cli: Cli) -> Result<i32> {
     }
 }
 
-/// Fails early, before any work, when the output's folder does not exist.
-pub(crate) fn check_parent(flag: &str, path: &std::path::Path) -> Result<()> {
-    if let Some(parent) = path.parent()
-        && !parent.as_os_str().is_empty()
-        && !parent.is_dir()
-    {
+/// Standard output through a buffer whose every error is returned, never a panic
+/// (`println!` panics on a closed or full stdout). A closed pipe ends the run quietly
+/// with 0 (see [`exit_code`]); any other error is the user's: exit 2 with the reason.
+pub(crate) struct Stdout(std::io::BufWriter<std::io::StdoutLock<'static>>);
+
+/// A failed write to standard output.
+#[derive(Debug, Error)]
+#[error("cannot write to standard output: {0}")]
+pub struct StdoutError(#[source] pub std::io::Error);
+
+impl Stdout {
+    pub(crate) fn new() -> Self {
+        Self(std::io::BufWriter::new(std::io::stdout().lock()))
+    }
+
+    /// Writes `text` and flushes it: for reports, printed as they are made.
+    pub(crate) fn print(text: impl std::fmt::Display) -> Result<(), StdoutError> {
+        let mut out = Self::new();
+        write!(out, "{text}").map_err(StdoutError)?;
+        out.finish()
+    }
+
+    /// Flushes what is buffered.
+    pub(crate) fn finish(mut self) -> Result<(), StdoutError> {
+        self.0.flush().map_err(StdoutError)
+    }
+}
+
+impl Write for Stdout {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.write(buf)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush()
+    }
+}
+
+/// The steps one run may take: 2^40, some ten hours on one core.
+pub const MAX_STEPS: f64 = (1u64 << 40) as f64;
+/// Above this many steps a command says how many before it starts (a couple of
+/// seconds of work), and shows a progress bar when stderr is a terminal.
+pub const LARGE_STEPS: f64 = 5e7;
+/// The smallest integration step a command accepts, seconds.
+pub const MIN_DT: f64 = 1e-9;
+
+/// Refuses a run of `seconds` at `dt` that could not end: more than [`MAX_STEPS`]
+/// steps, or a step below [`MIN_DT`]. Returns the number of steps.
+pub(crate) fn check_steps(what: &str, seconds: f64, dt: f64) -> Result<u64> {
+    if !(dt >= MIN_DT) {
         anyhow::bail!(
-            "{flag} {}: the folder {} does not exist",
-            path.display(),
-            parent.display()
+            "dt = {} s is below the smallest step of {MIN_DT:e} s; give a larger --dt or sim.dt",
+            figure(dt)
         );
     }
+    let steps = (seconds / dt).round();
+    if !(steps <= MAX_STEPS) {
+        anyhow::bail!(
+            "{what} of {} s at dt = {} s is {steps:.3e} steps, more than the {MAX_STEPS:.3e} (2^40) a run may take; shorten it or raise dt",
+            figure(seconds),
+            figure(dt)
+        );
+    }
+    Ok(steps as u64)
+}
+
+/// A number for a message: with an exponent where plain digits would be long.
+pub(crate) fn figure(x: f64) -> String {
+    let plain = format!("{x}");
+    let exp = format!("{x:e}");
+    if plain.len() > exp.len() + 2 { exp } else { plain }
+}
+
+/// A progress bar on stderr for `total` steps: drawn only when stderr is a terminal
+/// and the run is long; the run's size is stated first when it is large.
+pub(crate) fn step_progress(what: &str, total: u64) -> indicatif::ProgressBar {
+    if (total as f64) < LARGE_STEPS {
+        return indicatif::ProgressBar::hidden();
+    }
+    let _ = writeln!(
+        std::io::stderr(),
+        "{what}: {total} steps ({:.1e}); Ctrl+C stops it",
+        total as f64
+    );
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {percent}% of {len} steps, eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// Refuses two outputs, or an output and an input, that are one file.
+pub(crate) fn check_distinct(a: (&str, &Path), b: (&str, &Path)) -> Result<()> {
+    if crate::export::same_file(a.1, b.1) {
+        anyhow::bail!(
+            "{} {} and {} {} are the same file; give each its own",
+            a.0,
+            a.1.display(),
+            b.0,
+            b.1.display()
+        );
+    }
+    Ok(())
+}
+
+/// Fails early, before any work, when an output cannot be written (its folder is
+/// missing, or it is a folder or a socket).
+pub(crate) fn check_output(flag: &str, path: &Path) -> Result<()> {
+    crate::export::destination(path).map_err(|e| anyhow::anyhow!("{flag} {e}"))?;
     Ok(())
 }

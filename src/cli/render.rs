@@ -1,12 +1,13 @@
 //! `pendubot render`: one frame of the app, offscreen, to a PNG.
 
+use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
 
 use super::headless::{FrameMaker, Recording, check_time};
-use super::{FrameArgs, ScenarioArgs, check_parent};
+use super::{FrameArgs, ScenarioArgs, check_output, check_steps, step_progress};
 use crate::export::write_png;
 
 #[derive(Debug, Args)]
@@ -30,14 +31,18 @@ pub(crate) fn run(args: RenderArgs) -> Result<i32> {
     if !args.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
         anyhow::bail!("--out {}: give a file name ending in .png", args.out.display());
     }
-    check_parent("--out", &args.out)?;
+    check_output("--out", &args.out)?;
+    let steps = check_steps("--at", args.at, scenario.sim.dt)?;
     let mut maker = FrameMaker::new(args.frame.adapter.as_deref())?;
     maker.check(&spec)?;
     let mut recording = Recording::new(scenario)?;
-    recording.advance_to(args.at);
+    let progress = step_progress("render", steps);
+    recording.advance_polling(args.at, &progress)?;
+    progress.finish_and_clear();
     let rgba = maker.render(&mut recording.app, &spec)?;
     write_png(&args.out, spec.size[0], spec.size[1], &rgba).context("--out")?;
-    eprintln!(
+    let _ = writeln!(
+        std::io::stderr(),
         "wrote {} ({}x{}, t = {} s, {})",
         args.out.display(),
         spec.size[0],

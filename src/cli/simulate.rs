@@ -1,12 +1,13 @@
 //! `pendubot simulate`: a run without a window, its summary, optionally a CSV trace.
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
 
-use super::{EXIT_DIVERGED, ScenarioArgs};
+use super::headless::run_polling;
+use super::{EXIT_DIVERGED, ScenarioArgs, Stdout, check_distinct, check_output, check_steps, step_progress};
 use crate::export::{CSV_HEADER, csv_row, write_atomic};
 use crate::summary;
 
@@ -23,12 +24,15 @@ pub struct SimulateArgs {
     /// Write the trace as CSV to FILE, or to standard output with -.
     #[arg(long, value_name = "FILE|-")]
     pub csv: Option<PathBuf>,
-    /// Write a CSV row every N steps.
-    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
-    pub every: u64,
+    /// Write a CSV row every N steps (with --csv).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub every: Option<u64>,
 }
 
 pub(crate) fn run(args: SimulateArgs) -> Result<i32> {
+    if args.every.is_some() && args.csv.is_none() {
+        anyhow::bail!("--every sets the rows of the CSV trace, and no --csv was given; add --csv FILE (or --csv -), or drop --every");
+    }
     let mut scenario = args.scenario.load()?;
     if let Some(d) = args.duration {
         scenario
@@ -40,47 +44,51 @@ pub(crate) fn run(args: SimulateArgs) -> Result<i32> {
             .set_number("sim.dt", dt)
             .map_err(|m| anyhow::anyhow!("--dt {dt}: {m}"))?;
     }
+    let to_stdout = args.csv.as_deref().is_some_and(|p| p.as_os_str() == "-");
+    if let Some(path) = args.csv.as_deref().filter(|_| !to_stdout) {
+        check_output("--csv", path)?;
+        check_distinct(("--csv", path), ("--scenario", Path::new(&args.scenario.scenario)))?;
+    }
+    let total = check_steps("the run", scenario.sim.duration, scenario.sim.dt)?;
     let setup = scenario.setup()?;
     let mut sim = setup.simulation();
     let duration = setup.duration;
-    let every = args.every;
+    let every = args.every.unwrap_or(1);
+    let progress = step_progress("simulate", total);
     let mut run_with = |out: &mut dyn Write| -> Result<()> {
         writeln!(out, "{CSV_HEADER}")?;
         csv_row(out, &sim.sample())?;
         let mut io_error = None;
-        let result = sim.run_until(duration, |sim, _| {
+        // A divergence ends the trace where it happened; the report says so.
+        run_polling(&mut sim, duration, &progress, |sim| {
             if io_error.is_none()
                 && sim.steps().is_multiple_of(every)
                 && let Err(e) = csv_row(out, &sim.sample())
             {
                 io_error = Some(e);
             }
-        });
-        if let Some(e) = io_error {
-            return Err(e.into());
+        })?;
+        match io_error {
+            Some(e) => Err(e.into()),
+            None => Ok(()),
         }
-        // A divergence ends the trace where it happened; the report says so.
-        let _ = result;
-        Ok(())
     };
-    let to_stdout = args.csv.as_deref().is_some_and(|p| p.as_os_str() == "-");
     match &args.csv {
         Some(_) if to_stdout => {
-            let stdout = std::io::stdout();
-            let mut lock = std::io::BufWriter::new(stdout.lock());
-            run_with(&mut lock)?;
-            lock.flush()?;
+            let mut out = Stdout::new();
+            run_with(&mut out).context("--csv -: cannot write to standard output")?;
+            out.finish()?;
         }
         Some(path) => write_atomic(path, |w| run_with(w)).context("--csv")?,
-        None => {
-            let _ = sim.run_until(duration, |_, _| {});
-        }
+        None => run_polling(&mut sim, duration, &progress, |_| {})?,
     }
+    progress.finish_and_clear();
     let report = summary::report(&scenario, &setup, &sim);
     if to_stdout {
-        eprint!("{report}");
+        // The trace holds standard output; the report goes where messages go.
+        let _ = write!(std::io::stderr(), "{report}");
     } else {
-        print!("{report}");
+        Stdout::print(report)?;
     }
     Ok(if sim.diverged().is_some() { EXIT_DIVERGED } else { 0 })
 }

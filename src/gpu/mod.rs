@@ -28,6 +28,27 @@ pub enum GpuError {
     Device { adapter: String, message: String },
     #[error("reading the frame back from the GPU failed: {0}")]
     Readback(String),
+    #[error(
+        "WGPU_BACKEND={value}: '{name}' is not a backend; give one or more of vulkan (vk), gl (gles, opengl), metal (mtl), dx12 (d3d12), webgpu, separated by commas, or unset it"
+    )]
+    BadBackendVariable { value: String, name: String },
+}
+
+/// Refuses a `WGPU_BACKEND` naming no backend wgpu knows (wgpu itself drops such a
+/// name in silence, then finds no adapter on no backends).
+pub fn check_backend_variable() -> Result<(), GpuError> {
+    let Ok(value) = std::env::var("WGPU_BACKEND") else {
+        return Ok(());
+    };
+    for name in value.split(',') {
+        if wgpu::Backends::from_comma_list(name).is_empty() {
+            return Err(GpuError::BadBackendVariable {
+                value: value.clone(),
+                name: name.trim().to_string(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// An adapter with its device and queue.
@@ -70,6 +91,7 @@ pub fn request(
     adapter_name: Option<&str>,
     surface: Option<&wgpu::Surface<'_>>,
 ) -> Result<Gpu, GpuError> {
+    check_backend_variable()?;
     // Vulkan, Metal or DX12 first; GL only where none of them has an adapter (probing
     // GL/EGL is slow and noisy). WGPU_BACKEND chooses outright.
     let (backends, mut adapters) = match wgpu::Backends::from_env() {
@@ -134,6 +156,7 @@ pub fn request(
 /// A headless device: software first. Without `WGPU_BACKEND`, Vulkan (lavapipe) is
 /// tried before GL (llvmpipe), whose probing is slow and noisy on machines without it.
 pub fn headless(adapter_name: Option<&str>) -> Result<Gpu, GpuError> {
+    check_backend_variable()?;
     let instance_for = |backends: wgpu::Backends| {
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         desc.backends = backends;

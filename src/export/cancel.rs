@@ -1,0 +1,208 @@
+//! Interruption: a flag that the long loops poll, and the registry of what this run is
+//! writing (temporary files, the frames of a clip, folders it made), all removed when
+//! the run is interrupted or fails, so nothing half-written is left behind.
+//!
+//! The signal handlers themselves live at the edge (`cli`); this module only keeps the
+//! state, so the library's loops can stop without knowing about signals.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicI32, Ordering};
+use std::sync::{Mutex, MutexGuard};
+
+use thiserror::Error;
+
+/// SIGINT's number: Ctrl+C.
+pub const SIGINT: i32 = 2;
+/// SIGTERM's number: `kill`'s default.
+pub const SIGTERM: i32 = 15;
+
+/// The signal that asked this run to stop; 0 while none has.
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+/// What this process is writing.
+static IN_PROGRESS: Registry = Registry::new();
+
+/// The run was stopped by a signal; its exit code is 128 + the signal's number.
+#[derive(Debug, Clone, Copy, Error, PartialEq, Eq)]
+#[error("interrupted by {}; no partial output left", signal_name(*signal))]
+pub struct Interrupted {
+    pub signal: i32,
+}
+
+impl Interrupted {
+    /// The shell's convention: 130 for SIGINT, 143 for SIGTERM.
+    pub fn exit_code(&self) -> i32 {
+        128 + self.signal
+    }
+}
+
+fn signal_name(signal: i32) -> String {
+    match signal {
+        SIGINT => "SIGINT (Ctrl+C)".to_string(),
+        SIGTERM => "SIGTERM".to_string(),
+        n => format!("signal {n}"),
+    }
+}
+
+/// Records that `signal` asked the run to stop; the first signal is the one kept.
+/// Returns true if this was the first.
+pub fn request(signal: i32) -> bool {
+    SIGNAL
+        .compare_exchange(0, signal, Ordering::SeqCst, Ordering::SeqCst)
+        .is_ok()
+}
+
+/// `Err` once a stop was requested: the long loops call this between chunks of work.
+pub fn check() -> Result<(), Interrupted> {
+    match SIGNAL.load(Ordering::SeqCst) {
+        0 => Ok(()),
+        signal => Err(Interrupted { signal }),
+    }
+}
+
+/// The process's registry of paths being written.
+pub fn in_progress() -> &'static Registry {
+    &IN_PROGRESS
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Entry {
+    File(PathBuf),
+    /// A folder this run created: removed only if it is empty by then.
+    Folder(PathBuf),
+}
+
+/// Paths being written, in the order begun, to remove if the run does not finish.
+#[derive(Debug, Default)]
+pub struct Registry(Mutex<Vec<Entry>>);
+
+/// The registry's lock, held: nothing is begun or renamed into place meanwhile.
+pub struct Held {
+    _lock: MutexGuard<'static, Vec<Entry>>,
+}
+
+impl Registry {
+    pub const fn new() -> Self {
+        Self(Mutex::new(Vec::new()))
+    }
+
+    fn list(&self) -> MutexGuard<'_, Vec<Entry>> {
+        // A panic while holding the lock leaves a list that is still valid.
+        self.0.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    /// A file being written: removed by [`Self::remove_all`] unless forgotten first.
+    pub fn track(&self, path: &Path) {
+        self.list().push(Entry::File(path.to_path_buf()));
+    }
+
+    /// A folder this run created: removed by [`Self::remove_all`] when empty.
+    pub fn track_folder(&self, path: &Path) {
+        self.list().push(Entry::Folder(path.to_path_buf()));
+    }
+
+    /// The path is finished, or already removed: no longer this run's to clean up.
+    pub fn forget(&self, path: &Path) {
+        self.list()
+            .retain(|e| !matches!(e, Entry::File(p) | Entry::Folder(p) if p == path));
+    }
+
+    /// Runs `rename` under the lock, then forgets `from` and, with `keep_tracked`,
+    /// tracks `to` as part of a larger output (a clip's frame). Under the lock, a
+    /// signal's clean-up sees the file on one side of the rename only.
+    pub fn commit(
+        &self,
+        from: &Path,
+        to: &Path,
+        keep_tracked: bool,
+        rename: impl FnOnce() -> std::io::Result<()>,
+    ) -> std::io::Result<()> {
+        let mut list = self.list();
+        let result = rename();
+        if result.is_ok() {
+            list.retain(|e| !matches!(e, Entry::File(p) if p == from));
+            if keep_tracked {
+                list.push(Entry::File(to.to_path_buf()));
+            }
+        }
+        result
+    }
+
+    /// Everything tracked is finished output (a clip that completed): keep it.
+    pub fn keep_all(&self) {
+        self.list().clear();
+    }
+
+    /// Removes every path being written, newest first; each is best effort (a file
+    /// may be gone already, a folder may hold the user's own files and stays).
+    pub fn remove_all(&self) {
+        for entry in self.list().drain(..).rev() {
+            match entry {
+                Entry::File(p) => {
+                    let _ = std::fs::remove_file(p);
+                }
+                Entry::Folder(p) => {
+                    let _ = std::fs::remove_dir(p);
+                }
+            }
+        }
+    }
+}
+
+/// Removes everything this process was writing and keeps the lock, so that the caller
+/// can exit before anything new is begun or renamed into place.
+pub fn remove_all_and_hold() -> Held {
+    IN_PROGRESS.remove_all();
+    Held {
+        _lock: IN_PROGRESS.list(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn remove_all_deletes_tracked_files_and_empty_folders_only() {
+        let registry = Registry::new();
+        let dir = tempfile::tempdir().expect("temp dir");
+        let made = dir.path().join("made");
+        std::fs::create_dir(&made).expect("mkdir");
+        let partial = made.join("frame_00000.png");
+        std::fs::write(&partial, b"x").expect("write");
+        let kept = dir.path().join("kept");
+        std::fs::create_dir(&kept).expect("mkdir");
+        std::fs::write(kept.join("user.txt"), b"mine").expect("write");
+        let done = dir.path().join("done.csv");
+        std::fs::write(&done, b"x").expect("write");
+        registry.track_folder(&made);
+        registry.track(&partial);
+        registry.track_folder(&kept);
+        registry.track(&done);
+        registry.forget(&done);
+        registry.remove_all();
+        assert!(!made.exists() && !partial.exists());
+        assert!(kept.join("user.txt").exists(), "a folder with other files stays");
+        assert!(done.exists(), "a forgotten file is finished output");
+    }
+
+    #[test]
+    fn a_committed_frame_stays_tracked_and_its_temporary_is_forgotten() {
+        let registry = Registry::new();
+        let dir = tempfile::tempdir().expect("temp dir");
+        let (tmp, frame) = (dir.path().join(".f.tmp"), dir.path().join("f.png"));
+        std::fs::write(&tmp, b"x").expect("write");
+        registry.track(&tmp);
+        registry
+            .commit(&tmp, &frame, true, || std::fs::rename(&tmp, &frame))
+            .expect("rename");
+        registry.remove_all();
+        assert!(!frame.exists(), "a frame of an unfinished clip is removed");
+    }
+
+    #[test]
+    fn interrupted_exit_codes_follow_the_shell() {
+        assert_eq!(Interrupted { signal: SIGINT }.exit_code(), 130);
+        assert_eq!(Interrupted { signal: SIGTERM }.exit_code(), 143);
+    }
+}
