@@ -30,7 +30,7 @@ pub enum OutputError {
     NoFolder { path: PathBuf, folder: PathBuf },
     #[error("{path}: {folder} is a file, not a folder")]
     NotAFolder { path: PathBuf, folder: PathBuf },
-    #[error("{0} has no file name; give one")]
+    #[error("{0} names a folder, not a file; give a file name")]
     NoFileName(PathBuf),
     #[error("cannot look at {path}: {error}")]
     Inspect { path: PathBuf, error: std::io::Error },
@@ -66,7 +66,11 @@ fn what_is(ft: std::fs::FileType) -> &'static str {
 
 /// Decides how `path` is written (see the module's policy), before any work begins.
 pub fn destination(path: &Path) -> Result<Destination, OutputError> {
-    if path.as_os_str().is_empty() || path.file_name().is_none() {
+    // "x.png/" names a folder: `file_name` would hide the slash.
+    if path.as_os_str().is_empty() || path.file_name().is_none() || path.as_os_str().as_encoded_bytes().ends_with(b"/") {
+        if path.is_dir() {
+            return Err(OutputError::Folder(path.to_path_buf()));
+        }
         return Err(OutputError::NoFileName(path.to_path_buf()));
     }
     match std::fs::metadata(path) {

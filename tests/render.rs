@@ -390,7 +390,9 @@ fn render_and_export_write_what_they_say() {
 
 #[test]
 fn frame_times_are_exact_in_simulated_time() {
-    let t = pendubot::cli::headless::frame_times(0.0, 600.0, 30.0, 20.0);
+    let t: Vec<f64> = pendubot::cli::headless::frame_times(0.0, 600.0, 30.0, 20.0)
+        .expect("a valid clip")
+        .collect();
     assert_eq!(
         t.len(),
         901,

@@ -53,6 +53,27 @@ pub fn parse_size(text: &str) -> Result<[u32; 2], FrameError> {
     Ok([w, h])
 }
 
+/// Gives the headless commands a private `XDG_RUNTIME_DIR` when the environment has
+/// none (or one that is not a folder): Mesa's drivers complain on every run otherwise.
+/// Call before any thread is started: it changes the process's environment.
+pub fn ensure_runtime_dir() {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| Path::new(&d).is_dir()) {
+        return;
+    }
+    let uid = std::fs::metadata("/proc/self").map(|m| m.uid()).unwrap_or(0);
+    let dir = std::env::temp_dir().join(format!("pendubot-runtime-{uid}"));
+    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+    // Only a folder of ours that nobody else can read will do, as the spec asks.
+    let private = std::fs::symlink_metadata(&dir)
+        .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o777 == 0o700);
+    if private {
+        // SAFETY: called from `cli::main` before any other thread exists, so nothing
+        // reads the environment concurrently.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+    }
+}
+
 /// What a frame shows and how big.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FrameSpec {

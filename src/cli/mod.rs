@@ -158,6 +158,9 @@ pub fn main() -> i32 {
     // The window and the scenario list do not poll the stop flag: a signal ends them
     // at once. The other commands stop at their next poll and clean up.
     let polls = !matches!(cli.command, None | Some(Command::App(_)) | Some(Command::Scenarios));
+    if !matches!(cli.command, None | Some(Command::App(_))) {
+        headless::ensure_runtime_dir();
+    }
     if let Err(e) = signals::install(polls) {
         report(&message(&e));
         return EXIT_MACHINE;

@@ -33,8 +33,15 @@ fn resident_bytes() -> Option<u64> {
 /// Opens the window and runs until it is closed.
 pub fn run(options: Options) -> Result<()> {
     let event_loop = EventLoop::new().map_err(|e| {
+        // winit's text starts "os error at <its source file>:<line>: "; the reason follows.
+        let text = e.to_string();
+        let reason = text
+            .split_once(".rs:")
+            .and_then(|(_, rest)| rest.split_once(": "))
+            .map_or(text.as_str(), |(_, reason)| reason)
+            .trim_end_matches('.');
         anyhow::anyhow!(
-            "cannot open a window: no display ({e}). Run it on a desktop (or under xvfb-run), or use the headless commands: `pendubot simulate`, `pendubot render --out frame.png`, `pendubot export --out clip/`"
+            "cannot open a window: no display ({reason}). Run it on a desktop (or under xvfb-run), or use the headless commands: `pendubot simulate`, `pendubot render --out frame.png`, `pendubot export --out clip/`"
         )
     })?;
     event_loop.set_control_flow(ControlFlow::Wait);

@@ -1,4 +1,6 @@
 //! Helpers shared by the tests that run the real binary.
+// Each test file uses only some of these helpers.
+#![allow(dead_code)]
 
 use std::process::{Command, Output};
 
@@ -33,4 +35,46 @@ pub fn assert_rejected_with(args: &[&str], outputs: &[(&str, &str)], message: &s
     assert!(!err.contains("panicked"), "{err}");
     let left: Vec<_> = std::fs::read_dir(dir.path()).expect("dir").collect();
     assert!(left.is_empty(), "{args:?} left files behind: {left:?}");
+}
+
+/// The binary, not yet run: for tests that set its environment or streams.
+pub fn command(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_pendubot"));
+    c.args(args);
+    c
+}
+
+/// Sends `signal` (e.g. "INT", "TERM") to the process `pid`.
+pub fn send_signal(pid: u32, signal: &str) {
+    let sent = Command::new("kill")
+        .args([format!("-{signal}"), pid.to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(sent.success(), "kill -{signal} {pid}");
+}
+
+/// Waits up to 20 s for `ready` to hold; false if it never did.
+pub fn wait_until(mut ready: impl FnMut() -> bool) -> bool {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    while std::time::Instant::now() < deadline {
+        if ready() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    false
+}
+
+/// The names in `dir`, sorted (hidden temporaries included).
+pub fn names_in(dir: &std::path::Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    names.sort();
+    names
 }
