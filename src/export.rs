@@ -67,7 +67,8 @@ fn what_is(ft: std::fs::FileType) -> &'static str {
 /// Decides how `path` is written (see the module's policy), before any work begins.
 pub fn destination(path: &Path) -> Result<Destination, OutputError> {
     // "x.png/" names a folder: `file_name` would hide the slash.
-    if path.as_os_str().is_empty() || path.file_name().is_none() || path.as_os_str().as_encoded_bytes().ends_with(b"/") {
+    if path.as_os_str().is_empty() || path.file_name().is_none() || path.as_os_str().as_encoded_bytes().ends_with(b"/")
+    {
         if path.is_dir() {
             return Err(OutputError::Folder(path.to_path_buf()));
         }
@@ -98,7 +99,12 @@ pub fn destination(path: &Path) -> Result<Destination, OutputError> {
                 })
             }
         }
-        Err(e) if matches!(e.kind(), std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory) => {
+        Err(e)
+            if matches!(
+                e.kind(),
+                std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory
+            ) =>
+        {
             // A new path, or a link to one that does not exist yet: write the target.
             let mut target = path.to_path_buf();
             for _ in 0..40 {
@@ -149,7 +155,10 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
     let resolved = |p: &Path| -> Option<PathBuf> {
         match destination(p).ok()? {
             Destination::Replace(t) | Destination::InPlace(t) => {
-                let dir = t.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+                let dir = t
+                    .parent()
+                    .filter(|d| !d.as_os_str().is_empty())
+                    .unwrap_or(Path::new("."));
                 Some(std::fs::canonicalize(dir).ok()?.join(t.file_name()?))
             }
         }
@@ -181,11 +190,7 @@ pub fn write_output(
 }
 
 fn write_in_place(target: &Path, write: impl FnOnce(&mut BufWriter<File>) -> Result<()>) -> Result<()> {
-    let file = OpenOptions::new()
-        .write(true)
-        .append(true)
-        .open(target)
-        .context("cannot open it")?;
+    let file = OpenOptions::new().append(true).open(target).context("cannot open it")?;
     let mut w = BufWriter::new(file);
     write(&mut w)?;
     w.flush()?;
@@ -266,4 +271,73 @@ fn encode_png(w: &mut BufWriter<File>, width: u32, height: u32, rgba: &[u8]) -> 
     writer.write_image_data(rgba)?;
     writer.finish()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_kind_of_path_gets_its_policy() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let file = dir.path().join("a.csv");
+        std::fs::write(&file, "old").expect("write");
+        let real = std::fs::canonicalize(&file).expect("canonical");
+        assert_eq!(destination(&file).expect("file"), Destination::Replace(real.clone()));
+        let link = dir.path().join("link.csv");
+        std::os::unix::fs::symlink(&file, &link).expect("symlink");
+        assert_eq!(destination(&link).expect("link"), Destination::Replace(real));
+        let new = dir.path().join("new.csv");
+        assert_eq!(destination(&new).expect("new"), Destination::Replace(new.clone()));
+        let null = Path::new("/dev/null");
+        assert_eq!(
+            destination(null).expect("device"),
+            Destination::InPlace(null.to_path_buf())
+        );
+        assert!(matches!(destination(dir.path()), Err(OutputError::Folder(_))));
+        let socket = dir.path().join("s");
+        let _listener = std::os::unix::net::UnixListener::bind(&socket).expect("socket");
+        assert!(matches!(
+            destination(&socket),
+            Err(OutputError::Unsupported { what: "a socket", .. })
+        ));
+        assert!(matches!(
+            destination(&file.join("x.csv")),
+            Err(OutputError::NotAFolder { .. })
+        ));
+        assert!(matches!(
+            destination(&dir.path().join("no/x.csv")),
+            Err(OutputError::NoFolder { .. })
+        ));
+    }
+
+    #[test]
+    fn a_failed_write_leaves_the_old_file_and_no_temporary() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let file = dir.path().join("a.csv");
+        std::fs::write(&file, "old").expect("write");
+        let result = write_atomic(&file, |w| {
+            w.write_all(b"half")?;
+            anyhow::bail!("the writer failed")
+        });
+        assert!(result.is_err());
+        assert_eq!(std::fs::read_to_string(&file).expect("read"), "old");
+        assert_eq!(std::fs::read_dir(dir.path()).expect("dir").count(), 1);
+        write_atomic(&file, |w| Ok(w.write_all(b"new")?)).expect("written");
+        assert_eq!(std::fs::read_to_string(&file).expect("read"), "new");
+    }
+
+    #[test]
+    fn same_file_sees_through_links_and_relative_names() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let file = dir.path().join("m.png");
+        let link = dir.path().join("l.png");
+        std::os::unix::fs::symlink(&file, &link).expect("symlink");
+        // Neither exists yet: compared by where they would be written.
+        assert!(same_file(&file, &dir.path().join(".").join("m.png")));
+        assert!(same_file(&file, &link));
+        std::fs::write(&file, "x").expect("write");
+        assert!(same_file(&file, &link));
+        assert!(!same_file(&file, &dir.path().join("other.png")));
+    }
 }

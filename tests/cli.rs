@@ -224,7 +224,12 @@ fn a_full_device_is_exit_2_with_the_reason_once_and_stays_a_device() {
 fn csv_onto_dev_null_and_dev_stdout_is_written_in_place() {
     let o = pendubot(&["simulate", "--duration", "0.002", "--csv", "/dev/null"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(std::fs::metadata("/dev/null").expect("null").file_type().is_char_device());
+    assert!(
+        std::fs::metadata("/dev/null")
+            .expect("null")
+            .file_type()
+            .is_char_device()
+    );
     let o = pendubot(&["simulate", "--duration", "0.002", "--csv", "/dev/stdout"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).starts_with("t,q1,dq1,q2,dq2"), "{}", stdout(&o));
@@ -293,15 +298,39 @@ fn one_file_for_two_outputs_or_for_input_and_output_is_refused() {
     let dir = tempfile::tempdir().expect("temp dir");
     let m = dir.path().join("m.png");
     let o = pendubot(&[
-        "basin", "--backend", "cpu", "--grid", "2", "--duration", "0.1", "--x", "initial.q1:-1:1", "--y",
-        "initial.q2:-1:1", "--csv", path_str(&m), "--out", path_str(&m),
+        "basin",
+        "--backend",
+        "cpu",
+        "--grid",
+        "2",
+        "--duration",
+        "0.1",
+        "--x",
+        "initial.q1:-1:1",
+        "--y",
+        "initial.q2:-1:1",
+        "--csv",
+        path_str(&m),
+        "--out",
+        path_str(&m),
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("are the same file"), "{}", stderr(&o));
     let jpg = dir.path().join("m.jpg");
     let o = pendubot(&[
-        "basin", "--backend", "cpu", "--grid", "2", "--duration", "0.1", "--x", "initial.q1:-1:1", "--y",
-        "initial.q2:-1:1", "--out", path_str(&jpg),
+        "basin",
+        "--backend",
+        "cpu",
+        "--grid",
+        "2",
+        "--duration",
+        "0.1",
+        "--x",
+        "initial.q1:-1:1",
+        "--y",
+        "initial.q2:-1:1",
+        "--out",
+        path_str(&jpg),
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("give a file name ending in .png"), "{}", stderr(&o));
@@ -309,11 +338,21 @@ fn one_file_for_two_outputs_or_for_input_and_output_is_refused() {
     std::fs::copy("assets/scenarios/book-sim.toml", &scenario).expect("copy");
     let before = std::fs::read(&scenario).expect("read");
     let o = pendubot(&[
-        "simulate", "--duration", "0.01", "--scenario", path_str(&scenario), "--csv", path_str(&scenario),
+        "simulate",
+        "--duration",
+        "0.01",
+        "--scenario",
+        path_str(&scenario),
+        "--csv",
+        path_str(&scenario),
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("are the same file"), "{}", stderr(&o));
-    assert_eq!(std::fs::read(&scenario).expect("read"), before, "the scenario is untouched");
+    assert_eq!(
+        std::fs::read(&scenario).expect("read"),
+        before,
+        "the scenario is untouched"
+    );
     assert_eq!(names_in(dir.path()), ["s.toml"]);
 }
 
@@ -324,7 +363,11 @@ fn interrupted(args: &[&str], dir: &Path, started: impl Fn(&[String]) -> bool, s
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn");
-    assert!(wait_until(|| started(&names_everywhere(dir))), "never started: {:?}", names_everywhere(dir));
+    assert!(
+        wait_until(|| started(&names_everywhere(dir))),
+        "never started: {:?}",
+        names_everywhere(dir)
+    );
     send_signal(child.id(), signal);
     child.wait_with_output().expect("wait")
 }
@@ -363,17 +406,39 @@ fn sigint_stops_an_export_and_removes_its_frames_and_folders() {
     let out = dir.path().join("clips").join("run1");
     let o = interrupted(
         &[
-            "export", "--set", "sim.duration=600", "--to", "600", "--size", "64x48", "--out", path_str(&out),
+            "export",
+            "--set",
+            "sim.duration=600",
+            "--to",
+            "600",
+            "--size",
+            "64x48",
+            "--out",
+            path_str(&out),
         ],
         dir.path(),
         |names| names.iter().any(|n| n == "run1"),
         "INT",
     );
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
-    assert!(names_in(dir.path()).is_empty(), "left {:?}", names_everywhere(dir.path()));
+    assert!(
+        names_in(dir.path()).is_empty(),
+        "left {:?}",
+        names_everywhere(dir.path())
+    );
     let gif = dir.path().join("c.gif");
     let o = interrupted(
-        &["export", "--set", "sim.duration=600", "--to", "600", "--size", "64x48", "--out", path_str(&gif)],
+        &[
+            "export",
+            "--set",
+            "sim.duration=600",
+            "--to",
+            "600",
+            "--size",
+            "64x48",
+            "--out",
+            path_str(&gif),
+        ],
         dir.path(),
         |names| names.iter().any(|n| n.starts_with(".c.gif.tmp-")),
         "INT",
@@ -395,7 +460,10 @@ fn a_second_ctrl_c_ends_a_blocked_run_at_once() {
     std::thread::sleep(std::time::Duration::from_millis(300));
     send_signal(child.id(), "INT");
     std::thread::sleep(std::time::Duration::from_millis(300));
-    assert!(child.try_wait().expect("wait").is_none(), "still blocked after one Ctrl+C");
+    assert!(
+        child.try_wait().expect("wait").is_none(),
+        "still blocked after one Ctrl+C"
+    );
     send_signal(child.id(), "INT");
     let status = child.wait().expect("wait");
     assert_eq!(status.code(), Some(130));
@@ -406,7 +474,17 @@ fn re_exporting_into_a_folder_of_frames_needs_force_and_parents_are_created() {
     let dir = tempfile::tempdir().expect("temp dir");
     let out = dir.path().join("clips").join("run1");
     let export = |to: &str, force: bool| {
-        let mut args = vec!["export", "--to", to, "--fps", "10", "--size", "32x24", "--out", path_str(&out)];
+        let mut args = vec![
+            "export",
+            "--to",
+            to,
+            "--fps",
+            "10",
+            "--size",
+            "32x24",
+            "--out",
+            path_str(&out),
+        ];
         if force {
             args.push("--force");
         }
@@ -417,11 +495,18 @@ fn re_exporting_into_a_folder_of_frames_needs_force_and_parents_are_created() {
     assert_eq!(names_in(&out).len(), 6, "the missing clips/ and run1/ were created");
     let o = export("0.2", false);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("holds 6 frames of an earlier export; add --force"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("holds 6 frames of an earlier export; add --force"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(names_in(&out).len(), 6, "nothing touched");
     let o = export("0.2", true);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(names_in(&out), ["frame_00000.png", "frame_00001.png", "frame_00002.png"]);
+    assert_eq!(
+        names_in(&out),
+        ["frame_00000.png", "frame_00001.png", "frame_00002.png"]
+    );
 }
 
 /// Runs `args` with standard output given as `stdout`.
@@ -442,7 +527,10 @@ fn a_closed_stdout_ends_quietly_and_a_full_one_is_exit_2() {
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(0), "{args:?}: {err}");
         assert!(!err.contains("panicked") && !err.contains("error"), "{args:?}: {err}");
-        let full = std::fs::OpenOptions::new().write(true).open("/dev/full").expect("/dev/full");
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .expect("/dev/full");
         let o = with_stdout(args, full);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
@@ -455,7 +543,9 @@ fn a_closed_stdout_ends_quietly_and_a_full_one_is_exit_2() {
 fn clips_with_too_many_frames_are_refused_before_any_work() {
     for speed in ["1e-9", "1e-300"] {
         assert_rejected_with(
-            &["export", "--to", "20", "--speed", speed, "--fps", "240", "--size", "16x16"],
+            &[
+                "export", "--to", "20", "--speed", speed, "--fps", "240", "--size", "16x16",
+            ],
             &[("--out", "c.gif")],
             "more than the 10000000 a clip may have",
         );
@@ -469,7 +559,10 @@ fn clips_with_too_many_frames_are_refused_before_any_work() {
 
 #[test]
 fn runs_with_no_end_are_refused_with_the_figure() {
-    assert_rejected(&["simulate", "--duration", "1e9", "--dt", "1e-6"], "is 1.000e15 steps, more than");
+    assert_rejected(
+        &["simulate", "--duration", "1e9", "--dt", "1e-6"],
+        "is 1.000e15 steps, more than",
+    );
     assert_rejected(&["simulate", "--duration", "1e308"], "inf steps");
     assert_rejected(&["simulate", "--dt", "5e-324"], "5e-324");
     assert_rejected_with(
@@ -478,7 +571,17 @@ fn runs_with_no_end_are_refused_with_the_figure() {
         "--at of 1e12 s at dt = 0.001 s is 1.000e15 steps",
     );
     assert_rejected_with(
-        &["basin", "--backend", "cpu", "--duration", "1e9", "--x", "initial.q1:-1:1", "--y", "initial.q2:-1:1"],
+        &[
+            "basin",
+            "--backend",
+            "cpu",
+            "--duration",
+            "1e9",
+            "--x",
+            "initial.q1:-1:1",
+            "--y",
+            "initial.q2:-1:1",
+        ],
         &[("--csv", "m.csv")],
         "4096 cells of 1000000000000 steps is 4.096e15 steps",
     );
@@ -499,7 +602,10 @@ fn messages_say_what_is_wrong_once() {
         .expect("runs");
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("WGPU_BACKEND=bogus: 'bogus' is not a backend; give one or more of vulkan"), "{err}");
+    assert!(
+        err.contains("WGPU_BACKEND=bogus: 'bogus' is not a backend; give one or more of vulkan"),
+        "{err}"
+    );
     assert!(!err.contains("Backends(0x0)"), "{err}");
     let o = command(&["app"])
         .env_remove("DISPLAY")
@@ -509,17 +615,26 @@ fn messages_say_what_is_wrong_once() {
         .expect("runs");
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("cannot open a window: no display (neither WAYLAND_DISPLAY"), "{err}");
+    assert!(
+        err.contains("cannot open a window: no display (neither WAYLAND_DISPLAY"),
+        "{err}"
+    );
     assert!(!err.contains(".cargo") && !err.contains(".rs:"), "{err}");
 }
 
 #[test]
 fn a_render_without_a_runtime_dir_prints_no_mesa_complaint() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let o = command(&["render", "--size", "32x24", "--out", path_str(&dir.path().join("f.png"))])
-        .env_remove("XDG_RUNTIME_DIR")
-        .output()
-        .expect("runs");
+    let o = command(&[
+        "render",
+        "--size",
+        "32x24",
+        "--out",
+        path_str(&dir.path().join("f.png")),
+    ])
+    .env_remove("XDG_RUNTIME_DIR")
+    .output()
+    .expect("runs");
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
     assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
@@ -539,6 +654,12 @@ fn a_machine_without_an_adapter_is_exit_3() {
     assert!(err.contains("no GPU adapter found"), "{err}");
     assert!(names_in(dir.path()).is_empty());
     // A name the user gave that matches no adapter is theirs to fix: 2.
-    let o = pendubot(&["render", "--adapter", "no-such-adapter", "--out", path_str(&dir.path().join("f.png"))]);
+    let o = pendubot(&[
+        "render",
+        "--adapter",
+        "no-such-adapter",
+        "--out",
+        path_str(&dir.path().join("f.png")),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }

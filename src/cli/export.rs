@@ -47,8 +47,13 @@ fn old_frames(dir: &Path) -> Result<Vec<PathBuf>> {
     };
     let mut frames = Vec::new();
     for entry in entries {
-        let path = entry.with_context(|| format!("--out {}: cannot read the folder", dir.display()))?.path();
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let path = entry
+            .with_context(|| format!("--out {}: cannot read the folder", dir.display()))?
+            .path();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         if name.starts_with("frame_") && name.ends_with(".png") {
             frames.push(path);
         }
@@ -79,7 +84,10 @@ fn check_frames_folder(dir: &Path, force: bool) -> Result<Vec<PathBuf>> {
 /// Creates `dir` and its missing parents, each registered so that an interrupted or
 /// failed export removes the folders it made.
 fn create_folders(dir: &Path) -> Result<()> {
-    let mut missing: Vec<&Path> = dir.ancestors().take_while(|a| !a.as_os_str().is_empty() && !a.exists()).collect();
+    let mut missing: Vec<&Path> = dir
+        .ancestors()
+        .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
+        .collect();
     missing.reverse();
     for folder in missing {
         std::fs::create_dir(folder).with_context(|| format!("--out: cannot create the folder {}", folder.display()))?;

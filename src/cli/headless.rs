@@ -316,10 +316,10 @@ impl ExactSizeIterator for FrameTimes {}
 pub fn frame_times(from: f64, to: f64, fps: f64, speed: f64) -> Result<FrameTimes, FrameError> {
     let step = speed / fps;
     let count = ((to - from) / step + 1e-9).floor() + 1.0;
-    if !(count >= 1.0) {
+    if count.is_nan() || count < 1.0 {
         return Err(FrameError::NoFrames { per_frame: step });
     }
-    if !(count <= MAX_FRAMES as f64) {
+    if count > MAX_FRAMES as f64 {
         return Err(FrameError::TooManyFrames {
             count,
             seconds: to - from,
@@ -357,5 +357,29 @@ impl<W: std::io::Write> GifWriter<W> {
         frame.delay = self.delay_cs;
         self.encoder.write_frame(&frame)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_times_are_counted_before_any_is_made() {
+        let t = frame_times(0.0, 1.0, 10.0, 1.0).expect("a clip");
+        assert_eq!(t.len(), 11);
+        assert_eq!(t.last(), Some(1.0));
+        assert!(matches!(
+            frame_times(0.0, 200.0, 240.0, 1e-9),
+            Err(FrameError::TooManyFrames { count, .. }) if count == 4.8e13 + 1.0
+        ));
+        assert!(matches!(
+            frame_times(0.0, 200.0, 240.0, 1e-300),
+            Err(FrameError::TooManyFrames { .. })
+        ));
+        assert!(matches!(
+            frame_times(1.0, 0.0, 30.0, 1.0),
+            Err(FrameError::NoFrames { .. })
+        ));
     }
 }

@@ -310,14 +310,14 @@ pub const MIN_DT: f64 = 1e-9;
 /// Refuses a run of `seconds` at `dt` that could not end: more than [`MAX_STEPS`]
 /// steps, or a step below [`MIN_DT`]. Returns the number of steps.
 pub(crate) fn check_steps(what: &str, seconds: f64, dt: f64) -> Result<u64> {
-    if !(dt >= MIN_DT) {
+    if dt.is_nan() || dt < MIN_DT {
         anyhow::bail!(
             "dt = {} s is below the smallest step of {MIN_DT:e} s; give a larger --dt or sim.dt",
             figure(dt)
         );
     }
     let steps = (seconds / dt).round();
-    if !(steps <= MAX_STEPS) {
+    if steps.is_nan() || steps > MAX_STEPS {
         anyhow::bail!(
             "{what} of {} s at dt = {} s is {steps:.3e} steps, more than the {MAX_STEPS:.3e} (2^40) a run may take; shorten it or raise dt",
             figure(seconds),

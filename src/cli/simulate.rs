@@ -31,7 +31,9 @@ pub struct SimulateArgs {
 
 pub(crate) fn run(args: SimulateArgs) -> Result<i32> {
     if args.every.is_some() && args.csv.is_none() {
-        anyhow::bail!("--every sets the rows of the CSV trace, and no --csv was given; add --csv FILE (or --csv -), or drop --every");
+        anyhow::bail!(
+            "--every sets the rows of the CSV trace, and no --csv was given; add --csv FILE (or --csv -), or drop --every"
+        );
     }
     let mut scenario = args.scenario.load()?;
     if let Some(d) = args.duration {
