@@ -520,7 +520,25 @@ fn with_stdout(args: &[&str], stdout: impl Into<Stdio>) -> Output {
 
 #[test]
 fn a_closed_stdout_ends_quietly_and_a_full_one_is_exit_2() {
-    for args in [&["scenarios"][..], &["simulate", "--duration", "1"], &["--help"]] {
+    let basin = [
+        "basin",
+        "--backend",
+        "cpu",
+        "--grid",
+        "2",
+        "--duration",
+        "0.1",
+        "--x",
+        "initial.q1:-1:1",
+        "--y",
+        "initial.q2:-1:1",
+    ];
+    for args in [
+        &["scenarios"][..],
+        &["simulate", "--duration", "1"],
+        &["--help"],
+        &basin,
+    ] {
         let (reader, writer) = std::io::pipe().expect("pipe");
         drop(reader);
         let o = with_stdout(args, writer);

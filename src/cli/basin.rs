@@ -8,7 +8,9 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
 use crate::batch::{Axis, BatchError, Map, MapSpec, agreement, cell_scenario, heatmap_rgba, run_cpu, run_gpu};
-use crate::cli::{LARGE_STEPS, MAX_STEPS, ScenarioArgs, check_distinct, check_output, check_steps};
+use crate::cli::{
+    LARGE_STEPS, MAX_STEPS, ScenarioArgs, Stdout, StdoutError, check_distinct, check_output, check_steps,
+};
 use crate::export::write_atomic;
 use crate::scenario::Scenario;
 
@@ -130,14 +132,14 @@ fn compute(backend: Backend, args: &BasinArgs, scenario: &Scenario, spec: &MapSp
     })
 }
 
-fn summary(run: &Run, steps_per_run: f64) {
+fn summary(run: &Run, steps_per_run: f64) -> Result<(), StdoutError> {
     let c = run.map.counts();
     let cells = run.map.cells.len();
     let rate = cells as f64 * steps_per_run / run.seconds.max(1e-9);
-    println!(
-        "{} cells on {} in {:.2} s ({rate:.3e} pendubot-steps/s): swung up and balanced {}, caught then lost {}, never {}, diverged {}",
+    Stdout::print(format_args!(
+        "{} cells on {} in {:.2} s ({rate:.3e} pendubot-steps/s): swung up and balanced {}, caught then lost {}, never {}, diverged {}\n",
         cells, run.label, run.seconds, c.balanced, c.lost, c.never, c.diverged
-    );
+    ))
 }
 
 /// The outputs can be written, are two different files, and the picture is a PNG.
@@ -209,27 +211,27 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     check_basin_outputs(&args)?;
     check_basin_steps(width * height, duration, scenario.sim.dt)?;
     let main = compute(args.backend, &args, &scenario, &spec)?;
-    summary(&main, steps_per_run);
+    summary(&main, steps_per_run)?;
     if args.compare {
         let other_backend = match args.backend {
             Backend::Gpu => Backend::Cpu,
             Backend::Cpu => Backend::Gpu,
         };
         let other = compute(other_backend, &args, &scenario, &spec)?;
-        summary(&other, steps_per_run);
+        summary(&other, steps_per_run)?;
         let a = agreement(&main.map, &other.map);
-        println!(
-            "agreement: {:.2}% ({} of {} cells); {} differ, {} of them next to a boundary between outcomes",
+        Stdout::print(format_args!(
+            "agreement: {:.2}% ({} of {} cells); {} differ, {} of them next to a boundary between outcomes\n",
             100.0 * a.fraction(),
             a.same,
             a.cells,
             a.differing.len(),
             a.differing_at_boundary
-        );
+        ))?;
     }
     if let Some(path) = &args.csv {
         write_atomic(path, |w| Ok(write_csv(w, &main.map)?)).context("--csv")?;
-        println!("wrote {}", path.display());
+        Stdout::print(format_args!("wrote {}\n", path.display()))?;
     }
     if let Some(path) = &args.out {
         let backend = match args.backend {
@@ -238,7 +240,7 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         };
         let (rgba, w, h) = heatmap_rgba(&main.map, &scenario, backend, png_w, png_h);
         crate::export::write_png(path, w, h, &rgba).context("--out")?;
-        println!("wrote {}", path.display());
+        Stdout::print(format_args!("wrote {}\n", path.display()))?;
     }
     Ok(0)
 }

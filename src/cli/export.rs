@@ -66,7 +66,7 @@ fn old_frames(dir: &Path) -> Result<Vec<PathBuf>> {
 fn check_frames_folder(dir: &Path, force: bool) -> Result<Vec<PathBuf>> {
     if dir.exists() && !dir.is_dir() {
         anyhow::bail!(
-            "--out {}: this is a file, not a folder; give a folder for the frames or a name ending in .gif",
+            "--out {}: this is not a folder; give a folder for the frames or a name ending in .gif",
             dir.display()
         );
     }

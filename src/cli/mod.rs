@@ -155,9 +155,12 @@ pub fn main() -> i32 {
             };
         }
     };
-    // The window and the scenario list do not poll the stop flag: a signal ends them
-    // at once. The other commands stop at their next poll and clean up.
-    let polls = !matches!(cli.command, None | Some(Command::App(_)) | Some(Command::Scenarios));
+    // The window, the scenario list and the map's batch do not poll the stop flag: a
+    // signal ends them at once. The other commands stop at their next poll and clean up.
+    let polls = !matches!(
+        cli.command,
+        None | Some(Command::App(_)) | Some(Command::Scenarios) | Some(Command::Basin(_))
+    );
     if !matches!(cli.command, None | Some(Command::App(_))) {
         headless::ensure_runtime_dir();
     }

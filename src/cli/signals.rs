@@ -41,7 +41,7 @@ fn exit_now(signal: i32) -> ! {
     let first = cancel::check().err().map_or(signal, |i| i.signal);
     let _ = std::io::Write::write_all(
         &mut std::io::stderr(),
-        format!("{}\n", cancel::Interrupted { signal: first }).as_bytes(),
+        format!("error: {}\n", cancel::Interrupted { signal: first }).as_bytes(),
     );
     signal_hook::low_level::exit(128 + first)
 }
