@@ -11,7 +11,7 @@ fn frame_preparation(c: &mut Criterion) {
     scenario.set("sim.duration=3600").expect("duration");
     let mut rec = Recording::new(scenario).expect("valid");
     rec.advance_to(3600.0);
-    assert_eq!(rec.app.data.traces.q1.len(), 3_600_001);
+    assert_eq!(rec.app.data().traces.q1.len(), 3_600_001);
     let ctx = egui::Context::default();
     let input = || egui::RawInput {
         screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(1280.0, 800.0))),
@@ -22,8 +22,8 @@ fn frame_preparation(c: &mut Criterion) {
         ("last 30 s", History::LastSeconds(30.0)),
         ("everything", History::Everything),
     ] {
-        rec.app.view = ViewMode::Full;
-        rec.app.settings.history = history;
+        rec.app.set_view(ViewMode::Full);
+        rec.app.settings_mut().history = history;
         group.bench_function(name, |b| {
             b.iter(|| {
                 let output = ctx.run_ui(input(), |ui| rec.app.ui(ui));

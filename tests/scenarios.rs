@@ -119,6 +119,6 @@ fn physical_parameters_give_thetas_and_lengths() {
 fn round_trips_through_toml() {
     let mut s = Scenario::preset("hanging").expect("preset");
     s.set("gains.kd=1.5").expect("kd");
-    let back = Scenario::from_toml(&s.to_toml(), "saved").expect("reads back");
+    let back = Scenario::from_toml(&s.to_toml().expect("serializes"), "saved").expect("reads back");
     assert_eq!(back, s);
 }

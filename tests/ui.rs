@@ -26,7 +26,7 @@ fn step_until(h: &mut Harness<'_, LabApp>, ok: impl Fn(&Snapshot) -> bool) -> Sn
     let start = Instant::now();
     while start.elapsed() < Duration::from_secs(10) {
         h.step();
-        if let Some(s) = h.state().data.snapshot.clone()
+        if let Some(s) = h.state().data().snapshot.clone()
             && ok(&s)
         {
             return s;
@@ -35,7 +35,7 @@ fn step_until(h: &mut Harness<'_, LabApp>, ok: impl Fn(&Snapshot) -> bool) -> Sn
     }
     panic!(
         "the snapshot never reached the expected state: {:?}",
-        h.state().data.snapshot
+        h.state().data().snapshot
     );
 }
 
@@ -46,7 +46,7 @@ fn play_and_pause_reach_the_worker() {
     assert!(s.running);
     h.get_by_label("Pause").click();
     step_until(&mut h, |s| !s.running);
-    let t = h.state().data.snapshot.as_ref().map(|s| s.sample.t).unwrap_or(-1.0);
+    let t = h.state().data().snapshot.as_ref().map(|s| s.sample.t).unwrap_or(-1.0);
     std::thread::sleep(Duration::from_millis(100));
     let s = step_until(&mut h, |s| !s.running);
     assert_eq!(s.sample.t, t, "paused time stands still");
@@ -70,7 +70,7 @@ fn typing_into_the_ke_slider_changes_the_gain_the_worker_uses() {
     h.key_press(egui::Key::Enter);
     let s = step_until(&mut h, |s| s.gains.ke == 32.0);
     assert_eq!(s.gains.ke, 32.0);
-    assert_eq!(h.state().scenario.gains.ke, 32.0);
+    assert_eq!(h.state().scenario().gains.ke, 32.0);
     // kD/kE = 1/32 breaks (5.29), and the window says so in words.
     h.step();
     assert!(h.query_by_label_contains("(5.29) is broken").is_some());
@@ -84,10 +84,10 @@ fn preset_switching_loads_and_runs_the_preset() {
     h.step();
     h.get_by_label("hanging").click();
     let s = step_until(&mut h, |s| s.generation >= 1 && s.running);
-    assert_eq!(h.state().scenario.name, "hanging");
+    assert_eq!(h.state().scenario().name, "hanging");
     // The hanging start: q1 = -pi/2 at t = 0 of the new run.
     assert!(s.sample.t < 1.0);
-    assert!((h.state().scenario.initial.q1 + std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    assert!((h.state().scenario().initial.q1 + std::f64::consts::FRAC_PI_2).abs() < 1e-12);
 }
 
 #[test]
@@ -116,18 +116,18 @@ fn reset_and_help_keys_work() {
 #[test]
 fn maps_refine_in_the_background_and_a_click_loads_the_cell() {
     let mut h = harness("book-sim", false);
-    h.state_mut().maps.grids = vec![4, 8];
-    h.state_mut().maps.duration = 1.0;
+    h.state_mut().maps_mut().grids = vec![4, 8];
+    h.state_mut().maps_mut().duration = 1.0;
     h.key_press(egui::Key::M);
     h.step();
     h.get_by_label("Compute").click();
     let start = Instant::now();
-    while h.state().maps.received.len() < 2 && start.elapsed() < Duration::from_secs(60) {
+    while h.state().maps().received.len() < 2 && start.elapsed() < Duration::from_secs(60) {
         h.step();
         std::thread::sleep(Duration::from_millis(20));
     }
     // Coarse first, then refined; the window kept stepping all the while.
-    assert_eq!(h.state().maps.received, [4, 8]);
+    assert_eq!(h.state().maps().received, [4, 8]);
     assert!(h.query_by_label_contains("8x8 cells").is_some());
     h.step();
     // Click the image's bottom-left cell: initial q1 and q2 near -pi + pi/8.
@@ -151,7 +151,7 @@ fn maps_refine_in_the_background_and_a_click_loads_the_cell() {
     let s = step_until(&mut h, |s| {
         (s.sample.state.q1 - expected).abs() < 1e-9 || s.generation >= 1
     });
-    let initial = h.state().scenario.initial;
+    let initial = h.state().scenario().initial;
     assert!((initial.q1 - expected).abs() < 1e-9, "q1 = {}", initial.q1);
     assert!((initial.q2 - expected).abs() < 1e-9, "q2 = {}", initial.q2);
     assert!(s.generation >= 1, "the main simulation was reloaded");

@@ -4,7 +4,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-use pendubot::app::worker::{Clock, Command, Pacer, STEP_CAP, TimeScale, Worker};
+use pendubot::app::worker::{Clock, Command, Pacer, STEP_CAP, Stopped, TimeScale, Worker};
 use pendubot::scenario::Scenario;
 use pendubot::sim::{LEVEL_CAPACITY_FOR_TESTS, Trace};
 
@@ -132,11 +132,9 @@ fn worker_reports_divergence_and_recovers_on_reset() {
     scenario.set("balance.law=none").expect("law");
     let worker = Worker::spawn(scenario, TimeScale::AsFastAsPossible, true).expect("worker");
     let s = wait_for(&worker, |s| s.stopped.is_some());
-    assert!(
-        s.stopped.as_deref().is_some_and(|m| m.contains("diverged")),
-        "{:?}",
-        s.stopped
-    );
+    assert!(matches!(s.stopped, Some(Stopped::Diverged(_))), "{:?}", s.stopped);
+    let why = s.stopped.as_ref().map(ToString::to_string).unwrap_or_default();
+    assert!(why.starts_with("The simulation diverged: "), "{why}");
     assert!(!s.running);
     worker.send(Command::Reset);
     let s = wait_for(&worker, |s| s.generation == 1);
@@ -230,4 +228,121 @@ fn trace_memory_is_bounded() {
     }
     assert!(trace.levels() <= 24, "{} levels", trace.levels());
     assert_eq!(trace.len(), 5_000_000);
+}
+
+/// Min and max of each of the five traces over the whole run, per column.
+fn columns(traces: &pendubot::sim::TraceSet, columns: usize) -> Vec<Vec<(f64, f64)>> {
+    let t_end = traces.last_time();
+    [
+        &traces.energy_error,
+        &traces.lyapunov,
+        &traces.tau,
+        &traces.q1,
+        &traces.q2,
+    ]
+    .iter()
+    .map(|trace| {
+        trace
+            .decimate(0.0, t_end, columns)
+            .points
+            .chunks(2)
+            .map(|pair| {
+                pair.iter()
+                    .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p[1]), hi.max(p[1])))
+            })
+            .collect()
+    })
+    .collect()
+}
+
+#[test]
+fn a_consumer_that_stops_reading_finds_bounded_memory_and_every_extreme() {
+    use pendubot::app::worker::{HELD_LIMIT_BYTES, HELD_RAW};
+    use pendubot::sim::TraceSet;
+    use pendubot::ui::ViewData;
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let dt = scenario.sim.dt;
+    // 10 minutes of simulated time, far more than a held batch keeps raw (the window
+    // minimized at 100x produces this in 6 s). As fast as possible: no waiting on a clock.
+    let steps = (600.0 / dt) as u64;
+    assert!(steps > 4 * HELD_RAW as u64);
+    let worker = Worker::spawn(scenario.clone(), TimeScale::AsFastAsPossible, true).expect("worker");
+    let start = std::time::Instant::now();
+    let mut most = 0;
+    loop {
+        let held = worker.held();
+        most = most.max(held.bytes);
+        assert!(
+            held.bytes as usize <= HELD_LIMIT_BYTES,
+            "{held:?} beyond the bound of {HELD_LIMIT_BYTES} bytes"
+        );
+        assert!(held.samples as usize <= 2 * HELD_RAW + STEP_CAP as usize, "{held:?}");
+        if held.steps >= steps {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "the worker is too slow: {held:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    worker.send(Command::Pause);
+    assert!(most > 0);
+    // Read again: everything, until a paused snapshot with nothing after it.
+    let lengths = scenario.setup().expect("setup").model.lengths;
+    let mut view = ViewData::new(dt, lengths);
+    let mut folded = 0;
+    loop {
+        let b = worker.recv_timeout(Duration::from_secs(10)).expect("a batch");
+        let done = !b.snapshot.running && b.samples.is_empty() && b.gap.is_none();
+        folded += b.gap.as_ref().map_or(0, |g| g.steps());
+        view.ingest(b);
+        if done {
+            break;
+        }
+    }
+    assert!(folded > 0, "the backlog was folded into extremes");
+    assert_eq!(worker.held().steps, 0, "nothing held once read");
+    let n = view.traces.q1.len();
+    assert!(n > steps, "every step arrived: {n}");
+    // The same run, every sample pushed raw.
+    let mut sim = scenario.setup().expect("setup").simulation();
+    let mut reference = TraceSet::new(dt);
+    // The true range of every trace, as the traces keep values (f32).
+    let mut range = [(f64::MAX, f64::MIN); 5];
+    let mut take = |s: &pendubot::sim::Sample, reference: &mut TraceSet| {
+        reference.push(s);
+        for (r, v) in range
+            .iter_mut()
+            .zip([s.energy_error, s.lyapunov, s.tau, s.state.q1, s.state.q2])
+        {
+            let v = v as f32 as f64;
+            *r = (r.0.min(v), r.1.max(v));
+        }
+    };
+    take(&sim.sample(), &mut reference);
+    for _ in 1..n {
+        sim.step().expect("book-sim does not diverge");
+        take(&sim.sample(), &mut reference);
+    }
+    assert_eq!(reference.q1.len(), n);
+    for cols in [1, 64, 1000] {
+        let (got, want) = (columns(&view.traces, cols), columns(&reference, cols));
+        for (trace, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(g.len(), w.len(), "trace {trace}, {cols} columns");
+            for (c, (g, w)) in g.iter().zip(w).enumerate() {
+                // No extreme is lost: each column spans at least what the raw run has.
+                assert!(
+                    g.0 <= w.0 && g.1 >= w.1,
+                    "trace {trace}, column {c} of {cols}: {g:?} does not cover {w:?}"
+                );
+            }
+            // And nothing beyond the run's own range is invented.
+            let (lo, hi) = range[trace];
+            assert!(
+                g.iter().all(|c| c.0 >= lo && c.1 <= hi),
+                "trace {trace}: beyond {lo}..{hi}"
+            );
+        }
+    }
 }

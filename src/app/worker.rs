@@ -7,10 +7,13 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::control::{Controller, Gains, Mode};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use crate::control::{Controller, Gains};
 use crate::model::State;
 use crate::scenario::{Scenario, ScenarioError, Setup};
-use crate::sim::{Sample, Simulation};
+use crate::sim::{Divergence, Sample, Simulation};
 
 /// How fast simulated time runs against the wall clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,15 +61,213 @@ pub struct Snapshot {
     /// The gains the running controller uses.
     pub gains: Gains,
     pub dt: f64,
-    /// Why the run stopped: a divergence, or a panic inside the worker.
-    pub stopped: Option<String>,
+    /// Why the run stopped, if it did.
+    pub stopped: Option<Stopped>,
+    /// The last `Load` or `Update` the worker refused, in words (cleared by the next
+    /// one it accepts): the simulation goes on with the scenario it had.
+    pub refused: Option<String>,
 }
 
-/// Samples since the last batch, every step, and the snapshot after them.
+impl Snapshot {
+    /// `sim` as it stands, not running: what the headless path shows. The worker
+    /// fills in its own run state over this.
+    pub fn of(sim: &Simulation) -> Snapshot {
+        let state = sim.state();
+        let terms = sim.model.params.terms(&state);
+        Snapshot {
+            generation: 0,
+            sample: sim.sample(),
+            running: false,
+            time_scale: TimeScale::Factor(1.0),
+            real_time_factor: 0.0,
+            behind: false,
+            switched: sim.switched(),
+            peak_tau: sim.peak_tau(),
+            min_margin: sim.min_margin(),
+            // None while balancing or under PFL (the supervisor knows its mode).
+            margin_now: sim.controller.margin(&state, &terms),
+            gains: sim.controller.energy.gains,
+            dt: sim.config.dt,
+            stopped: sim.diverged().cloned().map(Stopped::Diverged),
+            refused: None,
+        }
+    }
+}
+
+/// Why a run stopped before its end.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Stopped {
+    #[error("The simulation diverged: {0}.")]
+    Diverged(Divergence),
+    /// A panic inside the step, caught by the worker.
+    #[error("The simulation crashed: {message}.")]
+    Crashed { message: String },
+}
+
+/// The extremes of every plotted quantity over some steps, as the traces keep them
+/// (`f32`, see `sim::Trace`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extremes {
+    pub energy_error: [f32; 2],
+    pub lyapunov: [f32; 2],
+    pub tau: [f32; 2],
+    pub q1: [f32; 2],
+    pub q2: [f32; 2],
+}
+
+impl Extremes {
+    pub fn of(s: &Sample) -> Extremes {
+        let one = |v: f64| [v as f32, v as f32];
+        Extremes {
+            energy_error: one(s.energy_error),
+            lyapunov: one(s.lyapunov),
+            tau: one(s.tau),
+            q1: one(s.state.q1),
+            q2: one(s.state.q2),
+        }
+    }
+
+    fn merge(&mut self, o: &Extremes) {
+        let m = |a: &mut [f32; 2], b: [f32; 2]| {
+            a[0] = a[0].min(b[0]);
+            a[1] = a[1].max(b[1]);
+        };
+        m(&mut self.energy_error, o.energy_error);
+        m(&mut self.lyapunov, o.lyapunov);
+        m(&mut self.tau, o.tau);
+        m(&mut self.q1, o.q1);
+        m(&mut self.q2, o.q2);
+    }
+}
+
+/// Steps the consumer did not read in time, kept only as extremes over blocks of
+/// steps: a held batch stays bounded however long the UI stays away (minimized),
+/// and no extreme of any trace is lost.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gap {
+    /// Time of the first step summarised.
+    pub t0: f64,
+    /// Steps per block (a power of two); only the last block may hold fewer.
+    pub stride: u64,
+    /// Each block's extremes and its number of steps, oldest first.
+    pub blocks: Vec<(Extremes, u64)>,
+}
+
+/// Blocks a [`Gap`] holds at most; past that, pairs merge and the stride doubles.
+pub const GAP_BLOCKS: usize = 4096;
+/// Raw samples a held batch keeps at the least (about 33 s at 1 kHz, for the phase
+/// plot and the trail); it holds up to twice this before folding into its gap.
+pub const HELD_RAW: usize = 1 << 15;
+
+impl Gap {
+    fn new(t0: f64) -> Gap {
+        Gap {
+            t0,
+            stride: 1,
+            blocks: Vec::new(),
+        }
+    }
+
+    /// The steps it stands for.
+    pub fn steps(&self) -> u64 {
+        self.blocks.iter().map(|b| b.1).sum()
+    }
+
+    fn push(&mut self, s: &Sample) {
+        let e = Extremes::of(s);
+        match self.blocks.last_mut() {
+            Some((x, n)) if *n < self.stride => {
+                x.merge(&e);
+                *n += 1;
+            }
+            _ => self.blocks.push((e, 1)),
+        }
+        if self.blocks.len() > GAP_BLOCKS {
+            let merged = self
+                .blocks
+                .chunks(2)
+                .map(|pair| {
+                    let (mut x, mut n) = pair[0];
+                    if let Some((y, m)) = pair.get(1) {
+                        x.merge(y);
+                        n += m;
+                    }
+                    (x, n)
+                })
+                .collect();
+            self.blocks = merged;
+            self.stride *= 2;
+        }
+    }
+}
+
+/// Samples since the last batch, every step (the oldest folded into `gap` when the
+/// consumer fell behind), and the snapshot after them.
 #[derive(Debug, Clone)]
 pub struct Batch {
+    /// Steps before `samples`, known only by their extremes (None when none).
+    pub gap: Option<Gap>,
     pub samples: Vec<Sample>,
     pub snapshot: Snapshot,
+}
+
+impl Batch {
+    /// Folds the oldest samples into the gap once more than `2 HELD_RAW` are held.
+    fn bound(&mut self) {
+        if self.samples.len() <= 2 * HELD_RAW {
+            return;
+        }
+        let fold = self.samples.len() - HELD_RAW;
+        let gap = self.gap.get_or_insert_with(|| Gap::new(self.samples[0].t));
+        for s in self.samples.drain(..fold) {
+            gap.push(&s);
+        }
+    }
+
+    /// Bytes this batch holds (its allocations), for [`Worker::held`].
+    pub fn bytes(&self) -> usize {
+        self.samples.capacity() * std::mem::size_of::<Sample>()
+            + self
+                .gap
+                .as_ref()
+                .map_or(0, |g| g.blocks.capacity() * std::mem::size_of::<(Extremes, u64)>())
+    }
+}
+
+/// What the worker holds for a consumer that has not read it (a full channel).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Held {
+    /// Steps held, raw and folded.
+    pub steps: u64,
+    /// Raw samples held.
+    pub samples: u64,
+    /// Bytes of the held batch.
+    pub bytes: u64,
+}
+
+/// The most a held batch can take: `2 HELD_RAW` samples plus one tick's worth (the
+/// allocation may round that up to a power of two) and a full gap.
+pub const HELD_LIMIT_BYTES: usize = (2 * (2 * HELD_RAW + STEP_CAP as usize)).next_power_of_two()
+    * std::mem::size_of::<Sample>()
+    + 2 * (GAP_BLOCKS + 1) * std::mem::size_of::<(Extremes, u64)>();
+
+#[derive(Default)]
+struct HeldCounters {
+    steps: AtomicU64,
+    samples: AtomicU64,
+    bytes: AtomicU64,
+}
+
+impl HeldCounters {
+    fn publish(&self, held: Option<&Batch>) {
+        let (steps, samples, bytes) = held.map_or((0, 0, 0), |b| {
+            let gap = b.gap.as_ref().map_or(0, Gap::steps);
+            (gap + b.samples.len() as u64, b.samples.len() as u64, b.bytes() as u64)
+        });
+        self.steps.store(steps, Ordering::Relaxed);
+        self.samples.store(samples, Ordering::Relaxed);
+        self.bytes.store(bytes, Ordering::Relaxed);
+    }
 }
 
 /// A source of wall-clock time (mocked in tests).
@@ -148,7 +349,13 @@ pub struct Worker {
     commands: SyncSender<Command>,
     batches: Receiver<Batch>,
     thread: Option<JoinHandle<()>>,
+    held: Arc<HeldCounters>,
 }
+
+/// The worker thread is gone: it panicked outside a step, or could not go on.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("the simulation thread has stopped ({0}); restart the app to simulate again")]
+pub struct WorkerGone(pub String);
 
 /// Steps per tick at most; at the app's ~4 ms ticks this allows far beyond 100x.
 pub const STEP_CAP: u64 = 20_000;
@@ -169,11 +376,13 @@ impl Worker {
         let setup = scenario.setup()?;
         let (cmd_tx, cmd_rx) = sync_channel::<Command>(64);
         let (batch_tx, batch_rx) = sync_channel::<Batch>(8);
+        let held = Arc::new(HeldCounters::default());
+        let counters = held.clone();
         let thread = std::thread::Builder::new()
             .name("pendubot-sim".into())
             .spawn(move || {
                 let mut state = WorkerState::new(scenario, setup, scale, running, clock);
-                state.run(cmd_rx, batch_tx);
+                state.run(cmd_rx, batch_tx, &counters);
             })
             .map_err(|e| ScenarioError::Invalid {
                 key: "worker".into(),
@@ -183,6 +392,7 @@ impl Worker {
             commands: cmd_tx,
             batches: batch_rx,
             thread: Some(thread),
+            held,
         })
     }
 
@@ -200,15 +410,44 @@ impl Worker {
     pub fn recv_timeout(&self, timeout: Duration) -> Option<Batch> {
         self.batches.recv_timeout(timeout).ok()
     }
+
+    /// What the worker holds that the consumer has not taken (bounded: at most
+    /// [`HELD_LIMIT_BYTES`]).
+    pub fn held(&self) -> Held {
+        Held {
+            steps: self.held.steps.load(Ordering::Relaxed),
+            samples: self.held.samples.load(Ordering::Relaxed),
+            bytes: self.held.bytes.load(Ordering::Relaxed),
+        }
+    }
+
+    /// Whether the thread is still there; when it is gone, why (its panic, if any).
+    /// Batches it sent before it went can still be drained.
+    pub fn check(&mut self) -> Result<(), WorkerGone> {
+        match &self.thread {
+            Some(t) if !t.is_finished() => Ok(()),
+            Some(_) => {
+                let why = match self.thread.take().map(JoinHandle::join) {
+                    Some(Err(p)) => format!("it panicked: {}", panic_message(p.as_ref())),
+                    _ => "it ended".to_string(),
+                };
+                Err(WorkerGone(why))
+            }
+            None => Err(WorkerGone("it ended".to_string())),
+        }
+    }
 }
 
 impl Drop for Worker {
     fn drop(&mut self) {
+        // The worker may be gone already: nothing to stop then.
         let _ = self.commands.send(Command::Shutdown);
         // Unblock a worker waiting to deliver a batch.
         while self.batches.try_recv().is_ok() {}
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
+        if let Some(t) = self.thread.take()
+            && let Err(p) = t.join()
+        {
+            log::error!("the simulation thread panicked: {}", panic_message(p.as_ref()));
         }
     }
 }
@@ -222,7 +461,8 @@ struct WorkerState<C: Clock> {
     pacer: Pacer,
     clock: C,
     pending: Vec<Sample>,
-    stopped: Option<String>,
+    stopped: Option<Stopped>,
+    refused: Option<String>,
     behind: bool,
     rate_window: (Duration, f64),
     real_time_factor: f64,
@@ -253,6 +493,7 @@ impl<C: Clock> WorkerState<C> {
             clock,
             pending: vec![first],
             stopped: None,
+            refused: None,
             behind: false,
             rate_window: (now, 0.0),
             real_time_factor: 0.0,
@@ -271,15 +512,18 @@ impl<C: Clock> WorkerState<C> {
 
     fn apply(&mut self, command: Command) -> bool {
         match command {
-            Command::Load(s) => {
-                if let Ok(setup) = s.setup() {
+            Command::Load(s) => match s.setup() {
+                Ok(setup) => {
+                    self.refused = None;
                     self.scenario = *s;
                     self.setup = setup;
                     self.reset();
                 }
-            }
-            Command::Update(s) => {
-                if let Ok(setup) = s.setup() {
+                Err(e) => self.refused = Some(format!("The scenario was not loaded: {e}")),
+            },
+            Command::Update(s) => match s.setup() {
+                Ok(setup) => {
+                    self.refused = None;
                     let restart = s.initial != self.scenario.initial || s.sim.dt != self.scenario.sim.dt;
                     self.scenario = *s;
                     self.setup = setup;
@@ -295,7 +539,8 @@ impl<C: Clock> WorkerState<C> {
                         self.sim.config = self.setup.config;
                     }
                 }
-            }
+                Err(e) => self.refused = Some(format!("The change was not applied: {e}")),
+            },
             Command::Play => {
                 self.running = true;
                 self.pacer.restart(self.clock.now(), self.sim.steps());
@@ -331,40 +576,32 @@ impl<C: Clock> WorkerState<C> {
         match result {
             Ok(Ok(())) => {}
             Ok(Err(divergence)) => {
-                self.stopped = Some(format!("The simulation diverged: {divergence}."));
+                self.stopped = Some(Stopped::Diverged(divergence));
                 self.running = false;
             }
             Err(p) => {
-                self.stopped = Some(format!("The simulation crashed: {}.", panic_message(p.as_ref())));
+                self.stopped = Some(Stopped::Crashed {
+                    message: panic_message(p.as_ref()),
+                });
                 self.running = false;
             }
         }
     }
 
     fn snapshot(&self) -> Snapshot {
-        let terms = self.sim.model.params.terms(&self.sim.state());
-        let margin_now = match self.sim.controller.mode() {
-            Mode::Swing => self.sim.controller.margin(&self.sim.state(), &terms),
-            Mode::Balance => None,
-        };
         Snapshot {
             generation: self.generation,
-            sample: self.sim.sample(),
             running: self.running,
             time_scale: self.pacer.scale,
             real_time_factor: self.real_time_factor,
             behind: self.behind,
-            switched: self.sim.switched(),
-            peak_tau: self.sim.peak_tau(),
-            min_margin: self.sim.min_margin(),
-            margin_now,
-            gains: self.sim.controller.energy.gains,
-            dt: self.sim.config.dt,
             stopped: self.stopped.clone(),
+            refused: self.refused.clone(),
+            ..Snapshot::of(&self.sim)
         }
     }
 
-    fn run(&mut self, commands: Receiver<Command>, batches: SyncSender<Batch>) {
+    fn run(&mut self, commands: Receiver<Command>, batches: SyncSender<Batch>, held_counters: &HeldCounters) {
         let mut held: Option<Batch> = None;
         loop {
             // Commands first; when idle, wait for one instead of spinning.
@@ -390,19 +627,28 @@ impl<C: Clock> WorkerState<C> {
                 self.advance(due);
             }
             self.measure_rate(self.sim.time() - started);
-            // Deliver; if the UI is busy, keep accumulating rather than drop samples.
+            // Deliver; if the UI is busy, keep accumulating rather than drop samples,
+            // folding the oldest into extremes so that what is held stays bounded.
             let snapshot = self.snapshot();
             let mut batch = held.take().unwrap_or(Batch {
+                gap: None,
                 samples: Vec::new(),
                 snapshot: snapshot.clone(),
             });
+            if batch.snapshot.generation != snapshot.generation {
+                // A reset: what was held belongs to the old run.
+                batch.gap = None;
+                batch.samples.clear();
+            }
             batch.samples.append(&mut self.pending);
+            batch.bound();
             batch.snapshot = snapshot;
             match batches.try_send(batch) {
                 Ok(()) => {}
                 Err(TrySendError::Full(b)) => held = Some(b),
                 Err(TrySendError::Disconnected(_)) => return,
             }
+            held_counters.publish(held.as_ref());
             std::thread::sleep(TICK);
         }
     }

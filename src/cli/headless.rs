@@ -24,6 +24,8 @@ pub enum FrameError {
     TooLarge { w: u32, h: u32, max: u32 },
     #[error("--scale {0}: the UI scale must be a number from 0.25 to 8")]
     BadScale(f32),
+    #[error("--size: {0}")]
+    Size(#[from] gpu::SizeError),
 }
 
 /// Parses `WxH`.
@@ -102,6 +104,7 @@ impl FrameMaker {
         if !(spec.scale.is_finite() && (0.25..=8.0).contains(&spec.scale)) {
             return Err(FrameError::BadScale(spec.scale));
         }
+        self.offscreen.check_size(spec.size)?;
         Ok(())
     }
 
@@ -127,8 +130,8 @@ impl FrameMaker {
     /// two pending), then collect it with [`Self::finish`].
     pub fn begin(&mut self, app: &mut LabApp, spec: &FrameSpec) -> Result<PendingFrame> {
         self.check(spec)?;
-        app.view = spec.view;
-        app.settings.dark = spec.dark;
+        app.set_view(spec.view);
+        app.settings_mut().dark = spec.dark;
         // A few passes so that the layout settles: the same inputs give the same pixels.
         let ctx = self.ctx.clone();
         let points = egui::vec2(spec.size[0] as f32 / spec.scale, spec.size[1] as f32 / spec.scale);
@@ -156,7 +159,7 @@ impl FrameMaker {
         }
         let built = std::time::Instant::now();
         self.timings.ui += built - started;
-        let pending = self.offscreen.submit(&ctx, output, spec.size);
+        let pending = self.offscreen.submit(&ctx, output, spec.size)?;
         self.timings.gpu += built.elapsed();
         Ok(pending)
     }
@@ -178,7 +181,7 @@ impl Recording {
 
     /// Runs to time `t` (a divergence stops the run where it happened).
     pub fn advance_to(&mut self, t: f64) {
-        let data = &mut self.app.data;
+        let data = self.app.data_mut();
         let _ = self.sim.run_until(t, |sim, _| data.push(&sim.sample()));
         self.app.show_finished(&self.sim);
     }

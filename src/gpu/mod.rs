@@ -28,6 +28,21 @@ pub enum GpuError {
     Device { adapter: String, message: String },
     #[error("reading the frame back from the GPU failed: {0}")]
     Readback(String),
+    #[error("{0} frames are being drawn or read back already: read one back before submitting another")]
+    FramesInFlight(usize),
+    #[error(transparent)]
+    Size(#[from] SizeError),
+}
+
+/// A frame this adapter cannot draw or read back.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SizeError {
+    #[error("a {w}x{h} frame: this adapter draws at most {max} pixels a side")]
+    TooLarge { w: u32, h: u32, max: u32 },
+    #[error(
+        "a {w}x{h} frame needs a readback buffer of {bytes} bytes, more than this adapter's largest buffer ({max} bytes): choose a smaller size"
+    )]
+    ReadbackTooLarge { w: u32, h: u32, bytes: u64, max: u64 },
 }
 
 /// An adapter with its device and queue.

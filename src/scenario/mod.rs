@@ -323,8 +323,9 @@ impl Scenario {
         Ok(scenario)
     }
 
-    pub fn to_toml(&self) -> String {
-        toml::to_string(self).unwrap_or_else(|e| format!("# could not serialize: {e}\n"))
+    /// The scenario as a TOML file's text.
+    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(self)
     }
 
     /// Applies `KEY=VALUE` with the file's own dotted keys (`gains.ke=32`).

@@ -121,6 +121,54 @@ impl Trace {
         }
     }
 
+    /// Appends `n` samples of which only the extremes `lo` and `hi` are known (a
+    /// worker's folded backlog). Every block they touch spans at least `lo..=hi`, so no
+    /// extreme is lost. Only the newest `LEVEL_CAPACITY` entries of each level are
+    /// written: a run of any length costs at most that many writes per level.
+    pub fn push_run(&mut self, lo: f32, hi: f32, n: u64) {
+        if n == 0 {
+            return;
+        }
+        let (c0, c1) = (self.len(), self.len() + n);
+        // The extremes of the samples not yet a whole block at each level: level j's
+        // incomplete block is made of the odd entries left at the levels below it.
+        let mut partial = [(f32::NAN, f32::NAN); MAX_LEVELS];
+        let mut acc = (f32::NAN, f32::NAN);
+        for (j, p) in partial.iter_mut().enumerate() {
+            *p = acc;
+            if let Some(level) = self.levels.get(j)
+                && (c0 >> j) & 1 == 1
+            {
+                let (a, b) = level.get(level.count - 1);
+                acc = (nan_min(acc.0, a), nan_max(acc.1, b));
+            }
+        }
+        for (j, &(p_lo, p_hi)) in partial.iter().enumerate() {
+            let count = c1 >> j;
+            if j > 0 && count == 0 {
+                break;
+            }
+            if j == self.levels.len() {
+                self.levels.push(Level::new());
+            }
+            let level = &mut self.levels[j];
+            let old = c0 >> j;
+            for m in old.max(count.saturating_sub(LEVEL_CAPACITY as u64))..count {
+                let i = (m % LEVEL_CAPACITY as u64) as usize;
+                // Only the first new block can hold samples from before the run.
+                let (a, b) = if m == old {
+                    (nan_min(p_lo, lo), nan_max(p_hi, hi))
+                } else {
+                    (lo, hi)
+                };
+                level.min[i] = a;
+                level.max[i] = b;
+            }
+            level.count = count;
+        }
+        self.last = hi;
+    }
+
     /// Min and max per column of `columns` equal time columns over `[t_from, t_to]`,
     /// read from the finest level that covers the span with at least two raw samples
     /// (or one block) per column.
@@ -240,5 +288,63 @@ impl TraceSet {
 
     pub fn last_time(&self) -> f64 {
         self.q1.last_time()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The extremes of a whole-range view.
+    fn extremes(t: &Trace, columns: usize) -> (f64, f64) {
+        let d = t.decimate(0.0, t.last_time(), columns);
+        d.points
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p[1]), hi.max(p[1])))
+    }
+
+    #[test]
+    fn a_run_of_extremes_stands_for_its_samples() {
+        // The same values pushed one by one, and with a stretch of them as one run
+        // (its min and max): the run's view loses no extreme of the one-by-one view
+        // and invents none beyond the values pushed.
+        for (lead, run, tail) in [
+            (0u64, 1u64 << 16, 5u64),
+            (3, 100_003, 7),
+            (12_345, 3 * (1 << 14) + 1, 1),
+        ] {
+            let value = |i: u64| ((i as f64) * 0.37).sin() + if i == lead + run / 2 { 3.0 } else { 0.0 };
+            let (mut a, mut b) = (Trace::new(0.0, 1e-3), Trace::new(0.0, 1e-3));
+            for i in 0..lead {
+                a.push(value(i));
+                b.push(value(i));
+            }
+            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+            for i in lead..lead + run {
+                a.push(value(i));
+                lo = lo.min(value(i) as f32);
+                hi = hi.max(value(i) as f32);
+            }
+            b.push_run(lo, hi, run);
+            for i in lead + run..lead + run + tail {
+                a.push(value(i));
+                b.push(value(i));
+            }
+            assert_eq!(a.len(), b.len());
+            assert_eq!(a.levels(), b.levels());
+            let all: Vec<f64> = (0..lead + run + tail).map(|i| value(i) as f32 as f64).collect();
+            let (min, max) = all
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+            for columns in [1, 7, 300] {
+                let (ea, eb) = (extremes(&a, columns), extremes(&b, columns));
+                assert!(
+                    eb.0 <= ea.0 && eb.1 >= ea.1,
+                    "run {run} after {lead}, {columns} columns: {ea:?} {eb:?}"
+                );
+                assert!(eb.0 >= min && eb.1 <= max, "nothing beyond the values pushed");
+            }
+            assert_eq!(extremes(&b, 50).1, f64::from(hi), "the spike survives");
+        }
     }
 }

@@ -2,7 +2,7 @@
 
 use std::collections::VecDeque;
 
-use crate::app::worker::{Batch, Snapshot};
+use crate::app::worker::{Batch, Gap, Snapshot};
 use crate::model::wrap_angle;
 use crate::sim::{Sample, TraceSet};
 
@@ -59,6 +59,9 @@ impl ViewData {
             self.generation = batch.snapshot.generation;
             self.clear(batch.snapshot.dt, self.lengths);
         }
+        if let Some(gap) = &batch.gap {
+            self.push_gap(gap);
+        }
         for s in &batch.samples {
             self.push(s);
         }
@@ -70,14 +73,34 @@ impl ViewData {
         self.snapshot = Some(batch.snapshot);
     }
 
-    pub fn push(&mut self, s: &Sample) {
-        // The traces take every sample; times must follow on (a trace is uniform).
-        let expected = if self.traces.q1.is_empty() {
+    /// Steps the worker kept only as extremes (the UI was away): into the traces,
+    /// not the phase plot or the trail (which show the recent samples that follow).
+    pub fn push_gap(&mut self, gap: &Gap) {
+        if (gap.t0 - self.next_time()).abs() > 0.5 * self.traces.q1.interval() {
+            return;
+        }
+        let t = &mut self.traces;
+        for (e, n) in &gap.blocks {
+            t.energy_error.push_run(e.energy_error[0], e.energy_error[1], *n);
+            t.lyapunov.push_run(e.lyapunov[0], e.lyapunov[1], *n);
+            t.tau.push_run(e.tau[0], e.tau[1], *n);
+            t.q1.push_run(e.q1[0], e.q1[1], *n);
+            t.q2.push_run(e.q2[0], e.q2[1], *n);
+        }
+    }
+
+    /// The time the next sample must have (a trace is uniform).
+    fn next_time(&self) -> f64 {
+        if self.traces.q1.is_empty() {
             0.0
         } else {
             self.traces.last_time() + self.traces.q1.interval()
-        };
-        if (s.t - expected).abs() > 0.5 * self.traces.q1.interval() {
+        }
+    }
+
+    pub fn push(&mut self, s: &Sample) {
+        // The traces take every sample; times must follow on (a trace is uniform).
+        if (s.t - self.next_time()).abs() > 0.5 * self.traces.q1.interval() {
             return;
         }
         self.traces.push(s);

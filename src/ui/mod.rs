@@ -1,23 +1,28 @@
 //! The desktop app's UI: it reads snapshots and samples from the worker and sends it
 //! commands; it never touches the integrator's state. The same `LabApp::ui` builds the
 //! window's frames and the headless path's.
+//!
+//! One file per panel (toolbar, controls, indicators, arm view, plots, maps, help);
+//! this one only wires them together and carries out the [`Action`]s they ask for.
 
+mod arm_view;
+pub mod controls;
 pub mod data;
+mod help;
+mod indicators;
 pub mod maps;
 pub mod plots;
+mod toolbar;
 pub mod window;
 
-use std::f64::consts::{FRAC_PI_2, PI};
+use egui::Vec2;
 
-use egui::{Color32, RichText, Vec2};
-
+pub use controls::{SliderRow, slider_row_ui};
 pub use data::ViewData;
 pub use plots::History;
 
-use crate::app::worker::{Batch, Command, TimeScale, Worker};
-use crate::control::Mode;
-use crate::render::{ArmCallback, ArmLayout, ArmPalette, ArmScene};
-use crate::scenario::{BalanceLaw, PRESETS, Scenario, SwingLaw};
+use crate::app::worker::{Batch, Command, Snapshot, TimeScale, Worker};
+use crate::scenario::Scenario;
 use crate::sim::{Sample, Simulation};
 use crate::summary::Conditions;
 
@@ -74,38 +79,51 @@ pub struct WindowRequests {
     pub toggle_fullscreen: bool,
 }
 
-/// Which joint the user is dragging in the arm view.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Drag {
-    Link1,
-    Link2,
+/// What a panel asks the app to do; the app carries it out after the panel is drawn
+/// (panels draw and ask, they do no IO and talk to no thread).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    TogglePlay,
+    Play,
+    Pause,
+    /// Pause, then one step of dt.
+    Step,
+    Reset,
+    /// A new time scale factor (clamped to 0.1 to 100).
+    SetTimeScale(f64),
+    /// The settings' time scale changed (as fast as possible on or off).
+    TimeScaleChanged,
+    LoadPreset(&'static str),
+    /// A scenario to load and run, and how to name it in the status line.
+    Load(Box<Scenario>, String),
+    /// The edited scenario changed: validate it and send it to the worker.
+    Edited,
+    /// Open a scenario file.
+    Open(String),
+    /// Save the edited scenario to a file.
+    Save(String),
 }
 
 pub struct LabApp {
     /// The scenario as edited; the worker runs the last valid version of it.
-    pub scenario: Scenario,
-    pub settings: Settings,
-    pub view: ViewMode,
-    pub data: ViewData,
+    scenario: Scenario,
+    settings: Settings,
+    view: ViewMode,
+    data: ViewData,
     worker: Option<Worker>,
+    /// The worker thread is gone, in words (the UI says so instead of freezing).
+    worker_gone: Option<String>,
     conditions: Option<Conditions>,
     /// A problem with the edited scenario, in words (it is not sent until fixed).
-    pub problem: Option<String>,
-    pub status: String,
-    pub file_path: String,
-    pub requests: WindowRequests,
-    drag: Option<Drag>,
-    pub maps: maps::MapsPanel,
+    problem: Option<String>,
+    status: String,
+    file_path: String,
+    requests: WindowRequests,
+    drag: Option<arm_view::Drag>,
+    maps: maps::MapsPanel,
+    actions: Vec<Action>,
     applied_zoom: f32,
     applied_dark: Option<bool>,
-}
-
-fn fmt_time(t: f64) -> String {
-    if t < 120.0 {
-        format!("{t:.2} s")
-    } else {
-        format!("{:.0} min {:.1} s", (t / 60.0).floor(), t % 60.0)
-    }
 }
 
 impl LabApp {
@@ -121,12 +139,14 @@ impl LabApp {
             settings: Settings::default(),
             view: ViewMode::Full,
             worker,
+            worker_gone: None,
             problem: None,
             status: String::new(),
             file_path: String::from("scenario.toml"),
             requests: WindowRequests::default(),
             drag: None,
             maps: maps::MapsPanel::default(),
+            actions: Vec::new(),
             applied_zoom: 0.0,
             applied_dark: None,
         }
@@ -145,37 +165,94 @@ impl LabApp {
 
     /// Shows `sim` as it stands now: its switch and a snapshot of it.
     pub fn show_finished(&mut self, sim: &Simulation) {
-        use crate::control::Controller;
         if let Some((t, _)) = sim.switched()
             && self.data.traces.switches.last() != Some(&t)
         {
             self.data.traces.switches.push(t);
         }
-        let terms = sim.model.params.terms(&sim.state());
-        self.data.snapshot = Some(crate::app::worker::Snapshot {
-            generation: 0,
-            sample: sim.sample(),
-            running: false,
-            time_scale: TimeScale::Factor(1.0),
-            real_time_factor: 0.0,
-            behind: false,
-            switched: sim.switched(),
-            peak_tau: sim.peak_tau(),
-            min_margin: sim.min_margin(),
-            margin_now: sim.controller.margin(&sim.state(), &terms),
-            gains: sim.controller.energy.gains,
-            dt: sim.config.dt,
-            stopped: sim.diverged().map(|d| format!("The simulation diverged: {d}.")),
-        });
+        self.data.snapshot = Some(Snapshot::of(sim));
     }
 
-    fn send(&self, command: Command) {
-        if let Some(w) = &self.worker {
-            w.send(command);
+    /// The scenario as edited.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    pub fn settings_mut(&mut self) -> &mut Settings {
+        &mut self.settings
+    }
+
+    pub fn set_view(&mut self, view: ViewMode) {
+        self.view = view;
+    }
+
+    /// What the UI has of the simulation.
+    pub fn data(&self) -> &ViewData {
+        &self.data
+    }
+
+    /// For the headless path, which feeds samples as the worker would.
+    pub fn data_mut(&mut self) -> &mut ViewData {
+        &mut self.data
+    }
+
+    pub fn maps(&self) -> &maps::MapsPanel {
+        &self.maps
+    }
+
+    pub fn maps_mut(&mut self) -> &mut maps::MapsPanel {
+        &mut self.maps
+    }
+
+    /// The status line (loads, saves, screenshots).
+    pub fn status(&self) -> &str {
+        &self.status
+    }
+
+    pub fn set_status(&mut self, status: String) {
+        self.status = status;
+    }
+
+    /// Why the worker thread is gone, if it is.
+    pub fn worker_gone(&self) -> Option<&str> {
+        self.worker_gone.as_deref()
+    }
+
+    /// What the window should do after this frame (taken: each request once).
+    pub fn take_requests(&mut self) -> WindowRequests {
+        std::mem::take(&mut self.requests)
+    }
+
+    /// Asks the app to do something after the panel being drawn.
+    fn act(&mut self, action: Action) {
+        self.actions.push(action);
+    }
+
+    fn send(&mut self, command: Command) {
+        if let Some(w) = &self.worker
+            && !w.send(command)
+        {
+            self.check_worker();
         }
     }
 
-    /// Takes in whatever the worker has sent.
+    /// Notes (once) that the worker thread is gone, and why.
+    fn check_worker(&mut self) {
+        if self.worker_gone.is_none()
+            && let Some(w) = &mut self.worker
+            && let Err(e) = w.check()
+        {
+            log::error!("{e}");
+            self.worker_gone = Some(e.to_string());
+        }
+    }
+
+    /// Takes in whatever the worker has sent (the window calls this between frames
+    /// too, so a hidden window does not leave the worker holding its output).
     pub fn poll_worker(&mut self) {
         let batches: Vec<Batch> = match &self.worker {
             Some(w) => w.drain(),
@@ -184,6 +261,7 @@ impl LabApp {
         for b in batches {
             self.data.ingest(b);
         }
+        self.check_worker();
     }
 
     /// Waits (up to `timeout`) for the next batch; for tests.
@@ -195,6 +273,61 @@ impl LabApp {
                 true
             }
             None => false,
+        }
+    }
+
+    /// Carries out what the panels asked for, in order.
+    fn run_actions(&mut self) {
+        for action in std::mem::take(&mut self.actions) {
+            self.run_action(action);
+        }
+    }
+
+    fn run_action(&mut self, action: Action) {
+        match action {
+            Action::TogglePlay => self.send(if self.running() { Command::Pause } else { Command::Play }),
+            Action::Play => self.send(Command::Play),
+            Action::Pause => self.send(Command::Pause),
+            Action::Step => {
+                self.send(Command::Pause);
+                self.send(Command::Step(1));
+            }
+            Action::Reset => {
+                self.send(Command::Reset);
+                self.send(Command::Play);
+            }
+            Action::SetTimeScale(factor) => {
+                self.settings.time_scale = factor.clamp(0.1, 100.0);
+                self.send(Command::SetTimeScale(self.settings.time_scale()));
+            }
+            Action::TimeScaleChanged => self.send(Command::SetTimeScale(self.settings.time_scale())),
+            Action::LoadPreset(name) => match Scenario::preset(name) {
+                Ok(s) => self.load_scenario(s, &format!("preset {name}")),
+                Err(e) => self.status = format!("Could not load preset {name}: {e}"),
+            },
+            Action::Load(s, what) => self.load_scenario(*s, &what),
+            Action::Edited => self.scenario_edited(),
+            Action::Open(path) => match Scenario::load(&path) {
+                Ok(s) => self.load_scenario(s, &path),
+                Err(e) => self.status = format!("Could not open {path}: {e}"),
+            },
+            Action::Save(path) => self.status = self.save(std::path::Path::new(&path)),
+        }
+    }
+
+    /// Saves the edited scenario; says how it went.
+    fn save(&self, path: &std::path::Path) -> String {
+        let text = match self.scenario.to_toml() {
+            Ok(text) => text,
+            Err(e) => return format!("Could not save: the scenario cannot be written as TOML: {e}"),
+        };
+        match crate::export::write_atomic(path, |w| {
+            use std::io::Write;
+            w.write_all(text.as_bytes())?;
+            Ok(())
+        }) {
+            Ok(()) => format!("Saved {}.", path.display()),
+            Err(e) => format!("Could not save: {e:#}"),
         }
     }
 
@@ -230,75 +363,6 @@ impl LabApp {
         self.data.snapshot.as_ref().is_some_and(|s| s.running)
     }
 
-    fn toggle_play(&mut self) {
-        self.send(if self.running() { Command::Pause } else { Command::Play });
-    }
-
-    fn reset(&mut self) {
-        self.send(Command::Reset);
-        self.send(Command::Play);
-    }
-
-    fn set_time_scale(&mut self, factor: f64) {
-        self.settings.time_scale = factor.clamp(0.1, 100.0);
-        self.send(Command::SetTimeScale(self.settings.time_scale()));
-    }
-
-    fn shortcuts(&mut self, ui: &mut egui::Ui) {
-        // No shortcuts while typing into a field.
-        if ui.ctx().egui_wants_keyboard_input() {
-            return;
-        }
-        use egui::{Key, Modifiers};
-        let (space, r, s, plus, minus, f, shot, help, esc, m) = ui.input_mut(|i| {
-            (
-                i.consume_key(Modifiers::NONE, Key::Space),
-                i.consume_key(Modifiers::NONE, Key::R),
-                i.consume_key(Modifiers::NONE, Key::S),
-                i.consume_key(Modifiers::NONE, Key::Plus)
-                    || i.consume_key(Modifiers::NONE, Key::Equals)
-                    || i.consume_key(Modifiers::SHIFT, Key::Equals),
-                i.consume_key(Modifiers::NONE, Key::Minus),
-                i.consume_key(Modifiers::NONE, Key::F),
-                i.consume_key(Modifiers::COMMAND, Key::S),
-                i.consume_key(Modifiers::NONE, Key::H) || i.consume_key(Modifiers::NONE, Key::F1),
-                i.consume_key(Modifiers::NONE, Key::Escape),
-                i.consume_key(Modifiers::NONE, Key::M),
-            )
-        });
-        if m {
-            self.maps.open = !self.maps.open;
-        }
-        if space {
-            self.toggle_play();
-        }
-        if r {
-            self.reset();
-        }
-        if s {
-            self.send(Command::Pause);
-            self.send(Command::Step(1));
-        }
-        if plus {
-            self.set_time_scale(next_scale(self.settings.time_scale, true));
-        }
-        if minus {
-            self.set_time_scale(next_scale(self.settings.time_scale, false));
-        }
-        if f {
-            self.requests.toggle_fullscreen = true;
-        }
-        if shot {
-            self.requests.screenshot = true;
-        }
-        if help {
-            self.settings.show_help = !self.settings.show_help;
-        }
-        if esc {
-            self.settings.show_help = false;
-        }
-    }
-
     fn apply_style(&mut self, ctx: &egui::Context) {
         if self.applied_dark != Some(self.settings.dark) {
             ctx.set_theme(if self.settings.dark {
@@ -318,35 +382,33 @@ impl LabApp {
     pub fn ui(&mut self, ui: &mut egui::Ui) {
         self.apply_style(ui.ctx());
         self.poll_worker();
-        self.shortcuts(ui);
+        self.shortcuts_ui(ui);
+        self.run_actions();
+        let central = |ui: &egui::Ui| egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style())));
         match self.view {
             ViewMode::Full => self.full_ui(ui),
             ViewMode::Arm => {
-                egui::CentralPanel::default()
-                    .frame(bare(egui::Frame::central_panel(ui.style())))
-                    .show(ui, |ui| self.arm_ui(ui));
+                central(ui).show(ui, |ui| self.arm_ui(ui));
             }
             ViewMode::Phase => {
-                egui::CentralPanel::default()
-                    .frame(bare(egui::Frame::central_panel(ui.style())))
-                    .show(ui, |ui| {
-                        plots::phase_ui(ui, &self.data, &self.params(), self.settings.history)
-                    });
+                central(ui).show(ui, |ui| {
+                    plots::phase_ui(ui, &self.data, &self.params(), self.settings.history)
+                });
             }
             ViewMode::Traces => {
-                egui::CentralPanel::default()
-                    .frame(bare(egui::Frame::central_panel(ui.style())))
-                    .show(ui, |ui| {
-                        plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v)
-                    });
+                central(ui).show(ui, |ui| {
+                    plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v)
+                });
             }
         }
+        self.run_actions();
         if self.settings.show_help {
-            self.help_ui(ui.ctx());
+            self.help_ui(ui);
         }
         if self.maps.open {
-            self.maps_ui(ui.ctx());
+            self.maps_ui(ui);
         }
+        self.run_actions();
         if self.running() {
             ui.ctx().request_repaint();
         }
@@ -364,6 +426,7 @@ impl LabApp {
         egui::Panel::top("toolbar")
             .frame(bare(egui::Frame::side_top_panel(ui.style())))
             .show(ui, |ui| self.toolbar_ui(ui));
+        self.run_actions();
         // Side panels take at most a quarter of the width each, so a small window
         // (or a small headless frame) still leaves room for the arm and the plots.
         let side = (0.25 * width).clamp(120.0, 300.0);
@@ -376,6 +439,8 @@ impl LabApp {
                 .show(ui, |ui| {
                     egui::ScrollArea::vertical().show(ui, |ui| self.controls_ui(ui));
                 });
+            // An edit is validated before the indicators show its problem, if any.
+            self.run_actions();
             egui::Panel::right("indicators")
                 .frame(bare(egui::Frame::side_top_panel(ui.style())))
                 .resizable(true)
@@ -405,463 +470,8 @@ impl LabApp {
             });
     }
 
-    fn toolbar_ui(&mut self, ui: &mut egui::Ui) {
-        ui.horizontal_wrapped(|ui| {
-            let running = self.running();
-            if ui
-                .button(if running { "Pause" } else { "Play" })
-                .on_hover_text("Space")
-                .clicked()
-            {
-                self.toggle_play();
-            }
-            if ui.button("Step").on_hover_text("S: one step of dt").clicked() {
-                self.send(Command::Pause);
-                self.send(Command::Step(1));
-            }
-            if ui.button("Reset").on_hover_text("R").clicked() {
-                self.reset();
-            }
-            ui.separator();
-            let mut chosen = None;
-            egui::ComboBox::from_label("scenario")
-                .selected_text(if self.scenario.name.is_empty() {
-                    "scenario"
-                } else {
-                    &self.scenario.name
-                })
-                .show_ui(ui, |ui| {
-                    for (name, _) in PRESETS {
-                        if ui.selectable_label(self.scenario.name == name, name).clicked() {
-                            chosen = Some(name);
-                        }
-                    }
-                });
-            if let Some(name) = chosen
-                && let Ok(s) = Scenario::preset(name)
-            {
-                self.load_scenario(s, &format!("preset {name}"));
-            }
-            ui.separator();
-            ui.label("time scale");
-            let mut scale = self.settings.time_scale;
-            let slider = egui::Slider::new(&mut scale, 0.1..=100.0).logarithmic(true).suffix("x");
-            if ui.add_enabled(!self.settings.as_fast_as_possible, slider).changed() {
-                self.set_time_scale(scale);
-            }
-            if ui
-                .checkbox(&mut self.settings.as_fast_as_possible, "as fast as possible")
-                .changed()
-            {
-                self.send(Command::SetTimeScale(self.settings.time_scale()));
-            }
-            ui.separator();
-            let mut everything = self.settings.history == History::Everything;
-            ui.label("history");
-            if ui.selectable_label(!everything, "last 30 s").clicked() {
-                everything = false;
-                self.settings.history = History::LastSeconds(30.0);
-            }
-            if ui.selectable_label(everything, "everything").clicked() {
-                self.settings.history = History::Everything;
-            }
-            ui.checkbox(&mut self.settings.log_v, "log V");
-            ui.separator();
-            if ui.button(if self.settings.dark { "Light" } else { "Dark" }).clicked() {
-                self.settings.dark = !self.settings.dark;
-            }
-            ui.label("UI scale");
-            ui.add(
-                egui::DragValue::new(&mut self.settings.ui_scale)
-                    .range(0.5..=3.0)
-                    .speed(0.01),
-            );
-            if ui.button("Maps (M)").clicked() {
-                self.maps.open = !self.maps.open;
-            }
-            if ui.button("Help (H)").clicked() {
-                self.settings.show_help = !self.settings.show_help;
-            }
-        });
-    }
-
-    fn controls_ui(&mut self, ui: &mut egui::Ui) {
-        let mut edited = false;
-        let s = &mut self.scenario;
-        ui.heading("Swing-up gains (5.21)");
-        edited |= ui
-            .add(
-                egui::Slider::new(&mut s.gains.kp, 0.01..=50.0)
-                    .logarithmic(true)
-                    .text("kP"),
-            )
-            .changed();
-        edited |= ui
-            .add(
-                egui::Slider::new(&mut s.gains.kd, 0.01..=10.0)
-                    .logarithmic(true)
-                    .text("kD"),
-            )
-            .changed();
-        edited |= ui
-            .add(
-                egui::Slider::new(&mut s.gains.ke, 0.1..=100.0)
-                    .logarithmic(true)
-                    .text("kE"),
-            )
-            .changed();
-        ui.horizontal(|ui| {
-            ui.label("swing-up law");
-            edited |= ui
-                .selectable_value(&mut s.swing.law, SwingLaw::Energy, "energy (5.33)")
-                .changed();
-            edited |= ui
-                .selectable_value(&mut s.swing.law, SwingLaw::Pfl, "Spong's PFL")
-                .changed();
-        });
-        if s.swing.law == SwingLaw::Pfl {
-            edited |= ui
-                .add(egui::Slider::new(&mut s.swing.pfl_kp, 1.0..=300.0).text("PFL kp"))
-                .changed();
-            edited |= ui
-                .add(egui::Slider::new(&mut s.swing.pfl_kd, 0.0..=40.0).text("PFL kd"))
-                .changed();
-        }
-        ui.separator();
-        ui.heading("Initial state (resets)");
-        ui.label("or drag the arm in the view");
-        edited |= ui
-            .add(egui::Slider::new(&mut s.initial.q1, -PI..=PI).text("q1 (rad)"))
-            .changed();
-        edited |= ui
-            .add(egui::Slider::new(&mut s.initial.dq1, -10.0..=10.0).text("dq1 (rad/s)"))
-            .changed();
-        edited |= ui
-            .add(egui::Slider::new(&mut s.initial.q2, -PI..=PI).text("q2 (rad)"))
-            .changed();
-        edited |= ui
-            .add(egui::Slider::new(&mut s.initial.dq2, -10.0..=10.0).text("dq2 (rad/s)"))
-            .changed();
-        ui.horizontal(|ui| {
-            if ui.button("horizontal at rest").clicked() {
-                s.initial = Default::default();
-                edited = true;
-            }
-            if ui.button("hanging at rest").clicked() {
-                s.initial = Default::default();
-                s.initial.q1 = -FRAC_PI_2;
-                edited = true;
-            }
-        });
-        ui.separator();
-        ui.heading("Switching box");
-        edited |= ui
-            .add(egui::Slider::new(&mut s.switch.q1, 0.01..=1.0).text("|q1 - pi/2| <="))
-            .changed();
-        edited |= ui
-            .add(egui::Slider::new(&mut s.switch.dq1, 0.01..=2.0).text("|dq1| <="))
-            .changed();
-        edited |= ui
-            .add(egui::Slider::new(&mut s.switch.q2, 0.01..=1.0).text("|q2| <="))
-            .changed();
-        edited |= ui
-            .add(egui::Slider::new(&mut s.switch.dq2, 0.01..=2.0).text("|dq2| <="))
-            .changed();
-        edited |= ui
-            .add(egui::Slider::new(&mut s.switch.lyapunov_level, 0.0..=50.0).text("e'Pe <= (0: off)"))
-            .changed();
-        ui.separator();
-        ui.heading("Balancer");
-        ui.horizontal(|ui| {
-            edited |= ui
-                .selectable_value(&mut s.balance.law, BalanceLaw::Riccati, "Riccati")
-                .changed();
-            edited |= ui
-                .selectable_value(&mut s.balance.law, BalanceLaw::Book, "book K")
-                .changed();
-            edited |= ui
-                .selectable_value(&mut s.balance.law, BalanceLaw::None, "none")
-                .changed();
-        });
-        if s.balance.law == BalanceLaw::Riccati {
-            ui.label("Q diagonal and R");
-            ui.horizontal(|ui| {
-                for v in [
-                    &mut s.balance.q1,
-                    &mut s.balance.dq1,
-                    &mut s.balance.q2,
-                    &mut s.balance.dq2,
-                ] {
-                    edited |= ui
-                        .add(egui::DragValue::new(v).range(0.0..=1000.0).speed(0.05))
-                        .changed();
-                }
-            });
-            edited |= ui
-                .add(
-                    egui::Slider::new(&mut s.balance.r, 0.01..=100.0)
-                        .logarithmic(true)
-                        .text("R"),
-                )
-                .changed();
-        }
-        ui.separator();
-        ui.heading("Actuator and plant");
-        edited |= ui
-            .add(egui::Slider::new(&mut s.actuator.torque_limit, 0.0..=20.0).text("torque limit N m (0: none)"))
-            .changed();
-        edited |= ui
-            .add(egui::Slider::new(&mut s.friction.shoulder, 0.0..=0.05).text("friction shoulder"))
-            .changed();
-        edited |= ui
-            .add(egui::Slider::new(&mut s.friction.elbow, 0.0..=0.05).text("friction elbow"))
-            .changed();
-        let dt_ms = s.sim.dt * 1000.0;
-        let mut hold = (s.sim.control_period / s.sim.dt).round() as u32;
-        let hold_changed = ui
-            .add(egui::Slider::new(&mut hold, 0..=50).text(format!("sampled control: x {dt_ms} ms (0: continuous)")))
-            .changed();
-        if hold_changed {
-            s.sim.control_period = f64::from(hold) * s.sim.dt;
-            edited = true;
-        }
-        if s.sim.control_period > 0.0 {
-            ui.label(format!(
-                "Zero-order hold at {:.0} Hz: V may grow (the book's proof assumes continuous feedback).",
-                1.0 / s.sim.control_period
-            ));
-        }
-        ui.separator();
-        ui.heading("Scenario file");
-        ui.text_edit_singleline(&mut self.file_path);
-        ui.horizontal(|ui| {
-            if ui.button("Open").clicked() {
-                let path = self.file_path.clone();
-                match Scenario::load(&path) {
-                    Ok(s) => self.load_scenario(s, &path),
-                    Err(e) => self.status = format!("Could not open {path}: {e}"),
-                }
-            }
-            if ui.button("Save").clicked() {
-                let path = std::path::PathBuf::from(&self.file_path);
-                let text = self.scenario.to_toml();
-                self.status = match crate::export::write_atomic(&path, |w| {
-                    use std::io::Write;
-                    w.write_all(text.as_bytes())?;
-                    Ok(())
-                }) {
-                    Ok(()) => format!("Saved {}.", path.display()),
-                    Err(e) => format!("Could not save: {e:#}"),
-                };
-            }
-        });
-        if !self.status.is_empty() {
-            ui.label(&self.status);
-        }
-        if edited {
-            self.scenario_edited();
-        }
-    }
-
-    fn indicators_ui(&mut self, ui: &mut egui::Ui) {
-        let warn = Color32::from_rgb(240, 150, 60);
-        let bad = Color32::from_rgb(240, 90, 80);
-        let good = Color32::from_rgb(100, 200, 120);
-        if let Some(p) = &self.problem {
-            ui.colored_label(bad, format!("This change is not applied: {p}"));
-            ui.separator();
-        }
-        let snap = self.data.snapshot.clone();
-        if let Some(snap) = &snap {
-            if let Some(why) = &snap.stopped {
-                ui.colored_label(bad, RichText::new(why).strong());
-                if ui.button("Reset").clicked() {
-                    self.reset();
-                }
-                ui.separator();
-            }
-            ui.heading("Mode");
-            match (snap.sample.mode, snap.switched) {
-                (Mode::Balance, Some((t, _))) => {
-                    ui.colored_label(
-                        good,
-                        RichText::new(format!("BALANCE since t = {}", fmt_time(t))).strong(),
-                    );
-                }
-                _ => {
-                    ui.label(RichText::new("SWING-UP").strong());
-                }
-            }
-            ui.label(format!("simulated time {}", fmt_time(snap.sample.t)));
-            if self.worker.is_some() {
-                let achieved = snap.real_time_factor;
-                let wanted = match snap.time_scale {
-                    TimeScale::Factor(f) => format!("{f:.1}x asked"),
-                    TimeScale::AsFastAsPossible => "as fast as possible".to_string(),
-                };
-                ui.label(format!("real-time factor {achieved:.1}x ({wanted})"));
-            } else {
-                ui.label("rendered offline (no live simulation)");
-            }
-            if snap.behind {
-                ui.colored_label(warn, "The simulation cannot keep this pace: it runs as fast as it can.");
-            }
-            ui.separator();
-            ui.heading("Now");
-            ui.label(format!("V = {:.5}", snap.sample.lyapunov));
-            ui.label(format!("E - E_top = {:+.5} J", snap.sample.energy_error));
-            ui.label(format!("tau = {:+.4} N m (peak {:.3})", snap.sample.tau, snap.peak_tau));
-            match snap.margin_now {
-                Some(m) if m > 0.0 => {
-                    ui.label(format!("denominator of (5.33): {m:.5} (positive: the law is defined)"));
-                }
-                Some(m) => {
-                    ui.colored_label(
-                        bad,
-                        format!("denominator of (5.33): {m:.5}. It has crossed zero: the torque blows up."),
-                    );
-                }
-                None => {
-                    ui.label("denominator of (5.33): not in use (balancing or PFL)");
-                }
-            }
-            if snap.min_margin.is_finite() {
-                ui.label(format!("smallest denominator so far: {:.5}", snap.min_margin));
-            }
-            ui.label(format!(
-                "gains in use: kP = {}, kD = {}, kE = {}",
-                snap.gains.kp, snap.gains.kd, snap.gains.ke
-            ));
-        }
-        ui.separator();
-        ui.heading("Conditions");
-        if let Some(c) = &self.conditions {
-            let sf = c.singularity_free;
-            if sf.holds() {
-                ui.colored_label(good, "(5.29) holds: the swing-up law can never divide by zero.");
-            } else {
-                ui.colored_label(
-                    bad,
-                    "(5.29) is broken: kD/kE is too small, so the swing-up law can divide by zero and the torque can blow up.",
-                );
-            }
-            ui.label(format!(
-                "kD/kE = {:.4} vs 2 (theta4+theta5) g theta1 = {:.4}",
-                sf.lhs, sf.rhs
-            ));
-            let r = c.region;
-            if r.holds() {
-                ui.colored_label(good, "V(0) < kE c^2/2: the energy stays in the safe band for all time.");
-            } else {
-                ui.colored_label(
-                    warn,
-                    "V(0) >= kE c^2/2: the start is outside the guaranteed region (it is conservative; the swing-up may still work).",
-                );
-            }
-            ui.label(format!("V(0) = {:.4} vs kE c^2/2 = {:.4}", r.rhs, r.lhs));
-            if !c.controllable {
-                ui.colored_label(bad, "(A, B) is not controllable: no linear balancer exists.");
-            }
-            match &c.balancer {
-                Some((k, _)) => {
-                    ui.label(format!(
-                        "balancer K = [{:.2}, {:.2}, {:.2}, {:.2}]",
-                        k[0], k[1], k[2], k[3]
-                    ));
-                }
-                None => {
-                    ui.label("no balancer: the swing-up runs for ever");
-                }
-            }
-        }
-    }
-
-    /// The arm view, drawn by our pipeline through a paint callback; drag a link to
-    /// pose the initial state.
-    fn arm_ui(&mut self, ui: &mut egui::Ui) {
-        let size = ui.available_size().max(Vec2::splat(32.0));
-        let (rect, response) = ui.allocate_exact_size(size, egui::Sense::drag());
-        let lengths = self.scenario.model().map(|m| m.lengths).unwrap_or([0.137, 0.257]);
-        let layout = ArmLayout::new(glam::Vec2::new(rect.width(), rect.height()), lengths);
-        let (mut q1, mut q2, tau) = match self.data.latest {
-            Some(s) => (s.state.q1, s.state.q2, s.tau),
-            None => (self.scenario.initial.q1, self.scenario.initial.q2, 0.0),
-        };
-        // Dragging poses the initial state: near the elbow moves link 1, else link 2.
-        if let Some(pos) = response.interact_pointer_pos() {
-            let p = glam::Vec2::new(pos.x - rect.left(), pos.y - rect.top());
-            if response.drag_started() {
-                // Start from the pose on screen: grab the link nearer the pointer.
-                self.scenario.initial.q1 = crate::model::wrap_angle(q1);
-                self.scenario.initial.q2 = crate::model::wrap_angle(q2);
-                let (elbow, tip) = layout.joints(lengths, q1, q2);
-                self.drag = Some(if p.distance(elbow) < p.distance(tip) {
-                    Drag::Link1
-                } else {
-                    Drag::Link2
-                });
-                self.send(Command::Pause);
-            }
-            let d = (p - layout.shoulder) / layout.scale;
-            let world = glam::DVec2::new(f64::from(d.x), -f64::from(d.y));
-            match self.drag {
-                Some(Drag::Link1) => self.scenario.initial.q1 = world.y.atan2(world.x),
-                Some(Drag::Link2) => {
-                    let q1 = self.scenario.initial.q1;
-                    let e = glam::DVec2::new(lengths[0] * q1.cos(), lengths[0] * q1.sin());
-                    let rel = world - e;
-                    self.scenario.initial.q2 = crate::model::wrap_angle(rel.y.atan2(rel.x) - q1);
-                }
-                None => {}
-            }
-            self.scenario.initial.dq1 = 0.0;
-            self.scenario.initial.dq2 = 0.0;
-        }
-        if self.drag.is_some() {
-            q1 = self.scenario.initial.q1;
-            q2 = self.scenario.initial.q2;
-            if response.drag_stopped() {
-                self.drag = None;
-                self.scenario_edited();
-                self.send(Command::Play);
-            }
-        }
-        let visuals = ui.visuals();
-        ui.painter().rect_filled(rect, 4.0, visuals.extreme_bg_color);
-        let trail: Vec<[f64; 2]> = if self.drag.is_some() {
-            Vec::new()
-        } else {
-            self.data.trail.iter().map(|p| [p[1], p[2]]).collect()
-        };
-        let scene = ArmScene {
-            lengths,
-            q1,
-            q2,
-            tau,
-            tau_full_scale: 5.0,
-            trail,
-            palette: ArmPalette::new(visuals.dark_mode),
-            show_ghost: true,
-        };
-        let shapes = scene.shapes(layout.size);
-        ui.painter().add(egui_wgpu::Callback::new_paint_callback(
-            rect,
-            ArmCallback {
-                shapes,
-                size_points: layout.size,
-            },
-        ));
-        ui.painter().text(
-            rect.left_top() + Vec2::new(8.0, 6.0),
-            egui::Align2::LEFT_TOP,
-            format!("tau = {tau:+.2} N m"),
-            egui::FontId::proportional(13.0),
-            visuals.text_color(),
-        );
-    }
-
     /// The Maps window: which starts or gains swing up, computed in the background.
-    fn maps_ui(&mut self, ctx: &egui::Context) {
+    fn maps_ui(&mut self, ui: &mut egui::Ui) {
         let mut open = self.maps.open;
         let mut load = None;
         let current = self.scenario.clone();
@@ -869,42 +479,13 @@ impl LabApp {
             .open(&mut open)
             .default_width(420.0)
             .default_height(520.0)
-            .show(ctx, |ui| {
+            .show(ui.ctx(), |ui| {
                 load = self.maps.ui(ui, &current);
             });
         self.maps.open = open;
         if let Some(s) = load {
-            self.load_scenario(s, "the run of a map cell");
+            self.act(Action::Load(Box::new(s), "the run of a map cell".into()));
         }
-    }
-
-    fn help_ui(&mut self, ctx: &egui::Context) {
-        let mut open = self.settings.show_help;
-        egui::Window::new("Keys")
-            .open(&mut open)
-            .collapsible(false)
-            .resizable(false)
-            .anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0])
-            .show(ctx, |ui| {
-                egui::Grid::new("keys").num_columns(2).show(ui, |ui| {
-                    for (k, what) in [
-                        ("Space", "play / pause"),
-                        ("R", "reset to the initial state"),
-                        ("S", "single step"),
-                        ("+ / -", "time scale up / down"),
-                        ("F", "fullscreen"),
-                        ("Ctrl+S", "screenshot of the window (PNG)"),
-                        ("M", "maps: which starts or gains swing up"),
-                        ("H or F1", "this help"),
-                        ("drag the arm", "pose the initial state"),
-                    ] {
-                        ui.label(RichText::new(k).strong());
-                        ui.label(what);
-                        ui.end_row();
-                    }
-                });
-            });
-        self.settings.show_help = open;
     }
 }
 

@@ -66,6 +66,37 @@ struct Running {
     lab: LabApp,
     visible: bool,
     bench: Option<Bench>,
+    /// Texture uploads of frames that could not be drawn, for the next one.
+    textures: TextureBacklog,
+    /// Screenshots saved so far (each gets its own file).
+    screenshots: u32,
+}
+
+/// egui sends each texture upload once: a frame that cannot be drawn (no surface
+/// texture) must hand its uploads and frees on to the next, or glyphs and images go
+/// missing for good.
+#[derive(Default)]
+struct TextureBacklog(egui::TexturesDelta);
+
+impl Drop for TextureBacklog {
+    fn drop(&mut self) {
+        // The window is going: no frame will take these.
+        self.0.clear();
+    }
+}
+
+impl TextureBacklog {
+    /// Keeps the deltas of a frame that was not drawn.
+    fn keep(&mut self, delta: egui::TexturesDelta) {
+        self.0.append(delta);
+    }
+
+    /// The deltas of the frame about to be drawn, after every one kept.
+    fn with(&mut self, delta: egui::TexturesDelta) -> egui::TexturesDelta {
+        let mut all = std::mem::take(&mut self.0);
+        all.append(delta);
+        all
+    }
 }
 
 /// The `--bench-seconds` log: pace, frame times and memory.
@@ -136,7 +167,7 @@ impl Running {
         };
         let worker = Worker::spawn(scenario.clone(), settings.time_scale(), true)?;
         let mut lab = LabApp::new(scenario, Some(worker));
-        lab.settings = settings;
+        *lab.settings_mut() = settings;
         let bench = options.bench_seconds.map(|until| Bench {
             started: std::time::Instant::now(),
             until,
@@ -153,6 +184,8 @@ impl Running {
             lab,
             visible: true,
             bench,
+            textures: TextureBacklog::default(),
+            screenshots: 0,
         })
     }
 
@@ -179,7 +212,7 @@ impl Running {
         let mut output = ctx.run_ui(raw, |ui| lab.ui(ui));
         self.egui_state
             .handle_platform_output(&self.window, std::mem::take(&mut output.platform_output));
-        let requests = std::mem::take(&mut self.lab.requests);
+        let requests = self.lab.take_requests();
         if requests.toggle_fullscreen {
             let full = self.window.fullscreen().is_some();
             self.window
@@ -187,20 +220,25 @@ impl Running {
         }
         let texture = match self.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
-            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
-                // Reconfigure and try again on the next frame.
-                self.surface.configure(&self.gpu.device, &self.config);
-                output.textures_delta.clear();
-                self.window.request_redraw();
-                return;
-            }
-            wgpu::CurrentSurfaceTexture::Timeout
-            | wgpu::CurrentSurfaceTexture::Occluded
-            | wgpu::CurrentSurfaceTexture::Validation => {
-                output.textures_delta.clear();
+            other => {
+                // No frame this time: keep the uploads for the next one.
+                self.textures.keep(std::mem::take(&mut output.textures_delta));
+                match other {
+                    wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                        // Reconfigure and try again on the next frame.
+                        self.surface.configure(&self.gpu.device, &self.config);
+                        self.window.request_redraw();
+                    }
+                    // Try again, as wgpu's examples do.
+                    wgpu::CurrentSurfaceTexture::Timeout => self.window.request_redraw(),
+                    // Drawn again when the window shows (WindowEvent::Occluded(false)).
+                    wgpu::CurrentSurfaceTexture::Occluded => {}
+                    _ => log::warn!("the window's surface gave no frame (a validation error)"),
+                }
                 return;
             }
         };
+        output.textures_delta = self.textures.with(std::mem::take(&mut output.textures_delta));
         let size = [self.config.width, self.config.height];
         let repaint = output
             .viewport_output
@@ -217,10 +255,11 @@ impl Running {
         self.window.pre_present_notify();
         self.gpu.queue.present(texture);
         if let Some(copy) = shot {
-            self.lab.status = match self.screenshot(&ctx, copy, size) {
+            let status = match self.screenshot(&ctx, copy, size) {
                 Ok(path) => format!("Screenshot saved to {path}."),
                 Err(e) => format!("Screenshot failed: {e:#}"),
             };
+            self.lab.set_status(status);
         }
         if let Some(b) = &mut self.bench {
             b.frames.push(frame_start.elapsed().as_secs_f64());
@@ -241,7 +280,7 @@ impl Running {
             let mut frames = std::mem::take(&mut b.frames);
             frames.sort_by(f64::total_cmp);
             let median = frames.get(frames.len() / 2).copied().unwrap_or(0.0);
-            let snap = self.lab.data.snapshot.as_ref();
+            let snap = self.lab.data().snapshot.as_ref();
             log::info!(
                 "bench t_wall = {elapsed:.0} s: simulated {:.1} s, real-time factor {:.1}x{}, {} frames (median {:.2} ms), resident {:.1} MiB",
                 snap.map(|s| s.sample.t).unwrap_or(0.0),
@@ -293,9 +332,28 @@ impl Running {
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_secs())
             .unwrap_or(0);
-        let path = format!("pendubot-screenshot-{stamp}.png");
-        crate::export::write_png(std::path::Path::new(&path), size[0], size[1], &rgba)?;
-        Ok(path)
+        let path = claim_screenshot_name(std::path::Path::new("."), stamp, &mut self.screenshots)?;
+        if let Err(e) = crate::export::write_png(&path, size[0], size[1], &rgba) {
+            // Leave no empty file behind under the claimed name.
+            let _ = std::fs::remove_file(&path);
+            return Err(e);
+        }
+        Ok(path.display().to_string())
+    }
+}
+
+/// A new file for a screenshot in `dir`: `pendubot-screenshot-STAMP-N.png` with the
+/// first N (from `*count`) whose file does not exist, created empty at once so that no
+/// other press, nor another instance of the app, can take it; never an existing file.
+fn claim_screenshot_name(dir: &std::path::Path, stamp: u64, count: &mut u32) -> Result<std::path::PathBuf> {
+    loop {
+        *count += 1;
+        let path = dir.join(format!("pendubot-screenshot-{stamp}-{count}.png"));
+        match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
+            Ok(_) => return Ok(path),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e).with_context(|| format!("cannot create {}", path.display())),
+        }
     }
 }
 
@@ -328,6 +386,13 @@ impl ApplicationHandler for WindowApp {
                 event_loop.exit();
                 return;
             }
+            WindowEvent::Destroyed => {
+                // Destroyed from outside (not through CloseRequested): end cleanly.
+                println!("The window was closed from outside; exiting.");
+                self.running = None;
+                event_loop.exit();
+                return;
+            }
             WindowEvent::Resized(size) => r.resize(size.width, size.height),
             WindowEvent::Occluded(occluded) => {
                 r.visible = !occluded && r.config.width > 0;
@@ -349,5 +414,97 @@ impl ApplicationHandler for WindowApp {
         if response.repaint {
             r.window.request_redraw();
         }
+    }
+
+    /// Between events: a hidden window draws nothing, so take in the worker's output
+    /// here (every 100 ms) rather than let it pile up until the window shows again.
+    fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
+        let Some(r) = self.running.as_mut() else {
+            return;
+        };
+        if r.visible {
+            event_loop.set_control_flow(ControlFlow::Wait);
+        } else {
+            r.lab.poll_worker();
+            event_loop.set_control_flow(ControlFlow::WaitUntil(
+                std::time::Instant::now() + std::time::Duration::from_millis(100),
+            ));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn image() -> egui::ImageData {
+        egui::ImageData::Color(std::sync::Arc::new(egui::ColorImage::filled(
+            [1, 1],
+            egui::Color32::WHITE,
+        )))
+    }
+
+    /// A whole upload of texture `id`, or a patch of it.
+    fn upload(id: u64, whole: bool) -> egui::TexturesDelta {
+        let options = egui::TextureOptions::LINEAR;
+        let delta = if whole {
+            egui::epaint::ImageDelta::full(image(), options)
+        } else {
+            egui::epaint::ImageDelta::partial([0, 0], image(), options)
+        };
+        let mut d = egui::TexturesDelta::default();
+        d.push(egui::TextureId::Managed(id), delta);
+        d
+    }
+
+    #[test]
+    fn uploads_of_frames_not_drawn_reach_the_next_frame_in_order() {
+        let mut backlog = TextureBacklog::default();
+        // Frame 1 (not drawn) uploads the font atlas; frame 2 (not drawn) patches it
+        // with new glyphs and frees an image; frame 3 is drawn and uploads another.
+        backlog.keep(upload(0, true));
+        let mut second = upload(0, false);
+        second.free(egui::TextureId::Managed(7));
+        backlog.keep(second);
+        let drawn = backlog.with(upload(2, true));
+        let atlas = &drawn.set[&egui::TextureId::Managed(0)];
+        assert_eq!(atlas.len(), 2, "the whole upload, then its patch");
+        assert!(atlas[0].is_whole() && !atlas[1].is_whole());
+        assert!(drawn.set.contains_key(&egui::TextureId::Managed(2)));
+        assert!(drawn.free.contains(&egui::TextureId::Managed(7)));
+        // Handed on once: the frame after gets only its own.
+        let mut next = backlog.with(upload(3, true));
+        assert_eq!(next.set.len(), 1);
+        assert!(next.free.is_empty());
+        // Handled (as the frame routine would).
+        let mut drawn = drawn;
+        drawn.clear();
+        next.clear();
+    }
+
+    #[test]
+    fn screenshots_never_take_an_existing_file() {
+        let dir = std::env::temp_dir().join(format!("pendubot-shots-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        std::fs::write(dir.join("pendubot-screenshot-5-2.png"), b"keep").expect("existing");
+        let mut count = 0;
+        let names: Vec<_> = (0..4)
+            .map(|_| claim_screenshot_name(&dir, 5, &mut count).expect("a name"))
+            .collect();
+        let names: Vec<_> = names.iter().filter_map(|p| p.file_name()?.to_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "pendubot-screenshot-5-1.png",
+                "pendubot-screenshot-5-3.png",
+                "pendubot-screenshot-5-4.png",
+                "pendubot-screenshot-5-5.png"
+            ]
+        );
+        assert_eq!(
+            std::fs::read(dir.join("pendubot-screenshot-5-2.png")).expect("kept"),
+            b"keep"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

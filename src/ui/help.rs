@@ -1,0 +1,93 @@
+//! The keys: one table for the help window and the shortcuts that act on them.
+
+use egui::{Key, Modifiers, RichText};
+
+use super::{Action, LabApp, next_scale};
+
+/// The keys the help window lists, in its order.
+const KEYS: [(&str, &str); 9] = [
+    ("Space", "play / pause"),
+    ("R", "reset to the initial state"),
+    ("S", "single step"),
+    ("+ / -", "time scale up / down"),
+    ("F", "fullscreen"),
+    ("Ctrl+S", "screenshot of the window (PNG)"),
+    ("M", "maps: which starts or gains swing up"),
+    ("H or F1", "this help"),
+    ("drag the arm", "pose the initial state"),
+];
+
+impl LabApp {
+    /// Acts on the keys pressed this frame.
+    pub(super) fn shortcuts_ui(&mut self, ui: &mut egui::Ui) {
+        // No shortcuts while typing into a field.
+        if ui.ctx().egui_wants_keyboard_input() {
+            return;
+        }
+        let (space, r, s, plus, minus, f, shot, help, esc, m) = ui.input_mut(|i| {
+            (
+                i.consume_key(Modifiers::NONE, Key::Space),
+                i.consume_key(Modifiers::NONE, Key::R),
+                i.consume_key(Modifiers::NONE, Key::S),
+                i.consume_key(Modifiers::NONE, Key::Plus)
+                    || i.consume_key(Modifiers::NONE, Key::Equals)
+                    || i.consume_key(Modifiers::SHIFT, Key::Equals),
+                i.consume_key(Modifiers::NONE, Key::Minus),
+                i.consume_key(Modifiers::NONE, Key::F),
+                i.consume_key(Modifiers::COMMAND, Key::S),
+                i.consume_key(Modifiers::NONE, Key::H) || i.consume_key(Modifiers::NONE, Key::F1),
+                i.consume_key(Modifiers::NONE, Key::Escape),
+                i.consume_key(Modifiers::NONE, Key::M),
+            )
+        });
+        if m {
+            self.maps.open = !self.maps.open;
+        }
+        if space {
+            self.act(Action::TogglePlay);
+        }
+        if r {
+            self.act(Action::Reset);
+        }
+        if s {
+            self.act(Action::Step);
+        }
+        if plus {
+            self.act(Action::SetTimeScale(next_scale(self.settings.time_scale, true)));
+        }
+        if minus {
+            self.act(Action::SetTimeScale(next_scale(self.settings.time_scale, false)));
+        }
+        if f {
+            self.requests.toggle_fullscreen = true;
+        }
+        if shot {
+            self.requests.screenshot = true;
+        }
+        if help {
+            self.settings.show_help = !self.settings.show_help;
+        }
+        if esc {
+            self.settings.show_help = false;
+        }
+    }
+
+    pub(super) fn help_ui(&mut self, ui: &mut egui::Ui) {
+        let mut open = self.settings.show_help;
+        egui::Window::new("Keys")
+            .open(&mut open)
+            .collapsible(false)
+            .resizable(false)
+            .anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0])
+            .show(ui.ctx(), |ui| {
+                egui::Grid::new("keys").num_columns(2).show(ui, |ui| {
+                    for (k, what) in KEYS {
+                        ui.label(RichText::new(k).strong());
+                        ui.label(what);
+                        ui.end_row();
+                    }
+                });
+            });
+        self.settings.show_help = open;
+    }
+}
