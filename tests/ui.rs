@@ -207,3 +207,40 @@ fn plot_lines_are_simplified_within_a_fraction_of_a_pixel() {
     let zigzag: Vec<[f64; 2]> = (0..200).map(|i| [i as f64, (i % 2) as f64]).collect();
     assert_eq!(simplify(&zigzag, [1.0, 1.0], 0.2).len(), 200);
 }
+
+/// The window destroyed from outside (not closed through the window manager) ends
+/// the app cleanly: exit 0, one line, no panic. Needs Xvfb and xdotool, which CI
+/// has only where `.ci/run` installs them: `cargo test --test ui -- --ignored`.
+#[test]
+#[ignore = "needs xvfb-run and xdotool"]
+fn a_window_destroyed_from_outside_ends_the_app_cleanly() {
+    let app = env!("CARGO_BIN_EXE_pendubot");
+    let script = format!(
+        "'{app}' app > \"$OUT\" 2>&1 & P=$!; xdotool search --sync --name 'Pendubot Lab' >/dev/null; sleep 2; \
+         xdotool search --name 'Pendubot Lab' windowclose; wait $P; echo \"rc=$?\""
+    );
+    let out_file = std::env::temp_dir().join(format!("pendubot-destroyed-{}.txt", std::process::id()));
+    let o = std::process::Command::new("timeout")
+        .args([
+            "120",
+            "xvfb-run",
+            "-a",
+            "-s",
+            "-screen 0 1280x800x24",
+            "sh",
+            "-c",
+            &script,
+        ])
+        .env("OUT", &out_file)
+        .output()
+        .expect("xvfb-run and xdotool (apt-get install xvfb xdotool)");
+    let rc = String::from_utf8_lossy(&o.stdout);
+    let log = std::fs::read_to_string(&out_file).unwrap_or_default();
+    let _ = std::fs::remove_file(&out_file);
+    assert!(rc.contains("rc=0"), "{rc}\n{log}");
+    assert!(!log.contains("panicked"), "{log}");
+    assert!(
+        log.contains("The window was closed from outside; the app ends."),
+        "{log}"
+    );
+}

@@ -70,6 +70,8 @@ struct Running {
     textures: TextureBacklog,
     /// Screenshots saved so far (each gets its own file).
     screenshots: u32,
+    /// The window's surface is gone (destroyed from outside): the app ends.
+    gone: bool,
 }
 
 /// egui sends each texture upload once: a frame that cannot be drawn (no surface
@@ -186,6 +188,7 @@ impl Running {
             bench,
             textures: TextureBacklog::default(),
             screenshots: 0,
+            gone: false,
         })
     }
 
@@ -198,7 +201,19 @@ impl Running {
         self.visible = true;
         self.config.width = width;
         self.config.height = height;
+        self.configure();
+    }
+
+    /// (Re)configures the surface. A surface that refuses (its X window destroyed
+    /// from outside, say) marks the window gone instead of failing as a panic in
+    /// wgpu's default error handler.
+    fn configure(&mut self) {
+        let scope = self.gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
         self.surface.configure(&self.gpu.device, &self.config);
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            log::debug!("the surface cannot be configured: {e}");
+            self.gone = true;
+        }
     }
 
     fn redraw(&mut self) {
@@ -226,7 +241,7 @@ impl Running {
                 match other {
                     wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
                         // Reconfigure and try again on the next frame.
-                        self.surface.configure(&self.gpu.device, &self.config);
+                        self.configure();
                         self.window.request_redraw();
                     }
                     // Try again, as wgpu's examples do.
@@ -357,6 +372,15 @@ fn claim_screenshot_name(dir: &std::path::Path, stamp: u64, count: &mut u32) -> 
     }
 }
 
+impl WindowApp {
+    /// The window was destroyed from outside: stop the worker and end, as a close.
+    fn closed_from_outside(&mut self, event_loop: &ActiveEventLoop) {
+        println!("The window was closed from outside; the app ends.");
+        self.running = None;
+        event_loop.exit();
+    }
+}
+
 impl ApplicationHandler for WindowApp {
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {
         let Some(options) = self.options.take() else {
@@ -378,7 +402,6 @@ impl ApplicationHandler for WindowApp {
         let Some(r) = self.running.as_mut() else {
             return;
         };
-        let response = r.egui_state.on_window_event(&r.window, &event);
         match event {
             WindowEvent::CloseRequested => {
                 // Dropping the app stops the worker cleanly (it joins the thread).
@@ -386,13 +409,13 @@ impl ApplicationHandler for WindowApp {
                 event_loop.exit();
                 return;
             }
-            WindowEvent::Destroyed => {
-                // Destroyed from outside (not through CloseRequested): end cleanly.
-                println!("The window was closed from outside; exiting.");
-                self.running = None;
-                event_loop.exit();
-                return;
-            }
+            // Destroyed from outside (not through CloseRequested): nothing of the
+            // window may be asked any more (winit unwraps its geometry).
+            WindowEvent::Destroyed => return self.closed_from_outside(event_loop),
+            _ => {}
+        }
+        let response = r.egui_state.on_window_event(&r.window, &event);
+        match event {
             WindowEvent::Resized(size) => r.resize(size.width, size.height),
             WindowEvent::Occluded(occluded) => {
                 r.visible = !occluded && r.config.width > 0;
@@ -410,6 +433,9 @@ impl ApplicationHandler for WindowApp {
                 }
             }
             _ => {}
+        }
+        if r.gone {
+            return self.closed_from_outside(event_loop);
         }
         if response.repaint {
             r.window.request_redraw();
