@@ -91,6 +91,29 @@ fn preset_switching_loads_and_runs_the_preset() {
 }
 
 #[test]
+fn a_dead_worker_is_shown() {
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let worker = Worker::spawn(scenario.clone(), TimeScale::Factor(1.0), false).expect("worker");
+    // The thread ends before the app ever talks to it.
+    worker.send(pendubot::app::worker::Command::Shutdown);
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1280.0, 800.0))
+        .build_ui_state(|ui, app: &mut LabApp| app.ui(ui), LabApp::new(scenario, Some(worker)));
+    let start = Instant::now();
+    while h.state().worker_gone().is_none() && start.elapsed() < Duration::from_secs(10) {
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    h.step();
+    assert!(
+        h.query_by_label_contains("No live simulation: the simulation thread has stopped")
+            .is_some(),
+        "{:?}",
+        h.state().worker_gone()
+    );
+}
+
+#[test]
 fn a_broken_condition_is_shown_in_words() {
     let mut h = harness("book-experiment", false);
     h.step();

@@ -346,3 +346,29 @@ fn a_consumer_that_stops_reading_finds_bounded_memory_and_every_extreme() {
         }
     }
 }
+
+#[test]
+fn an_invalid_scenario_is_refused_in_words_and_the_run_goes_on() {
+    let clock = MockClock::default();
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let worker = Worker::spawn_with_clock(scenario.clone(), TimeScale::Factor(1.0), false, clock).expect("worker");
+    worker.send(Command::Step(5));
+    let s = wait_for(&worker, |s| s.sample.t > 0.004);
+    let mut bad = scenario.clone();
+    bad.sim.dt = -1.0;
+    worker.send(Command::Update(Box::new(bad.clone())));
+    let s2 = wait_for(&worker, |s| s.refused.is_some());
+    let why = s2.refused.clone().unwrap_or_default();
+    assert!(why.starts_with("The change was not applied: "), "{why}");
+    assert!(why.contains("dt"), "names the key: {why}");
+    assert_eq!(s2.sample.t, s.sample.t, "the run goes on unchanged");
+    assert_eq!(s2.generation, s.generation);
+    worker.send(Command::Load(Box::new(bad)));
+    let s3 = wait_for(&worker, |s| {
+        s.refused.as_deref().is_some_and(|r| r.contains("not loaded"))
+    });
+    assert_eq!(s3.generation, s.generation, "not reset");
+    // A valid change clears the refusal.
+    worker.send(Command::Update(Box::new(scenario)));
+    wait_for(&worker, |s| s.refused.is_none());
+}

@@ -34,7 +34,8 @@ impl LabApp {
                     || i.consume_key(Modifiers::SHIFT, Key::Equals),
                 i.consume_key(Modifiers::NONE, Key::Minus),
                 i.consume_key(Modifiers::NONE, Key::F),
-                i.consume_key(Modifiers::COMMAND, Key::S),
+                // Every press counts: two in one frame are two screenshots.
+                i.count_and_consume_key(Modifiers::COMMAND, Key::S),
                 i.consume_key(Modifiers::NONE, Key::H) || i.consume_key(Modifiers::NONE, Key::F1),
                 i.consume_key(Modifiers::NONE, Key::Escape),
                 i.consume_key(Modifiers::NONE, Key::M),
@@ -61,9 +62,10 @@ impl LabApp {
         if f {
             self.requests.toggle_fullscreen = true;
         }
-        if shot {
-            self.requests.screenshot = true;
-        }
+        self.requests.screenshots = self
+            .requests
+            .screenshots
+            .saturating_add(u32::try_from(shot).unwrap_or(u32::MAX));
         if help {
             self.settings.show_help = !self.settings.show_help;
         }

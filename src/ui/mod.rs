@@ -75,7 +75,8 @@ impl Settings {
 /// Requests the window acts on (the UI cannot reach the window itself).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct WindowRequests {
-    pub screenshot: bool,
+    /// Screenshots asked for (Ctrl+S presses) since the last frame.
+    pub screenshots: u32,
     pub toggle_fullscreen: bool,
 }
 

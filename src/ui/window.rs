@@ -259,9 +259,10 @@ impl Running {
             .viewport_output
             .get(&egui::ViewportId::ROOT)
             .is_some_and(|v| v.repaint_delay.is_zero());
-        let shot = requests.screenshot.then(|| {
+        let shot = (requests.screenshots > 0).then(|| {
             let mut copy = output.clone();
-            copy.textures_delta = Default::default();
+            // The frame itself uploads the textures; the copy only draws.
+            copy.textures_delta.clear();
             copy
         });
         let view = texture.texture.create_view(&wgpu::TextureViewDescriptor::default());
@@ -270,8 +271,12 @@ impl Running {
         self.window.pre_present_notify();
         self.gpu.queue.present(texture);
         if let Some(copy) = shot {
-            let status = match self.screenshot(&ctx, copy, size) {
-                Ok(path) => format!("Screenshot saved to {path}."),
+            let status = match self.screenshot(&ctx, copy, size, requests.screenshots) {
+                Ok(paths) => match paths.as_slice() {
+                    [one] => format!("Screenshot saved to {one}."),
+                    [first, .., last] => format!("{} screenshots saved, {first} to {last}.", paths.len()),
+                    [] => String::new(),
+                },
                 Err(e) => format!("Screenshot failed: {e:#}"),
             };
             self.lab.set_status(status);
@@ -313,8 +318,15 @@ impl Running {
         elapsed >= b.until
     }
 
-    /// Renders the same frame once more into a texture and saves it as PNG.
-    fn screenshot(&mut self, ctx: &egui::Context, output: egui::FullOutput, size: [u32; 2]) -> Result<String> {
+    /// Renders the same frame once more into a texture and saves it as PNG, once per
+    /// press of the key this frame (each press its own file).
+    fn screenshot(
+        &mut self,
+        ctx: &egui::Context,
+        output: egui::FullOutput,
+        size: [u32; 2],
+        presses: u32,
+    ) -> Result<Vec<String>> {
         let texture = self.gpu.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("screenshot"),
             size: wgpu::Extent3d {
@@ -347,13 +359,17 @@ impl Running {
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_secs())
             .unwrap_or(0);
-        let path = claim_screenshot_name(std::path::Path::new("."), stamp, &mut self.screenshots)?;
-        if let Err(e) = crate::export::write_png(&path, size[0], size[1], &rgba) {
-            // Leave no empty file behind under the claimed name.
-            let _ = std::fs::remove_file(&path);
-            return Err(e);
+        let mut paths = Vec::new();
+        for _ in 0..presses {
+            let path = claim_screenshot_name(std::path::Path::new("."), stamp, &mut self.screenshots)?;
+            if let Err(e) = crate::export::write_png(&path, size[0], size[1], &rgba) {
+                // Leave no empty file behind under the claimed name.
+                let _ = std::fs::remove_file(&path);
+                return Err(e);
+            }
+            paths.push(path.display().to_string());
         }
-        Ok(path.display().to_string())
+        Ok(paths)
     }
 }
 
