@@ -257,7 +257,8 @@ fn columns(traces: &pendubot::sim::TraceSet, columns: usize) -> Vec<Vec<(f64, f6
 
 #[test]
 fn a_consumer_that_stops_reading_finds_bounded_memory_and_every_extreme() {
-    use pendubot::app::worker::{HELD_LIMIT_BYTES, HELD_RAW};
+    use pendubot::app::backlog::HELD_RAW;
+    use pendubot::app::worker::HELD_LIMIT_BYTES;
     use pendubot::sim::TraceSet;
     use pendubot::ui::ViewData;
     let scenario = Scenario::preset("book-sim").expect("preset");

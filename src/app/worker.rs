@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use super::backlog::{Extremes, GAP_BLOCKS, Gap, HELD_RAW};
 use crate::control::{Controller, Gains};
 use crate::model::State;
 use crate::scenario::{Scenario, ScenarioError, Setup};
@@ -102,103 +103,6 @@ pub enum Stopped {
     /// A panic inside the step, caught by the worker.
     #[error("The simulation crashed: {message}.")]
     Crashed { message: String },
-}
-
-/// The extremes of every plotted quantity over some steps, as the traces keep them
-/// (`f32`, see `sim::Trace`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Extremes {
-    pub energy_error: [f32; 2],
-    pub lyapunov: [f32; 2],
-    pub tau: [f32; 2],
-    pub q1: [f32; 2],
-    pub q2: [f32; 2],
-}
-
-impl Extremes {
-    pub fn of(s: &Sample) -> Extremes {
-        let one = |v: f64| [v as f32, v as f32];
-        Extremes {
-            energy_error: one(s.energy_error),
-            lyapunov: one(s.lyapunov),
-            tau: one(s.tau),
-            q1: one(s.state.q1),
-            q2: one(s.state.q2),
-        }
-    }
-
-    fn merge(&mut self, o: &Extremes) {
-        let m = |a: &mut [f32; 2], b: [f32; 2]| {
-            a[0] = a[0].min(b[0]);
-            a[1] = a[1].max(b[1]);
-        };
-        m(&mut self.energy_error, o.energy_error);
-        m(&mut self.lyapunov, o.lyapunov);
-        m(&mut self.tau, o.tau);
-        m(&mut self.q1, o.q1);
-        m(&mut self.q2, o.q2);
-    }
-}
-
-/// Steps the consumer did not read in time, kept only as extremes over blocks of
-/// steps: a held batch stays bounded however long the UI stays away (minimized),
-/// and no extreme of any trace is lost.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Gap {
-    /// Time of the first step summarised.
-    pub t0: f64,
-    /// Steps per block (a power of two); only the last block may hold fewer.
-    pub stride: u64,
-    /// Each block's extremes and its number of steps, oldest first.
-    pub blocks: Vec<(Extremes, u64)>,
-}
-
-/// Blocks a [`Gap`] holds at most; past that, pairs merge and the stride doubles.
-pub const GAP_BLOCKS: usize = 4096;
-/// Raw samples a held batch keeps at the least (about 33 s at 1 kHz, for the phase
-/// plot and the trail); it holds up to twice this before folding into its gap.
-pub const HELD_RAW: usize = 1 << 15;
-
-impl Gap {
-    fn new(t0: f64) -> Gap {
-        Gap {
-            t0,
-            stride: 1,
-            blocks: Vec::new(),
-        }
-    }
-
-    /// The steps it stands for.
-    pub fn steps(&self) -> u64 {
-        self.blocks.iter().map(|b| b.1).sum()
-    }
-
-    fn push(&mut self, s: &Sample) {
-        let e = Extremes::of(s);
-        match self.blocks.last_mut() {
-            Some((x, n)) if *n < self.stride => {
-                x.merge(&e);
-                *n += 1;
-            }
-            _ => self.blocks.push((e, 1)),
-        }
-        if self.blocks.len() > GAP_BLOCKS {
-            let merged = self
-                .blocks
-                .chunks(2)
-                .map(|pair| {
-                    let (mut x, mut n) = pair[0];
-                    if let Some((y, m)) = pair.get(1) {
-                        x.merge(y);
-                        n += m;
-                    }
-                    (x, n)
-                })
-                .collect();
-            self.blocks = merged;
-            self.stride *= 2;
-        }
-    }
 }
 
 /// Samples since the last batch, every step (the oldest folded into `gap` when the

@@ -2,7 +2,8 @@
 
 use std::collections::VecDeque;
 
-use crate::app::worker::{Batch, Gap, Snapshot};
+use crate::app::backlog::Gap;
+use crate::app::worker::{Batch, Snapshot};
 use crate::model::wrap_angle;
 use crate::sim::{Sample, TraceSet};
 
