@@ -31,6 +31,8 @@ pub enum FrameError {
     TooManyFrames { count: f64, seconds: f64, per_frame: f64 },
     #[error("the clip from --from to --to has no frame at {per_frame:e} s a frame; give --to after --from")]
     NoFrames { per_frame: f64 },
+    #[error("--size: {0}")]
+    Size(#[from] gpu::SizeError),
 }
 
 /// The most frames one clip may have (at 30 frames/s, about four days of clip).
@@ -133,6 +135,7 @@ impl FrameMaker {
         if !(spec.scale.is_finite() && (0.25..=8.0).contains(&spec.scale)) {
             return Err(FrameError::BadScale(spec.scale));
         }
+        self.offscreen.check_size(spec.size)?;
         Ok(())
     }
 
@@ -158,8 +161,8 @@ impl FrameMaker {
     /// two pending), then collect it with [`Self::finish`].
     pub fn begin(&mut self, app: &mut LabApp, spec: &FrameSpec) -> Result<PendingFrame> {
         self.check(spec)?;
-        app.view = spec.view;
-        app.settings.dark = spec.dark;
+        app.set_view(spec.view);
+        app.settings_mut().dark = spec.dark;
         // A few passes so that the layout settles: the same inputs give the same pixels.
         let ctx = self.ctx.clone();
         let points = egui::vec2(spec.size[0] as f32 / spec.scale, spec.size[1] as f32 / spec.scale);
@@ -187,7 +190,7 @@ impl FrameMaker {
         }
         let built = std::time::Instant::now();
         self.timings.ui += built - started;
-        let pending = self.offscreen.submit(&ctx, output, spec.size);
+        let pending = self.offscreen.submit(&ctx, output, spec.size)?;
         self.timings.gpu += built.elapsed();
         Ok(pending)
     }
@@ -209,7 +212,7 @@ impl Recording {
 
     /// Runs to time `t` (a divergence stops the run where it happened).
     pub fn advance_to(&mut self, t: f64) {
-        let data = &mut self.app.data;
+        let data = self.app.data_mut();
         let _ = self.sim.run_until(t, |sim, _| data.push(&sim.sample()));
         self.app.show_finished(&self.sim);
     }
@@ -217,7 +220,7 @@ impl Recording {
     /// As [`Self::advance_to`], in chunks: stops when a signal asks, and moves
     /// `progress` on by the steps taken.
     pub fn advance_polling(&mut self, t: f64, progress: &indicatif::ProgressBar) -> Result<(), Interrupted> {
-        let data = &mut self.app.data;
+        let data = self.app.data_mut();
         let result = run_polling(&mut self.sim, t, progress, |sim| data.push(&sim.sample()));
         self.app.show_finished(&self.sim);
         result

@@ -232,8 +232,11 @@ pub fn exit_code(e: &anyhow::Error) -> i32 {
 fn gpu_exit_code(e: &GpuError) -> i32 {
     match e {
         // A name or a setting the user gave.
-        GpuError::NoSuchAdapter { .. } | GpuError::BadBackendVariable { .. } => EXIT_USAGE,
-        GpuError::NoAdapter { .. } | GpuError::Device { .. } | GpuError::Readback(_) => EXIT_MACHINE,
+        // A size the user asked for that this adapter cannot draw.
+        GpuError::NoSuchAdapter { .. } | GpuError::BadBackendVariable { .. } | GpuError::Size(_) => EXIT_USAGE,
+        GpuError::NoAdapter { .. } | GpuError::Device { .. } | GpuError::Readback(_) | GpuError::FramesInFlight(_) => {
+            EXIT_MACHINE
+        }
     }
 }
 

@@ -32,6 +32,10 @@ pub enum GpuError {
         "WGPU_BACKEND={value}: '{name}' is not a backend; give one or more of vulkan (vk), gl (gles, opengl), metal (mtl), dx12 (d3d12), webgpu, separated by commas, or unset it"
     )]
     BadBackendVariable { value: String, name: String },
+    #[error("{0} frames are being drawn or read back already: read one back before submitting another")]
+    FramesInFlight(usize),
+    #[error(transparent)]
+    Size(#[from] SizeError),
 }
 
 /// Refuses a `WGPU_BACKEND` naming no backend wgpu knows (wgpu itself drops such a
@@ -49,6 +53,17 @@ pub fn check_backend_variable() -> Result<(), GpuError> {
         }
     }
     Ok(())
+}
+
+/// A frame this adapter cannot draw or read back.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SizeError {
+    #[error("a {w}x{h} frame: this adapter draws at most {max} pixels a side")]
+    TooLarge { w: u32, h: u32, max: u32 },
+    #[error(
+        "a {w}x{h} frame needs a readback buffer of {bytes} bytes, more than this adapter's largest buffer ({max} bytes): choose a smaller size"
+    )]
+    ReadbackTooLarge { w: u32, h: u32, bytes: u64, max: u64 },
 }
 
 /// An adapter with its device and queue.
