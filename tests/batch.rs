@@ -1,17 +1,20 @@
 //! The batch simulator: GPU (f32) against CPU (f64), the CPU against the core simulator,
-//! split batches, the heatmap, and `pendubot basin` through the real binary.
+//! split batches, the map's picture, and `pendubot basin` through the real binary.
 
 use std::collections::HashSet;
-use std::path::Path;
 mod common;
 use common::{assert_rejected_with, pendubot, stderr};
+#[path = "common/snapshot.rs"]
+mod snapshot;
 
 use pendubot::batch::{
-    self, Axis, GpuBatchOptions, MapSpec, OutcomeClass, cell_scenario, heatmap_rgba, run_cpu, run_gpu, run_gpu_with,
-    simulate_cell,
+    self, Axis, Boundary, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, cell_scenario, run_cpu, run_gpu,
+    run_gpu_with, simulate_cell,
 };
+use pendubot::cli::headless::{FrameMaker, MapFrame};
 use pendubot::gpu::Gpu;
 use pendubot::scenario::Scenario;
+use pendubot::ui::map_view::{DIVERGED, LOST, NEVER, time_colour};
 
 /// The software adapter the tests run on; no adapter is a failure, never a skip.
 fn software_gpu() -> Gpu {
@@ -143,8 +146,131 @@ fn split_batches_and_dispatches_give_the_same_map() {
     assert_eq!(whole, split);
 }
 
+/// A frame maker on a software adapter, or a loud failure.
+fn frames() -> FrameMaker {
+    FrameMaker::new(None)
+        .unwrap_or_else(|e| panic!("the picture tests need a software adapter (lavapipe or llvmpipe): {e}"))
+}
+
+fn rgb(c: egui::Color32) -> [u8; 3] {
+    [c.r(), c.g(), c.b()]
+}
+
+fn pixel(frame: &MapFrame, x: f32, y: f32) -> [u8; 3] {
+    let (x, y) = (x.floor() as usize, y.floor() as usize);
+    let i = 4 * (y * frame.size[0] as usize + x);
+    [frame.rgba[i], frame.rgba[i + 1], frame.rgba[i + 2]]
+}
+
+fn near(a: [u8; 3], b: [u8; 3], tolerance: u8) -> bool {
+    a.iter().zip(&b).all(|(x, y)| x.abs_diff(*y) <= tolerance)
+}
+
+/// Pixels of `colour` (within 2 per channel) in the part of the frame `keep` selects.
+fn count(frame: &MapFrame, colour: [u8; 3], keep: impl Fn(f32, f32) -> bool) -> usize {
+    let w = frame.size[0] as usize;
+    frame
+        .rgba
+        .chunks_exact(4)
+        .enumerate()
+        .filter(|(i, p)| keep((i % w) as f32, (i / w) as f32) && near([p[0], p[1], p[2]], colour, 2))
+        .count()
+}
+
+/// The screen position of the map point `(x, y)` in a frame.
+fn screen(frame: &MapFrame, spec: &MapSpec, x: f64, y: f64) -> (f32, f32) {
+    let r = frame.cells;
+    let u = ((x - spec.x.min) / (spec.x.max - spec.x.min)) as f32;
+    let v = ((y - spec.y.min) / (spec.y.max - spec.y.min)) as f32;
+    (r.left() + u * r.width(), r.bottom() - v * r.height())
+}
+
 #[test]
-fn heatmap_has_the_requested_size_and_shows_the_boundary() {
+fn the_picture_puts_each_cell_where_its_axes_say_beside_a_legend() {
+    // One cell of each class on a map over a gain and a start key (no theory line).
+    let spec = MapSpec {
+        x: axis("gains.ke:1:40"),
+        y: axis("initial.q2:-1:1"),
+        width: 2,
+        height: 2,
+        duration: 10.0,
+    };
+    let outcome = |switch_time: Option<f64>, balanced: bool, diverged: bool| Outcome {
+        switch_time,
+        balanced,
+        diverged,
+        peak_tau: 1.0,
+        min_margin: 1.0,
+    };
+    // Row-major from the bottom: (0, 0), (1, 0), (0, 1), (1, 1).
+    let cells = vec![
+        outcome(None, false, true),
+        outcome(None, false, false),
+        outcome(Some(2.0), false, false),
+        outcome(Some(0.0), true, false),
+    ];
+    let map = Map {
+        spec: spec.clone(),
+        cells,
+    };
+    let classes: Vec<OutcomeClass> = map.cells.iter().map(Outcome::class).collect();
+    assert_eq!(
+        classes,
+        [
+            OutcomeClass::Diverged,
+            OutcomeClass::Never,
+            OutcomeClass::Lost,
+            OutcomeClass::Balanced
+        ]
+    );
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let frame = frames()
+        .render_map(&map, &scenario, "CPU f64", [640, 480])
+        .expect("drawn");
+    assert_eq!((frame.size, frame.rgba.len()), ([640, 480], 640 * 480 * 4));
+    let r = frame.cells;
+    assert!(
+        r.left() > 0.0 && r.top() > 0.0 && r.right() < 640.0 && r.bottom() < 480.0,
+        "cells at {r:?}"
+    );
+    assert!(r.width() > 320.0 && r.height() > 320.0, "cells at {r:?}");
+    let balanced_at_0 = rgb(time_colour(0.0));
+    for (ix, iy, colour) in [
+        (0, 0, rgb(DIVERGED)),
+        (1, 0, rgb(NEVER)),
+        (0, 1, rgb(LOST)),
+        (1, 1, balanced_at_0),
+    ] {
+        let (x, y) = screen(&frame, &spec, spec.x.value(ix, 2), spec.y.value(iy, 2));
+        assert!(
+            near(pixel(&frame, x, y), colour, 2),
+            "cell ({ix}, {iy}) at ({x}, {y}): {:?}",
+            pixel(&frame, x, y)
+        );
+    }
+    // The legend right of the cells: both ends of the colour bar, the three swatches.
+    let legend = |x: f32, _y: f32| x > r.right() + 4.0;
+    for colour in [
+        rgb(time_colour(1.0)),
+        balanced_at_0,
+        rgb(NEVER),
+        rgb(DIVERGED),
+        rgb(LOST),
+    ] {
+        assert!(count(&frame, colour, legend) >= 20, "no {colour:?} in the legend");
+    }
+    // The title above the cells: dark text.
+    let dark = frame
+        .rgba
+        .chunks_exact(4)
+        .enumerate()
+        .filter(|(i, p)| ((i / 640) as f32) < r.top() - 4.0 && p[..3].iter().all(|&c| c < 90))
+        .count();
+    assert!(dark > 100, "{dark} dark pixels above the cells");
+}
+
+#[test]
+fn a_gain_map_draws_the_5_29_line_and_only_there() {
     let scenario = Scenario::preset("book-sim").expect("preset");
     let spec = MapSpec {
         x: axis("gains.ke:1:40"),
@@ -154,10 +280,43 @@ fn heatmap_has_the_requested_size_and_shows_the_boundary() {
         duration: 0.5,
     };
     let map = run_cpu(&scenario, &spec).expect("CPU map");
-    let (rgba, w, h) = heatmap_rgba(&map, &scenario, "CPU", 640, 480);
-    assert_eq!((w, h, rgba.len()), (640, 480, 640 * 480 * 4));
-    let distinct: HashSet<&[u8]> = rgba.chunks_exact(4).collect();
-    assert!(distinct.len() > 20, "{} colours", distinct.len());
+    let frame = frames()
+        .render_map(&map, &scenario, "CPU f64", [960, 720])
+        .expect("drawn");
+    // (5.29): kD/kE = 2 (theta4 + theta5) g theta1, 0.192 for book-sim.
+    let ratio = Boundary::of(&spec, &scenario)
+        .expect("valid")
+        .expect("a gain map has a boundary")
+        .condition(1.0, 1.0)
+        .rhs;
+    assert!((ratio - 0.192).abs() < 1e-3, "{ratio}");
+    let ink_near = |ke: f64, kd: f64| {
+        let (x, y) = screen(&frame, &spec, ke, kd);
+        (-3..=3).any(|dx| pixel(&frame, x + dx as f32, y).iter().all(|&c| c < 100))
+    };
+    for kd in [0.5, 1.0, 1.5, 1.9] {
+        assert!(ink_near(kd / ratio, kd), "no line at kd = {kd}");
+        assert!(!ink_near(kd / ratio + 10.0, kd), "ink away from the line at kd = {kd}");
+    }
+}
+
+#[test]
+fn a_start_map_matches_its_reference_image() {
+    // A small start map of book-sim with the region (5.32), on the CPU (the same cells
+    // on any machine), drawn at 640 x 480.
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let spec = MapSpec {
+        x: axis("initial.q1:-3.1416:3.1416"),
+        y: axis("initial.q2:-3.1416:3.1416"),
+        width: 16,
+        height: 16,
+        duration: 2.0,
+    };
+    let map = run_cpu(&scenario, &spec).expect("CPU map");
+    let frame = frames()
+        .render_map(&map, &scenario, "CPU f64", [640, 480])
+        .expect("drawn");
+    snapshot::check_snapshot("map_start", frame.size, &frame.rgba);
 }
 
 /// A bad `basin` input: exit code 2, the message, and no PNG or CSV left behind.
@@ -201,15 +360,6 @@ fn basin_rejects_bad_input_with_exit_code_2() {
     assert_rejected(&["--x", Q1, "--y", Q2, "--size", "10x10"], "--size 10x10");
 }
 
-fn read_png(path: &Path) -> (u32, u32, Vec<u8>) {
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).expect("png exists")));
-    let mut reader = decoder.read_info().expect("png header");
-    let mut buf = vec![0; reader.output_buffer_size().expect("size")];
-    let info = reader.next_frame(&mut buf).expect("png frame");
-    buf.truncate(info.buffer_size());
-    (info.width, info.height, buf)
-}
-
 #[test]
 fn basin_writes_the_csv_and_the_png() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -250,8 +400,15 @@ fn basin_writes_the_csv_and_the_png() {
         // Some starts are caught at once, others not within 1 s (empty switch_time).
         assert!(rows.iter().any(|r| r[2].is_empty()), "{text}");
         assert!(rows.iter().any(|r| !r[2].is_empty()), "{text}");
-        let (w, h, pixels) = read_png(&png);
+        let (w, h, pixels) = snapshot::read_png(&png).expect("a PNG");
         assert_eq!((w, h), (480, 360));
-        assert!(pixels.chunks_exact(4).any(|p| p != &pixels[..4]), "uniform PNG");
+        // The picture: grey cells that never swung up, the colour bar's late end.
+        for colour in [rgb(NEVER), rgb(time_colour(1.0))] {
+            let n = pixels
+                .chunks_exact(4)
+                .filter(|p| near([p[0], p[1], p[2]], colour, 2))
+                .count();
+            assert!(n >= 20, "{backend}: {n} pixels of {colour:?}");
+        }
     }
 }

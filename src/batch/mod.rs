@@ -4,13 +4,13 @@
 //! exactly the core's [`Simulation`](crate::sim::Simulation)) or in a wgpu compute
 //! shader in f32 ([`run_gpu`], `shaders/batch.wgsl`).
 
+mod boundary;
 mod cpu;
 mod gpu;
-pub mod heatmap;
 
+pub use boundary::{Boundary, Theory};
 pub use cpu::{outcome_of, run_cpu, simulate_cell};
 pub use gpu::{GpuBatchOptions, run_gpu, run_gpu_with};
-pub use heatmap::heatmap_rgba;
 
 use thiserror::Error;
 

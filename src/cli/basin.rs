@@ -7,8 +7,9 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
-use crate::batch::{Axis, BatchError, Map, MapSpec, agreement, cell_scenario, heatmap_rgba, run_cpu, run_gpu};
+use crate::batch::{Axis, BatchError, Map, MapSpec, agreement, cell_scenario, run_cpu, run_gpu};
 use crate::cli::ScenarioArgs;
+use crate::cli::headless::FrameMaker;
 use crate::export::write_atomic;
 use crate::scenario::Scenario;
 
@@ -170,6 +171,11 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     for (ix, iy) in [(0, 0), (width - 1, height - 1), (0, height - 1), (width - 1, 0)] {
         cell_scenario(&scenario, &spec, ix, iy)?;
     }
+    // The picture's adapter before the runs, so that a missing one costs no time.
+    let mut frames = match &args.out {
+        Some(_) => Some(FrameMaker::new(args.adapter.as_deref()).context("--out draws the map on a GPU adapter")?),
+        None => None,
+    };
     let steps_per_run = (duration / scenario.sim.dt).round();
     let main = compute(args.backend, &args, &scenario, &spec)?;
     summary(&main, steps_per_run);
@@ -194,13 +200,15 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         write_atomic(path, |w| Ok(write_csv(w, &main.map)?)).context("--csv")?;
         println!("wrote {}", path.display());
     }
-    if let Some(path) = &args.out {
+    if let (Some(path), Some(frames)) = (&args.out, &mut frames) {
         let backend = match args.backend {
             Backend::Gpu => "GPU f32",
             Backend::Cpu => "CPU f64",
         };
-        let (rgba, w, h) = heatmap_rgba(&main.map, &scenario, backend, png_w, png_h);
-        crate::export::write_png(path, w, h, &rgba).context("--out")?;
+        let frame = frames
+            .render_map(&main.map, &scenario, backend, [png_w, png_h])
+            .context("--out")?;
+        crate::export::write_png(path, png_w, png_h, &frame.rgba).context("--out")?;
         println!("wrote {}", path.display());
     }
     Ok(0)

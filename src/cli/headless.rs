@@ -1,16 +1,19 @@
 //! The headless path: the app's own frames rendered offscreen, with no window, to PNG
-//! files and GIF clips. The frame is `LabApp::ui` through the same frame routine as
-//! the window, drawn into an offscreen texture.
+//! files and GIF clips. The frame is `LabApp::ui` (or any egui UI, such as a map's
+//! picture) through the same frame routine as the window, drawn into an offscreen
+//! texture.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
 use thiserror::Error;
 
+use crate::batch::Map;
 use crate::gpu::{self, GpuError};
 use crate::render::{Offscreen, PendingFrame};
 use crate::scenario::Scenario;
 use crate::sim::Simulation;
+use crate::ui::map_view::{MapPicture, map_frame_ui};
 use crate::ui::{LabApp, ViewMode};
 
 /// A bad frame request: the user's to fix.
@@ -53,8 +56,10 @@ pub struct FrameSpec {
     pub dark: bool,
 }
 
-/// An offscreen renderer of the app's frames. It keeps one egui context, so fonts
-/// are rasterized and uploaded once per clip rather than once per frame.
+/// An offscreen renderer of the app's frames, or of any egui UI. It keeps one egui
+/// context, so fonts are rasterized and uploaded once per clip rather than once per
+/// frame, and textures made in it ([`Self::context`]) reach the frame through its
+/// textures delta.
 pub struct FrameMaker {
     offscreen: Offscreen,
     ctx: egui::Context,
@@ -94,13 +99,18 @@ impl FrameMaker {
     }
 
     pub fn check(&self, spec: &FrameSpec) -> Result<(), FrameError> {
+        self.check_size(spec.size, spec.scale)
+    }
+
+    /// A frame of `size` pixels at `scale` pixels per point fits this adapter.
+    pub fn check_size(&self, size: [u32; 2], scale: f32) -> Result<(), FrameError> {
         let max = self.offscreen.max_side();
-        let [w, h] = spec.size;
+        let [w, h] = size;
         if w > max || h > max {
             return Err(FrameError::TooLarge { w, h, max });
         }
-        if !(spec.scale.is_finite() && (0.25..=8.0).contains(&spec.scale)) {
-            return Err(FrameError::BadScale(spec.scale));
+        if !(scale.is_finite() && (0.25..=8.0).contains(&scale)) {
+            return Err(FrameError::BadScale(scale));
         }
         Ok(())
     }
@@ -129,9 +139,29 @@ impl FrameMaker {
         self.check(spec)?;
         app.view = spec.view;
         app.settings.dark = spec.dark;
+        self.begin_ui(spec.size, spec.scale, |ui| app.ui(ui))
+    }
+
+    /// Renders the UI `build` makes (it runs once per layout pass) in a frame of `size`
+    /// pixels at `scale` pixels per point; RGBA8, rows packed.
+    pub fn render_ui(&mut self, size: [u32; 2], scale: f32, build: impl FnMut(&mut egui::Ui)) -> Result<Vec<u8>> {
+        let pending = self.begin_ui(size, scale, build)?;
+        let mut pixels = Vec::new();
+        self.finish(pending, &mut pixels)?;
+        Ok(pixels)
+    }
+
+    /// As [`Self::begin`], for the UI `build` makes (it runs once per layout pass).
+    pub fn begin_ui(
+        &mut self,
+        size: [u32; 2],
+        scale: f32,
+        mut build: impl FnMut(&mut egui::Ui),
+    ) -> Result<PendingFrame> {
+        self.check_size(size, scale)?;
         // A few passes so that the layout settles: the same inputs give the same pixels.
         let ctx = self.ctx.clone();
-        let points = egui::vec2(spec.size[0] as f32 / spec.scale, spec.size[1] as f32 / spec.scale);
+        let points = egui::vec2(size[0] as f32 / scale, size[1] as f32 / scale);
         let input = || {
             let mut raw = egui::RawInput {
                 screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, points)),
@@ -140,14 +170,14 @@ impl FrameMaker {
                 ..Default::default()
             };
             if let Some(v) = raw.viewports.get_mut(&egui::ViewportId::ROOT) {
-                v.native_pixels_per_point = Some(spec.scale);
+                v.native_pixels_per_point = Some(scale);
             }
             raw
         };
         let started = std::time::Instant::now();
-        let mut output = ctx.run_ui(input(), |ui| app.ui(ui));
+        let mut output = ctx.run_ui(input(), &mut build);
         for _ in 0..2 {
-            let mut next = ctx.run_ui(input(), |ui| app.ui(ui));
+            let mut next = ctx.run_ui(input(), &mut build);
             // Keep every texture upload: later passes only send what changed.
             let mut deltas = std::mem::take(&mut output.textures_delta);
             deltas.append(std::mem::take(&mut next.textures_delta));
@@ -156,10 +186,45 @@ impl FrameMaker {
         }
         let built = std::time::Instant::now();
         self.timings.ui += built - started;
-        let pending = self.offscreen.submit(&ctx, output, spec.size);
+        let pending = self.offscreen.submit(&ctx, output, size);
         self.timings.gpu += built.elapsed();
         Ok(pending)
     }
+
+    /// The picture of `map` (made from `scenario` on `backend`) as a frame of `size`
+    /// pixels, on white as a figure: what `basin --out` writes, drawn by the routine
+    /// that draws the app's Maps window.
+    pub fn render_map(&mut self, map: &Map, scenario: &Scenario, backend: &str, size: [u32; 2]) -> Result<MapFrame> {
+        let scale = map_frame_scale(size);
+        self.check_size(size, scale)?;
+        self.ctx.set_theme(egui::Theme::Light);
+        let picture = MapPicture::new(&self.ctx, map, scenario, backend)?;
+        let mut cells = egui::Rect::NOTHING;
+        let rgba = self.render_ui(size, scale, |ui| cells = map_frame_ui(ui, &picture).response.rect)?;
+        Ok(MapFrame {
+            rgba,
+            size,
+            cells: egui::Rect::from_min_max(
+                (cells.min.to_vec2() * scale).to_pos2(),
+                (cells.max.to_vec2() * scale).to_pos2(),
+            ),
+        })
+    }
+}
+
+/// A map's picture from [`FrameMaker::render_map`].
+pub struct MapFrame {
+    /// RGBA8, rows packed.
+    pub rgba: Vec<u8>,
+    pub size: [u32; 2],
+    /// Where the cells lie, in pixels: `x.min` at the left edge, `y.min` at the bottom.
+    pub cells: egui::Rect,
+}
+
+/// The UI scale of a map frame: text and lines grow with the picture (a 960 x 720
+/// frame at 1 pixel per point), legible from about 480 pixels wide up.
+pub fn map_frame_scale([w, h]: [u32; 2]) -> f32 {
+    (w.min(h * 4 / 3) as f32 / 960.0).clamp(0.5, 4.0)
 }
 
 /// A simulation whose every sample goes into an offline app's traces as it runs, so

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, channel};
 
-use crate::batch::heatmap::cell_colour;
+use super::map_view::{MapPicture, map_plot_ui};
 use crate::batch::{Axis, Map, MapSpec, OutcomeClass, cell_scenario, run_cpu};
 use crate::scenario::Scenario;
 
@@ -62,7 +62,8 @@ pub struct MapsPanel {
     /// The scenario the map was made from (cells load from it).
     scenario: Option<Scenario>,
     pub map: Option<Map>,
-    texture: Option<egui::TextureHandle>,
+    /// The map's picture, drawn as `basin --out` draws it.
+    picture: Option<MapPicture>,
     job: Option<Job>,
     pub message: String,
 }
@@ -77,7 +78,7 @@ impl Default for MapsPanel {
             duration: 60.0,
             scenario: None,
             map: None,
-            texture: None,
+            picture: None,
             job: None,
             message: String::new(),
         }
@@ -97,7 +98,7 @@ impl MapsPanel {
         let base = scenario.clone();
         self.scenario = Some(scenario.clone());
         self.map = None;
-        self.texture = None;
+        self.picture = None;
         self.message = "computing...".into();
         let spawned = std::thread::Builder::new().name("pendubot-map".into()).spawn(move || {
             for n in grids {
@@ -147,7 +148,14 @@ impl MapsPanel {
                     } else {
                         format!("{n}x{n} cells so far, refining...")
                     };
-                    self.texture = Some(ctx.load_texture("map", image(&map), egui::TextureOptions::NEAREST));
+                    let picture = match &self.scenario {
+                        Some(scenario) => MapPicture::new(ctx, &map, scenario, "CPU f64").map_err(|e| e.to_string()),
+                        None => Err("the map's scenario is gone".to_string()),
+                    };
+                    match picture {
+                        Ok(p) => self.picture = Some(p),
+                        Err(e) => self.message = format!("cannot draw the map: {e}"),
+                    }
                     self.map = Some(map);
                 }
                 Ok(Err(e)) => {
@@ -186,43 +194,34 @@ impl MapsPanel {
             }
         });
         ui.label(&self.message);
-        let (Some(map), Some(texture)) = (&self.map, &self.texture) else {
+        let (Some(map), Some(picture)) = (&self.map, &self.picture) else {
             return None;
         };
-        let side = ui.available_width().min(ui.available_height() - 60.0).max(64.0);
-        let response = ui.add(egui::Image::new((texture.id(), egui::vec2(side, side))).sense(egui::Sense::click()));
-        let rect = response.rect;
+        // The picture as `basin --out` draws it, as large as the window allows.
+        let width = ui.available_width().max(560.0);
+        let shown = map_plot_ui(ui, picture, egui::vec2(width, 0.72 * width));
         let spec = &map.spec;
-        let cell_at = |pos: egui::Pos2| {
-            let u = ((pos.x - rect.left()) / rect.width()).clamp(0.0, 0.9999);
-            let v = ((rect.bottom() - pos.y) / rect.height()).clamp(0.0, 0.9999);
-            ((u * spec.width as f32) as usize, (v * spec.height as f32) as usize)
-        };
-        if let Some(pos) = response.hover_pos() {
-            let (ix, iy) = cell_at(pos);
-            if let Some(o) = map.get(ix, iy) {
-                let what = match o.class() {
-                    OutcomeClass::Balanced => {
-                        format!("swung up at {:.1} s, balanced", o.switch_time.unwrap_or(f64::NAN))
-                    }
-                    OutcomeClass::Lost => "entered the box, not balanced at the end".into(),
-                    OutcomeClass::Never => "never entered the box".into(),
-                    OutcomeClass::Diverged => "diverged".into(),
-                };
-                response.clone().on_hover_text(format!(
-                    "{} = {:.3}, {} = {:.3}\n{what}\npeak |tau| {:.2} N m\nclick to load this run",
-                    spec.x.key,
-                    spec.x.value(ix, spec.width),
-                    spec.y.key,
-                    spec.y.value(iy, spec.height),
-                    o.peak_tau
-                ));
-            }
-        }
-        if response.clicked()
-            && let (Some(pos), Some(base)) = (response.interact_pointer_pos(), &self.scenario)
+        if let Some((ix, iy)) = shown.hovered
+            && let Some(o) = map.get(ix, iy)
         {
-            let (ix, iy) = cell_at(pos);
+            let what = match o.class() {
+                OutcomeClass::Balanced => {
+                    format!("swung up at {:.1} s, balanced", o.switch_time.unwrap_or(f64::NAN))
+                }
+                OutcomeClass::Lost => "entered the box, not balanced at the end".into(),
+                OutcomeClass::Never => "never entered the box".into(),
+                OutcomeClass::Diverged => "diverged".into(),
+            };
+            shown.response.clone().on_hover_text(format!(
+                "{} = {:.3}, {} = {:.3}\n{what}\npeak |tau| {:.2} N m\nclick to load this run",
+                spec.x.key,
+                spec.x.value(ix, spec.width),
+                spec.y.key,
+                spec.y.value(iy, spec.height),
+                o.peak_tau
+            ));
+        }
+        if let (Some((ix, iy)), Some(base)) = (shown.clicked, &self.scenario) {
             match cell_scenario(base, spec, ix, iy) {
                 Ok(mut s) => {
                     // The map's short runs set the duration; the app keeps the scenario's.
@@ -232,25 +231,6 @@ impl MapsPanel {
                 Err(e) => self.message = e.to_string(),
             }
         }
-        ui.label(format!(
-            "x: {} from {:.3} to {:.3}; y: {} from {:.3} to {:.3}",
-            spec.x.key, spec.x.min, spec.x.max, spec.y.key, spec.y.min, spec.y.max
-        ));
-        ui.label("colour: swing-up time (dark early, yellow late); grey never; red diverged; pink lost");
         load
     }
-}
-
-/// The map as an image, one pixel per cell, y up.
-fn image(map: &Map) -> egui::ColorImage {
-    let (w, h) = (map.spec.width, map.spec.height);
-    let mut pixels = Vec::with_capacity(w * h);
-    for row in 0..h {
-        let iy = h - 1 - row;
-        for ix in 0..w {
-            let [r, g, b] = cell_colour(map, ix, iy);
-            pixels.push(egui::Color32::from_rgb(r, g, b));
-        }
-    }
-    egui::ColorImage::new([w, h], pixels)
 }

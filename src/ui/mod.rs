@@ -3,6 +3,7 @@
 //! window's frames and the headless path's.
 
 pub mod data;
+pub mod map_view;
 pub mod maps;
 pub mod plots;
 pub mod window;
