@@ -11,6 +11,9 @@ use egui_plot::{GridInput, GridMark, HPlacement, Line, Plot, PlotBounds, PlotIma
 use crate::batch::{Axis, Boundary, Counts, Map, MapSpec, OutcomeClass, Theory};
 use crate::scenario::{Scenario, ScenarioError};
 
+mod contour;
+use contour::{contour, hatch};
+
 /// Colours of the outcomes that are not a swing-up time.
 pub const NEVER: Color32 = Color32::from_rgb(190, 190, 190);
 pub const DIVERGED: Color32 = Color32::from_rgb(200, 20, 30);
@@ -107,10 +110,6 @@ pub fn cell_at(spec: &MapSpec, x: f64, y: f64) -> Option<(usize, usize)> {
 
 /// Samples per side of the grid the boundary's condition is traced on.
 const CONTOUR_SAMPLES: usize = 256;
-/// Hatch lines across the map (along u + v = const, u and v the map's coordinates
-/// scaled to 0..1), and samples along each.
-const HATCH_LINES: usize = 48;
-const HATCH_SAMPLES: usize = 256;
 
 /// The theory's boundary, traced once in map coordinates.
 struct BoundaryLines {
@@ -345,8 +344,7 @@ fn legend_ui(ui: &mut egui::Ui, picture: &MapPicture, height: f32) {
         (LOST, format!("caught, lost ({})", counts.lost)),
     ] {
         ui.horizontal(|ui| {
-            let rect = swatch(ui, colour);
-            let _ = rect;
+            swatch(ui, colour);
             ui.label(text);
         });
     }
@@ -362,10 +360,8 @@ fn legend_ui(ui: &mut egui::Ui, picture: &MapPicture, height: f32) {
             let c = rect.left_bottom() + vec2(k * rect.width(), 0.0);
             painter.line_segment([a, c], Stroke::new(1.0, Color32::from_white_alpha(120)));
         }
-        let y = rect.center().y;
         painter.line_segment([rect.left_center(), rect.right_center()], Stroke::new(3.5, HALO));
         painter.line_segment([rect.left_center(), rect.right_center()], Stroke::new(1.5, INK));
-        let _ = y;
         ui.label(b.theory.equation());
     });
     ui.label(b.theory.statement());
@@ -411,193 +407,9 @@ fn swatch(ui: &mut egui::Ui, colour: Color32) -> Rect {
     rect
 }
 
-/// The zero line of `f` over the rectangle `x` by `y`, as polylines: marching squares
-/// on `n` x `n` cells, each crossing placed by linear interpolation along its edge.
-fn contour(f: &dyn Fn(f64, f64) -> f64, x: [f64; 2], y: [f64; 2], n: usize) -> Vec<Vec<[f64; 2]>> {
-    let px = |i: usize| x[0] + (x[1] - x[0]) * i as f64 / n as f64;
-    let py = |j: usize| y[0] + (y[1] - y[0]) * j as f64 / n as f64;
-    let values: Vec<f64> = (0..=n)
-        .flat_map(|j| (0..=n).map(move |i| (i, j)))
-        .map(|(i, j)| f(px(i), py(j)))
-        .collect();
-    let at = |i: usize, j: usize| values[j * (n + 1) + i];
-    let inside = |v: f64| v > 0.0;
-    // Edges are numbered: horizontal (i, j)-(i+1, j) first, then vertical (i, j)-(i, j+1).
-    let horizontal = |i: usize, j: usize| j * n + i;
-    let vertical = |i: usize, j: usize| (n + 1) * n + j * (n + 1) + i;
-    let crossing = |a: (usize, usize), b: (usize, usize)| {
-        let (fa, fb) = (at(a.0, a.1), at(b.0, b.1));
-        let t = if fa.is_finite() && fb.is_finite() && fa != fb {
-            (fa / (fa - fb)).clamp(0.0, 1.0)
-        } else {
-            0.5
-        };
-        [px(a.0) + t * (px(b.0) - px(a.0)), py(a.1) + t * (py(b.1) - py(a.1))]
-    };
-    let mut points = std::collections::HashMap::new();
-    let mut segments: Vec<[usize; 2]> = Vec::new();
-    for j in 0..n {
-        for i in 0..n {
-            let corners = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)];
-            let s = corners.map(|(a, b)| inside(at(a, b)));
-            // Edges in order bottom, right, top, left, each between two corners.
-            let edges = [
-                (horizontal(i, j), 0, 1),
-                (vertical(i + 1, j), 1, 2),
-                (horizontal(i, j + 1), 3, 2),
-                (vertical(i, j), 0, 3),
-            ];
-            let crossed: Vec<usize> = (0..4).filter(|&e| s[edges[e].1] != s[edges[e].2]).collect();
-            for &e in &crossed {
-                let (id, a, b) = edges[e];
-                points.entry(id).or_insert_with(|| crossing(corners[a], corners[b]));
-            }
-            let pairs: Vec<[usize; 2]> = match crossed.len() {
-                2 => vec![[crossed[0], crossed[1]]],
-                4 => {
-                    // A saddle: the centre decides which corners join.
-                    let centre = inside(f(0.5 * (px(i) + px(i + 1)), 0.5 * (py(j) + py(j + 1))));
-                    if centre == s[0] {
-                        vec![[0, 1], [2, 3]]
-                    } else {
-                        vec![[3, 0], [1, 2]]
-                    }
-                }
-                _ => Vec::new(),
-            };
-            segments.extend(pairs.iter().map(|[a, b]| [edges[*a].0, edges[*b].0]));
-        }
-    }
-    // Chain the segments through the edges they share into polylines.
-    let mut by_edge: std::collections::HashMap<usize, Vec<usize>> = std::collections::HashMap::new();
-    for (k, seg) in segments.iter().enumerate() {
-        for e in seg {
-            by_edge.entry(*e).or_default().push(k);
-        }
-    }
-    let mut used = vec![false; segments.len()];
-    let mut lines = Vec::new();
-    // Open lines start at an edge with one segment; what remains are loops.
-    let mut starts: Vec<usize> = (0..segments.len())
-        .filter(|&k| segments[k].iter().any(|e| by_edge[e].len() == 1))
-        .collect();
-    starts.extend(0..segments.len());
-    for first in starts {
-        if used[first] {
-            continue;
-        }
-        let [a, b] = segments[first];
-        let (mut edge, mut next) = if by_edge[&a].len() == 1 { (a, b) } else { (b, a) };
-        let mut line = vec![points[&edge]];
-        let mut k = first;
-        loop {
-            used[k] = true;
-            line.push(points[&next]);
-            edge = next;
-            let Some(&m) = by_edge[&edge].iter().find(|&&m| !used[m]) else {
-                break;
-            };
-            k = m;
-            let [c, d] = segments[m];
-            next = if c == edge { d } else { c };
-        }
-        let _ = edge;
-        lines.push(line);
-    }
-    lines
-}
-
-/// Hatching where `f > 0`: pieces of the lines u + v = k / HATCH_LINES (u, v the
-/// rectangle's coordinates scaled to 0..1) on which `f` is positive.
-fn hatch(f: &dyn Fn(f64, f64) -> f64, x: [f64; 2], y: [f64; 2]) -> Vec<[[f64; 2]; 2]> {
-    let point = |u: f64, v: f64| [x[0] + u * (x[1] - x[0]), y[0] + v * (y[1] - y[0])];
-    let mut out = Vec::new();
-    for k in 1..2 * HATCH_LINES {
-        let c = k as f64 / HATCH_LINES as f64;
-        // From (u0, c - u0) to (u1, c - u1), inside the unit square.
-        let (u0, u1) = ((c - 1.0).max(0.0), c.min(1.0));
-        let at = |t: f64| {
-            let u = u0 + t * (u1 - u0);
-            point(u, c - u)
-        };
-        let mut start = None;
-        for s in 0..=HATCH_SAMPLES {
-            let t = s as f64 / HATCH_SAMPLES as f64;
-            let p = at(t);
-            let holds = f(p[0], p[1]) > 0.0;
-            match (holds, start) {
-                (true, None) => start = Some(t),
-                (false, Some(t0)) => {
-                    out.push([at(t0), at(t)]);
-                    start = None;
-                }
-                _ => {}
-            }
-        }
-        if let Some(t0) = start {
-            out.push([at(t0), at(1.0)]);
-        }
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_circle_is_one_closed_line_on_the_circle() {
-        let f = |x: f64, y: f64| 1.0 - (x * x + y * y);
-        let lines = contour(&f, [-2.0, 2.0], [-2.0, 2.0], 64);
-        assert_eq!(lines.len(), 1, "{} lines", lines.len());
-        let line = &lines[0];
-        assert_eq!(line.first(), line.last(), "a closed loop");
-        // 4 / 64 per cell: linear interpolation is within a small part of a cell.
-        for p in line {
-            let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
-            assert!((r - 1.0).abs() < 5e-3, "r = {r}");
-        }
-        // Around the whole circle, not half of it.
-        let angles: Vec<f64> = line.iter().map(|p| p[1].atan2(p[0])).collect();
-        assert!(angles.iter().any(|&a| a > 3.0) && angles.iter().any(|&a| a < -3.0));
-        assert!(angles.iter().any(|&a| a.abs() < 0.1));
-    }
-
-    #[test]
-    fn a_straight_boundary_is_one_line_from_edge_to_edge() {
-        // kD / kE = 0.192 on a gain map: kd = 0.192 ke.
-        let f = |ke: f64, kd: f64| kd / ke - 0.192;
-        let lines = contour(&f, [1.0, 40.0], [0.1, 2.0], 100);
-        assert_eq!(lines.len(), 1);
-        // Within half a cell (0.019 in kd) of the line: the crossings are interpolated
-        // linearly, and kd / ke is not linear in ke.
-        for p in &lines[0] {
-            assert!((p[1] - 0.192 * p[0]).abs() < 0.01, "{p:?}");
-        }
-        // From the left edge (ke = 1, kd = 0.192) to the top (kd = 2, ke = 10.42).
-        let mut ends = [lines[0][0], lines[0][lines[0].len() - 1]];
-        ends.sort_by(|a, b| a[1].total_cmp(&b[1]));
-        assert!(
-            (ends[0][0] - 1.0).abs() < 1e-9 && (ends[0][1] - 0.192).abs() < 1e-3,
-            "{ends:?}"
-        );
-        assert!(
-            (ends[1][1] - 2.0).abs() < 1e-9 && (ends[1][0] - 2.0 / 0.192).abs() < 0.05,
-            "{ends:?}"
-        );
-    }
-
-    #[test]
-    fn hatching_lies_only_where_the_condition_holds() {
-        let f = |x: f64, _y: f64| 0.3 - x;
-        let lines = hatch(&f, [0.0, 1.0], [0.0, 1.0]);
-        assert!(!lines.is_empty());
-        for [a, b] in lines {
-            for p in [a, b] {
-                assert!(p[0] <= 0.3 + 1.5 / HATCH_SAMPLES as f64, "{p:?}");
-            }
-        }
-    }
 
     #[test]
     fn axis_marks_step_by_one_two_five() {
