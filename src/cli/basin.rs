@@ -7,7 +7,8 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
-use crate::batch::{Axis, BatchError, Map, MapSpec, agreement, cell_scenario, heatmap_rgba, run_cpu, run_gpu};
+use crate::batch::{Axis, BatchError, Map, MapSpec, agreement, cell_scenario, run_cpu, run_gpu};
+use crate::cli::headless::FrameMaker;
 use crate::cli::{
     LARGE_STEPS, MAX_STEPS, ScenarioArgs, Stdout, StdoutError, check_distinct, check_output, check_steps,
 };
@@ -207,6 +208,11 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     for (ix, iy) in [(0, 0), (width - 1, height - 1), (0, height - 1), (width - 1, 0)] {
         cell_scenario(&scenario, &spec, ix, iy)?;
     }
+    // The picture's adapter before the runs, so that a missing one costs no time.
+    let mut frames = match &args.out {
+        Some(_) => Some(FrameMaker::new(args.adapter.as_deref()).context("--out draws the map on a GPU adapter")?),
+        None => None,
+    };
     let steps_per_run = (duration / scenario.sim.dt).round();
     check_basin_outputs(&args)?;
     check_basin_steps(width * height, duration, scenario.sim.dt)?;
@@ -233,14 +239,20 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         write_atomic(path, |w| Ok(write_csv(w, &main.map)?)).context("--csv")?;
         Stdout::print(format_args!("wrote {}\n", path.display()))?;
     }
-    if let Some(path) = &args.out {
+    if let (Some(path), Some(frames)) = (&args.out, &mut frames) {
         let backend = match args.backend {
             Backend::Gpu => "GPU f32",
             Backend::Cpu => "CPU f64",
         };
-        let (rgba, w, h) = heatmap_rgba(&main.map, &scenario, backend, png_w, png_h);
-        crate::export::write_png(path, w, h, &rgba).context("--out")?;
-        Stdout::print(format_args!("wrote {}\n", path.display()))?;
+        let frame = frames
+            .render_map(&main.map, &scenario, backend, [png_w, png_h])
+            .context("--out")?;
+        crate::export::write_png(path, png_w, png_h, &frame.rgba).context("--out")?;
+        Stdout::print(format_args!(
+            "wrote {}
+",
+            path.display()
+        ))?;
     }
     Ok(0)
 }

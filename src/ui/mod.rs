@@ -10,6 +10,7 @@ pub mod controls;
 pub mod data;
 mod help;
 mod indicators;
+pub mod map_view;
 pub mod maps;
 pub mod plots;
 mod toolbar;
