@@ -13,6 +13,8 @@ pub struct Extremes {
     pub tau: [f32; 2],
     pub q1: [f32; 2],
     pub q2: [f32; 2],
+    pub dq1: [f32; 2],
+    pub dq2: [f32; 2],
 }
 
 impl Extremes {
@@ -24,6 +26,8 @@ impl Extremes {
             tau: one(s.tau),
             q1: one(s.state.q1),
             q2: one(s.state.q2),
+            dq1: one(s.state.dq1),
+            dq2: one(s.state.dq2),
         }
     }
 
@@ -37,6 +41,8 @@ impl Extremes {
         m(&mut self.tau, o.tau);
         m(&mut self.q1, o.q1);
         m(&mut self.q2, o.q2);
+        m(&mut self.dq1, o.dq1);
+        m(&mut self.dq2, o.dq2);
     }
 }
 

@@ -1,10 +1,11 @@
-//! The command line: `pendubot [app] | simulate | render | export | basin | scenarios`.
+//! The command line: `pendubot [app] | simulate | render | export | basin | figure | scenarios`.
 //! One file per subcommand; this one holds what they share: the scenario and frame
 //! arguments, the exit codes and the dispatch.
 
 mod app;
 pub mod basin;
 mod export;
+pub mod figure;
 pub mod headless;
 mod render;
 mod signals;
@@ -20,6 +21,7 @@ use thiserror::Error;
 pub use app::AppArgs;
 pub use basin::BasinArgs;
 pub use export::ExportArgs;
+pub use figure::FigureArgs;
 pub use render::RenderArgs;
 pub use simulate::SimulateArgs;
 
@@ -55,6 +57,8 @@ pub enum Command {
     Scenarios,
     /// Map which starts or gains swing up: many simulations at once, on the GPU or CPU.
     Basin(BasinArgs),
+    /// Redraw the book's figure 5.2, 5.3 or 5.4 (or all) from a run, to PNG.
+    Figure(FigureArgs),
 }
 
 /// Which scenario, and changes to it.
@@ -264,6 +268,7 @@ pub fn run(cli: Cli) -> Result<i32> {
         }
         Some(Command::Simulate(args)) => simulate::run(args),
         Some(Command::Basin(args)) => basin::run(args),
+        Some(Command::Figure(args)) => figure::run(args),
     }
 }
 

@@ -262,6 +262,8 @@ pub struct TraceSet {
     pub tau: Trace,
     pub q1: Trace,
     pub q2: Trace,
+    pub dq1: Trace,
+    pub dq2: Trace,
     /// Times at which the supervisor switched to balancing.
     pub switches: Vec<f64>,
 }
@@ -274,6 +276,8 @@ impl TraceSet {
             tau: Trace::new(0.0, interval),
             q1: Trace::new(0.0, interval),
             q2: Trace::new(0.0, interval),
+            dq1: Trace::new(0.0, interval),
+            dq2: Trace::new(0.0, interval),
             switches: Vec::new(),
         }
     }
@@ -284,6 +288,8 @@ impl TraceSet {
         self.tau.push(s.tau);
         self.q1.push(s.state.q1);
         self.q2.push(s.state.q2);
+        self.dq1.push(s.state.dq1);
+        self.dq2.push(s.state.dq2);
     }
 
     pub fn last_time(&self) -> f64 {

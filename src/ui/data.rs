@@ -11,6 +11,9 @@ use crate::sim::{Sample, TraceSet};
 const HISTORY_INTERVAL: f64 = 0.01;
 /// The phase plot keeps this much history at most (seconds).
 pub const PHASE_SPAN: f64 = 120.0;
+/// The book's phase plots (figures 5.3 and 5.4) keep the first this many seconds of a
+/// run, q2 unwrapped: the longest span of the book's figures.
+pub const BOOK_PHASE_SPAN: f64 = 200.0;
 /// The arm's trail shows link 2's tip over this long (seconds).
 pub const TRAIL_SPAN: f64 = 1.5;
 
@@ -19,6 +22,9 @@ pub struct ViewData {
     pub traces: TraceSet,
     /// (t, q2 wrapped, dq2).
     pub phase: VecDeque<[f64; 3]>,
+    /// (t, q2 unwrapped, dq2) over the first [`BOOK_PHASE_SPAN`] seconds, as the book
+    /// plots link 2's phase (bounded: at most 20 001 points).
+    pub book_phase: Vec<[f64; 3]>,
     /// (t, x, y) of link 2's tip.
     pub trail: VecDeque<[f64; 3]>,
     pub snapshot: Option<Snapshot>,
@@ -33,6 +39,7 @@ impl ViewData {
         Self {
             traces: TraceSet::new(dt),
             phase: VecDeque::new(),
+            book_phase: Vec::new(),
             trail: VecDeque::new(),
             snapshot: None,
             latest: None,
@@ -87,6 +94,8 @@ impl ViewData {
             t.tau.push_run(e.tau[0], e.tau[1], *n);
             t.q1.push_run(e.q1[0], e.q1[1], *n);
             t.q2.push_run(e.q2[0], e.q2[1], *n);
+            t.dq1.push_run(e.dq1[0], e.dq1[1], *n);
+            t.dq2.push_run(e.dq2[0], e.dq2[1], *n);
         }
     }
 
@@ -110,6 +119,9 @@ impl ViewData {
             self.last_kept = s.t;
             let x = s.state;
             self.phase.push_back([s.t, wrap_angle(x.q2), x.dq2]);
+            if s.t <= BOOK_PHASE_SPAN + 1e-9 {
+                self.book_phase.push([s.t, x.q2, x.dq2]);
+            }
             while self.phase.front().is_some_and(|p| p[0] < s.t - PHASE_SPAN) {
                 self.phase.pop_front();
             }

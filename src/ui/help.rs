@@ -5,7 +5,7 @@ use egui::{Key, Modifiers, RichText};
 use super::{Action, LabApp, next_scale};
 
 /// The keys the help window lists, in its order.
-const KEYS: [(&str, &str); 9] = [
+const KEYS: [(&str, &str); 10] = [
     ("Space", "play / pause"),
     ("R", "reset to the initial state"),
     ("S", "single step"),
@@ -13,6 +13,7 @@ const KEYS: [(&str, &str); 9] = [
     ("F", "fullscreen"),
     ("Ctrl+S", "screenshot of the window (PNG)"),
     ("M", "maps: which starts or gains swing up"),
+    ("B", "book: the book's figures 5.2-5.4 for this run"),
     ("H or F1", "this help"),
     ("drag the arm", "pose the initial state"),
 ];
@@ -24,7 +25,7 @@ impl LabApp {
         if ui.ctx().egui_wants_keyboard_input() {
             return;
         }
-        let (space, r, s, plus, minus, f, shot, help, esc, m) = ui.input_mut(|i| {
+        let (space, r, s, plus, minus, f, shot, help, esc, m, b) = ui.input_mut(|i| {
             (
                 i.consume_key(Modifiers::NONE, Key::Space),
                 i.consume_key(Modifiers::NONE, Key::R),
@@ -39,10 +40,14 @@ impl LabApp {
                 i.consume_key(Modifiers::NONE, Key::H) || i.consume_key(Modifiers::NONE, Key::F1),
                 i.consume_key(Modifiers::NONE, Key::Escape),
                 i.consume_key(Modifiers::NONE, Key::M),
+                i.consume_key(Modifiers::NONE, Key::B),
             )
         });
         if m {
             self.maps.open = !self.maps.open;
+        }
+        if b {
+            self.book.open = !self.book.open;
         }
         if space {
             self.act(Action::TogglePlay);

@@ -370,7 +370,7 @@ fn legend_ui(ui: &mut egui::Ui, picture: &MapPicture, height: f32) {
 
 /// Axis marks at a 1-2-5 step about 60 points apart (egui_plot's default steps by
 /// powers of ten, which leaves a 0..20 s colour bar two labels).
-fn marks_125(input: GridInput) -> Vec<GridMark> {
+pub(crate) fn marks_125(input: GridInput) -> Vec<GridMark> {
     let (min, max) = input.bounds;
     // `base_step_size` is the value across the plot's smallest grid spacing, 8 points.
     let raw = input.base_step_size * 7.0;
@@ -393,7 +393,7 @@ fn marks_125(input: GridInput) -> Vec<GridMark> {
 }
 
 /// A mark's number with the decimals its step needs (0.5 as "0.5", not "0").
-fn mark_label(mark: GridMark, _range: &std::ops::RangeInclusive<f64>) -> String {
+pub(crate) fn mark_label(mark: GridMark, _range: &std::ops::RangeInclusive<f64>) -> String {
     let decimals = (-mark.step_size.log10().floor()).max(0.0) as usize;
     format!("{:.decimals$}", mark.value)
 }

@@ -8,6 +8,7 @@
 mod arm_view;
 pub mod controls;
 pub mod data;
+pub mod figure;
 mod help;
 mod indicators;
 pub mod map_view;
@@ -123,6 +124,7 @@ pub struct LabApp {
     requests: WindowRequests,
     drag: Option<arm_view::Drag>,
     maps: maps::MapsPanel,
+    book: figure::BookPanel,
     actions: Vec<Action>,
     applied_zoom: f32,
     applied_dark: Option<bool>,
@@ -148,6 +150,7 @@ impl LabApp {
             requests: WindowRequests::default(),
             drag: None,
             maps: maps::MapsPanel::default(),
+            book: figure::BookPanel::default(),
             actions: Vec::new(),
             applied_zoom: 0.0,
             applied_dark: None,
@@ -409,6 +412,9 @@ impl LabApp {
         }
         if self.maps.open {
             self.maps_ui(ui);
+        }
+        if self.book.open {
+            self.book_ui(ui);
         }
         self.run_actions();
         if self.running() {

@@ -171,7 +171,9 @@ pub fn units_per_pixel(points: &[[f64; 2]], x_range: Option<[f64; 2]>, size_px: 
     })
 }
 
-fn series(trace: &Trace, from: f64, to: f64, size_px: [f64; 2], map: impl Fn(f64) -> f64) -> Vec<[f64; 2]> {
+/// A trace over `[from, to]` as a line for a plot `size_px` pixels big: decimated
+/// (min/max per pixel column) and simplified.
+pub fn series(trace: &Trace, from: f64, to: f64, size_px: [f64; 2], map: impl Fn(f64) -> f64) -> Vec<[f64; 2]> {
     let points: Vec<[f64; 2]> = trace
         .decimate(from, to, size_px[0] as usize)
         .points

@@ -76,6 +76,13 @@ impl LabApp {
             if ui.button("Maps (M)").clicked() {
                 self.maps.open = !self.maps.open;
             }
+            if ui
+                .button("Book (B)")
+                .on_hover_text("the book's figures for this run")
+                .clicked()
+            {
+                self.book.open = !self.book.open;
+            }
             if ui.button("Help (H)").clicked() {
                 self.settings.show_help = !self.settings.show_help;
             }

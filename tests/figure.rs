@@ -1,0 +1,192 @@
+//! `pendubot figure`: the book's figures as regression images (light theme, made on
+//! lavapipe as tests/render.rs's), their claims lines against an independent run of
+//! the same preset, and bad input.
+//!
+//! On a mismatch the test writes NAME.new.png and NAME.diff.png beside the reference;
+//! `UPDATE_SNAPSHOTS=1 cargo test --test figure` rewrites the references.
+
+use std::path::{Path, PathBuf};
+mod common;
+use common::{assert_rejected_with, names_in, pendubot, stderr};
+
+use pendubot::cli::figure::{draw, record};
+use pendubot::cli::headless::FrameMaker;
+use pendubot::scenario::Scenario;
+use pendubot::ui::figure::Figure;
+
+fn read_png(path: &Path) -> Option<(u32, u32, Vec<u8>)> {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).ok()?));
+    let mut reader = decoder.read_info().ok()?;
+    let mut buf = vec![0; reader.output_buffer_size()?];
+    let info = reader.next_frame(&mut buf).ok()?;
+    buf.truncate(info.buffer_size());
+    Some((info.width, info.height, buf))
+}
+
+fn write_png(path: &Path, w: u32, h: u32, rgba: &[u8]) {
+    pendubot::export::write_png(path, w, h, rgba).expect("png written");
+}
+
+/// As tests/render.rs: a channel off by more than THRESHOLD fails the pixel; up to
+/// MAX_FAILED_FRACTION of the pixels may fail.
+const THRESHOLD: u8 = 24;
+const MAX_FAILED_FRACTION: f64 = 0.002;
+
+fn check_snapshot(name: &str, [w, h]: [u32; 2], rgba: &[u8]) {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots");
+    let reference = dir.join(format!("{name}.png"));
+    let new = dir.join(format!("{name}.new.png"));
+    let diff = dir.join(format!("{name}.diff.png"));
+    if std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v == "1" || v == "true") {
+        write_png(&reference, w, h, rgba);
+        let _ = std::fs::remove_file(&new);
+        let _ = std::fs::remove_file(&diff);
+        return;
+    }
+    let Some((rw, rh, old)) = read_png(&reference) else {
+        write_png(&new, w, h, rgba);
+        panic!(
+            "no reference {}: wrote {}; run UPDATE_SNAPSHOTS=1 cargo test --test figure to accept it",
+            reference.display(),
+            new.display()
+        );
+    };
+    assert_eq!((rw, rh), (w, h), "{name}: size changed");
+    let mut failed = 0usize;
+    let mut diff_img = vec![0u8; rgba.len()];
+    for (i, (a, b)) in rgba.chunks_exact(4).zip(old.chunks_exact(4)).enumerate() {
+        let bad = a.iter().zip(b).any(|(x, y)| x.abs_diff(*y) > THRESHOLD);
+        let px = &mut diff_img[4 * i..4 * i + 4];
+        if bad {
+            failed += 1;
+            px.copy_from_slice(&[255, 0, 255, 255]);
+        } else {
+            px.copy_from_slice(&[a[0] / 4, a[1] / 4, a[2] / 4, 255]);
+        }
+    }
+    let allowed = (MAX_FAILED_FRACTION * f64::from(w * h)) as usize;
+    if failed > allowed {
+        write_png(&new, w, h, rgba);
+        write_png(&diff, w, h, &diff_img);
+        panic!(
+            "{name}: {failed} pixels differ (allowed {allowed}); see {} and {}",
+            new.display(),
+            diff.display()
+        );
+    }
+    let _ = std::fs::remove_file(&new);
+    let _ = std::fs::remove_file(&diff);
+}
+
+/// The book's three figures at the book's spans (200 s of book-sim, one run for 5.2
+/// and 5.3, and 25 s of book-experiment), light theme, 960 x 720.
+#[test]
+fn snapshots_of_the_books_figures() {
+    let mut maker = FrameMaker::new(None).unwrap_or_else(|e| {
+        panic!("rendering tests need a software adapter (apt-get install mesa-vulkan-drivers): {e}")
+    });
+    let size = [960, 720];
+    let (sim_scenario, sim_run) = record(Figure::Angles, 200.0).expect("book-sim runs");
+    let (exp_scenario, exp_run) = record(Figure::Experiment, 25.0).expect("book-experiment runs");
+    for (figure, run, name) in [
+        (Figure::Angles, (&sim_scenario, &sim_run), "figure_5_2"),
+        (Figure::Energy, (&sim_scenario, &sim_run), "figure_5_3"),
+        (Figure::Experiment, (&exp_scenario, &exp_run), "figure_5_4"),
+    ] {
+        let (rgba, _) = draw(&mut maker, figure, figure.span(), run, size, false).expect("drawn");
+        // Light theme for print: the corners are white.
+        assert_eq!(&rgba[..4], &[255, 255, 255, 255], "{name}: not on white");
+        check_snapshot(name, size, &rgba);
+    }
+}
+
+/// The claims lines `figure all` prints hold the numbers of an independent run of
+/// each preset: the switch time written is the one simulated.
+#[test]
+fn the_claims_lines_are_the_simulations() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().to_string_lossy().into_owned();
+    let o = pendubot(&["figure", "all", "--size", "480x360", "--out", &out]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(
+        names_in(dir.path()),
+        ["figure-5.2.png", "figure-5.3.png", "figure-5.4.png"]
+    );
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+
+    let mut sim = Scenario::preset("book-sim")
+        .expect("preset")
+        .setup()
+        .expect("valid")
+        .simulation();
+    sim.run_until(200.0, |_, _| {}).expect("no divergence");
+    let (t, _) = sim.switched().expect("book-sim switches within 200 s");
+    assert!((t - 159.0).abs() < 1.0, "physics.md: about 159 s, got {t}");
+    let line = format!("Switching to the linear controller occurs at about t = 160 s: book about 160 s; ours {t:.3} s");
+    assert!(text.contains(&line), "expected '{line}' in:\n{text}");
+
+    let mut sim = Scenario::preset("book-experiment")
+        .expect("preset")
+        .setup()
+        .expect("valid")
+        .simulation();
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    let _ = sim.run_until(25.0, |sim, _| {
+        let dq1 = sim.state().dq1 as f32;
+        lo = lo.min(dq1);
+        hi = hi.max(dq1);
+    });
+    let first = Scenario::preset("book-experiment").expect("preset").initial.dq1 as f32;
+    let (lo, hi) = (lo.min(first), hi.max(first));
+    let switch = match sim.switched() {
+        Some((t, _)) if t <= 25.0 => format!("{t:.3} s"),
+        _ => "never within 25 s".to_string(),
+    };
+    for line in [
+        format!("Switching to the linear controller occurs at t = 15 s: book 15 s; ours {switch}"),
+        format!("dq1 reaches about -120 rad/s: book about -120 rad/s; ours from {lo:.2} to {hi:.2} rad/s"),
+    ] {
+        assert!(text.contains(&line), "expected '{line}' in:\n{text}");
+    }
+}
+
+#[test]
+fn figure_rejects_bad_input() {
+    assert_rejected_with(
+        &["figure", "5.9"],
+        &[("--out", "f.png")],
+        "unknown figure 5.9: give 5.2, 5.3, 5.4 or all",
+    );
+    assert_rejected_with(
+        &["figure", "5.2", "--size", "12by3"],
+        &[("--out", "f.png")],
+        "--size 12by3: expected WIDTHxHEIGHT in pixels",
+    );
+    assert_rejected_with(
+        &["figure", "5.4", "--size", "0x10"],
+        &[("--out", "f.png")],
+        "--size 0x10: both sides must be at least 1 pixel",
+    );
+    assert_rejected_with(
+        &["figure", "5.4"],
+        &[("--out", "f.jpg")],
+        "give a file name ending in .png",
+    );
+    assert_rejected_with(
+        &["figure", "all"],
+        &[("--out", "f.png")],
+        "`figure all` writes one PNG per figure into a folder",
+    );
+    assert_rejected_with(
+        &["figure", "5.4", "--light", "--dark"],
+        &[("--out", "f.png")],
+        "cannot be used with",
+    );
+    // --out onto a folder: refused, and the folder stays empty.
+    let dir = tempfile::tempdir().expect("temp dir");
+    let o = pendubot(&["figure", "5.2", "--out", &dir.path().to_string_lossy()]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("is a folder; give a file name ending in .png"), "{err}");
+    assert!(names_in(dir.path()).is_empty());
+}
