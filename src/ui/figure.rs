@@ -4,7 +4,7 @@
 //! `pendubot figure` (offscreen) and the app's Book window (the app's traces).
 
 use egui::{Color32, RichText, Vec2, vec2};
-use egui_plot::{Line, Plot, PlotPoints, VLine};
+use egui_plot::{GridInput, GridMark, Line, Plot, PlotPoints, VLine};
 
 use super::data::ViewData;
 use super::map_view::{mark_label, marks_125};
@@ -417,6 +417,13 @@ pub fn figure_frame_ui(ui: &mut egui::Ui, data: &FigureData) {
         .show(ui, |ui| figure_ui(ui, data));
 }
 
+/// Time and angle marks far enough apart that egui_plot draws their numbers in full
+/// (it fades x labels closer than 80 points).
+fn x_marks(mut input: GridInput) -> Vec<GridMark> {
+    input.base_step_size *= 1.5;
+    marks_125(input)
+}
+
 fn line_colour(dark: bool) -> Color32 {
     if dark {
         Color32::from_rgb(110, 170, 250)
@@ -438,7 +445,7 @@ fn panel_ui(ui: &mut egui::Ui, data: &FigureData, panel: Panel, index: usize, ce
             .width(cell.x)
             .height(height)
             .y_axis_min_width(40.0)
-            .x_grid_spacer(marks_125)
+            .x_grid_spacer(x_marks)
             .y_grid_spacer(marks_125)
             .x_axis_formatter(mark_label)
             .y_axis_formatter(mark_label)
