@@ -10,8 +10,9 @@ mod common;
 use common::{assert_rejected_with, names_in, pendubot, stderr};
 
 use pendubot::cli::figure::{draw, record};
-use pendubot::cli::headless::FrameMaker;
+use pendubot::cli::headless::{FrameMaker, FrameSpec, Recording};
 use pendubot::scenario::Scenario;
+use pendubot::ui::ViewMode;
 use pendubot::ui::figure::Figure;
 
 fn read_png(path: &Path) -> Option<(u32, u32, Vec<u8>)> {
@@ -98,6 +99,27 @@ fn snapshots_of_the_books_figures() {
         assert_eq!(&rgba[..4], &[255, 255, 255, 255], "{name}: not on white");
         check_snapshot(name, size, &rgba);
     }
+}
+
+/// The app's Book window (B) shows the same figure for the current run: here 5.3 of
+/// book-sim at 20 s, in the app's dark theme over the whole window.
+#[test]
+fn snapshot_of_the_book_window() {
+    let mut rec = Recording::new(Scenario::preset("book-sim").expect("preset")).expect("valid");
+    rec.advance_to(20.0);
+    rec.app.book_mut().open = true;
+    rec.app.book_mut().figure = Figure::Energy;
+    let mut maker = FrameMaker::new(None).unwrap_or_else(|e| {
+        panic!("rendering tests need a software adapter (apt-get install mesa-vulkan-drivers): {e}")
+    });
+    let spec = FrameSpec {
+        size: [1280, 720],
+        scale: 1.0,
+        view: ViewMode::Full,
+        dark: true,
+    };
+    let rgba = maker.render(&mut rec.app, &spec).expect("rendered");
+    check_snapshot("book_window", spec.size, &rgba);
 }
 
 /// The claims lines `figure all` prints hold the numbers of an independent run of

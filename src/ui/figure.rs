@@ -215,19 +215,22 @@ impl<'a> FigureData<'a> {
             ],
             Figure::Energy => vec![
                 Claim::new(
+                    "The law brings the state to the homoclinic orbit (5.20)",
+                    "q1 = pi/2, dq1 = 0, E = E_top",
+                    match data.snapshot.as_ref().and_then(|s| s.switched) {
+                        Some((t, x)) => format!(
+                            "at the switch (t = {t:.1} s): q1 - pi/2 = {:.3}, dq1 = {:.3}, E - E_top = {:.4} J",
+                            x.q1 - std::f64::consts::FRAC_PI_2,
+                            x.dq1,
+                            params.energy(&x) - params.energy_top()
+                        ),
+                        None => format!("no switch (t = {:.1} s)", run.now()),
+                    },
+                ),
+                Claim::new(
                     "E - E_top goes to zero: E goes to the energy at the top",
                     "0 J",
                     run.last(&traces.energy_error, "J", 4),
-                ),
-                Claim::new(
-                    "V never grows, dV/dt = -dq1^2 (5.26)",
-                    "V falls to 0",
-                    format!(
-                        "V(0) = {:.2}, V = {} at t = {:.1} s",
-                        law.lyapunov(&x0, params.energy(&x0)),
-                        num(traces.lyapunov.last()),
-                        run.now()
-                    ),
                 ),
                 Claim::new(
                     "The control law tau1 is different from zero",
@@ -238,11 +241,6 @@ impl<'a> FigureData<'a> {
                     "Then the control law is going to zero",
                     "0 N m",
                     run.last(&traces.tau, "N m", 4),
-                ),
-                Claim::new(
-                    "(5.29) no singularity: kD/kE > 2 (theta4 + theta5) g theta1",
-                    "holds",
-                    singular,
                 ),
             ],
             Figure::Experiment => {
@@ -345,7 +343,7 @@ impl Run<'_> {
 
     /// As [`Self::range`], over the swing-up only (up to the switch, if any).
     fn range_before_switch(&self, trace: &Trace, unit: &str) -> String {
-        let until = self.traces.switches.first().map_or(self.span, |&t| t.min(self.span));
+        let until = self.traces.switches.first().map_or(self.now(), |&t| t).min(self.span);
         let run = Run {
             traces: self.traces,
             span: until,
@@ -631,8 +629,17 @@ mod tests {
         assert_eq!(data.claims[2].ours, format!("from {lo:.2} to {hi:.2} rad"));
         assert!(lo <= 0.0 && hi >= 0.0, "the start is among them: {lo} {hi}");
         // (5.29) with the simulation gains holds, barely (0.200 > 0.192).
+        assert_eq!(data.claims[3].ours, "kD/kE = 0.200 > 0.192: holds");
+        // The state at the switch is the simulation's.
+        let (_, x) = rec.sim.switched().expect("switched");
         let data = FigureData::new(Figure::Energy, 5.0, rec.app.data(), &scenario).expect("figure");
-        assert_eq!(data.claims[4].ours, "kD/kE = 0.200 > 0.192: holds");
+        let top = scenario.model().expect("model").params;
+        let e = top.energy(&x) - top.energy_top();
+        assert!(
+            data.claims[0].ours.ends_with(&format!("E - E_top = {e:.4} J")),
+            "{}",
+            data.claims[0].ours
+        );
         // Before the span is reached nothing is claimed about "never".
         let empty = Recording::new(scenario.clone()).expect("valid");
         let data = FigureData::new(Figure::Angles, 5.0, empty.app.data(), &scenario).expect("figure");

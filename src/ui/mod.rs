@@ -213,6 +213,11 @@ impl LabApp {
         &mut self.maps
     }
 
+    /// The Book window: open or not, and which figure.
+    pub fn book_mut(&mut self) -> &mut figure::BookPanel {
+        &mut self.book
+    }
+
     /// The status line (loads, saves, screenshots).
     pub fn status(&self) -> &str {
         &self.status
