@@ -219,7 +219,7 @@ impl<'a> FigureData<'a> {
                     "q1 = pi/2, dq1 = 0, E = E_top",
                     match data.snapshot.as_ref().and_then(|s| s.switched) {
                         Some((t, x)) => format!(
-                            "at the switch (t = {t:.1} s): q1 - pi/2 = {:.3}, dq1 = {:.3}, E - E_top = {:.4} J",
+                            "switch at t = {t:.1} s: q1 - pi/2 = {:.3}, dq1 = {:.3}, E - E_top = {:.4} J",
                             x.q1 - std::f64::consts::FRAC_PI_2,
                             x.dq1,
                             params.energy(&x) - params.energy_top()
