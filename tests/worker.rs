@@ -230,7 +230,7 @@ fn trace_memory_is_bounded() {
     assert_eq!(trace.len(), 5_000_000);
 }
 
-/// Min and max of each of the five traces over the whole run, per column.
+/// Min and max of each of the seven traces over the whole run, per column.
 fn columns(traces: &pendubot::sim::TraceSet, columns: usize) -> Vec<Vec<(f64, f64)>> {
     let t_end = traces.last_time();
     [
@@ -239,6 +239,8 @@ fn columns(traces: &pendubot::sim::TraceSet, columns: usize) -> Vec<Vec<(f64, f6
         &traces.tau,
         &traces.q1,
         &traces.q2,
+        &traces.dq1,
+        &traces.dq2,
     ]
     .iter()
     .map(|trace| {
@@ -310,13 +312,18 @@ fn a_consumer_that_stops_reading_finds_bounded_memory_and_every_extreme() {
     let mut sim = scenario.setup().expect("setup").simulation();
     let mut reference = TraceSet::new(dt);
     // The true range of every trace, as the traces keep values (f32).
-    let mut range = [(f64::MAX, f64::MIN); 5];
+    let mut range = [(f64::MAX, f64::MIN); 7];
     let mut take = |s: &pendubot::sim::Sample, reference: &mut TraceSet| {
         reference.push(s);
-        for (r, v) in range
-            .iter_mut()
-            .zip([s.energy_error, s.lyapunov, s.tau, s.state.q1, s.state.q2])
-        {
+        for (r, v) in range.iter_mut().zip([
+            s.energy_error,
+            s.lyapunov,
+            s.tau,
+            s.state.q1,
+            s.state.q2,
+            s.state.dq1,
+            s.state.dq2,
+        ]) {
             let v = v as f32 as f64;
             *r = (r.0.min(v), r.1.max(v));
         }
