@@ -113,7 +113,8 @@ pub(crate) fn run(args: FigureArgs) -> Result<i32> {
     let paths = outputs(&figures, args.out.as_deref())?;
     let mut maker = FrameMaker::new(args.adapter.as_deref())?;
     maker.check_size(size, map_frame_scale(size))?;
-    // Every picture is made before any is written: a failure leaves nothing behind.
+    // Every picture is made before any is written: a failed run or an interrupt
+    // leaves nothing behind.
     let mut pictures = Vec::new();
     let mut runs: Vec<(&str, (Scenario, Recording))> = Vec::new();
     for &figure in &figures {
@@ -135,11 +136,15 @@ pub(crate) fn run(args: FigureArgs) -> Result<i32> {
     let mut written: Vec<&Path> = Vec::new();
     let mut report = String::new();
     for ((figure, path), (rgba, claims)) in figures.iter().zip(&paths).zip(&pictures) {
+        // A failed write leaves that file as it was; the figures written before it
+        // are whole and stay (removing them would lose the files they replaced).
         if let Err(e) = write_png(path, size[0], size[1], rgba) {
-            for p in written {
-                let _ = std::fs::remove_file(p);
-            }
-            return Err(e).context("--out");
+            let before: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+            return Err(e).context(if before.is_empty() {
+                "--out".to_string()
+            } else {
+                format!("--out (already written: {})", before.join(", "))
+            });
         }
         written.push(path);
         report += &format!(
