@@ -232,7 +232,9 @@ fn csv_onto_dev_null_and_dev_stdout_is_written_in_place() {
     );
     let o = pendubot(&["simulate", "--duration", "0.002", "--csv", "/dev/stdout"]);
     assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stdout(&o).lines().count(), 1 + 3, "the trace only: {}", stdout(&o));
     assert!(stdout(&o).starts_with("t,q1,dq1,q2,dq2"), "{}", stdout(&o));
+    assert!(stderr(&o).contains("final E - E_top"), "the summary moves to stderr");
 }
 
 #[test]

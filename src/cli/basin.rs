@@ -156,6 +156,12 @@ fn check_basin_outputs(args: &BasinArgs) -> Result<()> {
     if let (Some(out), Some(csv)) = (&args.out, &args.csv) {
         check_distinct(("--csv", csv), ("--out", out))?;
     }
+    let scenario = std::path::Path::new(&args.scenario.scenario);
+    for (flag, path) in [("--out", &args.out), ("--csv", &args.csv)] {
+        if let Some(path) = path {
+            check_distinct((flag, path), ("--scenario", scenario))?;
+        }
+    }
     Ok(())
 }
 

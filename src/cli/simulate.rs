@@ -46,7 +46,12 @@ pub(crate) fn run(args: SimulateArgs) -> Result<i32> {
             .set_number("sim.dt", dt)
             .map_err(|m| anyhow::anyhow!("--dt {dt}: {m}"))?;
     }
-    let to_stdout = args.csv.as_deref().is_some_and(|p| p.as_os_str() == "-");
+    // `/dev/stdout` is standard output too: the summary must not land in the trace.
+    let to_stdout = args.csv.as_deref().is_some_and(|p| {
+        ["-", "/dev/stdout", "/dev/fd/1", "/proc/self/fd/1"]
+            .iter()
+            .any(|s| p == Path::new(s))
+    });
     if let Some(path) = args.csv.as_deref().filter(|_| !to_stdout) {
         check_output("--csv", path)?;
         check_distinct(("--csv", path), ("--scenario", Path::new(&args.scenario.scenario)))?;
