@@ -217,6 +217,10 @@ fn write_replacing(
         // A stop requested before the file is begun: begin nothing.
         cancel::check()?;
         let file = File::create(&tmp).with_context(|| format!("cannot create a file in {}", dir.display()))?;
+        // A replaced file keeps its permissions (a private 0600 stays private).
+        if let Ok(old) = std::fs::metadata(target) {
+            file.set_permissions(old.permissions())?;
+        }
         let mut w = BufWriter::new(file);
         write(&mut w)?;
         w.flush()?;
@@ -323,8 +327,12 @@ mod tests {
         assert!(result.is_err());
         assert_eq!(std::fs::read_to_string(&file).expect("read"), "old");
         assert_eq!(std::fs::read_dir(dir.path()).expect("dir").count(), 1);
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&file, std::fs::Permissions::from_mode(0o600)).expect("chmod");
         write_atomic(&file, |w| Ok(w.write_all(b"new")?)).expect("written");
         assert_eq!(std::fs::read_to_string(&file).expect("read"), "new");
+        let mode = std::fs::metadata(&file).expect("meta").permissions().mode();
+        assert_eq!(mode & 0o777, 0o600, "the replaced file keeps its permissions");
     }
 
     #[test]
