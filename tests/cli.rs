@@ -248,9 +248,10 @@ fn csv_into_a_fifo_reaches_its_reader_and_the_fifo_stays() {
     };
     let o = pendubot(&["simulate", "--duration", "0.01", "--csv", path_str(&fifo)]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // Checked before joining: a replaced FIFO would leave the reader blocked for ever.
+    assert!(std::fs::metadata(&fifo).expect("fifo").file_type().is_fifo());
     let text = reader.join().expect("reader");
     assert_eq!(text.lines().count(), 1 + 11, "header and rows at t = 0 .. 0.01");
-    assert!(std::fs::metadata(&fifo).expect("fifo").file_type().is_fifo());
     assert_eq!(names_in(dir.path()), ["pipe"]);
 }
 
