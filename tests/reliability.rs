@@ -273,9 +273,23 @@ fn a_second_ctrl_c_ends_a_blocked_run_at_once() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn");
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    // The handlers are in place once the signal thread runs beside the main one.
+    let threads = |pid: u32| {
+        std::fs::read_to_string(format!("/proc/{pid}/status"))
+            .ok()
+            .and_then(|s| {
+                s.lines()
+                    .find_map(|l| l.strip_prefix("Threads:").map(|n| n.trim().to_string()))
+            })
+            .and_then(|n| n.parse::<u32>().ok())
+            .unwrap_or(0)
+    };
+    assert!(
+        wait_until(|| threads(child.id()) >= 2),
+        "the handlers were never installed"
+    );
     send_signal(child.id(), "INT");
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    std::thread::sleep(std::time::Duration::from_millis(500));
     assert!(
         child.try_wait().expect("wait").is_none(),
         "still blocked after one Ctrl+C"
