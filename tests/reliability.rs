@@ -337,6 +337,19 @@ fn re_exporting_into_a_folder_of_frames_needs_force_and_parents_are_created() {
         names_in(&out),
         ["frame_00000.png", "frame_00001.png", "frame_00002.png"]
     );
+    let file = dir.path().join("f");
+    std::fs::write(&file, "mine").expect("write");
+    let o = pendubot(&[
+        "export",
+        "--to",
+        "0.1",
+        "--size",
+        "32x24",
+        "--out",
+        path_str(&file.join("run")),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("f is a file, not a folder"), "{}", stderr(&o));
 }
 
 /// Runs `args` with standard output given as `stdout`.

@@ -70,6 +70,13 @@ fn check_frames_folder(dir: &Path, force: bool) -> Result<Vec<PathBuf>> {
             dir.display()
         );
     }
+    if let Some(file) = dir
+        .ancestors()
+        .skip(1)
+        .find(|a| !a.as_os_str().is_empty() && a.exists() && !a.is_dir())
+    {
+        anyhow::bail!("--out {}: {} is a file, not a folder", dir.display(), file.display());
+    }
     let old = old_frames(dir)?;
     if !old.is_empty() && !force {
         anyhow::bail!(
