@@ -26,10 +26,10 @@ pub enum FrameError {
     #[error("--scale {0}: the UI scale must be a number from 0.25 to 8")]
     BadScale(f32),
     #[error(
-        "{count:.3e} frames ({seconds} simulated seconds at {per_frame:e} s a frame), more than the {MAX_FRAMES} a clip may have; raise --speed, lower --fps or shorten --from..--to"
+        "{count:.3e} frames ({seconds} simulated seconds at {per_frame:.3e} s a frame), more than the {MAX_FRAMES} a clip may have; raise --speed, lower --fps or shorten --from..--to"
     )]
     TooManyFrames { count: f64, seconds: f64, per_frame: f64 },
-    #[error("the clip from --from to --to has no frame at {per_frame:e} s a frame; give --to after --from")]
+    #[error("the clip from --from to --to has no frame at {per_frame:.3e} s a frame; give --to after --from")]
     NoFrames { per_frame: f64 },
 }
 
