@@ -224,9 +224,15 @@ fn the_picture_puts_each_cell_where_its_axes_say_beside_a_legend() {
         ]
     );
     let scenario = Scenario::preset("book-sim").expect("preset");
-    let frame = frames()
-        .render_map(&map, &scenario, "CPU f64", [640, 480])
-        .expect("drawn");
+    // A figure on white whatever the maker's theme, which it leaves as it was.
+    let mut maker = frames();
+    maker.context().set_theme(egui::Theme::Dark);
+    let frame = maker.render_map(&map, &scenario, "CPU f64", [640, 480]).expect("drawn");
+    assert_eq!(
+        maker.context().options(|o| o.theme_preference),
+        egui::ThemePreference::Dark
+    );
+    assert_eq!(pixel(&frame, 1.0, 1.0), [255, 255, 255]);
     assert_eq!((frame.size, frame.rgba.len()), ([640, 480], 640 * 480 * 4));
     let r = frame.cells;
     assert!(

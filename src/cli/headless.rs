@@ -197,10 +197,15 @@ impl FrameMaker {
     pub fn render_map(&mut self, map: &Map, scenario: &Scenario, backend: &str, size: [u32; 2]) -> Result<MapFrame> {
         let scale = map_frame_scale(size);
         self.check_size(size, scale)?;
-        self.ctx.set_theme(egui::Theme::Light);
         let picture = MapPicture::new(&self.ctx, map, scenario, backend)?;
+        // Light for the figure, then the theme as it was (an app's frames set theirs
+        // only when it changes).
+        let theme = self.ctx.options(|o| o.theme_preference);
+        self.ctx.set_theme(egui::Theme::Light);
         let mut cells = egui::Rect::NOTHING;
-        let rgba = self.render_ui(size, scale, |ui| cells = map_frame_ui(ui, &picture).response.rect)?;
+        let rgba = self.render_ui(size, scale, |ui| cells = map_frame_ui(ui, &picture).response.rect);
+        self.ctx.set_theme(theme);
+        let rgba = rgba?;
         Ok(MapFrame {
             rgba,
             size,
