@@ -29,10 +29,10 @@ pub enum FrameError {
     #[error("--scale {0}: the UI scale must be a number from 0.25 to 8")]
     BadScale(f32),
     #[error(
-        "{count:.3e} frames ({seconds} simulated seconds at {per_frame:e} s a frame), more than the {MAX_FRAMES} a clip may have; raise --speed, lower --fps or shorten --from..--to"
+        "{count:.3e} frames ({seconds} simulated seconds at {per_frame:.3e} s a frame), more than the {MAX_FRAMES} a clip may have; raise --speed, lower --fps or shorten --from..--to"
     )]
     TooManyFrames { count: f64, seconds: f64, per_frame: f64 },
-    #[error("the clip from --from to --to has no frame at {per_frame:e} s a frame; give --to after --from")]
+    #[error("the clip from --from to --to has no frame at {per_frame:.3e} s a frame; give --to after --from")]
     NoFrames { per_frame: f64 },
     #[error("--size: {0}")]
     Size(#[from] gpu::SizeError),
@@ -231,10 +231,15 @@ impl FrameMaker {
     pub fn render_map(&mut self, map: &Map, scenario: &Scenario, backend: &str, size: [u32; 2]) -> Result<MapFrame> {
         let scale = map_frame_scale(size);
         self.check_size(size, scale)?;
-        self.ctx.set_theme(egui::Theme::Light);
         let picture = MapPicture::new(&self.ctx, map, scenario, backend)?;
+        // Light for the figure, then the theme as it was (an app's frames set theirs
+        // only when it changes).
+        let theme = self.ctx.options(|o| o.theme_preference);
+        self.ctx.set_theme(egui::Theme::Light);
         let mut cells = egui::Rect::NOTHING;
-        let rgba = self.render_ui(size, scale, |ui| cells = map_frame_ui(ui, &picture).response.rect)?;
+        let rgba = self.render_ui(size, scale, |ui| cells = map_frame_ui(ui, &picture).response.rect);
+        self.ctx.set_theme(theme);
+        let rgba = rgba?;
         Ok(MapFrame {
             rgba,
             size,
