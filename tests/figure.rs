@@ -1,83 +1,19 @@
 //! `pendubot figure`: the book's figures as regression images (light theme, made on
-//! lavapipe as tests/render.rs's), their claims lines against an independent run of
-//! the same preset, and bad input.
-//!
-//! On a mismatch the test writes NAME.new.png and NAME.diff.png beside the reference;
+//! lavapipe, checked by tests/common/snapshot.rs as the other images), their claims
+//! lines against an independent run of the same preset, and bad input.
 //! `UPDATE_SNAPSHOTS=1 cargo test --test figure` rewrites the references.
 
-use std::path::{Path, PathBuf};
 mod common;
+#[path = "common/snapshot.rs"]
+mod snapshot;
 use common::{assert_rejected_with, names_in, pendubot, stderr};
+use snapshot::check_snapshot;
 
 use pendubot::cli::figure::{draw, record};
 use pendubot::cli::headless::{FrameMaker, FrameSpec, Recording};
 use pendubot::scenario::Scenario;
 use pendubot::ui::ViewMode;
 use pendubot::ui::figure::Figure;
-
-fn read_png(path: &Path) -> Option<(u32, u32, Vec<u8>)> {
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).ok()?));
-    let mut reader = decoder.read_info().ok()?;
-    let mut buf = vec![0; reader.output_buffer_size()?];
-    let info = reader.next_frame(&mut buf).ok()?;
-    buf.truncate(info.buffer_size());
-    Some((info.width, info.height, buf))
-}
-
-fn write_png(path: &Path, w: u32, h: u32, rgba: &[u8]) {
-    pendubot::export::write_png(path, w, h, rgba).expect("png written");
-}
-
-/// As tests/render.rs: a channel off by more than THRESHOLD fails the pixel; up to
-/// MAX_FAILED_FRACTION of the pixels may fail.
-const THRESHOLD: u8 = 24;
-const MAX_FAILED_FRACTION: f64 = 0.002;
-
-fn check_snapshot(name: &str, [w, h]: [u32; 2], rgba: &[u8]) {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots");
-    let reference = dir.join(format!("{name}.png"));
-    let new = dir.join(format!("{name}.new.png"));
-    let diff = dir.join(format!("{name}.diff.png"));
-    if std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v == "1" || v == "true") {
-        write_png(&reference, w, h, rgba);
-        let _ = std::fs::remove_file(&new);
-        let _ = std::fs::remove_file(&diff);
-        return;
-    }
-    let Some((rw, rh, old)) = read_png(&reference) else {
-        write_png(&new, w, h, rgba);
-        panic!(
-            "no reference {}: wrote {}; run UPDATE_SNAPSHOTS=1 cargo test --test figure to accept it",
-            reference.display(),
-            new.display()
-        );
-    };
-    assert_eq!((rw, rh), (w, h), "{name}: size changed");
-    let mut failed = 0usize;
-    let mut diff_img = vec![0u8; rgba.len()];
-    for (i, (a, b)) in rgba.chunks_exact(4).zip(old.chunks_exact(4)).enumerate() {
-        let bad = a.iter().zip(b).any(|(x, y)| x.abs_diff(*y) > THRESHOLD);
-        let px = &mut diff_img[4 * i..4 * i + 4];
-        if bad {
-            failed += 1;
-            px.copy_from_slice(&[255, 0, 255, 255]);
-        } else {
-            px.copy_from_slice(&[a[0] / 4, a[1] / 4, a[2] / 4, 255]);
-        }
-    }
-    let allowed = (MAX_FAILED_FRACTION * f64::from(w * h)) as usize;
-    if failed > allowed {
-        write_png(&new, w, h, rgba);
-        write_png(&diff, w, h, &diff_img);
-        panic!(
-            "{name}: {failed} pixels differ (allowed {allowed}); see {} and {}",
-            new.display(),
-            diff.display()
-        );
-    }
-    let _ = std::fs::remove_file(&new);
-    let _ = std::fs::remove_file(&diff);
-}
 
 /// The book's three figures at the book's spans (200 s of book-sim, one run for 5.2
 /// and 5.3, and 25 s of book-experiment), light theme, 960 x 720.

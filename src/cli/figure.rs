@@ -100,11 +100,14 @@ pub fn draw(
     dark: bool,
 ) -> Result<(Vec<u8>, Vec<Claim>)> {
     let data = FigureData::new(figure, span, recording.app.data(), scenario)?;
-    maker
-        .context()
-        .set_theme(if dark { egui::Theme::Dark } else { egui::Theme::Light });
-    let rgba = maker.render_ui(size, map_frame_scale(size), |ui| figure_frame_ui(ui, &data))?;
-    Ok((rgba, data.claims))
+    // The figure's theme, then the theme as it was (an app's frames set theirs only
+    // when it changes), as `FrameMaker::render_map` does.
+    let ctx = maker.context().clone();
+    let theme = ctx.options(|o| o.theme_preference);
+    ctx.set_theme(if dark { egui::Theme::Dark } else { egui::Theme::Light });
+    let rgba = maker.render_ui(size, map_frame_scale(size), |ui| figure_frame_ui(ui, &data));
+    ctx.set_theme(theme);
+    Ok((rgba?, data.claims))
 }
 
 pub(crate) fn run(args: FigureArgs) -> Result<i32> {
