@@ -7,8 +7,8 @@ mod common;
 use common::{assert_rejected_with, pendubot, stderr};
 
 use pendubot::batch::{
-    self, Axis, GpuBatchOptions, MapSpec, OutcomeClass, cell_scenario, heatmap_rgba, run_cpu, run_gpu, run_gpu_with,
-    simulate_cell,
+    self, Axis, CellSetups, GpuBatchOptions, MapSpec, OutcomeClass, cell_scenario, heatmap_rgba, run_cpu, run_gpu,
+    run_gpu_with, simulate_cell,
 };
 use pendubot::gpu::Gpu;
 use pendubot::scenario::Scenario;
@@ -95,6 +95,14 @@ fn cpu_cells_are_the_core_simulator() {
             duration: 1.5,
         },
         start_map(3, 1.5),
+        // Keys that change the balancer and the model: a new setup per cell.
+        MapSpec {
+            x: axis("balance.q1:0.5:4"),
+            y: axis("params.theta1:0.03:0.04"),
+            width: 2,
+            height: 2,
+            duration: 1.0,
+        },
     ] {
         let map = run_cpu(&scenario, &spec).expect("CPU map");
         for iy in 0..spec.height {
@@ -115,6 +123,82 @@ fn cpu_cells_are_the_core_simulator() {
             }
         }
     }
+}
+
+/// Issue 9 item 5: a gain map patches one validated setup (one Riccati solve for the
+/// whole map); a map over a balancer weight solves once per distinct weight.
+#[test]
+fn cell_setups_solve_once_per_distinct_balancer() {
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let gain_map = MapSpec {
+        x: axis("gains.ke:1:40"),
+        y: axis("gains.kd:0.1:2"),
+        width: 64,
+        height: 64,
+        duration: 1.0,
+    };
+    let mut cells = CellSetups::new(&scenario, &gain_map).expect("valid map");
+    let setups = cells.setups(0..gain_map.cells()).expect("setups");
+    assert_eq!(setups.len(), 4096);
+    assert_eq!(cells.setups_built(), 1);
+    let q_map = MapSpec {
+        x: axis("balance.q1:0.5:4"),
+        y: axis("gains.ke:1:40"),
+        width: 5,
+        height: 6,
+        duration: 1.0,
+    };
+    let mut cells = CellSetups::new(&scenario, &q_map).expect("valid map");
+    for row in 0..6 {
+        cells.setups(row * 5..(row + 1) * 5).expect("a row");
+    }
+    assert_eq!(cells.setups_built(), 1 + 5);
+    // Each cell is the setup of its own scenario.
+    let all = cells.setups(0..30).expect("setups");
+    for (i, setup) in all.iter().enumerate() {
+        let (ix, iy) = q_map.cell_xy(i);
+        let mut direct = cell_scenario(&scenario, &q_map, ix, iy)
+            .expect("cell")
+            .setup()
+            .expect("valid");
+        direct.duration = q_map.duration;
+        assert_eq!(format!("{setup:?}"), format!("{direct:?}"), "cell ({ix}, {iy})");
+    }
+}
+
+/// The physical parameters can be swept, on a scenario in the physical form.
+#[test]
+fn a_physical_parameter_can_be_swept() {
+    let text = "[params]\nm1 = 1.0\nm2 = 0.5\nl1 = 0.2\nl2 = 0.3\nlc1 = 0.1\nlc2 = 0.15\ni1 = 0.004\ni2 = 0.004\n";
+    let scenario = Scenario::from_toml(text, "physical").expect("valid");
+    let spec = MapSpec {
+        x: axis("params.m1:0.5:1.5"),
+        y: axis("gains.ke:1:10"),
+        width: 2,
+        height: 2,
+        duration: 0.2,
+    };
+    let map = run_cpu(&scenario, &spec).expect("CPU map");
+    for iy in 0..2 {
+        for ix in 0..2 {
+            let setup = cell_scenario(&scenario, &spec, ix, iy)
+                .expect("cell")
+                .setup()
+                .expect("valid");
+            assert_eq!(map.get(ix, iy), Some(&simulate_cell(&setup, spec.duration)));
+        }
+    }
+    // A parameter whose cells break a constraint between keys (lc1 <= l1) is refused
+    // before anything runs, naming the cell.
+    let bad = MapSpec {
+        x: axis("params.lc1:0.1:0.5"),
+        ..spec
+    };
+    let err = run_cpu(&scenario, &bad).unwrap_err().to_string();
+    assert!(
+        err.contains("cell (1, 0)") && err.contains("beyond the link length"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -195,7 +279,7 @@ fn basin_rejects_bad_input_with_exit_code_2() {
     );
     assert_rejected(
         &["--x", "gains.ke:-5:5", "--y", Q2, "--grid", "4"],
-        "gains.ke = -3.75: gains.ke: must be positive",
+        "gains.ke = -3.75 at the centre of a cell: out of range; gains.ke must be in (0, 1e6]",
     );
     assert_rejected(&["--x", Q1, "--y", Q2, "--scenario", "nope"], "unknown scenario 'nope'");
     assert_rejected(&["--x", Q1, "--y", Q2, "--size", "10x10"], "--size 10x10");

@@ -95,17 +95,20 @@ fn unknown_key_is_rejected() {
 fn bad_value_is_rejected() {
     assert_rejected(
         &["simulate", "--set", "gains.ke=abc"],
-        "--set gains.ke=abc: invalid type",
+        "--set gains.ke=abc: not a number; gains.ke is a number in (0, 1e6]",
     );
     assert_rejected(
         &["simulate", "--set", "gains.kd=-1"],
-        "gains.kd: must be positive, got -1",
+        "--set gains.kd=-1: out of range; gains.kd must be in (0, 1e6]",
     );
     assert_rejected(&["simulate", "--set", "gains.ke"], "expected KEY=VALUE");
-    assert_rejected(&["simulate", "--dt", "0"], "--dt 0: sim.dt: must be positive");
+    assert_rejected(
+        &["simulate", "--dt", "0"],
+        "--dt 0: out of range; sim.dt must be in [1e-9, 0.05] s",
+    );
     assert_rejected(
         &["simulate", "--duration", "-3"],
-        "sim.duration: must be zero or positive",
+        "--duration -3: out of range; sim.duration must be in [0, 1e9] s",
     );
     assert_rejected(
         &["simulate", "--set", "sim.control_period=0.0015"],
@@ -118,7 +121,7 @@ fn invalid_parameters_are_rejected() {
     assert_rejected(&["simulate", "--set", "params.theta3=0.05"], "theta1 * theta2");
     assert_rejected(
         &["simulate", "--set", "params.theta2=0"],
-        "params.theta2 must be positive",
+        "--set params.theta2=0: out of range; params.theta2 must be in [1e-6, 1e3] kg m^2",
     );
 }
 

@@ -1,7 +1,7 @@
 //! The presets behave as physics.md says.
 
 use pendubot::control::Mode;
-use pendubot::scenario::{PRESETS, Scenario};
+use pendubot::scenario::{Key, PRESETS, Scenario, SwingLaw};
 use pendubot::sim::Simulation;
 
 /// Runs until the first switch (or `limit`), returning the switch time.
@@ -91,16 +91,169 @@ fn set_changes_keys_and_rejects_unknown_ones() {
     s.set("gains.ke=32").expect("ke");
     s.set("initial.q1 = 0.1").expect("q1");
     s.set("balance.law=book").expect("law");
+    s.set("swing.law=\"pfl\"").expect("quoted word");
     assert_eq!(s.gains.ke, 32.0);
     assert_eq!(s.initial.q1, 0.1);
+    assert_eq!(s.swing.law, SwingLaw::Pfl);
     let err = s.set("gains.kx=1").unwrap_err().to_string();
-    assert!(err.contains("unknown key 'gains.kx'"), "{err}");
+    assert!(
+        err.starts_with("--set gains.kx=1: unknown key 'gains.kx'; the keys are: name, description, params.theta1"),
+        "{err}"
+    );
     let err = s.set("gains.ke=abc").unwrap_err().to_string();
-    assert!(err.contains("gains.ke=abc"), "{err}");
-    let err = s.set("params.theta3=0.5").unwrap_err().to_string();
-    assert!(err.contains("positive definite"), "{err}");
+    assert_eq!(
+        err,
+        "--set gains.ke=abc: not a number; gains.ke is a number in (0, 1e6]"
+    );
     // A rejected change leaves the scenario as it was.
-    assert_eq!(s.params.theta3, Some(0.01));
+    assert_eq!(s.gains.ke, 32.0);
+    // A value in range is stored; the scenario as a whole is checked by setup().
+    s.set("params.theta3=0.5").expect("in range");
+    let err = s.setup().unwrap_err().to_string();
+    assert!(err.contains("positive definite"), "{err}");
+}
+
+/// Issue 10 item 10: a value is one value, in its key's range, with the range and the
+/// unit in the message.
+#[test]
+fn set_refuses_values_out_of_range_not_finite_or_not_one_value() {
+    let mut s = Scenario::preset("book-sim").expect("preset");
+    let before = s.clone();
+    for (assignment, message) in [
+        (
+            "gains.ke=1e308",
+            "--set gains.ke=1e308: out of range; gains.ke must be in (0, 1e6]",
+        ),
+        (
+            "gains.kp=1e400",
+            "--set gains.kp=1e400: not a finite number; gains.kp must be in (0, 1e6]",
+        ),
+        (
+            "gains.kp=nan",
+            "--set gains.kp=nan: not a finite number; gains.kp must be in (0, 1e6]",
+        ),
+        (
+            "sim.dt=1e-10",
+            "--set sim.dt=1e-10: out of range; sim.dt must be in [1e-9, 0.05] s",
+        ),
+        (
+            "initial.q1=2000",
+            "--set initial.q1=2000: out of range; initial.q1 must be in [-1e3, 1e3] rad",
+        ),
+        (
+            "params.m1=0",
+            "--set params.m1=0: out of range; params.m1 must be in [1e-6, 1e3] kg",
+        ),
+        (
+            "gains.kp=7\n[sim]\nduration = 5",
+            "--set gains.kp=7\\n[sim]\\nduration = 5: a value is one TOML value on one line",
+        ),
+        ("gains.kp=7, sim = 5", "--set gains.kp=7, sim = 5: not a number"),
+        ("swing.law=pdl", "--set swing.law=pdl: swing.law is one of energy, pfl"),
+    ] {
+        let err = s.set(assignment).unwrap_err().to_string();
+        assert!(err.starts_with(message), "{assignment}: {err}");
+    }
+    assert_eq!(s, before);
+}
+
+/// The same ranges hold for values read from a file.
+#[test]
+fn files_with_values_out_of_range_are_refused() {
+    let err = Scenario::from_toml("[gains]\nke = 1e308\n", "f.toml")
+        .unwrap_err()
+        .to_string();
+    assert_eq!(err, "gains.ke = 1e308: out of range; gains.ke must be in (0, 1e6]");
+    let err = Scenario::from_toml("[sim]\ndt = 0.1\n", "f.toml")
+        .unwrap_err()
+        .to_string();
+    assert_eq!(err, "sim.dt = 0.1: out of range; sim.dt must be in [1e-9, 0.05] s");
+}
+
+/// Issue 9 item 4: the whole scenario is checked once, after every change, so the
+/// order of the changes does not matter.
+#[test]
+fn the_order_of_set_does_not_matter() {
+    let load = |set: &[&str]| {
+        pendubot::cli::ScenarioArgs {
+            scenario: "book-sim".to_string(),
+            set: set.iter().map(|s| s.to_string()).collect(),
+        }
+        .load()
+        .map_err(|e| format!("{e:#}"))
+    };
+    let a = load(&["sim.control_period=0.0015", "sim.dt=0.0005"]).expect("period first");
+    let b = load(&["sim.dt=0.0005", "sim.control_period=0.0015"]).expect("dt first");
+    assert_eq!(a, b);
+    assert_eq!(a.setup().expect("valid").config.hold_steps, Some(3));
+    for order in [
+        ["sim.control_period=0.0015", "sim.dt=0.001"],
+        ["sim.dt=0.001", "sim.control_period=0.0015"],
+    ] {
+        let err = load(&order).unwrap_err();
+        assert!(err.contains("must be a whole multiple of sim.dt"), "{order:?}: {err}");
+    }
+}
+
+/// The physical parameters are keys like any other: setting one on a scenario given in
+/// thetas switches `[params]` to the physical form, complete once all eight are set.
+#[test]
+fn physical_parameters_are_settable() {
+    // physics.md: design A.0, model 2.0, and its thetas.
+    let physical = [
+        "params.m1=0.5593806151425046",
+        "params.m2=0.6043459469186889",
+        "params.l1=0.3",
+        "params.l2=0.2",
+        "params.lc1=0.3",
+        "params.lc2=0.18377686083653508",
+        "params.i1=0.053470810264216295",
+        "params.i2=0.02392374528789766",
+    ];
+    let mut s = Scenario::preset("book-sim").expect("preset");
+    s.set(physical[0]).expect("m1");
+    let err = s.setup().unwrap_err().to_string();
+    assert!(err.starts_with("params.m2: missing"), "{err}");
+    for assignment in &physical[1..] {
+        s.set(assignment).expect("physical key");
+    }
+    let theta = s.model().expect("complete").params.theta;
+    // (5.1) with I1, I2 about the centres of mass; physics.md's theta3..theta5.
+    let (m1, m2, l1, lc1, lc2, i1, i2) = (
+        0.5593806151425046,
+        0.6043459469186889,
+        0.3,
+        0.3,
+        0.18377686083653508,
+        0.053470810264216295,
+        0.02392374528789766,
+    );
+    let expected = [
+        m1 * lc1 * lc1 + m2 * l1 * l1 + i1,
+        m2 * lc2 * lc2 + i2,
+        0.033319440295199974,
+        0.3491179686183581,
+        0.11106480098399991,
+    ];
+    for (t, e) in theta.iter().zip(expected) {
+        assert!((t - e).abs() < 1e-12 * e, "{theta:?}");
+    }
+    assert_eq!(s.params.theta1, None);
+    s.setup().expect("valid");
+}
+
+/// The README's key table is the one the key table generates.
+#[test]
+fn the_readme_lists_every_key_as_the_table_does() {
+    let readme = std::fs::read_to_string("README.md").expect("README.md");
+    let table = Key::markdown_table();
+    assert!(
+        readme.contains(&table),
+        "README.md's key table is not the generated one; paste this:\n{table}"
+    );
+    for key in Key::ALL {
+        assert!(table.contains(&format!("| `{key}` |")), "{key}");
+    }
 }
 
 #[test]

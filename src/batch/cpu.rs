@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use super::{BALANCE_TOLERANCE, BatchError, Map, MapSpec, Outcome, cell_setups};
+use super::{BALANCE_TOLERANCE, BatchError, CellSetups, Map, MapSpec, Outcome, Sink, collect};
 use crate::control::{Controller, Mode};
 use crate::scenario::{Scenario, Setup};
 use crate::sim::Simulation;
@@ -58,16 +58,29 @@ fn run_in_turn(sims: &mut [Simulation], duration: f64) {
 /// Cells stepped in turn on one thread by [`simulate_cells`].
 const CELLS_IN_TURN: usize = 2;
 
+/// Cells per batch: their setups are built, run and handed on together (a batch's
+/// setups take about 10 MB, and a batch is long enough that the threads' tails do not
+/// matter).
+const CPU_BATCH: usize = 1 << 14;
+
 /// The map on the CPU, f64, every cell in parallel (rayon).
 pub fn run_cpu(scenario: &Scenario, spec: &MapSpec) -> Result<Map, BatchError> {
-    let setups = cell_setups(scenario, spec)?;
-    let cells = setups
-        .par_chunks(CELLS_IN_TURN)
-        .with_min_len(1)
-        .flat_map_iter(|chunk| simulate_cells(chunk, spec.duration))
-        .collect();
-    Ok(Map {
-        spec: spec.clone(),
-        cells,
-    })
+    collect(spec, |sink| run_cpu_streaming(scenario, spec, sink))
+}
+
+/// The map on the CPU, batch by batch: each batch's outcomes go to `sink` as the batch
+/// finishes, and nothing of the map is kept here.
+pub fn run_cpu_streaming(scenario: &Scenario, spec: &MapSpec, sink: Sink) -> Result<(), BatchError> {
+    let mut setups = CellSetups::new(scenario, spec)?;
+    let n = spec.cells();
+    for first in (0..n).step_by(CPU_BATCH) {
+        let batch = setups.setups(first..(first + CPU_BATCH).min(n))?;
+        let outcomes: Vec<Outcome> = batch
+            .par_chunks(CELLS_IN_TURN)
+            .with_min_len(1)
+            .flat_map_iter(|chunk| simulate_cells(chunk, spec.duration))
+            .collect();
+        sink(first, &outcomes)?;
+    }
+    Ok(())
 }

@@ -6,7 +6,7 @@
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
-use super::{BALANCE_TOLERANCE, BatchError, Map, MapSpec, Outcome, cell_setups};
+use super::{BALANCE_TOLERANCE, BatchError, CellSetups, Map, MapSpec, Outcome, Sink, collect};
 use crate::control::SwingUp;
 use crate::gpu::{Gpu, read_buffer, wait};
 use crate::model::State;
@@ -32,7 +32,10 @@ impl Default for GpuBatchOptions {
         Self {
             steps_per_dispatch: 2000,
             work_per_dispatch: 20_000_000,
-            max_cells_per_batch: 1 << 20,
+            // 2^18 cells: 50 MB of packed cells, and with the setups they are packed
+            // from built in pieces, a basin stays well under 1 GiB on a software
+            // adapter (whose buffers are host memory too).
+            max_cells_per_batch: 1 << 18,
         }
     }
 }
@@ -224,27 +227,46 @@ pub fn run_gpu_with(
     spec: &MapSpec,
     options: GpuBatchOptions,
 ) -> Result<Map, BatchError> {
-    let setups = cell_setups(scenario, spec)?;
+    collect(spec, |sink| run_gpu_streaming(gpu, scenario, spec, options, sink))
+}
+
+/// Cells whose setups are built and packed at a time, within a batch.
+const PACK_CHUNK: usize = 1 << 14;
+
+/// The map on the GPU, batch by batch: each batch's outcomes go to `sink` as the
+/// batch finishes, and nothing of the map is kept here.
+pub fn run_gpu_streaming(
+    gpu: &Gpu,
+    scenario: &Scenario,
+    spec: &MapSpec,
+    options: GpuBatchOptions,
+    sink: Sink,
+) -> Result<(), BatchError> {
+    let mut setups = CellSetups::new(scenario, spec)?;
     let device = &gpu.device;
     let pipeline = pipeline(device)?;
     let per_batch = cells_per_batch(&device.limits(), &options);
-    let mut cells = Vec::with_capacity(setups.len());
-    for batch in setups.chunks(per_batch) {
-        let packed = batch
-            .iter()
-            .map(|s| Ok(pack(s, steps_of(s, spec.duration)?)))
-            .collect::<Result<Vec<_>, BatchError>>()?;
-        let runs: Vec<RunGpu> = batch.iter().map(|s| initial_run(&s.initial)).collect();
+    let n = spec.cells();
+    for first in (0..n).step_by(per_batch) {
+        let end = (first + per_batch).min(n);
+        let mut packed = Vec::with_capacity(end - first);
+        let mut runs = Vec::with_capacity(end - first);
+        let mut dts = Vec::with_capacity(end - first);
+        for start in (first..end).step_by(PACK_CHUNK) {
+            for s in setups.setups(start..(start + PACK_CHUNK).min(end))? {
+                packed.push(pack(&s, steps_of(&s, spec.duration)?));
+                runs.push(initial_run(&s.initial));
+                dts.push(s.config.dt);
+            }
+        }
         let total_steps = packed.iter().map(|c| c.flags[0]).max().unwrap_or(0);
-        let by_work = (options.work_per_dispatch / batch.len() as u64).clamp(1, u64::from(u32::MAX));
+        let by_work = (options.work_per_dispatch / packed.len() as u64).clamp(1, u64::from(u32::MAX));
         let steps_per_dispatch = options.steps_per_dispatch.min(by_work as u32).max(1);
         let runs = run_batch(gpu, &pipeline, &packed, &runs, total_steps, steps_per_dispatch)?;
-        cells.extend(runs.iter().zip(batch).map(|(r, s)| outcome(r, s.config.dt)));
+        let outcomes: Vec<Outcome> = runs.iter().zip(&dts).map(|(r, &dt)| outcome(r, dt)).collect();
+        sink(first, &outcomes)?;
     }
-    Ok(Map {
-        spec: spec.clone(),
-        cells,
-    })
+    Ok(())
 }
 
 fn run_batch(

@@ -5,8 +5,7 @@
 
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
 
-use super::{Map, MapSpec, OutcomeClass, unit_of};
-use crate::model::State;
+use super::{Map, MapSpec, OutcomeClass};
 use crate::scenario::{Scenario, Setup};
 
 type Rgb = [u8; 3];
@@ -206,13 +205,6 @@ fn ticks(min: f64, max: f64, target: f64) -> (Vec<f64>, usize) {
     (out, decimals)
 }
 
-fn axis_label(key: &str) -> String {
-    match unit_of(key) {
-        Some(u) => format!("{key} ({u})"),
-        None => key.to_string(),
-    }
-}
-
 /// The theory's boundary for this map as a function of the axes, positive on the
 /// side where the condition holds, with its legend text.
 type Boundary = (Box<dyn Fn(f64, f64) -> f64>, &'static [&'static str]);
@@ -220,41 +212,25 @@ type Boundary = (Box<dyn Fn(f64, f64) -> f64>, &'static [&'static str]);
 fn boundary(spec: &MapSpec, scenario: &Scenario) -> Option<Boundary> {
     let setup: Setup = scenario.setup().ok()?;
     let energy = setup.supervisor.energy;
+    let (xk, yk) = (spec.x.key, spec.y.key);
     if spec.is_gain_map() {
         // (5.29): kD / kE > 2 (theta4 + theta5) g theta1.
-        let (xk, yk) = (spec.x.key.clone(), spec.y.key.clone());
         let f = move |x: f64, y: f64| {
-            let mut g = energy.gains;
-            for (k, v) in [(&xk, x), (&yk, y)] {
-                match k.as_str() {
-                    "gains.kp" => g.kp = v,
-                    "gains.kd" => g.kd = v,
-                    _ => g.ke = v,
-                }
-            }
-            let mut law = energy;
-            law.gains = g;
-            let c = law.singularity_free();
+            let mut s = setup.clone();
+            s.patch(xk, x);
+            s.patch(yk, y);
+            let c = s.supervisor.energy.singularity_free();
             c.lhs - c.rhs
         };
         return Some((Box::new(f), &["(5.29)", "kD/kE =", "2 (theta4+theta5) g theta1"]));
     }
     if spec.is_start_map() {
         // (5.32): V(0) < kE c^2 / 2 keeps |E~| < c for all time.
-        let (xk, yk) = (spec.x.key.clone(), spec.y.key.clone());
-        let x0 = setup.initial;
         let f = move |x: f64, y: f64| {
-            let mut s = x0.to_array();
-            for (k, v) in [(&xk, x), (&yk, y)] {
-                let slot = match k.as_str() {
-                    "initial.q1" => 0,
-                    "initial.dq1" => 1,
-                    "initial.q2" => 2,
-                    _ => 3,
-                };
-                s[slot] = v;
-            }
-            let c = energy.region(&State::from_array(s));
+            let mut s = setup.clone();
+            s.patch(xk, x);
+            s.patch(yk, y);
+            let c = energy.region(&s.initial);
             c.lhs - c.rhs
         };
         return Some((Box::new(f), &["(5.32)", "V(0) < kE c^2 / 2"]));
@@ -406,7 +382,7 @@ pub fn heatmap_rgba(
         );
     }
     cv.text(
-        &axis_label(&spec.x.key),
+        &spec.x.label(),
         (left + pw / 2) as f32,
         bottom as f32 + tick as f32 + 2.6 * small,
         small * 1.1,
@@ -414,7 +390,7 @@ pub fn heatmap_rgba(
         INK,
     );
     cv.text_up(
-        &axis_label(&spec.y.key),
+        &spec.y.label(),
         left as f32 - 4.2 * small,
         (top + ph / 2) as f32,
         small * 1.1,

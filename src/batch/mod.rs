@@ -4,18 +4,24 @@
 //! exactly the core's [`Simulation`](crate::sim::Simulation)) or in a wgpu compute
 //! shader in f32 ([`run_gpu`], `shaders/batch.wgsl`).
 
+mod cells;
 mod cpu;
 mod gpu;
 pub mod heatmap;
 
-pub use cpu::{outcome_of, run_cpu, simulate_cell};
-pub use gpu::{GpuBatchOptions, run_gpu, run_gpu_with};
+pub use cells::CellSetups;
+pub use cpu::{outcome_of, run_cpu, run_cpu_streaming, simulate_cell};
+pub use gpu::{GpuBatchOptions, run_gpu, run_gpu_streaming, run_gpu_with};
 pub use heatmap::heatmap_rgba;
 
 use thiserror::Error;
 
 use crate::gpu::GpuError;
-use crate::scenario::{Scenario, ScenarioError, Setup};
+use crate::scenario::{Key, KeyError, Scenario, ScenarioError};
+
+/// Where the outcomes of a map go as each batch of cells finishes: the index of the
+/// batch's first cell (row-major) and the batch's outcomes, in order.
+pub type Sink<'a> = &'a mut dyn FnMut(usize, &[Outcome]) -> Result<(), BatchError>;
 
 /// The most cells a map may have (4096 x 4096): beyond that the outcomes alone fill
 /// gigabytes. Grids below it that exceed a device's limits are split into batches.
@@ -27,8 +33,11 @@ pub const BALANCE_TOLERANCE: f64 = 0.05;
 
 #[derive(Debug, Error)]
 pub enum BatchError {
-    #[error("unknown key '{key}'; the numeric keys are: {}", known.join(", "))]
-    UnknownKey { key: String, known: Vec<String> },
+    #[error(transparent)]
+    Key(#[from] KeyError),
+    /// A swept value at a cell's centre outside its key's range.
+    #[error("{key} = {value} at the centre of a cell: {error}")]
+    AxisValue { key: Key, value: f64, error: KeyError },
     #[error("axis '{text}': expected KEY:MIN:MAX, for example initial.q1:-3.1416:3.1416 ({reason})")]
     AxisSyntax { text: String, reason: String },
     #[error("axis {key}: empty or inverted range {min}..{max}; MIN must be below MAX")]
@@ -53,12 +62,15 @@ pub enum BatchError {
     Gpu(#[from] GpuError),
     #[error("GPU batch: {0}")]
     Device(String),
+    /// Writing the outcomes as they come failed.
+    #[error("{context}: {error}")]
+    Output { context: String, error: std::io::Error },
 }
 
 /// One swept key and its range, parsed from `KEY:MIN:MAX`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Axis {
-    pub key: String,
+    pub key: Key,
     pub min: f64,
     pub max: f64,
 }
@@ -84,7 +96,7 @@ impl Axis {
                 .ok_or_else(|| syntax(&format!("'{s}' is not a finite number")))
         };
         let axis = Axis {
-            key: key.to_string(),
+            key: Key::number_from_name(key)?,
             min: number(min)?,
             max: number(max)?,
         };
@@ -92,21 +104,30 @@ impl Axis {
         Ok(axis)
     }
 
-    /// The key is a numeric scenario key, and the range is finite and not empty.
+    /// The key is numeric, and the range is finite and not empty.
     pub fn validate(&self) -> Result<(), BatchError> {
-        let known = Scenario::numeric_keys();
-        if !known.contains(&self.key) {
-            return Err(BatchError::UnknownKey {
-                key: self.key.clone(),
-                known,
-            });
+        if self.key.range().is_none() {
+            return Err(KeyError::NotNumeric(self.key).into());
         }
         if !(self.min.is_finite() && self.max.is_finite() && self.min < self.max) {
             return Err(BatchError::EmptyRange {
-                key: self.key.clone(),
+                key: self.key.to_string(),
                 min: self.min,
                 max: self.max,
             });
+        }
+        Ok(())
+    }
+
+    /// Every cell's centre of `n` within the key's range: the first and the last are
+    /// the extremes.
+    fn validate_cells(&self, n: usize) -> Result<(), BatchError> {
+        for value in [self.value(0, n), self.value(n - 1, n)] {
+            self.key.check(value).map_err(|error| BatchError::AxisValue {
+                key: self.key,
+                value,
+                error,
+            })?;
         }
         Ok(())
     }
@@ -116,27 +137,17 @@ impl Axis {
         self.min + (i as f64 + 0.5) * (self.max - self.min) / n as f64
     }
 
-    /// The key's unit, for labels: rad for angles, rad/s for speeds, none for gains.
+    /// The key's unit, for labels (None for the dimensionless gains).
     pub fn unit(&self) -> Option<&'static str> {
-        unit_of(&self.key)
+        self.key.unit()
     }
-}
 
-/// The unit of a numeric scenario key (None where it has none, as for the gains).
-pub fn unit_of(key: &str) -> Option<&'static str> {
-    let (section, name) = key.split_once('.').unwrap_or(("", key));
-    match (section, name) {
-        ("initial" | "switch", "q1" | "q2") => Some("rad"),
-        ("initial" | "switch", "dq1" | "dq2") => Some("rad/s"),
-        ("sim", _) => Some("s"),
-        ("actuator", _) => Some("N m"),
-        ("friction", _) => Some("N m s/rad"),
-        ("params", "g") => Some("m/s^2"),
-        ("params", "m1" | "m2") => Some("kg"),
-        ("params", "l1" | "l2" | "lc1" | "lc2") => Some("m"),
-        ("params", "i1" | "i2" | "theta1" | "theta2" | "theta3") => Some("kg m^2"),
-        ("params", "theta4" | "theta5") => Some("kg m"),
-        _ => None,
+    /// The axis label: the key and its unit, `initial.q1 (rad)`.
+    pub fn label(&self) -> String {
+        match self.unit() {
+            Some(u) => format!("{} ({u})", self.key),
+            None => self.key.to_string(),
+        }
     }
 }
 
@@ -156,7 +167,7 @@ impl MapSpec {
         self.x.validate()?;
         self.y.validate()?;
         if self.x.key == self.y.key {
-            return Err(BatchError::SameKey(self.x.key.clone()));
+            return Err(BatchError::SameKey(self.x.key.to_string()));
         }
         if self.width == 0 || self.height == 0 {
             return Err(BatchError::ZeroGrid {
@@ -175,6 +186,8 @@ impl MapSpec {
         if !(self.duration.is_finite() && self.duration > 0.0) {
             return Err(BatchError::Duration(self.duration));
         }
+        self.x.validate_cells(self.width)?;
+        self.y.validate_cells(self.height)?;
         Ok(())
     }
 
@@ -189,12 +202,12 @@ impl MapSpec {
 
     /// Both axes sweep the initial state.
     pub fn is_start_map(&self) -> bool {
-        self.x.key.starts_with("initial.") && self.y.key.starts_with("initial.")
+        self.x.key.is_initial() && self.y.key.is_initial()
     }
 
     /// Both axes sweep the swing-up gains.
     pub fn is_gain_map(&self) -> bool {
-        self.x.key.starts_with("gains.") && self.y.key.starts_with("gains.")
+        self.x.key.is_gain() && self.y.key.is_gain()
     }
 }
 
@@ -256,38 +269,34 @@ impl Map {
 
     /// How many cells fall in each class: (balanced, lost, never, diverged).
     pub fn counts(&self) -> Counts {
-        let mut c = Counts::default();
-        for o in &self.cells {
-            match o.class() {
-                OutcomeClass::Balanced => c.balanced += 1,
-                OutcomeClass::Lost => c.lost += 1,
-                OutcomeClass::Never => c.never += 1,
-                OutcomeClass::Diverged => c.diverged += 1,
-            }
-        }
-        c
+        Counts::of(self.cells.iter().map(Outcome::class))
     }
 
     /// Whether a neighbour of `(ix, iy)` (8-neighbourhood) has another class.
     pub fn next_to_boundary(&self, ix: usize, iy: usize) -> bool {
-        let Some(me) = self.get(ix, iy).map(Outcome::class) else {
-            return false;
-        };
-        for dy in -1i64..=1 {
-            for dx in -1i64..=1 {
-                let (nx, ny) = (ix as i64 + dx, iy as i64 + dy);
-                if nx < 0 || ny < 0 {
-                    continue;
-                }
-                if let Some(o) = self.get(nx as usize, ny as usize)
-                    && o.class() != me
-                {
-                    return true;
-                }
+        next_to_boundary(&self.spec, |i| self.cells[i].class(), ix, iy)
+    }
+}
+
+/// Whether a neighbour of `(ix, iy)` (8-neighbourhood) has another class than the
+/// cell's, with `class` giving the class of a cell index.
+fn next_to_boundary(spec: &MapSpec, class: impl Fn(usize) -> OutcomeClass, ix: usize, iy: usize) -> bool {
+    if ix >= spec.width || iy >= spec.height {
+        return false;
+    }
+    let me = class(iy * spec.width + ix);
+    for dy in -1i64..=1 {
+        for dx in -1i64..=1 {
+            let (nx, ny) = (ix as i64 + dx, iy as i64 + dy);
+            if nx < 0 || ny < 0 || nx as usize >= spec.width || ny as usize >= spec.height {
+                continue;
+            }
+            if class(ny as usize * spec.width + nx as usize) != me {
+                return true;
             }
         }
-        false
     }
+    false
 }
 
 /// Cells per class.
@@ -297,6 +306,21 @@ pub struct Counts {
     pub lost: usize,
     pub never: usize,
     pub diverged: usize,
+}
+
+impl Counts {
+    pub fn of(classes: impl IntoIterator<Item = OutcomeClass>) -> Counts {
+        let mut c = Counts::default();
+        for class in classes {
+            match class {
+                OutcomeClass::Balanced => c.balanced += 1,
+                OutcomeClass::Lost => c.lost += 1,
+                OutcomeClass::Never => c.never += 1,
+                OutcomeClass::Diverged => c.diverged += 1,
+            }
+        }
+        c
+    }
 }
 
 /// How two maps of the same spec agree, class by class.
@@ -322,13 +346,33 @@ impl Agreement {
 
 /// Compares two maps cell by cell by [`OutcomeClass`].
 pub fn agreement(a: &Map, b: &Map) -> Agreement {
+    let n = a.cells.len().min(b.cells.len());
+    agreement_by(&a.spec, n, |i| a.cells[i].class(), |i| b.cells[i].class())
+}
+
+/// Compares two maps of `spec` given by their classes, cell by cell.
+pub fn agreement_of_classes(spec: &MapSpec, a: &[OutcomeClass], b: &[OutcomeClass]) -> Agreement {
+    let n = a.len().min(b.len());
+    agreement_by(spec, n, |i| a[i], |i| b[i])
+}
+
+fn agreement_by(
+    spec: &MapSpec,
+    n: usize,
+    a: impl Fn(usize) -> OutcomeClass + Copy,
+    b: impl Fn(usize) -> OutcomeClass + Copy,
+) -> Agreement {
     let mut differing = Vec::new();
     let mut at_boundary = 0;
-    let n = a.cells.len().min(b.cells.len());
     for i in 0..n {
-        if a.cells[i].class() != b.cells[i].class() {
-            let (ix, iy) = a.spec.cell_xy(i);
-            if a.next_to_boundary(ix, iy) || b.next_to_boundary(ix, iy) {
+        if a(i) != b(i) {
+            let (ix, iy) = spec.cell_xy(i);
+            // Only cells below n exist for the neighbourhood (maps of equal size).
+            let (a, b) = (
+                |j: usize| if j < n { a(j) } else { a(i) },
+                |j: usize| if j < n { b(j) } else { b(i) },
+            );
+            if next_to_boundary(spec, a, ix, iy) || next_to_boundary(spec, b, ix, iy) {
                 at_boundary += 1;
             }
             differing.push((ix, iy));
@@ -350,53 +394,28 @@ pub fn cell_scenario(scenario: &Scenario, spec: &MapSpec, ix: usize, iy: usize) 
         return Err(cell_err(format!("outside the {}x{} grid", spec.width, spec.height)));
     }
     let mut s = scenario.clone();
-    let x = spec.x.value(ix, spec.width);
-    let y = spec.y.value(iy, spec.height);
-    s.set_number("sim.duration", spec.duration)
-        .map_err(|m| cell_err(format!("sim.duration = {}: {m}", spec.duration)))?;
-    s.set_number(&spec.x.key, x)
-        .map_err(|m| cell_err(format!("{} = {x}: {m}", spec.x.key)))?;
-    s.set_number(&spec.y.key, y)
-        .map_err(|m| cell_err(format!("{} = {y}: {m}", spec.y.key)))?;
+    for (key, v) in [
+        (Key::SimDuration, spec.duration),
+        (spec.x.key, spec.x.value(ix, spec.width)),
+        (spec.y.key, spec.y.value(iy, spec.height)),
+    ] {
+        s.set_number(key, v)
+            .map_err(|e| cell_err(format!("{key} = {v}: {e}")))?;
+    }
+    s.setup().map_err(|e| cell_err(e.to_string()))?;
     Ok(s)
 }
 
-/// The validated setup of every cell, in parallel. A start map shares one setup and
-/// changes only the initial state (the same result as [`cell_scenario`], faster).
-pub(crate) fn cell_setups(scenario: &Scenario, spec: &MapSpec) -> Result<Vec<Setup>, BatchError> {
-    use rayon::prelude::*;
+/// Runs a map into memory: `run` hands its batches to the sink this gives it.
+pub(crate) fn collect(spec: &MapSpec, run: impl FnOnce(Sink) -> Result<(), BatchError>) -> Result<Map, BatchError> {
     spec.validate()?;
-    if spec.is_start_map() {
-        let mut base = scenario.setup()?;
-        base.duration = spec.duration;
-        let base = &base;
-        return (0..spec.cells())
-            .into_par_iter()
-            .map(|i| {
-                let (ix, iy) = spec.cell_xy(i);
-                let mut setup = base.clone();
-                let mut x = setup.initial.to_array();
-                for (axis, n, j) in [(&spec.x, spec.width, ix), (&spec.y, spec.height, iy)] {
-                    let slot = match axis.key.as_str() {
-                        "initial.q1" => 0,
-                        "initial.dq1" => 1,
-                        "initial.q2" => 2,
-                        _ => 3,
-                    };
-                    x[slot] = axis.value(j, n);
-                }
-                setup.initial = crate::model::State::from_array(x);
-                Ok(setup)
-            })
-            .collect();
-    }
-    (0..spec.cells())
-        .into_par_iter()
-        .map(|i| {
-            let (ix, iy) = spec.cell_xy(i);
-            let mut setup = cell_scenario(scenario, spec, ix, iy)?.setup()?;
-            setup.duration = spec.duration;
-            Ok(setup)
-        })
-        .collect()
+    let mut cells = Vec::with_capacity(spec.cells());
+    run(&mut |_, outcomes| {
+        cells.extend_from_slice(outcomes);
+        Ok(())
+    })?;
+    Ok(Map {
+        spec: spec.clone(),
+        cells,
+    })
 }

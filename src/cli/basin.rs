@@ -7,10 +7,13 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
-use crate::batch::{Axis, BatchError, Map, MapSpec, agreement, cell_scenario, heatmap_rgba, run_cpu, run_gpu};
+use crate::batch::{
+    Axis, BatchError, Counts, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, Sink, agreement_of_classes,
+    heatmap_rgba, run_cpu_streaming, run_gpu_streaming,
+};
 use crate::cli::ScenarioArgs;
 use crate::export::write_atomic;
-use crate::scenario::Scenario;
+use crate::scenario::{Key, Scenario};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Backend {
@@ -79,22 +82,25 @@ fn image_size(text: &str) -> Result<(u32, u32)> {
     }
 }
 
-/// The CSV of a map: `X_KEY,Y_KEY,switch_time,balanced,diverged,peak_tau,min_margin`.
-pub fn write_csv(w: &mut dyn Write, map: &Map) -> std::io::Result<()> {
-    let s = &map.spec;
+/// The CSV's header: `X_KEY,Y_KEY,switch_time,balanced,diverged,peak_tau,min_margin`.
+pub fn write_csv_header(w: &mut dyn Write, spec: &MapSpec) -> std::io::Result<()> {
     writeln!(
         w,
         "{},{},switch_time,balanced,diverged,peak_tau,min_margin",
-        s.x.key, s.y.key
-    )?;
-    for (i, o) in map.cells.iter().enumerate() {
-        let (ix, iy) = s.cell_xy(i);
+        spec.x.key, spec.y.key
+    )
+}
+
+/// The CSV rows of the cells from index `first` on, one per cell.
+pub fn write_csv_rows(w: &mut dyn Write, spec: &MapSpec, first: usize, outcomes: &[Outcome]) -> std::io::Result<()> {
+    for (i, o) in outcomes.iter().enumerate() {
+        let (ix, iy) = spec.cell_xy(first + i);
         let t = o.switch_time.map(|t| t.to_string()).unwrap_or_default();
         writeln!(
             w,
             "{},{},{t},{},{},{},{}",
-            s.x.value(ix, s.width),
-            s.y.value(iy, s.height),
+            spec.x.value(ix, spec.width),
+            spec.y.value(iy, spec.height),
             o.balanced,
             o.diverged,
             o.peak_tau,
@@ -104,35 +110,41 @@ pub fn write_csv(w: &mut dyn Write, map: &Map) -> std::io::Result<()> {
     Ok(())
 }
 
+/// The CSV of a whole map.
+pub fn write_csv(w: &mut dyn Write, map: &Map) -> std::io::Result<()> {
+    write_csv_header(w, &map.spec)?;
+    write_csv_rows(w, &map.spec, 0, &map.cells)
+}
+
+/// Which backend ran, and how long it took.
 struct Run {
-    map: Map,
     label: String,
     seconds: f64,
 }
 
-fn compute(backend: Backend, args: &BasinArgs, scenario: &Scenario, spec: &MapSpec) -> Result<Run> {
+/// Runs the map on `backend`, handing each batch of outcomes to `sink` as it finishes.
+fn compute(backend: Backend, args: &BasinArgs, scenario: &Scenario, spec: &MapSpec, sink: Sink) -> Result<Run> {
     let start = Instant::now();
-    let (map, label) = match backend {
-        Backend::Cpu => (
-            run_cpu(scenario, spec)?,
-            format!("CPU f64, {} threads", rayon::current_num_threads()),
-        ),
+    let label = match backend {
+        Backend::Cpu => {
+            run_cpu_streaming(scenario, spec, sink)?;
+            format!("CPU f64, {} threads", rayon::current_num_threads())
+        }
         Backend::Gpu => {
             let gpu = crate::gpu::headless(args.adapter.as_deref())?;
             let name = crate::gpu::describe(&gpu.adapter.get_info());
-            (run_gpu(&gpu, scenario, spec)?, format!("GPU f32, {name}"))
+            run_gpu_streaming(&gpu, scenario, spec, GpuBatchOptions::default(), sink)?;
+            format!("GPU f32, {name}")
         }
     };
     Ok(Run {
-        map,
         label,
         seconds: start.elapsed().as_secs_f64(),
     })
 }
 
-fn summary(run: &Run, steps_per_run: f64) {
-    let c = run.map.counts();
-    let cells = run.map.cells.len();
+fn summary(run: &Run, c: Counts, steps_per_run: f64) {
+    let cells = c.balanced + c.lost + c.never + c.diverged;
     let rate = cells as f64 * steps_per_run / run.seconds.max(1e-9);
     println!(
         "{} cells on {} in {:.2} s ({rate:.3e} pendubot-steps/s): swung up and balanced {}, caught then lost {}, never {}, diverged {}",
@@ -141,7 +153,7 @@ fn summary(run: &Run, steps_per_run: f64) {
 }
 
 pub(crate) fn run(args: BasinArgs) -> Result<i32> {
-    let mut scenario = args.scenario.load()?;
+    let mut scenario = args.scenario.load_unvalidated()?;
     let x = Axis::parse(&args.x).context("--x")?;
     let y = Axis::parse(&args.y).context("--y")?;
     let (width, height) = parse_grid(&args.grid)?;
@@ -163,24 +175,59 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     spec.validate()?;
     if args.duration.is_some() {
         scenario
-            .set_number("sim.duration", duration)
-            .map_err(|m| anyhow::anyhow!("--duration {duration}: {m}"))?;
-    }
-    // Every cell's scenario must be valid before anything runs (e.g. gains > 0).
-    for (ix, iy) in [(0, 0), (width - 1, height - 1), (0, height - 1), (width - 1, 0)] {
-        cell_scenario(&scenario, &spec, ix, iy)?;
+            .set_number(Key::SimDuration, duration)
+            .map_err(|e| anyhow::anyhow!("--duration {duration}: {e}"))?;
     }
     let steps_per_run = (duration / scenario.sim.dt).round();
-    let main = compute(args.backend, &args, &scenario, &spec)?;
-    summary(&main, steps_per_run);
+    // The outcomes the picture and --compare need; the CSV rows are written as each
+    // batch of cells finishes.
+    let mut cells: Vec<Outcome> = Vec::with_capacity(spec.cells());
+    let main = match &args.csv {
+        Some(path) => {
+            let mut main = None;
+            write_atomic(path, |w| {
+                let csv_error = |e: std::io::Error| BatchError::Output {
+                    context: format!("--csv {}", path.display()),
+                    error: e,
+                };
+                write_csv_header(w, &spec).map_err(csv_error)?;
+                main = Some(compute(
+                    args.backend,
+                    &args,
+                    &scenario,
+                    &spec,
+                    &mut |first, outcomes| {
+                        write_csv_rows(w, &spec, first, outcomes).map_err(csv_error)?;
+                        cells.extend_from_slice(outcomes);
+                        Ok(())
+                    },
+                )?);
+                Ok(())
+            })?;
+            main.context("the map did not run")?
+        }
+        None => compute(args.backend, &args, &scenario, &spec, &mut |_, outcomes| {
+            cells.extend_from_slice(outcomes);
+            Ok(())
+        })?,
+    };
+    let map = Map { spec, cells };
+    summary(&main, map.counts(), steps_per_run);
     if args.compare {
         let other_backend = match args.backend {
             Backend::Gpu => Backend::Cpu,
             Backend::Cpu => Backend::Gpu,
         };
-        let other = compute(other_backend, &args, &scenario, &spec)?;
-        summary(&other, steps_per_run);
-        let a = agreement(&main.map, &other.map);
+        // Only the classes of the other map: a second map of outcomes would double
+        // the memory of the largest grids.
+        let mut other: Vec<OutcomeClass> = Vec::with_capacity(map.cells.len());
+        let run = compute(other_backend, &args, &scenario, &map.spec, &mut |_, outcomes| {
+            other.extend(outcomes.iter().map(Outcome::class));
+            Ok(())
+        })?;
+        let mine: Vec<OutcomeClass> = map.cells.iter().map(Outcome::class).collect();
+        summary(&run, Counts::of(other.iter().copied()), steps_per_run);
+        let a = agreement_of_classes(&map.spec, &mine, &other);
         println!(
             "agreement: {:.2}% ({} of {} cells); {} differ, {} of them next to a boundary between outcomes",
             100.0 * a.fraction(),
@@ -191,7 +238,6 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         );
     }
     if let Some(path) = &args.csv {
-        write_atomic(path, |w| Ok(write_csv(w, &main.map)?)).context("--csv")?;
         println!("wrote {}", path.display());
     }
     if let Some(path) = &args.out {
@@ -199,7 +245,7 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
             Backend::Gpu => "GPU f32",
             Backend::Cpu => "CPU f64",
         };
-        let (rgba, w, h) = heatmap_rgba(&main.map, &scenario, backend, png_w, png_h);
+        let (rgba, w, h) = heatmap_rgba(&map, &scenario, backend, png_w, png_h);
         crate::export::write_png(path, w, h, &rgba).context("--out")?;
         println!("wrote {}", path.display());
     }

@@ -61,7 +61,18 @@ pub struct ScenarioArgs {
 }
 
 impl ScenarioArgs {
+    /// The scenario with every `--set` applied, then validated once as a whole (so
+    /// that the order of the changes does not matter).
     pub fn load(&self) -> Result<Scenario> {
+        let scenario = self.load_unvalidated()?;
+        scenario.setup()?;
+        Ok(scenario)
+    }
+
+    /// The scenario with every `--set` applied, each value checked against its key's
+    /// range only: for a command that changes more keys (`--dt`, `--duration`) and
+    /// then validates the whole with `Scenario::setup`.
+    pub fn load_unvalidated(&self) -> Result<Scenario> {
         let mut scenario = Scenario::load(&self.scenario)?;
         for assignment in &self.set {
             scenario.set(assignment)?;

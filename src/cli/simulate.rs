@@ -8,6 +8,7 @@ use clap::Args;
 
 use super::{EXIT_DIVERGED, ScenarioArgs};
 use crate::export::{CSV_HEADER, csv_row, write_atomic};
+use crate::scenario::Key;
 use crate::summary;
 
 #[derive(Debug, Args)]
@@ -29,15 +30,15 @@ pub struct SimulateArgs {
 }
 
 pub(crate) fn run(args: SimulateArgs) -> Result<i32> {
-    let mut scenario = args.scenario.load()?;
+    let mut scenario = args.scenario.load_unvalidated()?;
     if let Some(d) = args.duration {
         scenario
-            .set_number("sim.duration", d)
+            .set_number(Key::SimDuration, d)
             .map_err(|m| anyhow::anyhow!("--duration {d}: {m}"))?;
     }
     if let Some(dt) = args.dt {
         scenario
-            .set_number("sim.dt", dt)
+            .set_number(Key::SimDt, dt)
             .map_err(|m| anyhow::anyhow!("--dt {dt}: {m}"))?;
     }
     let setup = scenario.setup()?;

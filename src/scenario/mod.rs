@@ -6,30 +6,16 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::control::{
-    BalancerChoice, EnergySwingUp, Gains, LinearBalancer, LqrError, PflSwingUp, Supervisor, SwingUp, SwitchRule,
-    lyapunov_matrix, solve_riccati,
-};
-use crate::model::{Model, ParamError, Params, Physical, State};
-use crate::sim::{SimConfig, Simulation};
+use crate::control::{Gains, LqrError, SwitchRule};
+use crate::model::ParamError;
 
-/// The built-in presets: (name, TOML text).
-pub const PRESETS: [(&str, &str); 5] = [
-    ("book-sim", include_str!("../../assets/scenarios/book-sim.toml")),
-    (
-        "book-sim-book-k",
-        include_str!("../../assets/scenarios/book-sim-book-k.toml"),
-    ),
-    (
-        "book-experiment",
-        include_str!("../../assets/scenarios/book-experiment.toml"),
-    ),
-    ("hanging", include_str!("../../assets/scenarios/hanging.toml")),
-    ("pfl", include_str!("../../assets/scenarios/pfl.toml")),
-];
+mod keys;
+mod presets;
+mod setup;
 
-/// The scenario the app and the commands use when none is named.
-pub const DEFAULT_PRESET: &str = "book-sim";
+pub use keys::{Key, KeyError, Kind, Range, Value, Word};
+pub use presets::{DEFAULT_PRESET, PRESETS, preset_names};
+pub use setup::Setup;
 
 #[derive(Debug, Error)]
 pub enum ScenarioError {
@@ -45,25 +31,45 @@ pub enum ScenarioError {
     Parse { origin: String, message: String },
     #[error("{key}: {message}")]
     Invalid { key: String, message: String },
+    // Not `#[from]`: that would make the inner error a source as well, and the
+    // command line would print its text twice.
     #[error("invalid parameters: params.{0}")]
-    Params(#[from] ParamError),
+    Params(ParamError),
     #[error("balance: {0}")]
-    Lqr(#[from] LqrError),
+    Lqr(LqrError),
     #[error("--set {0}: expected KEY=VALUE, for example --set gains.ke=32")]
     SetSyntax(String),
-    #[error("--set {assignment}: {message}")]
-    Set { assignment: String, message: String },
+    /// A bad `--set` (the value shown once, in the assignment).
+    #[error("--set {}: {error}", one_line(assignment))]
+    Set { assignment: String, error: KeyError },
+    /// A value from a file outside its key's range.
+    #[error("{key} = {value}: {error}")]
+    Value { key: Key, value: String, error: KeyError },
 }
 
-fn invalid(key: &str, message: impl Into<String>) -> ScenarioError {
-    ScenarioError::Invalid {
-        key: key.to_string(),
-        message: message.into(),
+impl From<ParamError> for ScenarioError {
+    fn from(e: ParamError) -> Self {
+        ScenarioError::Params(e)
     }
 }
 
-pub fn preset_names() -> Vec<&'static str> {
-    PRESETS.iter().map(|(n, _)| *n).collect()
+impl From<LqrError> for ScenarioError {
+    fn from(e: LqrError) -> Self {
+        ScenarioError::Lqr(e)
+    }
+}
+
+/// Text shown on one line: newlines and other control characters escaped.
+fn one_line(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
 }
 
 /// `[params]`: either the five thetas (5.1) and g, or the physical masses, lengths,
@@ -271,22 +277,6 @@ pub struct Scenario {
     pub sim: SimSection,
 }
 
-/// Everything a run is built from, validated.
-#[derive(Debug, Clone)]
-pub struct Setup {
-    pub model: Model,
-    pub supervisor: Supervisor,
-    pub config: SimConfig,
-    pub initial: State,
-    pub duration: f64,
-}
-
-impl Setup {
-    pub fn simulation(&self) -> Simulation {
-        Simulation::new(self.model, self.supervisor, self.config, self.initial)
-    }
-}
-
 impl Scenario {
     /// A preset by name, or a TOML file by path.
     pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
@@ -327,289 +317,24 @@ impl Scenario {
         toml::to_string(self).unwrap_or_else(|e| format!("# could not serialize: {e}\n"))
     }
 
-    /// Applies `KEY=VALUE` with the file's own dotted keys (`gains.ke=32`).
+    /// Applies `KEY=VALUE` with the file's own dotted keys (`gains.ke=32`): the value
+    /// is parsed, checked against the key's range and stored; nothing else is checked
+    /// until [`Scenario::setup`], so that the order of several changes does not matter.
     pub fn set(&mut self, assignment: &str) -> Result<(), ScenarioError> {
         let (key, value) = assignment
             .split_once('=')
-            .ok_or_else(|| ScenarioError::SetSyntax(assignment.to_string()))?;
-        let (key, value) = (key.trim(), value.trim());
-        let set_err = |message: String| ScenarioError::Set {
+            .ok_or_else(|| ScenarioError::SetSyntax(one_line(assignment)))?;
+        let set_err = |error: KeyError| ScenarioError::Set {
             assignment: assignment.to_string(),
-            message,
+            error,
         };
-        // The value as TOML (a number, a boolean, a quoted string) or else a bare word.
-        let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
-            .ok()
-            .and_then(|mut t| t.remove("v"))
-            .unwrap_or_else(|| toml::Value::String(value.to_string()));
-        self.set_value(key, parsed).map_err(set_err)
+        let key = Key::from_name(key).map_err(set_err)?;
+        let value = key.parse(value).map_err(set_err)?;
+        key.set(self, value).map_err(set_err)
     }
 
-    /// Sets a numeric key (as `basin` sweeps them).
-    pub fn set_number(&mut self, key: &str, value: f64) -> Result<(), String> {
-        self.set_value(key, toml::Value::Float(value))
-    }
-
-    fn set_value(&mut self, key: &str, value: toml::Value) -> Result<(), String> {
-        let parts: Vec<&str> = key.split('.').collect();
-        if key.is_empty() || parts.iter().any(|p| p.is_empty()) {
-            return Err(format!("'{key}' is not a dotted key such as gains.ke"));
-        }
-        let known = Scenario::keys();
-        if !known.iter().any(|k| k == key) {
-            return Err(format!("unknown key '{key}'; the keys are: {}", known.join(", ")));
-        }
-        let mut table = toml::Table::try_from(self.clone()).map_err(|e| e.to_string())?;
-        let mut node = &mut table;
-        for part in &parts[..parts.len() - 1] {
-            node = node
-                .entry(part.to_string())
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-                .as_table_mut()
-                .ok_or_else(|| format!("'{part}' is not a section"))?;
-        }
-        let last = parts[parts.len() - 1];
-        // Integers are fine where floats are meant (--set gains.ke=32).
-        let value = match (value, node.get(last)) {
-            (toml::Value::Integer(i), Some(toml::Value::Float(_))) | (toml::Value::Integer(i), None) => {
-                toml::Value::Float(i as f64)
-            }
-            (v, _) => v,
-        };
-        node.insert(last.to_string(), value);
-        let next: Scenario = toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| e.message().to_string())?;
-        next.setup().map_err(|e| e.to_string())?;
-        *self = next;
-        Ok(())
-    }
-
-    /// Every dotted key a scenario has.
-    pub fn keys() -> Vec<String> {
-        let mut keys = vec!["name".to_string(), "description".to_string()];
-        for p in [
-            "theta1", "theta2", "theta3", "theta4", "theta5", "g", "m1", "m2", "l1", "l2", "lc1", "lc2", "i1", "i2",
-        ] {
-            keys.push(format!("params.{p}"));
-        }
-        let sections: [(&str, &[&str]); 8] = [
-            ("friction", &["shoulder", "elbow"]),
-            ("gains", &["kp", "kd", "ke"]),
-            ("initial", &["q1", "dq1", "q2", "dq2"]),
-            ("swing", &["law", "pfl_kp", "pfl_kd"]),
-            ("switch", &["q1", "dq1", "q2", "dq2", "lyapunov_level"]),
-            ("balance", &["law", "q1", "dq1", "q2", "dq2", "r"]),
-            ("actuator", &["torque_limit"]),
-            ("sim", &["dt", "duration", "control_period"]),
-        ];
-        for (section, names) in sections {
-            for n in names {
-                keys.push(format!("{section}.{n}"));
-            }
-        }
-        keys
-    }
-
-    /// The numeric keys (those `basin` can sweep).
-    pub fn numeric_keys() -> Vec<String> {
-        Scenario::keys()
-            .into_iter()
-            .filter(|k| !matches!(k.as_str(), "name" | "description" | "swing.law" | "balance.law"))
-            .collect()
-    }
-
-    /// The validated parameters, from thetas or from the physical description.
-    pub fn model(&self) -> Result<Model, ScenarioError> {
-        let p = &self.params;
-        let physical = [p.m1, p.m2, p.lc1, p.lc2, p.i1, p.i2];
-        let thetas = [p.theta1, p.theta2, p.theta3, p.theta4, p.theta5];
-        let g = p.g.unwrap_or(Params::BOOK.g);
-        let mut model = if physical.iter().any(Option::is_some) {
-            if thetas.iter().any(Option::is_some) {
-                return Err(invalid(
-                    "params",
-                    "give either theta1..theta5 or the physical m1, m2, l1, l2, lc1, lc2, i1, i2, not both",
-                ));
-            }
-            let need = |name: &str, v: Option<f64>| {
-                v.ok_or_else(|| {
-                    invalid(
-                        &format!("params.{name}"),
-                        "missing: the physical form needs all of m1, m2, l1, l2, lc1, lc2, i1, i2",
-                    )
-                })
-            };
-            let phys = Physical {
-                m1: need("m1", p.m1)?,
-                m2: need("m2", p.m2)?,
-                l1: need("l1", p.l1)?,
-                l2: need("l2", p.l2)?,
-                lc1: need("lc1", p.lc1)?,
-                lc2: need("lc2", p.lc2)?,
-                i1: need("i1", p.i1)?,
-                i2: need("i2", p.i2)?,
-                g,
-            };
-            let mut m = Model::new(Params::from_physical(&phys)?);
-            m.lengths = [phys.l1, phys.l2];
-            m
-        } else {
-            let b = Params::BOOK.theta;
-            let theta = [
-                p.theta1.unwrap_or(b[0]),
-                p.theta2.unwrap_or(b[1]),
-                p.theta3.unwrap_or(b[2]),
-                p.theta4.unwrap_or(b[3]),
-                p.theta5.unwrap_or(b[4]),
-            ];
-            let mut m = Model::new(Params::new(theta, g)?);
-            for (i, (name, l)) in [("l1", p.l1), ("l2", p.l2)].into_iter().enumerate() {
-                if let Some(l) = l {
-                    positive(&format!("params.{name}"), l)?;
-                    m.lengths[i] = l;
-                }
-            }
-            m
-        };
-        non_negative("friction.shoulder", self.friction.shoulder)?;
-        non_negative("friction.elbow", self.friction.elbow)?;
-        model.friction = [self.friction.shoulder, self.friction.elbow];
-        Ok(model)
-    }
-
-    pub fn gains(&self) -> Result<Gains, ScenarioError> {
-        Ok(Gains {
-            kp: positive("gains.kp", self.gains.kp)?,
-            kd: positive("gains.kd", self.gains.kd)?,
-            ke: positive("gains.ke", self.gains.ke)?,
-        })
-    }
-
-    pub fn initial_state(&self) -> Result<State, ScenarioError> {
-        let i = &self.initial;
-        Ok(State::new(
-            finite("initial.q1", i.q1)?,
-            finite("initial.dq1", i.dq1)?,
-            finite("initial.q2", i.q2)?,
-            finite("initial.dq2", i.dq2)?,
-        ))
-    }
-
-    pub fn balancer_choice(&self) -> BalancerChoice {
-        let b = &self.balance;
-        match b.law {
-            BalanceLaw::Riccati => BalancerChoice::Riccati {
-                q: [b.q1, b.dq1, b.q2, b.dq2],
-                r: b.r,
-            },
-            BalanceLaw::Book => BalancerChoice::Book,
-            BalanceLaw::None => BalancerChoice::None,
-        }
-    }
-
-    /// Validates everything and builds the pieces of a run.
-    pub fn setup(&self) -> Result<Setup, ScenarioError> {
-        let model = self.model()?;
-        let params = model.params;
-        let energy = EnergySwingUp::new(params, self.gains()?);
-        let swing = match self.swing.law {
-            SwingLaw::Energy => SwingUp::Energy,
-            SwingLaw::Pfl => SwingUp::Pfl(PflSwingUp::new(
-                params,
-                positive("swing.pfl_kp", self.swing.pfl_kp)?,
-                non_negative("swing.pfl_kd", self.swing.pfl_kd)?,
-            )),
-        };
-        let lin = params.linearization();
-        let (balancer, q, r) = match self.balancer_choice() {
-            BalancerChoice::Riccati { q, r } => {
-                let ric = solve_riccati(&lin, &q, r)?;
-                (Some(LinearBalancer { k: ric.k }), q, r)
-            }
-            BalancerChoice::Book => (Some(LinearBalancer::BOOK), [1.0; 4], 1.0),
-            BalancerChoice::None => (None, [1.0; 4], 1.0),
-        };
-        let s = &self.switch;
-        let bounds = [
-            positive("switch.q1", s.q1)?,
-            positive("switch.dq1", s.dq1)?,
-            positive("switch.q2", s.q2)?,
-            positive("switch.dq2", s.dq2)?,
-        ];
-        let level = non_negative("switch.lyapunov_level", s.lyapunov_level)?;
-        let lyapunov = match (level > 0.0, &balancer) {
-            (true, Some(b)) => Some((
-                lyapunov_matrix(&lin, &b.k, &q, r).ok_or_else(|| {
-                    invalid(
-                        "switch.lyapunov_level",
-                        "the balancer does not stabilize the linearization, so it has no quadratic Lyapunov function",
-                    )
-                })?,
-                level,
-            )),
-            _ => None,
-        };
-        let rule = SwitchRule { bounds, lyapunov };
-        let dt = positive("sim.dt", self.sim.dt)?;
-        if dt > 0.05 {
-            return Err(invalid(
-                "sim.dt",
-                format!("{dt} s is too coarse for RK4 here; use at most 0.05"),
-            ));
-        }
-        let duration = non_negative("sim.duration", self.sim.duration)?;
-        let period = non_negative("sim.control_period", self.sim.control_period)?;
-        let hold_steps = if period > 0.0 {
-            let n = (period / dt).round();
-            if n < 1.0 || ((n * dt - period).abs() > 1e-9 * period.max(dt)) {
-                return Err(invalid(
-                    "sim.control_period",
-                    format!("{period} s must be a whole multiple of sim.dt = {dt} s (or 0 for continuous feedback)"),
-                ));
-            }
-            Some(n as u32)
-        } else {
-            None
-        };
-        let limit = non_negative("actuator.torque_limit", self.actuator.torque_limit)?;
-        let config = SimConfig {
-            dt,
-            hold_steps,
-            torque_limit: (limit > 0.0).then_some(limit),
-        };
-        Ok(Setup {
-            model,
-            supervisor: Supervisor::new(energy, swing, balancer, rule),
-            config,
-            initial: self.initial_state()?,
-            duration,
-        })
-    }
-}
-
-fn finite(key: &str, v: f64) -> Result<f64, ScenarioError> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(invalid(key, format!("must be a finite number, got {v}")))
-    }
-}
-
-fn positive(key: &str, v: f64) -> Result<f64, ScenarioError> {
-    finite(key, v)?;
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err(invalid(key, format!("must be positive, got {v}")))
-    }
-}
-
-fn non_negative(key: &str, v: f64) -> Result<f64, ScenarioError> {
-    finite(key, v)?;
-    if v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(invalid(key, format!("must be zero or positive, got {v}")))
+    /// Sets a numeric key (as `basin` sweeps them), checked against its range only.
+    pub fn set_number(&mut self, key: Key, value: f64) -> Result<(), KeyError> {
+        key.set(self, Value::Number(value))
     }
 }

@@ -8,7 +8,7 @@ use std::sync::mpsc::{Receiver, channel};
 
 use crate::batch::heatmap::cell_colour;
 use crate::batch::{Axis, Map, MapSpec, OutcomeClass, cell_scenario, run_cpu};
-use crate::scenario::Scenario;
+use crate::scenario::{Key, Scenario};
 
 /// The grids a map goes through, coarse to fine.
 pub const REFINEMENT: [usize; 4] = [8, 16, 32, 64];
@@ -24,17 +24,13 @@ pub enum MapKind {
 
 impl MapKind {
     pub fn axes(self) -> (Axis, Axis) {
-        let axis = |key: &str, min: f64, max: f64| Axis {
-            key: key.to_string(),
-            min,
-            max,
-        };
+        let axis = |key: Key, min: f64, max: f64| Axis { key, min, max };
         match self {
             MapKind::Start => (
-                axis("initial.q1", -std::f64::consts::PI, std::f64::consts::PI),
-                axis("initial.q2", -std::f64::consts::PI, std::f64::consts::PI),
+                axis(Key::InitialQ1, -std::f64::consts::PI, std::f64::consts::PI),
+                axis(Key::InitialQ2, -std::f64::consts::PI, std::f64::consts::PI),
             ),
-            MapKind::Gains => (axis("gains.ke", 1.0, 40.0), axis("gains.kd", 0.1, 2.0)),
+            MapKind::Gains => (axis(Key::GainsKe, 1.0, 40.0), axis(Key::GainsKd, 0.1, 2.0)),
         }
     }
 }
