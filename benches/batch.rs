@@ -1,9 +1,11 @@
 //! Pendubot-steps per second of the batch: the CPU on all cores (rayon, f64; goal
 //! 2e7 on the 2-core CI machine) and the GPU compute shader (f32; here a software
 //! adapter, lavapipe). A 32 x 32 start map of book-sim over 5 s: 5.1 million steps.
+//! Also the cost of building the cells' setups of a 64 x 64 gain map (patched from one
+//! validated setup), to set against the run itself (64 x 64 x 20 s on the CPU).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use pendubot::batch::{Axis, MapSpec, run_cpu, run_gpu};
+use pendubot::batch::{Axis, CellSetups, MapSpec, run_cpu, run_gpu};
 use pendubot::scenario::Scenario;
 
 fn spec() -> MapSpec {
@@ -35,5 +37,25 @@ fn batch(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, batch);
+fn cell_setups(c: &mut Criterion) {
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let spec = MapSpec {
+        x: Axis::parse("gains.ke:1:40").expect("axis"),
+        y: Axis::parse("gains.kd:0.1:2").expect("axis"),
+        width: 64,
+        height: 64,
+        duration: 20.0,
+    };
+    let mut group = c.benchmark_group("cell setups");
+    group.throughput(Throughput::Elements(spec.cells() as u64));
+    group.bench_function("64x64 gain map of book-sim", |b| {
+        b.iter(|| {
+            let mut cells = CellSetups::new(&scenario, &spec).expect("valid map");
+            std::hint::black_box(cells.setups(0..spec.cells()).expect("setups"))
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, batch, cell_setups);
 criterion_main!(benches);

@@ -8,8 +8,8 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
 use crate::batch::{
-    Axis, BatchError, Counts, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, Sink, agreement_of_classes,
-    heatmap_rgba, run_cpu_streaming, run_gpu_streaming,
+    Axis, BatchError, CellSetups, Counts, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, Sink,
+    agreement_of_classes, heatmap_rgba, run_cpu_streaming, run_gpu_streaming,
 };
 use crate::cli::ScenarioArgs;
 use crate::export::write_atomic;
@@ -178,6 +178,8 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
             .set_number(Key::SimDuration, duration)
             .map_err(|e| anyhow::anyhow!("--duration {duration}: {e}"))?;
     }
+    // The scenario and the corner cells are valid before any output is opened.
+    CellSetups::new(&scenario, &spec)?;
     let steps_per_run = (duration / scenario.sim.dt).round();
     // The outcomes the picture and --compare need; the CSV rows are written as each
     // batch of cells finishes.
