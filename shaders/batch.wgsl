@@ -7,7 +7,7 @@ const PI: f32 = 3.14159265358979;
 const TAU: f32 = 6.28318530717959;
 const HALF_PI: f32 = 1.57079632679490;
 const RUNAWAY_SPEED: f32 = 1000.0;
-const NO_MARGIN: f32 = 3.0e38;
+const NO_DENOMINATOR: f32 = 3.0e38;
 
 struct Dispatch {
     cell_count: u32,

@@ -108,7 +108,7 @@ fn bad_value_is_rejected() {
     );
     assert_rejected(
         &["simulate", "--duration", "-3"],
-        "--duration -3: out of range; sim.duration must be in [0, 1e9] s",
+        "--duration -3: out of range; sim.duration must be in [0, 1e12] s",
     );
     assert_rejected(
         &["simulate", "--set", "sim.control_period=0.0015"],

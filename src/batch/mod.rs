@@ -4,15 +4,15 @@
 //! exactly the core's [`Simulation`](crate::sim::Simulation)) or in a wgpu compute
 //! shader in f32 ([`run_gpu`], `shaders/batch.wgsl`).
 
+mod boundary;
 mod cells;
 mod cpu;
 mod gpu;
-pub mod heatmap;
 
+pub use boundary::{Boundary, Theory};
 pub use cells::CellSetups;
 pub use cpu::{outcome_of, run_cpu, run_cpu_streaming, simulate_cell};
 pub use gpu::{GpuBatchOptions, run_gpu, run_gpu_streaming, run_gpu_with};
-pub use heatmap::heatmap_rgba;
 
 use thiserror::Error;
 
@@ -224,7 +224,7 @@ pub struct Outcome {
     /// Peak |tau1|, N m.
     pub peak_tau: f64,
     /// Smallest denominator of (5.33) while the energy law ran (infinite if never).
-    pub min_margin: f64,
+    pub min_denominator: f64,
 }
 
 /// The class of an outcome, as maps compare and colour them.

@@ -9,9 +9,12 @@ use clap::{Args, ValueEnum};
 
 use crate::batch::{
     Axis, BatchError, CellSetups, Counts, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, Sink,
-    agreement_of_classes, heatmap_rgba, run_cpu_streaming, run_gpu_streaming,
+    agreement_of_classes, run_cpu_streaming, run_gpu_streaming,
 };
-use crate::cli::ScenarioArgs;
+use crate::cli::headless::FrameMaker;
+use crate::cli::{
+    LARGE_STEPS, MAX_STEPS, ScenarioArgs, Stdout, StdoutError, check_distinct, check_output, check_steps,
+};
 use crate::export::write_atomic;
 use crate::scenario::{Key, Scenario};
 
@@ -82,11 +85,11 @@ fn image_size(text: &str) -> Result<(u32, u32)> {
     }
 }
 
-/// The CSV's header: `X_KEY,Y_KEY,switch_time,balanced,diverged,peak_tau,min_margin`.
+/// The CSV's header: `X_KEY,Y_KEY,switch_time,balanced,diverged,peak_tau,min_denominator`.
 pub fn write_csv_header(w: &mut dyn Write, spec: &MapSpec) -> std::io::Result<()> {
     writeln!(
         w,
-        "{},{},switch_time,balanced,diverged,peak_tau,min_margin",
+        "{},{},switch_time,balanced,diverged,peak_tau,min_denominator",
         spec.x.key, spec.y.key
     )
 }
@@ -104,7 +107,7 @@ pub fn write_csv_rows(w: &mut dyn Write, spec: &MapSpec, first: usize, outcomes:
             o.balanced,
             o.diverged,
             o.peak_tau,
-            o.min_margin
+            o.min_denominator
         )?;
     }
     Ok(())
@@ -143,13 +146,54 @@ fn compute(backend: Backend, args: &BasinArgs, scenario: &Scenario, spec: &MapSp
     })
 }
 
-fn summary(run: &Run, c: Counts, steps_per_run: f64) {
+fn summary(run: &Run, c: Counts, steps_per_run: f64) -> Result<(), StdoutError> {
     let cells = c.balanced + c.lost + c.never + c.diverged;
     let rate = cells as f64 * steps_per_run / run.seconds.max(1e-9);
-    println!(
-        "{} cells on {} in {:.2} s ({rate:.3e} pendubot-steps/s): swung up and balanced {}, caught then lost {}, never {}, diverged {}",
+    Stdout::print(format_args!(
+        "{} cells on {} in {:.2} s ({rate:.3e} pendubot-steps/s): swung up and balanced {}, caught then lost {}, never {}, diverged {}\n",
         cells, run.label, run.seconds, c.balanced, c.lost, c.never, c.diverged
-    );
+    ))
+}
+
+/// The outputs can be written, are two different files, and the picture is a PNG.
+fn check_basin_outputs(args: &BasinArgs) -> Result<()> {
+    if let Some(out) = &args.out {
+        if !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+            anyhow::bail!("--out {}: give a file name ending in .png", out.display());
+        }
+        check_output("--out", out)?;
+    }
+    if let Some(csv) = &args.csv {
+        check_output("--csv", csv)?;
+    }
+    if let (Some(out), Some(csv)) = (&args.out, &args.csv) {
+        check_distinct(("--csv", csv), ("--out", out))?;
+    }
+    let scenario = std::path::Path::new(&args.scenario.scenario);
+    for (flag, path) in [("--out", &args.out), ("--csv", &args.csv)] {
+        if let Some(path) = path {
+            check_distinct((flag, path), ("--scenario", scenario))?;
+        }
+    }
+    Ok(())
+}
+
+/// A map's work, refused beyond [`MAX_STEPS`] steps in all and stated when large.
+fn check_basin_steps(cells: usize, duration: f64, dt: f64) -> Result<()> {
+    let per_run = check_steps("--duration", duration, dt)?;
+    let total = cells as f64 * per_run as f64;
+    if total > MAX_STEPS {
+        anyhow::bail!(
+            "{cells} cells of {per_run} steps is {total:.3e} steps, more than the {MAX_STEPS:.3e} (2^40) a map may take; use a smaller --grid or a shorter --duration"
+        );
+    }
+    if total > LARGE_STEPS * 100.0 {
+        let _ = writeln!(
+            std::io::stderr(),
+            "basin: {cells} cells of {per_run} steps ({total:.1e} steps)"
+        );
+    }
+    Ok(())
 }
 
 pub(crate) fn run(args: BasinArgs) -> Result<i32> {
@@ -176,11 +220,19 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     if args.duration.is_some() {
         scenario
             .set_number(Key::SimDuration, duration)
-            .map_err(|e| anyhow::anyhow!("--duration {duration}: {e}"))?;
+            .map_err(|e| anyhow::anyhow!("--duration {}: {e}", super::figure(duration)))?;
     }
-    // The scenario and the corner cells are valid before any output is opened.
+    // The scenario and the corner cells are valid (the swept keys' ranges were checked
+    // by the spec) before anything runs or any output is opened.
     CellSetups::new(&scenario, &spec)?;
+    // The picture's adapter before the runs, so that a missing one costs no time.
+    let mut frames = match &args.out {
+        Some(_) => Some(FrameMaker::new(args.adapter.as_deref()).context("--out draws the map on a GPU adapter")?),
+        None => None,
+    };
     let steps_per_run = (duration / scenario.sim.dt).round();
+    check_basin_outputs(&args)?;
+    check_basin_steps(width * height, duration, scenario.sim.dt)?;
     // The outcomes the picture and --compare need; the CSV rows are written as each
     // batch of cells finishes.
     let mut cells: Vec<Outcome> = Vec::with_capacity(spec.cells());
@@ -193,17 +245,11 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
                     error: e,
                 };
                 write_csv_header(w, &spec).map_err(csv_error)?;
-                main = Some(compute(
-                    args.backend,
-                    &args,
-                    &scenario,
-                    &spec,
-                    &mut |first, outcomes| {
-                        write_csv_rows(w, &spec, first, outcomes).map_err(csv_error)?;
-                        cells.extend_from_slice(outcomes);
-                        Ok(())
-                    },
-                )?);
+                main = Some(compute(args.backend, &args, &scenario, &spec, &mut |first, outcomes| {
+                    write_csv_rows(w, &spec, first, outcomes).map_err(csv_error)?;
+                    cells.extend_from_slice(outcomes);
+                    Ok(())
+                })?);
                 Ok(())
             })?;
             main.context("the map did not run")?
@@ -214,7 +260,7 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         })?,
     };
     let map = Map { spec, cells };
-    summary(&main, map.counts(), steps_per_run);
+    summary(&main, map.counts(), steps_per_run)?;
     if args.compare {
         let other_backend = match args.backend {
             Backend::Gpu => Backend::Cpu,
@@ -227,29 +273,35 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
             other.extend(outcomes.iter().map(Outcome::class));
             Ok(())
         })?;
+        summary(&run, Counts::of(other.iter().copied()), steps_per_run)?;
         let mine: Vec<OutcomeClass> = map.cells.iter().map(Outcome::class).collect();
-        summary(&run, Counts::of(other.iter().copied()), steps_per_run);
         let a = agreement_of_classes(&map.spec, &mine, &other);
-        println!(
-            "agreement: {:.2}% ({} of {} cells); {} differ, {} of them next to a boundary between outcomes",
+        Stdout::print(format_args!(
+            "agreement: {:.2}% ({} of {} cells); {} differ, {} of them next to a boundary between outcomes\n",
             100.0 * a.fraction(),
             a.same,
             a.cells,
             a.differing.len(),
             a.differing_at_boundary
-        );
+        ))?;
     }
     if let Some(path) = &args.csv {
-        println!("wrote {}", path.display());
+        Stdout::print(format_args!("wrote {}\n", path.display()))?;
     }
-    if let Some(path) = &args.out {
+    if let (Some(path), Some(frames)) = (&args.out, &mut frames) {
         let backend = match args.backend {
             Backend::Gpu => "GPU f32",
             Backend::Cpu => "CPU f64",
         };
-        let (rgba, w, h) = heatmap_rgba(&map, &scenario, backend, png_w, png_h);
-        crate::export::write_png(path, w, h, &rgba).context("--out")?;
-        println!("wrote {}", path.display());
+        let frame = frames
+            .render_map(&map, &scenario, backend, [png_w, png_h])
+            .context("--out")?;
+        crate::export::write_png(path, png_w, png_h, &frame.rgba).context("--out")?;
+        Stdout::print(format_args!(
+            "wrote {}
+",
+            path.display()
+        ))?;
     }
     Ok(0)
 }

@@ -1,16 +1,20 @@
 //! The headless path: the app's own frames rendered offscreen, with no window, to PNG
-//! files and GIF clips. The frame is `LabApp::ui` through the same frame routine as
-//! the window, drawn into an offscreen texture.
+//! files and GIF clips. The frame is `LabApp::ui` (or any egui UI, such as a map's
+//! picture) through the same frame routine as the window, drawn into an offscreen
+//! texture.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
 use thiserror::Error;
 
+use crate::batch::Map;
+use crate::export::cancel::{self, Interrupted};
 use crate::gpu::{self, GpuError};
 use crate::render::{Offscreen, PendingFrame};
 use crate::scenario::Scenario;
 use crate::sim::Simulation;
+use crate::ui::map_view::{MapPicture, map_frame_ui};
 use crate::ui::{LabApp, ViewMode};
 
 /// A bad frame request: the user's to fix.
@@ -24,7 +28,18 @@ pub enum FrameError {
     TooLarge { w: u32, h: u32, max: u32 },
     #[error("--scale {0}: the UI scale must be a number from 0.25 to 8")]
     BadScale(f32),
+    #[error(
+        "{count:.3e} frames ({seconds} simulated seconds at {per_frame:.3e} s a frame), more than the {MAX_FRAMES} a clip may have; raise --speed, lower --fps or shorten --from..--to"
+    )]
+    TooManyFrames { count: f64, seconds: f64, per_frame: f64 },
+    #[error("the clip from --from to --to has no frame at {per_frame:.3e} s a frame; give --to after --from")]
+    NoFrames { per_frame: f64 },
+    #[error("--size: {0}")]
+    Size(#[from] gpu::SizeError),
 }
+
+/// The most frames one clip may have (at 30 frames/s, about four days of clip).
+pub const MAX_FRAMES: u64 = 10_000_000;
 
 /// Parses `WxH`.
 pub fn parse_size(text: &str) -> Result<[u32; 2], FrameError> {
@@ -43,6 +58,27 @@ pub fn parse_size(text: &str) -> Result<[u32; 2], FrameError> {
     Ok([w, h])
 }
 
+/// Gives the headless commands a private `XDG_RUNTIME_DIR` when the environment has
+/// none (or one that is not a folder): Mesa's drivers complain on every run otherwise.
+/// Call before any thread is started: it changes the process's environment.
+pub fn ensure_runtime_dir() {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| Path::new(&d).is_dir()) {
+        return;
+    }
+    let uid = std::fs::metadata("/proc/self").map(|m| m.uid()).unwrap_or(0);
+    let dir = std::env::temp_dir().join(format!("pendubot-runtime-{uid}"));
+    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+    // Only a folder of ours that nobody else can read will do, as the spec asks.
+    let private = std::fs::symlink_metadata(&dir)
+        .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o777 == 0o700);
+    if private {
+        // SAFETY: called from `cli::main` before any other thread exists, so nothing
+        // reads the environment concurrently.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+    }
+}
+
 /// What a frame shows and how big.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FrameSpec {
@@ -53,8 +89,10 @@ pub struct FrameSpec {
     pub dark: bool,
 }
 
-/// An offscreen renderer of the app's frames. It keeps one egui context, so fonts
-/// are rasterized and uploaded once per clip rather than once per frame.
+/// An offscreen renderer of the app's frames, or of any egui UI. It keeps one egui
+/// context, so fonts are rasterized and uploaded once per clip rather than once per
+/// frame, and textures made in it ([`Self::context`]) reach the frame through its
+/// textures delta.
 pub struct FrameMaker {
     offscreen: Offscreen,
     ctx: egui::Context,
@@ -94,14 +132,20 @@ impl FrameMaker {
     }
 
     pub fn check(&self, spec: &FrameSpec) -> Result<(), FrameError> {
+        self.check_size(spec.size, spec.scale)
+    }
+
+    /// A frame of `size` pixels at `scale` pixels per point fits this adapter.
+    pub fn check_size(&self, size: [u32; 2], scale: f32) -> Result<(), FrameError> {
         let max = self.offscreen.max_side();
-        let [w, h] = spec.size;
+        let [w, h] = size;
         if w > max || h > max {
             return Err(FrameError::TooLarge { w, h, max });
         }
-        if !(spec.scale.is_finite() && (0.25..=8.0).contains(&spec.scale)) {
-            return Err(FrameError::BadScale(spec.scale));
+        if !(scale.is_finite() && (0.25..=8.0).contains(&scale)) {
+            return Err(FrameError::BadScale(scale));
         }
+        self.offscreen.check_size(size)?;
         Ok(())
     }
 
@@ -127,11 +171,31 @@ impl FrameMaker {
     /// two pending), then collect it with [`Self::finish`].
     pub fn begin(&mut self, app: &mut LabApp, spec: &FrameSpec) -> Result<PendingFrame> {
         self.check(spec)?;
-        app.view = spec.view;
-        app.settings.dark = spec.dark;
+        app.set_view(spec.view);
+        app.settings_mut().dark = spec.dark;
+        self.begin_ui(spec.size, spec.scale, |ui| app.ui(ui))
+    }
+
+    /// Renders the UI `build` makes (it runs once per layout pass) in a frame of `size`
+    /// pixels at `scale` pixels per point; RGBA8, rows packed.
+    pub fn render_ui(&mut self, size: [u32; 2], scale: f32, build: impl FnMut(&mut egui::Ui)) -> Result<Vec<u8>> {
+        let pending = self.begin_ui(size, scale, build)?;
+        let mut pixels = Vec::new();
+        self.finish(pending, &mut pixels)?;
+        Ok(pixels)
+    }
+
+    /// As [`Self::begin`], for the UI `build` makes (it runs once per layout pass).
+    pub fn begin_ui(
+        &mut self,
+        size: [u32; 2],
+        scale: f32,
+        mut build: impl FnMut(&mut egui::Ui),
+    ) -> Result<PendingFrame> {
+        self.check_size(size, scale)?;
         // A few passes so that the layout settles: the same inputs give the same pixels.
         let ctx = self.ctx.clone();
-        let points = egui::vec2(spec.size[0] as f32 / spec.scale, spec.size[1] as f32 / spec.scale);
+        let points = egui::vec2(size[0] as f32 / scale, size[1] as f32 / scale);
         let input = || {
             let mut raw = egui::RawInput {
                 screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, points)),
@@ -140,14 +204,14 @@ impl FrameMaker {
                 ..Default::default()
             };
             if let Some(v) = raw.viewports.get_mut(&egui::ViewportId::ROOT) {
-                v.native_pixels_per_point = Some(spec.scale);
+                v.native_pixels_per_point = Some(scale);
             }
             raw
         };
         let started = std::time::Instant::now();
-        let mut output = ctx.run_ui(input(), |ui| app.ui(ui));
+        let mut output = ctx.run_ui(input(), &mut build);
         for _ in 0..2 {
-            let mut next = ctx.run_ui(input(), |ui| app.ui(ui));
+            let mut next = ctx.run_ui(input(), &mut build);
             // Keep every texture upload: later passes only send what changed.
             let mut deltas = std::mem::take(&mut output.textures_delta);
             deltas.append(std::mem::take(&mut next.textures_delta));
@@ -156,10 +220,45 @@ impl FrameMaker {
         }
         let built = std::time::Instant::now();
         self.timings.ui += built - started;
-        let pending = self.offscreen.submit(&ctx, output, spec.size);
+        let pending = self.offscreen.submit(&ctx, output, size)?;
         self.timings.gpu += built.elapsed();
         Ok(pending)
     }
+
+    /// The picture of `map` (made from `scenario` on `backend`) as a frame of `size`
+    /// pixels, on white as a figure: what `basin --out` writes, drawn by the routine
+    /// that draws the app's Maps window.
+    pub fn render_map(&mut self, map: &Map, scenario: &Scenario, backend: &str, size: [u32; 2]) -> Result<MapFrame> {
+        let scale = map_frame_scale(size);
+        self.check_size(size, scale)?;
+        self.ctx.set_theme(egui::Theme::Light);
+        let picture = MapPicture::new(&self.ctx, map, scenario, backend)?;
+        let mut cells = egui::Rect::NOTHING;
+        let rgba = self.render_ui(size, scale, |ui| cells = map_frame_ui(ui, &picture).response.rect)?;
+        Ok(MapFrame {
+            rgba,
+            size,
+            cells: egui::Rect::from_min_max(
+                (cells.min.to_vec2() * scale).to_pos2(),
+                (cells.max.to_vec2() * scale).to_pos2(),
+            ),
+        })
+    }
+}
+
+/// A map's picture from [`FrameMaker::render_map`].
+pub struct MapFrame {
+    /// RGBA8, rows packed.
+    pub rgba: Vec<u8>,
+    pub size: [u32; 2],
+    /// Where the cells lie, in pixels: `x.min` at the left edge, `y.min` at the bottom.
+    pub cells: egui::Rect,
+}
+
+/// The UI scale of a map frame: text and lines grow with the picture (a 960 x 720
+/// frame at 1 pixel per point), legible from about 480 pixels wide up.
+pub fn map_frame_scale([w, h]: [u32; 2]) -> f32 {
+    (w.min(h * 4 / 3) as f32 / 960.0).clamp(0.5, 4.0)
 }
 
 /// A simulation whose every sample goes into an offline app's traces as it runs, so
@@ -178,10 +277,46 @@ impl Recording {
 
     /// Runs to time `t` (a divergence stops the run where it happened).
     pub fn advance_to(&mut self, t: f64) {
-        let data = &mut self.app.data;
+        let data = self.app.data_mut();
         let _ = self.sim.run_until(t, |sim, _| data.push(&sim.sample()));
         self.app.show_finished(&self.sim);
     }
+
+    /// As [`Self::advance_to`], in chunks: stops when a signal asks, and moves
+    /// `progress` on by the steps taken.
+    pub fn advance_polling(&mut self, t: f64, progress: &indicatif::ProgressBar) -> Result<(), Interrupted> {
+        let data = self.app.data_mut();
+        let result = run_polling(&mut self.sim, t, progress, |sim| data.push(&sim.sample()));
+        self.app.show_finished(&self.sim);
+        result
+    }
+}
+
+/// Steps between two polls of the stop flag (well under a millisecond of work).
+const POLL_STEPS: u64 = 20_000;
+
+/// Runs `sim` to `t_end` as [`Simulation::run_until`] does, polling the stop flag
+/// every [`POLL_STEPS`] steps; a divergence ends the run where it happened.
+pub fn run_polling(
+    sim: &mut Simulation,
+    t_end: f64,
+    progress: &indicatif::ProgressBar,
+    mut on_step: impl FnMut(&Simulation),
+) -> Result<(), Interrupted> {
+    let dt = sim.config.dt;
+    let last = sim.steps() + sim.steps_until(t_end);
+    while sim.steps() < last && sim.diverged().is_none() {
+        cancel::check()?;
+        let before = sim.steps();
+        let next = (before + POLL_STEPS).min(last);
+        // `steps_until` rounds (next * dt) / dt back to `next` exactly.
+        let diverged = sim.run_until(next as f64 * dt, |sim, _| on_step(sim)).is_err();
+        progress.inc(sim.steps() - before);
+        if diverged || sim.steps() == before {
+            break;
+        }
+    }
+    Ok(())
 }
 
 /// Checks a time against the scenario's duration.
@@ -215,11 +350,56 @@ impl ClipTarget {
     }
 }
 
-/// The simulated time of every frame: frame k shows `from + k * speed / fps`.
-pub fn frame_times(from: f64, to: f64, fps: f64, speed: f64) -> Vec<f64> {
+/// The simulated times of a clip's frames, made as they are needed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameTimes {
+    from: f64,
+    step: f64,
+    next: u64,
+    count: u64,
+}
+
+impl Iterator for FrameTimes {
+    type Item = f64;
+
+    fn next(&mut self) -> Option<f64> {
+        (self.next < self.count).then(|| {
+            let t = self.from + self.next as f64 * self.step;
+            self.next += 1;
+            t
+        })
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let left = usize::try_from(self.count - self.next).unwrap_or(usize::MAX);
+        (left, Some(left))
+    }
+}
+
+impl ExactSizeIterator for FrameTimes {}
+
+/// The simulated time of every frame: frame k shows `from + k * speed / fps`. The
+/// count is checked before anything is made: at least one frame, at most
+/// [`MAX_FRAMES`].
+pub fn frame_times(from: f64, to: f64, fps: f64, speed: f64) -> Result<FrameTimes, FrameError> {
     let step = speed / fps;
-    let n = ((to - from) / step + 1e-9).floor() as usize + 1;
-    (0..n).map(|k| from + k as f64 * step).collect()
+    let count = ((to - from) / step + 1e-9).floor() + 1.0;
+    if count.is_nan() || count < 1.0 {
+        return Err(FrameError::NoFrames { per_frame: step });
+    }
+    if count > MAX_FRAMES as f64 {
+        return Err(FrameError::TooManyFrames {
+            count,
+            seconds: to - from,
+            per_frame: step,
+        });
+    }
+    Ok(FrameTimes {
+        from,
+        step,
+        next: 0,
+        count: count as u64,
+    })
 }
 
 /// Encodes frames into a GIF as they come (memory does not grow with the clip).
@@ -245,5 +425,29 @@ impl<W: std::io::Write> GifWriter<W> {
         frame.delay = self.delay_cs;
         self.encoder.write_frame(&frame)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_times_are_counted_before_any_is_made() {
+        let t = frame_times(0.0, 1.0, 10.0, 1.0).expect("a clip");
+        assert_eq!(t.len(), 11);
+        assert_eq!(t.last(), Some(1.0));
+        assert!(matches!(
+            frame_times(0.0, 200.0, 240.0, 1e-9),
+            Err(FrameError::TooManyFrames { count, .. }) if count == 4.8e13 + 1.0
+        ));
+        assert!(matches!(
+            frame_times(0.0, 200.0, 240.0, 1e-300),
+            Err(FrameError::TooManyFrames { .. })
+        ));
+        assert!(matches!(
+            frame_times(1.0, 0.0, 30.0, 1.0),
+            Err(FrameError::NoFrames { .. })
+        ));
     }
 }

@@ -278,7 +278,7 @@ keys! {
     BalanceR => "balance.r", [balance.r], "", Kind::Number(Range::closed(1e-6, 1e6)), "LQR weight R on the torque (default 1)";
     ActuatorTorqueLimit => "actuator.torque_limit", [actuator.torque_limit], "N m", Kind::Number(Range::closed(0.0, 1e6)), "torque saturation (0: none)";
     SimDt => "sim.dt", [sim.dt], "s", Kind::Number(Range::closed(1e-9, 0.05)), "RK4 step (default 0.001)";
-    SimDuration => "sim.duration", [sim.duration], "s", Kind::Number(Range::closed(0.0, 1e9)), "simulated time (default 300)";
+    SimDuration => "sim.duration", [sim.duration], "s", Kind::Number(Range::closed(0.0, 1e12)), "simulated time (default 300); the commands also limit the number of steps";
     SimControlPeriod => "sim.control_period", [sim.control_period], "s", Kind::Number(Range::closed(0.0, 10.0)), "zero-order hold of the control, a whole multiple of sim.dt (0: continuous feedback at every RK stage)";
 }
 
