@@ -9,8 +9,7 @@ mod snapshot;
 
 use pendubot::batch::{
     self, Axis, Boundary, CellSetups, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, cell_scenario, run_cpu,
-    run_gpu,
-    run_gpu_with, simulate_cell,
+    run_gpu, run_gpu_with, simulate_cell,
 };
 use pendubot::cli::headless::{FrameMaker, MapFrame};
 use pendubot::gpu::Gpu;

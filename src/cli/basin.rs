@@ -245,11 +245,17 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
                     error: e,
                 };
                 write_csv_header(w, &spec).map_err(csv_error)?;
-                main = Some(compute(args.backend, &args, &scenario, &spec, &mut |first, outcomes| {
-                    write_csv_rows(w, &spec, first, outcomes).map_err(csv_error)?;
-                    cells.extend_from_slice(outcomes);
-                    Ok(())
-                })?);
+                main = Some(compute(
+                    args.backend,
+                    &args,
+                    &scenario,
+                    &spec,
+                    &mut |first, outcomes| {
+                        write_csv_rows(w, &spec, first, outcomes).map_err(csv_error)?;
+                        cells.extend_from_slice(outcomes);
+                        Ok(())
+                    },
+                )?);
                 Ok(())
             })?;
             main.context("the map did not run")?
