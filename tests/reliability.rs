@@ -424,7 +424,10 @@ fn runs_with_no_end_are_refused_with_the_figure() {
         &["simulate", "--duration", "1e9", "--dt", "1e-6"],
         "is 1.000e15 steps, more than",
     );
-    assert_rejected(&["simulate", "--duration", "1e308"], "inf steps");
+    assert_rejected(
+        &["simulate", "--duration", "1e308"],
+        "--duration 1e308: out of range; sim.duration must be in [0, 1e12] s",
+    );
     assert_rejected(&["simulate", "--dt", "5e-324"], "5e-324");
     assert_rejected_with(
         &["render", "--set", "sim.duration=1e12", "--at", "1e12"],

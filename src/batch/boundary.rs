@@ -5,7 +5,7 @@
 use super::MapSpec;
 use crate::control::{Condition, EnergySwingUp};
 use crate::model::State;
-use crate::scenario::{Scenario, ScenarioError};
+use crate::scenario::{Key, Scenario, ScenarioError};
 
 /// Which of the book's conditions a map's boundary draws.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -44,16 +44,17 @@ enum Slot {
 }
 
 /// The scenario key of an axis, as the condition sees it. The one place the boundary
-/// reads keys: a key it does not know gives no boundary, never a wrong one.
-fn slot(key: &str) -> Option<Slot> {
+/// reads keys: a key the condition does not depend on gives no boundary, never a
+/// wrong one.
+fn slot(key: Key) -> Option<Slot> {
     Some(match key {
-        "gains.kp" => Slot::Kp,
-        "gains.kd" => Slot::Kd,
-        "gains.ke" => Slot::Ke,
-        "initial.q1" => Slot::State(0),
-        "initial.dq1" => Slot::State(1),
-        "initial.q2" => Slot::State(2),
-        "initial.dq2" => Slot::State(3),
+        Key::GainsKp => Slot::Kp,
+        Key::GainsKd => Slot::Kd,
+        Key::GainsKe => Slot::Ke,
+        Key::InitialQ1 => Slot::State(0),
+        Key::InitialDq1 => Slot::State(1),
+        Key::InitialQ2 => Slot::State(2),
+        Key::InitialDq2 => Slot::State(3),
         _ => return None,
     })
 }
@@ -80,7 +81,7 @@ impl Boundary {
         } else {
             return Ok(None);
         };
-        let (Some(x), Some(y)) = (slot(&spec.x.key), slot(&spec.y.key)) else {
+        let (Some(x), Some(y)) = (slot(spec.x.key), slot(spec.y.key)) else {
             return Ok(None);
         };
         let setup = scenario.setup()?;

@@ -9,6 +9,7 @@ use clap::Args;
 use super::headless::run_polling;
 use super::{EXIT_DIVERGED, ScenarioArgs, Stdout, check_distinct, check_output, check_steps, step_progress};
 use crate::export::{CSV_HEADER, csv_row, write_atomic};
+use crate::scenario::Key;
 use crate::summary;
 
 #[derive(Debug, Args)]
@@ -35,16 +36,16 @@ pub(crate) fn run(args: SimulateArgs) -> Result<i32> {
             "--every sets the rows of the CSV trace, and no --csv was given; add --csv FILE (or --csv -), or drop --every"
         );
     }
-    let mut scenario = args.scenario.load()?;
+    let mut scenario = args.scenario.load_unvalidated()?;
     if let Some(d) = args.duration {
         scenario
-            .set_number("sim.duration", d)
-            .map_err(|m| anyhow::anyhow!("--duration {d}: {m}"))?;
+            .set_number(Key::SimDuration, d)
+            .map_err(|m| anyhow::anyhow!("--duration {}: {m}", super::figure(d)))?;
     }
     if let Some(dt) = args.dt {
         scenario
-            .set_number("sim.dt", dt)
-            .map_err(|m| anyhow::anyhow!("--dt {dt}: {m}"))?;
+            .set_number(Key::SimDt, dt)
+            .map_err(|m| anyhow::anyhow!("--dt {}: {m}", super::figure(dt)))?;
     }
     // `/dev/stdout` is standard output too: the summary must not land in the trace.
     let to_stdout = args.csv.as_deref().is_some_and(|p| {

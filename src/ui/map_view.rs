@@ -90,10 +90,7 @@ pub fn cells_image(map: &Map) -> ColorImage {
 
 /// The axis label: the key and its unit.
 pub fn axis_label(axis: &Axis) -> String {
-    match axis.unit() {
-        Some(u) => format!("{} ({u})", axis.key),
-        None => axis.key.clone(),
-    }
+    axis.label()
 }
 
 /// The cell under the map point `(x, y)`, if it is on the map.
