@@ -6,68 +6,129 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use std::ops::RangeInclusive;
 
 use super::{Action, LabApp};
-use crate::scenario::{BalanceLaw, SwingLaw};
+use crate::scenario::{BalanceLaw, Key, Scenario, SwingLaw, Value};
 
-/// One slider-plus-number row: what it sets, in which unit, over which range.
+/// One slider-plus-number row for a numeric scenario key. The unit, the hover text
+/// (the key's dotted name, for `--set`, and its meaning) and the bounds a typed number is
+/// kept within come from the key's table; the label and the slider's span are the
+/// panel's choice, inside the key's valid range.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SliderRow<'a> {
-    pub label: &'a str,
-    /// Shown after the label in parentheses; empty for none.
-    pub unit: &'a str,
-    pub range: RangeInclusive<f64>,
+pub struct SliderRow {
+    pub key: Key,
+    pub label: &'static str,
+    /// The span the slider covers; a number typed in may go beyond it, within the key's
+    /// valid range.
+    pub span: RangeInclusive<f64>,
     /// A logarithmic slider (for gains spanning decades).
     pub logarithmic: bool,
 }
 
-impl<'a> SliderRow<'a> {
-    pub fn new(label: &'a str, unit: &'a str, range: RangeInclusive<f64>) -> Self {
+impl SliderRow {
+    pub const fn new(key: Key, label: &'static str, low: f64, high: f64, logarithmic: bool) -> Self {
         Self {
+            key,
             label,
-            unit,
-            range,
-            logarithmic: false,
+            span: RangeInclusive::new(low, high),
+            logarithmic,
         }
     }
 
-    pub fn logarithmic(self) -> Self {
-        Self {
-            logarithmic: true,
-            ..self
-        }
-    }
-
-    /// The text beside the slider.
+    /// The text beside the slider: the label and the key's unit.
     pub fn text(&self) -> String {
-        if self.unit.is_empty() {
-            self.label.to_string()
-        } else {
-            format!("{} ({})", self.label, self.unit)
+        match self.key.unit() {
+            Some(unit) => format!("{} ({unit})", self.label),
+            None => self.label.to_string(),
         }
+    }
+
+    /// The value kept in the key's valid range (an open lower end is kept just above it).
+    fn within_range(&self, v: f64) -> f64 {
+        let Some(range) = self.key.range() else {
+            return v;
+        };
+        let low = if range.min_open { range.min.next_up() } else { range.min };
+        v.clamp(low, range.max)
     }
 }
 
-/// A slider with its number field for `value`; true when the user changed it.
-pub fn slider_row_ui(ui: &mut egui::Ui, row: SliderRow<'_>, value: &mut f64) -> bool {
-    let text = row.text();
-    ui.add(
-        egui::Slider::new(value, row.range)
-            .logarithmic(row.logarithmic)
-            .text(text),
-    )
-    .changed()
+/// A slider with its number field for `row.key` of `scenario`; true when the user
+/// changed it. The value goes through the key's typed setter, so it is range-checked
+/// like a `--set`.
+pub fn slider_row_ui(ui: &mut egui::Ui, row: SliderRow, scenario: &mut Scenario) -> bool {
+    let Some(mut value) = row.key.number(scenario) else {
+        return false;
+    };
+    let changed = ui
+        .add(
+            egui::Slider::new(&mut value, row.span.clone())
+                .logarithmic(row.logarithmic)
+                .clamping(egui::SliderClamping::Never)
+                .text(row.text()),
+        )
+        .on_hover_text(format!("{}: {}", row.key.name(), row.key.meaning()))
+        .changed();
+    // The setter refuses only a value outside the range, which `within_range` rules out.
+    changed && row.key.set(scenario, Value::Number(row.within_range(value))).is_ok()
 }
+
+/// A bare number field for `key` of `scenario`, within the key's range, with the key's
+/// name and meaning as its hover text; true when the user changed it.
+fn drag_value_ui(ui: &mut egui::Ui, key: Key, scenario: &mut Scenario) -> bool {
+    let (Some(mut value), Some(range)) = (key.number(scenario), key.range()) else {
+        return false;
+    };
+    let changed = ui
+        .add(
+            egui::DragValue::new(&mut value)
+                .range(range.min..=range.max)
+                .speed(0.05),
+        )
+        .on_hover_text(format!("{}: {}", key.name(), key.meaning()))
+        .changed();
+    changed && key.set(scenario, Value::Number(value)).is_ok()
+}
+
+/// The panel's rows, section by section: a key, its label and the slider's span.
+const GAINS: [SliderRow; 3] = [
+    SliderRow::new(Key::GainsKp, "kP", 0.01, 50.0, true),
+    SliderRow::new(Key::GainsKd, "kD", 0.01, 10.0, true),
+    SliderRow::new(Key::GainsKe, "kE", 0.1, 100.0, true),
+];
+const PFL: [SliderRow; 2] = [
+    SliderRow::new(Key::SwingPflKp, "PFL kp", 1.0, 300.0, false),
+    SliderRow::new(Key::SwingPflKd, "PFL kd", 0.0, 40.0, false),
+];
+const INITIAL: [SliderRow; 4] = [
+    SliderRow::new(Key::InitialQ1, "q1", -PI, PI, false),
+    SliderRow::new(Key::InitialDq1, "dq1", -10.0, 10.0, false),
+    SliderRow::new(Key::InitialQ2, "q2", -PI, PI, false),
+    SliderRow::new(Key::InitialDq2, "dq2", -10.0, 10.0, false),
+];
+const SWITCH: [SliderRow; 5] = [
+    SliderRow::new(Key::SwitchQ1, "|q1 - pi/2| <=", 0.01, 1.0, false),
+    SliderRow::new(Key::SwitchDq1, "|dq1| <=", 0.01, 2.0, false),
+    SliderRow::new(Key::SwitchQ2, "|q2| <=", 0.01, 1.0, false),
+    SliderRow::new(Key::SwitchDq2, "|dq2| <=", 0.01, 2.0, false),
+    SliderRow::new(Key::SwitchLyapunovLevel, "e'Pe <= (0: off)", 0.0, 50.0, false),
+];
+const RICCATI_R: [SliderRow; 1] = [SliderRow::new(Key::BalanceR, "R", 0.01, 100.0, true)];
+const ACTUATOR: [SliderRow; 3] = [
+    SliderRow::new(Key::ActuatorTorqueLimit, "torque limit, 0: none", 0.0, 20.0, false),
+    SliderRow::new(Key::FrictionShoulder, "friction shoulder", 0.0, 0.05, false),
+    SliderRow::new(Key::FrictionElbow, "friction elbow", 0.0, 0.05, false),
+];
 
 impl LabApp {
     pub(super) fn controls_ui(&mut self, ui: &mut egui::Ui) {
         let mut edited = false;
         let s = &mut self.scenario;
-        let mut row = |ui: &mut egui::Ui, row: SliderRow<'_>, value: &mut f64| {
-            edited |= slider_row_ui(ui, row, value);
+        let mut row = |ui: &mut egui::Ui, s: &mut Scenario, row: SliderRow| {
+            edited |= slider_row_ui(ui, row, s);
         };
         ui.heading("Swing-up gains (5.21)");
-        row(ui, SliderRow::new("kP", "", 0.01..=50.0).logarithmic(), &mut s.gains.kp);
-        row(ui, SliderRow::new("kD", "", 0.01..=10.0).logarithmic(), &mut s.gains.kd);
-        row(ui, SliderRow::new("kE", "", 0.1..=100.0).logarithmic(), &mut s.gains.ke);
+        for r in GAINS {
+            row(ui, s, r);
+        }
         let mut law_edited = false;
         ui.horizontal(|ui| {
             ui.label("swing-up law");
@@ -79,16 +140,16 @@ impl LabApp {
                 .changed();
         });
         if s.swing.law == SwingLaw::Pfl {
-            row(ui, SliderRow::new("PFL kp", "", 1.0..=300.0), &mut s.swing.pfl_kp);
-            row(ui, SliderRow::new("PFL kd", "", 0.0..=40.0), &mut s.swing.pfl_kd);
+            for r in PFL {
+                row(ui, s, r);
+            }
         }
         ui.separator();
         ui.heading("Initial state (resets)");
         ui.label("or drag the arm in the view");
-        row(ui, SliderRow::new("q1", "rad", -PI..=PI), &mut s.initial.q1);
-        row(ui, SliderRow::new("dq1", "rad/s", -10.0..=10.0), &mut s.initial.dq1);
-        row(ui, SliderRow::new("q2", "rad", -PI..=PI), &mut s.initial.q2);
-        row(ui, SliderRow::new("dq2", "rad/s", -10.0..=10.0), &mut s.initial.dq2);
+        for r in INITIAL {
+            row(ui, s, r);
+        }
         ui.horizontal(|ui| {
             if ui.button("horizontal at rest").clicked() {
                 s.initial = Default::default();
@@ -102,15 +163,9 @@ impl LabApp {
         });
         ui.separator();
         ui.heading("Switching box");
-        row(ui, SliderRow::new("|q1 - pi/2| <=", "", 0.01..=1.0), &mut s.switch.q1);
-        row(ui, SliderRow::new("|dq1| <=", "", 0.01..=2.0), &mut s.switch.dq1);
-        row(ui, SliderRow::new("|q2| <=", "", 0.01..=1.0), &mut s.switch.q2);
-        row(ui, SliderRow::new("|dq2| <=", "", 0.01..=2.0), &mut s.switch.dq2);
-        row(
-            ui,
-            SliderRow::new("e'Pe <= (0: off)", "", 0.0..=50.0),
-            &mut s.switch.lyapunov_level,
-        );
+        for r in SWITCH {
+            row(ui, s, r);
+        }
         ui.separator();
         ui.heading("Balancer");
         ui.horizontal(|ui| {
@@ -127,40 +182,19 @@ impl LabApp {
         if s.balance.law == BalanceLaw::Riccati {
             ui.label("Q diagonal and R");
             ui.horizontal(|ui| {
-                for v in [
-                    &mut s.balance.q1,
-                    &mut s.balance.dq1,
-                    &mut s.balance.q2,
-                    &mut s.balance.dq2,
-                ] {
-                    law_edited |= ui
-                        .add(egui::DragValue::new(v).range(0.0..=1000.0).speed(0.05))
-                        .changed();
+                for key in [Key::BalanceQ1, Key::BalanceDq1, Key::BalanceQ2, Key::BalanceDq2] {
+                    law_edited |= drag_value_ui(ui, key, s);
                 }
             });
-            row(
-                ui,
-                SliderRow::new("R", "", 0.01..=100.0).logarithmic(),
-                &mut s.balance.r,
-            );
+            for r in RICCATI_R {
+                row(ui, s, r);
+            }
         }
         ui.separator();
         ui.heading("Actuator and plant");
-        row(
-            ui,
-            SliderRow::new("torque limit N m (0: none)", "", 0.0..=20.0),
-            &mut s.actuator.torque_limit,
-        );
-        row(
-            ui,
-            SliderRow::new("friction shoulder", "", 0.0..=0.05),
-            &mut s.friction.shoulder,
-        );
-        row(
-            ui,
-            SliderRow::new("friction elbow", "", 0.0..=0.05),
-            &mut s.friction.elbow,
-        );
+        for r in ACTUATOR {
+            row(ui, s, r);
+        }
         let dt_ms = s.sim.dt * 1000.0;
         let mut hold = (s.sim.control_period / s.sim.dt).round() as u32;
         let hold_changed = ui
@@ -197,5 +231,38 @@ impl LabApp {
         if let Some(action) = file {
             self.act(action);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ALL: [&[SliderRow]; 6] = [&GAINS, &PFL, &INITIAL, &SWITCH, &RICCATI_R, &ACTUATOR];
+
+    #[test]
+    fn every_slider_spans_values_its_key_accepts() {
+        for row in ALL.iter().flat_map(|rows| rows.iter()) {
+            let range = row.key.range().expect("a numeric key");
+            let (low, high) = (*row.span.start(), *row.span.end());
+            assert!(low < high, "{}", row.key);
+            for v in [low, high] {
+                assert!(
+                    range.contains(v) || (range.min_open && v == range.min),
+                    "{}: the slider reaches {v}, outside {range}",
+                    row.key
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_typed_number_is_kept_in_the_keys_range_and_the_unit_comes_from_the_key() {
+        let row = GAINS[2].clone();
+        assert_eq!(row.key, Key::GainsKe);
+        assert_eq!(row.within_range(1e308), Key::GainsKe.range().expect("a range").max);
+        assert!(row.within_range(-1.0) > 0.0);
+        assert_eq!(SWITCH[0].text(), "|q1 - pi/2| <= (rad)");
+        assert_eq!(ACTUATOR[0].text(), "torque limit, 0: none (N m)");
     }
 }
