@@ -32,10 +32,11 @@ impl Default for GpuBatchOptions {
         Self {
             steps_per_dispatch: 2000,
             work_per_dispatch: 20_000_000,
-            // 2^18 cells: 50 MB of packed cells, and with the setups they are packed
-            // from built in pieces, a basin stays well under 1 GiB on a software
-            // adapter (whose buffers are host memory too).
-            max_cells_per_batch: 1 << 18,
+            // 2^17 cells: about 90 MB for a batch in all (its packed cells and runs,
+            // their buffers, the readback and the outcomes: 680 bytes a cell), so that a
+            // 4096 x 4096 basin stays under 1 GiB even on a software adapter, whose
+            // buffers are host memory; the setups are built in pieces as they are packed.
+            max_cells_per_batch: 1 << 17,
         }
     }
 }
