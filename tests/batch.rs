@@ -8,8 +8,8 @@ use common::{assert_rejected_with, pendubot, stderr};
 mod snapshot;
 
 use pendubot::batch::{
-    self, Axis, Boundary, CellSetups, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, cell_scenario, run_cpu,
-    run_gpu, run_gpu_with, simulate_cell,
+    self, Axis, BatchError, Boundary, CellSetups, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, cell_scenario,
+    run_cpu, run_cpu_streaming, run_gpu, run_gpu_streaming, run_gpu_with, simulate_cell,
 };
 use pendubot::cli::headless::{FrameMaker, MapFrame};
 use pendubot::gpu::Gpu;
@@ -167,6 +167,53 @@ fn cell_setups_solve_once_per_distinct_balancer() {
         direct.duration = q_map.duration;
         assert_eq!(format!("{setup:?}"), format!("{direct:?}"), "cell ({ix}, {iy})");
     }
+}
+
+/// The cells reach a sink batch by batch, in order, as the whole map has them; an
+/// error from the sink (a full disk under the CSV) stops the run with that error.
+#[test]
+fn streamed_batches_cover_the_map_in_order() {
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let gpu = software_gpu();
+    // 130 x 130 cells: more than one CPU batch (2^14 cells); the GPU in batches of 5000.
+    let spec = start_map(130, 0.003);
+    let options = GpuBatchOptions {
+        max_cells_per_batch: 5000,
+        ..GpuBatchOptions::default()
+    };
+    for backend in ["cpu", "gpu"] {
+        let mut firsts = Vec::new();
+        let mut cells = Vec::new();
+        let mut sink = |first: usize, outcomes: &[Outcome]| {
+            assert_eq!(first, cells.len(), "{backend}: batches out of order");
+            firsts.push(first);
+            cells.extend_from_slice(outcomes);
+            Ok(())
+        };
+        let whole = match backend {
+            "cpu" => {
+                run_cpu_streaming(&scenario, &spec, &mut sink).expect("CPU map");
+                run_cpu(&scenario, &spec).expect("CPU map")
+            }
+            _ => {
+                run_gpu_streaming(&gpu, &scenario, &spec, options, &mut sink).expect("GPU map");
+                run_gpu_with(&gpu, &scenario, &spec, options).expect("GPU map")
+            }
+        };
+        assert!(firsts.len() >= 2, "{backend}: one batch only");
+        assert_eq!(cells, whole.cells, "{backend}");
+    }
+    let mut calls = 0;
+    let err = run_cpu_streaming(&scenario, &spec, &mut |_, _| {
+        calls += 1;
+        Err(BatchError::Output {
+            context: "--csv m.csv".to_string(),
+            error: std::io::Error::from(std::io::ErrorKind::StorageFull),
+        })
+    })
+    .unwrap_err();
+    assert_eq!(calls, 1);
+    assert!(err.to_string().starts_with("--csv m.csv: "), "{err}");
 }
 
 /// The physical parameters can be swept, on a scenario in the physical form.
