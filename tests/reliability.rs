@@ -217,6 +217,36 @@ fn sigint_and_sigterm_stop_simulate_and_leave_no_file() {
 }
 
 #[test]
+fn sigint_stops_a_map_and_leaves_no_csv() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let csv = dir.path().join("map.csv");
+    let o = interrupted(
+        &[
+            "basin",
+            "--backend",
+            "cpu",
+            "--x",
+            "initial.q1:-3:3",
+            "--y",
+            "initial.q2:-3:3",
+            "--grid",
+            "64",
+            "--duration",
+            "300",
+            "--csv",
+            path_str(&csv),
+        ],
+        dir.path(),
+        |names| names.iter().any(|n| n.starts_with(".map.csv.tmp-")),
+        "INT",
+    );
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted by SIGINT"), "{err}");
+    assert!(names_in(dir.path()).is_empty(), "left {:?}", names_in(dir.path()));
+}
+
+#[test]
 fn sigint_stops_an_export_and_removes_its_frames_and_folders() {
     let dir = tempfile::tempdir().expect("temp dir");
     let out = dir.path().join("clips").join("run1");

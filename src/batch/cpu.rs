@@ -58,10 +58,22 @@ fn run_in_turn(sims: &mut [Simulation], duration: f64) {
 /// Cells stepped in turn on one thread by [`simulate_cells`].
 const CELLS_IN_TURN: usize = 2;
 
-/// Cells per batch: their setups are built, run and handed on together (a batch's
-/// setups take about 10 MB, and a batch is long enough that the threads' tails do not
-/// matter).
+/// Cells per batch at most: their setups are built, run and handed on together (a
+/// batch's setups take about 10 MB, and a batch is long enough that the threads' tails
+/// do not matter).
 const CPU_BATCH: usize = 1 << 14;
+
+/// Pendubot-steps per batch at most, about a second on two cores: a long map hands on
+/// its outcomes (for the CSV, the progress bar and the stop flag) every second or so.
+const CPU_BATCH_STEPS: f64 = 2e7;
+
+/// Cells per batch for runs of `spec.duration` at the scenario's step: enough for every
+/// thread to step [`CELLS_IN_TURN`] cells, at most [`CPU_BATCH_STEPS`] steps in all.
+fn cells_per_batch(scenario: &Scenario, spec: &MapSpec) -> usize {
+    let per_cell = (spec.duration / scenario.sim.dt).max(1.0);
+    let least = 2 * CELLS_IN_TURN * rayon::current_num_threads();
+    ((CPU_BATCH_STEPS / per_cell) as usize).clamp(least, CPU_BATCH)
+}
 
 /// The map on the CPU, f64, every cell in parallel (rayon).
 pub fn run_cpu(scenario: &Scenario, spec: &MapSpec) -> Result<Map, BatchError> {
@@ -73,8 +85,9 @@ pub fn run_cpu(scenario: &Scenario, spec: &MapSpec) -> Result<Map, BatchError> {
 pub fn run_cpu_streaming(scenario: &Scenario, spec: &MapSpec, sink: Sink) -> Result<(), BatchError> {
     let mut setups = CellSetups::new(scenario, spec)?;
     let n = spec.cells();
-    for first in (0..n).step_by(CPU_BATCH) {
-        let batch = setups.setups(first..(first + CPU_BATCH).min(n))?;
+    let per_batch = cells_per_batch(scenario, spec);
+    for first in (0..n).step_by(per_batch) {
+        let batch = setups.setups(first..(first + per_batch).min(n))?;
         let outcomes: Vec<Outcome> = batch
             .par_chunks(CELLS_IN_TURN)
             .with_min_len(1)

@@ -65,6 +65,9 @@ pub enum BatchError {
     /// Writing the outcomes as they come failed.
     #[error("{context}: {error}")]
     Output { context: String, error: std::io::Error },
+    /// A signal asked the map to stop (between two batches).
+    #[error("{0}")]
+    Interrupted(#[source] crate::export::cancel::Interrupted),
 }
 
 /// One swept key and its range, parsed from `KEY:MIN:MAX`.

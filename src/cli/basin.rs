@@ -126,8 +126,16 @@ struct Run {
 }
 
 /// Runs the map on `backend`, handing each batch of outcomes to `sink` as it finishes.
+/// Between batches it moves the progress bar on (drawn when stderr is a terminal and
+/// the map is long) and stops when a signal asks.
 fn compute(backend: Backend, args: &BasinArgs, scenario: &Scenario, spec: &MapSpec, sink: Sink) -> Result<Run> {
     let start = Instant::now();
+    let bar = cell_progress(spec.cells(), spec.duration / scenario.sim.dt);
+    let sink: Sink = &mut |first, outcomes| {
+        sink(first, outcomes)?;
+        bar.inc(outcomes.len() as u64);
+        crate::export::cancel::check().map_err(BatchError::Interrupted)
+    };
     let label = match backend {
         Backend::Cpu => {
             run_cpu_streaming(scenario, spec, sink)?;
@@ -140,10 +148,25 @@ fn compute(backend: Backend, args: &BasinArgs, scenario: &Scenario, spec: &MapSp
             format!("GPU f32, {name}")
         }
     };
+    bar.finish_and_clear();
     Ok(Run {
         label,
         seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// A bar of cells done, their rate and the time left, for a map of more than
+/// [`LARGE_STEPS`] pendubot-steps (hidden otherwise; indicatif draws it only on a terminal).
+fn cell_progress(cells: usize, steps_per_cell: f64) -> indicatif::ProgressBar {
+    if cells as f64 * steps_per_cell < LARGE_STEPS {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(cells as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} cells, {per_sec}, eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar
 }
 
 fn summary(run: &Run, c: Counts, steps_per_run: f64) -> Result<(), StdoutError> {

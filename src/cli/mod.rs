@@ -170,12 +170,10 @@ pub fn main() -> i32 {
             };
         }
     };
-    // The window, the scenario list and the map's batch do not poll the stop flag: a
-    // signal ends them at once. The other commands stop at their next poll and clean up.
-    let polls = !matches!(
-        cli.command,
-        None | Some(Command::App(_)) | Some(Command::Scenarios) | Some(Command::Basin(_))
-    );
+    // The window and the scenario list do not poll the stop flag: a signal ends them at
+    // once. The other commands stop at their next poll (a map: between two batches of
+    // cells) and clean up.
+    let polls = !matches!(cli.command, None | Some(Command::App(_)) | Some(Command::Scenarios));
     if !matches!(cli.command, None | Some(Command::App(_))) {
         headless::ensure_runtime_dir();
     }
