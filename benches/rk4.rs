@@ -23,19 +23,6 @@ fn closed_loop(c: &mut Criterion) {
         });
     }
     let setup = Scenario::preset("book-sim").expect("preset").setup().expect("valid");
-    // The step as compiled for the target's baseline CPU (what runs without AVX2 and
-    // FMA): the same bits, its fused multiply-adds through the C library.
-    group.bench_function("book-sim, portable step", |b| {
-        b.iter(|| {
-            let mut sim = setup.simulation();
-            for _ in 0..STEPS {
-                if sim.step_portable().is_err() {
-                    break;
-                }
-            }
-            std::hint::black_box(sim.state())
-        })
-    });
     group.bench_function("book-sim, sample() every step (the app's worker)", |b| {
         b.iter(|| {
             let mut sim = setup.simulation();

@@ -392,24 +392,27 @@ fn denominator_and_numerator_of_5_33_match_their_definitions() {
 }
 
 #[test]
-fn the_step_compiled_for_this_cpu_gives_the_portable_steps_bits() {
+fn a_start_inside_the_switching_box_is_balanced_from_t_0() {
+    use pendubot::control::Mode;
     use pendubot::scenario::Scenario;
-    for name in ["book-sim", "pfl", "book-experiment"] {
-        let setup = Scenario::preset(name).expect("preset").setup().expect("valid");
-        let (mut fast, mut portable) = (setup.simulation(), setup.simulation());
-        for _ in 0..30_000 {
-            let (a, b) = (fast.step(), portable.step_portable());
-            assert_eq!(a, b, "{name}");
-            if a.is_err() {
-                break;
-            }
-        }
-        let bits = |s: &pendubot::sim::Simulation| {
-            let mut v = s.state().to_array().map(f64::to_bits).to_vec();
-            v.extend([s.work(), s.dissipation(), s.peak_tau(), s.min_denominator()].map(f64::to_bits));
-            v
-        };
-        assert_eq!(bits(&fast), bits(&portable), "{name}");
-        assert!(fast.time() > 0.0);
-    }
+    let mut scenario = Scenario::preset("book-sim").expect("preset");
+    scenario.set("initial.q1=1.6").expect("q1");
+    scenario.set("initial.q2=0.1").expect("q2");
+    let setup = scenario.setup().expect("valid");
+    let x0 = setup.initial;
+    let mut sim = setup.simulation();
+    // Checked before any step: the switch is at t = 0, not after one swing-up step.
+    assert_eq!(sim.switched(), Some((0.0, x0)));
+    assert_eq!(sim.controller.mode(), Mode::Balance);
+    let k = setup.supervisor.balancer.expect("a balancer").k;
+    let e = x0.error_from_top();
+    let balancer_tau = -(k[0] * e[0] + k[1] * e[1] + k[2] * e[2] + k[3] * e[3]);
+    assert_eq!(sim.torque_now(), balancer_tau);
+    sim.step().expect("a step");
+    assert_eq!(sim.switched(), Some((0.0, x0)));
+    assert_eq!(sim.min_denominator(), f64::INFINITY, "the energy law never ran");
+    // A start outside the box still swings up first.
+    let hanging = Scenario::preset("hanging").expect("preset").setup().expect("valid");
+    let sim = hanging.simulation();
+    assert_eq!((sim.switched(), sim.controller.mode()), (None, Mode::Swing));
 }

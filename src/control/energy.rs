@@ -103,8 +103,8 @@ impl EnergySwingUp {
 impl Controller for EnergySwingUp {
     /// `tau1 = -(kD F + Delta (dq1 + kP q1~)) / (Delta kE E~ + kD theta2)` (5.33).
     #[inline(always)]
-    fn torque(&self, _t: f64, x: &State, terms: &Terms) -> f64 {
-        -self.numerator(x, terms) / self.denominator(x, terms)
+    fn torque(&self, t: f64, x: &State, terms: &Terms) -> f64 {
+        self.torque_and_denominator(t, x, terms).0
     }
 
     fn mode(&self) -> Mode {
@@ -112,7 +112,13 @@ impl Controller for EnergySwingUp {
     }
 
     fn denominator(&self, x: &State, terms: &Terms) -> Option<f64> {
-        Some(self.denominator(x, terms))
+        Some(EnergySwingUp::denominator(self, x, terms))
+    }
+
+    #[inline(always)]
+    fn torque_and_denominator(&self, _t: f64, x: &State, terms: &Terms) -> (f64, Option<f64>) {
+        let d = EnergySwingUp::denominator(self, x, terms);
+        (-self.numerator(x, terms) / d, Some(d))
     }
 
     fn lyapunov(&self, x: &State, terms: &Terms) -> f64 {

@@ -19,13 +19,14 @@ use crate::model::{State, Terms};
 ///
 /// `torque` is evaluated at every stage of the integrator (continuous feedback), so it
 /// must be a pure function of its arguments; `after_step` is where a controller with a
-/// discrete state (the supervisor's mode) updates it, once per integration step.
+/// discrete state (the supervisor's mode) updates it: once on the initial state at
+/// t = 0, then once per integration step.
 pub trait Controller {
     /// The shoulder torque at time `t` in state `x`, whose terms are `terms`.
     fn torque(&self, t: f64, x: &State, terms: &Terms) -> f64;
 
-    /// Called after every integration step with the new state; returns true when the
-    /// controller switched mode.
+    /// Called with the initial state at t = 0 and after every integration step with the
+    /// new state; returns true when the controller switched mode.
     fn after_step(&mut self, _t: f64, _x: &State) -> bool {
         false
     }
@@ -38,6 +39,13 @@ pub trait Controller {
     /// The denominator of (5.33) at this state, where the energy law is active.
     fn denominator(&self, _x: &State, _terms: &Terms) -> Option<f64> {
         None
+    }
+
+    /// [`Self::torque`] and [`Self::denominator`] from one evaluation of the law: the
+    /// integrator takes the smallest denominator at every stage where it evaluates it.
+    #[inline(always)]
+    fn torque_and_denominator(&self, t: f64, x: &State, terms: &Terms) -> (f64, Option<f64>) {
+        (self.torque(t, x, terms), self.denominator(x, terms))
     }
 
     /// The swing-up's Lyapunov function V (5.21) at this state, where it has one.

@@ -114,14 +114,19 @@ impl Supervisor {
 impl Controller for Supervisor {
     #[inline(always)]
     fn torque(&self, t: f64, x: &State, terms: &Terms) -> f64 {
+        self.torque_and_denominator(t, x, terms).0
+    }
+
+    #[inline(always)]
+    fn torque_and_denominator(&self, t: f64, x: &State, terms: &Terms) -> (f64, Option<f64>) {
         if self.mode == Mode::Balance
             && let Some(b) = &self.balancer
         {
-            return b.torque(t, x, terms);
+            return (b.torque(t, x, terms), None);
         }
         match &self.swing {
-            SwingUp::Energy => self.energy.torque(t, x, terms),
-            SwingUp::Pfl(p) => p.torque(t, x, terms),
+            SwingUp::Energy => self.energy.torque_and_denominator(t, x, terms),
+            SwingUp::Pfl(p) => (p.torque(t, x, terms), None),
         }
     }
 

@@ -137,7 +137,10 @@ impl Derivative {
 }
 
 impl<C: Controller> Simulation<C> {
-    pub fn new(model: Model, controller: C, config: SimConfig, initial: State) -> Self {
+    pub fn new(model: Model, mut controller: C, config: SimConfig, initial: State) -> Self {
+        // The switching rule is checked on the initial state too: a start it admits is
+        // balanced from t = 0, not after a step of the swing-up law.
+        let switched = controller.after_step(0.0, &initial).then_some((0.0, initial));
         Self {
             model,
             controller,
@@ -150,7 +153,7 @@ impl<C: Controller> Simulation<C> {
             dissipation: 0.0,
             peak_tau: 0.0,
             min_denominator: f64::INFINITY,
-            switched: None,
+            switched,
             diverged: None,
             trig: None,
         }
@@ -174,7 +177,8 @@ impl<C: Controller> Simulation<C> {
     pub fn peak_tau(&self) -> f64 {
         self.peak_tau
     }
-    /// The smallest denominator of (5.33) seen while the energy law was active
+    /// The smallest denominator of (5.33) where the energy law was evaluated: at every
+    /// RK stage under continuous feedback, at every sampling instant under a hold
     /// (infinite if it never was).
     pub fn min_denominator(&self) -> f64 {
         self.min_denominator
@@ -194,10 +198,12 @@ impl<C: Controller> Simulation<C> {
         }
     }
 
-    /// The torque the controller asks for at this time and state, saturated.
+    /// The torque the controller asks for at this time and state, saturated, and the
+    /// denominator of (5.33) where the energy law gave it.
     #[inline(always)]
-    fn control(&self, t: f64, x: &State, terms: &Terms) -> f64 {
-        self.saturate(self.controller.torque(t, x, terms))
+    fn control(&self, t: f64, x: &State, terms: &Terms) -> (f64, Option<f64>) {
+        let (tau, denominator) = self.controller.torque_and_denominator(t, x, terms);
+        (self.saturate(tau), denominator)
     }
 
     /// The derivative at a state whose terms are known, under torque `tau`.
@@ -211,12 +217,16 @@ impl<C: Controller> Simulation<C> {
         }
     }
 
-    /// The derivative at a stage state, whose trig values are `trig`.
+    /// The derivative at a stage state, whose trig values are `trig`, and the
+    /// denominator of (5.33) if the law was evaluated there.
     #[inline(always)]
-    fn derivative(&self, t: f64, x: &State, trig: [f64; 4], held: Option<f64>) -> Derivative {
+    fn derivative(&self, t: f64, x: &State, trig: [f64; 4], held: Option<f64>) -> (Derivative, Option<f64>) {
         let terms = self.model.params.terms_with_trig(x, trig);
-        let tau = held.unwrap_or_else(|| self.control(t, x, &terms));
-        self.derivative_from(x, &terms, tau)
+        let (tau, denominator) = match held {
+            Some(tau) => (tau, None),
+            None => self.control(t, x, &terms),
+        };
+        (self.derivative_from(x, &terms, tau), denominator)
     }
 
     /// The torque applied now: the held value under sampled control, else the law
@@ -229,7 +239,7 @@ impl<C: Controller> Simulation<C> {
     fn torque_with(&self, terms: &Terms) -> f64 {
         match self.config.hold_steps {
             Some(_) => self.held_tau,
-            None => self.control(self.t, &self.state, terms),
+            None => self.control(self.t, &self.state, terms).0,
         }
     }
 
@@ -273,7 +283,7 @@ impl<C: Controller> Simulation<C> {
     }
 
     /// [`Self::step`] compiled for the baseline CPU of the target.
-    pub fn step_portable(&mut self) -> Result<StepEvent, Divergence> {
+    pub(crate) fn step_portable(&mut self) -> Result<StepEvent, Divergence> {
         self.step_body()
     }
 
@@ -293,20 +303,27 @@ impl<C: Controller> Simulation<C> {
             }
         };
         let terms = self.model.params.terms_with_trig(&x, trig0);
-        if let Some(denominator) = self.controller.denominator(&x, &terms) {
-            self.min_denominator = self.min_denominator.min(denominator);
-        }
+        // The law is evaluated here under continuous feedback, or at a sampling instant
+        // under a hold; `d1` is its denominator of (5.33), where it has one.
+        let mut d1 = None;
         let held = match self.config.hold_steps {
             Some(n) => {
                 if self.steps.is_multiple_of(u64::from(n)) {
-                    self.held_tau = self.control(t, &x, &terms);
+                    (self.held_tau, d1) = self.control(t, &x, &terms);
                 }
                 Some(self.held_tau)
             }
             None => None,
         };
         // The first stage reuses the terms just computed.
-        let tau0 = held.unwrap_or_else(|| self.control(t, &x, &terms));
+        let tau0 = match held {
+            Some(tau) => tau,
+            None => {
+                let (tau, d) = self.control(t, &x, &terms);
+                d1 = d;
+                tau
+            }
+        };
         let k1 = self.derivative_from(&x, &terms, tau0);
         self.peak_tau = self.peak_tau.max(tau0.abs());
         // A stage state x + h k, with its trig values from the step's own by rotation.
@@ -319,11 +336,15 @@ impl<C: Controller> Simulation<C> {
             (y, [s1, c1, s2, c2])
         }
         let (y2, trig2) = stage(&x, trig0, &k1, 0.5 * dt);
-        let k2 = self.derivative(t + 0.5 * dt, &y2, trig2, held);
+        let (k2, d2) = self.derivative(t + 0.5 * dt, &y2, trig2, held);
         let (y3, trig3) = stage(&x, trig0, &k2, 0.5 * dt);
-        let k3 = self.derivative(t + 0.5 * dt, &y3, trig3, held);
+        let (k3, d3) = self.derivative(t + 0.5 * dt, &y3, trig3, held);
         let (y4, trig4) = stage(&x, trig0, &k3, dt);
-        let k4 = self.derivative(t + dt, &y4, trig4, held);
+        let (k4, d4) = self.derivative(t + dt, &y4, trig4, held);
+        // The smallest denominator over every stage where the law ran, not only the first.
+        for d in [d1, d2, d3, d4].into_iter().flatten() {
+            self.min_denominator = self.min_denominator.min(d);
+        }
         let w = dt / 6.0;
         let sum = |f: fn(&Derivative) -> f64| 2.0f64.mul_add(f(&k2) + f(&k3), f(&k1) + f(&k4));
         // The speeds as x + w (k1 + 2 k2 + 2 k3 + free4) + w gain4 tau4: the last torque
@@ -397,5 +418,176 @@ impl Simulation<Supervisor> {
     pub fn reset(&mut self, initial: State) {
         self.controller.reset();
         *self = Simulation::new(self.model, self.controller, self.config, initial);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::{EnergySwingUp, Gains, LinearBalancer, SwingUp, SwitchRule};
+    use crate::model::Params;
+
+    fn supervisor(params: Params, gains: Gains, swing: SwingUp) -> Supervisor {
+        let rule = SwitchRule {
+            bounds: SwitchRule::BOOK_BOX,
+            lyapunov: None,
+        };
+        Supervisor::new(
+            EnergySwingUp::new(params, gains),
+            swing,
+            Some(LinearBalancer::BOOK),
+            rule,
+        )
+    }
+
+    /// Whether this CPU runs the AVX2+FMA copy of the step.
+    fn avx2_fma() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
+
+    #[test]
+    fn the_step_compiled_for_this_cpu_gives_the_portable_steps_bits() {
+        // Say which copy `step` runs: on a CPU without AVX2 and FMA both calls are the
+        // portable copy and the comparison below proves nothing about the fast one.
+        let fast_copy = avx2_fma();
+        eprintln!(
+            "step runs the {} copy",
+            if fast_copy {
+                "AVX2+FMA"
+            } else {
+                "portable (no AVX2+FMA on this CPU)"
+            }
+        );
+        #[cfg(target_arch = "x86_64")]
+        if std::env::var_os("PENDUBOT_REQUIRE_AVX2").is_some() {
+            assert!(fast_copy, "PENDUBOT_REQUIRE_AVX2 is set but this CPU lacks AVX2 or FMA");
+        }
+        let params = Params::BOOK;
+        let experiment = Gains {
+            kp: 10.0,
+            kd: 1.0,
+            ke: 32.0,
+        };
+        let pfl = SwingUp::Pfl(crate::control::PflSwingUp::new(params, 75.0, 10.0));
+        let continuous = SimConfig::default();
+        let sampled = SimConfig {
+            hold_steps: Some(3),
+            ..continuous
+        };
+        let saturated = SimConfig {
+            torque_limit: Some(1.5),
+            ..continuous
+        };
+        let mut with_friction = Model::new(params);
+        with_friction.friction = [0.004, 0.001];
+        let plain = Model::new(params);
+        let cases = [
+            ("book-sim", plain, Gains::BOOK_SIMULATION, SwingUp::Energy, continuous),
+            ("pfl", plain, Gains::BOOK_SIMULATION, pfl, continuous),
+            ("book-experiment", plain, experiment, SwingUp::Energy, continuous),
+            (
+                "sampled control",
+                plain,
+                Gains::BOOK_SIMULATION,
+                SwingUp::Energy,
+                sampled,
+            ),
+            ("saturation", plain, Gains::BOOK_SIMULATION, SwingUp::Energy, saturated),
+            (
+                "friction",
+                with_friction,
+                Gains::BOOK_SIMULATION,
+                SwingUp::Energy,
+                continuous,
+            ),
+            (
+                "all three",
+                with_friction,
+                Gains::BOOK_SIMULATION,
+                SwingUp::Energy,
+                SimConfig {
+                    hold_steps: Some(4),
+                    torque_limit: Some(1.5),
+                    ..continuous
+                },
+            ),
+        ];
+        for (name, model, gains, swing, config) in cases {
+            let start = State::new(0.0, 0.0, 0.0, 0.0);
+            let sim = Simulation::new(model, supervisor(params, gains, swing), config, start);
+            let (mut fast, mut portable) = (sim.clone(), sim);
+            for _ in 0..30_000 {
+                let (a, b) = (fast.step(), portable.step_portable());
+                assert_eq!(a, b, "{name}");
+                if a.is_err() {
+                    break;
+                }
+            }
+            let bits = |s: &Simulation| {
+                let mut v = s.state().to_array().map(f64::to_bits).to_vec();
+                v.extend([s.work(), s.dissipation(), s.peak_tau(), s.min_denominator()].map(f64::to_bits));
+                v
+            };
+            assert_eq!(bits(&fast), bits(&portable), "{name}");
+            assert!(fast.time() > 0.0, "{name}");
+        }
+    }
+
+    /// One plain RK4 step under continuous feedback with the energy law: the
+    /// denominators of (5.33) at the four stages.
+    fn stage_denominators(law: &EnergySwingUp, model: &Model, x: State, dt: f64) -> [f64; 4] {
+        let derivative = |y: State| {
+            let terms = model.params.terms(&y);
+            let tau = law.torque(0.0, &y, &terms);
+            let a = model.accelerations(&y, &terms, tau);
+            ([y.dq1, a.ddq1, y.dq2, a.ddq2], law.denominator(&y, &terms))
+        };
+        let shift =
+            |k: [f64; 4], h: f64| State::new(x.q1 + h * k[0], x.dq1 + h * k[1], x.q2 + h * k[2], x.dq2 + h * k[3]);
+        let (k1, d1) = derivative(x);
+        let (k2, d2) = derivative(shift(k1, 0.5 * dt));
+        let (k3, d3) = derivative(shift(k2, 0.5 * dt));
+        let (_, d4) = derivative(shift(k3, dt));
+        [d1, d2, d3, d4]
+    }
+
+    #[test]
+    fn the_smallest_denominator_is_taken_at_every_stage() {
+        let model = Model::new(Params::BOOK);
+        let law = EnergySwingUp::new(model.params, Gains::BOOK_SIMULATION);
+        let mut later_stage_lower = false;
+        for x in [State::new(0.3, 6.0, 1.0, -9.0), State::new(0.3, -6.0, 1.0, 9.0)] {
+            let mut sim = Simulation::new(model, law, SimConfig::default(), x);
+            sim.step().expect("one step");
+            let d = stage_denominators(&law, &model, x, sim.config.dt);
+            let expected = d.iter().copied().fold(f64::INFINITY, f64::min);
+            assert!(
+                (sim.min_denominator() - expected).abs() < 1e-12 * (1.0 + expected.abs()),
+                "{} vs the stages' {d:?}",
+                sim.min_denominator()
+            );
+            later_stage_lower |= expected < d[0] - 1e-9;
+        }
+        // In one of the two directions the denominator falls during the step, so the
+        // first stage alone would report a larger value.
+        assert!(later_stage_lower);
+        // Under a hold the law runs at the sampling instants only.
+        let x = State::new(0.3, 6.0, 1.0, -9.0);
+        let config = SimConfig {
+            hold_steps: Some(4),
+            ..SimConfig::default()
+        };
+        let mut sim = Simulation::new(model, law, config, x);
+        for _ in 0..4 {
+            sim.step().expect("a step");
+        }
+        assert_eq!(sim.min_denominator(), law.denominator(&x, &model.params.terms(&x)));
     }
 }
