@@ -36,7 +36,7 @@ struct Run {
     x: vec4<f32>,      // q1, dq1, q2 (wrapped), dq2
     comp: vec4<f32>,   // Kahan compensation of x
     stats: vec4<f32>,  // peak |tau|, smallest denominator of (5.33), held tau, unused
-    flags: vec4<u32>,  // mode (0 swing, 1 balance), diverged (0 no, 1 non-finite, 2 runaway), switch step (0: none), unused
+    flags: vec4<u32>,  // mode (0 swing, 1 balance), diverged (0 no, 1 non-finite, 2 runaway), switch step, switched (0 no, 1 yes)
 }
 
 @group(0) @binding(0) var<uniform> dispatch: Dispatch;
@@ -84,11 +84,15 @@ fn denominator(c: Cell, t: Terms) -> f32 {
     return t.delta * c.gains.z * (t.energy - e_top) + c.gains.y * c.theta.y;
 }
 
-fn swing_torque(c: Cell, x: vec4<f32>, t: Terms) -> f32 {
+// The swing-up torque; `lowest` takes the denominator of (5.33) where the energy law
+// runs, so that the smallest is taken at every stage where the law is evaluated.
+fn swing_torque(c: Cell, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> f32 {
     if c.flags.z == 0u {
         // tau1 = -(kD F + Delta (dq1 + kP q1~)) / (Delta kE E~ + kD theta2)   (5.33)
         let q1 = x.x - HALF_PI;
-        return -(c.gains.y * t.f + t.delta * (x.y + c.gains.x * q1)) / denominator(c, t);
+        let d = denominator(c, t);
+        *lowest = min(*lowest, d);
+        return -(c.gains.y * t.f + t.delta * (x.y + c.gains.x * q1)) / d;
     }
     // Spong and Block's PFL: ddq1 = v, v = kp (pi/2 - q1) - kd dq1.
     let t1 = c.theta.x; let t2 = c.theta.y; let t3 = c.theta.z; let t4 = c.theta.w;
@@ -104,12 +108,12 @@ fn swing_torque(c: Cell, x: vec4<f32>, t: Terms) -> f32 {
 }
 
 // The supervisor's torque in `mode`, saturated.
-fn control(c: Cell, mode: u32, x: vec4<f32>, t: Terms) -> f32 {
+fn control(c: Cell, mode: u32, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> f32 {
     var tau: f32;
     if mode == 1u {
         tau = -dot(c.k, error_from_top(x));
     } else {
-        tau = swing_torque(c, x, t);
+        tau = swing_torque(c, x, t, lowest);
     }
     let limit = c.gains.w;
     if limit > 0.0 {
@@ -135,11 +139,11 @@ fn accelerations(c: Cell, x: vec4<f32>, t: Terms, tau: f32) -> vec2<f32> {
     return vec2<f32>(ddq1, ddq2);
 }
 
-fn derivative(c: Cell, mode: u32, x: vec4<f32>, held: bool, held_tau: f32) -> vec4<f32> {
+fn derivative(c: Cell, mode: u32, x: vec4<f32>, held: bool, held_tau: f32, lowest: ptr<function, f32>) -> vec4<f32> {
     let t = terms(c, x);
     var tau = held_tau;
     if !held {
-        tau = control(c, mode, x, t);
+        tau = control(c, mode, x, t, lowest);
     }
     let a = accelerations(c, x, t, tau);
     return vec4<f32>(x.y, a.x, x.w, a.y);
@@ -173,6 +177,13 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     let dt = c.misc.y;
     let hold = c.flags.y;
     let end = min(dispatch.step_end, c.flags.x);
+    // The switching rule is checked on the initial state too, as the core does.
+    if dispatch.step_begin == 0u && r.flags.x == 0u && c.flags.w != 0u && admits(c, r.x) {
+        r.flags.x = 1u;
+        r.flags.z = 0u;
+        r.flags.w = 1u;
+    }
+    var lowest = r.stats.y;
     for (var k = dispatch.step_begin; k < end; k = k + 1u) {
         if r.flags.y != 0u {
             break;
@@ -180,24 +191,21 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         let x = r.x;
         let mode = r.flags.x;
         let t0 = terms(c, x);
-        if mode == 0u && c.flags.z == 0u {
-            r.stats.y = min(r.stats.y, denominator(c, t0));
-        }
         let held = hold > 0u;
         if held && k % hold == 0u {
-            r.stats.z = control(c, mode, x, t0);
+            r.stats.z = control(c, mode, x, t0, &lowest);
         }
         // RK4 with the control at every stage (or held over the step).
         var tau0 = r.stats.z;
         if !held {
-            tau0 = control(c, mode, x, t0);
+            tau0 = control(c, mode, x, t0, &lowest);
         }
         let a1 = accelerations(c, x, t0, tau0);
         let k1 = vec4<f32>(x.y, a1.x, x.w, a1.y);
         r.stats.x = max(r.stats.x, abs(tau0));
-        let k2 = derivative(c, mode, x + 0.5 * dt * k1, held, r.stats.z);
-        let k3 = derivative(c, mode, x + 0.5 * dt * k2, held, r.stats.z);
-        let k4 = derivative(c, mode, x + dt * k3, held, r.stats.z);
+        let k2 = derivative(c, mode, x + 0.5 * dt * k1, held, r.stats.z, &lowest);
+        let k3 = derivative(c, mode, x + 0.5 * dt * k2, held, r.stats.z, &lowest);
+        let k4 = derivative(c, mode, x + dt * k3, held, r.stats.z, &lowest);
         // x += dt/6 (k1 + 2 k2 + 2 k3 + k4), compensated (Kahan) against f32 round-off.
         let inc = (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4) - r.comp;
         let next = x + inc;
@@ -221,7 +229,9 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         if mode == 0u && c.flags.w != 0u && admits(c, y) {
             r.flags.x = 1u;
             r.flags.z = k + 1u;
+            r.flags.w = 1u;
         }
     }
+    r.stats.y = lowest;
     runs[i] = r;
 }

@@ -10,6 +10,7 @@ use pendubot::batch::{
     self, Axis, GpuBatchOptions, MapSpec, OutcomeClass, cell_scenario, heatmap_rgba, run_cpu, run_gpu, run_gpu_with,
     simulate_cell,
 };
+use pendubot::control::Mode;
 use pendubot::gpu::Gpu;
 use pendubot::scenario::Scenario;
 
@@ -72,13 +73,81 @@ fn gpu_and_cpu_agree_on_a_small_start_map() {
         "cells that differ away from any boundary: {:?}",
         a.differing
     );
-    // Where both swung up, the switching times and torques agree closely.
+    // Where both swung up, the switching times, torques and smallest denominators agree
+    // closely (the denominator is taken at every stage on both).
     for (g, c) in on_gpu.cells.iter().zip(&on_cpu.cells) {
         if let (Some(tg), Some(tc)) = (g.switch_time, c.switch_time)
             && tc < 1.0
         {
             assert!((tg - tc).abs() < 0.05, "switch at {tg} on the GPU, {tc} on the CPU");
             assert!((g.peak_tau - c.peak_tau).abs() < 1e-3 * c.peak_tau.max(1.0));
+            assert!(
+                g.min_denominator == c.min_denominator
+                    || (g.min_denominator - c.min_denominator).abs() < 1e-3 * (1.0 + c.min_denominator.abs()),
+                "smallest denominator {} on the GPU, {} on the CPU",
+                g.min_denominator,
+                c.min_denominator
+            );
+        }
+    }
+}
+
+/// Starts inside the switching box that the book's K cannot hold (its basin at rest
+/// reaches only |q2| = 0.25, physics.md fact 4): the balancer takes over at t = 0 and
+/// runs away.
+#[test]
+fn a_balancer_runaway_is_caught_then_lost_on_both_backends() {
+    let mut scenario = Scenario::preset("book-sim-book-k").expect("preset");
+    scenario.set("initial.q1=1.5707963267948966").expect("q1");
+    let spec = MapSpec {
+        x: axis("initial.q2:0.28:0.3"),
+        y: axis("initial.dq2:-0.01:0.01"),
+        width: 2,
+        height: 2,
+        duration: 1.5,
+    };
+    let gpu = software_gpu();
+    for (backend, map) in [
+        ("CPU", run_cpu(&scenario, &spec).expect("CPU map")),
+        ("GPU", run_gpu(&gpu, &scenario, &spec).expect("GPU map")),
+    ] {
+        for o in &map.cells {
+            // The initial state is checked against the rule: the switch is at t = 0.
+            assert_eq!(o.switch_time, Some(0.0), "{backend}: {o:?}");
+            assert_eq!(o.diverged_in, Some(Mode::Balance), "{backend}: {o:?}");
+            assert_eq!(o.diverged_in_str(), "balance");
+            assert_eq!(o.class(), OutcomeClass::Lost, "{backend}: caught, lost, not diverged");
+            // The energy law never ran.
+            assert_eq!(o.min_denominator, f64::INFINITY, "{backend}");
+        }
+        assert_eq!(map.counts().diverged, 0, "{backend}");
+    }
+}
+
+/// A swing-up law that blows up is the one outcome drawn as diverged.
+#[test]
+fn a_swing_up_blow_up_is_diverged() {
+    // Spong's PFL with a far too high gain: ddq1 = v of 1e6 rad/s^2 overruns the 1 ms
+    // step at once, long before the box.
+    let mut scenario = Scenario::preset("pfl").expect("preset");
+    scenario.set("swing.pfl_kp=1e6").expect("pfl_kp");
+    let spec = MapSpec {
+        x: axis("initial.q1:-0.5:0.5"),
+        y: axis("initial.q2:-0.5:0.5"),
+        width: 2,
+        height: 2,
+        duration: 1.0,
+    };
+    let gpu = software_gpu();
+    for (backend, map) in [
+        ("CPU", run_cpu(&scenario, &spec).expect("CPU map")),
+        ("GPU", run_gpu(&gpu, &scenario, &spec).expect("GPU map")),
+    ] {
+        for o in &map.cells {
+            assert_eq!(o.diverged_in, Some(Mode::Swing), "{backend}: {o:?}");
+            assert_eq!(o.diverged_in_str(), "swing");
+            assert_eq!(o.class(), OutcomeClass::Diverged, "{backend}");
+            assert_eq!(o.switch_time, None, "{backend}");
         }
     }
 }
@@ -242,11 +311,12 @@ fn basin_writes_the_csv_and_the_png() {
         let mut lines = text.lines();
         assert_eq!(
             lines.next(),
-            Some("initial.q1,initial.q2,switch_time,balanced,diverged,peak_tau,min_denominator")
+            Some("initial.q1,initial.q2,switch_time,balanced,diverged_in,peak_tau,min_denominator")
         );
         let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
         assert_eq!(rows.len(), 20);
         assert!(rows.iter().all(|r| r.len() == 7));
+        assert!(rows.iter().all(|r| ["", "swing", "balance"].contains(&r[4])), "{text}");
         // Some starts are caught at once, others not within 1 s (empty switch_time).
         assert!(rows.iter().any(|r| r[2].is_empty()), "{text}");
         assert!(rows.iter().any(|r| !r[2].is_empty()), "{text}");

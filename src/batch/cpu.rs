@@ -9,14 +9,15 @@ use crate::sim::Simulation;
 
 /// The outcome of a simulation as it stands.
 pub fn outcome_of(sim: &Simulation) -> Outcome {
-    let diverged = sim.diverged().is_some();
-    let balanced = !diverged
+    // The mode does not change once the run has diverged: it is the one it diverged in.
+    let diverged_in = sim.diverged().map(|_| sim.controller.mode());
+    let balanced = diverged_in.is_none()
         && sim.controller.mode() == Mode::Balance
         && sim.state().error_from_top().iter().all(|e| e.abs() < BALANCE_TOLERANCE);
     Outcome {
         switch_time: sim.switched().map(|(t, _)| t),
         balanced,
-        diverged,
+        diverged_in,
         peak_tau: sim.peak_tau(),
         min_denominator: sim.min_denominator(),
     }

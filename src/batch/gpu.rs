@@ -7,7 +7,7 @@ use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
 use super::{BALANCE_TOLERANCE, BatchError, Map, MapSpec, Outcome, cell_setups};
-use crate::control::SwingUp;
+use crate::control::{Mode, SwingUp};
 use crate::gpu::{Gpu, read_buffer, wait};
 use crate::model::State;
 use crate::scenario::{Scenario, Setup};
@@ -140,13 +140,17 @@ fn outcome(run: &RunGpu, dt: f64) -> Outcome {
         f64::from(run.x[2]),
         f64::from(run.x[3]),
     );
-    let diverged = run.flags[1] != 0;
-    let balanced = !diverged && run.flags[0] == 1 && x.error_from_top().iter().all(|e| e.abs() < BALANCE_TOLERANCE);
+    let mode = if run.flags[0] == 1 { Mode::Balance } else { Mode::Swing };
+    let diverged_in = (run.flags[1] != 0).then_some(mode);
+    let balanced = diverged_in.is_none()
+        && mode == Mode::Balance
+        && x.error_from_top().iter().all(|e| e.abs() < BALANCE_TOLERANCE);
     let min_denominator = f64::from(run.stats[1]);
     Outcome {
-        switch_time: (run.flags[2] != 0).then(|| f64::from(run.flags[2]) * dt),
+        // flags[3] marks a switch, flags[2] its step (0: the initial state was admitted).
+        switch_time: (run.flags[3] != 0).then(|| f64::from(run.flags[2]) * dt),
         balanced,
-        diverged,
+        diverged_in,
         peak_tau: f64::from(run.stats[0]),
         min_denominator: if min_denominator >= f64::from(NO_DENOMINATOR) {
             f64::INFINITY

@@ -14,6 +14,7 @@ pub use heatmap::heatmap_rgba;
 
 use thiserror::Error;
 
+use crate::control::Mode;
 use crate::gpu::GpuError;
 use crate::scenario::{Scenario, ScenarioError, Setup};
 
@@ -206,8 +207,10 @@ pub struct Outcome {
     /// In balance mode at the end, every wrapped error component below
     /// [`BALANCE_TOLERANCE`].
     pub balanced: bool,
-    /// The core's divergence: non-finite, or a joint speed above 1000 rad/s.
-    pub diverged: bool,
+    /// The core's divergence (non-finite, or a joint speed above 1000 rad/s) and the
+    /// mode it happened in: `Swing`, the swing-up law blew up; `Balance`, the balancer
+    /// caught the arm and lost it. None: no divergence.
+    pub diverged_in: Option<Mode>,
     /// Peak |tau1|, N m.
     pub peak_tau: f64,
     /// Smallest denominator of (5.33) while the energy law ran (infinite if never).
@@ -223,17 +226,37 @@ pub enum OutcomeClass {
     Lost,
     /// Never entered the box.
     Never,
+    /// Diverged while swinging up (a balancer's runaway is [`OutcomeClass::Lost`]).
     Diverged,
+}
+
+impl OutcomeClass {
+    /// The class's name in the CSV and in words.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            OutcomeClass::Balanced => "balanced",
+            OutcomeClass::Lost => "lost",
+            OutcomeClass::Never => "never",
+            OutcomeClass::Diverged => "diverged",
+        }
+    }
 }
 
 impl Outcome {
     pub fn class(&self) -> OutcomeClass {
-        match (self.diverged, self.switch_time, self.balanced) {
-            (true, _, _) => OutcomeClass::Diverged,
-            (false, None, _) => OutcomeClass::Never,
-            (false, Some(_), true) => OutcomeClass::Balanced,
-            (false, Some(_), false) => OutcomeClass::Lost,
+        match (self.diverged_in, self.switch_time, self.balanced) {
+            (Some(Mode::Swing), _, _) => OutcomeClass::Diverged,
+            // Caught, then lost: the balancer ran away after the switch.
+            (Some(Mode::Balance), _, _) => OutcomeClass::Lost,
+            (None, None, _) => OutcomeClass::Never,
+            (None, Some(_), true) => OutcomeClass::Balanced,
+            (None, Some(_), false) => OutcomeClass::Lost,
         }
+    }
+
+    /// The `diverged_in` CSV field: `swing`, `balance`, or empty.
+    pub fn diverged_in_str(&self) -> &'static str {
+        self.diverged_in.map_or("", Mode::as_str)
     }
 }
 

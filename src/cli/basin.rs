@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 
 use crate::batch::{Axis, BatchError, Map, MapSpec, agreement, cell_scenario, heatmap_rgba, run_cpu, run_gpu};
 use crate::cli::ScenarioArgs;
-use crate::export::write_atomic;
+use crate::export::{number, write_atomic};
 use crate::scenario::Scenario;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -79,26 +79,27 @@ fn image_size(text: &str) -> Result<(u32, u32)> {
     }
 }
 
-/// The CSV of a map: `X_KEY,Y_KEY,switch_time,balanced,diverged,peak_tau,min_denominator`.
+/// The CSV of a map: `X_KEY,Y_KEY,switch_time,balanced,diverged_in,peak_tau,min_denominator`
+/// (`diverged_in`: `swing`, `balance` or empty; numbers as [`number`] prints them).
 pub fn write_csv(w: &mut dyn Write, map: &Map) -> std::io::Result<()> {
     let s = &map.spec;
     writeln!(
         w,
-        "{},{},switch_time,balanced,diverged,peak_tau,min_denominator",
+        "{},{},switch_time,balanced,diverged_in,peak_tau,min_denominator",
         s.x.key, s.y.key
     )?;
     for (i, o) in map.cells.iter().enumerate() {
         let (ix, iy) = s.cell_xy(i);
-        let t = o.switch_time.map(|t| t.to_string()).unwrap_or_default();
+        let t = o.switch_time.map(|t| number(t).to_string()).unwrap_or_default();
         writeln!(
             w,
             "{},{},{t},{},{},{},{}",
-            s.x.value(ix, s.width),
-            s.y.value(iy, s.height),
+            number(s.x.value(ix, s.width)),
+            number(s.y.value(iy, s.height)),
             o.balanced,
-            o.diverged,
-            o.peak_tau,
-            o.min_denominator
+            o.diverged_in_str(),
+            number(o.peak_tau),
+            number(o.min_denominator)
         )?;
     }
     Ok(())
