@@ -7,6 +7,7 @@ use nalgebra::Complex;
 use crate::control::{BalancerChoice, Condition, Controller, SwingUp};
 use crate::model::{State, controllable};
 use crate::scenario::{Scenario, Setup};
+use crate::sim::SimConfig;
 use crate::sim::Simulation;
 
 /// What the theory says about a scenario before it runs.
@@ -16,6 +17,8 @@ pub struct Conditions {
     pub singularity_free: Condition,
     /// (5.30)-(5.32): V(0) < kE c^2 / 2 keeps the motion away from the other equilibria.
     pub region: Condition,
+    /// What (5.32) promises for this start, given every assumption behind it.
+    pub region_verdict: RegionVerdict,
     pub controllable: bool,
     /// V(0).
     pub lyapunov0: f64,
@@ -34,13 +37,138 @@ impl Conditions {
             .supervisor
             .balancer
             .map(|b| (b.k, b.closed_loop_eigenvalues(&lin)));
+        let singularity_free = energy.singularity_free();
+        let region = energy.region(&x0);
+        let region_verdict = if region.holds() {
+            let failing = failing_assumptions(setup, singularity_free);
+            if failing.is_empty() {
+                RegionVerdict::Guaranteed
+            } else {
+                RegionVerdict::NotGuaranteed(failing)
+            }
+        } else {
+            RegionVerdict::Outside
+        };
         Conditions {
-            singularity_free: energy.singularity_free(),
-            region: energy.region(&x0),
+            singularity_free,
+            region,
+            region_verdict,
             controllable: controllable(&lin),
             lyapunov0: energy.lyapunov(&x0, params.energy(&x0)),
             energy_error0: params.energy(&x0) - params.energy_top(),
             balancer,
+        }
+    }
+}
+
+/// An assumption behind (5.32)'s promise that fails: the proof takes dV/dt = -dq1^2
+/// (5.26), which needs the law (5.33) defined (5.29), applied exactly as computed (no
+/// saturation), at every instant (continuous feedback) to the plant it was derived
+/// for (no unmodelled friction).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Assumption {
+    /// (5.29) is broken: the law can divide by zero.
+    SingularityFree,
+    /// The torque is saturated at this many N m.
+    TorqueLimit(f64),
+    /// The control is held over this many seconds (zero-order hold).
+    SampledControl(f64),
+    /// The swing-up law is not the energy law (5.33).
+    EnergyLaw,
+    /// Viscous joint friction (N m s/rad) that the law does not model.
+    Friction([f64; 2]),
+}
+
+impl std::fmt::Display for Assumption {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Assumption::SingularityFree => write!(f, "(5.29) broken"),
+            Assumption::TorqueLimit(limit) => write!(f, "torque limit of {limit} N m"),
+            // Rounded to the nanosecond: hold steps times dt, e.g. 3 x 0.001, is not exact.
+            Assumption::SampledControl(period) => {
+                write!(f, "sampled control every {} s", (period * 1e9).round() / 1e9)
+            }
+            Assumption::EnergyLaw => write!(f, "the swing law is not the energy law"),
+            Assumption::Friction([b1, b2]) => write!(f, "joint friction {b1}, {b2} N m s/rad the law does not model"),
+        }
+    }
+}
+
+/// The assumptions behind (5.32) that `setup` breaks, in the order of [`Assumption`].
+fn failing_assumptions(setup: &Setup, singularity_free: Condition) -> Vec<Assumption> {
+    let SimConfig {
+        dt,
+        hold_steps,
+        torque_limit,
+    } = setup.config;
+    let mut failing = Vec::new();
+    if !singularity_free.holds() {
+        failing.push(Assumption::SingularityFree);
+    }
+    if let Some(limit) = torque_limit {
+        failing.push(Assumption::TorqueLimit(limit));
+    }
+    if let Some(n) = hold_steps {
+        failing.push(Assumption::SampledControl(f64::from(n) * dt));
+    }
+    if setup.supervisor.swing != SwingUp::Energy {
+        failing.push(Assumption::EnergyLaw);
+    }
+    if setup.model.friction.iter().any(|b| *b != 0.0) {
+        failing.push(Assumption::Friction(setup.model.friction));
+    }
+    failing
+}
+
+/// What (5.32) promises for a start.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RegionVerdict {
+    /// V(0) < kE c^2 / 2 and every assumption holds: |E~| < c for all time.
+    Guaranteed,
+    /// V(0) < kE c^2 / 2, but these assumptions fail, so nothing is promised.
+    NotGuaranteed(Vec<Assumption>),
+    /// V(0) >= kE c^2 / 2: outside the (conservative) region.
+    Outside,
+}
+
+/// How the UI colours an indicator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Tone {
+    Good,
+    Warning,
+    Bad,
+}
+
+impl RegionVerdict {
+    /// The failing assumptions, joined for a sentence (empty when there are none).
+    pub fn failing_text(&self) -> String {
+        match self {
+            RegionVerdict::NotGuaranteed(failing) => {
+                failing.iter().map(ToString::to_string).collect::<Vec<_>>().join(", ")
+            }
+            _ => String::new(),
+        }
+    }
+
+    /// The region indicator's words and colour, for the app.
+    pub fn indicator(&self) -> (String, Tone) {
+        match self {
+            RegionVerdict::Guaranteed => (
+                "V(0) < kE c^2/2: the energy stays in the safe band for all time.".to_string(),
+                Tone::Good,
+            ),
+            RegionVerdict::NotGuaranteed(_) => (
+                format!(
+                    "V(0) < kE c^2/2 but not guaranteed: {} (5.32 assumes none of these).",
+                    self.failing_text()
+                ),
+                Tone::Warning,
+            ),
+            RegionVerdict::Outside => (
+                "V(0) >= kE c^2/2: the start is outside the guaranteed region (it is conservative; the swing-up may still work)."
+                    .to_string(),
+                Tone::Warning,
+            ),
         }
     }
 }
@@ -132,18 +260,20 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
         sf.rhs
     );
     let r = c.region;
+    let (verdict, note) = match &c.region_verdict {
+        RegionVerdict::Guaranteed => ("guaranteed", String::new()),
+        RegionVerdict::NotGuaranteed(_) => ("not guaranteed", format!(", but {}", c.region_verdict.failing_text())),
+        RegionVerdict::Outside => (
+            "fails",
+            " (the region is conservative: the swing-up may still succeed)".to_string(),
+        ),
+    };
     let _ = writeln!(
         s,
-        "  (5.32) V(0) < kE c^2 / 2   {}: V(0) = {:.4} {} {:.4}{}",
-        if r.holds() { "holds" } else { "fails" },
+        "  (5.32) V(0) < kE c^2 / 2   {verdict}: V(0) = {:.4} {} {:.4}{note}",
         r.rhs,
         if r.holds() { "<" } else { ">=" },
         r.lhs,
-        if r.holds() {
-            ""
-        } else {
-            " (the region is conservative: the swing-up may still succeed)"
-        }
     );
     let _ = writeln!(
         s,
@@ -188,4 +318,68 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn conditions(preset: &str, set: &[&str]) -> Conditions {
+        let mut scenario = Scenario::preset(preset).expect("preset");
+        for assignment in set {
+            scenario.set(assignment).expect("valid --set");
+        }
+        Conditions::of(&scenario.setup().expect("valid scenario"))
+    }
+
+    #[test]
+    fn the_book_experiment_start_inside_the_region_is_not_guaranteed() {
+        // Issue 9: it runs away at 3 s in swing mode although V(0) < kE c^2 / 2, for
+        // (5.29) is broken.
+        let c = conditions("book-experiment", &["initial.q1=1.6411", "initial.q2=-2.8962"]);
+        assert!(c.region.holds(), "{:?}", c.region);
+        assert_eq!(
+            c.region_verdict,
+            RegionVerdict::NotGuaranteed(vec![Assumption::SingularityFree])
+        );
+        let (words, tone) = c.region_verdict.indicator();
+        assert_eq!(tone, Tone::Warning);
+        assert!(words.contains("not guaranteed: (5.29) broken"), "{words}");
+    }
+
+    #[test]
+    fn a_book_sim_start_inside_the_region_with_continuous_feedback_is_guaranteed() {
+        let c = conditions("book-sim", &["initial.q1=1.4707963267948966", "initial.q2=1.0"]);
+        assert!(c.region.holds(), "{:?}", c.region);
+        assert_eq!(c.region_verdict, RegionVerdict::Guaranteed);
+        assert_eq!(c.region_verdict.indicator().1, Tone::Good);
+    }
+
+    #[test]
+    fn every_failing_assumption_is_named() {
+        let inside = ["initial.q1=1.4707963267948966", "initial.q2=1.0"];
+        let with = |extra: &[&str]| {
+            let all: Vec<&str> = inside.iter().chain(extra).copied().collect();
+            conditions("book-sim", &all).region_verdict
+        };
+        assert_eq!(
+            with(&["actuator.torque_limit=2", "sim.control_period=0.005"]),
+            RegionVerdict::NotGuaranteed(vec![Assumption::TorqueLimit(2.0), Assumption::SampledControl(0.005)])
+        );
+        let (words, _) = with(&["actuator.torque_limit=2", "sim.control_period=0.005"]).indicator();
+        assert!(
+            words.contains("torque limit of 2 N m, sampled control every 0.005 s"),
+            "{words}"
+        );
+        assert_eq!(
+            with(&["swing.law=pfl"]),
+            RegionVerdict::NotGuaranteed(vec![Assumption::EnergyLaw])
+        );
+        assert_eq!(
+            with(&["friction.shoulder=0.01"]),
+            RegionVerdict::NotGuaranteed(vec![Assumption::Friction([0.01, 0.0])])
+        );
+        // Outside the region stays outside, whatever else holds.
+        assert_eq!(conditions("book-sim", &[]).region_verdict, RegionVerdict::Outside);
+    }
 }

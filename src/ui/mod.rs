@@ -750,14 +750,13 @@ impl LabApp {
                 sf.lhs, sf.rhs
             ));
             let r = c.region;
-            if r.holds() {
-                ui.colored_label(good, "V(0) < kE c^2/2: the energy stays in the safe band for all time.");
-            } else {
-                ui.colored_label(
-                    warn,
-                    "V(0) >= kE c^2/2: the start is outside the guaranteed region (it is conservative; the swing-up may still work).",
-                );
-            }
+            let (words, tone) = c.region_verdict.indicator();
+            let colour = match tone {
+                crate::summary::Tone::Good => good,
+                crate::summary::Tone::Warning => warn,
+                crate::summary::Tone::Bad => bad,
+            };
+            ui.colored_label(colour, words);
             ui.label(format!("V(0) = {:.4} vs kE c^2/2 = {:.4}", r.rhs, r.lhs));
             if !c.controllable {
                 ui.colored_label(bad, "(A, B) is not controllable: no linear balancer exists.");
