@@ -94,17 +94,10 @@ fn swing_torque(c: Cell, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> 
         *lowest = min(*lowest, d);
         return -(c.gains.y * t.f + t.delta * (x.y + c.gains.x * q1)) / d;
     }
-    // Spong and Block's PFL: ddq1 = v, v = kp (pi/2 - q1) - kd dq1.
-    let t1 = c.theta.x; let t2 = c.theta.y; let t3 = c.theta.z; let t4 = c.theta.w;
-    let t5 = c.theta5_g_b.x; let g = c.theta5_g_b.y;
+    // Spong and Block's PFL: ddq1 = v, v = kp (pi/2 - q1) - kd dq1, with
+    // ddq1 = (theta2 tau1 + F) / Delta (5.17) solved for tau1.
     let v = c.misc.z * (HALF_PI - x.x) - c.misc.w * x.y;
-    let d11 = t1 + t2 + 2.0 * t3 * t.c2;
-    let d12 = t2 + t3 * t.c2;
-    let h1 = -t3 * t.s2 * (2.0 * x.y * x.w + x.w * x.w);
-    let h2 = t3 * t.s2 * x.y * x.y;
-    let phi1 = t4 * g * t.c1 + t5 * g * t.c12;
-    let phi2 = t5 * g * t.c12;
-    return (d11 - d12 * d12 / t2) * v + h1 + phi1 - d12 * (h2 + phi2) / t2;
+    return (t.delta * v - t.f) / c.theta.y;
 }
 
 // The supervisor's torque in `mode`, saturated.

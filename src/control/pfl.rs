@@ -32,16 +32,8 @@ impl PflSwingUp {
 impl Controller for PflSwingUp {
     #[inline(always)]
     fn torque(&self, _t: f64, x: &State, terms: &Terms) -> f64 {
-        let [t1, t2, t3, t4, t5] = self.params.theta;
-        let g = self.params.g;
         let v = self.kp * (self.q1_target - x.q1) - self.kd * x.dq1;
-        // D ddq + C dq + g = (tau, 0): eliminate ddq2 with the second (unactuated) row.
-        let d11 = t1 + t2 + 2.0 * t3 * terms.c2;
-        let d12 = t2 + t3 * terms.c2;
-        let h1 = -t3 * terms.s2 * (2.0 * x.dq1 * x.dq2 + x.dq2 * x.dq2);
-        let h2 = t3 * terms.s2 * x.dq1 * x.dq1;
-        let phi1 = t4 * g * terms.c1 + t5 * g * terms.c12;
-        let phi2 = t5 * g * terms.c12;
-        (d11 - d12 * d12 / t2) * v + h1 + phi1 - d12 * (h2 + phi2) / t2
+        // ddq1 = (theta2 tau1 + F) / Delta (5.17), solved for the tau1 that makes it v.
+        (terms.delta * v - terms.f) / self.params.theta[1]
     }
 }

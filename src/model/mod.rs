@@ -61,6 +61,17 @@ pub fn wrap_angle(a: f64) -> f64 {
     if w <= -PI { w + 2.0 * PI } else { w }
 }
 
+/// Forward kinematics: the elbow and the tip, `[x, y]` in metres from the shoulder
+/// (x to the right, y up), of links `lengths` at `q1` from the horizontal and `q2`
+/// relative to link 1.
+#[inline]
+pub fn joints(lengths: [f64; 2], q1: f64, q2: f64) -> ([f64; 2], [f64; 2]) {
+    let [l1, l2] = lengths;
+    let elbow = [l1 * q1.cos(), l1 * q1.sin()];
+    let tip = [elbow[0] + l2 * (q1 + q2).cos(), elbow[1] + l2 * (q1 + q2).sin()];
+    (elbow, tip)
+}
+
 /// The plant as simulated: the nominal parameters plus what the controller does not
 /// model (viscous joint friction), and the link lengths used for drawing.
 #[derive(Debug, Clone, Copy, PartialEq)]

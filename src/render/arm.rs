@@ -88,11 +88,7 @@ impl ArmLayout {
 
     /// The elbow and the tip for angles `q1`, `q2` (forward kinematics).
     pub fn joints(&self, lengths: [f64; 2], q1: f64, q2: f64) -> (Vec2, Vec2) {
-        let (l1, l2) = (lengths[0], lengths[1]);
-        let ex = l1 * q1.cos();
-        let ey = l1 * q1.sin();
-        let tx = ex + l2 * (q1 + q2).cos();
-        let ty = ey + l2 * (q1 + q2).sin();
+        let ([ex, ey], [tx, ty]) = crate::model::joints(lengths, q1, q2);
         (self.to_view(ex, ey), self.to_view(tx, ty))
     }
 

@@ -89,11 +89,7 @@ impl ViewData {
             while self.phase.front().is_some_and(|p| p[0] < s.t - PHASE_SPAN) {
                 self.phase.pop_front();
             }
-            let [l1, l2] = self.lengths;
-            let tip = [
-                l1 * x.q1.cos() + l2 * (x.q1 + x.q2).cos(),
-                l1 * x.q1.sin() + l2 * (x.q1 + x.q2).sin(),
-            ];
+            let (_, tip) = crate::model::joints(self.lengths, x.q1, x.q2);
             self.trail.push_back([s.t, tip[0], tip[1]]);
             while self.trail.front().is_some_and(|p| p[0] < s.t - TRAIL_SPAN) {
                 self.trail.pop_front();

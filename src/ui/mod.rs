@@ -112,7 +112,10 @@ impl LabApp {
     /// An app driven by a worker thread.
     pub fn new(scenario: Scenario, worker: Option<Worker>) -> Self {
         let setup = scenario.setup().ok();
-        let lengths = setup.as_ref().map(|s| s.model.lengths).unwrap_or([0.137, 0.257]);
+        let lengths = setup
+            .as_ref()
+            .map(|s| s.model.lengths)
+            .unwrap_or(crate::model::Params::BOOK.default_lengths());
         let dt = scenario.sim.dt;
         Self {
             conditions: setup.as_ref().map(Conditions::of),
@@ -780,7 +783,11 @@ impl LabApp {
     fn arm_ui(&mut self, ui: &mut egui::Ui) {
         let size = ui.available_size().max(Vec2::splat(32.0));
         let (rect, response) = ui.allocate_exact_size(size, egui::Sense::drag());
-        let lengths = self.scenario.model().map(|m| m.lengths).unwrap_or([0.137, 0.257]);
+        let lengths = self
+            .scenario
+            .model()
+            .map(|m| m.lengths)
+            .unwrap_or(crate::model::Params::BOOK.default_lengths());
         let layout = ArmLayout::new(glam::Vec2::new(rect.width(), rect.height()), lengths);
         let (mut q1, mut q2, tau) = match self.data.latest {
             Some(s) => (s.state.q1, s.state.q2, s.tau),
@@ -807,7 +814,7 @@ impl LabApp {
                 Some(Drag::Link1) => self.scenario.initial.q1 = world.y.atan2(world.x),
                 Some(Drag::Link2) => {
                     let q1 = self.scenario.initial.q1;
-                    let e = glam::DVec2::new(lengths[0] * q1.cos(), lengths[0] * q1.sin());
+                    let e = glam::DVec2::from(crate::model::joints(lengths, q1, 0.0).0);
                     let rel = world - e;
                     self.scenario.initial.q2 = crate::model::wrap_angle(rel.y.atan2(rel.x) - q1);
                 }
