@@ -117,60 +117,33 @@ fn upright() -> Scenario {
     s
 }
 
+/// The regression images: reference name, scenario, time rendered, size and view.
 #[test]
-fn snapshot_upright_pose() {
-    let px = render(upright(), 0.0, spec(480, 480, ViewMode::Arm));
-    check_snapshot("upright", [480, 480], &px);
-}
-
-#[test]
-fn snapshot_hanging_pose() {
-    let px = render(
-        Scenario::preset("hanging").expect("preset"),
-        0.0,
-        spec(480, 480, ViewMode::Arm),
-    );
-    check_snapshot("hanging", [480, 480], &px);
-}
-
-#[test]
-fn snapshot_book_sim_at_5_s() {
-    let px = render(
-        Scenario::preset("book-sim").expect("preset"),
-        5.0,
-        spec(1280, 720, ViewMode::Full),
-    );
-    check_snapshot("book_sim_5s", [1280, 720], &px);
-}
-
-#[test]
-fn snapshot_after_balancing() {
-    let px = render(
-        Scenario::preset("book-sim").expect("preset"),
-        165.0,
-        spec(1280, 720, ViewMode::Full),
-    );
-    check_snapshot("balanced", [1280, 720], &px);
-}
-
-#[test]
-fn snapshot_phase_plot() {
-    let px = render(
-        Scenario::preset("book-sim").expect("preset"),
-        60.0,
-        spec(640, 480, ViewMode::Phase),
-    );
-    check_snapshot("phase", [640, 480], &px);
-}
-
-#[test]
-fn snapshot_traces() {
-    let px = render(
-        Scenario::preset("hanging").expect("preset"),
-        20.0,
-        spec(800, 600, ViewMode::Traces),
-    );
-    check_snapshot("traces", [800, 600], &px);
+fn snapshots_match_their_references() {
+    let preset = |name: &str| Scenario::preset(name).expect("preset");
+    let table: [(&str, Scenario, f64, [u32; 2], ViewMode); 6] = [
+        ("upright", upright(), 0.0, [480, 480], ViewMode::Arm),
+        ("hanging", preset("hanging"), 0.0, [480, 480], ViewMode::Arm),
+        ("book_sim_5s", preset("book-sim"), 5.0, [1280, 720], ViewMode::Full),
+        ("balanced", preset("book-sim"), 165.0, [1280, 720], ViewMode::Full),
+        ("phase", preset("book-sim"), 60.0, [640, 480], ViewMode::Phase),
+        ("traces", preset("hanging"), 20.0, [800, 600], ViewMode::Traces),
+    ];
+    // Every image is checked before the test fails, so one run names all that differ.
+    let failures: Vec<String> = table
+        .into_iter()
+        .filter_map(|(name, scenario, at, [w, h], view)| {
+            let px = render(scenario, at, spec(w, h, view));
+            std::panic::catch_unwind(|| check_snapshot(name, [w, h], &px))
+                .err()
+                .map(|e| {
+                    e.downcast_ref::<String>()
+                        .cloned()
+                        .unwrap_or_else(|| format!("{name}: mismatch"))
+                })
+        })
+        .collect();
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
 fn pixel(rgba: &[u8], w: u32, p: Vec2) -> [u8; 3] {
