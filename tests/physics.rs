@@ -321,37 +321,6 @@ fn simulation_is_deterministic() {
 }
 
 #[test]
-fn rotation_by_a_small_angle_matches_sin_cos() {
-    use pendubot::model::{rotate, rotate_pair};
-    // Angles of every size, steps from tiny to past the series' bound (2^-6).
-    let steps = [1e-9, -3.7e-4, 2.5e-3, -0.0099, 0.015, -0.0156, 0.02, -0.4, 1.3];
-    for k in 0..200 {
-        let a = -7.0 + 0.07 * k as f64;
-        let (sa, ca) = a.sin_cos();
-        for &d in &steps {
-            let (s, c) = rotate(sa, ca, d);
-            let (se, ce) = (a + d).sin_cos();
-            // sin_cos(a + d) itself rounds a + d: allow a few ulps of the angle's size.
-            let tol = 4.0 * f64::EPSILON * (1.0 + a.abs());
-            assert!(
-                (s - se).abs() < tol && (c - ce).abs() < tol,
-                "a = {a}, d = {d}: {s} {c} vs {se} {ce}"
-            );
-            // The paired form gives the same bits as two single rotations.
-            let (b, e) = (a * 0.37 + 0.1, -d * 0.61);
-            let (sb, cb) = b.sin_cos();
-            let (ps, pc) = rotate_pair([sa, sb], [ca, cb], [d, e]);
-            let (s2, c2) = rotate(sb, cb, e);
-            assert_eq!(
-                [ps[0], ps[1], pc[0], pc[1]].map(f64::to_bits),
-                [s, s2, c, c2].map(f64::to_bits),
-                "a = {a}, d = {d}"
-            );
-        }
-    }
-}
-
-#[test]
 fn denominator_and_numerator_of_5_33_match_their_definitions() {
     let ctl = EnergySwingUp::new(
         BOOK,

@@ -176,7 +176,7 @@ impl Model {
 /// addition formulas: the RK stages move each angle by `h dq`, far less than a radian,
 /// and a short series for `d` costs much less than a full `sin_cos`.
 #[inline(always)]
-pub fn rotate(sin_a: f64, cos_a: f64, d: f64) -> (f64, f64) {
+pub(crate) fn rotate(sin_a: f64, cos_a: f64, d: f64) -> (f64, f64) {
     let (sd, cd) = if d.abs() < ROTATE_SERIES_BOUND {
         small_sin_cos(d)
     } else {
@@ -189,7 +189,7 @@ pub fn rotate(sin_a: f64, cos_a: f64, d: f64) -> (f64, f64) {
 /// one vector register: the same IEEE operations lane by lane, so the same bits as two
 /// calls of [`rotate`], for half the instructions.
 #[inline(always)]
-pub fn rotate_pair(sin_a: [f64; 2], cos_a: [f64; 2], d: [f64; 2]) -> ([f64; 2], [f64; 2]) {
+pub(crate) fn rotate_pair(sin_a: [f64; 2], cos_a: [f64; 2], d: [f64; 2]) -> ([f64; 2], [f64; 2]) {
     if d[0].abs() < ROTATE_SERIES_BOUND && d[1].abs() < ROTATE_SERIES_BOUND {
         let (s, c, d) = (f64x2::new(sin_a), f64x2::new(cos_a), f64x2::new(d));
         let d2 = d * d;
@@ -223,4 +223,39 @@ fn sin_series(d: f64, d2: f64) -> f64 {
 #[inline(always)]
 fn cos_series(d2: f64) -> f64 {
     1.0 - d2 * (0.5 - d2 * ((1.0 / 24.0) - d2 * (1.0 / 720.0)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotation_by_a_small_angle_matches_sin_cos() {
+        // Angles of every size, steps from tiny to past the series' bound (2^-6).
+        let steps = [1e-9, -3.7e-4, 2.5e-3, -0.0099, 0.015, -0.0156, 0.02, -0.4, 1.3];
+        for k in 0..200 {
+            let a = -7.0 + 0.07 * k as f64;
+            let (sa, ca) = a.sin_cos();
+            for &d in &steps {
+                let (s, c) = rotate(sa, ca, d);
+                let (se, ce) = (a + d).sin_cos();
+                // sin_cos(a + d) itself rounds a + d: allow a few ulps of the angle's size.
+                let tol = 4.0 * f64::EPSILON * (1.0 + a.abs());
+                assert!(
+                    (s - se).abs() < tol && (c - ce).abs() < tol,
+                    "a = {a}, d = {d}: {s} {c} vs {se} {ce}"
+                );
+                // The paired form gives the same bits as two single rotations.
+                let (b, e) = (a * 0.37 + 0.1, -d * 0.61);
+                let (sb, cb) = b.sin_cos();
+                let (ps, pc) = rotate_pair([sa, sb], [ca, cb], [d, e]);
+                let (s2, c2) = rotate(sb, cb, e);
+                assert_eq!(
+                    [ps[0], ps[1], pc[0], pc[1]].map(f64::to_bits),
+                    [s, s2, c, c2].map(f64::to_bits),
+                    "a = {a}, d = {d}"
+                );
+            }
+        }
+    }
 }

@@ -5,7 +5,8 @@ mod dynamics;
 mod linear;
 mod params;
 
-pub use dynamics::{Accelerations, AffineAccelerations, Terms, rotate, rotate_pair};
+pub(crate) use dynamics::rotate_pair;
+pub use dynamics::{Accelerations, AffineAccelerations, Terms};
 pub use linear::{Linearization, controllable};
 pub use params::{ParamError, Params, Physical};
 
