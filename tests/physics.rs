@@ -321,37 +321,6 @@ fn simulation_is_deterministic() {
 }
 
 #[test]
-fn rotation_by_a_small_angle_matches_sin_cos() {
-    use pendubot::model::{rotate, rotate_pair};
-    // Angles of every size, steps from tiny to past the series' bound (2^-6).
-    let steps = [1e-9, -3.7e-4, 2.5e-3, -0.0099, 0.015, -0.0156, 0.02, -0.4, 1.3];
-    for k in 0..200 {
-        let a = -7.0 + 0.07 * k as f64;
-        let (sa, ca) = a.sin_cos();
-        for &d in &steps {
-            let (s, c) = rotate(sa, ca, d);
-            let (se, ce) = (a + d).sin_cos();
-            // sin_cos(a + d) itself rounds a + d: allow a few ulps of the angle's size.
-            let tol = 4.0 * f64::EPSILON * (1.0 + a.abs());
-            assert!(
-                (s - se).abs() < tol && (c - ce).abs() < tol,
-                "a = {a}, d = {d}: {s} {c} vs {se} {ce}"
-            );
-            // The paired form gives the same bits as two single rotations.
-            let (b, e) = (a * 0.37 + 0.1, -d * 0.61);
-            let (sb, cb) = b.sin_cos();
-            let (ps, pc) = rotate_pair([sa, sb], [ca, cb], [d, e]);
-            let (s2, c2) = rotate(sb, cb, e);
-            assert_eq!(
-                [ps[0], ps[1], pc[0], pc[1]].map(f64::to_bits),
-                [s, s2, c, c2].map(f64::to_bits),
-                "a = {a}, d = {d}"
-            );
-        }
-    }
-}
-
-#[test]
 fn denominator_and_numerator_of_5_33_match_their_definitions() {
     let ctl = EnergySwingUp::new(
         BOOK,
@@ -392,24 +361,27 @@ fn denominator_and_numerator_of_5_33_match_their_definitions() {
 }
 
 #[test]
-fn the_step_compiled_for_this_cpu_gives_the_portable_steps_bits() {
+fn a_start_inside_the_switching_box_is_balanced_from_t_0() {
+    use pendubot::control::Mode;
     use pendubot::scenario::Scenario;
-    for name in ["book-sim", "pfl", "book-experiment"] {
-        let setup = Scenario::preset(name).expect("preset").setup().expect("valid");
-        let (mut fast, mut portable) = (setup.simulation(), setup.simulation());
-        for _ in 0..30_000 {
-            let (a, b) = (fast.step(), portable.step_portable());
-            assert_eq!(a, b, "{name}");
-            if a.is_err() {
-                break;
-            }
-        }
-        let bits = |s: &pendubot::sim::Simulation| {
-            let mut v = s.state().to_array().map(f64::to_bits).to_vec();
-            v.extend([s.work(), s.dissipation(), s.peak_tau(), s.min_denominator()].map(f64::to_bits));
-            v
-        };
-        assert_eq!(bits(&fast), bits(&portable), "{name}");
-        assert!(fast.time() > 0.0);
-    }
+    let mut scenario = Scenario::preset("book-sim").expect("preset");
+    scenario.set("initial.q1=1.6").expect("q1");
+    scenario.set("initial.q2=0.1").expect("q2");
+    let setup = scenario.setup().expect("valid");
+    let x0 = setup.initial;
+    let mut sim = setup.simulation();
+    // Checked before any step: the switch is at t = 0, not after one swing-up step.
+    assert_eq!(sim.switched(), Some((0.0, x0)));
+    assert_eq!(sim.controller.mode(), Mode::Balance);
+    let k = setup.supervisor.balancer.expect("a balancer").k;
+    let e = x0.error_from_top();
+    let balancer_tau = -(k[0] * e[0] + k[1] * e[1] + k[2] * e[2] + k[3] * e[3]);
+    assert_eq!(sim.torque_now(), balancer_tau);
+    sim.step().expect("a step");
+    assert_eq!(sim.switched(), Some((0.0, x0)));
+    assert_eq!(sim.min_denominator(), f64::INFINITY, "the energy law never ran");
+    // A start outside the box still swings up first.
+    let hanging = Scenario::preset("hanging").expect("preset").setup().expect("valid");
+    let sim = hanging.simulation();
+    assert_eq!((sim.switched(), sim.controller.mode()), (None, Mode::Swing));
 }

@@ -15,7 +15,7 @@ use crate::cli::headless::FrameMaker;
 use crate::cli::{
     LARGE_STEPS, MAX_STEPS, ScenarioArgs, Stdout, StdoutError, check_distinct, check_output, check_steps,
 };
-use crate::export::write_atomic;
+use crate::export::{number, write_atomic};
 use crate::scenario::{Key, Scenario};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -85,11 +85,12 @@ fn image_size(text: &str) -> Result<(u32, u32)> {
     }
 }
 
-/// The CSV's header: `X_KEY,Y_KEY,switch_time,balanced,diverged,peak_tau,min_denominator`.
+/// The CSV's header: `X_KEY,Y_KEY,switch_time,balanced,diverged_in,peak_tau,min_denominator`
+/// (`diverged_in`: `swing`, `balance` or empty; numbers as [`number`] prints them).
 pub fn write_csv_header(w: &mut dyn Write, spec: &MapSpec) -> std::io::Result<()> {
     writeln!(
         w,
-        "{},{},switch_time,balanced,diverged,peak_tau,min_denominator",
+        "{},{},switch_time,balanced,diverged_in,peak_tau,min_denominator",
         spec.x.key, spec.y.key
     )
 }
@@ -98,16 +99,16 @@ pub fn write_csv_header(w: &mut dyn Write, spec: &MapSpec) -> std::io::Result<()
 pub fn write_csv_rows(w: &mut dyn Write, spec: &MapSpec, first: usize, outcomes: &[Outcome]) -> std::io::Result<()> {
     for (i, o) in outcomes.iter().enumerate() {
         let (ix, iy) = spec.cell_xy(first + i);
-        let t = o.switch_time.map(|t| t.to_string()).unwrap_or_default();
+        let t = o.switch_time.map(|t| number(t).to_string()).unwrap_or_default();
         writeln!(
             w,
             "{},{},{t},{},{},{},{}",
-            spec.x.value(ix, spec.width),
-            spec.y.value(iy, spec.height),
+            number(spec.x.value(ix, spec.width)),
+            number(spec.y.value(iy, spec.height)),
             o.balanced,
-            o.diverged,
-            o.peak_tau,
-            o.min_denominator
+            o.diverged_in_str(),
+            number(o.peak_tau),
+            number(o.min_denominator)
         )?;
     }
     Ok(())

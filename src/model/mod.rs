@@ -5,7 +5,8 @@ mod dynamics;
 mod linear;
 mod params;
 
-pub use dynamics::{Accelerations, AffineAccelerations, Terms, rotate, rotate_pair};
+pub(crate) use dynamics::rotate_pair;
+pub use dynamics::{Accelerations, AffineAccelerations, Terms};
 pub use linear::{Linearization, controllable};
 pub use params::{ParamError, Params, Physical};
 
@@ -59,6 +60,17 @@ pub fn wrap_angle(a: f64) -> f64 {
     let w = a - 2.0 * PI * ((a + PI) / (2.0 * PI)).floor();
     // floor puts exactly -pi at -pi; the interval is closed at +pi.
     if w <= -PI { w + 2.0 * PI } else { w }
+}
+
+/// Forward kinematics: the elbow and the tip, `[x, y]` in metres from the shoulder
+/// (x to the right, y up), of links `lengths` at `q1` from the horizontal and `q2`
+/// relative to link 1.
+#[inline]
+pub fn joints(lengths: [f64; 2], q1: f64, q2: f64) -> ([f64; 2], [f64; 2]) {
+    let [l1, l2] = lengths;
+    let elbow = [l1 * q1.cos(), l1 * q1.sin()];
+    let tip = [elbow[0] + l2 * (q1 + q2).cos(), elbow[1] + l2 * (q1 + q2).sin()];
+    (elbow, tip)
 }
 
 /// The plant as simulated: the nominal parameters plus what the controller does not

@@ -459,7 +459,7 @@ mod tests {
         let outcome = |diverged: bool| crate::batch::Outcome {
             switch_time: None,
             balanced: false,
-            diverged,
+            diverged_in: diverged.then_some(crate::control::Mode::Swing),
             peak_tau: 0.0,
             min_denominator: f64::INFINITY,
         };

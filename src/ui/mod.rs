@@ -134,7 +134,10 @@ impl LabApp {
     /// An app driven by a worker thread.
     pub fn new(scenario: Scenario, worker: Option<Worker>) -> Self {
         let setup = scenario.setup().ok();
-        let lengths = setup.as_ref().map(|s| s.model.lengths).unwrap_or([0.137, 0.257]);
+        let lengths = setup
+            .as_ref()
+            .map(|s| s.model.lengths)
+            .unwrap_or(crate::model::Params::BOOK.default_lengths());
         let dt = scenario.sim.dt;
         Self {
             conditions: setup.as_ref().map(Conditions::of),
