@@ -341,10 +341,13 @@ impl<C: Controller> Simulation<C> {
         let (k3, d3) = self.derivative(t + 0.5 * dt, &y3, trig3, held);
         let (y4, trig4) = stage(&x, trig0, &k3, dt);
         let (k4, d4) = self.derivative(t + dt, &y4, trig4, held);
-        // The smallest denominator over every stage where the law ran, not only the first.
-        for d in [d1, d2, d3, d4].into_iter().flatten() {
-            self.min_denominator = self.min_denominator.min(d);
-        }
+        // The smallest denominator over every stage where the law ran, not only the first
+        // (a compare and select each: no branch, and a NaN never replaces a number).
+        let lowest = |m: f64, d: Option<f64>| match d {
+            Some(d) if d < m => d,
+            _ => m,
+        };
+        self.min_denominator = lowest(lowest(lowest(lowest(self.min_denominator, d1), d2), d3), d4);
         let w = dt / 6.0;
         let sum = |f: fn(&Derivative) -> f64| 2.0f64.mul_add(f(&k2) + f(&k3), f(&k1) + f(&k4));
         // The speeds as x + w (k1 + 2 k2 + 2 k3 + free4) + w gain4 tau4: the last torque
