@@ -1,7 +1,8 @@
 //! Pendubot Lab: the energy-based swing-up of Fantoni and Lozano (2002, ch. 5) for the
 //! pendubot, with a linear balancer at the top; simulated, and shown on the GPU.
 //!
-//! Data flows one way, and each module imports only those listed above it:
+//! Data flows one way, and each module imports only those listed before it (a test,
+//! `tests/layout.rs`, holds the tree to this order):
 //! [`model`] -> [`control`] -> [`sim`] -> [`scenario`] -> [`summary`], [`export`] ->
 //! [`gpu`] -> [`batch`] -> [`app`] (the worker thread) -> [`render`] -> [`ui`] -> [`cli`].
 
