@@ -6,8 +6,12 @@
 //! - a character device or a FIFO (`/dev/null`, `/dev/stdout`, a named pipe): written
 //!   in place, never replaced by a file;
 //! - anything else (a folder, a socket, a block device): refused in words.
+//!
+//! Video goes through `ffmpeg` ([`video`]) by the same policy: ffmpeg writes the
+//! temporary file, or the device or FIFO this process opened ([`write_through`]).
 
 pub mod cancel;
+pub mod video;
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -189,6 +193,34 @@ pub fn write_output(
     written.with_context(|| format!("writing {}", path.display()))
 }
 
+/// Where another program (ffmpeg) writes an output, from [`write_through`].
+#[derive(Debug)]
+pub enum Sink {
+    /// A temporary file beside the destination, created already: written by name, and
+    /// renamed into place once the writing returns success.
+    Named(PathBuf),
+    /// A character device or FIFO, opened here: written where it is, through this file.
+    Open(File),
+}
+
+/// Writes `path` by the module's policy through another program: `write` is handed
+/// the [`Sink`] to give it. For a regular file nothing appears at `path` unless
+/// `write` succeeded; on failure the temporary is removed.
+pub fn write_through(path: &Path, write: impl FnOnce(Sink) -> Result<()>) -> Result<()> {
+    let written = match destination(path)? {
+        Destination::InPlace(target) => OpenOptions::new()
+            .append(true)
+            .open(&target)
+            .context("cannot open it")
+            .and_then(|file| write(Sink::Open(file))),
+        Destination::Replace(target) => replace_through(&target, false, |tmp, file| {
+            write(Sink::Named(tmp.to_path_buf()))?;
+            Ok(file)
+        }),
+    };
+    written.with_context(|| format!("writing {}", path.display()))
+}
+
 fn write_in_place(target: &Path, write: impl FnOnce(&mut BufWriter<File>) -> Result<()>) -> Result<()> {
     let file = OpenOptions::new().append(true).open(target).context("cannot open it")?;
     let mut w = BufWriter::new(file);
@@ -202,6 +234,18 @@ fn write_replacing(
     part_of_clip: bool,
     write: impl FnOnce(&mut BufWriter<File>) -> Result<()>,
 ) -> Result<()> {
+    replace_through(target, part_of_clip, |_, file| {
+        let mut w = BufWriter::new(file);
+        write(&mut w)?;
+        w.flush()?;
+        Ok(w.into_inner().map_err(|e| e.into_error())?)
+    })
+}
+
+/// Creates a temporary beside `target`, has `fill` write it (given its name and the
+/// open file, handed back when done), syncs it and renames it into place; on failure
+/// or interruption the temporary is removed.
+fn replace_through(target: &Path, part_of_clip: bool, fill: impl FnOnce(&Path, File) -> Result<File>) -> Result<()> {
     let dir = match target.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -221,10 +265,8 @@ fn write_replacing(
         if let Ok(old) = std::fs::metadata(target) {
             file.set_permissions(old.permissions())?;
         }
-        let mut w = BufWriter::new(file);
-        write(&mut w)?;
-        w.flush()?;
-        w.get_ref().sync_all()?;
+        let file = fill(&tmp, file)?;
+        file.sync_all()?;
         registry.commit(&tmp, target, part_of_clip, || std::fs::rename(&tmp, target))?;
         Ok(())
     })();

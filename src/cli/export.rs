@@ -1,4 +1,5 @@
-//! `pendubot export`: a clip, as numbered PNG frames or an animated GIF.
+//! `pendubot export`: a clip, as numbered PNG frames, an animated GIF, or an MP4 or
+//! WebM video encoded by ffmpeg.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -6,10 +7,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 
-use super::headless::{ClipTarget, FrameMaker, GifWriter, Recording, check_time, frame_times};
+use super::headless::{ClipTarget, FrameMaker, FrameSpec, FrameTimes, GifWriter, Recording, check_time, frame_times};
 use super::{FrameArgs, ScenarioArgs, check_output, check_steps};
 use crate::export::cancel;
-use crate::export::{write_atomic, write_frame_png};
+use crate::export::video::{self, Ffmpeg, VideoSettings};
+use crate::export::{write_atomic, write_frame_png, write_through};
 use crate::render::PendingFrame;
 
 #[derive(Debug, Args)]
@@ -30,8 +32,9 @@ pub struct ExportArgs {
     pub speed: f64,
     #[command(flatten)]
     pub frame: FrameArgs,
-    /// A folder for frame_00000.png, ... (created, with its parents, if needed), or FILE.gif.
-    #[arg(long, value_name = "DIR|FILE.gif")]
+    /// A folder for frame_00000.png, ... (created, with its parents, if needed), FILE.gif,
+    /// or FILE.mp4 (H.264) or FILE.webm (VP9), made by ffmpeg from PATH.
+    #[arg(long, value_name = "DIR|FILE.gif|FILE.mp4|FILE.webm")]
     pub out: PathBuf,
     /// Export into a folder that holds frames already (they are removed first).
     #[arg(long)]
@@ -132,6 +135,11 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
             Vec::new()
         }
         ClipTarget::Frames(dir) => check_frames_folder(dir, args.force)?,
+        ClipTarget::Video(path, format) => {
+            check_output("--out", path)?;
+            video::check(*format, spec.size)?;
+            Vec::new()
+        }
     };
     let mut maker = FrameMaker::new(args.frame.adapter.as_deref())?;
     maker.check(&spec)?;
@@ -146,74 +154,47 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
     let started = std::time::Instant::now();
     let mut sim_time = std::time::Duration::ZERO;
     let mut encode_time = std::time::Duration::ZERO;
-    match target {
+    let mut clip = Clip {
+        times,
+        recording: &mut recording,
+        maker: &mut maker,
+        spec: &spec,
+        hidden: &hidden,
+        sim_time: &mut sim_time,
+    };
+    match &target {
         ClipTarget::Frames(dir) => {
             for path in &old {
                 std::fs::remove_file(path).with_context(|| format!("--force: cannot remove {}", path.display()))?;
             }
-            create_folders(&dir)?;
-            // PNG encoding runs on a second thread while the next frames render; the
-            // bounded channels keep memory at a few frames whatever the clip's length,
-            // and the writer hands each frame's buffer back for reuse.
-            let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Vec<u8>)>(1);
-            let (give_back, recycled) = std::sync::mpsc::sync_channel::<Vec<u8>>(2);
-            let size = spec.size;
-            let bar = progress.clone();
-            let writer = std::thread::spawn(move || -> Result<std::time::Duration> {
-                let mut busy = std::time::Duration::ZERO;
-                for (k, rgba) in rx {
-                    let started = std::time::Instant::now();
-                    write_frame_png(&dir.join(format!("frame_{k:05}.png")), size[0], size[1], &rgba)?;
-                    busy += started.elapsed();
-                    bar.inc(1);
-                    let _ = give_back.try_send(rgba);
-                }
-                Ok(busy)
-            });
-            // Reads frame `k` back and hands it to the writer; false when the writer
-            // has stopped (on an error, which its result says).
-            let deliver = |maker: &mut FrameMaker, k: usize, frame: PendingFrame| -> Result<bool> {
-                let mut rgba = recycled.try_recv().unwrap_or_default();
-                maker.finish(frame, &mut rgba)?;
-                Ok(tx.send((k, rgba)).is_ok())
+            create_folders(dir)?;
+            let (dir, size) = (dir.clone(), spec.size);
+            encode_time = clip.pipelined(&progress, move |k, rgba| {
+                write_frame_png(&dir.join(format!("frame_{k:05}.png")), size[0], size[1], rgba)
+            })?;
+        }
+        ClipTarget::Video(path, format) => {
+            let settings = VideoSettings {
+                format: *format,
+                size: spec.size,
+                fps: args.fps,
             };
-            // Frame k is built and submitted before frame k - 1 is read back, so the UI
-            // work of one frame overlaps the rasterizing of the one before.
-            let rendered: Result<()> = (|| {
-                let mut pending: Option<(usize, PendingFrame)> = None;
-                for (k, t) in times.enumerate() {
-                    cancel::check()?;
-                    let sim_started = std::time::Instant::now();
-                    recording.advance_polling(t, &hidden)?;
-                    sim_time += sim_started.elapsed();
-                    let frame = maker.begin(&mut recording.app, &spec)?;
-                    if let Some((done, previous)) = pending.replace((k, frame))
-                        && !deliver(&mut maker, done, previous)?
-                    {
-                        return Ok(());
-                    }
-                }
-                if let Some((done, last)) = pending {
-                    deliver(&mut maker, done, last)?;
-                }
+            write_through(path, |sink| {
+                let (ffmpeg, mut input) = Ffmpeg::start(&settings, sink)?;
+                encode_time = clip.pipelined_into(ffmpeg, &progress, move |_, rgba| Ok(input.frame(rgba)?))?;
                 Ok(())
-            })();
-            drop(tx);
-            let written = writer
-                .join()
-                .map_err(|_| anyhow::anyhow!("the PNG writer thread crashed"))?;
-            rendered?;
-            encode_time = written?;
+            })
+            .context("--out")?;
         }
         ClipTarget::Gif(path) => {
-            write_atomic(&path, |w| {
+            write_atomic(path, |w| {
                 let mut gif = GifWriter::new(w, spec.size, args.fps)?;
-                for t in times {
+                for t in clip.times.by_ref() {
                     cancel::check()?;
                     let sim_started = std::time::Instant::now();
-                    recording.advance_polling(t, &hidden)?;
-                    sim_time += sim_started.elapsed();
-                    let mut rgba = maker.render(&mut recording.app, &spec)?;
+                    clip.recording.advance_polling(t, &hidden)?;
+                    *clip.sim_time += sim_started.elapsed();
+                    let mut rgba = clip.maker.render(&mut clip.recording.app, &spec)?;
                     let started = std::time::Instant::now();
                     gif.frame(spec.size, &mut rgba)?;
                     encode_time += started.elapsed();
@@ -243,11 +224,136 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
         maker.timings.ui.as_secs_f64(),
         maker.timings.gpu.as_secs_f64(),
         encode_time.as_secs_f64(),
-        if matches!(ClipTarget::of(&args.out), ClipTarget::Frames(_)) {
-            " (PNG, on its own thread)"
-        } else {
-            " (GIF)"
+        match target {
+            ClipTarget::Frames(_) => " (PNG, on its own thread)".to_string(),
+            ClipTarget::Gif(_) => " (GIF)".to_string(),
+            ClipTarget::Video(_, format) => format!(
+                " (handing frames to ffmpeg, which encodes {} in its own process)",
+                format.encoder()
+            ),
         }
     );
     Ok(0)
+}
+
+/// A clip being made: its frame times, the run they show, and where the time goes.
+struct Clip<'a> {
+    times: FrameTimes,
+    recording: &'a mut Recording,
+    maker: &'a mut FrameMaker,
+    spec: &'a FrameSpec,
+    hidden: &'a indicatif::ProgressBar,
+    sim_time: &'a mut std::time::Duration,
+}
+
+impl Clip<'_> {
+    /// Renders every frame and hands each, in order, to `write` on a thread of its own
+    /// while the next frames render; returns the time `write` was busy. The bounded
+    /// channels keep memory at a few frames whatever the clip's length, and the writer
+    /// hands each frame's buffer back for reuse.
+    fn pipelined(
+        &mut self,
+        bar: &indicatif::ProgressBar,
+        write: impl FnMut(usize, &[u8]) -> Result<()> + Send + 'static,
+    ) -> Result<std::time::Duration> {
+        let (tx, writer, recycled) = spawn_writer(bar, write);
+        let rendered = self.render_into(&tx, &recycled);
+        drop(tx);
+        let written = writer
+            .join()
+            .map_err(|_| anyhow::anyhow!("the frame writer thread crashed"))?;
+        rendered?;
+        written
+    }
+
+    /// As [`Self::pipelined`], with `write` feeding `ffmpeg`: complete only when every
+    /// frame was handed over and ffmpeg then exited with 0. On any failure ffmpeg is
+    /// killed first, which also frees a writer blocked on its pipe.
+    fn pipelined_into(
+        &mut self,
+        ffmpeg: Ffmpeg,
+        bar: &indicatif::ProgressBar,
+        write: impl FnMut(usize, &[u8]) -> Result<()> + Send + 'static,
+    ) -> Result<std::time::Duration> {
+        let (tx, writer, recycled) = spawn_writer(bar, write);
+        let rendered = self.render_into(&tx, &recycled);
+        drop(tx);
+        if let Err(e) = rendered {
+            drop(ffmpeg);
+            // Its own error, if any, follows from the one that stopped the clip.
+            let _ = writer.join();
+            return Err(e);
+        }
+        // The writer ends when the channel is drained, or at once if ffmpeg is gone;
+        // either way its input to ffmpeg is closed then, so ffmpeg can end too.
+        let written = writer
+            .join()
+            .map_err(|_| anyhow::anyhow!("the frame writer thread crashed"))?;
+        // When ffmpeg stopped reading, why it ended is the news, if it says.
+        ffmpeg.finish()?;
+        written
+    }
+
+    /// Renders the frames into `tx`: frame k is built and submitted before frame
+    /// k - 1 is read back, so the UI work of one frame overlaps the rasterizing of the
+    /// one before. Stops early, with `Ok`, when the writer has stopped (on an error,
+    /// which its result says).
+    fn render_into(
+        &mut self,
+        tx: &std::sync::mpsc::SyncSender<(usize, Vec<u8>)>,
+        recycled: &std::sync::mpsc::Receiver<Vec<u8>>,
+    ) -> Result<()> {
+        // Reads frame `k` back and hands it to the writer; false when the writer has stopped.
+        let deliver = |maker: &mut FrameMaker, k: usize, frame: PendingFrame| -> Result<bool> {
+            let mut rgba = recycled.try_recv().unwrap_or_default();
+            maker.finish(frame, &mut rgba)?;
+            Ok(tx.send((k, rgba)).is_ok())
+        };
+        let mut pending: Option<(usize, PendingFrame)> = None;
+        for (k, t) in self.times.by_ref().enumerate() {
+            cancel::check()?;
+            let sim_started = std::time::Instant::now();
+            self.recording.advance_polling(t, self.hidden)?;
+            *self.sim_time += sim_started.elapsed();
+            let frame = self.maker.begin(&mut self.recording.app, self.spec)?;
+            if let Some((done, previous)) = pending.replace((k, frame))
+                && !deliver(self.maker, done, previous)?
+            {
+                return Ok(());
+            }
+        }
+        if let Some((done, last)) = pending {
+            deliver(self.maker, done, last)?;
+        }
+        Ok(())
+    }
+}
+
+type Writer = (
+    std::sync::mpsc::SyncSender<(usize, Vec<u8>)>,
+    std::thread::JoinHandle<Result<std::time::Duration>>,
+    std::sync::mpsc::Receiver<Vec<u8>>,
+);
+
+/// A thread that hands each frame sent to it to `write`, moves `bar` on, and sends
+/// the buffer back; it stops at the first error, which its result is.
+fn spawn_writer(
+    bar: &indicatif::ProgressBar,
+    mut write: impl FnMut(usize, &[u8]) -> Result<()> + Send + 'static,
+) -> Writer {
+    let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Vec<u8>)>(1);
+    let (give_back, recycled) = std::sync::mpsc::sync_channel::<Vec<u8>>(2);
+    let bar = bar.clone();
+    let writer = std::thread::spawn(move || -> Result<std::time::Duration> {
+        let mut busy = std::time::Duration::ZERO;
+        for (k, rgba) in rx {
+            let started = std::time::Instant::now();
+            write(k, &rgba)?;
+            busy += started.elapsed();
+            bar.inc(1);
+            let _ = give_back.try_send(rgba);
+        }
+        Ok(busy)
+    });
+    (tx, writer, recycled)
 }

@@ -10,6 +10,7 @@ use thiserror::Error;
 
 use crate::batch::Map;
 use crate::export::cancel::{self, Interrupted};
+use crate::export::video::VideoFormat;
 use crate::gpu::{self, GpuError};
 use crate::render::{Offscreen, PendingFrame};
 use crate::scenario::Scenario;
@@ -337,10 +338,15 @@ pub fn check_time(flag: &str, t: f64, duration: f64) -> Result<()> {
 pub enum ClipTarget {
     Frames(PathBuf),
     Gif(PathBuf),
+    /// An MP4 or WebM file, made by ffmpeg.
+    Video(PathBuf, VideoFormat),
 }
 
 impl ClipTarget {
     pub fn of(path: &Path) -> ClipTarget {
+        if let Some(format) = VideoFormat::of(path) {
+            return ClipTarget::Video(path.to_path_buf(), format);
+        }
         let gif = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("gif"));
         if gif {
             ClipTarget::Gif(path.to_path_buf())

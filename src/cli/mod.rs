@@ -25,6 +25,7 @@ pub use simulate::SimulateArgs;
 
 use crate::batch::BatchError;
 use crate::export::cancel::{self, Interrupted};
+use crate::export::video::VideoError;
 use crate::gpu::GpuError;
 use crate::scenario::{DEFAULT_PRESET, PRESETS, Scenario};
 use crate::ui::ViewMode;
@@ -47,7 +48,7 @@ pub enum Command {
     App(AppArgs),
     /// Render one frame of the app, offscreen, to a PNG (no display needed).
     Render(RenderArgs),
-    /// Render a clip: numbered PNG frames into a folder, or an animated GIF.
+    /// Render a clip: numbered PNG frames into a folder, an animated GIF, or an MP4 or WebM video (ffmpeg).
     Export(ExportArgs),
     /// Run a scenario without a window and print a summary (optionally a CSV trace).
     Simulate(SimulateArgs),
@@ -217,6 +218,11 @@ pub fn exit_code(e: &anyhow::Error) -> i32 {
         }
         if let Some(g) = cause.downcast_ref::<GpuError>() {
             return gpu_exit_code(g);
+        }
+        if let Some(v) = cause.downcast_ref::<VideoError>()
+            && v.is_machine()
+        {
+            return EXIT_MACHINE;
         }
         if let Some(b) = cause.downcast_ref::<BatchError>() {
             match b {

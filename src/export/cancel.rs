@@ -1,6 +1,7 @@
 //! Interruption: a flag that the long loops poll, and the registry of what this run is
-//! writing (temporary files, the frames of a clip, folders it made), all removed when
-//! the run is interrupted or fails, so nothing half-written is left behind.
+//! writing (temporary files, the frames of a clip, folders it made, the encoder
+//! processes writing them), all removed (or killed) when the run is interrupted or
+//! fails, so nothing half-written is left behind.
 //!
 //! The signal handlers themselves live at the edge (`cli`); this module only keeps the
 //! state, so the library's loops can stop without knowing about signals.
@@ -70,6 +71,9 @@ enum Entry {
     File(PathBuf),
     /// A folder this run created: removed only if it is empty by then.
     Folder(PathBuf),
+    /// A child process writing one of the files (ffmpeg): killed before the files go,
+    /// so that it cannot create its output again after the clean-up.
+    Process(u32),
 }
 
 /// Paths being written, in the order begun, to remove if the run does not finish.
@@ -99,6 +103,28 @@ impl Registry {
     /// A folder this run created: removed by [`Self::remove_all`] when empty.
     pub fn track_folder(&self, path: &Path) {
         self.list().push(Entry::Folder(path.to_path_buf()));
+    }
+
+    /// Starts a child process writing this run's output, tracked from its start (under
+    /// the lock, so a signal's clean-up comes before it or kills it): killed by
+    /// [`Self::remove_all`] unless it was reaped through [`Self::reap`] first.
+    pub fn spawn_tracked(&self, command: &mut std::process::Command) -> std::io::Result<std::process::Child> {
+        let mut list = self.list();
+        let child = command.spawn()?;
+        list.push(Entry::Process(child.id()));
+        Ok(child)
+    }
+
+    /// Runs `try_wait` under the lock and, once it returns the process's exit (which
+    /// reaps it), forgets the process. Under the lock, a signal's clean-up never kills
+    /// a process id that was reaped, and perhaps reused, already.
+    pub fn reap<T>(&self, pid: u32, try_wait: impl FnOnce() -> Option<T>) -> Option<T> {
+        let mut list = self.list();
+        let exited = try_wait();
+        if exited.is_some() {
+            list.retain(|e| *e != Entry::Process(pid));
+        }
+        exited
     }
 
     /// The path is finished, or already removed: no longer this run's to clean up.
@@ -133,11 +159,19 @@ impl Registry {
         self.list().clear();
     }
 
-    /// Removes every path being written, newest first; each is best effort (a file
-    /// may be gone already, a folder may hold the user's own files and stays).
+    /// Kills the processes still tracked, then removes every path being written,
+    /// newest first; each is best effort (a file may be gone already, a folder may hold
+    /// the user's own files and stays).
     pub fn remove_all(&self) {
-        for entry in self.list().drain(..).rev() {
+        let mut list = self.list();
+        for entry in list.iter() {
+            if let Entry::Process(pid) = *entry {
+                kill_and_reap(pid);
+            }
+        }
+        for entry in list.drain(..).rev() {
             match entry {
+                Entry::Process(_) => {}
                 Entry::File(p) => {
                     let _ = std::fs::remove_file(p);
                 }
@@ -146,6 +180,20 @@ impl Registry {
                 }
             }
         }
+    }
+}
+
+/// Kills the child `pid` and waits for it to end, so that it writes nothing more.
+fn kill_and_reap(pid: u32) {
+    let Ok(pid) = libc::pid_t::try_from(pid) else {
+        return;
+    };
+    // SAFETY: plain system calls on a child of this process that has not been reaped
+    // (the registry forgets a process under its lock when it is reaped); a null status
+    // pointer is allowed.
+    unsafe {
+        libc::kill(pid, libc::SIGKILL);
+        libc::waitpid(pid, std::ptr::null_mut(), 0);
     }
 }
 
@@ -198,6 +246,30 @@ mod tests {
             .expect("rename");
         registry.remove_all();
         assert!(!frame.exists(), "a frame of an unfinished clip is removed");
+    }
+
+    #[test]
+    fn a_tracked_process_is_killed_and_a_reaped_one_is_forgotten() {
+        let registry = Registry::new();
+        let mut running = registry
+            .spawn_tracked(std::process::Command::new("sleep").arg("60"))
+            .expect("sleep");
+        let mut done = registry
+            .spawn_tracked(&mut std::process::Command::new("true"))
+            .expect("true");
+        let status = loop {
+            if let Some(s) = registry.reap(done.id(), || done.try_wait().ok().flatten()) {
+                break s;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        };
+        assert!(status.success());
+        assert_eq!(*registry.list(), [Entry::Process(running.id())]);
+        registry.remove_all();
+        assert!(registry.list().is_empty());
+        // Killed and reaped by the clean-up: gone, long before its 60 s are up.
+        assert!(!std::path::Path::new(&format!("/proc/{}", running.id())).exists());
+        assert!(running.wait().is_err(), "already reaped: no child left to wait for");
     }
 
     #[test]
