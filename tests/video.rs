@@ -197,8 +197,9 @@ fn a_video_frame_is_the_render_of_its_time() {
     let frame = decoded_frame(&clip, 3);
     let (same, other) = (render("6"), render("14"));
     let (near, far) = (mean_difference(&frame, &same), mean_difference(&frame, &other));
-    // Lossy, but close: a few levels from the PNG of its own time, far from another's.
-    assert!(near < 3.0, "frame 3 differs from render --at 6 by {near:.2} on average");
+    // Lossy, but close: about one level from the PNG of its own time (the frame of
+    // t = 4 is 4.5 away), far from another's.
+    assert!(near < 2.0, "frame 3 differs from render --at 6 by {near:.2} on average");
     assert!(
         far > 2.0 * near,
         "frame 3 is as near t = 14 ({far:.2}) as t = 6 ({near:.2})"
@@ -378,4 +379,21 @@ fn a_video_into_a_fifo_is_written_in_place_and_plays() {
     std::fs::write(&copy, bytes).expect("copy");
     let p = probe(&copy);
     assert_eq!((p.codec.as_str(), p.frames), ("h264", 16), "{p:?}");
+}
+
+#[test]
+fn a_linked_video_is_written_at_its_target_and_keeps_its_mode() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let (link, target) = (dir.path().join("link.webm"), dir.path().join("target.webm"));
+    std::os::unix::fs::symlink("target.webm", &link).expect("symlink");
+    std::fs::write(&target, "old").expect("write");
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o600)).expect("chmod");
+    let o = export("0.2", "10", &link);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::symlink_metadata(&link).expect("link").file_type().is_symlink());
+    assert_eq!(probe(&target).frames, 3);
+    let mode = std::fs::metadata(&target).expect("meta").permissions().mode();
+    assert_eq!(mode & 0o777, 0o600, "the replaced file keeps its permissions");
+    assert_eq!(names_in(dir.path()), ["link.webm", "target.webm"]);
 }

@@ -67,9 +67,10 @@ impl VideoFormat {
     /// text, little motion outside the arm and the traces' heads.
     fn codec_args(self) -> &'static [&'static str] {
         match self {
-            // CRF 20 keeps the text and 1-pixel lines sharp at a few hundred kbit/s;
-            // `animation` suits flat areas; `veryfast` because on two cores the
-            // encoder shares the machine with the software rasterizer.
+            // CRF 20 keeps the text and 1-pixel lines sharp at about 1 Mbit/s for
+            // 1280x720; `animation` suits flat areas; `veryfast` makes the same size
+            // as `medium` here, faster: the encoder shares two cores with the
+            // software rasterizer.
             Self::Mp4 => &[
                 "-c:v",
                 "libx264",
@@ -80,8 +81,10 @@ impl VideoFormat {
                 "-crf",
                 "20",
             ],
-            // Constant quality (`-b:v 0` with a CRF); `good` at speed 5 with row
-            // threads is several times faster than the default at a similar size.
+            // Constant quality (`-b:v 0` with a CRF). libvpx's `realtime` at speed 6
+            // encodes these frames ten times faster than `good` at speed 5 (1.7 s
+            // against 19 s for 121 frames of 1280x720 on the development machine), for
+            // a file a quarter larger and no difference to be seen.
             Self::WebM => &[
                 "-c:v",
                 "libvpx-vp9",
@@ -90,9 +93,9 @@ impl VideoFormat {
                 "-crf",
                 "32",
                 "-deadline",
-                "good",
+                "realtime",
                 "-cpu-used",
-                "5",
+                "6",
                 "-row-mt",
                 "1",
             ],
@@ -330,10 +333,20 @@ impl Ffmpeg {
         };
         ffmpeg.stderr = ffmpeg.child.stderr.take().map(|mut err| {
             std::thread::spawn(move || {
-                let mut bytes = Vec::new();
-                // What could be read is what there is to show.
-                let _ = err.read_to_end(&mut bytes);
-                bytes
+                // Only the tail is kept, however much it writes; what could be read is
+                // what there is to show.
+                let (mut kept, mut chunk) = (Vec::new(), [0u8; 4096]);
+                loop {
+                    match err.read(&mut chunk) {
+                        Ok(0) => break kept,
+                        Ok(n) => kept.extend_from_slice(&chunk[..n]),
+                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                        Err(_) => break kept,
+                    }
+                    if kept.len() > 4 * TAIL_BYTES {
+                        kept.drain(..kept.len() - 2 * TAIL_BYTES);
+                    }
+                }
             })
         });
         // Piped above, so always there; dropping `ffmpeg` kills it otherwise.
