@@ -397,3 +397,36 @@ fn a_linked_video_is_written_at_its_target_and_keeps_its_mode() {
     assert_eq!(mode & 0o777, 0o600, "the replaced file keeps its permissions");
     assert_eq!(names_in(dir.path()), ["link.webm", "target.webm"]);
 }
+
+#[test]
+fn ctrl_c_with_ffmpeg_stuck_kills_it_after_the_grace_and_leaves_no_file() {
+    // It never reads: the writer blocks on the full pipe, the render loop on the
+    // writer, and no poll is reached; the signal's own clean-up must kill it.
+    let bin = fake_ffmpeg("libx264", "exec sleep 60");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("c.mp4");
+    let mut child = command(&["export", "--to", "0.5", "--size", "640x480", "--out", path_str(&out)])
+        .env("PATH", format!("{}:/usr/bin:/bin", bin.path().display()))
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let mut stuck = None;
+    assert!(
+        wait_until(|| {
+            stuck = children(child.id()).into_iter().find(|(_, name)| name == "sleep");
+            stuck.is_some()
+        }),
+        "the stand-in never started"
+    );
+    // Let the pipe fill up and the writer block.
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    send_signal(child.id(), "INT");
+    let status = child.wait().expect("wait");
+    assert_eq!(status.code(), Some(130));
+    assert!(names_in(dir.path()).is_empty(), "left {:?}", names_in(dir.path()));
+    let (pid, _) = stuck.expect("seen");
+    assert!(
+        !Path::new(&format!("/proc/{pid}")).exists(),
+        "the stand-in ({pid}) still runs"
+    );
+}
