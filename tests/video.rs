@@ -102,6 +102,16 @@ fn mp4_and_webm_hold_the_clips_frames_at_its_rate() {
         // A frame more or less would be 1/30 s off.
         assert!((p.duration - 16.0 / 30.0).abs() < 0.5 / 30.0, "{name}: {p:?}");
     }
+    // The same command gives the same bytes (as the PNG frames do).
+    let again = dir.path().join("again.webm");
+    let o = export("0.5", "30", &again);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |p: &Path| std::fs::read(p).expect("read");
+    assert!(
+        read(&again) == read(&dir.path().join("clip.webm")),
+        "two exports differ"
+    );
+    std::fs::remove_file(&again).expect("remove");
     // A second export replaces the first; no temporary is left beside either.
     let o = export("0.2", "10", &dir.path().join("clip.mp4"));
     assert!(o.status.success(), "{}", stderr(&o));

@@ -197,7 +197,7 @@ fn start_error(e: std::io::Error) -> VideoError {
     }
 }
 
-/// The last [`TAIL_BYTES`] of `stderr`, from a line's start, as one line per line.
+/// The last [`TAIL_BYTES`] of `stderr`, from a line's start, its lines joined by "; ".
 fn tail(stderr: &[u8]) -> String {
     let text = String::from_utf8_lossy(stderr);
     let text = text.trim();
@@ -282,7 +282,8 @@ impl VideoSettings {
                 .into(),
             );
         }
-        args.extend(["-f", self.format.muxer(), "-y"].map(OsString::from));
+        // No random segment id or version strings: the same frames give the same bytes.
+        args.extend(["-fflags", "+bitexact", "-f", self.format.muxer(), "-y"].map(OsString::from));
         args.push(output);
         args
     }
