@@ -40,7 +40,11 @@ fn crate_uses(text: &str) -> BTreeSet<String> {
             // `use crate::{a::X, b};`
             let inner = &group[..group.find('}').unwrap_or(group.len())];
             for item in inner.split(',') {
-                let name: String = item.trim().chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+                let name: String = item
+                    .trim()
+                    .chars()
+                    .take_while(|c| c.is_alphanumeric() || *c == '_')
+                    .collect();
                 used.insert(name);
             }
         } else {
@@ -76,7 +80,11 @@ fn each_module_imports_only_the_modules_above_it() {
             }
         }
     }
-    assert!(wrong.is_empty(), "imports against the order {ORDER:?}:\n{}", wrong.join("\n"));
+    assert!(
+        wrong.is_empty(),
+        "imports against the order {ORDER:?}:\n{}",
+        wrong.join("\n")
+    );
 }
 
 #[test]
@@ -90,17 +98,28 @@ fn the_order_is_the_one_lib_rs_declares() {
     let ordered: BTreeSet<&str> = ORDER.into_iter().collect();
     assert_eq!(declared, ordered);
     // The doc comment lists them in the same order.
-    let doc: String = lib.lines().filter(|l| l.starts_with("//!")).collect::<Vec<_>>().join(" ");
+    let doc: String = lib
+        .lines()
+        .filter(|l| l.starts_with("//!"))
+        .collect::<Vec<_>>()
+        .join(" ");
     let positions: Vec<usize> = ORDER
         .iter()
-        .map(|m| doc.find(&format!("[`{m}`]")).unwrap_or_else(|| panic!("{m} in lib.rs's doc")))
+        .map(|m| {
+            doc.find(&format!("[`{m}`]"))
+                .unwrap_or_else(|| panic!("{m} in lib.rs's doc"))
+        })
         .collect();
-    assert!(positions.windows(2).all(|w| w[0] < w[1]), "lib.rs's doc lists {ORDER:?} in order");
+    assert!(
+        positions.windows(2).all(|w| w[0] < w[1]),
+        "lib.rs's doc lists {ORDER:?} in order"
+    );
 }
 
 #[test]
 fn the_crate_use_scanner_reads_grouped_and_plain_paths() {
-    let uses = crate_uses("use crate::{model::State, sim};\nfn f() { crate::gpu::wait(); }\n#[cfg(test)]\nuse crate::ui;");
+    let uses =
+        crate_uses("use crate::{model::State, sim};\nfn f() { crate::gpu::wait(); }\n#[cfg(test)]\nuse crate::ui;");
     let names: Vec<&str> = uses.iter().map(String::as_str).collect();
     assert_eq!(names, ["gpu", "model", "sim"]);
 }
