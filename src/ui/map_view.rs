@@ -228,6 +228,19 @@ pub fn map_frame_ui(ui: &mut egui::Ui, picture: &MapPicture) -> MapResponse {
         .inner
 }
 
+/// A plot that shows exactly what it is given: no grid, no hover readout, no pan or zoom
+/// (the picture is a figure, and the same in the window and in a PNG).
+fn fixed(plot: Plot<'_>) -> Plot<'_> {
+    plot.show_grid(false)
+        .show_x(false)
+        .show_y(false)
+        .allow_drag(false)
+        .allow_zoom(false)
+        .allow_scroll(false)
+        .allow_boxed_zoom(false)
+        .allow_double_click_reset(false)
+}
+
 fn cells_plot_ui(ui: &mut egui::Ui, picture: &MapPicture, size: Vec2) -> MapResponse {
     let spec = &picture.spec;
     let (x, y) = (&spec.x, &spec.y);
@@ -239,48 +252,40 @@ fn cells_plot_ui(ui: &mut egui::Ui, picture: &MapPicture, size: Vec2) -> MapResp
         .x_grid_spacer(marks_125)
         .y_grid_spacer(marks_125)
         .x_axis_formatter(mark_label)
-        .y_axis_formatter(mark_label)
-        .show_grid(false)
-        .show_x(false)
-        .show_y(false)
-        .allow_drag(false)
-        .allow_zoom(false)
-        .allow_scroll(false)
-        .allow_boxed_zoom(false)
-        .allow_double_click_reset(false)
-        .show(ui, |plot| {
-            plot.set_plot_bounds(PlotBounds::from_min_max([x.min, y.min], [x.max, y.max]));
-            plot.image(
-                PlotImage::new(
-                    "cells",
-                    picture.cells.id(),
-                    PlotPoint::new(0.5 * (x.min + x.max), 0.5 * (y.min + y.max)),
-                    vec2((x.max - x.min) as f32, (y.max - y.min) as f32),
-                )
-                .allow_hover(false),
+        .y_axis_formatter(mark_label);
+    let shown = fixed(shown).show(ui, |plot| {
+        plot.set_plot_bounds(PlotBounds::from_min_max([x.min, y.min], [x.max, y.max]));
+        plot.image(
+            PlotImage::new(
+                "cells",
+                picture.cells.id(),
+                PlotPoint::new(0.5 * (x.min + x.max), 0.5 * (y.min + y.max)),
+                vec2((x.max - x.min) as f32, (y.max - y.min) as f32),
+            )
+            .allow_hover(false),
+        );
+        let Some(b) = &picture.boundary else {
+            return;
+        };
+        for seg in &b.hatch {
+            plot.line(
+                Line::new("", PlotPoints::from(seg.to_vec()))
+                    .color(Color32::from_white_alpha(120))
+                    .width(1.0)
+                    .allow_hover(false),
             );
-            let Some(b) = &picture.boundary else {
-                return;
-            };
-            for seg in &b.hatch {
+        }
+        for (colour, width) in [(HALO, 3.5), (INK, 1.5)] {
+            for line in &b.contour {
                 plot.line(
-                    Line::new("", PlotPoints::from(seg.to_vec()))
-                        .color(Color32::from_white_alpha(120))
-                        .width(1.0)
+                    Line::new("", PlotPoints::from(line.clone()))
+                        .color(colour)
+                        .width(width)
                         .allow_hover(false),
                 );
             }
-            for (colour, width) in [(HALO, 3.5), (INK, 1.5)] {
-                for line in &b.contour {
-                    plot.line(
-                        Line::new("", PlotPoints::from(line.clone()))
-                            .color(colour)
-                            .width(width)
-                            .allow_hover(false),
-                    );
-                }
-            }
-        });
+        }
+    });
     let response = shown.response;
     response.widget_info(|| egui::WidgetInfo::labeled(egui::WidgetType::Image, true, "map cells"));
     let cell = |pos: Option<egui::Pos2>| {
@@ -305,33 +310,25 @@ fn legend_ui(ui: &mut egui::Ui, picture: &MapPicture, height: f32) {
     let counts = &picture.counts;
     let duration = picture.spec.duration;
     ui.label("swing-up time (s)");
-    Plot::new("map colour bar")
+    let bar = Plot::new("map colour bar")
         .width(70.0)
         .height((0.5 * height).max(40.0))
         .show_axes([false, true])
         .y_axis_position(HPlacement::Right)
         .y_grid_spacer(marks_125)
-        .y_axis_formatter(mark_label)
-        .show_grid(false)
-        .show_x(false)
-        .show_y(false)
-        .allow_drag(false)
-        .allow_zoom(false)
-        .allow_scroll(false)
-        .allow_boxed_zoom(false)
-        .allow_double_click_reset(false)
-        .show(ui, |plot| {
-            plot.set_plot_bounds(PlotBounds::from_min_max([0.0, 0.0], [1.0, duration]));
-            plot.image(
-                PlotImage::new(
-                    "colour bar",
-                    picture.colour_bar.id(),
-                    PlotPoint::new(0.5, 0.5 * duration),
-                    vec2(1.0, duration as f32),
-                )
-                .allow_hover(false),
-            );
-        });
+        .y_axis_formatter(mark_label);
+    fixed(bar).show(ui, |plot| {
+        plot.set_plot_bounds(PlotBounds::from_min_max([0.0, 0.0], [1.0, duration]));
+        plot.image(
+            PlotImage::new(
+                "colour bar",
+                picture.colour_bar.id(),
+                PlotPoint::new(0.5, 0.5 * duration),
+                vec2(1.0, duration as f32),
+            )
+            .allow_hover(false),
+        );
+    });
     ui.add_space(6.0);
     ui.label(format!("balanced ({})", counts.balanced));
     ui.add_space(6.0);
