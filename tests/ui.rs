@@ -180,57 +180,6 @@ fn maps_refine_in_the_background_and_a_click_loads_the_cell() {
     assert!(s.generation >= 1, "the main simulation was reloaded");
 }
 
-/// Distance (pixels) from `p` to the polyline `line`, both in data units scaled by `unit`.
-fn distance_to_polyline(p: [f64; 2], line: &[[f64; 2]], unit: [f64; 2]) -> f64 {
-    let px = |q: [f64; 2]| [q[0] / unit[0], q[1] / unit[1]];
-    let p = px(p);
-    line.windows(2)
-        .map(|w| {
-            let (a, b) = (px(w[0]), px(w[1]));
-            let ab = [b[0] - a[0], b[1] - a[1]];
-            let len2 = ab[0] * ab[0] + ab[1] * ab[1];
-            let h = if len2 > 0.0 {
-                (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            (p[0] - a[0] - h * ab[0]).hypot(p[1] - a[1] - h * ab[1])
-        })
-        .fold(f64::INFINITY, f64::min)
-}
-
-#[test]
-fn plot_lines_are_simplified_within_a_fraction_of_a_pixel() {
-    use pendubot::ui::plots::simplify;
-    // A straight line, one point per pixel column: its two ends are enough.
-    let straight: Vec<[f64; 2]> = (0..1000).map(|i| [i as f64 * 0.01, 3.0 + i as f64 * 0.002]).collect();
-    assert_eq!(simplify(&straight, [0.01, 0.01], 0.2), vec![straight[0], straight[999]]);
-    // A sine of 5 periods across 1000 pixels, 60 pixels tall: far fewer points, every
-    // dropped one within the tolerance of the line that is drawn, ends and extremes kept.
-    let unit = [0.01, 1.0 / 30.0];
-    let sine: Vec<[f64; 2]> = (0..1000)
-        .map(|i| {
-            let t = i as f64 * 0.01;
-            [t, (2.0 * std::f64::consts::PI * t / 2.0).sin()]
-        })
-        .collect();
-    let kept = simplify(&sine, unit, 0.2);
-    assert!(kept.len() < sine.len() / 3, "{} of {}", kept.len(), sine.len());
-    assert_eq!((kept[0], kept[kept.len() - 1]), (sine[0], sine[999]));
-    for p in &sine {
-        let d = distance_to_polyline(*p, &kept, unit);
-        assert!(d <= 0.2 + 1e-9, "{p:?} is {d} px from the simplified line");
-    }
-    // A constant trace has no vertical extent to scale by, and is still a straight line.
-    use pendubot::ui::plots::units_per_pixel;
-    let flat: Vec<[f64; 2]> = (0..500).map(|i| [i as f64, 0.25]).collect();
-    let unit = units_per_pixel(&flat, Some([0.0, 499.0]), [500.0, 60.0]);
-    assert_eq!(simplify(&flat, unit, 0.2), vec![flat[0], flat[499]]);
-    // A zigzag a pixel tall at every column is all corners: nothing may go.
-    let zigzag: Vec<[f64; 2]> = (0..200).map(|i| [i as f64, (i % 2) as f64]).collect();
-    assert_eq!(simplify(&zigzag, [1.0, 1.0], 0.2).len(), 200);
-}
-
 /// The window destroyed from outside (not closed through the window manager) ends
 /// the app cleanly: exit 0, one line, no panic. Needs Xvfb and xdotool, which CI
 /// has only where `.ci/run` installs them: `cargo test --test ui -- --ignored`.

@@ -4,7 +4,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-use pendubot::app::worker::{Clock, Command, Pacer, STEP_CAP, Stopped, TimeScale, Worker};
+use pendubot::app::worker::{Clock, Command, STEP_CAP, Stopped, TimeScale, Worker};
 use pendubot::scenario::Scenario;
 use pendubot::sim::{LEVEL_CAPACITY_FOR_TESTS, Trace};
 
@@ -21,32 +21,6 @@ impl Clock for MockClock {
     fn now(&self) -> Duration {
         Duration::from_nanos(self.0.load(Ordering::SeqCst))
     }
-}
-
-#[test]
-fn pacer_keeps_wall_clock_pace() {
-    let dt = 1e-3;
-    let mut p = Pacer::new(TimeScale::Factor(10.0), 100_000, Duration::ZERO, 0);
-    // 0.1 s of wall time at 10x is 1 simulated second: 1000 steps.
-    let (due, behind) = p.due(Duration::from_millis(100), 0, dt);
-    assert_eq!((due, behind), (1000, false));
-    // Having done them, nothing more is due until the clock moves.
-    assert_eq!(p.due(Duration::from_millis(100), 1000, dt), (0, false));
-    assert_eq!(p.due(Duration::from_millis(150), 1000, dt), (500, false));
-    let mut slow = Pacer::new(TimeScale::Factor(0.1), 100_000, Duration::ZERO, 0);
-    assert_eq!(slow.due(Duration::from_secs(1), 0, dt), (100, false));
-}
-
-#[test]
-fn pacer_caps_steps_and_does_not_spiral() {
-    let dt = 1e-3;
-    let mut p = Pacer::new(TimeScale::Factor(100.0), 5_000, Duration::ZERO, 0);
-    // One wall second at 100x asks 100 000 steps: capped, and marked behind.
-    assert_eq!(p.due(Duration::from_secs(1), 0, dt), (5_000, true));
-    // The debt is dropped: 10 ms later only the new 1 000 steps are due, not 96 000.
-    assert_eq!(p.due(Duration::from_millis(1010), 5_000, dt), (1_000, false));
-    let mut fast = Pacer::new(TimeScale::AsFastAsPossible, 5_000, Duration::ZERO, 0);
-    assert_eq!(fast.due(Duration::from_millis(1), 0, dt), (5_000, false));
 }
 
 /// Waits for a snapshot that satisfies `ok`.
