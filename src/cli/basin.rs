@@ -249,14 +249,14 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     // The scenario and the corner cells are valid (the swept keys' ranges were checked
     // by the spec) before anything runs or any output is opened.
     CellSetups::new(&scenario, &spec)?;
+    check_basin_outputs(&args)?;
+    check_basin_steps(width * height, duration, scenario.sim.dt)?;
     // The picture's adapter before the runs, so that a missing one costs no time.
     let mut frames = match &args.out {
         Some(_) => Some(FrameMaker::new(args.adapter.as_deref()).context("--out draws the map on a GPU adapter")?),
         None => None,
     };
     let steps_per_run = (duration / scenario.sim.dt).round();
-    check_basin_outputs(&args)?;
-    check_basin_steps(width * height, duration, scenario.sim.dt)?;
     // The outcomes the picture and --compare need; the CSV rows are written as each
     // batch of cells finishes.
     let mut cells: Vec<Outcome> = Vec::with_capacity(spec.cells());
