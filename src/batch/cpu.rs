@@ -64,18 +64,6 @@ const CELLS_IN_TURN: usize = 2;
 /// do not matter).
 const CPU_BATCH: usize = 1 << 14;
 
-/// Pendubot-steps per batch at most, about a second on two cores: a long map hands on
-/// its outcomes (for the CSV, the progress bar and the stop flag) every second or so.
-const CPU_BATCH_STEPS: f64 = 2e7;
-
-/// Cells per batch for runs of `spec.duration` at the scenario's step: enough for every
-/// thread to step [`CELLS_IN_TURN`] cells, at most [`CPU_BATCH_STEPS`] steps in all.
-fn cells_per_batch(scenario: &Scenario, spec: &MapSpec) -> usize {
-    let per_cell = (spec.duration / scenario.sim.dt).max(1.0);
-    let least = 2 * CELLS_IN_TURN * rayon::current_num_threads();
-    ((CPU_BATCH_STEPS / per_cell) as usize).clamp(least, CPU_BATCH)
-}
-
 /// The map on the CPU, f64, every cell in parallel (rayon).
 pub fn run_cpu(scenario: &Scenario, spec: &MapSpec) -> Result<Map, BatchError> {
     collect(spec, |sink| run_cpu_streaming(scenario, spec, sink))
@@ -86,7 +74,9 @@ pub fn run_cpu(scenario: &Scenario, spec: &MapSpec) -> Result<Map, BatchError> {
 pub fn run_cpu_streaming(scenario: &Scenario, spec: &MapSpec, sink: Sink) -> Result<(), BatchError> {
     let mut setups = CellSetups::new(scenario, spec)?;
     let n = spec.cells();
-    let per_batch = cells_per_batch(scenario, spec);
+    // Smaller batches (about a second's work each, for a livelier progress bar) cost
+    // up to 50% more CPU time on a 64x64 x 60 s map, measured: keep them large.
+    let per_batch = CPU_BATCH;
     for first in (0..n).step_by(per_batch) {
         let batch = setups.setups(first..(first + per_batch).min(n))?;
         let outcomes: Vec<Outcome> = batch
