@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use pendubot::app::worker::{Clock, Command, STEP_CAP, Stopped, TimeScale, Worker};
 use pendubot::scenario::Scenario;
-use pendubot::sim::{LEVEL_CAPACITY_FOR_TESTS, Trace};
+use pendubot::sim::{LEVEL_CAPACITY, Trace};
 
 #[derive(Clone, Default)]
 struct MockClock(Arc<AtomicU64>);
@@ -131,7 +131,7 @@ fn lcg(seed: &mut u64) -> f64 {
 #[test]
 fn decimation_keeps_every_extreme() {
     let dt = 1e-3;
-    let n = 3 * LEVEL_CAPACITY_FOR_TESTS * 8 + 123; // far beyond level 0's ring
+    let n = 3 * LEVEL_CAPACITY * 8 + 123; // far beyond level 0's ring
     let mut trace = Trace::new(0.0, dt);
     let mut raw = Vec::with_capacity(n);
     let mut seed = 7;

@@ -169,7 +169,7 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
             }
             create_folders(dir)?;
             let (dir, size) = (dir.clone(), spec.size);
-            encode_time = clip.pipelined(&progress, move |k, rgba| {
+            encode_time = clip.pipelined(None, &progress, move |k, rgba| {
                 write_frame_png(&dir.join(format!("frame_{k:05}.png")), size[0], size[1], rgba)
             })?;
         }
@@ -181,7 +181,7 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
             };
             write_through(path, |sink| {
                 let (ffmpeg, mut input) = Ffmpeg::start(&settings, sink)?;
-                encode_time = clip.pipelined_into(ffmpeg, &progress, move |_, rgba| Ok(input.frame(rgba)?))?;
+                encode_time = clip.pipelined(Some(ffmpeg), &progress, move |_, rgba| Ok(input.frame(rgba)?))?;
                 Ok(())
             })
             .context("--out")?;
@@ -250,28 +250,12 @@ impl Clip<'_> {
     /// Renders every frame and hands each, in order, to `write` on a thread of its own
     /// while the next frames render; returns the time `write` was busy. The bounded
     /// channels keep memory at a few frames whatever the clip's length, and the writer
-    /// hands each frame's buffer back for reuse.
+    /// hands each frame's buffer back for reuse. With `ffmpeg`, `write` feeds it and the
+    /// clip is complete only when ffmpeg then exited with 0; on any failure ffmpeg is
+    /// killed first, which also frees a writer blocked on its pipe.
     fn pipelined(
         &mut self,
-        bar: &indicatif::ProgressBar,
-        write: impl FnMut(usize, &[u8]) -> Result<()> + Send + 'static,
-    ) -> Result<std::time::Duration> {
-        let (tx, writer, recycled) = spawn_writer(bar, write);
-        let rendered = self.render_into(&tx, &recycled);
-        drop(tx);
-        let written = writer
-            .join()
-            .map_err(|_| anyhow::anyhow!("the frame writer thread crashed"))?;
-        rendered?;
-        written
-    }
-
-    /// As [`Self::pipelined`], with `write` feeding `ffmpeg`: complete only when every
-    /// frame was handed over and ffmpeg then exited with 0. On any failure ffmpeg is
-    /// killed first, which also frees a writer blocked on its pipe.
-    fn pipelined_into(
-        &mut self,
-        ffmpeg: Ffmpeg,
+        ffmpeg: Option<Ffmpeg>,
         bar: &indicatif::ProgressBar,
         write: impl FnMut(usize, &[u8]) -> Result<()> + Send + 'static,
     ) -> Result<std::time::Duration> {
@@ -280,7 +264,7 @@ impl Clip<'_> {
         drop(tx);
         if let Err(e) = rendered {
             drop(ffmpeg);
-            // Its own error, if any, follows from the one that stopped the clip.
+            // The writer's own error, if any, follows from the one that stopped the clip.
             let _ = writer.join();
             return Err(e);
         }
@@ -290,7 +274,9 @@ impl Clip<'_> {
             .join()
             .map_err(|_| anyhow::anyhow!("the frame writer thread crashed"))?;
         // When ffmpeg stopped reading, why it ended is the news, if it says.
-        ffmpeg.finish()?;
+        if let Some(ffmpeg) = ffmpeg {
+            ffmpeg.finish()?;
+        }
         written
     }
 

@@ -6,9 +6,6 @@ mod trace;
 
 pub use trace::{Decimated, LEVEL_CAPACITY, Trace, TraceSet};
 
-/// The entries per trace level, for tests that need to pass a ring's end.
-pub const LEVEL_CAPACITY_FOR_TESTS: usize = LEVEL_CAPACITY;
-
 use thiserror::Error;
 
 use crate::control::{Controller, Mode, Supervisor};
