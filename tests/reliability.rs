@@ -109,45 +109,31 @@ fn a_folder_a_socket_and_a_file_as_folder_are_refused_in_words() {
     assert_eq!(std::fs::read_to_string(&file).expect("f"), "mine");
 }
 
+/// A map of four short cells on the CPU: the outputs and streams are what such tests
+/// look at, not the map.
+const SMALL_MAP: &[&str] = &[
+    "basin",
+    "--backend",
+    "cpu",
+    "--grid",
+    "2",
+    "--duration",
+    "0.1",
+    "--x",
+    "initial.q1:-1:1",
+    "--y",
+    "initial.q2:-1:1",
+];
+
 #[test]
 fn one_file_for_two_outputs_or_for_input_and_output_is_refused() {
     let dir = tempfile::tempdir().expect("temp dir");
     let m = dir.path().join("m.png");
-    let o = pendubot(&[
-        "basin",
-        "--backend",
-        "cpu",
-        "--grid",
-        "2",
-        "--duration",
-        "0.1",
-        "--x",
-        "initial.q1:-1:1",
-        "--y",
-        "initial.q2:-1:1",
-        "--csv",
-        path_str(&m),
-        "--out",
-        path_str(&m),
-    ]);
+    let o = pendubot(&[SMALL_MAP, &["--csv", path_str(&m), "--out", path_str(&m)]].concat());
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("are the same file"), "{}", stderr(&o));
     let jpg = dir.path().join("m.jpg");
-    let o = pendubot(&[
-        "basin",
-        "--backend",
-        "cpu",
-        "--grid",
-        "2",
-        "--duration",
-        "0.1",
-        "--x",
-        "initial.q1:-1:1",
-        "--y",
-        "initial.q2:-1:1",
-        "--out",
-        path_str(&jpg),
-    ]);
+    let o = pendubot(&[SMALL_MAP, &["--out", path_str(&jpg)]].concat());
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("give a file name ending in .png"), "{}", stderr(&o));
     let scenario = dir.path().join("s.toml");
@@ -393,24 +379,11 @@ fn with_stdout(args: &[&str], stdout: impl Into<Stdio>) -> Output {
 
 #[test]
 fn a_closed_stdout_ends_quietly_and_a_full_one_is_exit_2() {
-    let basin = [
-        "basin",
-        "--backend",
-        "cpu",
-        "--grid",
-        "2",
-        "--duration",
-        "0.1",
-        "--x",
-        "initial.q1:-1:1",
-        "--y",
-        "initial.q2:-1:1",
-    ];
     for args in [
         &["scenarios"][..],
         &["simulate", "--duration", "1"],
         &["--help"],
-        &basin,
+        SMALL_MAP,
     ] {
         let (reader, writer) = std::io::pipe().expect("pipe");
         drop(reader);
