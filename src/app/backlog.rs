@@ -127,6 +127,8 @@ mod tests {
             energy_error: v,
             lyapunov: v,
             mode: Mode::Swing,
+            measured: None,
+            disturbance: [0.0; 2],
         }
     }
 

@@ -11,7 +11,7 @@ mod supervisor;
 pub use energy::{Condition, EnergySwingUp, Gains};
 pub use lqr::{LinearBalancer, LqrError, Riccati, lyapunov_matrix, solve_riccati};
 pub use pfl::PflSwingUp;
-pub use supervisor::{BalancerChoice, Mode, Supervisor, SwingUp, SwitchRule};
+pub use supervisor::{BalancerChoice, LostRule, Mode, Supervisor, SwingUp, SwitchRule};
 
 use crate::model::{State, Terms};
 
@@ -26,7 +26,8 @@ pub trait Controller {
     fn torque(&self, t: f64, x: &State, terms: &Terms) -> f64;
 
     /// Called with the initial state at t = 0 and after every integration step with the
-    /// new state; returns true when the controller switched mode.
+    /// new state (under a sensor that is not exact: at every control instant, with
+    /// the measurement); returns true when the controller switched mode.
     fn after_step(&mut self, _t: f64, _x: &State) -> bool {
         false
     }

@@ -41,17 +41,56 @@ pub enum BalancerChoice {
 
 /// When to hand over to the balancer: every wrapped error component inside its bound
 /// (the book's box), and optionally `e^T P e <= level` for the balancer's quadratic
-/// Lyapunov function.
+/// Lyapunov function. Optionally also when to give the arm up as lost and swing up
+/// again (off in the book, which switches once).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SwitchRule {
     /// Bounds on `|q1 - pi/2|, |dq1|, |q2|, |dq2|` (angles wrapped).
     pub bounds: [f64; 4],
     pub lyapunov: Option<(Matrix4<f64>, f64)>,
+    /// Re-engaging the swing-up when the balancer has lost the arm (None: never).
+    pub lost: Option<LostRule>,
+}
+
+/// The balancer has lost the arm when the state leaves a box larger than the switching
+/// box, or (optionally) when `e^T P e` exceeds a level. The gap between the two boxes
+/// is the hysteresis: after falling back, the supervisor switches again only when the
+/// state re-enters the smaller box, so it cannot chatter on an edge.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LostRule {
+    /// Bounds on `|q1 - pi/2|, |dq1|, |q2|, |dq2|` (angles wrapped), each at least the
+    /// switching box's.
+    pub bounds: [f64; 4],
+    pub lyapunov: Option<(Matrix4<f64>, f64)>,
+}
+
+impl LostRule {
+    #[inline]
+    pub fn is_lost(&self, x: &State) -> bool {
+        let e = x.error_from_top();
+        if e.iter().zip(&self.bounds).any(|(e, b)| e.abs() > *b) {
+            return true;
+        }
+        match &self.lyapunov {
+            None => false,
+            Some((p, level)) => {
+                let e = Vector4::from(e);
+                (e.transpose() * p * e)[0] > *level
+            }
+        }
+    }
 }
 
 impl SwitchRule {
     /// The book's box: `|q1~| <= 0.2, |dq1| <= 0.2, |q2| <= 0.3, |dq2| <= 0.2`.
     pub const BOOK_BOX: [f64; 4] = [0.2, 0.2, 0.3, 0.2];
+
+    /// The book's rule: its box, no Lyapunov level, no re-engaging.
+    pub const BOOK: SwitchRule = SwitchRule {
+        bounds: Self::BOOK_BOX,
+        lyapunov: None,
+        lost: None,
+    };
 
     #[inline]
     pub fn inside_box(&self, x: &State) -> bool {
@@ -77,8 +116,8 @@ impl SwitchRule {
     }
 }
 
-/// Swing up until the switching rule admits the state, then balance (for good: the
-/// book switches once).
+/// Swing up until the switching rule admits the state, then balance: for good, as the
+/// book does, unless the rule says when the arm is lost (then swing up again).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Supervisor {
     /// The energy law; always present, since its V (5.21) is reported for any law.
@@ -132,11 +171,17 @@ impl Controller for Supervisor {
 
     #[inline(always)]
     fn after_step(&mut self, _t: f64, x: &State) -> bool {
-        if self.mode == Mode::Swing && self.balancer.is_some() && self.rule.admits(x) {
-            self.mode = Mode::Balance;
-            return true;
+        match self.mode {
+            Mode::Swing if self.balancer.is_some() && self.rule.admits(x) => {
+                self.mode = Mode::Balance;
+                true
+            }
+            Mode::Balance if self.rule.lost.is_some_and(|lost| lost.is_lost(x)) => {
+                self.mode = Mode::Swing;
+                true
+            }
+            Mode::Swing | Mode::Balance => false,
         }
-        false
     }
 
     fn mode(&self) -> Mode {

@@ -172,6 +172,85 @@ impl Model {
     }
 }
 
+/// The plant's mass matrix at one state in its general form, `D = [[d11, d12], [d12,
+/// d22]]` (with a rotor, D22 is no longer theta2), and its determinant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MassMatrix {
+    pub d11: f64,
+    pub d12: f64,
+    pub d22: f64,
+    pub det: f64,
+}
+
+impl Model {
+    /// The mass matrix at a state whose terms are `t`, rotor included.
+    #[inline]
+    pub fn mass_matrix(&self, t: &Terms) -> MassMatrix {
+        let [a11, a12, a22] = self.rotor.added_inertia();
+        let (d11, d12, d22) = (t.d11 + a11, t.d12 + a12, self.params.theta[1] + a22);
+        MassMatrix {
+            d11,
+            d12,
+            d22,
+            det: d11 * d22 - d12 * d12,
+        }
+    }
+
+    /// The friction torques `(b1 dq1 + cf1 atan(k dq1), b2 dq2 + cf2 atan(k dq2))` that
+    /// oppose the joints' motion.
+    #[inline]
+    pub fn friction_torques(&self, x: &State) -> [f64; 2] {
+        let k = self.coulomb_steepness;
+        let [b1, b2] = self.friction;
+        let [c1, c2] = self.coulomb;
+        [
+            b1 * x.dq1 + c1 * (k * x.dq1).atan(),
+            b2 * x.dq2 + c2 * (k * x.dq2).atan(),
+        ]
+    }
+
+    /// The power the friction takes out, `sum dq_i friction_i >= 0`.
+    pub fn friction_power(&self, x: &State) -> f64 {
+        let [f1, f2] = self.friction_torques(x);
+        x.dq1 * f1 + x.dq2 * f2
+    }
+
+    /// The accelerations of the plant in full: `D ddq = tau + bias - friction`, with
+    /// `tau = (tau1, tau2)` the torques on the two joints (the motor's and any
+    /// disturbance), Coulomb friction and the rotor's inertia. The ideal integrator
+    /// uses [`Model::affine_accelerations`], the book's form, instead.
+    #[inline]
+    pub fn accelerations_general(&self, x: &State, t: &Terms, tau: [f64; 2]) -> Accelerations {
+        let m = self.mass_matrix(t);
+        let [f1, f2] = self.friction_torques(x);
+        let u1 = tau[0] + t.bias[0] - f1;
+        let u2 = tau[1] + t.bias[1] - f2;
+        let inv = 1.0 / m.det;
+        Accelerations {
+            ddq1: (m.d22 * u1 - m.d12 * u2) * inv,
+            ddq2: (m.d11 * u2 - m.d12 * u1) * inv,
+        }
+    }
+
+    /// The plant's total energy, `1/2 dq^T D dq + potential`, rotor included (the
+    /// controller's E (5.13) is that of its own five parameters).
+    pub fn energy(&self, x: &State) -> f64 {
+        let t = self.params.terms(x);
+        let m = self.mass_matrix(&t);
+        let kinetic = 0.5 * (m.d11 * x.dq1 * x.dq1 + 2.0 * m.d12 * x.dq1 * x.dq2 + m.d22 * x.dq2 * x.dq2);
+        kinetic + t.potential
+    }
+
+    /// The smallest determinant of the mass matrix over every q2: the determinant is a
+    /// concave quadratic in cos q2, so its minimum is at cos q2 = 1 or -1.
+    pub fn min_mass_determinant(&self) -> f64 {
+        let [t1, t2, t3, _, _] = self.params.theta;
+        let [a11, a12, a22] = self.rotor.added_inertia();
+        let det = |c: f64| (t1 + t2 + a11 + 2.0 * t3 * c) * (t2 + a22) - (t2 + a12 + t3 * c).powi(2);
+        det(1.0).min(det(-1.0))
+    }
+}
+
 /// `(sin(a + d), cos(a + d))` from `(sin a, cos a)` and a small step `d`, by the
 /// addition formulas: the RK stages move each angle by `h dq`, far less than a radian,
 /// and a short series for `d` costs much less than a full `sin_cos`.

@@ -6,7 +6,7 @@ mod linear;
 mod params;
 
 pub(crate) use dynamics::rotate_pair;
-pub use dynamics::{Accelerations, AffineAccelerations, Terms};
+pub use dynamics::{Accelerations, AffineAccelerations, MassMatrix, Terms};
 pub use linear::{Linearization, controllable};
 pub use params::{ParamError, Params, Physical};
 
@@ -73,23 +73,65 @@ pub fn joints(lengths: [f64; 2], q1: f64, q2: f64) -> ([f64; 2], [f64; 2]) {
     (elbow, tip)
 }
 
-/// The plant as simulated: the nominal parameters plus what the controller does not
-/// model (viscous joint friction), and the link lengths used for drawing.
+/// The plant as simulated: its five parameters plus what the book's equations leave
+/// out (joint friction, the motor's rotor inertia), and the link lengths used for
+/// drawing. With every extra at zero this is the book's model (5.4)-(5.7).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Model {
     pub params: Params,
     /// Viscous friction at the shoulder and elbow, N m s / rad.
     pub friction: [f64; 2],
+    /// Coulomb friction `cf atan(k dq)` at the shoulder and elbow, N m.
+    pub coulomb: [f64; 2],
+    /// The steepness `k` of the Coulomb friction's `atan(k dq)`, s/rad.
+    pub coulomb_steepness: f64,
+    /// The motor's rotor inertia and gear ratio (zero inertia: none).
+    pub rotor: Rotor,
     /// Link lengths, for drawing only (m).
     pub lengths: [f64; 2],
 }
+
+/// A motor's rotor inertia `Ir` (kg m^2, on the motor side) and gear ratio `gr`: they
+/// add `(gr^2 + 1) Ir` to D11, `-gr Ir` to D12 and `gr^2 Ir` to D22 (the DFKI
+/// pendubot's model, physics.md), so that `D(q)` leaves the five-theta form.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rotor {
+    pub inertia: f64,
+    pub gear_ratio: f64,
+}
+
+impl Rotor {
+    pub const NONE: Rotor = Rotor {
+        inertia: 0.0,
+        gear_ratio: 1.0,
+    };
+
+    /// What the rotor adds to the constant parts of D11, D12 and D22.
+    pub fn added_inertia(&self) -> [f64; 3] {
+        let (ir, gr) = (self.inertia, self.gear_ratio);
+        [(gr * gr + 1.0) * ir, -gr * ir, gr * gr * ir]
+    }
+}
+
+/// The steepness of the Coulomb friction's `atan(k dq)` unless a scenario sets it: what
+/// the DFKI platform uses.
+pub const COULOMB_STEEPNESS: f64 = 100.0;
 
 impl Model {
     pub fn new(params: Params) -> Self {
         Self {
             params,
             friction: [0.0; 2],
+            coulomb: [0.0; 2],
+            coulomb_steepness: COULOMB_STEEPNESS,
+            rotor: Rotor::NONE,
             lengths: params.default_lengths(),
         }
+    }
+
+    /// The book's form: no Coulomb friction and no rotor inertia (viscous friction is
+    /// in the book-form dynamics already).
+    pub fn is_book_form(&self) -> bool {
+        self.coulomb == [0.0; 2] && self.rotor.inertia == 0.0
     }
 }

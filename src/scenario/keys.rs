@@ -8,7 +8,12 @@ use std::fmt;
 use serde::Deserialize;
 use thiserror::Error;
 
-use super::{BalanceLaw, Scenario, SwingLaw};
+mod field;
+
+use field::Field;
+pub use field::Word;
+
+use super::{BalanceLaw, InertiaAbout, PulseSection, Scenario, SpeedWord, SwingLaw};
 
 /// A closed or half-open interval of valid values.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -65,6 +70,10 @@ pub enum Kind {
     Word(&'static [&'static str]),
     /// Free text on one line.
     Text,
+    /// `true` or `false`.
+    Flag,
+    /// A list of torque pulses, `[{ joint = "elbow", t = 5, width = 0.05, amplitude = 2 }]`.
+    Pulses,
 }
 
 /// A key's value.
@@ -75,6 +84,8 @@ pub enum Value {
     Unset,
     Word(&'static str),
     Text(String),
+    Flag(bool),
+    Pulses(Vec<PulseSection>),
 }
 
 /// A bad key or value. The messages leave out the value: the caller shows it once.
@@ -102,91 +113,6 @@ fn names(keys: impl Iterator<Item = Key>) -> String {
     keys.map(Key::name).collect::<Vec<_>>().join(", ")
 }
 
-/// How a key's field on [`Scenario`] reads and writes a [`Value`].
-trait Field {
-    fn value(&self) -> Value;
-    /// Stores a value already checked against the key's kind.
-    fn store(&mut self, v: Value);
-}
-
-impl Field for f64 {
-    fn value(&self) -> Value {
-        Value::Number(*self)
-    }
-    fn store(&mut self, v: Value) {
-        if let Value::Number(x) = v {
-            *self = x;
-        }
-    }
-}
-
-impl Field for Option<f64> {
-    fn value(&self) -> Value {
-        self.map_or(Value::Unset, Value::Number)
-    }
-    fn store(&mut self, v: Value) {
-        match v {
-            Value::Number(x) => *self = Some(x),
-            Value::Unset => *self = None,
-            Value::Word(_) | Value::Text(_) => {}
-        }
-    }
-}
-
-impl Field for String {
-    fn value(&self) -> Value {
-        Value::Text(self.clone())
-    }
-    fn store(&mut self, v: Value) {
-        if let Value::Text(t) = v {
-            *self = t;
-        }
-    }
-}
-
-/// An enumerated word of a file (`swing.law`, `balance.law`).
-pub trait Word: Copy + Sized + 'static {
-    const ALL: &'static [Self];
-    const NAMES: &'static [&'static str];
-    fn name(self) -> &'static str;
-}
-
-impl<W: Word> Field for W {
-    fn value(&self) -> Value {
-        Value::Word(self.name())
-    }
-    fn store(&mut self, v: Value) {
-        if let Value::Word(w) = v
-            && let Some(found) = W::ALL.iter().find(|x| x.name() == w)
-        {
-            *self = *found;
-        }
-    }
-}
-
-impl Word for SwingLaw {
-    const ALL: &'static [Self] = &[SwingLaw::Energy, SwingLaw::Pfl];
-    const NAMES: &'static [&'static str] = &["energy", "pfl"];
-    fn name(self) -> &'static str {
-        match self {
-            SwingLaw::Energy => "energy",
-            SwingLaw::Pfl => "pfl",
-        }
-    }
-}
-
-impl Word for BalanceLaw {
-    const ALL: &'static [Self] = &[BalanceLaw::Riccati, BalanceLaw::Book, BalanceLaw::None];
-    const NAMES: &'static [&'static str] = &["riccati", "book", "none"];
-    fn name(self) -> &'static str {
-        match self {
-            BalanceLaw::Riccati => "riccati",
-            BalanceLaw::Book => "book",
-            BalanceLaw::None => "none",
-        }
-    }
-}
-
 /// A key's row of the table.
 #[derive(Debug, Clone, Copy)]
 struct Spec {
@@ -203,6 +129,10 @@ const THETA: Range = Range::closed(1e-6, 1e3);
 const MASS: Range = Range::closed(1e-6, 1e3);
 const LENGTH: Range = Range::closed(1e-3, 1e2);
 const WEIGHT: Range = Range::closed(0.0, 1e6);
+const SCALE: Range = Range::closed(0.01, 100.0);
+const NOISE_ANGLE: Range = Range::closed(0.0, 10.0);
+const NOISE_SPEED: Range = Range::closed(0.0, 1e3);
+const COULOMB: Range = Range::closed(0.0, 1e3);
 
 /// The table: `Variant => "name", [field path on Scenario], "unit", kind, "meaning";`.
 macro_rules! keys {
@@ -251,10 +181,37 @@ keys! {
     L2 => "params.l2", [params.l2], "m", Kind::Number(LENGTH), "length of link 2 (with thetas: for drawing only, default 1.5 theta2/theta5)";
     Lc1 => "params.lc1", [params.lc1], "m", Kind::Number(Range::closed(0.0, 1e2)), "physical form: shoulder to link 1's centre of mass, at most l1";
     Lc2 => "params.lc2", [params.lc2], "m", Kind::Number(LENGTH), "physical form: elbow to link 2's centre of mass, at most l2";
-    I1 => "params.i1", [params.i1], "kg m^2", Kind::Number(MASS), "physical form: inertia of link 1 about its centre of mass";
-    I2 => "params.i2", [params.i2], "kg m^2", Kind::Number(MASS), "physical form: inertia of link 2 about its centre of mass";
+    I1 => "params.i1", [params.i1], "kg m^2", Kind::Number(MASS), "physical form: inertia of link 1 about its centre of mass (or its joint, see params.inertia_about)";
+    I2 => "params.i2", [params.i2], "kg m^2", Kind::Number(MASS), "physical form: inertia of link 2 about its centre of mass (or its joint)";
+    InertiaAbout => "params.inertia_about", [params.inertia_about], "", Kind::Word(InertiaAbout::NAMES), "i1, i2 are about the centres of mass (com, the default) or the joint axes (joint, as datasheets give them)";
+    PlantTheta1 => "plant.theta1", [plant.theta1], "kg m^2", Kind::Number(THETA), "the simulated plant's theta1, where it differs from the controller's model params.* (default: the model's)";
+    PlantTheta2 => "plant.theta2", [plant.theta2], "kg m^2", Kind::Number(THETA), "the plant's theta2 (default: the model's)";
+    PlantTheta3 => "plant.theta3", [plant.theta3], "kg m^2", Kind::Number(THETA), "the plant's theta3 (default: the model's)";
+    PlantTheta4 => "plant.theta4", [plant.theta4], "kg m", Kind::Number(THETA), "the plant's theta4 (default: the model's)";
+    PlantTheta5 => "plant.theta5", [plant.theta5], "kg m", Kind::Number(THETA), "the plant's theta5 (default: the model's)";
+    PlantG => "plant.g", [plant.g], "m/s^2", Kind::Number(Range::positive(1e3)), "the plant's gravity (default: the model's)";
+    PlantM1 => "plant.m1", [plant.m1], "kg", Kind::Number(MASS), "the plant in physical form (all of m1, m2, l1, l2, lc1, lc2, i1, i2): mass of link 1";
+    PlantM2 => "plant.m2", [plant.m2], "kg", Kind::Number(MASS), "the plant's mass of link 2";
+    PlantL1 => "plant.l1", [plant.l1], "m", Kind::Number(LENGTH), "the plant's length of link 1 (with thetas: for drawing only)";
+    PlantL2 => "plant.l2", [plant.l2], "m", Kind::Number(LENGTH), "the plant's length of link 2 (with thetas: for drawing only)";
+    PlantLc1 => "plant.lc1", [plant.lc1], "m", Kind::Number(Range::closed(0.0, 1e2)), "the plant's shoulder to link 1's centre of mass";
+    PlantLc2 => "plant.lc2", [plant.lc2], "m", Kind::Number(LENGTH), "the plant's elbow to link 2's centre of mass";
+    PlantI1 => "plant.i1", [plant.i1], "kg m^2", Kind::Number(MASS), "the plant's inertia of link 1 (about its centre of mass or its joint, see plant.inertia_about)";
+    PlantI2 => "plant.i2", [plant.i2], "kg m^2", Kind::Number(MASS), "the plant's inertia of link 2";
+    PlantInertiaAbout => "plant.inertia_about", [plant.inertia_about], "", Kind::Word(InertiaAbout::NAMES), "the plant's i1, i2 are about the centres of mass (com) or the joint axes (joint)";
+    PlantRotorInertia => "plant.rotor_inertia", [plant.rotor_inertia], "kg m^2", Kind::Number(Range::closed(0.0, 10.0)), "the motor's rotor inertia Ir: adds (gr^2 + 1) Ir to D11, -gr Ir to D12, gr^2 Ir to D22 (default 0)";
+    PlantGearRatio => "plant.gear_ratio", [plant.gear_ratio], "", Kind::Number(Range::closed(0.0, 1e3)), "the motor's gear ratio gr (default 1)";
+    PlantScaleTheta1 => "plant.scale.theta1", [plant.scale.theta1], "", Kind::Number(SCALE), "a factor on the plant's theta1 (default 1)";
+    PlantScaleTheta2 => "plant.scale.theta2", [plant.scale.theta2], "", Kind::Number(SCALE), "a factor on the plant's theta2 (default 1)";
+    PlantScaleTheta3 => "plant.scale.theta3", [plant.scale.theta3], "", Kind::Number(SCALE), "a factor on the plant's theta3 (default 1)";
+    PlantScaleTheta4 => "plant.scale.theta4", [plant.scale.theta4], "", Kind::Number(SCALE), "a factor on the plant's theta4 (default 1)";
+    PlantScaleTheta5 => "plant.scale.theta5", [plant.scale.theta5], "", Kind::Number(SCALE), "a factor on the plant's theta5 (1.1: a heavier link 2; default 1)";
+    PlantSeed => "plant.seed", [plant.seed], "", Kind::Number(Range::closed(0.0, 4294967295.0)), "the seed of every noise (its integer part; default 0): the same seed, the same run";
     FrictionShoulder => "friction.shoulder", [friction.shoulder], "N m s/rad", Kind::Number(Range::closed(0.0, 1e3)), "viscous friction at the shoulder (default 0)";
     FrictionElbow => "friction.elbow", [friction.elbow], "N m s/rad", Kind::Number(Range::closed(0.0, 1e3)), "viscous friction at the elbow (default 0)";
+    FrictionCoulombShoulder => "friction.coulomb_shoulder", [friction.coulomb_shoulder], "N m", Kind::Number(COULOMB), "Coulomb friction cf atan(k dq1) at the shoulder (default 0)";
+    FrictionCoulombElbow => "friction.coulomb_elbow", [friction.coulomb_elbow], "N m", Kind::Number(COULOMB), "Coulomb friction cf atan(k dq2) at the elbow (default 0)";
+    FrictionCoulombSteepness => "friction.coulomb_steepness", [friction.coulomb_steepness], "s/rad", Kind::Number(Range::positive(1e6)), "the steepness k of the Coulomb friction's atan(k dq) (default 100, as the DFKI platform)";
     GainsKp => "gains.kp", [gains.kp], "", Kind::Number(GAIN), "kP of the swing-up law (5.21)";
     GainsKd => "gains.kd", [gains.kd], "", Kind::Number(GAIN), "kD of (5.21)";
     GainsKe => "gains.ke", [gains.ke], "", Kind::Number(GAIN), "kE of (5.21)";
@@ -270,6 +227,12 @@ keys! {
     SwitchQ2 => "switch.q2", [switch.q2], "rad", Kind::Number(Range::positive(1e3)), "switching box: half-width around q2 = 0, q2 wrapped into (-pi, pi] (default 0.3)";
     SwitchDq2 => "switch.dq2", [switch.dq2], "rad/s", Kind::Number(Range::positive(1e4)), "switching box: half-width around dq2 = 0 (default 0.2)";
     SwitchLyapunovLevel => "switch.lyapunov_level", [switch.lyapunov_level], "", Kind::Number(Range::closed(0.0, 1e12)), "also require e'Pe <= level for the balancer's Lyapunov matrix P (0: off)";
+    SwitchReswing => "switch.reswing", [switch.reswing], "", Kind::Flag, "fall back to the swing-up when the balancer has lost the arm (outside the lost box, or above lost_level), and switch again on re-entering the box (default false: the book switches once)";
+    SwitchLostQ1 => "switch.lost_q1", [switch.lost_q1], "rad", Kind::Number(Range::positive(1e3)), "lost box: half-width around q1 = pi/2, at least switch.q1 (default 1)";
+    SwitchLostDq1 => "switch.lost_dq1", [switch.lost_dq1], "rad/s", Kind::Number(Range::positive(1e4)), "lost box: half-width around dq1 = 0, at least switch.dq1 (default 10)";
+    SwitchLostQ2 => "switch.lost_q2", [switch.lost_q2], "rad", Kind::Number(Range::positive(1e3)), "lost box: half-width around q2 = 0 (wrapped), at least switch.q2 (default 1)";
+    SwitchLostDq2 => "switch.lost_dq2", [switch.lost_dq2], "rad/s", Kind::Number(Range::positive(1e4)), "lost box: half-width around dq2 = 0, at least switch.dq2 (default 10)";
+    SwitchLostLevel => "switch.lost_level", [switch.lost_level], "", Kind::Number(Range::closed(0.0, 1e12)), "also lost when e'Pe > level, above switch.lyapunov_level (0: off)";
     BalanceLaw => "balance.law", [balance.law], "", Kind::Word(BalanceLaw::NAMES), "the balancer: riccati (LQR), book (the book's K) or none";
     BalanceQ1 => "balance.q1", [balance.q1], "", Kind::Number(WEIGHT), "LQR weight Q11 on q1 - pi/2 (default 1)";
     BalanceDq1 => "balance.dq1", [balance.dq1], "", Kind::Number(WEIGHT), "LQR weight Q22 on dq1 (default 1)";
@@ -277,9 +240,21 @@ keys! {
     BalanceDq2 => "balance.dq2", [balance.dq2], "", Kind::Number(WEIGHT), "LQR weight Q44 on dq2 (default 1)";
     BalanceR => "balance.r", [balance.r], "", Kind::Number(Range::closed(1e-6, 1e6)), "LQR weight R on the torque (default 1)";
     ActuatorTorqueLimit => "actuator.torque_limit", [actuator.torque_limit], "N m", Kind::Number(Range::closed(0.0, 1e6)), "torque saturation (0: none)";
+    ActuatorResponse => "actuator.response", [actuator.response], "", Kind::Number(Range::positive(2.0)), "the motor's response per control step, u = u_prev + k (u_desired - u_prev): below 1 it lags, above 1 it overshoots (default 1: at once)";
+    ActuatorTimeConstant => "actuator.time_constant", [actuator.time_constant], "s", Kind::Number(Range::closed(0.0, 100.0)), "the motor's response as a time constant tau instead, k = 1 - exp(-period / tau) (0: none)";
+    ActuatorTorqueNoise => "actuator.torque_noise", [actuator.torque_noise], "N m", Kind::Number(Range::closed(0.0, 1e3)), "standard deviation of Gaussian noise on the applied torque, after the response and before the saturation (default 0)";
+    SensorEncoderCounts => "sensor.encoder_counts", [sensor.encoder_counts], "1/rev", Kind::Number(Range::closed(0.0, 1e9)), "encoder counts per revolution on each angle, read to the nearest count (0: exact)";
+    SensorSpeed => "sensor.speed", [sensor.speed], "", Kind::Word(SpeedWord::NAMES), "the speeds the controller gets: measured (true plus noise) or difference (backward difference of the measured angles over a control period)";
+    SensorSpeedCutoff => "sensor.speed_cutoff", [sensor.speed_cutoff], "Hz", Kind::Number(Range::closed(0.0, 1e6)), "cut-off of a first-order low-pass on the difference speeds (0: none)";
+    SensorNoiseQ1 => "sensor.noise_q1", [sensor.noise_q1], "rad", Kind::Number(NOISE_ANGLE), "standard deviation of Gaussian noise on the measured q1 (default 0)";
+    SensorNoiseQ2 => "sensor.noise_q2", [sensor.noise_q2], "rad", Kind::Number(NOISE_ANGLE), "standard deviation of Gaussian noise on the measured q2 (default 0)";
+    SensorNoiseDq1 => "sensor.noise_dq1", [sensor.noise_dq1], "rad/s", Kind::Number(NOISE_SPEED), "standard deviation of Gaussian noise on the measured dq1 (default 0)";
+    SensorNoiseDq2 => "sensor.noise_dq2", [sensor.noise_dq2], "rad/s", Kind::Number(NOISE_SPEED), "standard deviation of Gaussian noise on the measured dq2 (default 0)";
+    SensorDelay => "sensor.delay", [sensor.delay], "s", Kind::Number(Range::closed(0.0, 10.0)), "transport delay of the measured state, a whole number of control periods (default 0)";
+    DisturbancePulse => "disturbance.pulse", [disturbance.pulse], "", Kind::Pulses, "torque pulses added after the saturation, Gaussian in time: [[disturbance.pulse]] tables with joint (shoulder or elbow), t (centre, s), width (standard deviation, s), amplitude (peak, N m)";
     SimDt => "sim.dt", [sim.dt], "s", Kind::Number(Range::closed(1e-9, 0.05)), "RK4 step (default 0.001)";
     SimDuration => "sim.duration", [sim.duration], "s", Kind::Number(Range::closed(0.0, 1e12)), "simulated time (default 300); the commands also limit the number of steps";
-    SimControlPeriod => "sim.control_period", [sim.control_period], "s", Kind::Number(Range::closed(0.0, 10.0)), "zero-order hold of the control, a whole multiple of sim.dt (0: continuous feedback at every RK stage)";
+    SimControlPeriod => "sim.control_period", [sim.control_period], "s", Kind::Number(Range::closed(0.0, 10.0)), "zero-order hold of the control, a whole multiple of sim.dt (0: continuous feedback at every RK stage; with a sensor or motor effect on, every step)";
 }
 
 impl fmt::Display for Key {
@@ -313,7 +288,7 @@ impl Key {
     pub fn range(self) -> Option<Range> {
         match self.kind() {
             Kind::Number(r) => Some(r),
-            Kind::Word(_) | Kind::Text => None,
+            Kind::Word(_) | Kind::Text | Kind::Flag | Kind::Pulses => None,
         }
     }
 
@@ -356,6 +331,10 @@ impl Key {
             Kind::Number(_) => format!("a number in {}", self.range_text()),
             Kind::Word(words) => format!("one of {}", words.join(", ")),
             Kind::Text => "text".to_string(),
+            Kind::Flag => "true or false".to_string(),
+            Kind::Pulses => {
+                "a list of pulses, e.g. [{ joint = \"elbow\", t = 5, width = 0.05, amplitude = 2 }]".to_string()
+            }
         }
     }
 
@@ -408,6 +387,14 @@ impl Key {
                 Some(toml::Value::String(s)) => s,
                 _ => text.to_string(),
             })),
+            Kind::Flag => match toml_value {
+                Some(toml::Value::Boolean(b)) => Ok(Value::Flag(b)),
+                _ => Err(KeyError::UnknownWord(self)),
+            },
+            Kind::Pulses => toml_value
+                .and_then(|v| v.try_into::<Vec<PulseSection>>().ok())
+                .map(Value::Pulses)
+                .ok_or(KeyError::UnknownWord(self)),
         }
     }
 
@@ -420,7 +407,7 @@ impl Key {
     pub fn number(self, s: &Scenario) -> Option<f64> {
         match self.get(s) {
             Value::Number(v) => Some(v),
-            Value::Unset | Value::Word(_) | Value::Text(_) => None,
+            Value::Unset | Value::Word(_) | Value::Text(_) | Value::Flag(_) | Value::Pulses(_) => None,
         }
     }
 
@@ -435,25 +422,61 @@ impl Key {
             (Kind::Number(_), Value::Unset) if self.is_param() => Value::Unset,
             (Kind::Word(words), Value::Word(w)) if words.contains(&w) => Value::Word(w),
             (Kind::Text, Value::Text(t)) if !t.chars().any(char::is_control) => Value::Text(t),
+            (Kind::Flag, Value::Flag(b)) => Value::Flag(b),
+            (Kind::Pulses, Value::Pulses(p)) => Value::Pulses(p),
             (Kind::Number(_), _) => return Err(KeyError::NotANumber(self)),
-            (Kind::Word(_), _) => return Err(KeyError::UnknownWord(self)),
+            (Kind::Word(_) | Kind::Flag | Kind::Pulses, _) => return Err(KeyError::UnknownWord(self)),
             (Kind::Text, _) => return Err(KeyError::NotOneValue(self)),
         };
-        let p = &mut s.params;
         if matches!(v, Value::Number(_)) {
+            let plant = matches!(
+                self,
+                Key::PlantM1 | Key::PlantM2 | Key::PlantLc1 | Key::PlantLc2 | Key::PlantI1 | Key::PlantI2
+            );
+            let plant_theta = matches!(
+                self,
+                Key::PlantTheta1 | Key::PlantTheta2 | Key::PlantTheta3 | Key::PlantTheta4 | Key::PlantTheta5
+            );
+            let p = &mut s.params;
+            let q = &mut s.plant;
             if self.is_physical_only() {
                 [p.theta1, p.theta2, p.theta3, p.theta4, p.theta5] = [None; 5];
             } else if self.is_theta() {
                 [p.m1, p.m2, p.lc1, p.lc2, p.i1, p.i2] = [None; 6];
+            } else if plant {
+                [q.theta1, q.theta2, q.theta3, q.theta4, q.theta5] = [None; 5];
+            } else if plant_theta {
+                [q.m1, q.m2, q.lc1, q.lc2, q.i1, q.i2] = [None; 6];
             }
         }
         self.field_mut(s).store(v);
         Ok(())
     }
 
-    /// One of `params.*`, all optional.
+    /// One of `params.*` or of the plant's own parameters, all optional.
     fn is_param(self) -> bool {
-        self.is_theta() || self.is_physical_only() || matches!(self, Key::G | Key::L1 | Key::L2)
+        self.is_theta()
+            || self.is_physical_only()
+            || matches!(
+                self,
+                Key::G
+                    | Key::L1
+                    | Key::L2
+                    | Key::PlantTheta1
+                    | Key::PlantTheta2
+                    | Key::PlantTheta3
+                    | Key::PlantTheta4
+                    | Key::PlantTheta5
+                    | Key::PlantG
+                    | Key::PlantM1
+                    | Key::PlantM2
+                    | Key::PlantL1
+                    | Key::PlantL2
+                    | Key::PlantLc1
+                    | Key::PlantLc2
+                    | Key::PlantI1
+                    | Key::PlantI2
+            )
     }
 
     fn is_theta(self) -> bool {
@@ -489,6 +512,8 @@ impl Key {
                 Kind::Number(r) => r.to_string(),
                 Kind::Word(words) => words.iter().map(|w| format!("`{w}`")).collect::<Vec<_>>().join(", "),
                 Kind::Text => "text".to_string(),
+                Kind::Flag => "`true`, `false`".to_string(),
+                Kind::Pulses => "a list of tables".to_string(),
             };
             t.push_str(&format!(
                 "| `{}` | {} | {values} | {} |\n",
@@ -515,6 +540,7 @@ fn one_toml_value(text: &str) -> Option<toml::Value> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::JointWord;
 
     #[test]
     fn every_key_has_a_distinct_name_and_reads_back_what_is_set() {
@@ -528,6 +554,13 @@ mod tests {
                 Kind::Number(r) => Value::Number(if r.min_open { r.max } else { r.min }),
                 Kind::Word(words) => Value::Word(words[words.len() - 1]),
                 Kind::Text => Value::Text("a b = c".to_string()),
+                Kind::Flag => Value::Flag(true),
+                Kind::Pulses => Value::Pulses(vec![PulseSection {
+                    joint: JointWord::Elbow,
+                    t: 1.0,
+                    width: 0.05,
+                    amplitude: -2.0,
+                }]),
             };
             k.set(&mut s, v.clone()).expect("a valid value");
             assert_eq!(k.get(&s), v, "{k}");

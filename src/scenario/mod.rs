@@ -35,6 +35,8 @@ pub enum ScenarioError {
     // command line would print its text twice.
     #[error("invalid parameters: params.{0}")]
     Params(ParamError),
+    #[error("invalid plant: plant.{0}")]
+    PlantParams(ParamError),
     #[error("balance: {0}")]
     Lqr(LqrError),
     #[error("--set {0}: expected KEY=VALUE, for example --set gains.ke=32")]
@@ -78,6 +80,10 @@ fn one_line(text: &str) -> String {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ParamsSection {
+    /// Whether `i1`, `i2` of the physical form are about the centres of mass or the
+    /// joint axes (as robot datasheets give them).
+    #[serde(default, skip_serializing_if = "InertiaAbout::is_default")]
+    pub inertia_about: InertiaAbout,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub theta1: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -108,12 +114,212 @@ pub struct ParamsSection {
     pub i2: Option<f64>,
 }
 
-/// `[friction]`: viscous friction at the joints, N m s / rad (zero by default).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+/// Where the inertias `i1`, `i2` of a physical description are taken.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InertiaAbout {
+    /// About the link's centre of mass.
+    #[default]
+    Com,
+    /// About the joint axis (`I = I_com + m lc^2`).
+    Joint,
+}
+
+impl InertiaAbout {
+    fn is_default(&self) -> bool {
+        *self == InertiaAbout::Com
+    }
+}
+
+/// `[plant]`: the simulated plant where it differs from the controller's model
+/// `[params]`: its own thetas (missing ones are the model's) or a whole physical
+/// description, a scale per theta, a motor rotor, and the seed of every noise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantSection {
+    #[serde(skip_serializing_if = "InertiaAbout::is_default")]
+    pub inertia_about: InertiaAbout,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub theta1: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub theta2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub theta3: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub theta4: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub theta5: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub g: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub m1: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub m2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub l1: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub l2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lc1: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lc2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub i1: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub i2: Option<f64>,
+    pub rotor_inertia: f64,
+    pub gear_ratio: f64,
+    pub seed: f64,
+    pub scale: ScaleSection,
+}
+
+impl Default for PlantSection {
+    fn default() -> Self {
+        Self {
+            inertia_about: InertiaAbout::Com,
+            theta1: None,
+            theta2: None,
+            theta3: None,
+            theta4: None,
+            theta5: None,
+            g: None,
+            m1: None,
+            m2: None,
+            l1: None,
+            l2: None,
+            lc1: None,
+            lc2: None,
+            i1: None,
+            i2: None,
+            rotor_inertia: 0.0,
+            gear_ratio: 1.0,
+            seed: 0.0,
+            scale: ScaleSection::default(),
+        }
+    }
+}
+
+impl PlantSection {
+    /// The plant's own parameters, in the form of `[params]`.
+    pub fn params(&self) -> ParamsSection {
+        ParamsSection {
+            inertia_about: self.inertia_about,
+            theta1: self.theta1,
+            theta2: self.theta2,
+            theta3: self.theta3,
+            theta4: self.theta4,
+            theta5: self.theta5,
+            g: self.g,
+            m1: self.m1,
+            m2: self.m2,
+            l1: self.l1,
+            l2: self.l2,
+            lc1: self.lc1,
+            lc2: self.lc2,
+            i1: self.i1,
+            i2: self.i2,
+        }
+    }
+}
+
+/// `[plant.scale]`: factors on the plant's thetas (1.1 on theta5: a heavier link 2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScaleSection {
+    pub theta1: f64,
+    pub theta2: f64,
+    pub theta3: f64,
+    pub theta4: f64,
+    pub theta5: f64,
+}
+
+impl Default for ScaleSection {
+    fn default() -> Self {
+        Self {
+            theta1: 1.0,
+            theta2: 1.0,
+            theta3: 1.0,
+            theta4: 1.0,
+            theta5: 1.0,
+        }
+    }
+}
+
+/// `[friction]`: the plant's joint friction, viscous (N m s / rad) and Coulomb
+/// `cf atan(k dq)` (N m); zero by default, and not in the controller's model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FrictionSection {
     pub shoulder: f64,
     pub elbow: f64,
+    pub coulomb_shoulder: f64,
+    pub coulomb_elbow: f64,
+    pub coulomb_steepness: f64,
+}
+
+impl Default for FrictionSection {
+    fn default() -> Self {
+        Self {
+            shoulder: 0.0,
+            elbow: 0.0,
+            coulomb_shoulder: 0.0,
+            coulomb_elbow: 0.0,
+            coulomb_steepness: crate::model::COULOMB_STEEPNESS,
+        }
+    }
+}
+
+/// How the controller gets the joint speeds (`sensor.speed`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SpeedWord {
+    #[default]
+    Measured,
+    Difference,
+}
+
+/// `[sensor]`: what the controller reads (exact by default).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorSection {
+    pub encoder_counts: f64,
+    pub speed: SpeedWord,
+    pub speed_cutoff: f64,
+    pub noise_q1: f64,
+    pub noise_q2: f64,
+    pub noise_dq1: f64,
+    pub noise_dq2: f64,
+    pub delay: f64,
+}
+
+/// A joint, as `[[disturbance.pulse]]` names it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JointWord {
+    #[default]
+    Shoulder,
+    Elbow,
+}
+
+/// One `[[disturbance.pulse]]`: a Gaussian torque pulse on a joint.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PulseSection {
+    pub joint: JointWord,
+    /// Centre, s.
+    pub t: f64,
+    /// Standard deviation in time, s.
+    pub width: f64,
+    /// Peak torque, N m (either sign).
+    pub amplitude: f64,
+}
+
+/// `[disturbance]`: torque pulses on the joints, added after the motor's saturation.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DisturbanceSection {
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub pulse: Vec<PulseSection>,
 }
 
 /// `[gains]`: kP, kD, kE of (5.21).
@@ -176,6 +382,9 @@ impl Default for SwingSection {
 /// `[switch]`: the box around the top (bounds on |q1 - pi/2|, |dq1|, |q2| wrapped,
 /// |dq2|) and an optional sublevel set `e^T P e <= lyapunov_level` of the balancer's
 /// quadratic Lyapunov function (0: not required).
+///
+/// With `reswing`, the supervisor falls back to the swing-up when the balancer has
+/// lost the arm: outside the larger box `lost_*`, or `e^T P e > lost_level` (0: off).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SwitchSection {
@@ -184,6 +393,12 @@ pub struct SwitchSection {
     pub q2: f64,
     pub dq2: f64,
     pub lyapunov_level: f64,
+    pub reswing: bool,
+    pub lost_q1: f64,
+    pub lost_dq1: f64,
+    pub lost_q2: f64,
+    pub lost_dq2: f64,
+    pub lost_level: f64,
 }
 
 impl Default for SwitchSection {
@@ -195,6 +410,12 @@ impl Default for SwitchSection {
             q2,
             dq2,
             lyapunov_level: 0.0,
+            reswing: false,
+            lost_q1: 1.0,
+            lost_dq1: 10.0,
+            lost_q2: 1.0,
+            lost_dq2: 10.0,
+            lost_level: 0.0,
         }
     }
 }
@@ -233,11 +454,26 @@ impl Default for BalanceSection {
     }
 }
 
-/// `[actuator]`: torque saturation in N m (0: none).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+/// `[actuator]`: the motor: torque saturation in N m (0: none), its response per
+/// control step (or a time constant), its torque noise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ActuatorSection {
     pub torque_limit: f64,
+    pub response: f64,
+    pub time_constant: f64,
+    pub torque_noise: f64,
+}
+
+impl Default for ActuatorSection {
+    fn default() -> Self {
+        Self {
+            torque_limit: 0.0,
+            response: 1.0,
+            time_constant: 0.0,
+            torque_noise: 0.0,
+        }
+    }
 }
 
 /// `[sim]`: step, duration, and the control's sampling period (0: continuous).
@@ -267,6 +503,7 @@ pub struct Scenario {
     pub name: String,
     pub description: String,
     pub params: ParamsSection,
+    pub plant: PlantSection,
     pub friction: FrictionSection,
     pub gains: GainsSection,
     pub initial: InitialSection,
@@ -274,6 +511,8 @@ pub struct Scenario {
     pub switch: SwitchSection,
     pub balance: BalanceSection,
     pub actuator: ActuatorSection,
+    pub sensor: SensorSection,
+    pub disturbance: DisturbanceSection,
     pub sim: SimSection,
 }
 

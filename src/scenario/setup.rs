@@ -1,17 +1,22 @@
 //! Validating a scenario and building the pieces of a run from it.
 
-use super::{BalanceLaw, Key, Scenario, ScenarioError, SwingLaw};
+use super::{BalanceLaw, InertiaAbout, JointWord, Key, ParamsSection, Scenario, ScenarioError, SpeedWord, SwingLaw};
 use crate::control::{
-    BalancerChoice, EnergySwingUp, Gains, LinearBalancer, PflSwingUp, Supervisor, SwingUp, SwitchRule, lyapunov_matrix,
-    solve_riccati,
+    BalancerChoice, EnergySwingUp, Gains, LinearBalancer, LostRule, PflSwingUp, Supervisor, SwingUp, SwitchRule,
+    lyapunov_matrix, solve_riccati,
 };
-use crate::model::{Model, Params, Physical, State};
-use crate::sim::{SimConfig, Simulation};
+use crate::model::{Model, ParamError, Params, Physical, Rotor, State};
+use crate::sim::{Hardware, Joint, Motor, Pulse, Sensor, SimConfig, Simulation, SpeedSource};
 
 /// Everything a run is built from, validated.
 #[derive(Debug, Clone)]
 pub struct Setup {
+    /// The simulated plant.
     pub model: Model,
+    /// The controller's model of it (the supervisor's laws use it).
+    pub control_params: Params,
+    /// The sensors, the motor and the disturbances between them.
+    pub hardware: Hardware,
     pub supervisor: Supervisor,
     pub config: SimConfig,
     pub initial: State,
@@ -20,7 +25,14 @@ pub struct Setup {
 
 impl Setup {
     pub fn simulation(&self) -> Simulation {
-        Simulation::new(self.model, self.supervisor, self.config, self.initial)
+        Simulation::with_hardware(
+            self.model,
+            self.control_params,
+            self.hardware.clone(),
+            self.supervisor,
+            self.config,
+            self.initial,
+        )
     }
 
     /// Sets a key that the setup holds as it is, exactly as [`Scenario::setup`] of the
@@ -40,6 +52,15 @@ impl Setup {
             Key::InitialDq2 => self.initial.dq2 = value,
             Key::FrictionShoulder => self.model.friction[0] = value,
             Key::FrictionElbow => self.model.friction[1] = value,
+            Key::FrictionCoulombShoulder => self.model.coulomb[0] = value,
+            Key::FrictionCoulombElbow => self.model.coulomb[1] = value,
+            Key::FrictionCoulombSteepness => self.model.coulomb_steepness = value,
+            Key::SensorNoiseQ1 => self.hardware.sensor.noise[0] = value,
+            Key::SensorNoiseQ2 => self.hardware.sensor.noise[1] = value,
+            Key::SensorNoiseDq1 => self.hardware.sensor.noise[2] = value,
+            Key::SensorNoiseDq2 => self.hardware.sensor.noise[3] = value,
+            Key::ActuatorTorqueNoise => self.hardware.motor.torque_noise = value,
+            Key::PlantSeed => self.hardware.seed = value.floor() as u32,
             Key::SwitchQ1 => sup.rule.bounds[0] = value,
             Key::SwitchDq1 => sup.rule.bounds[1] = value,
             Key::SwitchQ2 => sup.rule.bounds[2] = value,
@@ -82,9 +103,131 @@ impl Setup {
             | Key::BalanceDq2
             | Key::BalanceR
             | Key::SimDt
-            | Key::SimControlPeriod => return false,
+            | Key::SimControlPeriod
+            | Key::InertiaAbout
+            | Key::PlantTheta1
+            | Key::PlantTheta2
+            | Key::PlantTheta3
+            | Key::PlantTheta4
+            | Key::PlantTheta5
+            | Key::PlantG
+            | Key::PlantM1
+            | Key::PlantM2
+            | Key::PlantL1
+            | Key::PlantL2
+            | Key::PlantLc1
+            | Key::PlantLc2
+            | Key::PlantI1
+            | Key::PlantI2
+            | Key::PlantInertiaAbout
+            | Key::PlantRotorInertia
+            | Key::PlantGearRatio
+            | Key::PlantScaleTheta1
+            | Key::PlantScaleTheta2
+            | Key::PlantScaleTheta3
+            | Key::PlantScaleTheta4
+            | Key::PlantScaleTheta5
+            | Key::SwitchReswing
+            | Key::SwitchLostQ1
+            | Key::SwitchLostDq1
+            | Key::SwitchLostQ2
+            | Key::SwitchLostDq2
+            | Key::SwitchLostLevel
+            | Key::ActuatorResponse
+            | Key::ActuatorTimeConstant
+            | Key::SensorEncoderCounts
+            | Key::SensorSpeed
+            | Key::SensorSpeedCutoff
+            | Key::SensorDelay
+            | Key::DisturbancePulse => return false,
         }
         true
+    }
+}
+
+/// Why a parameter set was refused: the parameters themselves, or the form.
+enum Built {
+    Param(ParamError),
+    Invalid(ScenarioError),
+}
+
+impl From<ParamError> for Built {
+    fn from(e: ParamError) -> Self {
+        Built::Param(e)
+    }
+}
+
+/// The parameters of a `[params]`-like section: its thetas (the missing ones from
+/// `theta`, `g`), or its whole physical description; and the drawing lengths (from
+/// `lengths` where given, else the thetas' defaults). `m1` names the section's first
+/// physical key in messages.
+fn params_of(
+    p: &ParamsSection,
+    theta: &[f64; 5],
+    g: f64,
+    lengths: Option<[f64; 2]>,
+    m1: Key,
+) -> Result<(Params, [f64; 2]), Built> {
+    let physical = [p.m1, p.m2, p.lc1, p.lc2, p.i1, p.i2];
+    let thetas = [p.theta1, p.theta2, p.theta3, p.theta4, p.theta5];
+    let g = p.g.unwrap_or(g);
+    let section = m1.name().split('.').next().unwrap_or("params");
+    if physical.iter().any(Option::is_some) {
+        if thetas.iter().any(Option::is_some) {
+            return Err(Built::Invalid(invalid(
+                section,
+                "give either theta1..theta5 or the physical m1, m2, l1, l2, lc1, lc2, i1, i2, not both",
+            )));
+        }
+        let need = |name: &str, v: Option<f64>| {
+            v.ok_or_else(|| {
+                Built::Invalid(invalid(
+                    &format!("{section}.{name}"),
+                    "missing: the physical form needs all of m1, m2, l1, l2, lc1, lc2, i1, i2 (setting one of m1, m2, lc1, lc2, i1, i2 replaces the thetas)",
+                ))
+            })
+        };
+        let mut phys = Physical {
+            m1: need("m1", p.m1)?,
+            m2: need("m2", p.m2)?,
+            l1: need("l1", p.l1)?,
+            l2: need("l2", p.l2)?,
+            lc1: need("lc1", p.lc1)?,
+            lc2: need("lc2", p.lc2)?,
+            i1: need("i1", p.i1)?,
+            i2: need("i2", p.i2)?,
+            g,
+        };
+        if p.inertia_about == InertiaAbout::Joint {
+            // About the joint, I = I_com + m lc^2 (parallel axes).
+            for (name, i, m, lc) in [
+                ("i1", &mut phys.i1, phys.m1, phys.lc1),
+                ("i2", &mut phys.i2, phys.m2, phys.lc2),
+            ] {
+                let com = *i - m * lc * lc;
+                if com <= 0.0 {
+                    return Err(Built::Invalid(invalid(
+                        &format!("{section}.{name}"),
+                        format!(
+                            "{i} kg m^2 about the joint is less than m lc^2 = {:.6e}: no link has that inertia",
+                            m * lc * lc
+                        ),
+                    )));
+                }
+                *i = com;
+            }
+        }
+        Ok((Params::from_physical(&phys)?, [phys.l1, phys.l2]))
+    } else {
+        let theta = [0, 1, 2, 3, 4].map(|i| thetas[i].unwrap_or(theta[i]));
+        let params = Params::new(theta, g)?;
+        let mut l = lengths.unwrap_or(params.default_lengths());
+        for (i, given) in [p.l1, p.l2].into_iter().enumerate() {
+            if let Some(given) = given {
+                l[i] = given;
+            }
+        }
+        Ok((params, l))
     }
 }
 
@@ -111,61 +254,140 @@ impl Scenario {
         Ok(())
     }
 
-    /// The validated parameters, from thetas or from the physical description.
-    pub fn model(&self) -> Result<Model, ScenarioError> {
+    /// The controller's model: the validated parameters of `[params]`, from thetas or
+    /// from the physical description, with the drawing lengths.
+    pub fn control_model(&self) -> Result<(Params, [f64; 2]), ScenarioError> {
         self.check_ranges()?;
-        let p = &self.params;
-        let physical = [p.m1, p.m2, p.lc1, p.lc2, p.i1, p.i2];
-        let thetas = [p.theta1, p.theta2, p.theta3, p.theta4, p.theta5];
-        let g = p.g.unwrap_or(Params::BOOK.g);
-        let mut model = if physical.iter().any(Option::is_some) {
-            if thetas.iter().any(Option::is_some) {
+        let b = Params::BOOK;
+        params_of(&self.params, &b.theta, b.g, None, Key::M1).map_err(|e| match e {
+            Built::Param(e) => ScenarioError::Params(e),
+            Built::Invalid(e) => e,
+        })
+    }
+
+    /// The simulated plant: `[plant]` where it differs from the controller's model
+    /// (the model's thetas where it gives none), scaled by `[plant.scale]`, with the
+    /// rotor and the friction, and the lengths it is drawn with.
+    pub fn model(&self) -> Result<Model, ScenarioError> {
+        let (control, control_lengths) = self.control_model()?;
+        let plant = self.plant.params();
+        let (params, lengths) = params_of(&plant, &control.theta, control.g, Some(control_lengths), Key::PlantM1)
+            .map_err(|e| match e {
+                Built::Param(e) => ScenarioError::PlantParams(e),
+                Built::Invalid(e) => e,
+            })?;
+        let sc = &self.plant.scale;
+        let scale = [sc.theta1, sc.theta2, sc.theta3, sc.theta4, sc.theta5];
+        let params = if scale == [1.0; 5] {
+            params
+        } else {
+            let mut theta = params.theta;
+            for (t, f) in theta.iter_mut().zip(scale) {
+                *t *= f;
+            }
+            Params::new(theta, params.g).map_err(ScenarioError::PlantParams)?
+        };
+        let mut model = Model::new(params);
+        model.lengths = lengths;
+        model.friction = [self.friction.shoulder, self.friction.elbow];
+        model.coulomb = [self.friction.coulomb_shoulder, self.friction.coulomb_elbow];
+        model.coulomb_steepness = self.friction.coulomb_steepness;
+        model.rotor = Rotor {
+            inertia: self.plant.rotor_inertia,
+            gear_ratio: self.plant.gear_ratio,
+        };
+        let det = model.min_mass_determinant();
+        if det <= 0.0 {
+            return Err(invalid(
+                Key::PlantRotorInertia.name(),
+                format!(
+                    "the plant's mass matrix is not positive definite with this rotor (smallest determinant {det:.3e})"
+                ),
+            ));
+        }
+        Ok(model)
+    }
+
+    /// The sensors, the motor's response and noise, the pulses and the seed, checked;
+    /// `period` is the control period they run at.
+    pub fn hardware(&self, period: f64) -> Result<Hardware, ScenarioError> {
+        self.check_ranges()?;
+        let se = &self.sensor;
+        let counts = se.encoder_counts;
+        if counts.fract() != 0.0 {
+            return Err(invalid(
+                Key::SensorEncoderCounts.name(),
+                format!("{counts} is not a whole number of counts per revolution"),
+            ));
+        }
+        let delay_periods = (se.delay / period).round();
+        if (delay_periods * period - se.delay).abs() > 1e-9 * period.max(se.delay) {
+            return Err(invalid(
+                Key::SensorDelay.name(),
+                format!(
+                    "{} s must be a whole number of control periods ({} s: sim.control_period, or sim.dt when that is 0)",
+                    se.delay, period
+                ),
+            ));
+        }
+        let a = &self.actuator;
+        let response = if a.time_constant > 0.0 {
+            if a.response != 1.0 {
                 return Err(invalid(
-                    "params",
-                    "give either theta1..theta5 or the physical m1, m2, l1, l2, lc1, lc2, i1, i2, not both",
+                    Key::ActuatorTimeConstant.name(),
+                    "give either actuator.response or actuator.time_constant, not both",
                 ));
             }
-            let need = |key: Key, v: Option<f64>| {
-                v.ok_or_else(|| {
-                    invalid(
-                        key.name(),
-                        "missing: the physical form needs all of m1, m2, l1, l2, lc1, lc2, i1, i2 (setting one of m1, m2, lc1, lc2, i1, i2 replaces the thetas)",
-                    )
-                })
-            };
-            let phys = Physical {
-                m1: need(Key::M1, p.m1)?,
-                m2: need(Key::M2, p.m2)?,
-                l1: need(Key::L1, p.l1)?,
-                l2: need(Key::L2, p.l2)?,
-                lc1: need(Key::Lc1, p.lc1)?,
-                lc2: need(Key::Lc2, p.lc2)?,
-                i1: need(Key::I1, p.i1)?,
-                i2: need(Key::I2, p.i2)?,
-                g,
-            };
-            let mut m = Model::new(Params::from_physical(&phys)?);
-            m.lengths = [phys.l1, phys.l2];
-            m
+            1.0 - (-period / a.time_constant).exp()
         } else {
-            let b = Params::BOOK.theta;
-            let theta = [
-                p.theta1.unwrap_or(b[0]),
-                p.theta2.unwrap_or(b[1]),
-                p.theta3.unwrap_or(b[2]),
-                p.theta4.unwrap_or(b[3]),
-                p.theta5.unwrap_or(b[4]),
-            ];
-            let mut m = Model::new(Params::new(theta, g)?);
-            for (i, l) in [p.l1, p.l2].into_iter().enumerate() {
-                if let Some(l) = l {
-                    m.lengths[i] = l;
-                }
-            }
-            m
+            a.response
         };
-        model.friction = [self.friction.shoulder, self.friction.elbow];
-        Ok(model)
+        let mut pulses = Vec::with_capacity(self.disturbance.pulse.len());
+        for (i, p) in self.disturbance.pulse.iter().enumerate() {
+            let field = |name: &str| format!("disturbance.pulse[{}].{name}", i + 1);
+            if !(p.t.is_finite() && p.t.abs() <= 1e12) {
+                return Err(invalid(
+                    &field("t"),
+                    format!("{} is not a time in [-1e12, 1e12] s", p.t),
+                ));
+            }
+            if !(p.width.is_finite() && p.width > 0.0 && p.width <= 1e6) {
+                return Err(invalid(&field("width"), format!("{} must be in (0, 1e6] s", p.width)));
+            }
+            if !(p.amplitude.is_finite() && p.amplitude.abs() <= 1e6) {
+                return Err(invalid(
+                    &field("amplitude"),
+                    format!("{} must be in [-1e6, 1e6] N m", p.amplitude),
+                ));
+            }
+            pulses.push(Pulse {
+                joint: match p.joint {
+                    JointWord::Shoulder => Joint::Shoulder,
+                    JointWord::Elbow => Joint::Elbow,
+                },
+                t: p.t,
+                width: p.width,
+                amplitude: p.amplitude,
+            });
+        }
+        Ok(Hardware {
+            sensor: Sensor {
+                encoder_counts: counts as u32,
+                speed: match se.speed {
+                    SpeedWord::Measured => SpeedSource::Measured,
+                    SpeedWord::Difference => SpeedSource::Difference,
+                },
+                speed_cutoff: se.speed_cutoff,
+                noise: [se.noise_q1, se.noise_q2, se.noise_dq1, se.noise_dq2],
+                delay_periods: delay_periods as u32,
+            },
+            motor: Motor {
+                response,
+                torque_noise: a.torque_noise,
+            },
+            pulses,
+            seed: self.plant.seed.floor() as u32,
+        })
     }
 
     pub fn gains(&self) -> Result<Gains, ScenarioError> {
@@ -198,7 +420,7 @@ impl Scenario {
     /// Validates everything and builds the pieces of a run.
     pub fn setup(&self) -> Result<Setup, ScenarioError> {
         let model = self.model()?;
-        let params = model.params;
+        let (params, _) = self.control_model()?;
         let energy = EnergySwingUp::new(params, self.gains()?);
         let swing = match self.swing.law {
             SwingLaw::Energy => SwingUp::Energy,
@@ -228,7 +450,53 @@ impl Scenario {
             )),
             _ => None,
         };
-        let rule = SwitchRule { bounds, lyapunov };
+        let lost = if s.reswing {
+            let lost_bounds = [s.lost_q1, s.lost_dq1, s.lost_q2, s.lost_dq2];
+            let keys = [
+                Key::SwitchLostQ1,
+                Key::SwitchLostDq1,
+                Key::SwitchLostQ2,
+                Key::SwitchLostDq2,
+            ];
+            for ((key, lost), inner) in keys.iter().zip(lost_bounds).zip(bounds) {
+                if lost < inner {
+                    return Err(invalid(
+                        key.name(),
+                        format!(
+                            "{lost} must be at least the switching box's {inner}, or the balancer would give up the arm it has just caught"
+                        ),
+                    ));
+                }
+            }
+            let lyapunov = match (s.lost_level > 0.0, &balancer) {
+                (false, _) => None,
+                (true, None) => None,
+                (true, Some(b)) => {
+                    if s.lost_level <= level {
+                        return Err(invalid(
+                            Key::SwitchLostLevel.name(),
+                            format!("{} must be above switch.lyapunov_level = {level}", s.lost_level),
+                        ));
+                    }
+                    Some((
+                        lyapunov_matrix(&lin, &b.k, &q, r).ok_or_else(|| {
+                            invalid(
+                                Key::SwitchLostLevel.name(),
+                                "the balancer does not stabilize the linearization, so it has no quadratic Lyapunov function",
+                            )
+                        })?,
+                        s.lost_level,
+                    ))
+                }
+            };
+            Some(LostRule {
+                bounds: lost_bounds,
+                lyapunov,
+            })
+        } else {
+            None
+        };
+        let rule = SwitchRule { bounds, lyapunov, lost };
         let dt = self.sim.dt;
         let period = self.sim.control_period;
         let hold_steps = if period > 0.0 {
@@ -249,8 +517,12 @@ impl Scenario {
             hold_steps,
             torque_limit: (limit > 0.0).then_some(limit),
         };
+        // Sensors and a motor sample the controller every control period, or every step.
+        let hardware = self.hardware(if period > 0.0 { period } else { dt })?;
         Ok(Setup {
             model,
+            control_params: params,
+            hardware,
             supervisor: Supervisor::new(energy, swing, balancer, rule),
             config,
             initial: self.initial_state()?,

@@ -2,14 +2,20 @@
 //! feedback) or held over a sampling period (zero-order hold), its events and traces.
 //! No threads here: the worker that runs a simulation for the app is in `app`.
 
+mod general;
+mod hardware;
+mod noise;
 mod trace;
 
+pub(crate) use hardware::Instruments;
+pub use hardware::{Hardware, Joint, Motor, Pulse, Sensor, SpeedSource, pulse_torques, quantize};
+pub use noise::{Channel, gaussians, pcg4d, uniform};
 pub use trace::{Decimated, LEVEL_CAPACITY, Trace, TraceSet};
 
 use thiserror::Error;
 
 use crate::control::{Controller, Mode, Supervisor};
-use crate::model::{AffineAccelerations, Model, State, Terms, rotate_pair};
+use crate::model::{AffineAccelerations, Model, Params, State, Terms, rotate_pair};
 
 /// A joint speed beyond this (rad/s) counts as a runaway: no pendubot survives it, and
 /// the integrator would soon lose all accuracy.
@@ -50,8 +56,14 @@ pub enum Divergence {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum StepEvent {
     Continue,
-    /// The controller handed over to the balancer at the end of this step.
+    /// The controller handed over to the balancer at the end of this step (at its
+    /// start, at a control instant, when it reads a sensor that is not exact).
     Switched {
+        t: f64,
+        state: State,
+    },
+    /// The balancer lost the arm and the swing-up took over again (`switch.reswing`).
+    Lost {
         t: f64,
         state: State,
     },
@@ -66,14 +78,37 @@ pub struct Sample {
     pub energy_error: f64,
     pub lyapunov: f64,
     pub mode: Mode,
+    /// What the controller read at its last control instant, when its sensors are not
+    /// exact (None: it reads the true state).
+    pub measured: Option<State>,
+    /// The disturbance torques on (shoulder, elbow) now, N m.
+    pub disturbance: [f64; 2],
 }
 
 /// A running simulation. It owns the state; everything else reads [`Sample`]s.
+///
+/// `model` is the plant. The controller has its own model of it (`control_params`,
+/// the plant's by default) and reads it through `hardware` (exact by default). While
+/// the two agree, the plant has the book's form and the hardware is ideal, the steps
+/// run the book's loop exactly as they always have ([`Self::step`]); otherwise a
+/// general RK4 runs them: the plant's full mass matrix and friction, the controller
+/// sampled on measurements, the motor, the pulses.
 #[derive(Debug, Clone)]
 pub struct Simulation<C = Supervisor> {
     pub model: Model,
     pub controller: C,
     pub config: SimConfig,
+    control_params: Params,
+    hardware: Hardware,
+    instruments: Instruments,
+    /// The book's loop: the steps take the ideal path.
+    ideal: bool,
+    /// `integral of (dq1 d1 + dq2 d2) dt`, the work of the disturbance pulses.
+    disturbance_work: f64,
+    /// `integral of dq . friction dt`, the energy friction took out.
+    friction_loss: f64,
+    /// How often the balancer lost the arm and the swing-up took over again.
+    reswings: u32,
     t: f64,
     steps: u64,
     state: State,
@@ -134,14 +169,37 @@ impl Derivative {
 }
 
 impl<C: Controller> Simulation<C> {
-    pub fn new(model: Model, mut controller: C, config: SimConfig, initial: State) -> Self {
+    /// The book's loop: the controller knows the plant and reads its exact state.
+    pub fn new(model: Model, controller: C, config: SimConfig, initial: State) -> Self {
+        Self::with_hardware(model, model.params, Hardware::IDEAL, controller, config, initial)
+    }
+
+    /// A plant `model` that the controller knows as `control_params` and reads and
+    /// drives through `hardware`.
+    pub fn with_hardware(
+        model: Model,
+        control_params: Params,
+        hardware: Hardware,
+        mut controller: C,
+        config: SimConfig,
+        initial: State,
+    ) -> Self {
         // The switching rule is checked on the initial state too: a start it admits is
-        // balanced from t = 0, not after a step of the swing-up law.
-        let switched = controller.after_step(0.0, &initial).then_some((0.0, initial));
+        // balanced from t = 0, not after a step of the swing-up law. Through a sensor
+        // that is not exact, the supervisor decides on the first measurement instead.
+        let switched = (hardware.sensor.is_exact() && controller.after_step(0.0, &initial)).then_some((0.0, initial));
+        let ideal = Self::is_ideal_loop(&model, &control_params, &hardware);
         Self {
             model,
             controller,
             config,
+            control_params,
+            hardware,
+            instruments: Instruments::new(),
+            ideal,
+            disturbance_work: 0.0,
+            friction_loss: 0.0,
+            reswings: 0,
             t: 0.0,
             steps: 0,
             state: initial,
@@ -154,6 +212,39 @@ impl<C: Controller> Simulation<C> {
             diverged: None,
             trig: None,
         }
+    }
+
+    fn is_ideal_loop(model: &Model, control_params: &Params, hardware: &Hardware) -> bool {
+        *control_params == model.params && model.is_book_form() && hardware.is_ideal()
+    }
+
+    /// Changes the plant, the controller's model of it and the hardware of a running
+    /// simulation (the state, time and mode go on).
+    pub fn set_plant(&mut self, model: Model, control_params: Params, hardware: Hardware) {
+        self.ideal = Self::is_ideal_loop(&model, &control_params, &hardware);
+        self.model = model;
+        self.control_params = control_params;
+        self.hardware = hardware;
+    }
+
+    /// The controller's model of the plant.
+    pub fn control_params(&self) -> &Params {
+        &self.control_params
+    }
+
+    pub fn hardware(&self) -> &Hardware {
+        &self.hardware
+    }
+
+    /// Adds a disturbance pulse (the app's kick).
+    pub fn add_pulse(&mut self, pulse: Pulse) {
+        self.hardware.pulses.push(pulse);
+        self.ideal = false;
+    }
+
+    /// Whether the steps run the book's ideal loop.
+    pub fn is_ideal(&self) -> bool {
+        self.ideal
     }
 
     pub fn time(&self) -> f64 {
@@ -185,6 +276,22 @@ impl<C: Controller> Simulation<C> {
     }
     pub fn diverged(&self) -> Option<&Divergence> {
         self.diverged.as_ref()
+    }
+    /// The work of the disturbance pulses so far, J.
+    pub fn disturbance_work(&self) -> f64 {
+        self.disturbance_work
+    }
+    /// The energy friction took out so far, J.
+    pub fn friction_loss(&self) -> f64 {
+        self.friction_loss
+    }
+    /// How often the balancer lost the arm and the swing-up took over again.
+    pub fn reswings(&self) -> u32 {
+        self.reswings
+    }
+    /// What the controller read at its last control instant (None: the true state).
+    pub fn measured(&self) -> Option<State> {
+        self.instruments.measured
     }
 
     #[inline(always)]
@@ -229,27 +336,49 @@ impl<C: Controller> Simulation<C> {
     /// The torque applied now: the held value under sampled control, else the law
     /// evaluated at the current state.
     pub fn torque_now(&self) -> f64 {
-        self.torque_with(&self.model.params.terms(&self.state))
+        self.torque_with(&self.control_params.terms(&self.state))
     }
 
-    /// As [`Self::torque_now`], given the current state's terms.
+    /// As [`Self::torque_now`], given the current state's terms in the controller's
+    /// model.
     fn torque_with(&self, terms: &Terms) -> f64 {
-        match self.config.hold_steps {
-            Some(_) => self.held_tau,
-            None => self.control(self.t, &self.state, terms).0,
+        if self.is_sampled() {
+            self.held_tau
+        } else {
+            self.control(self.t, &self.state, terms).0
         }
     }
 
-    /// The current sample (the worker takes one every step: the terms once).
+    /// The torque is computed at control instants and held in between.
+    fn is_sampled(&self) -> bool {
+        self.config.hold_steps.is_some() || self.hardware.is_sampled()
+    }
+
+    /// The current sample (the worker takes one every step: the terms once). Energy
+    /// and V are the controller's, of its own model, at the true state.
     pub fn sample(&self) -> Sample {
-        let terms = self.model.params.terms(&self.state);
+        let terms = self.control_params.terms(&self.state);
         Sample {
             t: self.t,
             state: self.state,
             tau: self.torque_with(&terms),
-            energy_error: terms.energy - self.model.params.energy_top(),
+            energy_error: terms.energy - self.control_params.energy_top(),
             lyapunov: self.controller.lyapunov(&self.state, &terms),
             mode: self.controller.mode(),
+            measured: self.instruments.measured,
+            disturbance: pulse_torques(&self.hardware.pulses, self.t),
+        }
+    }
+
+    /// A change of the controller's mode at time `t`, state `x`: the first switch is
+    /// recorded, a fall-back counted.
+    fn mode_changed(&mut self, t: f64, x: State) -> StepEvent {
+        if self.controller.mode() == Mode::Balance {
+            self.switched.get_or_insert((t, x));
+            StepEvent::Switched { t, state: x }
+        } else {
+            self.reswings += 1;
+            StepEvent::Lost { t, state: x }
         }
     }
 
@@ -265,6 +394,9 @@ impl<C: Controller> Simulation<C> {
     /// `mul_add` is a call into the C library.
     #[inline]
     pub fn step(&mut self) -> Result<StepEvent, Divergence> {
+        if !self.ideal {
+            return self.step_general();
+        }
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
             // SAFETY: the CPU has the features `step_avx2` is compiled for.
@@ -387,8 +519,7 @@ impl<C: Controller> Simulation<C> {
         self.trig = Some([s1, c1, s2, c2]);
         self.state = next;
         if self.controller.after_step(t_next, &next) {
-            self.switched.get_or_insert((t_next, next));
-            return Ok(StepEvent::Switched { t: t_next, state: next });
+            return Ok(self.mode_changed(t_next, next));
         }
         Ok(StepEvent::Continue)
     }
@@ -414,180 +545,20 @@ impl<C: Controller> Simulation<C> {
 }
 
 impl Simulation<Supervisor> {
-    /// Starts again from `initial` at t = 0, keeping the model, controller and config.
-    pub fn reset(&mut self, initial: State) {
+    /// Starts again from `initial` at t = 0, keeping the model, controller, hardware
+    /// and config (pulses added by the app's kicks go).
+    pub fn reset(&mut self, initial: State, hardware: Hardware) {
         self.controller.reset();
-        *self = Simulation::new(self.model, self.controller, self.config, initial);
+        *self = Simulation::with_hardware(
+            self.model,
+            self.control_params,
+            hardware,
+            self.controller,
+            self.config,
+            initial,
+        );
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::control::{EnergySwingUp, Gains, LinearBalancer, SwingUp, SwitchRule};
-    use crate::model::Params;
-
-    fn supervisor(params: Params, gains: Gains, swing: SwingUp) -> Supervisor {
-        let rule = SwitchRule {
-            bounds: SwitchRule::BOOK_BOX,
-            lyapunov: None,
-        };
-        Supervisor::new(
-            EnergySwingUp::new(params, gains),
-            swing,
-            Some(LinearBalancer::BOOK),
-            rule,
-        )
-    }
-
-    /// Whether this CPU runs the AVX2+FMA copy of the step.
-    fn avx2_fma() -> bool {
-        #[cfg(target_arch = "x86_64")]
-        {
-            std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            false
-        }
-    }
-
-    #[test]
-    fn the_step_compiled_for_this_cpu_gives_the_portable_steps_bits() {
-        // Say which copy `step` runs: on a CPU without AVX2 and FMA both calls are the
-        // portable copy and the comparison below proves nothing about the fast one.
-        let fast_copy = avx2_fma();
-        eprintln!(
-            "step runs the {} copy",
-            if fast_copy {
-                "AVX2+FMA"
-            } else {
-                "portable (no AVX2+FMA on this CPU)"
-            }
-        );
-        #[cfg(target_arch = "x86_64")]
-        if std::env::var_os("PENDUBOT_REQUIRE_AVX2").is_some() {
-            assert!(fast_copy, "PENDUBOT_REQUIRE_AVX2 is set but this CPU lacks AVX2 or FMA");
-        }
-        let params = Params::BOOK;
-        let experiment = Gains {
-            kp: 10.0,
-            kd: 1.0,
-            ke: 32.0,
-        };
-        let pfl = SwingUp::Pfl(crate::control::PflSwingUp::new(params, 75.0, 10.0));
-        let continuous = SimConfig::default();
-        let sampled = SimConfig {
-            hold_steps: Some(3),
-            ..continuous
-        };
-        let saturated = SimConfig {
-            torque_limit: Some(1.5),
-            ..continuous
-        };
-        let mut with_friction = Model::new(params);
-        with_friction.friction = [0.004, 0.001];
-        let plain = Model::new(params);
-        let cases = [
-            ("book-sim", plain, Gains::BOOK_SIMULATION, SwingUp::Energy, continuous),
-            ("pfl", plain, Gains::BOOK_SIMULATION, pfl, continuous),
-            ("book-experiment", plain, experiment, SwingUp::Energy, continuous),
-            (
-                "sampled control",
-                plain,
-                Gains::BOOK_SIMULATION,
-                SwingUp::Energy,
-                sampled,
-            ),
-            ("saturation", plain, Gains::BOOK_SIMULATION, SwingUp::Energy, saturated),
-            (
-                "friction",
-                with_friction,
-                Gains::BOOK_SIMULATION,
-                SwingUp::Energy,
-                continuous,
-            ),
-            (
-                "all three",
-                with_friction,
-                Gains::BOOK_SIMULATION,
-                SwingUp::Energy,
-                SimConfig {
-                    hold_steps: Some(4),
-                    torque_limit: Some(1.5),
-                    ..continuous
-                },
-            ),
-        ];
-        for (name, model, gains, swing, config) in cases {
-            let start = State::new(0.0, 0.0, 0.0, 0.0);
-            let sim = Simulation::new(model, supervisor(params, gains, swing), config, start);
-            let (mut fast, mut portable) = (sim.clone(), sim);
-            for _ in 0..30_000 {
-                let (a, b) = (fast.step(), portable.step_portable());
-                assert_eq!(a, b, "{name}");
-                if a.is_err() {
-                    break;
-                }
-            }
-            let bits = |s: &Simulation| {
-                let mut v = s.state().to_array().map(f64::to_bits).to_vec();
-                v.extend([s.work(), s.dissipation(), s.peak_tau(), s.min_denominator()].map(f64::to_bits));
-                v
-            };
-            assert_eq!(bits(&fast), bits(&portable), "{name}");
-            assert!(fast.time() > 0.0, "{name}");
-        }
-    }
-
-    /// One plain RK4 step under continuous feedback with the energy law: the
-    /// denominators of (5.33) at the four stages.
-    fn stage_denominators(law: &EnergySwingUp, model: &Model, x: State, dt: f64) -> [f64; 4] {
-        let derivative = |y: State| {
-            let terms = model.params.terms(&y);
-            let tau = law.torque(0.0, &y, &terms);
-            let a = model.accelerations(&y, &terms, tau);
-            ([y.dq1, a.ddq1, y.dq2, a.ddq2], law.denominator(&y, &terms))
-        };
-        let shift =
-            |k: [f64; 4], h: f64| State::new(x.q1 + h * k[0], x.dq1 + h * k[1], x.q2 + h * k[2], x.dq2 + h * k[3]);
-        let (k1, d1) = derivative(x);
-        let (k2, d2) = derivative(shift(k1, 0.5 * dt));
-        let (k3, d3) = derivative(shift(k2, 0.5 * dt));
-        let (_, d4) = derivative(shift(k3, dt));
-        [d1, d2, d3, d4]
-    }
-
-    #[test]
-    fn the_smallest_denominator_is_taken_at_every_stage() {
-        let model = Model::new(Params::BOOK);
-        let law = EnergySwingUp::new(model.params, Gains::BOOK_SIMULATION);
-        let mut later_stage_lower = false;
-        for x in [State::new(0.3, 6.0, 1.0, -9.0), State::new(0.3, -6.0, 1.0, 9.0)] {
-            let mut sim = Simulation::new(model, law, SimConfig::default(), x);
-            sim.step().expect("one step");
-            let d = stage_denominators(&law, &model, x, sim.config.dt);
-            let expected = d.iter().copied().fold(f64::INFINITY, f64::min);
-            assert!(
-                (sim.min_denominator() - expected).abs() < 1e-12 * (1.0 + expected.abs()),
-                "{} vs the stages' {d:?}",
-                sim.min_denominator()
-            );
-            later_stage_lower |= expected < d[0] - 1e-9;
-        }
-        // In one of the two directions the denominator falls during the step, so the
-        // first stage alone would report a larger value.
-        assert!(later_stage_lower);
-        // Under a hold the law runs at the sampling instants only.
-        let x = State::new(0.3, 6.0, 1.0, -9.0);
-        let config = SimConfig {
-            hold_steps: Some(4),
-            ..SimConfig::default()
-        };
-        let mut sim = Simulation::new(model, law, config, x);
-        for _ in 0..4 {
-            sim.step().expect("a step");
-        }
-        assert_eq!(sim.min_denominator(), law.denominator(&x, &model.params.terms(&x)));
-    }
-}
+mod tests;
