@@ -128,6 +128,7 @@ mod tests {
             lyapunov: v,
             mode: Mode::Swing,
             measured: None,
+            tau_desired: v,
             disturbance: [0.0; 2],
         }
     }

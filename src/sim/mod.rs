@@ -81,6 +81,9 @@ pub struct Sample {
     /// What the controller read at its last control instant, when its sensors are not
     /// exact (None: it reads the true state).
     pub measured: Option<State>,
+    /// The torque the controller asked for (before the motor's response, noise and
+    /// saturation; `tau` is what the motor applies).
+    pub tau_desired: f64,
     /// The disturbance torques on (shoulder, elbow) now, N m.
     pub disturbance: [f64; 2],
 }
@@ -358,10 +361,16 @@ impl<C: Controller> Simulation<C> {
     /// and V are the controller's, of its own model, at the true state.
     pub fn sample(&self) -> Sample {
         let terms = self.control_params.terms(&self.state);
+        let tau = self.torque_with(&terms);
         Sample {
             t: self.t,
             state: self.state,
-            tau: self.torque_with(&terms),
+            tau,
+            tau_desired: if self.hardware.is_sampled() {
+                self.instruments.desired
+            } else {
+                tau
+            },
             energy_error: terms.energy - self.control_params.energy_top(),
             lyapunov: self.controller.lyapunov(&self.state, &terms),
             mode: self.controller.mode(),
