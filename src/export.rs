@@ -280,10 +280,26 @@ fn replace_through(target: &Path, part_of_clip: bool, fill: impl FnOnce(&Path, F
 /// The CSV header of `simulate --csv`.
 pub const CSV_HEADER: &str = "t,q1,dq1,q2,dq2,tau,E_minus_Etop,V,mode";
 
-/// One CSV row, every number as [`number`] prints it.
-pub fn csv_row(w: &mut (impl Write + ?Sized), s: &Sample) -> std::io::Result<()> {
+/// The columns `simulate --csv` adds when the hardware is not ideal: what the
+/// controller read, the torque it asked for, and the disturbance torques.
+pub const CSV_HARDWARE_COLUMNS: &str =
+    "q1_measured,dq1_measured,q2_measured,dq2_measured,tau_desired,tau_pulse1,tau_pulse2";
+
+/// The CSV header, with the hardware columns or without.
+pub fn csv_header(hardware: bool) -> String {
+    if hardware {
+        format!("{CSV_HEADER},{CSV_HARDWARE_COLUMNS}")
+    } else {
+        CSV_HEADER.to_string()
+    }
+}
+
+/// One CSV row, every number as [`number`] prints it; with `hardware`, the columns of
+/// [`CSV_HARDWARE_COLUMNS`] too (the measurement is the true state where the sensors
+/// are exact).
+pub fn csv_row(w: &mut (impl Write + ?Sized), s: &Sample, hardware: bool) -> std::io::Result<()> {
     let x = s.state;
-    writeln!(
+    write!(
         w,
         "{},{},{},{},{},{},{},{},{}",
         number(s.t),
@@ -295,7 +311,22 @@ pub fn csv_row(w: &mut (impl Write + ?Sized), s: &Sample) -> std::io::Result<()>
         number(s.energy_error),
         number(s.lyapunov),
         s.mode.as_str()
-    )
+    )?;
+    if hardware {
+        let m = s.measured.unwrap_or(x);
+        write!(
+            w,
+            ",{},{},{},{},{},{},{}",
+            number(m.q1),
+            number(m.dq1),
+            number(m.q2),
+            number(m.dq2),
+            number(s.tau_desired),
+            number(s.disturbance[0]),
+            number(s.disturbance[1])
+        )?;
+    }
+    writeln!(w)
 }
 
 /// A number as the CSV files print it: the shortest text that reads back as the same

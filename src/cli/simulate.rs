@@ -8,7 +8,7 @@ use clap::Args;
 
 use super::headless::run_polling;
 use super::{EXIT_DIVERGED, ScenarioArgs, Stdout, check_distinct, check_output, check_steps, step_progress};
-use crate::export::{CSV_HEADER, csv_row, write_atomic};
+use crate::export::{csv_header, csv_row, write_atomic};
 use crate::scenario::Key;
 use crate::summary;
 
@@ -63,15 +63,18 @@ pub(crate) fn run(args: SimulateArgs) -> Result<i32> {
     let duration = setup.duration;
     let every = args.every.unwrap_or(1);
     let progress = step_progress("simulate", total);
+    // The hardware's columns only where there is hardware: the ideal loop's CSV stays
+    // byte for byte what it was.
+    let hardware = !setup.hardware.is_ideal();
     let mut run_with = |out: &mut dyn Write| -> Result<()> {
-        writeln!(out, "{CSV_HEADER}")?;
-        csv_row(out, &sim.sample())?;
+        writeln!(out, "{}", csv_header(hardware))?;
+        csv_row(out, &sim.sample(), hardware)?;
         let mut io_error = None;
         // A divergence ends the trace where it happened; the report says so.
         run_polling(&mut sim, duration, &progress, |sim| {
             if io_error.is_none()
                 && sim.steps().is_multiple_of(every)
-                && let Err(e) = csv_row(out, &sim.sample())
+                && let Err(e) = csv_row(out, &sim.sample(), hardware)
             {
                 io_error = Some(e);
             }

@@ -245,6 +245,12 @@ impl<C: Controller> Simulation<C> {
         self.ideal = false;
     }
 
+    /// Runs the general path even for the book's loop (tests compare the two).
+    #[cfg(test)]
+    pub(crate) fn force_general_path(&mut self) {
+        self.ideal = false;
+    }
+
     /// Whether the steps run the book's ideal loop.
     pub fn is_ideal(&self) -> bool {
         self.ideal

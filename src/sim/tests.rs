@@ -163,3 +163,46 @@ fn the_smallest_denominator_is_taken_at_every_stage() {
     }
     assert_eq!(sim.min_denominator(), law.denominator(&x, &model.params.terms(&x)));
 }
+
+/// The general path (plain RK4, the plant's full dynamics) and the ideal path (the
+/// book's loop with its carried sines and fused operations) integrate the same
+/// equations: on the book's loop they agree to round-off, continuous or held.
+#[test]
+fn the_general_path_agrees_with_the_ideal_path_on_the_books_loop() {
+    let params = Params::BOOK;
+    for (name, config) in [
+        ("continuous", SimConfig::default()),
+        (
+            "held",
+            SimConfig {
+                hold_steps: Some(3),
+                torque_limit: Some(2.0),
+                ..SimConfig::default()
+            },
+        ),
+    ] {
+        let mut model = Model::new(params);
+        model.friction = [0.003, 0.001];
+        let start = State::new(0.0, 0.0, 0.0, 0.0);
+        let sup = supervisor(params, Gains::BOOK_SIMULATION, SwingUp::Energy);
+        let mut ideal = Simulation::new(model, sup, config, start);
+        let mut general = ideal.clone();
+        general.force_general_path();
+        for _ in 0..10_000 {
+            ideal.step().expect("ideal");
+            general.step().expect("general");
+        }
+        let (a, b) = (ideal.state().to_array(), general.state().to_array());
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() < 1e-9, "{name}: {a:?} vs {b:?}");
+        }
+        for (x, y) in [
+            (ideal.work(), general.work()),
+            (ideal.dissipation(), general.dissipation()),
+            (ideal.peak_tau(), general.peak_tau()),
+            (ideal.min_denominator(), general.min_denominator()),
+        ] {
+            assert!((x - y).abs() < 1e-9, "{name}: {x} vs {y}");
+        }
+    }
+}
