@@ -6,11 +6,13 @@
 mod energy;
 mod lqr;
 mod pfl;
+mod pfl_energy;
 mod supervisor;
 
 pub use energy::{Condition, EnergySwingUp, Gains};
 pub use lqr::{LinearBalancer, LqrError, Riccati, lyapunov_matrix, solve_riccati};
 pub use pfl::PflSwingUp;
+pub use pfl_energy::PflEnergy;
 pub use supervisor::{BalancerChoice, LostRule, Mode, Supervisor, SwingUp, SwitchRule};
 
 use crate::model::{State, Terms};
