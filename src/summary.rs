@@ -224,6 +224,10 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
             "Spong's PFL, kp = {}, kd = {} (V uses kP = {}, kD = {}, kE = {})",
             pfl.kp, pfl.kd, g.kp, g.kd, g.ke
         ),
+        SwingUp::PflEnergy(pe) => format!(
+            "Energy PFL (DFKI), k = ({}, {}, {}), its LQR K = ({:.4}, {:.4}, {:.4}, {:.4}) where y'Sy <= {}",
+            pe.k[0], pe.k[1], pe.k[2], pe.lqr_k[0], pe.lqr_k[1], pe.lqr_k[2], pe.lqr_k[3], pe.level
+        ),
     };
     let _ = writeln!(s, "swing-up        {law}");
     match (&c.balancer, scenario.balancer_choice()) {

@@ -94,6 +94,8 @@ fn pack(setup: &Setup, steps: u32) -> CellGpu {
     let (law, pfl_kp, pfl_kd) = match sup.swing {
         SwingUp::Energy => (0, 0.0, 0.0),
         SwingUp::Pfl(p) => (1, p.kp, p.kd),
+        // Refused before packing (see `run_gpu_streaming`).
+        SwingUp::PflEnergy(_) => (0, 0.0, 0.0),
     };
     let k = sup.balancer.map_or([0.0; 4], |b| b.k);
     let (p, level) = match &sup.rule.lyapunov {

@@ -1,6 +1,6 @@
 use nalgebra::{Matrix4, Vector4};
 
-use super::{Controller, EnergySwingUp, LinearBalancer, PflSwingUp};
+use super::{Controller, EnergySwingUp, LinearBalancer, PflEnergy, PflSwingUp};
 use crate::model::{State, Terms};
 
 /// Which law drives the arm.
@@ -26,6 +26,9 @@ pub enum SwingUp {
     Energy,
     /// Spong and Block's partial feedback linearization.
     Pfl(PflSwingUp),
+    /// The DFKI platform's Energy PFL with its own LQR catch: it decides the mode
+    /// itself at every evaluation (the supervisor's box and balancer are not used).
+    PflEnergy(PflEnergy),
 }
 
 /// How the balancing gain is chosen (the scenario's `balance.law`).
@@ -166,11 +169,19 @@ impl Controller for Supervisor {
         match &self.swing {
             SwingUp::Energy => self.energy.torque_and_denominator(t, x, terms),
             SwingUp::Pfl(p) => (p.torque(t, x, terms), None),
+            SwingUp::PflEnergy(p) => (p.torque(t, x, terms), None),
         }
     }
 
     #[inline(always)]
     fn after_step(&mut self, _t: f64, x: &State) -> bool {
+        if let SwingUp::PflEnergy(law) = &self.swing {
+            // The mode it reports: whether its LQR has the arm (no latch).
+            let mode = if law.catches(x) { Mode::Balance } else { Mode::Swing };
+            let changed = mode != self.mode;
+            self.mode = mode;
+            return changed;
+        }
         match self.mode {
             Mode::Swing if self.balancer.is_some() && self.rule.admits(x) => {
                 self.mode = Mode::Balance;

@@ -219,9 +219,14 @@ keys! {
     InitialDq1 => "initial.dq1", [initial.dq1], "rad/s", Kind::Number(SPEED), "initial speed of link 1";
     InitialQ2 => "initial.q2", [initial.q2], "rad", Kind::Number(ANGLE), "initial angle of link 2 relative to link 1";
     InitialDq2 => "initial.dq2", [initial.dq2], "rad/s", Kind::Number(SPEED), "initial speed of link 2";
-    SwingLaw => "swing.law", [swing.law], "", Kind::Word(SwingLaw::NAMES), "the swing-up law: energy (5.33) or pfl (Spong and Block)";
+    SwingLaw => "swing.law", [swing.law], "", Kind::Word(SwingLaw::NAMES), "the swing-up law: energy (5.33), pfl (Spong and Block), or pfl-energy (the DFKI platform's Energy PFL with its own LQR catch from balance.*; the switch box is not used)";
     SwingPflKp => "swing.pfl_kp", [swing.pfl_kp], "1/s^2", Kind::Number(GAIN), "PFL outer-loop stiffness (default 75)";
     SwingPflKd => "swing.pfl_kd", [swing.pfl_kd], "1/s", Kind::Number(WEIGHT), "PFL outer-loop damping (default 10)";
+    SwingPflEnergyKpos => "swing.pfl_energy_kpos", [swing.pfl_energy_kpos], "1/s^2", Kind::Number(WEIGHT), "pfl-energy: k1 of ddq1 = -k1 (q1 - pi) - k2 dq1 + k3 dq2 (E - E_top), q1 from hanging (default 1)";
+    SwingPflEnergyKvel => "swing.pfl_energy_kvel", [swing.pfl_energy_kvel], "1/s", Kind::Number(WEIGHT), "pfl-energy: k2 (default 1)";
+    SwingPflEnergyKen => "swing.pfl_energy_ken", [swing.pfl_energy_ken], "1/(J s)", Kind::Number(WEIGHT), "pfl-energy: k3, on the energy (default 0.5)";
+    SwingPflEnergyKick => "swing.pfl_energy_kick", [swing.pfl_energy_kick], "N m", Kind::Number(Range::closed(-1e3, 1e3)), "pfl-energy: the torque at rest hanging down, where the law gives none (default 3, the published torque limit)";
+    SwingPflEnergyCatch => "swing.pfl_energy_catch", [swing.pfl_energy_catch], "", Kind::Number(Range::positive(1e12)), "pfl-energy: its LQR acts wherever y'Sy <= this, S the Riccati solution (default 15, as published)";
     SwitchQ1 => "switch.q1", [switch.q1], "rad", Kind::Number(Range::positive(1e3)), "switching box: half-width around q1 = pi/2 (default 0.2)";
     SwitchDq1 => "switch.dq1", [switch.dq1], "rad/s", Kind::Number(Range::positive(1e4)), "switching box: half-width around dq1 = 0 (default 0.2)";
     SwitchQ2 => "switch.q2", [switch.q2], "rad", Kind::Number(Range::positive(1e3)), "switching box: half-width around q2 = 0, q2 wrapped into (-pi, pi] (default 0.3)";

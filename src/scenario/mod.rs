@@ -358,6 +358,9 @@ pub enum SwingLaw {
     #[default]
     Energy,
     Pfl,
+    /// The DFKI platform's "Energy PFL" with its LQR catch.
+    #[serde(rename = "pfl-energy")]
+    PflEnergy,
 }
 
 /// `[swing]`: the swing-up law, and the PFL outer-loop gains.
@@ -367,6 +370,11 @@ pub struct SwingSection {
     pub law: SwingLaw,
     pub pfl_kp: f64,
     pub pfl_kd: f64,
+    pub pfl_energy_kpos: f64,
+    pub pfl_energy_kvel: f64,
+    pub pfl_energy_ken: f64,
+    pub pfl_energy_kick: f64,
+    pub pfl_energy_catch: f64,
 }
 
 impl Default for SwingSection {
@@ -375,6 +383,11 @@ impl Default for SwingSection {
             law: SwingLaw::Energy,
             pfl_kp: 75.0,
             pfl_kd: 10.0,
+            pfl_energy_kpos: 1.0,
+            pfl_energy_kvel: 1.0,
+            pfl_energy_ken: 0.5,
+            pfl_energy_kick: 3.0,
+            pfl_energy_catch: 15.0,
         }
     }
 }

@@ -1,7 +1,7 @@
 //! The built-in presets: the files under `assets/scenarios/`, compiled in.
 
 /// The built-in presets: (name, TOML text).
-pub const PRESETS: [(&str, &str); 5] = [
+pub const PRESETS: [(&str, &str); 6] = [
     ("book-sim", include_str!("../../assets/scenarios/book-sim.toml")),
     (
         "book-sim-book-k",
@@ -13,6 +13,10 @@ pub const PRESETS: [(&str, &str); 5] = [
     ),
     ("hanging", include_str!("../../assets/scenarios/hanging.toml")),
     ("pfl", include_str!("../../assets/scenarios/pfl.toml")),
+    (
+        "dfki-energy-pfl",
+        include_str!("../../assets/scenarios/dfki-energy-pfl.toml"),
+    ),
 ];
 
 /// The scenario the app and the commands use when none is named.

@@ -2,8 +2,8 @@
 
 use super::{BalanceLaw, InertiaAbout, JointWord, Key, ParamsSection, Scenario, ScenarioError, SpeedWord, SwingLaw};
 use crate::control::{
-    BalancerChoice, EnergySwingUp, Gains, LinearBalancer, LostRule, PflSwingUp, Supervisor, SwingUp, SwitchRule,
-    lyapunov_matrix, solve_riccati,
+    BalancerChoice, EnergySwingUp, Gains, LinearBalancer, LostRule, PflEnergy, PflSwingUp, Supervisor, SwingUp,
+    SwitchRule, lyapunov_matrix, solve_riccati,
 };
 use crate::model::{Model, ParamError, Params, Physical, Rotor, State};
 use crate::sim::{Hardware, Joint, Motor, Pulse, Sensor, SimConfig, Simulation, SpeedSource};
@@ -95,6 +95,11 @@ impl Setup {
             | Key::I1
             | Key::I2
             | Key::SwingLaw
+            | Key::SwingPflEnergyKpos
+            | Key::SwingPflEnergyKvel
+            | Key::SwingPflEnergyKen
+            | Key::SwingPflEnergyKick
+            | Key::SwingPflEnergyCatch
             | Key::SwitchLyapunovLevel
             | Key::BalanceLaw
             | Key::BalanceQ1
@@ -425,9 +430,28 @@ impl Scenario {
         let swing = match self.swing.law {
             SwingLaw::Energy => SwingUp::Energy,
             SwingLaw::Pfl => SwingUp::Pfl(PflSwingUp::new(params, self.swing.pfl_kp, self.swing.pfl_kd)),
+            SwingLaw::PflEnergy => {
+                // Its LQR from the balance weights (the published Q, R in the preset).
+                let b = &self.balance;
+                let ric = solve_riccati(&params.linearization(), &[b.q1, b.dq1, b.q2, b.dq2], b.r)?;
+                let w = &self.swing;
+                SwingUp::PflEnergy(PflEnergy {
+                    params,
+                    k: [w.pfl_energy_kpos, w.pfl_energy_kvel, w.pfl_energy_ken],
+                    lqr_k: ric.k,
+                    s: ric.p,
+                    level: w.pfl_energy_catch,
+                    kick: w.pfl_energy_kick,
+                })
+            }
         };
         let lin = params.linearization();
-        let (balancer, q, r) = match self.balancer_choice() {
+        // Energy PFL brings its own catch: no supervisor's balancer.
+        let choice = match self.swing.law {
+            SwingLaw::PflEnergy => BalancerChoice::None,
+            SwingLaw::Energy | SwingLaw::Pfl => self.balancer_choice(),
+        };
+        let (balancer, q, r) = match choice {
             BalancerChoice::Riccati { q, r } => {
                 let ric = solve_riccati(&lin, &q, r)?;
                 (Some(LinearBalancer { k: ric.k }), q, r)

@@ -88,12 +88,13 @@ impl<W: Word> Field for W {
 }
 
 impl Word for SwingLaw {
-    const ALL: &'static [Self] = &[SwingLaw::Energy, SwingLaw::Pfl];
-    const NAMES: &'static [&'static str] = &["energy", "pfl"];
+    const ALL: &'static [Self] = &[SwingLaw::Energy, SwingLaw::Pfl, SwingLaw::PflEnergy];
+    const NAMES: &'static [&'static str] = &["energy", "pfl", "pfl-energy"];
     fn name(self) -> &'static str {
         match self {
             SwingLaw::Energy => "energy",
             SwingLaw::Pfl => "pfl",
+            SwingLaw::PflEnergy => "pfl-energy",
         }
     }
 }
