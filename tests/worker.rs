@@ -5,6 +5,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use pendubot::app::worker::{Clock, Command, STEP_CAP, Stopped, TimeScale, Worker};
+use pendubot::control::Controller;
 use pendubot::scenario::Scenario;
 use pendubot::sim::{LEVEL_CAPACITY, Trace};
 
@@ -353,4 +354,120 @@ fn an_invalid_scenario_is_refused_in_words_and_the_run_goes_on() {
     // A valid change clears the refusal.
     worker.send(Command::Update(Box::new(scenario)));
     wait_for(&worker, |s| s.refused.is_none());
+}
+
+/// Runs `n` steps of `sim`.
+fn steps(sim: &mut pendubot::sim::Simulation, n: u64) {
+    for _ in 0..n {
+        sim.step().expect("no divergence");
+    }
+}
+
+/// The worker, paused on `scenario` under a clock that never moves: only `Step`s run.
+fn paused(scenario: &Scenario) -> Worker {
+    Worker::spawn_with_clock(scenario.clone(), TimeScale::Factor(1.0), false, MockClock::default()).expect("worker")
+}
+
+#[test]
+fn an_update_of_the_plant_acts_at_once_without_a_reset() {
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let worker = paused(&scenario);
+    worker.send(Command::Step(300));
+    let _ = wait_for(&worker, |s| (s.sample.t - 0.3).abs() < 1e-9);
+    // A heavier link 2 and a noisy speed sensor, from t = 0.3 s on.
+    let mut changed = scenario.clone();
+    changed.set("plant.scale.theta5=1.1").expect("scale");
+    changed.set("sensor.noise_dq1=0.05").expect("noise");
+    worker.send(Command::Update(Box::new(changed.clone())));
+    worker.send(Command::Step(200));
+    let s = wait_for(&worker, |s| (s.sample.t - 0.5).abs() < 1e-9);
+    assert_eq!(s.generation, 0, "not reset");
+    assert!(s.sample.measured.is_some(), "the controller reads its sensor now");
+    // Exactly the run that changed its plant at 0.3 s, keeping its state.
+    let mut sim = scenario.setup().expect("setup").simulation();
+    steps(&mut sim, 300);
+    let mut ideal = sim.clone();
+    let new = changed.setup().expect("setup");
+    let mut supervisor = new.supervisor;
+    supervisor.set_mode(sim.controller.mode());
+    sim.set_plant(new.model, new.control_params, new.hardware);
+    sim.controller = supervisor;
+    steps(&mut sim, 200);
+    assert_eq!(s.sample.state, sim.state());
+    // And not the run that kept its ideal plant.
+    steps(&mut ideal, 200);
+    assert!(
+        (s.sample.state.dq2 - ideal.state().dq2).abs() > 1e-6,
+        "{:?} vs {:?}",
+        s.sample.state,
+        ideal.state()
+    );
+}
+
+#[test]
+fn a_kick_adds_a_pulse_that_changes_the_run_and_a_reset_drops_it() {
+    use pendubot::app::worker::KICK_LEAD;
+    use pendubot::sim::{Joint, Pulse};
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let worker = paused(&scenario);
+    worker.send(Command::Step(100));
+    let _ = wait_for(&worker, |s| (s.sample.t - 0.1).abs() < 1e-9);
+    worker.send(Command::Kick {
+        joint: Joint::Elbow,
+        amplitude: 0.2,
+        width: 0.05,
+    });
+    let s = wait_for(&worker, |s| !s.pulses.is_empty());
+    let mut sim = scenario.setup().expect("setup").simulation();
+    steps(&mut sim, 100);
+    let mut calm = sim.clone();
+    let pulse = Pulse {
+        joint: Joint::Elbow,
+        t: sim.time() + KICK_LEAD * 0.05,
+        width: 0.05,
+        amplitude: 0.2,
+    };
+    assert_eq!(s.pulses, vec![pulse], "centred {KICK_LEAD} widths after now");
+    // An update (a gain) keeps the kick.
+    let mut changed = scenario.clone();
+    changed.gains.kp = 1.5;
+    worker.send(Command::Update(Box::new(changed.clone())));
+    worker.send(Command::Step(400));
+    let s = wait_for(&worker, |s| (s.sample.t - 0.5).abs() < 1e-9);
+    assert_eq!((s.generation, s.pulses.len()), (0, 1));
+    sim.add_pulse(pulse);
+    sim.controller.energy.gains.kp = 1.5;
+    steps(&mut sim, 400);
+    assert_eq!(s.sample.state, sim.state(), "the kicked run");
+    calm.controller.energy.gains.kp = 1.5;
+    steps(&mut calm, 400);
+    assert!(
+        (s.sample.state.dq2 - calm.state().dq2).abs() > 0.1,
+        "the kick moved link 2: {:?} vs {:?}",
+        s.sample.state,
+        calm.state()
+    );
+    // A reset drops it: the run is the fresh one again.
+    worker.send(Command::Reset);
+    worker.send(Command::Step(500));
+    let s = wait_for(&worker, |s| s.generation == 1 && (s.sample.t - 0.5).abs() < 1e-9);
+    assert!(s.pulses.is_empty());
+    let mut fresh = changed.setup().expect("setup").simulation();
+    steps(&mut fresh, 500);
+    assert_eq!(s.sample.state, fresh.state());
+    // A kick that is no pulse is refused in words.
+    worker.send(Command::Kick {
+        joint: Joint::Shoulder,
+        amplitude: f64::NAN,
+        width: 0.05,
+    });
+    let s = wait_for(&worker, |s| s.refused.is_some());
+    assert!(s.pulses.is_empty());
+    assert!(
+        s.refused
+            .as_deref()
+            .is_some_and(|r| r.starts_with("The kick was not applied")),
+        "{:?}",
+        s.refused
+    );
 }

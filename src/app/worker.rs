@@ -14,7 +14,7 @@ use super::backlog::{Extremes, GAP_BLOCKS, Gap, HELD_RAW};
 use crate::control::{Controller, Gains};
 use crate::model::State;
 use crate::scenario::{Scenario, ScenarioError, Setup};
-use crate::sim::{Divergence, Sample, Simulation};
+use crate::sim::{Divergence, Joint, Pulse, Sample, Simulation};
 
 /// How fast simulated time runs against the wall clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,9 +30,18 @@ pub enum TimeScale {
 pub enum Command {
     /// A new scenario: rebuild and start again from its initial state.
     Load(Box<Scenario>),
-    /// Changed gains, balancer, switching rule, limits: they act on the running
-    /// simulation at once. A changed initial state resets it.
+    /// Changed gains, balancer, switching rule, limits, plant, sensors, motor: they act
+    /// on the running simulation at once (the kicks given so far stay). A changed
+    /// initial state or step resets it.
     Update(Box<Scenario>),
+    /// A torque pulse on `joint` (Gaussian in time: peak `amplitude` N m, standard
+    /// deviation `width` s), centred [`KICK_LEAD`] widths after the simulated time now,
+    /// so that it starts smoothly. A reset drops it.
+    Kick {
+        joint: Joint,
+        amplitude: f64,
+        width: f64,
+    },
     Play,
     Pause,
     /// Advance this many steps (when paused: single step).
@@ -64,9 +73,11 @@ pub struct Snapshot {
     pub dt: f64,
     /// Why the run stopped, if it did.
     pub stopped: Option<Stopped>,
-    /// The last `Load` or `Update` the worker refused, in words (cleared by the next
-    /// one it accepts): the simulation goes on with the scenario it had.
+    /// The last `Load`, `Update` or `Kick` the worker refused, in words (cleared by
+    /// the next one it accepts): the simulation goes on with the scenario it had.
     pub refused: Option<String>,
+    /// The disturbance pulses of the run: the scenario's and the kicks given.
+    pub pulses: Vec<Pulse>,
 }
 
 impl Snapshot {
@@ -91,6 +102,7 @@ impl Snapshot {
             dt: sim.config.dt,
             stopped: sim.diverged().cloned().map(Stopped::Diverged),
             refused: None,
+            pulses: sim.hardware().pulses.clone(),
         }
     }
 }
@@ -263,6 +275,9 @@ pub struct WorkerGone(pub String);
 
 /// Steps per tick at most; at the app's ~4 ms ticks this allows far beyond 100x.
 pub const STEP_CAP: u64 = 20_000;
+/// A kick is centred this many widths after the moment it is given: its torque
+/// starts at exp(-8) = 3e-4 of its peak, not with a jump.
+pub const KICK_LEAD: f64 = 4.0;
 const TICK: Duration = Duration::from_millis(4);
 
 impl Worker {
@@ -365,6 +380,8 @@ struct WorkerState<C: Clock> {
     pacer: Pacer,
     clock: C,
     pending: Vec<Sample>,
+    /// The kicks given since the last reset (they stay through an `Update`).
+    kicks: Vec<Pulse>,
     stopped: Option<Stopped>,
     refused: Option<String>,
     behind: bool,
@@ -396,6 +413,7 @@ impl<C: Clock> WorkerState<C> {
             pacer: Pacer::new(scale, STEP_CAP, now, 0),
             clock,
             pending: vec![first],
+            kicks: Vec::new(),
             stopped: None,
             refused: None,
             behind: false,
@@ -405,7 +423,9 @@ impl<C: Clock> WorkerState<C> {
     }
 
     fn reset(&mut self) {
+        // The scenario's own hardware: the kicks go.
         self.sim = self.setup.simulation();
+        self.kicks.clear();
         self.generation += 1;
         self.stopped = None;
         self.pending.clear();
@@ -434,17 +454,31 @@ impl<C: Clock> WorkerState<C> {
                     if restart {
                         self.reset();
                     } else {
-                        // Keep the state and the mode; swap model, controller and config.
-                        let mode = self.sim.controller.mode();
-                        let mut supervisor = self.setup.supervisor;
-                        supervisor.set_mode(mode);
-                        self.sim.model = self.setup.model;
-                        self.sim.controller = supervisor;
-                        self.sim.config = self.setup.config;
+                        self.update_live();
                     }
                 }
                 Err(e) => self.refused = Some(format!("The change was not applied: {e}")),
             },
+            Command::Kick {
+                joint,
+                amplitude,
+                width,
+            } => {
+                if amplitude.is_finite() && width.is_finite() && width > 0.0 {
+                    let pulse = Pulse {
+                        joint,
+                        t: self.sim.time() + KICK_LEAD * width,
+                        width,
+                        amplitude,
+                    };
+                    self.kicks.push(pulse);
+                    self.sim.add_pulse(pulse);
+                } else {
+                    self.refused = Some(format!(
+                        "The kick was not applied: its peak ({amplitude} N m) must be finite and its width ({width} s) positive."
+                    ));
+                }
+            }
             Command::Play => {
                 self.running = true;
                 self.pacer.restart(self.clock.now(), self.sim.steps());
@@ -461,6 +495,20 @@ impl<C: Clock> WorkerState<C> {
             Command::Shutdown => return false,
         }
         true
+    }
+
+    /// Swaps in the new setup's model, plant, hardware (plus the kicks given),
+    /// controller and config, keeping the state, the time and the controller's mode.
+    fn update_live(&mut self) {
+        let mode = self.sim.controller.mode();
+        let mut supervisor = self.setup.supervisor;
+        supervisor.set_mode(mode);
+        let mut hardware = self.setup.hardware.clone();
+        hardware.pulses.extend_from_slice(&self.kicks);
+        self.sim
+            .set_plant(self.setup.model, self.setup.control_params, hardware);
+        self.sim.controller = supervisor;
+        self.sim.config = self.setup.config;
     }
 
     /// Runs `n` steps, keeping every sample; a divergence or a panic stops the run.

@@ -225,6 +225,10 @@ impl<C: Controller> Simulation<C> {
     /// simulation (the state, time and mode go on).
     pub fn set_plant(&mut self, model: Model, control_params: Params, hardware: Hardware) {
         self.ideal = Self::is_ideal_loop(&model, &control_params, &hardware);
+        if hardware.sensor.is_exact() {
+            // The controller reads the true state from now on, not the last measurement.
+            self.instruments.measured = None;
+        }
         self.model = model;
         self.control_params = control_params;
         self.hardware = hardware;
