@@ -216,3 +216,39 @@ fn a_window_destroyed_from_outside_ends_the_app_cleanly() {
         "{log}"
     );
 }
+
+#[test]
+fn the_plant_window_shows_the_error_in_percent_and_k_kicks() {
+    let mut scenario = Scenario::preset("book-sim").expect("preset");
+    scenario.set("plant.scale.theta5=1.1").expect("scale");
+    let worker = Worker::spawn(scenario.clone(), TimeScale::Factor(1.0), true).expect("worker");
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1280.0, 800.0))
+        .build_ui_state(|ui, app: &mut LabApp| app.ui(ui), LabApp::new(scenario, Some(worker)));
+    h.step();
+    assert!(h.query_by_label("+10.0 %").is_none(), "the window starts closed");
+    h.key_press(egui::Key::P);
+    h.step();
+    // theta5 of the plant is 10 % above the model's, and only theta5.
+    assert!(h.query_by_label("+10.0 %").is_some(), "theta5's error");
+    assert_eq!(h.query_all_by_label("0 %").count(), 5, "theta1..4 and g agree");
+    assert!(
+        h.query_by_label_contains("0.08030").is_some(),
+        "the plant's theta5, 1.1 x 0.073"
+    );
+    // K kicks the running arm: a pulse on the elbow, centred just ahead.
+    let before = step_until(&mut h, |s| s.running && s.sample.t > 0.0);
+    assert!(before.pulses.is_empty());
+    h.key_press(egui::Key::K);
+    let s = step_until(&mut h, |s| !s.pulses.is_empty());
+    let kick = s.pulses[0];
+    assert_eq!(kick.joint, pendubot::sim::Joint::Elbow);
+    assert_eq!(
+        (kick.amplitude, kick.width),
+        (pendubot::ui::KICK_AMPLITUDE, pendubot::ui::KICK_WIDTH)
+    );
+    assert!(kick.t > before.sample.t, "centred after the key press");
+    // A reset drops the kick.
+    h.key_press(egui::Key::R);
+    step_until(&mut h, |s| s.generation >= 1 && s.pulses.is_empty());
+}

@@ -1,17 +1,38 @@
 //! The arm view, drawn by our pipeline through a paint callback; drag a link to pose
-//! the initial state.
+//! the initial state, or link 2 of the running arm to kick it.
 
 use egui::Vec2;
 
-use super::{Action, LabApp};
+use super::{Action, KICK_AMPLITUDE, KICK_PER_LINK, LabApp};
 use crate::render::{ArmCallback, ArmLayout, ArmPalette, ArmScene};
+use crate::sim::Joint;
 
-/// Which joint the user is dragging in the arm view.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// What the user is dragging in the arm view.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Drag {
+    /// Posing the initial state by link 1 or link 2.
     Link1,
     Link2,
+    /// A kick on link 2 of the running arm: dragged from `from` to `to` (points in the
+    /// view), which makes `amplitude` N m.
+    Kick {
+        from: glam::Vec2,
+        to: glam::Vec2,
+        amplitude: f64,
+    },
 }
+
+/// The kick of a drag by `d` (metres, y up) on link 2 at absolute angle `a`
+/// (q1 + q2): the drag across the link, in link lengths `l2`, times
+/// [`KICK_PER_LINK`] K kicks; positive turns link 2 anticlockwise (q2 up).
+pub(super) fn kick_of_drag(d: glam::DVec2, a: f64, l2: f64) -> f64 {
+    let across = glam::DVec2::new(-a.sin(), a.cos());
+    let links = d.dot(across) / l2;
+    (KICK_PER_LINK * KICK_AMPLITUDE * links).clamp(-KICK_MAX, KICK_MAX)
+}
+
+/// The largest kick a drag gives, N m.
+const KICK_MAX: f64 = 5.0 * KICK_AMPLITUDE;
 
 impl LabApp {
     pub(super) fn arm_ui(&mut self, ui: &mut egui::Ui) {
@@ -27,48 +48,78 @@ impl LabApp {
             Some(s) => (s.state.q1, s.state.q2, s.tau),
             None => (self.scenario.initial.q1, self.scenario.initial.q2, 0.0),
         };
-        // Dragging poses the initial state: near the elbow moves link 1, else link 2.
         if let Some(pos) = response.interact_pointer_pos() {
             let p = glam::Vec2::new(pos.x - rect.left(), pos.y - rect.top());
+            let world = |p: glam::Vec2| {
+                let d = (p - layout.shoulder) / layout.scale;
+                glam::DVec2::new(f64::from(d.x), -f64::from(d.y))
+            };
             if response.drag_started() {
-                // Start from the pose on screen: grab the link nearer the pointer.
-                self.scenario.initial.q1 = crate::model::wrap_angle(q1);
-                self.scenario.initial.q2 = crate::model::wrap_angle(q2);
+                // Grab the link nearer the pointer, in the pose on screen.
                 let (elbow, tip) = layout.joints(lengths, q1, q2);
-                self.drag = Some(if p.distance(elbow) < p.distance(tip) {
-                    Drag::Link1
+                let link2 = p.distance(elbow) >= p.distance(tip);
+                self.drag = Some(if link2 && self.running() {
+                    // The arm runs on: a drag on link 2 kicks it.
+                    Drag::Kick {
+                        from: p,
+                        to: p,
+                        amplitude: 0.0,
+                    }
                 } else {
-                    Drag::Link2
+                    // Posing the initial state: from the pose on screen, paused.
+                    self.scenario.initial.q1 = crate::model::wrap_angle(q1);
+                    self.scenario.initial.q2 = crate::model::wrap_angle(q2);
+                    self.act(Action::Pause);
+                    if link2 { Drag::Link2 } else { Drag::Link1 }
                 });
-                self.act(Action::Pause);
             }
-            let d = (p - layout.shoulder) / layout.scale;
-            let world = glam::DVec2::new(f64::from(d.x), -f64::from(d.y));
             match self.drag {
-                Some(Drag::Link1) => self.scenario.initial.q1 = world.y.atan2(world.x),
+                Some(Drag::Link1) => {
+                    let w = world(p);
+                    self.scenario.initial.q1 = w.y.atan2(w.x);
+                }
                 Some(Drag::Link2) => {
                     let q1 = self.scenario.initial.q1;
                     let e = glam::DVec2::from(crate::model::joints(lengths, q1, 0.0).0);
-                    let rel = world - e;
+                    let rel = world(p) - e;
                     self.scenario.initial.q2 = crate::model::wrap_angle(rel.y.atan2(rel.x) - q1);
+                }
+                Some(Drag::Kick { from, .. }) => {
+                    let amplitude = kick_of_drag(world(p) - world(from), q1 + q2, lengths[1]);
+                    self.drag = Some(Drag::Kick { from, to: p, amplitude });
                 }
                 None => {}
             }
-            self.scenario.initial.dq1 = 0.0;
-            self.scenario.initial.dq2 = 0.0;
-        }
-        if self.drag.is_some() {
-            q1 = self.scenario.initial.q1;
-            q2 = self.scenario.initial.q2;
-            if response.drag_stopped() {
-                self.drag = None;
-                self.act(Action::Edited);
-                self.act(Action::Play);
+            if matches!(self.drag, Some(Drag::Link1 | Drag::Link2)) {
+                self.scenario.initial.dq1 = 0.0;
+                self.scenario.initial.dq2 = 0.0;
             }
+        }
+        match self.drag {
+            Some(Drag::Link1 | Drag::Link2) => {
+                q1 = self.scenario.initial.q1;
+                q2 = self.scenario.initial.q2;
+                if response.drag_stopped() {
+                    self.drag = None;
+                    self.act(Action::Edited);
+                    self.act(Action::Play);
+                }
+            }
+            Some(Drag::Kick { amplitude, .. }) if response.drag_stopped() => {
+                self.drag = None;
+                if amplitude != 0.0 {
+                    self.act(Action::Kick {
+                        joint: Joint::Elbow,
+                        amplitude,
+                    });
+                }
+            }
+            Some(Drag::Kick { .. }) | None => {}
         }
         let visuals = ui.visuals();
         ui.painter().rect_filled(rect, 4.0, visuals.extreme_bg_color);
-        let trail: Vec<[f64; 2]> = if self.drag.is_some() {
+        let posing = matches!(self.drag, Some(Drag::Link1 | Drag::Link2));
+        let trail: Vec<[f64; 2]> = if posing {
             Vec::new()
         } else {
             self.data.trail.iter().map(|p| [p[1], p[2]]).collect()
@@ -98,5 +149,43 @@ impl LabApp {
             egui::FontId::proportional(13.0),
             visuals.text_color(),
         );
+        // The kick being dragged: an arrow from the grab, and its size.
+        if let Some(Drag::Kick { from, to, amplitude }) = self.drag {
+            let (a, b) = (
+                rect.left_top() + Vec2::new(from.x, from.y),
+                rect.left_top() + Vec2::new(to.x, to.y),
+            );
+            let colour = egui::Color32::from_rgb(220, 120, 240);
+            ui.painter().arrow(a, b - a, egui::Stroke::new(2.5, colour));
+            ui.painter().text(
+                b + Vec2::new(10.0, -10.0),
+                egui::Align2::LEFT_BOTTOM,
+                format!("kick {amplitude:+.2} N m"),
+                egui::FontId::proportional(14.0),
+                colour,
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::DVec2;
+
+    use super::{KICK_MAX, kick_of_drag};
+    use crate::ui::{KICK_AMPLITUDE, KICK_PER_LINK};
+
+    #[test]
+    fn a_kick_follows_the_drag_across_link_2() {
+        let l2 = 0.2;
+        // Link 2 pointing right (q1 + q2 = 0): a drag up by its length turns it
+        // anticlockwise, down clockwise, along it not at all.
+        let up = kick_of_drag(DVec2::new(0.0, l2), 0.0, l2);
+        assert!((up - KICK_PER_LINK * KICK_AMPLITUDE).abs() < 1e-12, "{up}");
+        assert!((kick_of_drag(DVec2::new(0.0, -0.5 * l2), 0.0, l2) + 0.5 * up).abs() < 1e-12);
+        assert!(kick_of_drag(DVec2::new(0.3, 0.0), 0.0, l2).abs() < 1e-12);
+        // Link 2 straight up (pi/2): across it is to the left.
+        assert!((kick_of_drag(DVec2::new(-l2, 0.0), std::f64::consts::FRAC_PI_2, l2) - up).abs() < 1e-12);
+        assert_eq!(kick_of_drag(DVec2::new(0.0, 100.0), 0.0, l2), KICK_MAX);
     }
 }

@@ -1,5 +1,5 @@
 //! The controls panel: gains, laws, the initial state, the switching box, the
-//! balancer, the actuator and plant, and the scenario file. Every number row is one
+//! balancer, the sampling (the plant has its own window), and the scenario file. Every number row is one
 //! [`slider_row_ui`].
 
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -112,12 +112,6 @@ const SWITCH: [SliderRow; 5] = [
     SliderRow::new(Key::SwitchLyapunovLevel, "e'Pe <= (0: off)", 0.0, 50.0, false),
 ];
 const RICCATI_R: [SliderRow; 1] = [SliderRow::new(Key::BalanceR, "R", 0.01, 100.0, true)];
-const ACTUATOR: [SliderRow; 3] = [
-    SliderRow::new(Key::ActuatorTorqueLimit, "torque limit, 0: none", 0.0, 20.0, false),
-    SliderRow::new(Key::FrictionShoulder, "friction shoulder", 0.0, 0.05, false),
-    SliderRow::new(Key::FrictionElbow, "friction elbow", 0.0, 0.05, false),
-];
-
 impl LabApp {
     pub(super) fn controls_ui(&mut self, ui: &mut egui::Ui) {
         let mut edited = false;
@@ -191,10 +185,7 @@ impl LabApp {
             }
         }
         ui.separator();
-        ui.heading("Actuator and plant");
-        for r in ACTUATOR {
-            row(ui, s, r);
-        }
+        ui.heading("Sampling");
         let dt_ms = s.sim.dt * 1000.0;
         let mut hold = (s.sim.control_period / s.sim.dt).round() as u32;
         let hold_changed = ui
@@ -209,6 +200,9 @@ impl LabApp {
                 "Zero-order hold at {:.0} Hz: V may grow (the book's proof assumes continuous feedback).",
                 1.0 / s.sim.control_period
             ));
+        }
+        if ui.button("Plant (P): model error, friction, sensors, motor").clicked() {
+            self.plant_open = !self.plant_open;
         }
         ui.separator();
         ui.heading("Scenario file");
@@ -238,7 +232,7 @@ impl LabApp {
 mod tests {
     use super::*;
 
-    const ALL: [&[SliderRow]; 6] = [&GAINS, &PFL, &INITIAL, &SWITCH, &RICCATI_R, &ACTUATOR];
+    const ALL: [&[SliderRow]; 5] = [&GAINS, &PFL, &INITIAL, &SWITCH, &RICCATI_R];
 
     #[test]
     fn every_slider_spans_values_its_key_accepts() {
@@ -263,6 +257,7 @@ mod tests {
         assert_eq!(row.within_range(1e308), Key::GainsKe.range().expect("a range").max);
         assert!(row.within_range(-1.0) > 0.0);
         assert_eq!(SWITCH[0].text(), "|q1 - pi/2| <= (rad)");
-        assert_eq!(ACTUATOR[0].text(), "torque limit, 0: none (N m)");
+        assert_eq!(GAINS[0].text(), "kP");
+        assert_eq!(INITIAL[1].text(), "dq1 (rad/s)");
     }
 }

@@ -5,7 +5,7 @@ use std::collections::VecDeque;
 use crate::app::backlog::Gap;
 use crate::app::worker::{Batch, Snapshot};
 use crate::model::wrap_angle;
-use crate::sim::{Sample, TraceSet};
+use crate::sim::{Sample, Trace, TraceSet};
 
 /// Phase-plot and trail histories are kept at this interval (seconds).
 const HISTORY_INTERVAL: f64 = 0.01;
@@ -17,11 +17,80 @@ pub const BOOK_PHASE_SPAN: f64 = 200.0;
 /// The arm's trail shows link 2's tip over this long (seconds).
 pub const TRAIL_SPAN: f64 = 1.5;
 
+/// A trace that starts when its signal first appears: a run that never has the
+/// signal (an ideal one) pays nothing for it. After the start every sample pushes a
+/// value, NaN where the signal is absent (plots skip NaN), so the trace stays uniform.
+#[derive(Debug, Clone, Default)]
+pub struct LateTrace(Option<Trace>);
+
+impl LateTrace {
+    pub fn trace(&self) -> Option<&Trace> {
+        self.0.as_ref()
+    }
+
+    /// The next sample, at `t`: a value, or None (NaN once the trace has started).
+    fn push(&mut self, t: f64, interval: f64, value: Option<f64>) {
+        match (&mut self.0, value) {
+            (Some(trace), v) => trace.push(v.unwrap_or(f64::NAN)),
+            (None, Some(v)) => {
+                let mut trace = Trace::new(t, interval);
+                trace.push(v);
+                self.0 = Some(trace);
+            }
+            (None, None) => {}
+        }
+    }
+
+    /// `n` steps of which nothing is known (the worker kept only the true signals).
+    fn push_unknown(&mut self, n: u64) {
+        if let Some(trace) = &mut self.0 {
+            trace.push_run(f32::NAN, f32::NAN, n);
+        }
+    }
+}
+
+/// What the controller read (where it was not the true state) and the disturbance
+/// torques, beside the true traces.
+#[derive(Debug, Clone, Default)]
+pub struct RealTraces {
+    /// The measured q1, q2.
+    pub q1: LateTrace,
+    pub q2: LateTrace,
+    /// The disturbance torques on the shoulder and the elbow.
+    pub disturbance: [LateTrace; 2],
+}
+
+impl RealTraces {
+    fn push(&mut self, s: &Sample, interval: f64) {
+        self.q1.push(s.t, interval, s.measured.map(|m| m.q1));
+        self.q2.push(s.t, interval, s.measured.map(|m| m.q2));
+        for (trace, d) in self.disturbance.iter_mut().zip(s.disturbance) {
+            // Only a torque that is there starts the trace; once started, zeros count.
+            let value = (d != 0.0 || trace.trace().is_some()).then_some(d);
+            trace.push(s.t, interval, value);
+        }
+    }
+
+    fn push_unknown(&mut self, n: u64) {
+        for t in [&mut self.q1, &mut self.q2]
+            .into_iter()
+            .chain(self.disturbance.iter_mut())
+        {
+            t.push_unknown(n);
+        }
+    }
+}
+
 /// The simulation as the UI sees it: built only from samples and snapshots.
 pub struct ViewData {
     pub traces: TraceSet,
+    /// The measured signals and the disturbances, where there are any.
+    pub real: RealTraces,
     /// (t, q2 wrapped, dq2).
     pub phase: VecDeque<[f64; 3]>,
+    /// (t, q2 wrapped, dq2) as the controller read them, at the times of `phase`
+    /// (empty while it reads the true state).
+    pub measured_phase: VecDeque<[f64; 3]>,
     /// (t, q2 unwrapped, dq2) over the first [`BOOK_PHASE_SPAN`] seconds, as the book
     /// plots link 2's phase (bounded: at most 20 001 points).
     pub book_phase: Vec<[f64; 3]>,
@@ -38,7 +107,9 @@ impl ViewData {
     pub fn new(dt: f64, lengths: [f64; 2]) -> Self {
         Self {
             traces: TraceSet::new(dt),
+            real: RealTraces::default(),
             phase: VecDeque::new(),
+            measured_phase: VecDeque::new(),
             book_phase: Vec::new(),
             trail: VecDeque::new(),
             snapshot: None,
@@ -96,6 +167,7 @@ impl ViewData {
             t.q2.push_run(e.q2[0], e.q2[1], *n);
             t.dq1.push_run(e.dq1[0], e.dq1[1], *n);
             t.dq2.push_run(e.dq2[0], e.dq2[1], *n);
+            self.real.push_unknown(*n);
         }
     }
 
@@ -114,6 +186,7 @@ impl ViewData {
             return;
         }
         self.traces.push(s);
+        self.real.push(s, self.traces.q1.interval());
         self.latest = Some(*s);
         if s.t >= self.last_kept + HISTORY_INTERVAL - 1e-12 {
             self.last_kept = s.t;
@@ -124,6 +197,12 @@ impl ViewData {
             }
             while self.phase.front().is_some_and(|p| p[0] < s.t - PHASE_SPAN) {
                 self.phase.pop_front();
+            }
+            if let Some(m) = s.measured {
+                self.measured_phase.push_back([s.t, wrap_angle(m.q2), m.dq2]);
+            }
+            while self.measured_phase.front().is_some_and(|p| p[0] < s.t - PHASE_SPAN) {
+                self.measured_phase.pop_front();
             }
             let (_, tip) = crate::model::joints(self.lengths, x.q1, x.q2);
             self.trail.push_back([s.t, tip[0], tip[1]]);

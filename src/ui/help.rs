@@ -2,10 +2,11 @@
 
 use egui::{Key, Modifiers, RichText};
 
-use super::{Action, LabApp, next_scale};
+use super::{Action, KICK_AMPLITUDE, LabApp, next_scale};
+use crate::sim::Joint;
 
 /// The keys the help window lists, in its order.
-const KEYS: [(&str, &str); 10] = [
+const KEYS: [(&str, &str); 13] = [
     ("Space", "play / pause"),
     ("R", "reset to the initial state"),
     ("S", "single step"),
@@ -14,8 +15,14 @@ const KEYS: [(&str, &str); 10] = [
     ("Ctrl+S", "screenshot of the window (PNG)"),
     ("M", "maps: which starts or gains swing up"),
     ("B", "book: the book's figures 5.2-5.4 for this run"),
+    ("P", "plant: model error, friction, sensors, motor, re-engaging"),
+    ("K", "kick: a 0.2 N m pulse (0.05 s wide) on the elbow"),
     ("H or F1", "this help"),
-    ("drag the arm", "pose the initial state"),
+    ("drag the arm", "pose the initial state (paused, or link 1)"),
+    (
+        "drag link 2, running",
+        "kick it: size and sign follow the drag across it",
+    ),
 ];
 
 impl LabApp {
@@ -25,7 +32,7 @@ impl LabApp {
         if ui.ctx().egui_wants_keyboard_input() {
             return;
         }
-        let (space, r, s, plus, minus, f, shot, help, esc, m, b) = ui.input_mut(|i| {
+        let (space, r, s, plus, minus, f, shot, help, esc, m, b, p, k) = ui.input_mut(|i| {
             (
                 i.consume_key(Modifiers::NONE, Key::Space),
                 i.consume_key(Modifiers::NONE, Key::R),
@@ -41,8 +48,19 @@ impl LabApp {
                 i.consume_key(Modifiers::NONE, Key::Escape),
                 i.consume_key(Modifiers::NONE, Key::M),
                 i.consume_key(Modifiers::NONE, Key::B),
+                i.consume_key(Modifiers::NONE, Key::P),
+                i.consume_key(Modifiers::NONE, Key::K),
             )
         });
+        if p {
+            self.plant_open = !self.plant_open;
+        }
+        if k {
+            self.act(Action::Kick {
+                joint: Joint::Elbow,
+                amplitude: KICK_AMPLITUDE,
+            });
+        }
         if m {
             self.maps.open = !self.maps.open;
         }
@@ -96,5 +114,18 @@ impl LabApp {
                 });
             });
         self.settings.show_help = open;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::KEYS;
+    use crate::ui::{KICK_AMPLITUDE, KICK_WIDTH};
+
+    #[test]
+    fn the_help_gives_the_kicks_size() {
+        let k = KEYS.iter().find(|(k, _)| *k == "K").map(|(_, what)| *what);
+        let expected = format!("kick: a {KICK_AMPLITUDE} N m pulse ({KICK_WIDTH} s wide) on the elbow");
+        assert_eq!(k, Some(expected.as_str()));
     }
 }

@@ -2,7 +2,8 @@
 //! commands; it never touches the integrator's state. The same `LabApp::ui` builds the
 //! window's frames and the headless path's.
 //!
-//! One file per panel (toolbar, controls, indicators, arm view, plots, maps, help);
+//! One file per panel (toolbar, controls, plant, indicators, arm view, plots, maps,
+//! help);
 //! this one only wires them together and carries out the [`Action`]s they ask for.
 
 mod arm_view;
@@ -13,6 +14,7 @@ mod help;
 mod indicators;
 pub mod map_view;
 pub mod maps;
+pub mod plant;
 pub mod plots;
 mod toolbar;
 pub mod window;
@@ -24,8 +26,8 @@ pub use data::ViewData;
 pub use plots::History;
 
 use crate::app::worker::{Batch, Command, Snapshot, TimeScale, Worker};
-use crate::scenario::Scenario;
-use crate::sim::{Sample, Simulation};
+use crate::scenario::{Scenario, Setup};
+use crate::sim::{Joint, Sample, Simulation};
 use crate::summary::Conditions;
 
 /// Which part of the frame to show (the headless `--view`).
@@ -105,7 +107,22 @@ pub enum Action {
     Open(String),
     /// Save the edited scenario to a file.
     Save(String),
+    /// A torque pulse on the running simulation (K, or a drag on link 2).
+    Kick {
+        joint: Joint,
+        amplitude: f64,
+    },
 }
+
+/// The K key's kick: a pulse of this peak on the elbow, N m. On the book's plant the
+/// balancer takes it back (link 2 swings out to about 0.8 rad under the PFL preset);
+/// from about 0.3 N m it loses the arm, and with `switch.reswing` the swing-up
+/// starts again.
+pub const KICK_AMPLITUDE: f64 = 0.2;
+/// Every kick's width (the pulse's standard deviation in time), s.
+pub const KICK_WIDTH: f64 = 0.05;
+/// A drag on link 2 across it by its own length gives this many K kicks (at most 5).
+pub const KICK_PER_LINK: f64 = 3.0;
 
 pub struct LabApp {
     /// The scenario as edited; the worker runs the last valid version of it.
@@ -119,6 +136,9 @@ pub struct LabApp {
     conditions: Option<Conditions>,
     /// A problem with the edited scenario, in words (it is not sent until fixed).
     problem: Option<String>,
+    /// The last valid setup of the edited scenario (the Plant window shows it).
+    setup: Option<Setup>,
+    plant_open: bool,
     status: String,
     file_path: String,
     requests: WindowRequests,
@@ -148,6 +168,8 @@ impl LabApp {
             worker,
             worker_gone: None,
             problem: None,
+            setup,
+            plant_open: false,
             status: String::new(),
             file_path: String::from("scenario.toml"),
             requests: WindowRequests::default(),
@@ -214,6 +236,11 @@ impl LabApp {
 
     pub fn maps_mut(&mut self) -> &mut maps::MapsPanel {
         &mut self.maps
+    }
+
+    /// Whether the Plant window is open.
+    pub fn plant_open_mut(&mut self) -> &mut bool {
+        &mut self.plant_open
     }
 
     /// The Book window: open or not, and which figure.
@@ -325,6 +352,11 @@ impl LabApp {
                 Err(e) => self.status = format!("Could not open {path}: {e}"),
             },
             Action::Save(path) => self.status = self.save(std::path::Path::new(&path)),
+            Action::Kick { joint, amplitude } => self.send(Command::Kick {
+                joint,
+                amplitude,
+                width: KICK_WIDTH,
+            }),
         }
     }
 
@@ -351,6 +383,7 @@ impl LabApp {
                 self.problem = None;
                 self.conditions = Some(Conditions::of(&setup));
                 self.data.set_lengths(setup.model.lengths);
+                self.setup = Some(setup);
                 self.send(Command::Update(Box::new(self.scenario.clone())));
             }
             Err(e) => self.problem = Some(e.to_string()),
@@ -362,6 +395,7 @@ impl LabApp {
             Ok(setup) => {
                 self.conditions = Some(Conditions::of(&setup));
                 self.data.set_lengths(setup.model.lengths);
+                self.setup = Some(setup);
                 self.scenario = scenario;
                 self.problem = None;
                 self.status = format!("Loaded {what}.");
@@ -423,6 +457,9 @@ impl LabApp {
         }
         if self.book.open {
             self.book_ui(ui);
+        }
+        if self.plant_open {
+            self.plant_window_ui(ui);
         }
         self.run_actions();
         if self.running() {

@@ -66,29 +66,16 @@ pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: Hi
                     .color(orbit)
                     .width(1.0),
             );
-            // The path, split where the wrapped angle jumps across +-pi.
-            let mut segment: Vec<[f64; 2]> = Vec::new();
             let colour = egui::Color32::from_rgb(250, 180, 65);
-            let flush = |seg: &mut Vec<[f64; 2]>, plot: &mut egui_plot::PlotUi| {
-                if seg.len() > 1 {
-                    plot.line(
-                        Line::new("link 2", PlotPoints::from(simplify(seg, units, SIMPLIFY_TOLERANCE)))
-                            .color(colour)
-                            .width(1.2),
-                    );
-                }
-                seg.clear();
-            };
-            for p in &path {
-                if segment
-                    .last()
-                    .is_some_and(|last| (p[0] - last[0]).abs() > std::f64::consts::PI)
-                {
-                    flush(&mut segment, plot);
-                }
-                segment.push(*p);
-            }
-            flush(&mut segment, plot);
+            // What the controller read, faintly under the true path.
+            let measured: Vec<[f64; 2]> = data
+                .measured_phase
+                .iter()
+                .filter(|p| p[0] >= from)
+                .map(|p| [p[1], p[2]])
+                .collect();
+            wrapped_path_ui(plot, "link 2 measured", &measured, units, faint(colour));
+            wrapped_path_ui(plot, "link 2", &path, units, colour);
             if let Some(s) = data.latest {
                 let q2 = crate::model::wrap_angle(s.state.q2);
                 plot.points(
@@ -99,6 +86,59 @@ pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: Hi
             }
         });
 }
+
+/// A phase path of wrapped angles, split where the angle jumps across +-pi.
+fn wrapped_path_ui(
+    plot: &mut egui_plot::PlotUi,
+    name: &str,
+    path: &[[f64; 2]],
+    units: [f64; 2],
+    colour: egui::Color32,
+) {
+    let mut segment: Vec<[f64; 2]> = Vec::new();
+    let flush = |seg: &mut Vec<[f64; 2]>, plot: &mut egui_plot::PlotUi| {
+        if seg.len() > 1 {
+            plot.line(
+                Line::new(
+                    name.to_string(),
+                    PlotPoints::from(simplify(seg, units, SIMPLIFY_TOLERANCE)),
+                )
+                .color(colour)
+                .width(1.2),
+            );
+        }
+        seg.clear();
+    };
+    for p in path {
+        if segment
+            .last()
+            .is_some_and(|last| (p[0] - last[0]).abs() > std::f64::consts::PI)
+        {
+            flush(&mut segment, plot);
+        }
+        segment.push(*p);
+    }
+    flush(&mut segment, plot);
+}
+
+/// A colour drawn faintly: the measured signals under the true ones.
+fn faint(colour: egui::Color32) -> egui::Color32 {
+    colour.gamma_multiply(0.4)
+}
+
+/// The colour egui_plot gives the `i`-th line it colours itself (its golden-ratio
+/// hues), so that a measured line can take its true line's colour, faintly.
+fn auto_colour(i: usize) -> egui::Color32 {
+    let h = i as f32 * (std::f32::consts::GOLDEN_RATIO - 1.0);
+    egui::ecolor::Hsva::new(h, 0.85, 0.5, 1.0).into()
+}
+
+/// The colours of the disturbance torques (shoulder, elbow) and of the pulses' marks.
+const DISTURBANCE: [egui::Color32; 2] = [
+    egui::Color32::from_rgb(220, 120, 240),
+    egui::Color32::from_rgb(240, 90, 170),
+];
+const PULSE_MARK: egui::Color32 = egui::Color32::from_rgb(200, 110, 230);
 
 /// Drops the points of a polyline that lie within `tolerance` pixels of the line
 /// through the points kept around them (Ramer, Douglas and Peucker), given the data
@@ -201,6 +241,7 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
     let height = ((ui.available_height() - 12.0) / 4.0).max(40.0);
     let size_px = [columns, f64::from(height) * ppp];
     let switches = &data.traces.switches;
+    let pulses = data.snapshot.as_ref().map_or(&[][..], |s| &s.pulses[..]);
     let rows: [(&str, &str, &Trace, bool); 4] = [
         ("energy", "E - E_top (J)", &data.traces.energy_error, false),
         (
@@ -229,7 +270,26 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
                 plot.set_auto_bounds([false, true]);
                 let map = |v: f64| if log { v.max(1e-300).log10() } else { v };
                 let name = if id == "angles" { "q1" } else { label };
+                if id == "angles" {
+                    // What the controller read, faintly under the true angles.
+                    let measured = [("q1 measured", &data.real.q1), ("q2 measured", &data.real.q2)];
+                    for (i, (name, late)) in measured.into_iter().enumerate() {
+                        if let Some(trace) = late.trace() {
+                            let points = series(trace, from, to, size_px, |v| v);
+                            plot.line(Line::new(name, PlotPoints::from(points)).color(faint(auto_colour(i))));
+                        }
+                    }
+                }
                 plot.line(Line::new(name, PlotPoints::from(series(trace, from, to, size_px, map))).width(1.2));
+                if id == "torque" {
+                    let names = ["disturbance shoulder", "disturbance elbow"];
+                    for ((name, late), colour) in names.into_iter().zip(&data.real.disturbance).zip(DISTURBANCE) {
+                        if let Some(trace) = late.trace() {
+                            let points = series(trace, from, to, size_px, |v| v);
+                            plot.line(Line::new(name, PlotPoints::from(points)).color(colour).width(1.2));
+                        }
+                    }
+                }
                 if id == "angles" {
                     plot.line(
                         Line::new(
@@ -244,6 +304,15 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
                         VLine::new("switched", t)
                             .color(egui::Color32::from_rgb(90, 200, 120))
                             .width(1.5),
+                    );
+                }
+                // The centres of the kicks and the scenario's pulses, dashed.
+                for t in pulses.iter().map(|p| p.t).filter(|t| (from..=to).contains(t)) {
+                    plot.vline(
+                        VLine::new("pulse (kick)", t)
+                            .color(PULSE_MARK)
+                            .style(egui_plot::LineStyle::dashed_dense())
+                            .width(1.0),
                     );
                 }
             });

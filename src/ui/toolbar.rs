@@ -83,6 +83,13 @@ impl LabApp {
             {
                 self.book.open = !self.book.open;
             }
+            if ui
+                .button("Plant (P)")
+                .on_hover_text("the plant beside the controller's model, its sensors and motor")
+                .clicked()
+            {
+                self.plant_open = !self.plant_open;
+            }
             if ui.button("Help (H)").clicked() {
                 self.settings.show_help = !self.settings.show_help;
             }
