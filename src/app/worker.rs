@@ -78,6 +78,8 @@ pub struct Snapshot {
     pub refused: Option<String>,
     /// The disturbance pulses of the run: the scenario's and the kicks given.
     pub pulses: Vec<Pulse>,
+    /// How often the balancer lost the arm and the swing-up took over again.
+    pub reswings: u32,
 }
 
 impl Snapshot {
@@ -103,6 +105,7 @@ impl Snapshot {
             stopped: sim.diverged().cloned().map(Stopped::Diverged),
             refused: None,
             pulses: sim.hardware().pulses.clone(),
+            reswings: sim.reswings(),
         }
     }
 }

@@ -4,6 +4,7 @@ use std::collections::VecDeque;
 
 use crate::app::backlog::Gap;
 use crate::app::worker::{Batch, Snapshot};
+use crate::control::Mode;
 use crate::model::wrap_angle;
 use crate::sim::{Sample, Trace, TraceSet};
 
@@ -98,6 +99,10 @@ pub struct ViewData {
     pub trail: VecDeque<[f64; 3]>,
     pub snapshot: Option<Snapshot>,
     pub latest: Option<Sample>,
+    /// The times the balancer lost the arm and the swing-up took over again
+    /// (`switch.reswing`); the switches to the balancer are in `traces.switches`.
+    pub lost: Vec<f64>,
+    last_mode: Option<Mode>,
     generation: u64,
     last_kept: f64,
     lengths: [f64; 2],
@@ -114,6 +119,8 @@ impl ViewData {
             trail: VecDeque::new(),
             snapshot: None,
             latest: None,
+            lost: Vec::new(),
+            last_mode: None,
             generation: 0,
             last_kept: f64::NEG_INFINITY,
             lengths,
@@ -144,12 +151,21 @@ impl ViewData {
         for s in &batch.samples {
             self.push(s);
         }
-        if let Some((t, _)) = batch.snapshot.switched
-            && self.traces.switches.last() != Some(&t)
-        {
-            self.traces.switches.push(t);
+        if let Some((t, _)) = batch.snapshot.switched {
+            self.note_switch(t);
         }
         self.snapshot = Some(batch.snapshot);
+    }
+
+    /// A switch to the balancer at `t`, once (the samples and the snapshots both tell
+    /// of it, a step apart through a sensor that is not exact), in time order.
+    pub fn note_switch(&mut self, t: f64) {
+        let near = 1.5 * self.traces.q1.interval();
+        let switches = &mut self.traces.switches;
+        if !switches.iter().any(|&s| (s - t).abs() <= near) {
+            let at = switches.partition_point(|&s| s < t);
+            switches.insert(at, t);
+        }
     }
 
     /// Steps the worker kept only as extremes (the UI was away): into the traces,
@@ -188,6 +204,14 @@ impl ViewData {
         self.traces.push(s);
         self.real.push(s, self.traces.q1.interval());
         self.latest = Some(*s);
+        if self.last_mode != Some(s.mode) {
+            match s.mode {
+                Mode::Balance => self.note_switch(s.t),
+                Mode::Swing if self.last_mode.is_some() => self.lost.push(s.t),
+                Mode::Swing => {}
+            }
+            self.last_mode = Some(s.mode);
+        }
         if s.t >= self.last_kept + HISTORY_INTERVAL - 1e-12 {
             self.last_kept = s.t;
             let x = s.state;
@@ -210,5 +234,66 @@ impl ViewData {
                 self.trail.pop_front();
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::State;
+    use crate::scenario::Scenario;
+
+    fn samples(modes: &[Mode], measured: impl Fn(usize) -> Option<State>) -> Vec<Sample> {
+        let sim = Scenario::preset("book-sim")
+            .expect("preset")
+            .setup()
+            .expect("setup")
+            .simulation();
+        modes
+            .iter()
+            .enumerate()
+            .map(|(i, &mode)| Sample {
+                t: i as f64 * 1e-3,
+                mode,
+                measured: measured(i),
+                disturbance: [0.0, if i >= 3 { 0.5 } else { 0.0 }],
+                ..sim.sample()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn each_switch_and_each_loss_is_marked_once() {
+        use Mode::{Balance, Swing};
+        let mut data = ViewData::new(1e-3, [0.1, 0.2]);
+        for s in samples(&[Swing, Balance, Balance, Swing, Swing, Balance], |_| None) {
+            data.push(&s);
+        }
+        // The snapshot's first switch, a step off, is the same one.
+        data.note_switch(0.0);
+        data.note_switch(1e-3);
+        assert_eq!(data.traces.switches, vec![1e-3, 5e-3]);
+        assert_eq!(data.lost, vec![3e-3]);
+    }
+
+    #[test]
+    fn measured_and_disturbance_traces_start_when_their_signal_does() {
+        let mut data = ViewData::new(1e-3, [0.1, 0.2]);
+        let at = |i: usize| (i >= 2 && i != 4).then(|| State::new(1.0, 0.0, 2.0, 0.0));
+        for s in samples(&[Mode::Swing; 6], at) {
+            data.push(&s);
+        }
+        let q2 = data.real.q2.trace().expect("started at the first measurement");
+        // Samples 2..5; sample 4 had none (NaN: the plot skips it).
+        assert_eq!((q2.len(), q2.last()), (4, 2.0));
+        let elbow = data.real.disturbance[1].trace().expect("started with the torque");
+        assert_eq!((elbow.len(), elbow.last()), (3, 0.5));
+        assert!(data.real.disturbance[0].trace().is_none(), "no torque on the shoulder");
+        // An ideal run has none of them.
+        let mut ideal = ViewData::new(1e-3, [0.1, 0.2]);
+        let mut s = samples(&[Mode::Swing], |_| None)[0];
+        s.disturbance = [0.0; 2];
+        ideal.push(&s);
+        assert!(ideal.real.q1.trace().is_none() && ideal.real.disturbance[1].trace().is_none());
     }
 }

@@ -42,8 +42,10 @@ impl LabApp {
                 ui.separator();
             }
             ui.heading("Mode");
-            match (snap.sample.mode, snap.switched) {
-                (Mode::Balance, Some((t, _))) => {
+            // The latest switch: after a re-engaged swing-up, not the first.
+            let since = self.data.traces.switches.last().copied().or(snap.switched.map(|s| s.0));
+            match (snap.sample.mode, since) {
+                (Mode::Balance, Some(t)) => {
                     ui.colored_label(
                         good,
                         RichText::new(format!("BALANCE since t = {}", fmt_time(t))).strong(),
@@ -52,6 +54,18 @@ impl LabApp {
                 _ => {
                     ui.label(RichText::new("SWING-UP").strong());
                 }
+            }
+            if snap.reswings > 0 {
+                let times = if snap.reswings == 1 { "once" } else { "times" };
+                let n = if snap.reswings == 1 {
+                    String::new()
+                } else {
+                    format!("{} ", snap.reswings)
+                };
+                ui.colored_label(
+                    warn,
+                    format!("The balancer lost the arm {n}{times}; the swing-up took over again."),
+                );
             }
             ui.label(format!("simulated time {}", fmt_time(snap.sample.t)));
             if self.worker.is_some() {

@@ -195,10 +195,8 @@ impl LabApp {
 
     /// Shows `sim` as it stands now: its switch and a snapshot of it.
     pub fn show_finished(&mut self, sim: &Simulation) {
-        if let Some((t, _)) = sim.switched()
-            && self.data.traces.switches.last() != Some(&t)
-        {
-            self.data.traces.switches.push(t);
+        if let Some((t, _)) = sim.switched() {
+            self.data.note_switch(t);
         }
         self.data.snapshot = Some(Snapshot::of(sim));
     }

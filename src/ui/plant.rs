@@ -160,8 +160,9 @@ impl LabApp {
         let mut open = self.plant_open;
         egui::Window::new("Plant")
             .open(&mut open)
-            .default_width(360.0)
-            .default_pos(ui.ctx().content_rect().right_top() + egui::vec2(-380.0, 40.0))
+            .default_width(350.0)
+            .default_height((ui.ctx().content_rect().height() - 80.0).max(200.0))
+            .default_pos(ui.ctx().content_rect().right_top() + egui::vec2(-370.0, 40.0))
             .vscroll(true)
             .show(ui.ctx(), |ui| self.plant_ui(ui));
         self.plant_open = open;

@@ -133,12 +133,13 @@ fn auto_colour(i: usize) -> egui::Color32 {
     egui::ecolor::Hsva::new(h, 0.85, 0.5, 1.0).into()
 }
 
-/// The colours of the disturbance torques (shoulder, elbow) and of the pulses' marks.
+/// The colours of the disturbance torques (shoulder, elbow) and of the pulses' marks
+/// (the elbow's: the app's kicks).
 const DISTURBANCE: [egui::Color32; 2] = [
-    egui::Color32::from_rgb(220, 120, 240),
-    egui::Color32::from_rgb(240, 90, 170),
+    egui::Color32::from_rgb(110, 200, 250),
+    egui::Color32::from_rgb(215, 120, 245),
 ];
-const PULSE_MARK: egui::Color32 = egui::Color32::from_rgb(200, 110, 230);
+const PULSE_MARK: egui::Color32 = egui::Color32::from_rgb(215, 120, 245);
 
 /// Drops the points of a polyline that lie within `tolerance` pixels of the line
 /// through the points kept around them (Ramer, Douglas and Peucker), given the data
@@ -272,11 +273,11 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
                 let name = if id == "angles" { "q1" } else { label };
                 if id == "angles" {
                     // What the controller read, faintly under the true angles.
-                    let measured = [("q1 measured", &data.real.q1), ("q2 measured", &data.real.q2)];
-                    for (i, (name, late)) in measured.into_iter().enumerate() {
+                    // One legend entry for both (egui_plot joins equal names).
+                    for (i, late) in [&data.real.q1, &data.real.q2].into_iter().enumerate() {
                         if let Some(trace) = late.trace() {
                             let points = series(trace, from, to, size_px, |v| v);
-                            plot.line(Line::new(name, PlotPoints::from(points)).color(faint(auto_colour(i))));
+                            plot.line(Line::new("measured", PlotPoints::from(points)).color(faint(auto_colour(i))));
                         }
                     }
                 }
@@ -286,7 +287,7 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
                     for ((name, late), colour) in names.into_iter().zip(&data.real.disturbance).zip(DISTURBANCE) {
                         if let Some(trace) = late.trace() {
                             let points = series(trace, from, to, size_px, |v| v);
-                            plot.line(Line::new(name, PlotPoints::from(points)).color(colour).width(1.2));
+                            plot.line(Line::new(name, PlotPoints::from(points)).color(colour).width(1.8));
                         }
                     }
                 }
@@ -306,10 +307,19 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
                             .width(1.5),
                     );
                 }
-                // The centres of the kicks and the scenario's pulses, dashed.
+                for &t in &data.lost {
+                    plot.vline(
+                        VLine::new("lost: swing-up again", t)
+                            .color(egui::Color32::from_rgb(240, 150, 60))
+                            .width(1.5),
+                    );
+                }
+                // The centres of the kicks and the scenario's pulses, dashed (named in
+                // the torque's legend only, which shows the pulses themselves).
+                let mark = if id == "torque" { "kick (pulse centre)" } else { "" };
                 for t in pulses.iter().map(|p| p.t).filter(|t| (from..=to).contains(t)) {
                     plot.vline(
-                        VLine::new("pulse (kick)", t)
+                        VLine::new(mark, t)
                             .color(PULSE_MARK)
                             .style(egui_plot::LineStyle::dashed_dense())
                             .width(1.0),
