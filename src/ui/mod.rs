@@ -116,8 +116,8 @@ pub enum Action {
 
 /// The K key's kick: a pulse of this peak on the elbow, N m. On the book's plant the
 /// balancer takes it back (link 2 swings out to about 0.8 rad under the PFL preset);
-/// from about 0.3 N m it loses the arm, and with `switch.reswing` the swing-up
-/// starts again.
+/// a little more (0.25 to 0.3 N m, depending on the moment) may lose the arm, and
+/// with `switch.reswing` the swing-up starts again.
 pub const KICK_AMPLITUDE: f64 = 0.2;
 /// Every kick's width (the pulse's standard deviation in time), s.
 pub const KICK_WIDTH: f64 = 0.05;

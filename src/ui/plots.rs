@@ -307,9 +307,11 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
                             .width(1.5),
                     );
                 }
+                // Named in the energy's legend only: the legends stay short.
+                let lost = if id == "energy" { "lost: swing-up again" } else { "" };
                 for &t in &data.lost {
                     plot.vline(
-                        VLine::new("lost: swing-up again", t)
+                        VLine::new(lost, t)
                             .color(egui::Color32::from_rgb(240, 150, 60))
                             .width(1.5),
                     );
