@@ -74,7 +74,7 @@ pub struct Snapshot {
     /// Why the run stopped, if it did.
     pub stopped: Option<Stopped>,
     /// The last `Load`, `Update` or `Kick` the worker refused, in words (cleared by
-    /// the next one it accepts): the simulation goes on with the scenario it had.
+    /// the next `Load` or `Update` it accepts): the simulation goes on as it was.
     pub refused: Option<String>,
     /// The disturbance pulses of the run: the scenario's and the kicks given.
     pub pulses: Vec<Pulse>,
