@@ -98,6 +98,13 @@ const PFL: [SliderRow; 2] = [
     SliderRow::new(Key::SwingPflKp, "PFL kp", 1.0, 300.0, false),
     SliderRow::new(Key::SwingPflKd, "PFL kd", 0.0, 40.0, false),
 ];
+const PFL_ENERGY: [SliderRow; 5] = [
+    SliderRow::new(Key::SwingPflEnergyKpos, "k1 (q1)", 0.0, 10.0, false),
+    SliderRow::new(Key::SwingPflEnergyKvel, "k2 (dq1)", 0.0, 10.0, false),
+    SliderRow::new(Key::SwingPflEnergyKen, "k3 (energy)", 0.0, 5.0, false),
+    SliderRow::new(Key::SwingPflEnergyKick, "kick at rest", 0.0, 6.0, false),
+    SliderRow::new(Key::SwingPflEnergyCatch, "LQR catch y'Sy <=", 0.1, 100.0, true),
+];
 const INITIAL: [SliderRow; 4] = [
     SliderRow::new(Key::InitialQ1, "q1", -PI, PI, false),
     SliderRow::new(Key::InitialDq1, "dq1", -10.0, 10.0, false),
@@ -132,11 +139,23 @@ impl LabApp {
             law_edited |= ui
                 .selectable_value(&mut s.swing.law, SwingLaw::Pfl, "Spong's PFL")
                 .changed();
+            law_edited |= ui
+                .selectable_value(&mut s.swing.law, SwingLaw::PflEnergy, "Energy PFL")
+                .on_hover_text("the DFKI platform's Energy PFL, with its own LQR catch from the balancer's weights")
+                .changed();
         });
-        if s.swing.law == SwingLaw::Pfl {
-            for r in PFL {
-                row(ui, s, r);
+        match s.swing.law {
+            SwingLaw::Pfl => {
+                for r in PFL {
+                    row(ui, s, r);
+                }
             }
+            SwingLaw::PflEnergy => {
+                for r in PFL_ENERGY {
+                    row(ui, s, r);
+                }
+            }
+            SwingLaw::Energy => {}
         }
         ui.separator();
         ui.heading("Initial state (resets)");
@@ -232,7 +251,7 @@ impl LabApp {
 mod tests {
     use super::*;
 
-    const ALL: [&[SliderRow]; 5] = [&GAINS, &PFL, &INITIAL, &SWITCH, &RICCATI_R];
+    const ALL: [&[SliderRow]; 6] = [&GAINS, &PFL, &PFL_ENERGY, &INITIAL, &SWITCH, &RICCATI_R];
 
     #[test]
     fn every_slider_spans_values_its_key_accepts() {
