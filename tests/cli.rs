@@ -24,7 +24,16 @@ fn scenarios_lists_every_preset_one_line_each() {
     let names: Vec<&str> = out.lines().map(|l| l.split_whitespace().next().unwrap_or("")).collect();
     assert_eq!(
         names,
-        ["book-sim", "book-sim-book-k", "book-experiment", "hanging", "pfl"]
+        [
+            "book-sim",
+            "book-sim-book-k",
+            "book-experiment",
+            "hanging",
+            "pfl",
+            "dfki-pendubot",
+            "dfki-pendubot-friction",
+            "dfki-energy-pfl"
+        ]
     );
 }
 

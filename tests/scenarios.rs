@@ -1,7 +1,8 @@
 //! The presets behave as physics.md says.
 
 use pendubot::control::Mode;
-use pendubot::scenario::{Key, PRESETS, Scenario, SwingLaw};
+use pendubot::model::{Rotor, State, wrap_angle};
+use pendubot::scenario::{Key, PRESETS, Scenario, Setup, SwingLaw};
 use pendubot::sim::Simulation;
 
 /// Runs until the first switch (or `limit`), returning the switch time.
@@ -274,4 +275,93 @@ fn round_trips_through_toml() {
     s.set("gains.kd=1.5").expect("kd");
     let back = Scenario::from_toml(&s.to_toml().expect("serializes"), "saved").expect("reads back");
     assert_eq!(back, s);
+}
+
+/// physics.md: the DFKI double pendulum, design A.0, model 2.0, in the book's thetas.
+const DFKI_THETA: [f64; 5] = [
+    0.10786194548689829,
+    0.02392374528789766,
+    0.033319440295199974,
+    0.3491179686183581,
+    0.11106480098399991,
+];
+
+fn preset_setup(name: &str) -> Setup {
+    Scenario::preset(name).expect("preset").setup().expect("valid")
+}
+
+#[test]
+fn dfki_pendubot_is_physics_md_s_zeroed_set_hanging_at_6_n_m() {
+    let setup = preset_setup("dfki-pendubot");
+    let p = setup.control_params;
+    for (i, (got, want)) in p.theta.iter().zip(DFKI_THETA).enumerate() {
+        assert!(((got - want) / want).abs() < 1e-9, "theta{}: {got}, physics.md {want}", i + 1);
+    }
+    assert_eq!(p.g, 9.81);
+    // physics.md: E_top = 4.51439 J, (5.29) needs kD/kE > 0.97386.
+    assert!((p.energy_top() - 4.51439).abs() < 1e-5, "{}", p.energy_top());
+    let sf = setup.supervisor.energy.singularity_free();
+    assert!((sf.rhs - 0.97386).abs() < 1e-5, "{sf:?}");
+    assert!(sf.holds(), "{sf:?}");
+    // No model error: the plant is the model, in the five-theta form, without friction.
+    assert_eq!(setup.model.params, p);
+    assert!(setup.model.is_book_form());
+    assert_eq!((setup.model.friction, setup.model.coulomb), ([0.0; 2], [0.0; 2]));
+    assert_eq!(setup.initial, State::HANGING);
+    assert_eq!(setup.config.torque_limit, Some(6.0));
+    // Sampled at 500 Hz on a 1 ms step, and re-engaging the swing-up.
+    assert_eq!((setup.config.dt, setup.config.hold_steps), (0.001, Some(2)));
+    assert!(setup.supervisor.rule.lost.is_some());
+}
+
+#[test]
+fn dfki_pendubot_swings_up_within_its_duration_and_balances() {
+    let setup = preset_setup("dfki-pendubot");
+    let mut sim = setup.simulation();
+    let t = run_to_switch(&mut sim, setup.duration).expect("switches within the preset's duration");
+    sim.run_until(setup.duration, |_, _| {}).expect("no divergence");
+    assert!(t < setup.duration - 5.0, "switched at {t}, too late to see it balance");
+    assert_balanced(&sim);
+    assert!(sim.peak_tau() <= 6.0, "peak |tau| {}", sim.peak_tau());
+}
+
+#[test]
+fn dfki_pendubot_friction_is_the_identified_plant_under_the_zeroed_model() {
+    let zeroed = preset_setup("dfki-pendubot");
+    let s = preset_setup("dfki-pendubot-friction");
+    // The controller is dfki-pendubot's: the same model, laws, gains, sampling.
+    assert_eq!(s.control_params, zeroed.control_params);
+    assert_eq!(format!("{:?}", s.supervisor), format!("{:?}", zeroed.supervisor));
+    assert_eq!((s.config, s.initial), (zeroed.config, zeroed.initial));
+    assert_eq!(s.hardware, zeroed.hardware);
+    // The plant: the same links, plus the identified rotor and friction.
+    assert_eq!(s.model.params, zeroed.model.params);
+    assert_eq!(
+        s.model.rotor,
+        Rotor {
+            inertia: 7.659297952841183e-05,
+            gear_ratio: 6.0
+        }
+    );
+    assert_eq!(s.model.friction, [0.001, 0.001]);
+    assert_eq!(s.model.coulomb, [0.093, 0.078]);
+    assert_eq!(s.model.coulomb_steepness, 100.0);
+    assert!(!s.model.is_book_form(), "the rotor takes D out of the five-theta form");
+    assert_eq!(zeroed.model.rotor.inertia, 0.0);
+}
+
+#[test]
+fn the_zeroed_controller_stalls_on_the_identified_plant() {
+    // README: with the plant's friction the energy law never reaches the box; it stalls
+    // with link 2 hanging under an upright link 1, where E~ = -2 theta5 g (5.16).
+    let setup = preset_setup("dfki-pendubot-friction");
+    let mut sim = setup.simulation();
+    assert_eq!(run_to_switch(&mut sim, setup.duration), None);
+    let x = sim.state();
+    assert!((x.q1 - std::f64::consts::FRAC_PI_2).abs() < 0.05, "{x:?}");
+    assert!(wrap_angle(x.q2).abs() > std::f64::consts::PI - 0.05, "{x:?}");
+    let p = setup.control_params;
+    let stall = -2.0 * p.theta[4] * p.g;
+    let e = setup.model.energy(&x) - p.energy_top();
+    assert!((e - stall).abs() < 0.02, "E - E_top = {e}, the stall's {stall}");
 }

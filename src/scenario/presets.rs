@@ -1,7 +1,7 @@
 //! The built-in presets: the files under `assets/scenarios/`, compiled in.
 
 /// The built-in presets: (name, TOML text).
-pub const PRESETS: [(&str, &str); 6] = [
+pub const PRESETS: [(&str, &str); 8] = [
     ("book-sim", include_str!("../../assets/scenarios/book-sim.toml")),
     (
         "book-sim-book-k",
@@ -13,6 +13,14 @@ pub const PRESETS: [(&str, &str); 6] = [
     ),
     ("hanging", include_str!("../../assets/scenarios/hanging.toml")),
     ("pfl", include_str!("../../assets/scenarios/pfl.toml")),
+    (
+        "dfki-pendubot",
+        include_str!("../../assets/scenarios/dfki-pendubot.toml"),
+    ),
+    (
+        "dfki-pendubot-friction",
+        include_str!("../../assets/scenarios/dfki-pendubot-friction.toml"),
+    ),
     (
         "dfki-energy-pfl",
         include_str!("../../assets/scenarios/dfki-energy-pfl.toml"),
