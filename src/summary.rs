@@ -5,10 +5,9 @@ use std::fmt::Write;
 use nalgebra::Complex;
 
 use crate::control::{BalancerChoice, Condition, Controller, SwingUp};
-use crate::model::{State, controllable};
+use crate::model::{Params, State, controllable};
 use crate::scenario::{Scenario, Setup};
-use crate::sim::SimConfig;
-use crate::sim::Simulation;
+use crate::sim::{Motor, Sensor, SimConfig, Simulation, SpeedSource};
 
 /// What the theory says about a scenario before it runs.
 #[derive(Debug, Clone)]
@@ -28,8 +27,10 @@ pub struct Conditions {
 }
 
 impl Conditions {
+    /// The theory's conditions are on the controller's model (`setup.control_params`):
+    /// it is what the laws were derived and tuned for; the plant may differ from it.
     pub fn of(setup: &Setup) -> Conditions {
-        let params = setup.model.params;
+        let params = setup.control_params;
         let lin = params.linearization();
         let energy = setup.supervisor.energy;
         let x0 = setup.initial;
@@ -63,12 +64,18 @@ impl Conditions {
 
 /// An assumption behind (5.32)'s promise that fails: the proof takes dV/dt = -dq1^2
 /// (5.26), which needs the law (5.33) defined (5.29), applied exactly as computed (no
-/// saturation), at every instant (continuous feedback) to the plant it was derived
-/// for (no unmodelled friction).
+/// saturation), at every instant (continuous feedback), to the exact state, on the
+/// plant it was derived for (no model error, no unmodelled friction, no disturbance),
+/// and a supervisor that switches once.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Assumption {
     /// (5.29) is broken: the law can divide by zero.
     SingularityFree,
+    /// The plant's thetas or g differ from the controller's model: the largest
+    /// relative difference.
+    ModelError(f64),
+    /// The plant's motor has a rotor inertia (kg m^2), which the five thetas cannot hold.
+    RotorInertia(f64),
     /// The torque is saturated at this many N m.
     TorqueLimit(f64),
     /// The control is held over this many seconds (zero-order hold).
@@ -77,12 +84,26 @@ pub enum Assumption {
     EnergyLaw,
     /// Viscous joint friction (N m s/rad) that the law does not model.
     Friction([f64; 2]),
+    /// Coulomb joint friction (N m) that the law does not model.
+    CoulombFriction([f64; 2]),
+    /// The controller reads its sensors, not the exact state.
+    Sensor(Sensor),
+    /// The motor does not make the torque asked for (its response, its noise).
+    Motor(Motor),
+    /// This many torque pulses disturb the plant.
+    Pulses(usize),
+    /// The supervisor may fall back to the swing-up (`switch.reswing`).
+    Reswing,
 }
 
 impl std::fmt::Display for Assumption {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Assumption::SingularityFree => write!(f, "(5.29) broken"),
+            Assumption::ModelError(e) => {
+                write!(f, "a plant up to {:.3}% off the controller's model", e * 100.0)
+            }
+            Assumption::RotorInertia(ir) => write!(f, "a rotor inertia of {ir:e} kg m^2 the model lacks"),
             Assumption::TorqueLimit(limit) => write!(f, "torque limit of {limit} N m"),
             // Rounded to the nanosecond: hold steps times dt, e.g. 3 x 0.001, is not exact.
             Assumption::SampledControl(period) => {
@@ -90,8 +111,53 @@ impl std::fmt::Display for Assumption {
             }
             Assumption::EnergyLaw => write!(f, "the swing law is not the energy law"),
             Assumption::Friction([b1, b2]) => write!(f, "joint friction {b1}, {b2} N m s/rad the law does not model"),
+            Assumption::CoulombFriction([c1, c2]) => {
+                write!(f, "Coulomb friction {c1}, {c2} N m the law does not model")
+            }
+            Assumption::Sensor(sensor) => write!(f, "measured state ({})", sensor_text(sensor)),
+            Assumption::Motor(motor) => {
+                let mut parts = Vec::new();
+                if motor.response != 1.0 {
+                    parts.push(format!("response k = {}", motor.response));
+                }
+                if motor.torque_noise != 0.0 {
+                    parts.push(format!("torque noise {} N m", motor.torque_noise));
+                }
+                write!(f, "a motor with {}", parts.join(", "))
+            }
+            Assumption::Pulses(n) => write!(f, "{n} torque pulse(s)"),
+            Assumption::Reswing => write!(f, "the swing-up may take over again (reswing)"),
         }
     }
+}
+
+/// What a sensor does to the state, in words.
+fn sensor_text(s: &Sensor) -> String {
+    let mut parts = Vec::new();
+    if s.encoder_counts > 0 {
+        parts.push(format!("{} counts/rev", s.encoder_counts));
+    }
+    if s.speed == SpeedSource::Difference {
+        parts.push(if s.speed_cutoff > 0.0 {
+            format!("speeds by difference, low-pass {} Hz", s.speed_cutoff)
+        } else {
+            "speeds by difference".to_string()
+        });
+    }
+    if s.noise != [0.0; 4] {
+        let [q1, q2, dq1, dq2] = s.noise;
+        parts.push(format!("noise {q1}, {q2} rad, {dq1}, {dq2} rad/s"));
+    }
+    if s.delay_periods > 0 {
+        parts.push(format!("delay of {} period(s)", s.delay_periods));
+    }
+    parts.join(", ")
+}
+
+/// The largest relative difference between the plant's thetas and g and the model's.
+fn model_error(plant: &Params, model: &Params) -> f64 {
+    let pairs = plant.theta.iter().zip(&model.theta).chain([(&plant.g, &model.g)]);
+    pairs.map(|(p, m)| ((p - m) / m).abs()).fold(0.0, f64::max)
 }
 
 /// The assumptions behind (5.32) that `setup` breaks, in the order of [`Assumption`].
@@ -101,21 +167,50 @@ fn failing_assumptions(setup: &Setup, singularity_free: Condition) -> Vec<Assump
         hold_steps,
         torque_limit,
     } = setup.config;
+    let plant = &setup.model;
+    let hardware = &setup.hardware;
     let mut failing = Vec::new();
     if !singularity_free.holds() {
         failing.push(Assumption::SingularityFree);
     }
+    if plant.params != setup.control_params {
+        failing.push(Assumption::ModelError(model_error(
+            &plant.params,
+            &setup.control_params,
+        )));
+    }
+    if plant.rotor.inertia != 0.0 {
+        failing.push(Assumption::RotorInertia(plant.rotor.inertia));
+    }
     if let Some(limit) = torque_limit {
         failing.push(Assumption::TorqueLimit(limit));
     }
-    if let Some(n) = hold_steps {
-        failing.push(Assumption::SampledControl(f64::from(n) * dt));
+    match hold_steps {
+        Some(n) => failing.push(Assumption::SampledControl(f64::from(n) * dt)),
+        // A sensor or a motor samples the controller at every step.
+        None if hardware.is_sampled() => failing.push(Assumption::SampledControl(dt)),
+        None => {}
     }
     if setup.supervisor.swing != SwingUp::Energy {
         failing.push(Assumption::EnergyLaw);
     }
-    if setup.model.friction.iter().any(|b| *b != 0.0) {
-        failing.push(Assumption::Friction(setup.model.friction));
+    if plant.friction.iter().any(|b| *b != 0.0) {
+        failing.push(Assumption::Friction(plant.friction));
+    }
+    if plant.coulomb.iter().any(|c| *c != 0.0) {
+        failing.push(Assumption::CoulombFriction(plant.coulomb));
+    }
+    if !hardware.sensor.is_exact() {
+        failing.push(Assumption::Sensor(hardware.sensor));
+    }
+    if !hardware.motor.is_ideal() {
+        failing.push(Assumption::Motor(hardware.motor));
+    }
+    if !hardware.pulses.is_empty() {
+        failing.push(Assumption::Pulses(hardware.pulses.len()));
+    }
+    if setup.supervisor.rule.lost.is_some() {
+        failing.push(Assumption::Reswing);
     }
     failing
 }
@@ -200,7 +295,9 @@ fn fmt_eigs(e: &[Complex<f64>]) -> String {
 /// The report `pendubot simulate` prints.
 pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
     let c = Conditions::of(setup);
-    let p = setup.model.params;
+    // The controller's model; the plant is `setup.model`.
+    let p = setup.control_params;
+    let plant = &setup.model;
     let mut s = String::new();
     let name = if scenario.name.is_empty() {
         "(unnamed)"
@@ -217,6 +314,29 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
         "parameters      theta = ({}, {}, {}, {}, {}), g = {}",
         t[0], t[1], t[2], t[3], t[4], p.g
     );
+    // The plant, where it is not the model the controller has.
+    if plant.params != p {
+        let t = plant.params.theta;
+        let _ = writeln!(
+            s,
+            "plant           theta = ({}, {}, {}, {}, {}), g = {} (the controller's model is the line above)",
+            t[0], t[1], t[2], t[3], t[4], plant.params.g
+        );
+    }
+    if plant.rotor.inertia != 0.0 {
+        let _ = writeln!(
+            s,
+            "plant rotor     Ir = {:e} kg m^2, gear ratio {}",
+            plant.rotor.inertia, plant.rotor.gear_ratio
+        );
+    }
+    if plant.friction != [0.0; 2] || plant.coulomb != [0.0; 2] {
+        let _ = writeln!(
+            s,
+            "plant friction  viscous {}, {} N m s/rad; Coulomb {}, {} N m (k = {} s/rad)",
+            plant.friction[0], plant.friction[1], plant.coulomb[0], plant.coulomb[1], plant.coulomb_steepness
+        );
+    }
     let g = setup.supervisor.energy.gains;
     let law = match setup.supervisor.swing {
         SwingUp::Energy => format!("energy (5.33), kP = {}, kD = {}, kE = {}", g.kp, g.kd, g.ke),
@@ -298,6 +418,7 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
         let _ = writeln!(s, "DIVERGED        {d}");
     }
     let x = sim.state();
+    // V is the controller's function (its model); E is the plant's energy.
     let terms = p.terms(&x);
     let _ = writeln!(
         s,
@@ -306,8 +427,26 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
         sim.controller.mode().as_str(),
         fmt_state(&x)
     );
-    let _ = writeln!(s, "final E - E_top {:.6e}", terms.energy - p.energy_top());
+    let energy = if plant.is_book_form() && plant.params == p {
+        terms.energy
+    } else {
+        plant.energy(&x)
+    };
+    let _ = writeln!(s, "final E - E_top {:.6e}", energy - plant.params.energy_top());
     let _ = writeln!(s, "final V         {:.6e}", sim.controller.lyapunov(&x, &terms));
+    if setup.supervisor.rule.lost.is_some() {
+        let _ = writeln!(
+            s,
+            "reswings        {} (times the balancer lost the arm and the swing-up took over)",
+            sim.reswings()
+        );
+    }
+    if !setup.hardware.pulses.is_empty() {
+        let _ = writeln!(s, "pulse work      {:.6} J", sim.disturbance_work());
+    }
+    if plant.friction != [0.0; 2] || plant.coulomb != [0.0; 2] {
+        let _ = writeln!(s, "friction loss   {:.6} J", sim.friction_loss());
+    }
     let _ = writeln!(s, "peak |tau|      {:.4} N m", sim.peak_tau());
     if sim.min_denominator().is_finite() {
         let note = if sim.min_denominator() > 0.0 {
@@ -338,9 +477,17 @@ mod tests {
 
     #[test]
     fn the_book_experiment_start_inside_the_region_is_not_guaranteed() {
-        // Issue 9: it runs away at 3 s in swing mode although V(0) < kE c^2 / 2, for
-        // (5.29) is broken.
-        let c = conditions("book-experiment", &["initial.q1=1.6411", "initial.q2=-2.8962"]);
+        // Issue 9: on the ideal plant it runs away at 3 s in swing mode although
+        // V(0) < kE c^2 / 2, for (5.29) is broken.
+        let ideal = [
+            "sensor.encoder_counts=0",
+            "sensor.speed=measured",
+            "actuator.torque_limit=0",
+            "sim.control_period=0",
+        ];
+        let start = ["initial.q1=1.6411", "initial.q2=-2.8962"];
+        let both: Vec<&str> = start.iter().chain(&ideal).copied().collect();
+        let c = conditions("book-experiment", &both);
         assert!(c.region.holds(), "{:?}", c.region);
         assert_eq!(
             c.region_verdict,
@@ -349,6 +496,25 @@ mod tests {
         let (words, tone) = c.region_verdict.indicator();
         assert_eq!(tone, Tone::Warning);
         assert!(words.contains("not guaranteed: (5.29) broken"), "{words}");
+        // The preset's guessed real plant breaks more of them.
+        let c = conditions("book-experiment", &start);
+        let RegionVerdict::NotGuaranteed(failing) = &c.region_verdict else {
+            panic!("{:?}", c.region_verdict);
+        };
+        assert_eq!(
+            failing[..3],
+            [
+                Assumption::SingularityFree,
+                Assumption::TorqueLimit(5.0),
+                Assumption::SampledControl(0.002)
+            ]
+        );
+        assert!(matches!(failing[3..], [Assumption::Sensor(_)]), "{failing:?}");
+        let words = c.region_verdict.failing_text();
+        assert!(
+            words.ends_with("measured state (5000 counts/rev, speeds by difference)"),
+            "{words}"
+        );
     }
 
     #[test]
@@ -383,7 +549,83 @@ mod tests {
             with(&["friction.shoulder=0.01"]),
             RegionVerdict::NotGuaranteed(vec![Assumption::Friction([0.01, 0.0])])
         );
+        assert_eq!(
+            with(&["friction.coulomb_elbow=0.05"]),
+            RegionVerdict::NotGuaranteed(vec![Assumption::CoulombFriction([0.0, 0.05])])
+        );
+        // Pulses leave the control continuous; a sensor or a motor samples it every step.
+        assert_eq!(
+            with(&["disturbance.pulse=[{ joint = \"elbow\", t = 1, width = 0.05, amplitude = 2 }]"]),
+            RegionVerdict::NotGuaranteed(vec![Assumption::Pulses(1)])
+        );
+        let RegionVerdict::NotGuaranteed(failing) = with(&["sensor.encoder_counts=4096", "sensor.delay=0.002"]) else {
+            panic!("an encoder breaks (5.32)'s assumptions");
+        };
+        assert_eq!(failing[0], Assumption::SampledControl(0.001));
+        assert_eq!(
+            failing[1].to_string(),
+            "measured state (4096 counts/rev, delay of 2 period(s))"
+        );
+        let RegionVerdict::NotGuaranteed(failing) = with(&["actuator.response=0.5", "actuator.torque_noise=0.1"])
+        else {
+            panic!("a motor that lags breaks (5.32)'s assumptions");
+        };
+        assert_eq!(failing[0], Assumption::SampledControl(0.001));
+        assert_eq!(
+            failing[1].to_string(),
+            "a motor with response k = 0.5, torque noise 0.1 N m"
+        );
+        assert_eq!(
+            with(&["switch.reswing=true"]),
+            RegionVerdict::NotGuaranteed(vec![Assumption::Reswing])
+        );
+        // A heavier link 2 in the plant: a model error of 10 %.
+        let RegionVerdict::NotGuaranteed(failing) = with(&["plant.scale.theta5=1.1"]) else {
+            panic!("a model error breaks (5.32)'s assumptions");
+        };
+        assert!(
+            matches!(failing[..], [Assumption::ModelError(e)] if (e - 0.1).abs() < 1e-12),
+            "{failing:?}"
+        );
         // Outside the region stays outside, whatever else holds.
         assert_eq!(conditions("book-sim", &[]).region_verdict, RegionVerdict::Outside);
+    }
+
+    #[test]
+    fn the_identified_dfki_plant_breaks_what_its_controller_does_not_model() {
+        let near_top = ["initial.q1=1.5707963267948966", "initial.q2=0.1"];
+        let c = conditions("dfki-pendubot-friction", &near_top);
+        assert!(c.region.holds(), "{:?}", c.region);
+        assert_eq!(
+            c.region_verdict,
+            RegionVerdict::NotGuaranteed(vec![
+                Assumption::RotorInertia(7.659297952841183e-05),
+                Assumption::TorqueLimit(6.0),
+                Assumption::SampledControl(0.002),
+                Assumption::Friction([0.001, 0.001]),
+                Assumption::CoulombFriction([0.093, 0.078]),
+                Assumption::Reswing,
+            ])
+        );
+    }
+
+    #[test]
+    fn the_conditions_are_those_of_the_controllers_model_not_the_plants() {
+        let model = conditions("book-sim", &[]);
+        for plant in [
+            "plant.scale.theta5=1.5",
+            "plant.theta1=0.05",
+            "plant.rotor_inertia=1e-4",
+        ] {
+            let c = conditions("book-sim", &[plant]);
+            assert_eq!(c.singularity_free, model.singularity_free, "{plant}");
+            assert_eq!(c.region, model.region, "{plant}");
+            assert_eq!(
+                (c.lyapunov0, c.energy_error0),
+                (model.lyapunov0, model.energy_error0),
+                "{plant}"
+            );
+            assert_eq!(c.balancer, model.balancer, "{plant}");
+        }
     }
 }

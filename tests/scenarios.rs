@@ -295,7 +295,11 @@ fn dfki_pendubot_is_physics_md_s_zeroed_set_hanging_at_6_n_m() {
     let setup = preset_setup("dfki-pendubot");
     let p = setup.control_params;
     for (i, (got, want)) in p.theta.iter().zip(DFKI_THETA).enumerate() {
-        assert!(((got - want) / want).abs() < 1e-9, "theta{}: {got}, physics.md {want}", i + 1);
+        assert!(
+            ((got - want) / want).abs() < 1e-9,
+            "theta{}: {got}, physics.md {want}",
+            i + 1
+        );
     }
     assert_eq!(p.g, 9.81);
     // physics.md: E_top = 4.51439 J, (5.29) needs kD/kE > 0.97386.
