@@ -12,7 +12,7 @@ use super::plots::{homoclinic, series, simplify, units_per_pixel};
 use super::{Action, LabApp};
 use crate::control::EnergySwingUp;
 use crate::model::Params;
-use crate::scenario::{Scenario, ScenarioError};
+use crate::scenario::{PlantSection, Scenario, ScenarioError, SpeedWord};
 use crate::sim::{Trace, TraceSet};
 
 /// One of the book's figures of chapter 5.
@@ -177,7 +177,8 @@ pub struct FigureData<'a> {
 impl<'a> FigureData<'a> {
     /// The figure of the run in `data`, made from `scenario`, over `span` seconds.
     pub fn new(figure: Figure, span: f64, data: &'a ViewData, scenario: &Scenario) -> Result<Self, ScenarioError> {
-        let params = scenario.model()?.params;
+        // The theory's conditions and the homoclinic orbit are the controller's model's.
+        let (params, _) = scenario.control_model()?;
         let law = EnergySwingUp::new(params, scenario.gains()?);
         let x0 = scenario.initial_state()?;
         let traces = &data.traces;
@@ -278,8 +279,15 @@ impl<'a> FigureData<'a> {
         );
         let note = match figure {
             Figure::Experiment => format!(
-                "Book: an experiment on the real pendubot (Illinois). Ours: scenario {} simulated on its plant, {start}, kP = {}, kD = {}, kE = {}.",
-                scenario.name, scenario.gains.kp, scenario.gains.kd, scenario.gains.ke
+                "Book: an experiment on the real pendubot (Illinois). Ours: scenario {} simulated on {}, {start}, kP = {}, kD = {}, kE = {}.",
+                scenario.name,
+                match plant_words(scenario) {
+                    words if words.is_empty() => "the ideal plant".to_string(),
+                    words => format!("a guessed real plant ({words})"),
+                },
+                scenario.gains.kp,
+                scenario.gains.kd,
+                scenario.gains.ke
             ),
             _ => format!(
                 "Book: MATLAB/SIMULINK. Ours: scenario {}, {start}, kP = {}, kD = {}, kE = {}.",
@@ -296,6 +304,46 @@ impl<'a> FigureData<'a> {
             note,
         })
     }
+}
+
+/// How a scenario's plant differs from the book's ideal loop, in a few words (empty:
+/// it does not).
+fn plant_words(s: &Scenario) -> String {
+    let mut parts = Vec::new();
+    if s.sim.control_period > 0.0 {
+        parts.push(format!("control at {} Hz", (1.0 / s.sim.control_period).round()));
+    }
+    let se = &s.sensor;
+    if se.encoder_counts > 0.0 {
+        parts.push(format!("encoders of {} counts/rev", se.encoder_counts));
+    }
+    if se.speed == SpeedWord::Difference {
+        parts.push("speeds by difference".to_string());
+    }
+    if [se.noise_q1, se.noise_q2, se.noise_dq1, se.noise_dq2] != [0.0; 4] {
+        parts.push("sensor noise".to_string());
+    }
+    if se.delay > 0.0 {
+        parts.push(format!("a delay of {} s", se.delay));
+    }
+    let a = &s.actuator;
+    if a.response != 1.0 || a.time_constant > 0.0 || a.torque_noise > 0.0 {
+        parts.push("a motor that lags or is noisy".to_string());
+    }
+    if a.torque_limit > 0.0 {
+        parts.push(format!("torque limit {} N m", a.torque_limit));
+    }
+    if s.plant != PlantSection::default() {
+        parts.push("a plant unlike the model".to_string());
+    }
+    let f = &s.friction;
+    if [f.shoulder, f.elbow, f.coulomb_shoulder, f.coulomb_elbow] != [0.0; 4] {
+        parts.push("joint friction".to_string());
+    }
+    if !s.disturbance.pulse.is_empty() {
+        parts.push(format!("{} torque pulse(s)", s.disturbance.pulse.len()));
+    }
+    parts.join(", ")
 }
 
 /// A number for a claim: fixed digits, or an exponent for the very small.
