@@ -35,6 +35,15 @@ fn scenarios_lists_every_preset_one_line_each() {
             "dfki-energy-pfl"
         ]
     );
+    // The descriptions start in one column, past the longest name.
+    let columns: Vec<usize> = out
+        .lines()
+        .map(|l| {
+            let name = l.split_whitespace().next().unwrap_or("");
+            name.len() + l[name.len()..].len() - l[name.len()..].trim_start().len()
+        })
+        .collect();
+    assert!(columns.windows(2).all(|w| w[0] == w[1]), "{out}");
 }
 
 #[test]

@@ -274,9 +274,11 @@ pub fn run(cli: Cli) -> Result<i32> {
         Some(Command::Export(args)) => export::run(args),
         Some(Command::Scenarios) => {
             let mut list = String::new();
+            // One column of names, as wide as the longest.
+            let width = PRESETS.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
             for (name, _) in PRESETS {
                 let s = Scenario::preset(name)?;
-                list += &format!("{name:<18} {}\n", s.description);
+                list += &format!("{name:<width$} {}\n", s.description);
             }
             Stdout::print(list)?;
             Ok(0)
