@@ -72,12 +72,24 @@ pub fn run_cpu(scenario: &Scenario, spec: &MapSpec) -> Result<Map, BatchError> {
 /// The map on the CPU, batch by batch: each batch's outcomes go to `sink` as the batch
 /// finishes, and nothing of the map is kept here.
 pub fn run_cpu_streaming(scenario: &Scenario, spec: &MapSpec, sink: Sink) -> Result<(), BatchError> {
+    run_cpu_cells(scenario, spec, 0..spec.cells(), sink)
+}
+
+/// The cells `cells` of the map (row-major indices) on the CPU, batch by batch, as
+/// [`run_cpu_streaming`] runs them all: a shard of a map computes exactly what the
+/// whole map computes for those cells.
+pub fn run_cpu_cells(
+    scenario: &Scenario,
+    spec: &MapSpec,
+    cells: std::ops::Range<usize>,
+    sink: Sink,
+) -> Result<(), BatchError> {
     let mut setups = CellSetups::new(scenario, spec)?;
-    let n = spec.cells();
+    let n = cells.end.min(spec.cells());
     // Smaller batches (about a second's work each, for a livelier progress bar) cost
     // up to 50% more CPU time on a 64x64 x 60 s map, measured: keep them large.
     let per_batch = CPU_BATCH;
-    for first in (0..n).step_by(per_batch) {
+    for first in (cells.start..n).step_by(per_batch) {
         let batch = setups.setups(first..(first + per_batch).min(n))?;
         let outcomes: Vec<Outcome> = batch
             .par_chunks(CELLS_IN_TURN)

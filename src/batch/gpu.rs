@@ -249,12 +249,25 @@ pub fn run_gpu_streaming(
     options: GpuBatchOptions,
     sink: Sink,
 ) -> Result<(), BatchError> {
+    run_gpu_cells(gpu, scenario, spec, options, 0..spec.cells(), sink)
+}
+
+/// The cells `cells` of the map (row-major indices) on the GPU, as
+/// [`run_gpu_streaming`] runs them all (a shard of a map).
+pub fn run_gpu_cells(
+    gpu: &Gpu,
+    scenario: &Scenario,
+    spec: &MapSpec,
+    options: GpuBatchOptions,
+    cells: std::ops::Range<usize>,
+    sink: Sink,
+) -> Result<(), BatchError> {
     let mut setups = CellSetups::new(scenario, spec)?;
     let device = &gpu.device;
     let pipeline = pipeline(device)?;
     let per_batch = cells_per_batch(&device.limits(), &options);
-    let n = spec.cells();
-    for first in (0..n).step_by(per_batch) {
+    let n = cells.end.min(spec.cells());
+    for first in (cells.start..n).step_by(per_batch) {
         let end = (first + per_batch).min(n);
         let mut packed = Vec::with_capacity(end - first);
         let mut runs = Vec::with_capacity(end - first);

@@ -11,8 +11,8 @@ mod gpu;
 
 pub use boundary::{Boundary, Theory};
 pub use cells::CellSetups;
-pub use cpu::{outcome_of, run_cpu, run_cpu_streaming, simulate_cell};
-pub use gpu::{GpuBatchOptions, run_gpu, run_gpu_streaming, run_gpu_with};
+pub use cpu::{outcome_of, run_cpu, run_cpu_cells, run_cpu_streaming, simulate_cell};
+pub use gpu::{GpuBatchOptions, run_gpu, run_gpu_cells, run_gpu_streaming, run_gpu_with};
 
 use thiserror::Error;
 

@@ -9,9 +9,10 @@ use clap::{Args, ValueEnum};
 
 use crate::batch::{
     Axis, BatchError, CellSetups, Counts, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, Sink,
-    agreement_of_classes, run_cpu_streaming, run_gpu_streaming,
+    agreement_of_classes, run_cpu_cells, run_gpu_cells,
 };
 use crate::cli::headless::FrameMaker;
+use crate::cli::shard::{Shard, write_part};
 use crate::cli::{
     LARGE_STEPS, MAX_STEPS, ScenarioArgs, Stdout, StdoutError, check_distinct, check_output, check_steps,
 };
@@ -59,10 +60,17 @@ pub struct BasinArgs {
     /// Write one CSV row per cell here.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
+    /// Compute only shard I of N (whole rows, an even split) and write it to --part;
+    /// `pendubot basin-merge` puts the parts together.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// The part file a --shard writes.
+    #[arg(long, value_name = "FILE")]
+    pub part: Option<PathBuf>,
 }
 
 /// `N` or `WxH`, both positive.
-pub fn parse_grid(text: &str) -> Result<(usize, usize), BatchError> {
+pub(crate) fn parse_grid(text: &str) -> Result<(usize, usize), BatchError> {
     let number = |s: &str| s.trim().parse::<usize>().ok();
     let (w, h) = match text.split_once(['x', 'X']) {
         Some((w, h)) => (number(w), number(h)),
@@ -75,7 +83,7 @@ pub fn parse_grid(text: &str) -> Result<(usize, usize), BatchError> {
     }
 }
 
-fn image_size(text: &str) -> Result<(u32, u32)> {
+pub(crate) fn image_size(text: &str) -> Result<(u32, u32)> {
     let parsed = text
         .split_once(['x', 'X'])
         .and_then(|(w, h)| Some((w.trim().parse::<u32>().ok()?, h.trim().parse::<u32>().ok()?)));
@@ -120,6 +128,57 @@ pub fn write_csv(w: &mut dyn Write, map: &Map) -> std::io::Result<()> {
     write_csv_rows(w, &map.spec, 0, &map.cells)
 }
 
+/// The PNG's label of a backend.
+fn backend_label(backend: Backend) -> &'static str {
+    match backend {
+        Backend::Gpu => "GPU f32",
+        Backend::Cpu => "CPU f64",
+    }
+}
+
+/// `basin --shard I/N --part FILE`: only the shard's rows, into the part.
+fn run_shard(
+    args: &BasinArgs,
+    scenario: &Scenario,
+    spec: &MapSpec,
+    shard: &str,
+    part: &std::path::Path,
+) -> Result<i32> {
+    if args.out.is_some() || args.csv.is_some() || args.compare {
+        anyhow::bail!(
+            "--shard writes only its --part; drop --out, --csv and --compare here and give them to pendubot basin-merge"
+        );
+    }
+    let shard = Shard::parse(shard, spec.height)?;
+    check_output("--part", part)?;
+    check_distinct(
+        ("--part", part),
+        ("--scenario", std::path::Path::new(&args.scenario.scenario)),
+    )?;
+    let cells = shard.cells(spec);
+    check_basin_steps(cells.len(), spec.duration, scenario.sim.dt)?;
+    let mut outcomes: Vec<Outcome> = Vec::with_capacity(cells.len());
+    let run = compute(args.backend, args, scenario, spec, cells, &mut |_, batch| {
+        outcomes.extend_from_slice(batch);
+        Ok(())
+    })?;
+    summary(
+        &run,
+        Counts::of(outcomes.iter().map(Outcome::class)),
+        (spec.duration / scenario.sim.dt).round(),
+    )?;
+    write_part(part, scenario, spec, backend_label(args.backend), shard, &outcomes)?;
+    Stdout::print(format_args!(
+        "wrote {} (shard {} of {}: rows {}..{})\n",
+        part.display(),
+        shard.index,
+        shard.count,
+        shard.rows(spec.height).start,
+        shard.rows(spec.height).end
+    ))?;
+    Ok(0)
+}
+
 /// Which backend ran, and how long it took.
 struct Run {
     label: String,
@@ -129,9 +188,16 @@ struct Run {
 /// Runs the map on `backend`, handing each batch of outcomes to `sink` as it finishes.
 /// Between batches it moves the progress bar on (drawn when stderr is a terminal and
 /// the map is long) and stops when a signal asks.
-fn compute(backend: Backend, args: &BasinArgs, scenario: &Scenario, spec: &MapSpec, sink: Sink) -> Result<Run> {
+fn compute(
+    backend: Backend,
+    args: &BasinArgs,
+    scenario: &Scenario,
+    spec: &MapSpec,
+    cells: std::ops::Range<usize>,
+    sink: Sink,
+) -> Result<Run> {
     let start = Instant::now();
-    let bar = cell_progress(spec.cells(), spec.duration / scenario.sim.dt);
+    let bar = cell_progress(cells.len(), spec.duration / scenario.sim.dt);
     let sink: Sink = &mut |first, outcomes| {
         sink(first, outcomes)?;
         bar.inc(outcomes.len() as u64);
@@ -139,13 +205,13 @@ fn compute(backend: Backend, args: &BasinArgs, scenario: &Scenario, spec: &MapSp
     };
     let label = match backend {
         Backend::Cpu => {
-            run_cpu_streaming(scenario, spec, sink)?;
+            run_cpu_cells(scenario, spec, cells, sink)?;
             format!("CPU f64, {} threads", rayon::current_num_threads())
         }
         Backend::Gpu => {
             let gpu = crate::gpu::headless(args.adapter.as_deref())?;
             let name = crate::gpu::describe(&gpu.adapter.get_info());
-            run_gpu_streaming(&gpu, scenario, spec, GpuBatchOptions::default(), sink)?;
+            run_gpu_cells(&gpu, scenario, spec, GpuBatchOptions::default(), cells, sink)?;
             format!("GPU f32, {name}")
         }
     };
@@ -249,6 +315,12 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     // The scenario and the corner cells are valid (the swept keys' ranges were checked
     // by the spec) before anything runs or any output is opened.
     CellSetups::new(&scenario, &spec)?;
+    match (&args.shard, &args.part) {
+        (Some(shard), Some(part)) => return run_shard(&args, &scenario, &spec, shard, part),
+        (Some(_), None) => anyhow::bail!("--shard computes a part of the map: give --part FILE for it"),
+        (None, Some(_)) => anyhow::bail!("--part is where a --shard I/N writes its cells: give --shard too"),
+        (None, None) => {}
+    }
     check_basin_outputs(&args)?;
     check_basin_steps(width * height, duration, scenario.sim.dt)?;
     // The picture's adapter before the runs, so that a missing one costs no time.
@@ -274,6 +346,7 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
                     &args,
                     &scenario,
                     &spec,
+                    0..spec.cells(),
                     &mut |first, outcomes| {
                         write_csv_rows(w, &spec, first, outcomes).map_err(csv_error)?;
                         cells.extend_from_slice(outcomes);
@@ -284,10 +357,17 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
             })?;
             main.context("the map did not run")?
         }
-        None => compute(args.backend, &args, &scenario, &spec, &mut |_, outcomes| {
-            cells.extend_from_slice(outcomes);
-            Ok(())
-        })?,
+        None => compute(
+            args.backend,
+            &args,
+            &scenario,
+            &spec,
+            0..spec.cells(),
+            &mut |_, outcomes| {
+                cells.extend_from_slice(outcomes);
+                Ok(())
+            },
+        )?,
     };
     let map = Map { spec, cells };
     summary(&main, map.counts(), steps_per_run)?;
@@ -299,10 +379,17 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         // Only the classes of the other map: a second map of outcomes would double
         // the memory of the largest grids.
         let mut other: Vec<OutcomeClass> = Vec::with_capacity(map.cells.len());
-        let run = compute(other_backend, &args, &scenario, &map.spec, &mut |_, outcomes| {
-            other.extend(outcomes.iter().map(Outcome::class));
-            Ok(())
-        })?;
+        let run = compute(
+            other_backend,
+            &args,
+            &scenario,
+            &map.spec,
+            0..map.spec.cells(),
+            &mut |_, outcomes| {
+                other.extend(outcomes.iter().map(Outcome::class));
+                Ok(())
+            },
+        )?;
         summary(&run, Counts::of(other.iter().copied()), steps_per_run)?;
         let mine: Vec<OutcomeClass> = map.cells.iter().map(Outcome::class).collect();
         let a = agreement_of_classes(&map.spec, &mine, &other);
@@ -319,12 +406,8 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         Stdout::print(format_args!("wrote {}\n", path.display()))?;
     }
     if let (Some(path), Some(frames)) = (&args.out, &mut frames) {
-        let backend = match args.backend {
-            Backend::Gpu => "GPU f32",
-            Backend::Cpu => "CPU f64",
-        };
         let frame = frames
-            .render_map(&map, &scenario, backend, [png_w, png_h])
+            .render_map(&map, &scenario, backend_label(args.backend), [png_w, png_h])
             .context("--out")?;
         crate::export::write_png(path, png_w, png_h, &frame.rgba).context("--out")?;
         Stdout::print(format_args!(

@@ -1,4 +1,5 @@
-//! The command line: `pendubot [app] | simulate | render | export | basin | figure | scenarios`.
+//! The command line: `pendubot [app] | simulate | render | export | basin | basin-merge | figure |
+//! scenarios`.
 //! One file per subcommand; this one holds what they share: the scenario and frame
 //! arguments, the exit codes and the dispatch.
 
@@ -8,6 +9,7 @@ mod export;
 pub mod figure;
 pub mod headless;
 mod render;
+mod shard;
 mod signals;
 mod simulate;
 
@@ -58,6 +60,8 @@ pub enum Command {
     Scenarios,
     /// Map which starts or gains swing up: many simulations at once, on the GPU or CPU.
     Basin(BasinArgs),
+    /// Put the parts of a map computed in shards (basin --shard I/N --part FILE) together.
+    BasinMerge(shard::MergeArgs),
     /// Redraw the book's figure 5.2, 5.3 or 5.4 (or all) from a run, to PNG.
     Figure(FigureArgs),
 }
@@ -285,6 +289,7 @@ pub fn run(cli: Cli) -> Result<i32> {
         }
         Some(Command::Simulate(args)) => simulate::run(args),
         Some(Command::Basin(args)) => basin::run(args),
+        Some(Command::BasinMerge(args)) => shard::run_merge(args),
         Some(Command::Figure(args)) => figure::run(args),
     }
 }
