@@ -319,9 +319,9 @@ pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
     let map = Map { spec, cells };
     let c = map.counts();
     let mut line = String::new();
-    let _ = write!(
+    let _ = writeln!(
         line,
-        "{} cells from {} parts ({}): swung up and balanced {}, caught then lost {}, never {}, diverged {}\n",
+        "{} cells from {} parts ({}): swung up and balanced {}, caught then lost {}, never {}, diverged {}",
         map.cells.len(),
         parts.len(),
         first.backend,
