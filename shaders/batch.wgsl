@@ -2,6 +2,9 @@
 // the core simulator (src/sim/mod.rs), the control evaluated at every stage (or held),
 // the energy swing-up (5.33) or Spong's PFL, the supervisor's switching box and the
 // linear balancer. Fantoni and Lozano 2002, ch. 5; formulas in shared/physics.md.
+// A cell with a real plant (its own parameters, rotor, Coulomb friction, sensors, motor,
+// pulses, re-engaging) takes `general` instead, the core's general path
+// (src/sim/general.rs, src/sim/hardware.rs); the book's cells keep the code they had.
 
 const PI: f32 = 3.14159265358979;
 const TAU: f32 = 6.28318530717959;
@@ -13,7 +16,9 @@ struct Dispatch {
     cell_count: u32,
     step_begin: u32,
     step_end: u32,
-    _pad: u32,
+    // vec4s of `memory` per cell (0: no cell of the batch has a real plant, and
+    // `plants` and `memory` hold one unused element each).
+    memory_stride: u32,
 }
 
 // Everything that may vary from cell to cell (src/batch/gpu.rs: CellGpu).
@@ -42,6 +47,37 @@ struct Run {
 @group(0) @binding(0) var<uniform> dispatch: Dispatch;
 @group(0) @binding(1) var<storage, read> cells: array<Cell>;
 @group(0) @binding(2) var<storage, read_write> runs: array<Run>;
+@group(0) @binding(3) var<storage, read> plants: array<Plant>;
+@group(0) @binding(4) var<storage, read_write> memory: array<vec4<f32>>;
+
+const MAX_PULSES: u32 = 8u;
+
+// A cell's real plant and what lies between it and the controller (src/batch/gpu.rs:
+// PlantGpu). The cell's own thetas are then the controller's model.
+struct Plant {
+    theta: vec4<f32>,       // the plant's theta1..theta4
+    theta5_g_k: vec4<f32>,  // theta5, g, Coulomb steepness k, D22 - D12 at cos q2 = 0
+    friction: vec4<f32>,    // viscous b1, b2, Coulomb cf1, cf2
+    mass: vec4<f32>,        // D11, D12, D22 at cos q2 = 0 (rotor included), their determinant
+    sensor: vec4<f32>,      // an encoder count in rad (0: exact), low-pass a (0: none), control period, unused
+    noise: vec4<f32>,       // standard deviations on the measured q1, q2, dq1, dq2
+    motor: vec4<f32>,       // response k, torque noise, lost level (0: none), unused
+    lost: vec4<f32>,        // the lost box on |e|
+    lost_p0: vec4<f32>,     // the lost level's Lyapunov matrix, by columns
+    lost_p1: vec4<f32>,
+    lost_p2: vec4<f32>,
+    lost_p3: vec4<f32>,
+    flags: vec4<u32>,       // seed, delay in control periods, options (below), pulses
+    pulses: array<vec4<f32>, MAX_PULSES>, // centre, width, amplitude, joint (0 shoulder, 1 elbow)
+}
+
+// Plant.flags.z
+const REAL: u32 = 1u;          // the cell takes the general path
+const SAMPLED: u32 = 2u;       // the controller runs at control instants
+const EXACT: u32 = 4u;         // the controller reads the true state
+const DIFFERENCE: u32 = 8u;    // speeds by backward difference
+const SENSOR_NOISE: u32 = 16u; // some sensor noise is not zero
+const LOST_RULE: u32 = 32u;    // the supervisor may give the arm up
 
 struct Terms {
     s1: f32, c1: f32, s2: f32, c2: f32, s12: f32, c12: f32,
@@ -100,14 +136,17 @@ fn swing_torque(c: Cell, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> 
     return (t.delta * v - t.f) / c.theta.y;
 }
 
+// The supervisor's torque in `mode`, as its law asks for it.
+fn law(c: Cell, mode: u32, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> f32 {
+    if mode == 1u {
+        return -dot(c.k, error_from_top(x));
+    }
+    return swing_torque(c, x, t, lowest);
+}
+
 // The supervisor's torque in `mode`, saturated.
 fn control(c: Cell, mode: u32, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> f32 {
-    var tau: f32;
-    if mode == 1u {
-        tau = -dot(c.k, error_from_top(x));
-    } else {
-        tau = swing_torque(c, x, t, lowest);
-    }
+    var tau = law(c, mode, x, t, lowest);
     let limit = c.gains.w;
     if limit > 0.0 {
         tau = clamp(tau, -limit, limit);
@@ -163,6 +202,10 @@ fn admits(c: Cell, x: vec4<f32>) -> bool {
 fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
     if i >= dispatch.cell_count {
+        return;
+    }
+    if dispatch.memory_stride != 0u && (plants[i].flags.z & REAL) != 0u {
+        general(i);
         return;
     }
     let c = cells[i];
@@ -223,6 +266,279 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
             r.flags.x = 1u;
             r.flags.z = k + 1u;
             r.flags.w = 1u;
+        }
+    }
+    r.stats.y = lowest;
+    runs[i] = r;
+}
+
+// ---- The noise: the core's generator (src/sim/noise.rs), word for word ----
+
+// Jarzynski and Olano's pcg4d (JCGT 9(3), 2020).
+fn pcg4d(w: vec4<u32>) -> vec4<u32> {
+    var v = w * 1664525u + 1013904223u;
+    v.x += v.y * v.w; v.y += v.z * v.x; v.z += v.x * v.y; v.w += v.y * v.z;
+    v = v ^ (v >> vec4<u32>(16u));
+    v.x += v.y * v.w; v.y += v.z * v.x; v.z += v.x * v.y; v.w += v.y * v.z;
+    return v;
+}
+
+// The words for a seed, a control instant (below 2^32 here) and a channel (0 sensor,
+// 1 torque), as `sim::gaussians` hashes them.
+fn noise_words(seed: u32, instant: u32, channel: u32) -> vec4<u32> {
+    return pcg4d(vec4<u32>(seed, instant, channel, 0x9e3779b9u));
+}
+
+// A uniform number in (0, 1) from a word's top 24 bits.
+fn to_uniform(word: u32) -> f32 {
+    return f32(word >> 8u) * (1.0 / 16777216.0) + (0.5 / 16777216.0);
+}
+
+// Four standard normal numbers by Box-Muller on (w0, w1) and (w2, w3).
+fn gaussians(w: vec4<u32>) -> vec4<f32> {
+    let r0 = sqrt(-2.0 * log(to_uniform(w.x)));
+    let a0 = TAU * to_uniform(w.y);
+    let r1 = sqrt(-2.0 * log(to_uniform(w.z)));
+    let a1 = TAU * to_uniform(w.w);
+    return vec4<f32>(r0 * cos(a0), r0 * sin(a0), r1 * cos(a1), r1 * sin(a1));
+}
+
+// A readback of the generator for the tests: invocation i draws for the seed
+// `step_begin`, the instant `step_end + i` and the channel `memory_stride`.
+@compute @workgroup_size(64)
+fn noise(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= dispatch.cell_count {
+        return;
+    }
+    let w = noise_words(dispatch.step_begin, dispatch.step_end + i, dispatch.memory_stride);
+    var r: Run;
+    r.flags = w;
+    r.x = gaussians(w);
+    runs[i] = r;
+}
+
+// ---- The general path: a real plant (src/sim/general.rs) ----
+
+// The plant's accelerations in full: D ddq = tau + bias - friction, D with the rotor's
+// inertia, Coulomb friction cf atan(k dq) beside the viscous one.
+fn plant_accelerations(p: Plant, x: vec4<f32>, tau: vec2<f32>) -> vec2<f32> {
+    let t3 = p.theta.z; let t4 = p.theta.w;
+    let t5 = p.theta5_g_k.x; let g = p.theta5_g_k.y; let steep = p.theta5_g_k.z;
+    let s1 = sin(x.x); let c1 = cos(x.x);
+    let s2 = sin(x.z); let c2 = cos(x.z);
+    let c12 = c1 * c2 - s1 * s2;
+    let d11 = p.mass.x + 2.0 * t3 * c2;
+    let d12 = p.mass.y + t3 * c2;
+    let d22 = p.mass.z;
+    // det D = det0 + 2 theta3 cos q2 (D22 - D12)0 - theta3^2 cos^2 q2, without the
+    // cancellation of d11 d22 - d12^2 in f32 (the rotor leaves (D22 - D12)0 small).
+    let det = p.mass.w + t3 * c2 * (2.0 * p.theta5_g_k.w - t3 * c2);
+    let h = t3 * s2;
+    let g2 = t5 * g * c12;
+    let bias1 = h * x.w * (2.0 * x.y + x.w) - (t4 * g * c1 + g2);
+    let bias2 = -(h * x.y * x.y + g2);
+    let f1 = p.friction.x * x.y + p.friction.z * atan(steep * x.y);
+    let f2 = p.friction.y * x.w + p.friction.w * atan(steep * x.w);
+    let u1 = tau.x + bias1 - f1;
+    let u2 = tau.y + bias2 - f2;
+    let inv = 1.0 / det;
+    return vec2<f32>((d22 * u1 - d12 * u2) * inv, (d11 * u2 - d12 * u1) * inv);
+}
+
+// The torques of cell i's pulses at time t on (shoulder, elbow); zero beyond 8 widths.
+fn pulse_torques(i: u32, t: f32) -> vec2<f32> {
+    var tau = vec2<f32>(0.0);
+    let n = min(plants[i].flags.w, MAX_PULSES);
+    for (var j = 0u; j < n; j = j + 1u) {
+        let q = plants[i].pulses[j];
+        let s = (t - q.x) / q.y;
+        if abs(s) <= 8.0 {
+            let v = q.z * exp(-0.5 * s * s);
+            if q.w == 0.0 {
+                tau.x += v;
+            } else {
+                tau.y += v;
+            }
+        }
+    }
+    return tau;
+}
+
+fn general_derivative(i: u32, p: Plant, x: vec4<f32>, t: f32, tau: f32) -> vec4<f32> {
+    let d = pulse_torques(i, t);
+    let a = plant_accelerations(p, x, vec2<f32>(tau + d.x, d.y));
+    return vec4<f32>(x.y, a.x, x.w, a.y);
+}
+
+// The motor's torque at a stage: held under sampled control, else the law at the stage
+// on the true state (in the controller's model), saturated.
+fn stage_torque(c: Cell, mode: u32, y: vec4<f32>, sampled: bool, held: f32, lowest: ptr<function, f32>) -> f32 {
+    if sampled {
+        return held;
+    }
+    return control(c, mode, y, terms(c, y), lowest);
+}
+
+// The core's rounding to the nearest count, halves away from zero.
+fn quantize(q: f32, count: f32) -> f32 {
+    if count == 0.0 {
+        return q;
+    }
+    let v = q / count;
+    return sign(v) * floor(abs(v) + 0.5) * count;
+}
+
+// The measurement at control instant j of the true state x (src/sim/hardware.rs
+// Instruments::measure): delayed, quantized, noisy, speeds measured or differenced.
+// `base` is the cell's first vec4 of `memory`: the difference's last angles and the
+// filter's output, then the ring of the last delay + 1 true states.
+fn measure(p: Plant, base: u32, j: u32, x: vec4<f32>) -> vec4<f32> {
+    let delay = p.flags.y;
+    let ring = delay + 1u;
+    memory[base + 1u + j % ring] = x;
+    // Before the run has `delay` instants of history the sensor reads the first.
+    let oldest = select(0u, j - delay, j >= delay);
+    let seen = memory[base + 1u + oldest % ring];
+    var z = vec4<f32>(0.0);
+    if (p.flags.z & SENSOR_NOISE) != 0u {
+        z = gaussians(noise_words(p.flags.x, j, 0u));
+    }
+    let q1 = quantize(seen.x, p.sensor.x) + p.noise.x * z.x;
+    let q2 = quantize(seen.z, p.sensor.x) + p.noise.y * z.y;
+    var speeds = vec2<f32>(seen.y, seen.w);
+    if (p.flags.z & DIFFERENCE) != 0u {
+        var m = memory[base];
+        var raw = vec2<f32>(0.0);
+        if j > 0u {
+            // q2 is kept wrapped here: its difference is wrapped too.
+            raw = vec2<f32>(q1 - m.x, wrap(q2 - m.y)) / p.sensor.z;
+        }
+        let a = p.sensor.y;
+        var filtered = raw;
+        if a > 0.0 && j > 0u {
+            filtered = m.zw + a * (raw - m.zw);
+        }
+        m = vec4<f32>(q1, q2, filtered);
+        memory[base] = m;
+        speeds = filtered;
+    }
+    return vec4<f32>(q1, speeds.x + p.noise.z * z.z, q2, speeds.y + p.noise.w * z.w);
+}
+
+// The motor at control instant j asked for `desired` after applying `applied`: its
+// response, its noise, the saturation, in that order (Instruments::actuate).
+fn actuate(c: Cell, p: Plant, j: u32, desired: f32, applied: f32) -> f32 {
+    var u = desired;
+    if p.motor.x != 1.0 {
+        u = applied + p.motor.x * (desired - applied);
+    }
+    if p.motor.y != 0.0 {
+        u += p.motor.y * gaussians(noise_words(p.flags.x, j, 1u)).x;
+    }
+    let limit = c.gains.w;
+    if limit > 0.0 {
+        u = clamp(u, -limit, limit);
+    }
+    return u;
+}
+
+// LostRule::is_lost: outside the lost box, or above the lost level.
+fn is_lost(p: Plant, x: vec4<f32>) -> bool {
+    let e = error_from_top(x);
+    if any(abs(e) > p.lost) {
+        return true;
+    }
+    let level = p.motor.z;
+    if level > 0.0 {
+        let pe = p.lost_p0 * e.x + p.lost_p1 * e.y + p.lost_p2 * e.z + p.lost_p3 * e.w;
+        return dot(e, pe) > level;
+    }
+    return false;
+}
+
+// The supervisor's after_step on x at step `step`: switch (the first switch is the
+// one recorded), or give the arm up.
+fn decide(c: Cell, p: Plant, run: Run, x: vec4<f32>, step: u32) -> Run {
+    var r = run;
+    if r.flags.x == 0u {
+        if c.flags.w != 0u && admits(c, x) {
+            r.flags.x = 1u;
+            if r.flags.w == 0u {
+                r.flags.z = step;
+                r.flags.w = 1u;
+            }
+        }
+    } else if (p.flags.z & LOST_RULE) != 0u && is_lost(p, x) {
+        r.flags.x = 0u;
+    }
+    return r;
+}
+
+fn general(i: u32) {
+    let c = cells[i];
+    let p = plants[i];
+    var r = runs[i];
+    let dt = c.misc.y;
+    let sampled = (p.flags.z & SAMPLED) != 0u;
+    let exact = (p.flags.z & EXACT) != 0u;
+    let period = max(c.flags.y, 1u);
+    let base = i * dispatch.memory_stride;
+    let end = min(dispatch.step_end, c.flags.x);
+    // Through exact sensors the rule sees the initial state; otherwise the first
+    // measurement.
+    if dispatch.step_begin == 0u && exact {
+        r = decide(c, p, r, r.x, 0u);
+    }
+    var lowest = r.stats.y;
+    for (var k = dispatch.step_begin; k < end; k = k + 1u) {
+        if r.flags.y != 0u {
+            break;
+        }
+        let x = r.x;
+        let t = f32(k) * dt;
+        if sampled && k % period == 0u {
+            // A control instant: measure, decide on what is read, ask the law, drive
+            // the motor (stats.z is the torque it applied last).
+            let j = k / period;
+            var seen = x;
+            if !exact {
+                seen = measure(p, base, j, x);
+                r = decide(c, p, r, seen, k);
+            }
+            let desired = law(c, r.flags.x, seen, terms(c, seen), &lowest);
+            r.stats.z = actuate(c, p, j, desired, r.stats.z);
+        }
+        let mode = r.flags.x;
+        let held = r.stats.z;
+        let tau0 = stage_torque(c, mode, x, sampled, held, &lowest);
+        r.stats.x = max(r.stats.x, abs(tau0));
+        let k1 = general_derivative(i, p, x, t, tau0);
+        let y2 = x + 0.5 * dt * k1;
+        let k2 = general_derivative(i, p, y2, t + 0.5 * dt, stage_torque(c, mode, y2, sampled, held, &lowest));
+        let y3 = x + 0.5 * dt * k2;
+        let k3 = general_derivative(i, p, y3, t + 0.5 * dt, stage_torque(c, mode, y3, sampled, held, &lowest));
+        let y4 = x + dt * k3;
+        let k4 = general_derivative(i, p, y4, t + dt, stage_torque(c, mode, y4, sampled, held, &lowest));
+        let inc = (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4) - r.comp;
+        let next = x + inc;
+        r.comp = (next - x) - inc;
+        if not_finite(next.x) || not_finite(next.y) || not_finite(next.z) || not_finite(next.w) {
+            r.flags.y = 1u;
+            break;
+        }
+        if max(abs(next.y), abs(next.w)) > RUNAWAY_SPEED {
+            r.flags.y = 2u;
+            break;
+        }
+        var y = next;
+        if abs(y.z) > PI {
+            y.z = wrap(y.z);
+            r.comp.z = 0.0;
+        }
+        r.x = y;
+        if exact {
+            r = decide(c, p, r, y, k + 1u);
         }
     }
     r.stats.y = lowest;

@@ -1,16 +1,19 @@
 //! The batch in a wgpu compute shader (`shaders/batch.wgsl`), f32, one invocation per
 //! cell. Long runs go in several dispatches (the state stays in a storage buffer), so
 //! that no dispatch runs long enough to trip a driver's watchdog; grids beyond the
-//! device's limits go in several batches.
+//! device's limits go in several batches. Cells of a real plant (`super::real`) take
+//! the shader's general path; the book's cells keep its book path.
 
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
+use super::real::{PlantGpu, columns, is_real, pack_plant};
 use super::{BALANCE_TOLERANCE, BatchError, CellSetups, Map, MapSpec, Outcome, Sink, collect};
 use crate::control::{Mode, SwingUp};
 use crate::gpu::{Gpu, read_buffer, wait};
 use crate::model::State;
 use crate::scenario::{Scenario, Setup};
+use crate::sim::Channel;
 
 const WORKGROUP: u32 = 64;
 
@@ -71,7 +74,8 @@ struct DispatchGpu {
     cell_count: u32,
     step_begin: u32,
     step_end: u32,
-    pad: u32,
+    /// vec4s of the memory buffer per cell (0: no real plant in the batch).
+    memory_stride: u32,
 }
 
 const NO_DENOMINATOR: f32 = 3.0e38;
@@ -85,10 +89,12 @@ fn steps_of(setup: &Setup, duration: f64) -> Result<u32, BatchError> {
     Ok(steps as u32)
 }
 
+/// A cell's controller and run; its thetas are the controller's model (the plant's
+/// too, for a book cell).
 fn pack(setup: &Setup, steps: u32) -> CellGpu {
     let sup = &setup.supervisor;
-    let [t1, t2, t3, t4, t5] = setup.model.params.theta;
-    let g = setup.model.params.g;
+    let [t1, t2, t3, t4, t5] = setup.control_params.theta;
+    let g = setup.control_params.g;
     let [b1, b2] = setup.model.friction;
     let gains = sup.energy.gains;
     let (law, pfl_kp, pfl_kd) = match sup.swing {
@@ -97,15 +103,7 @@ fn pack(setup: &Setup, steps: u32) -> CellGpu {
     };
     let k = sup.balancer.map_or([0.0; 4], |b| b.k);
     let (p, level) = match &sup.rule.lyapunov {
-        Some((p, level)) => {
-            let mut cols = [[0.0f32; 4]; 4];
-            for (j, col) in cols.iter_mut().enumerate() {
-                for (i, v) in col.iter_mut().enumerate() {
-                    *v = p[(i, j)] as f32;
-                }
-            }
-            (cols, *level)
-        }
+        Some((p, level)) => (columns(p), *level),
         None => ([[0.0; 4]; 4], 0.0),
     };
     let f = |v: [f64; 4]| v.map(|a| a as f32);
@@ -175,7 +173,8 @@ struct Pipeline {
     pipeline: wgpu::ComputePipeline,
 }
 
-fn pipeline(device: &wgpu::Device) -> Result<Pipeline, BatchError> {
+/// The batch's pipeline (entry point `main`) or the noise readback's (`noise`).
+fn pipeline(device: &wgpu::Device, entry_point: &str) -> Result<Pipeline, BatchError> {
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
     let module = device.create_shader_module(wgpu::include_wgsl!("../../shaders/batch.wgsl"));
     let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
@@ -194,6 +193,8 @@ fn pipeline(device: &wgpu::Device) -> Result<Pipeline, BatchError> {
             entry(0, wgpu::BufferBindingType::Uniform),
             entry(1, wgpu::BufferBindingType::Storage { read_only: true }),
             entry(2, wgpu::BufferBindingType::Storage { read_only: false }),
+            entry(3, wgpu::BufferBindingType::Storage { read_only: true }),
+            entry(4, wgpu::BufferBindingType::Storage { read_only: false }),
         ],
     });
     let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -205,7 +206,7 @@ fn pipeline(device: &wgpu::Device) -> Result<Pipeline, BatchError> {
         label: Some("batch"),
         layout: Some(&pipeline_layout),
         module: &module,
-        entry_point: Some("main"),
+        entry_point: Some(entry_point),
         compilation_options: Default::default(),
         cache: None,
     });
@@ -238,6 +239,42 @@ pub fn run_gpu_with(
 /// Cells whose setups are built and packed at a time, within a batch.
 const PACK_CHUNK: usize = 1 << 14;
 
+/// A batch packed for the shader.
+#[derive(Default)]
+struct Packed {
+    cells: Vec<CellGpu>,
+    runs: Vec<RunGpu>,
+    /// One per cell (zeros for a book cell), or none while every cell is a book cell.
+    plants: Vec<PlantGpu>,
+    dts: Vec<f64>,
+}
+
+impl Packed {
+    fn push(&mut self, setup: &Setup, duration: f64) -> Result<(), BatchError> {
+        if is_real(setup) {
+            if self.plants.is_empty() {
+                self.plants.resize(self.cells.len(), PlantGpu::zeroed());
+            }
+            self.plants.push(pack_plant(setup)?);
+        } else if !self.plants.is_empty() {
+            self.plants.push(PlantGpu::zeroed());
+        }
+        self.cells.push(pack(setup, steps_of(setup, duration)?));
+        self.runs.push(initial_run(&setup.initial));
+        self.dts.push(setup.config.dt);
+        Ok(())
+    }
+
+    /// vec4s of the shader's memory per cell: the difference's angles and filter, and
+    /// the ring of the longest delay's true states (0: no real plant).
+    fn memory_stride(&self) -> u32 {
+        match self.plants.iter().map(PlantGpu::delay_periods).max() {
+            Some(delay) => delay + 2,
+            None => 0,
+        }
+    }
+}
+
 /// The map on the GPU, batch by batch: each batch's outcomes go to `sink` as the
 /// batch finishes, and nothing of the map is kept here.
 pub fn run_gpu_streaming(
@@ -249,51 +286,104 @@ pub fn run_gpu_streaming(
 ) -> Result<(), BatchError> {
     let mut setups = CellSetups::new(scenario, spec)?;
     let device = &gpu.device;
-    let pipeline = pipeline(device)?;
-    let per_batch = cells_per_batch(&device.limits(), &options);
+    let pipeline = pipeline(device, "main")?;
+    let limits = device.limits();
+    let per_batch = cells_per_batch(&limits, &options);
     let n = spec.cells();
     for first in (0..n).step_by(per_batch) {
         let end = (first + per_batch).min(n);
-        let mut packed = Vec::with_capacity(end - first);
-        let mut runs = Vec::with_capacity(end - first);
-        let mut dts = Vec::with_capacity(end - first);
+        let mut packed = Packed::default();
         for start in (first..end).step_by(PACK_CHUNK) {
             for s in setups.setups(start..(start + PACK_CHUNK).min(end))? {
-                packed.push(pack(&s, steps_of(&s, spec.duration)?));
-                runs.push(initial_run(&s.initial));
-                dts.push(s.config.dt);
+                packed.push(&s, spec.duration)?;
             }
         }
-        let total_steps = packed.iter().map(|c| c.flags[0]).max().unwrap_or(0);
-        let by_work = (options.work_per_dispatch / packed.len() as u64).clamp(1, u64::from(u32::MAX));
+        let total_steps = packed.cells.iter().map(|c| c.flags[0]).max().unwrap_or(0);
+        let by_work = (options.work_per_dispatch / packed.cells.len() as u64).clamp(1, u64::from(u32::MAX));
         let steps_per_dispatch = options.steps_per_dispatch.min(by_work as u32).max(1);
-        let runs = run_batch(gpu, &pipeline, &packed, &runs, total_steps, steps_per_dispatch)?;
-        let outcomes: Vec<Outcome> = runs.iter().zip(&dts).map(|(r, &dt)| outcome(r, dt)).collect();
+        // Real plants take more memory a cell: as many cells at a time as fit.
+        let stride = packed.memory_stride();
+        let per_cell = (u64::from(stride) * 16).max(size_of::<PlantGpu>() as u64);
+        let fit = if stride == 0 {
+            packed.cells.len()
+        } else {
+            (limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / per_cell).max(1) as usize
+        };
+        let mut outcomes = Vec::with_capacity(packed.cells.len());
+        for part in (0..packed.cells.len()).step_by(fit) {
+            let range = part..(part + fit).min(packed.cells.len());
+            let plants = if stride == 0 {
+                &[][..]
+            } else {
+                &packed.plants[range.clone()]
+            };
+            let work = Work {
+                cells: &packed.cells[range.clone()],
+                runs: &packed.runs[range.clone()],
+                plants,
+                memory_stride: stride,
+            };
+            let runs = run_batch(gpu, &pipeline, &work, total_steps, steps_per_dispatch)?;
+            outcomes.extend(runs.iter().zip(&packed.dts[range]).map(|(r, &dt)| outcome(r, dt)));
+        }
         sink(first, &outcomes)?;
     }
     Ok(())
 }
 
-fn run_batch(
-    gpu: &Gpu,
-    pipeline: &Pipeline,
-    cells: &[CellGpu],
-    runs: &[RunGpu],
-    total_steps: u32,
-    steps_per_dispatch: u32,
-) -> Result<Vec<RunGpu>, BatchError> {
-    let (device, queue) = (&gpu.device, &gpu.queue);
+/// What one run of the shader works on.
+struct Work<'a> {
+    cells: &'a [CellGpu],
+    runs: &'a [RunGpu],
+    /// One per cell, or empty when every cell is a book cell (`memory_stride` 0).
+    plants: &'a [PlantGpu],
+    memory_stride: u32,
+}
+
+/// The buffers of a run of the shader, bound.
+struct Bound {
+    bind_group: wgpu::BindGroup,
+    uniform: wgpu::Buffer,
+    run_buffer: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    run_bytes: u64,
+}
+
+fn bind(gpu: &Gpu, pipeline: &Pipeline, work: &Work) -> Result<Bound, BatchError> {
+    let device = &gpu.device;
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let cell_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some("batch cells"),
-        contents: bytemuck::cast_slice(cells),
+    let storage = |label, contents: &[u8], usage| {
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents,
+            usage,
+        })
+    };
+    // A book batch binds one unused plant and memory element.
+    let none = [PlantGpu::zeroed()];
+    let plants = if work.plants.is_empty() { &none[..] } else { work.plants };
+    let cell_buffer = storage(
+        "batch cells",
+        bytemuck::cast_slice(work.cells),
+        wgpu::BufferUsages::STORAGE,
+    );
+    let run_bytes: &[u8] = bytemuck::cast_slice(work.runs);
+    let run_buffer = storage(
+        "batch runs",
+        run_bytes,
+        wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+    );
+    let plant_buffer = storage(
+        "batch plants",
+        bytemuck::cast_slice(plants),
+        wgpu::BufferUsages::STORAGE,
+    );
+    // Zeros, as wgpu initializes every buffer.
+    let memory = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("batch memory"),
+        size: (work.cells.len() as u64 * u64::from(work.memory_stride)).max(1) * 16,
         usage: wgpu::BufferUsages::STORAGE,
-    });
-    let run_bytes: &[u8] = bytemuck::cast_slice(runs);
-    let run_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some("batch runs"),
-        contents: run_bytes,
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
     });
     let uniform = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("batch dispatch"),
@@ -307,32 +397,68 @@ fn run_batch(
         usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     });
+    fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+        wgpu::BindGroupEntry {
+            binding,
+            resource: buffer.as_entire_binding(),
+        }
+    }
     let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("batch"),
         layout: &pipeline.layout,
         entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: uniform.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: cell_buffer.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: run_buffer.as_entire_binding(),
-            },
+            entry(0, &uniform),
+            entry(1, &cell_buffer),
+            entry(2, &run_buffer),
+            entry(3, &plant_buffer),
+            entry(4, &memory),
         ],
     });
     if let Some(e) = pollster::block_on(scope.pop()) {
         return Err(BatchError::Device(format!(
             "cannot allocate a batch of {} cells: {e}",
-            cells.len()
+            work.cells.len()
         )));
     }
-    let cell_count = cells.len() as u32;
-    let groups = cell_count.div_ceil(WORKGROUP);
+    Ok(Bound {
+        bind_group,
+        uniform,
+        run_buffer,
+        readback,
+        run_bytes: run_bytes.len() as u64,
+    })
+}
+
+/// Records a dispatch over `cell_count` invocations.
+fn dispatch(encoder: &mut wgpu::CommandEncoder, pipeline: &Pipeline, bound: &Bound, cell_count: u32) {
+    let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        label: Some("batch"),
+        timestamp_writes: None,
+    });
+    pass.set_pipeline(&pipeline.pipeline);
+    pass.set_bind_group(0, &bound.bind_group, &[]);
+    pass.dispatch_workgroups(cell_count.div_ceil(WORKGROUP), 1, 1);
+}
+
+/// Copies the runs out and reads them back.
+fn finish(gpu: &Gpu, bound: &Bound, mut encoder: wgpu::CommandEncoder) -> Result<Vec<RunGpu>, BatchError> {
+    encoder.copy_buffer_to_buffer(&bound.run_buffer, 0, &bound.readback, 0, bound.run_bytes);
+    let submission = gpu.queue.submit([encoder.finish()]);
+    Ok(read_buffer(&gpu.device, &bound.readback, submission, |bytes| {
+        bytemuck::pod_collect_to_vec::<u8, RunGpu>(bytes)
+    })?)
+}
+
+fn run_batch(
+    gpu: &Gpu,
+    pipeline: &Pipeline,
+    work: &Work,
+    total_steps: u32,
+    steps_per_dispatch: u32,
+) -> Result<Vec<RunGpu>, BatchError> {
+    let (device, queue) = (&gpu.device, &gpu.queue);
+    let bound = bind(gpu, pipeline, work)?;
+    let cell_count = work.cells.len() as u32;
     let mut begin = 0u32;
     loop {
         let end = begin.saturating_add(steps_per_dispatch).min(total_steps);
@@ -341,25 +467,15 @@ fn run_batch(
             cell_count,
             step_begin: begin,
             step_end: end,
-            pad: 0,
+            memory_stride: work.memory_stride,
         };
-        queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
+        queue.write_buffer(&bound.uniform, 0, bytemuck::bytes_of(&params));
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("batch") });
         if end > begin {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("batch"),
-                timestamp_writes: None,
-            });
-            pass.set_pipeline(&pipeline.pipeline);
-            pass.set_bind_group(0, &bind_group, &[]);
-            pass.dispatch_workgroups(groups, 1, 1);
+            dispatch(&mut encoder, pipeline, &bound, cell_count);
         }
         if last {
-            encoder.copy_buffer_to_buffer(&run_buffer, 0, &readback, 0, run_bytes.len() as u64);
-            let submission = queue.submit([encoder.finish()]);
-            return Ok(read_buffer(device, &readback, submission, |bytes| {
-                bytemuck::pod_collect_to_vec::<u8, RunGpu>(bytes)
-            })?);
+            return finish(gpu, &bound, encoder);
         }
         // One dispatch in flight at a time: the queue stays short and the poll's
         // timeout bounds each piece of work.
@@ -367,4 +483,38 @@ fn run_batch(
         wait(device, submission)?;
         begin = end;
     }
+}
+
+/// The shader's noise for `seed` at the control instants `first..first + count` on
+/// `channel`: the generator's four words and the four standard normal numbers it makes
+/// of them, in f32 (the tests hold them against [`crate::sim::gaussians`]).
+pub fn noise_on_gpu(
+    gpu: &Gpu,
+    seed: u32,
+    first: u32,
+    count: u32,
+    channel: Channel,
+) -> Result<Vec<([u32; 4], [f32; 4])>, BatchError> {
+    let pipeline = pipeline(&gpu.device, "noise")?;
+    let runs = vec![RunGpu::zeroed(); count.max(1) as usize];
+    let work = Work {
+        cells: &[CellGpu::zeroed()],
+        runs: &runs,
+        plants: &[],
+        memory_stride: 0,
+    };
+    let bound = bind(gpu, &pipeline, &work)?;
+    let params = DispatchGpu {
+        cell_count: count,
+        step_begin: seed,
+        step_end: first,
+        memory_stride: channel as u32,
+    };
+    gpu.queue.write_buffer(&bound.uniform, 0, bytemuck::bytes_of(&params));
+    let mut encoder = gpu
+        .device
+        .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("noise") });
+    dispatch(&mut encoder, &pipeline, &bound, count);
+    let runs = finish(gpu, &bound, encoder)?;
+    Ok(runs.iter().take(count as usize).map(|r| (r.flags, r.x)).collect())
 }

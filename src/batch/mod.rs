@@ -8,11 +8,13 @@ mod boundary;
 mod cells;
 mod cpu;
 mod gpu;
+mod real;
 
 pub use boundary::{Boundary, Theory};
 pub use cells::CellSetups;
 pub use cpu::{outcome_of, run_cpu, run_cpu_streaming, simulate_cell};
-pub use gpu::{GpuBatchOptions, run_gpu, run_gpu_streaming, run_gpu_with};
+pub use gpu::{GpuBatchOptions, noise_on_gpu, run_gpu, run_gpu_streaming, run_gpu_with};
+pub use real::{MAX_GPU_DELAY_PERIODS, MAX_GPU_PULSES};
 
 use thiserror::Error;
 
@@ -63,6 +65,14 @@ pub enum BatchError {
     Gpu(#[from] GpuError),
     #[error("GPU batch: {0}")]
     Device(String),
+    #[error(
+        "GPU batch: a cell has {pulses} torque pulses, the shader takes at most {MAX_GPU_PULSES} (run it with --backend cpu)"
+    )]
+    TooManyPulses { pulses: usize },
+    #[error(
+        "GPU batch: a sensor delay of {periods} control periods, the shader keeps at most {MAX_GPU_DELAY_PERIODS} (run it with --backend cpu)"
+    )]
+    DelayTooLong { periods: u32 },
     /// Writing the outcomes as they come failed.
     #[error("{context}: {error}")]
     Output { context: String, error: std::io::Error },
