@@ -485,16 +485,24 @@ fn run_batch(
     }
 }
 
+/// One draw of the shader's noise generator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseDraw {
+    /// The hash's four words (`crate::sim::pcg4d`).
+    pub words: [u32; 4],
+    /// The four standard normal numbers made of them, in f32.
+    pub normals: [f32; 4],
+}
+
 /// The shader's noise for `seed` at the control instants `first..first + count` on
-/// `channel`: the generator's four words and the four standard normal numbers it makes
-/// of them, in f32 (the tests hold them against [`crate::sim::gaussians`]).
+/// `channel` (the tests hold it against [`crate::sim::gaussians`]).
 pub fn noise_on_gpu(
     gpu: &Gpu,
     seed: u32,
     first: u32,
     count: u32,
     channel: Channel,
-) -> Result<Vec<([u32; 4], [f32; 4])>, BatchError> {
+) -> Result<Vec<NoiseDraw>, BatchError> {
     let pipeline = pipeline(&gpu.device, "noise")?;
     let runs = vec![RunGpu::zeroed(); count.max(1) as usize];
     let work = Work {
@@ -516,5 +524,12 @@ pub fn noise_on_gpu(
         .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("noise") });
     dispatch(&mut encoder, &pipeline, &bound, count);
     let runs = finish(gpu, &bound, encoder)?;
-    Ok(runs.iter().take(count as usize).map(|r| (r.flags, r.x)).collect())
+    Ok(runs
+        .iter()
+        .take(count as usize)
+        .map(|r| NoiseDraw {
+            words: r.flags,
+            normals: r.x,
+        })
+        .collect())
 }

@@ -186,7 +186,7 @@ mod tests {
             "{err}"
         );
         let pulse = "{ joint = \"elbow\", t = 1.0, width = 0.05, amplitude = 0.1 }";
-        let nine = vec![pulse; 9].join(", ");
+        let nine = [pulse; 9].join(", ");
         let mut s = Scenario::preset("book-sim").expect("preset");
         s.set(&format!("disturbance.pulse=[{nine}]")).expect("pulses");
         let err = pack_plant(&s.setup().expect("valid")).unwrap_err().to_string();
