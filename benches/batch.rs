@@ -1,12 +1,17 @@
 //! Pendubot-steps per second of the batch: the CPU on all cores (rayon, f64; goal
 //! 2e7 on the 2-core CI machine) and the GPU compute shader (f32; here a software
 //! adapter, lavapipe). A 32 x 32 start map of book-sim over 5 s: 5.1 million steps.
-//! Also the cost of building the cells' setups of a 64 x 64 gain map (patched from one
-//! validated setup), to set against the run itself (64 x 64 x 20 s on the CPU).
+//! The same map with every effect of a real plant on (issue 11: `benches/common/real_plant.rs`), on
+//! both. Also the cost of building the cells' setups of a 64 x 64 gain map (patched
+//! from one validated setup), to set against the run itself (64 x 64 x 20 s on the CPU).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pendubot::batch::{Axis, CellSetups, MapSpec, run_cpu, run_gpu};
 use pendubot::scenario::Scenario;
+
+#[path = "common/real_plant.rs"]
+mod real_plant;
+use real_plant::real_plant;
 
 fn spec() -> MapSpec {
     MapSpec {
@@ -19,21 +24,25 @@ fn spec() -> MapSpec {
 }
 
 fn batch(c: &mut Criterion) {
-    let scenario = Scenario::preset("book-sim").expect("preset");
     let spec = spec();
-    let steps = (spec.cells() as f64 * (spec.duration / scenario.sim.dt).round()) as u64;
-    let mut group = c.benchmark_group("batch");
-    group.sample_size(10);
-    group.throughput(Throughput::Elements(steps));
-    group.bench_function(
-        format!("CPU f64, {} threads, 32x32 x 5 s", rayon::current_num_threads()),
-        |b| b.iter(|| std::hint::black_box(run_cpu(&scenario, &spec).expect("CPU map"))),
-    );
     let gpu = pendubot::gpu::headless(None).expect("a GPU adapter (software is fine)");
     let name = gpu.adapter.get_info().name;
-    group.bench_function(format!("GPU f32, {name}, 32x32 x 5 s"), |b| {
-        b.iter(|| std::hint::black_box(run_gpu(&gpu, &scenario, &spec).expect("GPU map")))
-    });
+    let mut group = c.benchmark_group("batch");
+    group.sample_size(10);
+    for (label, scenario) in [
+        ("", Scenario::preset("book-sim").expect("preset")),
+        (", every effect on", real_plant()),
+    ] {
+        let steps = (spec.cells() as f64 * (spec.duration / scenario.sim.dt).round()) as u64;
+        group.throughput(Throughput::Elements(steps));
+        group.bench_function(
+            format!("CPU f64, {} threads, 32x32 x 5 s{label}", rayon::current_num_threads()),
+            |b| b.iter(|| std::hint::black_box(run_cpu(&scenario, &spec).expect("CPU map"))),
+        );
+        group.bench_function(format!("GPU f32, {name}, 32x32 x 5 s{label}"), |b| {
+            b.iter(|| std::hint::black_box(run_gpu(&gpu, &scenario, &spec).expect("GPU map")))
+        });
+    }
     group.finish();
 }
 

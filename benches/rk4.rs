@@ -3,6 +3,10 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pendubot::scenario::Scenario;
 
+#[path = "common/real_plant.rs"]
+mod real_plant;
+use real_plant::real_plant;
+
 const STEPS: u64 = 100_000;
 
 fn closed_loop(c: &mut Criterion) {
@@ -22,6 +26,19 @@ fn closed_loop(c: &mut Criterion) {
             })
         });
     }
+    // Every effect of a real plant on (the general path).
+    let setup = real_plant().setup().expect("valid");
+    group.bench_function(format!("book-sim, every effect on, {STEPS} steps at 1 ms"), |b| {
+        b.iter(|| {
+            let mut sim = setup.simulation();
+            for _ in 0..STEPS {
+                if sim.step().is_err() {
+                    break;
+                }
+            }
+            std::hint::black_box(sim.state())
+        })
+    });
     let setup = Scenario::preset("book-sim").expect("preset").setup().expect("valid");
     group.bench_function("book-sim, sample() every step (the app's worker)", |b| {
         b.iter(|| {

@@ -52,9 +52,16 @@ struct Run {
 
 const MAX_PULSES: u32 = 8u;
 
-// A cell's real plant and what lies between it and the controller (src/batch/gpu.rs:
+// A cell's real plant and what lies between it and the controller (src/batch/real.rs:
 // PlantGpu). The cell's own thetas are then the controller's model.
 struct Plant {
+    head: PlantHead,
+    pulses: array<vec4<f32>, MAX_PULSES>, // centre, width, amplitude, joint (0 shoulder, 1 elbow)
+}
+
+// All of the plant but its pulses: what the general path copies and passes around (the
+// pulses are read where they are, in storage).
+struct PlantHead {
     theta: vec4<f32>,       // the plant's theta1..theta4
     theta5_g_k: vec4<f32>,  // theta5, g, Coulomb steepness k, D22 - D12 at cos q2 = 0
     friction: vec4<f32>,    // viscous b1, b2, Coulomb cf1, cf2
@@ -68,10 +75,9 @@ struct Plant {
     lost_p2: vec4<f32>,
     lost_p3: vec4<f32>,
     flags: vec4<u32>,       // seed, delay in control periods, options (below), pulses
-    pulses: array<vec4<f32>, MAX_PULSES>, // centre, width, amplitude, joint (0 shoulder, 1 elbow)
 }
 
-// Plant.flags.z
+// PlantHead.flags.z
 const REAL: u32 = 1u;          // the cell takes the general path
 const SAMPLED: u32 = 2u;       // the controller runs at control instants
 const EXACT: u32 = 4u;         // the controller reads the true state
@@ -204,7 +210,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     if i >= dispatch.cell_count {
         return;
     }
-    if dispatch.memory_stride != 0u && (plants[i].flags.z & REAL) != 0u {
+    if dispatch.memory_stride != 0u && (plants[i].head.flags.z & REAL) != 0u {
         general(i);
         return;
     }
@@ -322,7 +328,7 @@ fn noise(@builtin(global_invocation_id) id: vec3<u32>) {
 
 // The plant's accelerations in full: D ddq = tau + bias - friction, D with the rotor's
 // inertia, Coulomb friction cf atan(k dq) beside the viscous one.
-fn plant_accelerations(p: Plant, x: vec4<f32>, tau: vec2<f32>) -> vec2<f32> {
+fn plant_accelerations(p: PlantHead, x: vec4<f32>, tau: vec2<f32>) -> vec2<f32> {
     let t3 = p.theta.z; let t4 = p.theta.w;
     let t5 = p.theta5_g_k.x; let g = p.theta5_g_k.y; let steep = p.theta5_g_k.z;
     let s1 = sin(x.x); let c1 = cos(x.x);
@@ -349,7 +355,7 @@ fn plant_accelerations(p: Plant, x: vec4<f32>, tau: vec2<f32>) -> vec2<f32> {
 // The torques of cell i's pulses at time t on (shoulder, elbow); zero beyond 8 widths.
 fn pulse_torques(i: u32, t: f32) -> vec2<f32> {
     var tau = vec2<f32>(0.0);
-    let n = min(plants[i].flags.w, MAX_PULSES);
+    let n = min(plants[i].head.flags.w, MAX_PULSES);
     for (var j = 0u; j < n; j = j + 1u) {
         let q = plants[i].pulses[j];
         let s = (t - q.x) / q.y;
@@ -365,7 +371,7 @@ fn pulse_torques(i: u32, t: f32) -> vec2<f32> {
     return tau;
 }
 
-fn general_derivative(i: u32, p: Plant, x: vec4<f32>, t: f32, tau: f32) -> vec4<f32> {
+fn general_derivative(i: u32, p: PlantHead, x: vec4<f32>, t: f32, tau: f32) -> vec4<f32> {
     let d = pulse_torques(i, t);
     let a = plant_accelerations(p, x, vec2<f32>(tau + d.x, d.y));
     return vec4<f32>(x.y, a.x, x.w, a.y);
@@ -393,7 +399,7 @@ fn quantize(q: f32, count: f32) -> f32 {
 // Instruments::measure): delayed, quantized, noisy, speeds measured or differenced.
 // `base` is the cell's first vec4 of `memory`: the difference's last angles and the
 // filter's output, then the ring of the last delay + 1 true states.
-fn measure(p: Plant, base: u32, j: u32, x: vec4<f32>) -> vec4<f32> {
+fn measure(p: PlantHead, base: u32, j: u32, x: vec4<f32>) -> vec4<f32> {
     let delay = p.flags.y;
     let ring = delay + 1u;
     memory[base + 1u + j % ring] = x;
@@ -428,7 +434,7 @@ fn measure(p: Plant, base: u32, j: u32, x: vec4<f32>) -> vec4<f32> {
 
 // The motor at control instant j asked for `desired` after applying `applied`: its
 // response, its noise, the saturation, in that order (Instruments::actuate).
-fn actuate(c: Cell, p: Plant, j: u32, desired: f32, applied: f32) -> f32 {
+fn actuate(c: Cell, p: PlantHead, j: u32, desired: f32, applied: f32) -> f32 {
     var u = desired;
     if p.motor.x != 1.0 {
         u = applied + p.motor.x * (desired - applied);
@@ -444,7 +450,7 @@ fn actuate(c: Cell, p: Plant, j: u32, desired: f32, applied: f32) -> f32 {
 }
 
 // LostRule::is_lost: outside the lost box, or above the lost level.
-fn is_lost(p: Plant, x: vec4<f32>) -> bool {
+fn is_lost(p: PlantHead, x: vec4<f32>) -> bool {
     let e = error_from_top(x);
     if any(abs(e) > p.lost) {
         return true;
@@ -459,7 +465,7 @@ fn is_lost(p: Plant, x: vec4<f32>) -> bool {
 
 // The supervisor's after_step on x at step `step`: switch (the first switch is the
 // one recorded), or give the arm up.
-fn decide(c: Cell, p: Plant, run: Run, x: vec4<f32>, step: u32) -> Run {
+fn decide(c: Cell, p: PlantHead, run: Run, x: vec4<f32>, step: u32) -> Run {
     var r = run;
     if r.flags.x == 0u {
         if c.flags.w != 0u && admits(c, x) {
@@ -477,7 +483,7 @@ fn decide(c: Cell, p: Plant, run: Run, x: vec4<f32>, step: u32) -> Run {
 
 fn general(i: u32) {
     let c = cells[i];
-    let p = plants[i];
+    let p = plants[i].head;
     var r = runs[i];
     let dt = c.misc.y;
     let sampled = (p.flags.z & SAMPLED) != 0u;

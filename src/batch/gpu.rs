@@ -39,6 +39,9 @@ impl Default for GpuBatchOptions {
             // their buffers, the readback and the outcomes: 680 bytes a cell), so that a
             // 4096 x 4096 basin stays under 1 GiB even on a software adapter, whose
             // buffers are host memory; the setups are built in pieces as they are packed.
+            // A real plant adds its packed plant and buffer (672 bytes a cell) and its
+            // memory (16 bytes per period of the batch's longest delay, plus 32): at the
+            // longest delay, 2^17 cells take about 310 MB.
             max_cells_per_batch: 1 << 17,
         }
     }
