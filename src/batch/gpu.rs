@@ -242,6 +242,10 @@ pub fn run_gpu_with(
 /// Cells whose setups are built and packed at a time, within a batch.
 const PACK_CHUNK: usize = 1 << 14;
 
+/// A real plant's step in book cells' steps, for the work per dispatch: measured
+/// about 7 on lavapipe with every effect on (`cargo bench --bench batch`), rounded up.
+const REAL_STEP_COST: u64 = 8;
+
 /// A batch packed for the shader.
 #[derive(Default)]
 struct Packed {
@@ -302,10 +306,12 @@ pub fn run_gpu_streaming(
             }
         }
         let total_steps = packed.cells.iter().map(|c| c.flags[0]).max().unwrap_or(0);
-        let by_work = (options.work_per_dispatch / packed.cells.len() as u64).clamp(1, u64::from(u32::MAX));
+        // A real plant's step costs several of a book cell's (about 7 on lavapipe).
+        let stride = packed.memory_stride();
+        let cost = if stride == 0 { 1 } else { REAL_STEP_COST };
+        let by_work = (options.work_per_dispatch / (packed.cells.len() as u64 * cost)).clamp(1, u64::from(u32::MAX));
         let steps_per_dispatch = options.steps_per_dispatch.min(by_work as u32).max(1);
         // Real plants take more memory a cell: as many cells at a time as fit.
-        let stride = packed.memory_stride();
         let per_cell = (u64::from(stride) * 16).max(size_of::<PlantGpu>() as u64);
         let fit = if stride == 0 {
             packed.cells.len()
