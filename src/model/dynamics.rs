@@ -202,10 +202,11 @@ impl Model {
     pub fn friction_torques(&self, x: &State) -> [f64; 2] {
         let k = self.coulomb_steepness;
         let [b1, b2] = self.friction;
-        let [c1, c2] = self.coulomb;
+        // Most plants have no Coulomb friction: no arctangent for them.
+        let coulomb = |c: f64, dq: f64| if c == 0.0 { 0.0 } else { c * (k * dq).atan() };
         [
-            b1 * x.dq1 + c1 * (k * x.dq1).atan(),
-            b2 * x.dq2 + c2 * (k * x.dq2).atan(),
+            b1 * x.dq1 + coulomb(self.coulomb[0], x.dq1),
+            b2 * x.dq2 + coulomb(self.coulomb[1], x.dq2),
         ]
     }
 
@@ -221,8 +222,14 @@ impl Model {
     /// uses [`Model::affine_accelerations`], the book's form, instead.
     #[inline]
     pub fn accelerations_general(&self, x: &State, t: &Terms, tau: [f64; 2]) -> Accelerations {
+        self.accelerations_with_friction(t, tau, self.friction_torques(x))
+    }
+
+    /// [`Self::accelerations_general`] given the friction torques (the integrator
+    /// needs them for the energy balance too, and computes them once).
+    #[inline]
+    pub fn accelerations_with_friction(&self, t: &Terms, tau: [f64; 2], [f1, f2]: [f64; 2]) -> Accelerations {
         let m = self.mass_matrix(t);
-        let [f1, f2] = self.friction_torques(x);
         let u1 = tau[0] + t.bias[0] - f1;
         let u2 = tau[1] + t.bias[1] - f2;
         let inv = 1.0 / m.det;

@@ -33,14 +33,15 @@ impl<C: Controller> Simulation<C> {
             None => self.control(t, y, &self.control_params.terms(y)),
         };
         let [p1, p2] = pulse_torques(&self.hardware.pulses, t);
-        let a = self.model.accelerations_general(y, &terms, [tau + p1, p2]);
+        let friction = self.model.friction_torques(y);
+        let a = self.model.accelerations_with_friction(&terms, [tau + p1, p2], friction);
         GeneralDerivative {
             k: [y.dq1, a.ddq1, y.dq2, a.ddq2],
             tau,
             power: y.dq1 * tau,
             dissipation: y.dq1 * y.dq1,
             disturbance_power: y.dq1 * p1 + y.dq2 * p2,
-            friction_power: self.model.friction_power(y),
+            friction_power: y.dq1 * friction[0] + y.dq2 * friction[1],
             denominator,
         }
     }
