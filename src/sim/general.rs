@@ -3,7 +3,7 @@
 //! sensors and the motor, and the disturbance pulses. The steps take it whenever the
 //! loop is not the book's ideal one (see [`Simulation`]).
 
-use super::{Divergence, RUNAWAY_SPEED, Simulation, StepEvent, pulse_torques};
+use super::{Divergence, Simulation, StepEvent, pulse_torques};
 use crate::control::Controller;
 use crate::model::State;
 
@@ -115,17 +115,7 @@ impl<C: Controller> Simulation<C> {
         self.friction_loss += w * sum(|k| k.friction_power);
         self.steps += 1;
         let t_next = self.steps as f64 * dt;
-        if !next.is_finite() {
-            let d = Divergence::NonFinite { t: t_next };
-            self.diverged = Some(d.clone());
-            return Err(d);
-        }
-        let speed = next.dq1.abs().max(next.dq2.abs());
-        if speed > RUNAWAY_SPEED {
-            let d = Divergence::Runaway { t: t_next, speed };
-            self.diverged = Some(d.clone());
-            return Err(d);
-        }
+        self.check_divergence(&next, t_next)?;
         self.t = t_next;
         // The ideal path's carried sines are stale now, should it take over again.
         self.trig = None;

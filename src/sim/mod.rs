@@ -517,18 +517,7 @@ impl<C: Controller> Simulation<C> {
         self.steps += 1;
         // t = steps * dt, not a running sum, so times stay exact multiples of dt.
         let t_next = self.steps as f64 * dt;
-
-        if !next.is_finite() {
-            let d = Divergence::NonFinite { t: t_next };
-            self.diverged = Some(d.clone());
-            return Err(d);
-        }
-        let speed = next.dq1.abs().max(next.dq2.abs());
-        if speed > RUNAWAY_SPEED {
-            let d = Divergence::Runaway { t: t_next, speed };
-            self.diverged = Some(d.clone());
-            return Err(d);
-        }
+        self.check_divergence(&next, t_next)?;
         self.t = t_next;
         let ([s1, s2], [c1, c2]) = rotate_pair(
             [trig0[0], trig0[2]],
@@ -541,6 +530,22 @@ impl<C: Controller> Simulation<C> {
             return Ok(self.mode_changed(t_next, next));
         }
         Ok(StepEvent::Continue)
+    }
+
+    /// Stops the run for good at a non-finite state or a runaway speed (both paths).
+    #[inline(always)]
+    fn check_divergence(&mut self, next: &State, t_next: f64) -> Result<(), Divergence> {
+        let d = if !next.is_finite() {
+            Divergence::NonFinite { t: t_next }
+        } else {
+            let speed = next.dq1.abs().max(next.dq2.abs());
+            if speed <= RUNAWAY_SPEED {
+                return Ok(());
+            }
+            Divergence::Runaway { t: t_next, speed }
+        };
+        self.diverged = Some(d.clone());
+        Err(d)
     }
 
     /// The number of steps from now to time `t_end` (rounded to the nearest step).
