@@ -4,7 +4,7 @@
 //! Data flows one way, and each module imports only those listed before it (a test,
 //! `tests/layout.rs`, holds the tree to this order):
 //! [`model`] -> [`control`] -> [`sim`] -> [`scenario`] -> [`summary`], [`export`] ->
-//! [`gpu`] -> [`batch`] -> [`app`] (the worker thread) -> [`render`] -> [`ui`] -> [`cli`].
+//! [`gpu`] -> [`batch`] -> [`robustness`] -> [`app`] (the worker thread) -> [`render`] -> [`ui`] -> [`cli`].
 
 pub mod app;
 pub mod batch;
@@ -14,6 +14,7 @@ pub mod export;
 pub mod gpu;
 pub mod model;
 pub mod render;
+pub mod robustness;
 pub mod scenario;
 pub mod sim;
 pub mod summary;

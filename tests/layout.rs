@@ -6,8 +6,20 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 /// The modules in the order data flows; each may use only those before it.
-const ORDER: [&str; 12] = [
-    "model", "control", "sim", "scenario", "summary", "export", "gpu", "batch", "app", "render", "ui", "cli",
+const ORDER: [&str; 13] = [
+    "model",
+    "control",
+    "sim",
+    "scenario",
+    "summary",
+    "export",
+    "gpu",
+    "batch",
+    "robustness",
+    "app",
+    "render",
+    "ui",
+    "cli",
 ];
 
 const MAX_LINES: usize = 700;

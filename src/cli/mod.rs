@@ -1,5 +1,5 @@
 //! The command line: `pendubot [app] | simulate | render | export | basin | basin-merge | figure |
-//! scenarios`.
+//! robustness | scenarios`.
 //! One file per subcommand; this one holds what they share: the scenario and frame
 //! arguments, the exit codes and the dispatch.
 
@@ -9,6 +9,7 @@ mod export;
 pub mod figure;
 pub mod headless;
 mod render;
+pub mod robustness;
 mod shard;
 mod signals;
 mod simulate;
@@ -25,6 +26,7 @@ pub use basin::BasinArgs;
 pub use export::ExportArgs;
 pub use figure::FigureArgs;
 pub use render::RenderArgs;
+pub use robustness::RobustnessArgs;
 pub use simulate::SimulateArgs;
 
 use crate::batch::BatchError;
@@ -64,6 +66,8 @@ pub enum Command {
     BasinMerge(shard::MergeArgs),
     /// Redraw the book's figure 5.2, 5.3 or 5.4 (or all) from a run, to PNG.
     Figure(FigureArgs),
+    /// Score the scenario's controller on a robustness protocol (the DFKI pendubot benchmark).
+    Robustness(RobustnessArgs),
 }
 
 /// Which scenario, and changes to it.
@@ -291,6 +295,7 @@ pub fn run(cli: Cli) -> Result<i32> {
         Some(Command::Basin(args)) => basin::run(args),
         Some(Command::BasinMerge(args)) => shard::run_merge(args),
         Some(Command::Figure(args)) => figure::run(args),
+        Some(Command::Robustness(args)) => robustness::run(args),
     }
 }
 

@@ -1,0 +1,43 @@
+//! One robustness score: the dfki-v1 protocol (672 runs of at most 5000 steps) on the
+//! CPU, all cores, for the controller of the `dfki-pendubot` preset (the energy law
+//! with kP = 3, kD = 0.2, kE = 0.05, a Riccati catch and re-engaging). The goal is under
+//! 1 s on the 2-core CI machine. Under the `any` success test a run stops at its first
+//! success, so the time depends on the controller: a perfect one is faster.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use pendubot::robustness::{Engine, Protocol, scores};
+use pendubot::scenario::Scenario;
+
+/// The dfki-pendubot preset's controller on book-sim (the protocol sets the plant).
+fn controller() -> Scenario {
+    let mut s = Scenario::preset("book-sim").expect("preset");
+    for set in ["gains.kp=3", "gains.kd=0.2", "gains.ke=0.05", "switch.reswing=true"] {
+        s.set(set).expect("key");
+    }
+    s
+}
+
+fn score(c: &mut Criterion) {
+    let scenario = controller();
+    let mut group = c.benchmark_group("robustness");
+    group.sample_size(10);
+    for name in ["dfki-v1", "dfki-v2"] {
+        let protocol = Protocol::load(name).expect("protocol");
+        let runs = protocol.runs() as u64;
+        let engine = Engine::new(protocol, &scenario, 0).expect("engine");
+        group.throughput(Throughput::Elements(runs));
+        group.bench_function(
+            format!("{name} score, CPU f64, {} threads", rayon::current_num_threads()),
+            |b| {
+                b.iter(|| {
+                    let records = engine.run_cpu(&mut |_| Ok(())).expect("runs");
+                    std::hint::black_box(scores(engine.protocol(), &records))
+                })
+            },
+        );
+    }
+    group.finish();
+}
+
+criterion_group!(benches, score);
+criterion_main!(benches);

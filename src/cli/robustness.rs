@@ -1,0 +1,225 @@
+//! `pendubot robustness`: a scenario's controller scored on a robustness protocol
+//! (the DFKI pendubot benchmark, v1 or v2, or a protocol file), printed as the
+//! leaderboard's row, with one CSV row per run, the scores as JSON, and a picture of
+//! success against level per criterion.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+
+use super::basin::Backend;
+use super::headless::{FrameMaker, map_frame_scale, parse_size};
+use super::{LARGE_STEPS, ScenarioArgs, Stdout, check_distinct, check_output};
+use crate::export::{number, write_atomic, write_png};
+use crate::robustness::picture::{Picture, picture_frame_ui};
+use crate::robustness::{Engine, Protocol, RobustnessError, RunRecord, Scores, scores};
+
+#[derive(Debug, Args)]
+pub struct RobustnessArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// The protocol: dfki-v1, dfki-v2, or a protocol TOML file.
+    #[arg(long, value_name = "NAME|FILE", default_value = "dfki-v1")]
+    pub protocol: String,
+    #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+    pub backend: Backend,
+    /// The seed of every noise and pulse draw: the same seed, the same score.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub seed: u32,
+    /// Write the picture (one panel per criterion: success against level) here.
+    #[arg(long, value_name = "FILE.png")]
+    pub out: Option<PathBuf>,
+    /// The picture's size in pixels.
+    #[arg(long, value_name = "WxH", default_value = "1440x900")]
+    pub size: String,
+    /// Write one CSV row per run here.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Write the scores as fractions, as JSON, here.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// The adapter the picture is drawn on, by (part of) its name.
+    #[arg(long, value_name = "NAME")]
+    pub adapter: Option<String>,
+}
+
+/// The CSV header of [`write_csv`].
+pub const CSV_HEADER: &str = "criterion,parameter,level,value,repetition,success,swing_up_time,peak_torque";
+
+/// One row per run: its criterion, swept parameter (`pulses` for the pulses), level
+/// (from 0), the level's value, repetition (from 0), success, first time in the
+/// success box (empty if never) and peak |torque| until the run was judged.
+pub fn write_csv(w: &mut dyn Write, protocol: &Protocol, records: &[RunRecord]) -> std::io::Result<()> {
+    writeln!(w, "{CSV_HEADER}")?;
+    for r in records {
+        let criterion = &protocol.criteria[r.spec.criterion];
+        let parameter = criterion
+            .sweeps()
+            .get(r.spec.sweep)
+            .map_or("pulses".to_string(), |s| s.label.clone());
+        let t = r.swing_up_time.map(|t| number(t).to_string()).unwrap_or_default();
+        // Quoted only where a comma or quote needs it.
+        let parameter = if parameter.contains([',', '"']) {
+            format!("\"{}\"", parameter.replace('"', "\"\""))
+        } else {
+            parameter
+        };
+        writeln!(
+            w,
+            "{},{parameter},{},{},{},{},{t},{}",
+            criterion.name,
+            r.spec.level,
+            number(r.spec.value),
+            r.spec.repetition,
+            r.success,
+            number(r.peak_torque)
+        )?;
+    }
+    Ok(())
+}
+
+/// The scores as fractions: `{"model": .., ..., "overall": ..}`, keyed by the
+/// criteria's names.
+pub fn json(scores: &Scores) -> String {
+    let mut parts: Vec<String> = scores
+        .criteria
+        .iter()
+        .map(|c| format!("\"{}\": {}", c.name, number(c.score)))
+        .collect();
+    parts.push(format!("\"overall\": {}", number(scores.overall)));
+    format!("{{{}}}\n", parts.join(", "))
+}
+
+/// The leaderboard's row: a header of the criteria's titles and their scores in
+/// percent.
+pub fn table(scores: &Scores) -> String {
+    let mut titles: Vec<String> = scores.criteria.iter().map(|c| c.title.clone()).collect();
+    titles.push("Overall".to_string());
+    let mut values: Vec<f64> = scores.criteria.iter().map(|c| c.score).collect();
+    values.push(scores.overall);
+    let cells: Vec<String> = titles
+        .iter()
+        .zip(&values)
+        .map(|(t, v)| format!("{:>w$.1}", 100.0 * v, w = t.len()))
+        .collect();
+    format!("| {} |\n| {} |\n", titles.join(" | "), cells.join(" | "))
+}
+
+/// The outputs can be written and are different files, and the picture is a PNG.
+fn check_outputs(args: &RobustnessArgs) -> Result<()> {
+    if let Some(out) = &args.out
+        && !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"))
+    {
+        bail!("--out {}: give a file name ending in .png", out.display());
+    }
+    let outputs: Vec<(&str, &Path)> = [("--out", &args.out), ("--csv", &args.csv), ("--json", &args.json)]
+        .into_iter()
+        .filter_map(|(flag, p)| p.as_deref().map(|p| (flag, p)))
+        .collect();
+    for (i, &(flag, path)) in outputs.iter().enumerate() {
+        check_output(flag, path)?;
+        for &other in &outputs[i + 1..] {
+            check_distinct((flag, path), other)?;
+        }
+        for input in [&args.scenario.scenario, &args.protocol] {
+            check_distinct((flag, path), ("an input", Path::new(input)))?;
+        }
+    }
+    Ok(())
+}
+
+pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
+    if args.backend == Backend::Gpu {
+        bail!(
+            "--backend gpu: the GPU backend of the robustness protocol is not available yet (it needs the GPU batch of the real plant); use --backend cpu"
+        );
+    }
+    let scenario = args.scenario.load()?;
+    let protocol = Protocol::load(&args.protocol)?;
+    let size = parse_size(&args.size)?;
+    check_outputs(&args)?;
+    let engine = Engine::new(protocol, &scenario, args.seed)?;
+    // The picture's adapter before the runs, so that a missing one costs no time.
+    let mut maker = match &args.out {
+        Some(_) => {
+            let maker = FrameMaker::new(args.adapter.as_deref()).context("--out draws the picture on a GPU adapter")?;
+            maker.check_size(size, map_frame_scale(size))?;
+            Some(maker)
+        }
+        None => None,
+    };
+    let protocol = engine.protocol();
+    let runs = protocol.runs();
+    let steps = protocol.steps();
+    let bar = if runs as f64 * steps as f64 >= LARGE_STEPS {
+        let _ = writeln!(
+            std::io::stderr(),
+            "robustness: {runs} runs of up to {steps} steps; Ctrl+C stops it"
+        );
+        let bar = indicatif::ProgressBar::new(runs as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {per_sec}, eta {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let start = Instant::now();
+    let records = engine.run_cpu(&mut |batch| {
+        bar.inc(batch.len() as u64);
+        crate::export::cancel::check().map_err(RobustnessError::Interrupted)
+    })?;
+    bar.finish_and_clear();
+    let seconds = start.elapsed().as_secs_f64();
+    let scores = scores(protocol, &records);
+    let name = if scenario.name.is_empty() {
+        args.scenario.scenario.clone()
+    } else {
+        scenario.name.clone()
+    };
+    // The picture is made before any file is written: a failed drawing leaves nothing.
+    let picture = match &mut maker {
+        Some(maker) => {
+            let picture = Picture::new(protocol, &name, &records, &scores);
+            let ctx = maker.context().clone();
+            let theme = ctx.options(|o| o.theme_preference);
+            ctx.set_theme(egui::Theme::Light);
+            let rgba = maker.render_ui(size, map_frame_scale(size), |ui| picture_frame_ui(ui, &picture));
+            ctx.set_theme(theme);
+            Some(rgba.context("--out")?)
+        }
+        None => None,
+    };
+    Stdout::print(format_args!(
+        "{} on {name} (seed {}): {runs} runs of {steps} steps at most, CPU f64, {} threads, {seconds:.2} s\n{}",
+        protocol.name,
+        args.seed,
+        rayon::current_num_threads(),
+        table(&scores)
+    ))?;
+    if let Some(path) = &args.csv {
+        write_atomic(path, |w| {
+            write_csv(w, protocol, &records)?;
+            Ok(())
+        })
+        .context("--csv")?;
+        Stdout::print(format_args!("wrote {}\n", path.display()))?;
+    }
+    if let Some(path) = &args.json {
+        write_atomic(path, |w| {
+            w.write_all(json(&scores).as_bytes())?;
+            Ok(())
+        })
+        .context("--json")?;
+        Stdout::print(format_args!("wrote {}\n", path.display()))?;
+    }
+    if let (Some(path), Some(rgba)) = (&args.out, &picture) {
+        write_png(path, size[0], size[1], rgba).context("--out")?;
+        Stdout::print(format_args!("wrote {}\n", path.display()))?;
+    }
+    Ok(0)
+}

@@ -1,0 +1,437 @@
+//! Running a protocol: every run's setup from the user's scenario, the protocol's
+//! nominal keys and the run's perturbation; the runs in parallel on the core
+//! simulator (rayon, as the CPU maps), each judged by the success test.
+
+use rayon::prelude::*;
+
+use super::{Judge, Perturbation, Physical, Protocol, PulseDraw, RobustnessError, Target};
+use crate::scenario::{ActuatorSection, InertiaAbout, JointWord, Key, PulseSection, Scenario, ScenarioError, Setup};
+use crate::sim::{pcg4d, uniform};
+
+/// One run of a protocol: which criterion, sweep, level and repetition.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunSpec {
+    pub criterion: usize,
+    /// The sweep within the criterion (0 for pulses).
+    pub sweep: usize,
+    pub level: u32,
+    /// The level's value (for pulses, 0).
+    pub value: f64,
+    pub repetition: u32,
+}
+
+/// What a run gave.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunRecord {
+    pub spec: RunSpec,
+    pub success: bool,
+    /// The first time a state was within the success test's tolerances.
+    pub swing_up_time: Option<f64>,
+    /// The largest |torque| the motor applied until the run was judged (under `any`,
+    /// a run ends at its first success).
+    pub peak_torque: f64,
+}
+
+/// The nominal model's physical description, inertias about the joints (as the DFKI
+/// platform gives them): what a physical sweep scales.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct JointModel {
+    m1: f64,
+    m2: f64,
+    l1: f64,
+    r1: f64,
+    r2: f64,
+    i1: f64,
+    i2: f64,
+}
+
+impl JointModel {
+    /// From the scenario's `[params]`, when it is in physical form.
+    fn of(s: &Scenario) -> Option<JointModel> {
+        let p = &s.params;
+        let (m1, m2, l1, r1, r2) = (p.m1?, p.m2?, p.l1?, p.lc1?, p.lc2?);
+        let (i1, i2) = match p.inertia_about {
+            InertiaAbout::Joint => (p.i1?, p.i2?),
+            InertiaAbout::Com => (p.i1? + m1 * r1 * r1, p.i2? + m2 * r2 * r2),
+        };
+        Some(JointModel {
+            m1,
+            m2,
+            l1,
+            r1,
+            r2,
+            i1,
+            i2,
+        })
+    }
+
+    fn scaled(mut self, which: Physical, factor: f64) -> JointModel {
+        let v = match which {
+            Physical::M1 => &mut self.m1,
+            Physical::M2 => &mut self.m2,
+            Physical::L1 => &mut self.l1,
+            Physical::R1 => &mut self.r1,
+            Physical::R2 => &mut self.r2,
+            Physical::I1 => &mut self.i1,
+            Physical::I2 => &mut self.i2,
+        };
+        *v *= factor;
+        self
+    }
+
+    /// The DFKI equations' mass matrix and gravity in the five thetas (physics.md):
+    /// the inertias about the joints are kept as they are, whatever the masses and
+    /// centres, as the platform's simulator keeps them.
+    fn thetas(&self) -> [f64; 5] {
+        let JointModel {
+            m1,
+            m2,
+            l1,
+            r1,
+            r2,
+            i1,
+            i2,
+        } = *self;
+        [i1 + m2 * l1 * l1, i2, m2 * l1 * r2, m1 * r1 + m2 * l1, m2 * r2]
+    }
+}
+
+/// A protocol bound to a controller's scenario: the nominal scenario, and every run
+/// of the protocol from it.
+#[derive(Debug, Clone)]
+pub struct Engine {
+    protocol: Protocol,
+    nominal: Scenario,
+    seed: u32,
+    joints: Option<JointModel>,
+}
+
+const PLANT_THETAS: [Key; 5] = [
+    Key::PlantTheta1,
+    Key::PlantTheta2,
+    Key::PlantTheta3,
+    Key::PlantTheta4,
+    Key::PlantTheta5,
+];
+
+impl Engine {
+    /// The protocol on `scenario` (the controller: its gains, laws, switching): its
+    /// plant, sensor, motor, start and step sections replaced by the protocol's
+    /// nominal keys, the step, hold and horizon set, the torque limit lowered to the
+    /// protocol's; checked to be valid.
+    pub fn new(protocol: Protocol, scenario: &Scenario, seed: u32) -> Result<Engine, RobustnessError> {
+        let nominal_error = |error| RobustnessError::Nominal {
+            protocol: protocol.name.clone(),
+            error: Box::new(error),
+        };
+        // The protocol owns the plant, its sensors and motor, the start and the step:
+        // those sections start from their defaults (book-sim's), so that nothing of
+        // the scenario's own plant is left under the protocol's. The controller (its
+        // model comes from the nominal keys), its gains, laws, switching and torque
+        // limit stay the scenario's.
+        let mut nominal = Scenario {
+            params: Default::default(),
+            plant: Default::default(),
+            friction: Default::default(),
+            sensor: Default::default(),
+            actuator: ActuatorSection {
+                torque_limit: scenario.actuator.torque_limit,
+                ..Default::default()
+            },
+            disturbance: Default::default(),
+            initial: Default::default(),
+            sim: Default::default(),
+            ..scenario.clone()
+        };
+        for (assignment, _) in &protocol.nominal {
+            nominal.set(assignment).map_err(nominal_error)?;
+        }
+        let number = |s: &mut Scenario, key: Key, v: f64| {
+            s.set_number(key, v).map_err(|error| ScenarioError::Value {
+                key,
+                value: v.to_string(),
+                error,
+            })
+        };
+        let limit = nominal.actuator.torque_limit;
+        if let Some(cap) = protocol.torque_limit
+            && (limit <= 0.0 || limit > cap)
+        {
+            number(&mut nominal, Key::ActuatorTorqueLimit, cap).map_err(nominal_error)?;
+        }
+        number(&mut nominal, Key::SimDt, protocol.dt).map_err(nominal_error)?;
+        number(&mut nominal, Key::SimControlPeriod, protocol.dt).map_err(nominal_error)?;
+        number(&mut nominal, Key::SimDuration, protocol.horizon).map_err(nominal_error)?;
+        nominal.setup().map_err(nominal_error)?;
+        let joints = JointModel::of(&nominal);
+        let needs_joints = protocol
+            .criteria
+            .iter()
+            .flat_map(|c| c.sweeps())
+            .any(|s| matches!(s.target, Target::Physical(_)));
+        if needs_joints && joints.is_none() {
+            return Err(nominal_error(ScenarioError::Invalid {
+                key: "params".to_string(),
+                message:
+                    "a physical sweep needs the controller's model in physical form (m1, m2, l1, l2, lc1, lc2, i1, i2)"
+                        .to_string(),
+            }));
+        }
+        Ok(Engine {
+            protocol,
+            nominal,
+            seed,
+            joints,
+        })
+    }
+
+    pub fn protocol(&self) -> &Protocol {
+        &self.protocol
+    }
+
+    /// The scenario every run starts from.
+    pub fn nominal(&self) -> &Scenario {
+        &self.nominal
+    }
+
+    /// Every run, criterion by criterion, sweep by sweep, level by level.
+    pub fn specs(&self) -> Vec<RunSpec> {
+        let mut specs = Vec::with_capacity(self.protocol.runs());
+        for (c, criterion) in self.protocol.criteria.iter().enumerate() {
+            let reps = criterion.repetitions;
+            match &criterion.perturbation {
+                Perturbation::Sweeps(sweeps) => {
+                    for (s, sweep) in sweeps.iter().enumerate() {
+                        for level in 0..sweep.levels {
+                            for repetition in 0..reps {
+                                specs.push(RunSpec {
+                                    criterion: c,
+                                    sweep: s,
+                                    level,
+                                    value: sweep.value(level),
+                                    repetition,
+                                });
+                            }
+                        }
+                    }
+                }
+                Perturbation::Pulses(_) => specs.extend((0..reps).map(|repetition| RunSpec {
+                    criterion: c,
+                    sweep: 0,
+                    level: 0,
+                    value: 0.0,
+                    repetition,
+                })),
+            }
+        }
+        specs
+    }
+
+    /// The seed of a run's noise and pulses, from the protocol's seed and the run.
+    pub fn run_seed(&self, spec: &RunSpec) -> u32 {
+        let which = ((spec.criterion as u32) << 16) | (spec.sweep as u32 & 0xffff);
+        pcg4d([self.seed, which, spec.level, spec.repetition])[0]
+    }
+
+    /// A run's scenario: the nominal one with the run's perturbation and seed.
+    pub fn scenario(&self, spec: &RunSpec) -> Result<Scenario, RobustnessError> {
+        let criterion = &self.protocol.criteria[spec.criterion];
+        let mut s = self.nominal.clone();
+        let seed = self.run_seed(spec);
+        let set = |s: &mut Scenario, key: Key, v: f64| {
+            s.set_number(key, v).map_err(|error| ScenarioError::Value {
+                key,
+                value: v.to_string(),
+                error,
+            })
+        };
+        let applied = (|| -> Result<(), ScenarioError> {
+            set(&mut s, Key::PlantSeed, f64::from(seed))?;
+            match &criterion.perturbation {
+                Perturbation::Sweeps(sweeps) => {
+                    let sweep = &sweeps[spec.sweep];
+                    for (key, value) in &sweep.set {
+                        key.set(&mut s, value.clone()).map_err(|error| ScenarioError::Value {
+                            key: *key,
+                            value: format!("{value:?}"),
+                            error,
+                        })?;
+                    }
+                    match &sweep.target {
+                        Target::Keys(keys) => {
+                            for &key in keys {
+                                set(&mut s, key, spec.value)?;
+                            }
+                        }
+                        Target::Physical(which) => {
+                            if let Some(joints) = self.joints {
+                                let theta = joints.scaled(*which, spec.value).thetas();
+                                for (key, t) in PLANT_THETAS.into_iter().zip(theta) {
+                                    set(&mut s, key, t)?;
+                                }
+                            }
+                        }
+                    }
+                }
+                Perturbation::Pulses(draw) => s.disturbance.pulse = pulses(draw, seed),
+            }
+            Ok(())
+        })();
+        applied.map_err(|error| self.run_error(spec, error))?;
+        Ok(s)
+    }
+
+    /// A run's setup, validated.
+    pub fn setup(&self, spec: &RunSpec) -> Result<Setup, RobustnessError> {
+        self.scenario(spec)?
+            .setup()
+            .map_err(|error| self.run_error(spec, error))
+    }
+
+    fn run_error(&self, spec: &RunSpec, error: ScenarioError) -> RobustnessError {
+        let criterion = &self.protocol.criteria[spec.criterion];
+        RobustnessError::Run {
+            protocol: self.protocol.name.clone(),
+            criterion: criterion.name.clone(),
+            sweep: criterion
+                .sweeps()
+                .get(spec.sweep)
+                .map_or("pulses".to_string(), |s| s.label.clone()),
+            level: spec.level,
+            value: spec.value,
+            error: Box::new(error),
+        }
+    }
+
+    /// Runs one setup to the horizon (or its verdict), judged by the success test.
+    pub fn judge(&self, spec: RunSpec, setup: &Setup) -> RunRecord {
+        let mut sim = setup.simulation();
+        let mut judge = Judge::new(self.protocol.success);
+        let mut diverged = false;
+        if !judge.observe(sim.time(), &sim.state()) {
+            for _ in 0..self.protocol.steps() {
+                if sim.step().is_err() {
+                    diverged = true;
+                    break;
+                }
+                if judge.observe(sim.time(), &sim.state()) {
+                    break;
+                }
+            }
+        }
+        RunRecord {
+            spec,
+            success: judge.success(diverged),
+            swing_up_time: judge.first_inside,
+            peak_torque: sim.peak_tau(),
+        }
+    }
+
+    /// One run: its setup, simulated and judged.
+    pub fn run_one(&self, spec: RunSpec) -> Result<RunRecord, RobustnessError> {
+        Ok(self.judge(spec, &self.setup(&spec)?))
+    }
+
+    /// Every run, on all cores; `progress` gets each batch of records as it finishes
+    /// and may stop the runs by returning an error. The records come in the order of
+    /// [`Self::specs`].
+    pub fn run_cpu(
+        &self,
+        progress: &mut dyn FnMut(&[RunRecord]) -> Result<(), RobustnessError>,
+    ) -> Result<Vec<RunRecord>, RobustnessError> {
+        let specs = self.specs();
+        // Every setup first: a bad level is reported before any run.
+        let setups: Vec<Setup> = specs
+            .par_iter()
+            .map(|spec| self.setup(spec))
+            .collect::<Result<_, _>>()?;
+        let mut records = Vec::with_capacity(specs.len());
+        // Batches of a few runs per thread, so that the bar moves and a signal is seen.
+        let per_batch = (rayon::current_num_threads() * 16).max(1);
+        for (specs, setups) in specs.chunks(per_batch).zip(setups.chunks(per_batch)) {
+            let batch: Vec<RunRecord> = specs
+                .par_iter()
+                .zip(setups.par_iter())
+                .map(|(spec, setup)| self.judge(*spec, setup))
+                .collect();
+            progress(&batch)?;
+            records.extend(batch);
+        }
+        Ok(records)
+    }
+}
+
+/// A run's random pulses (see [`PulseDraw`]), drawn from `seed`.
+pub fn pulses(draw: &PulseDraw, seed: u32) -> Vec<PulseSection> {
+    let n = 2 * draw.per_joint as usize;
+    // Four uniforms per pulse: its slack, its place in the shuffle, width and amplitude.
+    let u: Vec<[f64; 4]> = (0..n as u32)
+        .map(|i| pcg4d([seed, i, 0x7075_6c73, 0]).map(uniform))
+        .collect();
+    let mut centres = Vec::with_capacity(n);
+    let mut t = 0.0;
+    for ui in &u {
+        t += draw.spacing + ui[0] * draw.slack;
+        centres.push(t);
+    }
+    // Shuffle the centres between the joints (Fisher-Yates).
+    for i in (1..n).rev() {
+        let j = ((u[i][1] * (i + 1) as f64) as usize).min(i);
+        centres.swap(i, j);
+    }
+    let [w0, w1] = draw.width;
+    let [a0, a1] = draw.amplitude;
+    centres
+        .iter()
+        .zip(&u)
+        .enumerate()
+        .map(|(i, (&t, ui))| {
+            // A signed magnitude uniform in [a0, a1]: the DFKI draw's
+            // uniform(-(a1 - a0), a1 - a0) + a0 sign.
+            let signed = (2.0 * ui[3] - 1.0) * (a1 - a0);
+            PulseSection {
+                joint: if i < draw.per_joint as usize {
+                    JointWord::Shoulder
+                } else {
+                    JointWord::Elbow
+                },
+                t,
+                width: w0 + ui[2] * (w1 - w0),
+                amplitude: signed + a0 * if signed < 0.0 { -1.0 } else { 1.0 },
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pulses_are_spaced_and_in_their_ranges() {
+        let draw = PulseDraw {
+            per_joint: 3,
+            spacing: 1.0,
+            slack: 0.5,
+            width: [0.05, 0.1],
+            amplitude: [0.5, 5.0],
+        };
+        for seed in 0..50 {
+            let p = pulses(&draw, seed);
+            assert_eq!(p.len(), 6);
+            assert_eq!(p.iter().filter(|p| p.joint == JointWord::Shoulder).count(), 3);
+            let mut t: Vec<f64> = p.iter().map(|p| p.t).collect();
+            t.sort_by(f64::total_cmp);
+            assert!(t[0] >= 1.0 && t[0] <= 1.5, "{t:?}");
+            for w in t.windows(2) {
+                assert!(w[1] - w[0] >= 1.0 && w[1] - w[0] <= 1.5, "{t:?}");
+            }
+            for p in &p {
+                assert!((0.05..=0.1).contains(&p.width));
+                assert!((0.5..=5.0).contains(&p.amplitude.abs()), "{}", p.amplitude);
+            }
+            assert_eq!(p, pulses(&draw, seed));
+        }
+        assert_ne!(pulses(&draw, 1), pulses(&draw, 2));
+    }
+}
