@@ -37,7 +37,10 @@ pub enum RobustnessError {
     },
     /// The user's scenario with the protocol's nominal keys is not a valid one.
     #[error("the scenario under protocol {protocol}: {error}")]
-    Nominal { protocol: String, error: Box<ScenarioError> },
+    Nominal {
+        protocol: String,
+        error: Box<ScenarioError>,
+    },
     /// A run's perturbed scenario is not a valid one.
     #[error("protocol {protocol}, criterion {criterion}, {sweep} level {level} (value {value}): {error}")]
     Run {

@@ -134,7 +134,7 @@ const NOISE_ANGLE: Range = Range::closed(0.0, 10.0);
 const NOISE_SPEED: Range = Range::closed(0.0, 1e3);
 // Either sign: a robustness protocol sweeps friction through zero (a negative value
 // feeds energy in, as a model error can).
-const COULOMB: Range = Range::closed(-1e3, 1e3);
+const FRICTION: Range = Range::closed(-1e3, 1e3);
 
 /// The table: `Variant => "name", [field path on Scenario], "unit", kind, "meaning";`.
 macro_rules! keys {
@@ -209,10 +209,10 @@ keys! {
     PlantScaleTheta4 => "plant.scale.theta4", [plant.scale.theta4], "", Kind::Number(SCALE), "a factor on the plant's theta4 (default 1)";
     PlantScaleTheta5 => "plant.scale.theta5", [plant.scale.theta5], "", Kind::Number(SCALE), "a factor on the plant's theta5 (1.1: a heavier link 2; default 1)";
     PlantSeed => "plant.seed", [plant.seed], "", Kind::Number(Range::closed(0.0, 4294967295.0)), "the seed of every noise (its integer part; default 0): the same seed, the same run";
-    FrictionShoulder => "friction.shoulder", [friction.shoulder], "N m s/rad", Kind::Number(COULOMB), "viscous friction at the shoulder (default 0; negative: a model error that feeds energy in)";
-    FrictionElbow => "friction.elbow", [friction.elbow], "N m s/rad", Kind::Number(COULOMB), "viscous friction at the elbow (default 0)";
-    FrictionCoulombShoulder => "friction.coulomb_shoulder", [friction.coulomb_shoulder], "N m", Kind::Number(COULOMB), "Coulomb friction cf atan(k dq1) at the shoulder (default 0)";
-    FrictionCoulombElbow => "friction.coulomb_elbow", [friction.coulomb_elbow], "N m", Kind::Number(COULOMB), "Coulomb friction cf atan(k dq2) at the elbow (default 0)";
+    FrictionShoulder => "friction.shoulder", [friction.shoulder], "N m s/rad", Kind::Number(FRICTION), "viscous friction at the shoulder (default 0)";
+    FrictionElbow => "friction.elbow", [friction.elbow], "N m s/rad", Kind::Number(FRICTION), "viscous friction at the elbow (default 0)";
+    FrictionCoulombShoulder => "friction.coulomb_shoulder", [friction.coulomb_shoulder], "N m", Kind::Number(FRICTION), "Coulomb friction cf atan(k dq1) at the shoulder (default 0)";
+    FrictionCoulombElbow => "friction.coulomb_elbow", [friction.coulomb_elbow], "N m", Kind::Number(FRICTION), "Coulomb friction cf atan(k dq2) at the elbow (default 0)";
     FrictionCoulombSteepness => "friction.coulomb_steepness", [friction.coulomb_steepness], "s/rad", Kind::Number(Range::positive(1e6)), "the steepness k of the Coulomb friction's atan(k dq) (default 100, as the DFKI platform)";
     GainsKp => "gains.kp", [gains.kp], "", Kind::Number(GAIN), "kP of the swing-up law (5.21)";
     GainsKd => "gains.kd", [gains.kd], "", Kind::Number(GAIN), "kD of (5.21)";
