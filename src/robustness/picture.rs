@@ -3,7 +3,7 @@
 //! offscreen as the other figures; a window can show the same routine).
 
 use egui::{Color32, RichText, vec2};
-use egui_plot::{HLine, Legend, Line, Plot, PlotPoints, Points};
+use egui_plot::{GridMark, HLine, Line, Plot, PlotPoints, Points};
 
 use super::{Perturbation, Protocol, RunRecord, ScoreRule, Scores, level_counts};
 
@@ -65,7 +65,7 @@ impl Picture {
                             label: if single {
                                 sweep.label.clone()
                             } else {
-                                format!("{} ({} to {})", sweep.label, sweep.from, sweep.to)
+                                format!("{} {}..{}", sweep.label, sweep.from, sweep.to)
                             },
                             points: levels
                                 .iter()
@@ -84,7 +84,7 @@ impl Picture {
                     let x_label = if single {
                         sweeps[0].label.clone()
                     } else {
-                        "level in its range (0: from, 1: to)".to_string()
+                        "level in its range (0: first, 1: last)".to_string()
                     };
                     (x_label, curves)
                 }
@@ -161,14 +161,10 @@ fn panel_ui(ui: &mut egui::Ui, panel: &Panel, index: usize, cell: egui::Vec2) {
     ui.vertical(|ui| {
         let label = ui.label(RichText::new(&panel.title).strong());
         let height = (cell.y - label.rect.height() - ui.spacing().item_spacing.y).max(40.0);
-        let many = panel.curves.len() > 1;
-        let mut plot = Plot::new(("robustness", index))
+        let plot = Plot::new(("robustness", index))
             .width(cell.x)
             .height(height)
             .x_axis_label(panel.x_label.clone())
-            .y_axis_label("success")
-            .include_y(0.0)
-            .include_y(1.05)
             .allow_drag(false)
             .allow_zoom(false)
             .allow_scroll(false)
@@ -176,17 +172,30 @@ fn panel_ui(ui: &mut egui::Ui, panel: &Panel, index: usize, cell: egui::Vec2) {
             .allow_double_click_reset(false)
             .show_x(false)
             .show_y(false);
-        if many {
-            plot = plot.legend(Legend::default().position(egui_plot::Corner::LeftBottom));
+        if panel.curves.len() > 1 {
+            rows_ui(ui, plot, panel);
+        } else {
+            curve_ui(ui, plot, panel);
         }
-        plot.show(ui, |plot| {
+    });
+}
+
+/// One parameter: the fraction of successes against the level.
+fn curve_ui(ui: &mut egui::Ui, plot: Plot, panel: &Panel) {
+    plot.y_axis_label("success")
+        .include_y(0.0)
+        .include_y(1.05)
+        .show(ui, |plot| {
             if panel.majority {
                 plot.hline(HLine::new("more than half", 0.5).color(Color32::GRAY).width(1.0));
             }
-            for (i, curve) in panel.curves.iter().enumerate() {
-                let colour = COLOURS[i % COLOURS.len()];
-                let points = PlotPoints::from(curve.points.clone());
-                plot.line(Line::new(curve.label.clone(), points).color(colour).width(1.5));
+            for curve in &panel.curves {
+                let colour = COLOURS[0];
+                plot.line(
+                    Line::new(curve.label.clone(), PlotPoints::from(curve.points.clone()))
+                        .color(colour)
+                        .width(1.5),
+                );
                 plot.points(
                     Points::new(curve.label.clone(), PlotPoints::from(curve.points.clone()))
                         .color(colour)
@@ -194,5 +203,55 @@ fn panel_ui(ui: &mut egui::Ui, panel: &Panel, index: usize, cell: egui::Vec2) {
                 );
             }
         });
+}
+
+/// Several parameters (the model criterion): a row of dots each, the first on top,
+/// filled green where the level succeeded (its fraction, with repetitions) and red
+/// where it failed.
+fn rows_ui(ui: &mut egui::Ui, plot: Plot, panel: &Panel) {
+    let n = panel.curves.len();
+    let labels: Vec<String> = panel.curves.iter().map(|c| c.label.clone()).collect();
+    plot.y_grid_spacer(move |_| {
+        (0..n)
+            .map(|i| GridMark {
+                value: i as f64,
+                step_size: 1.0,
+            })
+            .collect()
+    })
+    .y_axis_formatter(move |mark, _| {
+        let row = mark.value.round();
+        if (row - mark.value).abs() > 1e-9 || row < 0.0 || row as usize >= labels.len() {
+            return String::new();
+        }
+        labels[labels.len() - 1 - row as usize].clone()
+    })
+    .y_axis_min_width(150.0)
+    .include_y(-0.6)
+    .include_y(n as f64 - 0.4)
+    .include_x(-0.03)
+    .include_x(1.03)
+    .show(ui, |plot| {
+        let (mut good, mut bad) = (Vec::new(), Vec::new());
+        for (i, curve) in panel.curves.iter().enumerate() {
+            let y = (n - 1 - i) as f64;
+            for &[x, fraction] in &curve.points {
+                if fraction > 0.5 {
+                    good.push([x, y]);
+                } else {
+                    bad.push([x, y]);
+                }
+            }
+        }
+        plot.points(
+            Points::new("success", PlotPoints::from(good))
+                .color(Color32::from_rgb(0, 150, 70))
+                .radius(3.5),
+        );
+        plot.points(
+            Points::new("failure", PlotPoints::from(bad))
+                .color(Color32::from_rgb(200, 30, 40))
+                .radius(3.5),
+        );
     });
 }
