@@ -408,3 +408,41 @@ fn the_command_writes_one_csv_row_per_run_and_the_scores_as_json() {
     assert!(json.starts_with("{\"velocity_noise\": "), "{json}");
     assert!(json.contains(", \"overall\": "), "{json}");
 }
+
+#[test]
+fn ctrl_c_stops_the_runs_and_leaves_no_output() {
+    let dir = tempfile::tempdir().expect("dir");
+    let protocol = dir.path().join("long.toml");
+    // Runs of 3000 s judged on their final state: minutes in all.
+    let long = SMALL
+        .replace("horizon = 10.0", "horizon = 3000.0")
+        .replace("kind = \"any\"", "kind = \"final\"");
+    std::fs::write(&protocol, long).expect("write");
+    let csv = dir.path().join("runs.csv");
+    let p = |p: &std::path::Path| p.to_string_lossy().into_owned();
+    let child = common::command(&["robustness", "--protocol", &p(&protocol), "--csv", &p(&csv)])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    // The handlers are in place once the signal thread runs beside the main one.
+    let pid = child.id();
+    let threads = || {
+        std::fs::read_to_string(format!("/proc/{pid}/status"))
+            .ok()
+            .and_then(|s| {
+                s.lines()
+                    .find_map(|l| l.strip_prefix("Threads:").map(|n| n.trim().to_string()))
+            })
+            .and_then(|n| n.parse::<u32>().ok())
+            .unwrap_or(0)
+    };
+    assert!(common::wait_until(|| threads() >= 2), "never started");
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    common::send_signal(pid, "INT");
+    let started = std::time::Instant::now();
+    let o = child.wait_with_output().expect("wait");
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(started.elapsed().as_secs() < 10, "stopped within the runs");
+    assert!(!csv.exists());
+}

@@ -106,6 +106,9 @@ pub struct Engine {
     joints: Option<JointModel>,
 }
 
+/// Steps between two looks at the stop flag within a run.
+const CANCEL_POLL: u64 = 1 << 13;
+
 const PLANT_THETAS: [Key; 5] = [
     Key::PlantTheta1,
     Key::PlantTheta2,
@@ -309,7 +312,11 @@ impl Engine {
         let mut judge = Judge::new(self.protocol.success);
         let mut diverged = false;
         if !judge.observe(sim.time(), &sim.state()) {
-            for _ in 0..self.protocol.steps() {
+            for step in 0..self.protocol.steps() {
+                // A stop request ends a long run early; the batch then reports it.
+                if step % CANCEL_POLL == 0 && crate::export::cancel::check().is_err() {
+                    break;
+                }
                 if sim.step().is_err() {
                     diverged = true;
                     break;
@@ -354,6 +361,7 @@ impl Engine {
                 .zip(setups.par_iter())
                 .map(|(spec, setup)| self.judge(*spec, setup))
                 .collect();
+            crate::export::cancel::check().map_err(RobustnessError::Interrupted)?;
             progress(&batch)?;
             records.extend(batch);
         }
