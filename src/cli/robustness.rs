@@ -223,3 +223,47 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     }
     Ok(0)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robustness::CriterionScore;
+
+    fn scores(names: &[(&str, &str, f64)]) -> Scores {
+        let criteria: Vec<CriterionScore> = names
+            .iter()
+            .map(|&(name, title, score)| CriterionScore {
+                name: name.to_string(),
+                title: title.to_string(),
+                score,
+                passed: 0,
+                of: 0,
+            })
+            .collect();
+        let overall = criteria.iter().map(|c| c.score).sum::<f64>() / criteria.len() as f64;
+        Scores { criteria, overall }
+    }
+
+    #[test]
+    fn the_json_has_the_issues_keys_and_the_table_the_leaderboards_columns() {
+        let v2 = Protocol::load("dfki-v2").expect("v2");
+        let s = scores(
+            &v2.criteria
+                .iter()
+                .map(|c| (c.name.as_str(), c.title.as_str(), 0.5))
+                .collect::<Vec<_>>(),
+        );
+        assert_eq!(
+            json(&s),
+            "{\"model\": 0.5, \"velocity_noise\": 0.5, \"torque_noise\": 0.5, \"torque_step_response\": 0.5, \"time_delay\": 0.5, \"perturbations\": 0.5, \"overall\": 0.5}\n"
+        );
+        let t = table(&s);
+        assert_eq!(
+            t.lines().next(),
+            Some(
+                "| Model | Velocity noise | Torque noise | Torque step response | Time delay | Perturbations | Overall |"
+            )
+        );
+        assert!(t.lines().nth(1).is_some_and(|l| l.contains(" 50.0 |")), "{t}");
+    }
+}
