@@ -4,7 +4,8 @@
 //! Data flows one way, and each module imports only those listed before it (a test,
 //! `tests/layout.rs`, holds the tree to this order):
 //! [`model`] -> [`control`] -> [`sim`] -> [`scenario`] -> [`summary`], [`export`] ->
-//! [`gpu`] -> [`batch`] -> [`robustness`] -> [`app`] (the worker thread) -> [`render`] -> [`ui`] -> [`cli`].
+//! [`gpu`] -> [`batch`] -> [`robustness`] -> [`app`] (the worker thread) -> [`render`] ->
+//! [`ui`] -> [`cli`].
 
 pub mod app;
 pub mod batch;
