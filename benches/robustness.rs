@@ -39,5 +39,22 @@ fn score(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, score);
+/// The setups alone: every run's scenario validated and built (a Riccati solve each).
+fn setups(c: &mut Criterion) {
+    let scenario = controller();
+    let engine = Engine::new(Protocol::load("dfki-v1").expect("v1"), &scenario, 0).expect("engine");
+    let specs = engine.specs();
+    let mut group = c.benchmark_group("robustness setups");
+    group.throughput(Throughput::Elements(specs.len() as u64));
+    group.bench_function("dfki-v1, one thread", |b| {
+        b.iter(|| {
+            for spec in &specs {
+                std::hint::black_box(engine.setup(spec).expect("setup"));
+            }
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, score, setups);
 criterion_main!(benches);

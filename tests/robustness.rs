@@ -446,3 +446,12 @@ fn ctrl_c_stops_the_runs_and_leaves_no_output() {
     assert!(started.elapsed().as_secs() < 10, "stopped within the runs");
     assert!(!csv.exists());
 }
+
+#[test]
+fn runs_in_parallel_and_in_turn_are_the_runs_alone() {
+    let protocol = Protocol::from_toml(SMALL, "small").expect("protocol");
+    let e = Engine::new(protocol, &controller(), 3).expect("engine");
+    let all = e.run_cpu(&mut |_| Ok(())).expect("runs");
+    let alone: Vec<RunRecord> = e.specs().into_iter().map(|s| e.run_one(s).expect("run")).collect();
+    assert_eq!(all, alone);
+}

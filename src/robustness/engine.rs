@@ -106,6 +106,9 @@ pub struct Engine {
     joints: Option<JointModel>,
 }
 
+/// Runs stepped in turn on one thread.
+const RUNS_IN_TURN: usize = 2;
+
 /// Steps between two looks at the stop flag within a run.
 const CANCEL_POLL: u64 = 1 << 13;
 
@@ -308,30 +311,62 @@ impl Engine {
 
     /// Runs one setup to the horizon (or its verdict), judged by the success test.
     pub fn judge(&self, spec: RunSpec, setup: &Setup) -> RunRecord {
-        let mut sim = setup.simulation();
-        let mut judge = Judge::new(self.protocol.success);
-        let mut diverged = false;
-        if !judge.observe(sim.time(), &sim.state()) {
-            for step in 0..self.protocol.steps() {
-                // A stop request ends a long run early; the batch then reports it.
-                if step % CANCEL_POLL == 0 && crate::export::cancel::check().is_err() {
-                    break;
+        self.judge_in_turn(&[spec], &[setup])[0]
+    }
+
+    /// Runs several setups on this thread, a step of each in turn (one run's RK stages
+    /// are a single chain of dependent operations, and the core overlaps two chains
+    /// better, as the CPU maps do); each run is the same as alone.
+    fn judge_in_turn(&self, specs: &[RunSpec], setups: &[&Setup]) -> Vec<RunRecord> {
+        struct Run {
+            sim: crate::sim::Simulation,
+            judge: Judge,
+            diverged: bool,
+            done: bool,
+        }
+        let mut runs: Vec<Run> = setups
+            .iter()
+            .map(|setup| {
+                let sim = setup.simulation();
+                let mut judge = Judge::new(self.protocol.success);
+                let done = judge.observe(sim.time(), &sim.state());
+                Run {
+                    sim,
+                    judge,
+                    diverged: false,
+                    done,
                 }
-                if sim.step().is_err() {
-                    diverged = true;
-                    break;
-                }
-                if judge.observe(sim.time(), &sim.state()) {
-                    break;
+            })
+            .collect();
+        for step in 0..self.protocol.steps() {
+            // A stop request ends long runs early; the batch then reports it.
+            if step % CANCEL_POLL == 0 && crate::export::cancel::check().is_err() {
+                break;
+            }
+            let mut stepping = false;
+            for run in runs.iter_mut().filter(|r| !r.done) {
+                stepping = true;
+                if run.sim.step().is_err() {
+                    run.diverged = true;
+                    run.done = true;
+                } else if run.judge.observe(run.sim.time(), &run.sim.state()) {
+                    run.done = true;
                 }
             }
+            if !stepping {
+                break;
+            }
         }
-        RunRecord {
-            spec,
-            success: judge.success(diverged),
-            swing_up_time: judge.first_inside,
-            peak_torque: sim.peak_tau(),
-        }
+        specs
+            .iter()
+            .zip(&runs)
+            .map(|(&spec, run)| RunRecord {
+                spec,
+                success: run.judge.success(run.diverged),
+                swing_up_time: run.judge.first_inside,
+                peak_torque: run.sim.peak_tau(),
+            })
+            .collect()
     }
 
     /// One run: its setup, simulated and judged.
@@ -357,9 +392,12 @@ impl Engine {
         let per_batch = (rayon::current_num_threads() * 16).max(1);
         for (specs, setups) in specs.chunks(per_batch).zip(setups.chunks(per_batch)) {
             let batch: Vec<RunRecord> = specs
-                .par_iter()
-                .zip(setups.par_iter())
-                .map(|(spec, setup)| self.judge(*spec, setup))
+                .par_chunks(RUNS_IN_TURN)
+                .zip(setups.par_chunks(RUNS_IN_TURN))
+                .flat_map_iter(|(specs, setups)| {
+                    let setups: Vec<&Setup> = setups.iter().collect();
+                    self.judge_in_turn(specs, &setups)
+                })
                 .collect();
             crate::export::cancel::check().map_err(RobustnessError::Interrupted)?;
             progress(&batch)?;
