@@ -203,10 +203,9 @@ impl Model {
         let k = self.coulomb_steepness;
         let [b1, b2] = self.friction;
         let [c1, c2] = self.coulomb;
-        [
-            b1 * x.dq1 + c1 * (k * x.dq1).atan(),
-            b2 * x.dq2 + c2 * (k * x.dq2).atan(),
-        ]
+        // No atan where there is no Coulomb friction (the common case).
+        let coulomb = |c: f64, dq: f64| if c == 0.0 { 0.0 } else { c * (k * dq).atan() };
+        [b1 * x.dq1 + coulomb(c1, x.dq1), b2 * x.dq2 + coulomb(c2, x.dq2)]
     }
 
     /// The power the friction takes out, `sum dq_i friction_i >= 0`.
