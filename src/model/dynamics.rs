@@ -210,7 +210,8 @@ impl Model {
         ]
     }
 
-    /// The power the friction takes out, `sum dq_i friction_i >= 0`.
+    /// The power the friction takes out, `sum dq_i friction_i` (at least zero for
+    /// friction of the usual sign; the robustness protocols also try negative values).
     pub fn friction_power(&self, x: &State) -> f64 {
         let [f1, f2] = self.friction_torques(x);
         x.dq1 * f1 + x.dq2 * f2
