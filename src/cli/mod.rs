@@ -13,6 +13,7 @@ pub mod robustness;
 mod shard;
 mod signals;
 mod simulate;
+mod tune;
 
 use std::io::Write;
 use std::path::Path;
@@ -68,6 +69,8 @@ pub enum Command {
     Figure(FigureArgs),
     /// Score the scenario's controller on a robustness protocol (the DFKI pendubot benchmark).
     Robustness(RobustnessArgs),
+    /// Search scenario keys for the highest robustness score (CMA-ES) and write the best scenario.
+    Tune(tune::TuneArgs),
 }
 
 /// Which scenario, and changes to it.
@@ -296,6 +299,7 @@ pub fn run(cli: Cli) -> Result<i32> {
         Some(Command::BasinMerge(args)) => shard::run_merge(args),
         Some(Command::Figure(args)) => figure::run(args),
         Some(Command::Robustness(args)) => robustness::run(args),
+        Some(Command::Tune(args)) => tune::run(args),
     }
 }
 

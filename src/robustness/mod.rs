@@ -12,17 +12,21 @@ use crate::scenario::ScenarioError;
 mod engine;
 pub mod picture;
 mod protocol;
+mod tune;
 
 pub use engine::{Engine, RunRecord, RunSpec};
 pub use protocol::{
     Criterion, PROTOCOLS, Perturbation, Physical, Protocol, PulseDraw, ScoreRule, Success, SuccessKind, Sweep, Target,
     protocol_names,
 };
+pub use tune::{Trial, TuneKey, Tuned, tune};
 
 #[derive(Debug, Error)]
 pub enum RobustnessError {
     #[error("unknown protocol '{name}': not a built-in one ({}) and no such file", protocol_names().join(", "))]
     Unknown { name: String },
+    #[error("tune: {0}")]
+    Tune(String),
     #[error("cannot read protocol file {path}: {source}")]
     Io {
         path: String,

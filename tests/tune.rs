@@ -1,0 +1,136 @@
+//! `pendubot tune`: CMA-ES over scenario keys for the highest robustness score.
+
+mod common;
+use common::{pendubot, stderr};
+
+/// A small protocol: the DFKI pendubot, 10 s from hanging, one criterion of five
+/// motor responses, so that a tune of a few evaluations runs in seconds.
+const SMALL: &str = r#"
+name = "small"
+description = "five motor responses of the DFKI pendubot"
+horizon = 10.0
+dt = 0.002
+torque_limit = 6.0
+
+[nominal]
+"params.inertia_about" = "joint"
+"params.m1" = 0.5593806151425046
+"params.m2" = 0.6043459469186889
+"params.l1" = 0.3
+"params.l2" = 0.2
+"params.lc1" = 0.3
+"params.lc2" = 0.18377686083653508
+"params.i1" = 0.053470810264216295
+"params.i2" = 0.02392374528789766
+"initial.q1" = -1.5707963267948966
+
+[success]
+kind = "any"
+tolerance = [0.1, 0.1, 0.5, 0.5]
+
+[[criterion]]
+name = "torque_step_response"
+title = "Torque step response"
+score = "successes"
+
+[[criterion.sweep]]
+label = "k"
+keys = ["actuator.response"]
+from = 0.6
+to = 1.4
+levels = 5
+"#;
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let o = pendubot(args);
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        stderr(&o),
+    )
+}
+
+#[test]
+fn a_tune_finds_a_score_at_least_the_starts_is_deterministic_and_writes_a_scenario() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let protocol = dir.path().join("small.toml");
+    std::fs::write(&protocol, SMALL).expect("protocol");
+    let protocol = protocol.to_str().expect("utf-8");
+    let out = dir.path().join("best.toml");
+    let out = out.to_str().expect("utf-8");
+    let args = [
+        "tune",
+        "--scenario",
+        "dfki-energy-pfl",
+        "--protocol",
+        protocol,
+        "--keys",
+        "swing.pfl_energy_kpos:0.2:5,swing.pfl_energy_ken:0.05:2",
+        "--budget",
+        "8",
+        "--seed",
+        "3",
+        "--out",
+        out,
+    ];
+    let (code, first, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    let score = |line: &str, prefix: &str| -> f64 {
+        let after = &line[line.find(prefix).unwrap_or_else(|| panic!("{prefix} in {line}")) + prefix.len()..];
+        after
+            .split_whitespace()
+            .next()
+            .expect("a number")
+            .parse()
+            .expect("a number")
+    };
+    let lines: Vec<&str> = first.lines().collect();
+    // The start (generation 0) is the scenario as it is; whole generations of 6 (CMA-ES's
+    // population for two keys) follow while they fit in the budget: 1 + 6 <= 8.
+    assert!(lines[1].starts_with("generation   0,    1 runs"), "{first}");
+    assert!(lines[2].starts_with("generation   1,    7 runs"), "{first}");
+    assert!(lines[3].starts_with("best overall"), "{first}");
+    let (start, best) = (score(lines[1], "best "), score(lines[3], "best overall "));
+    assert!(best >= start, "{first}");
+    // The scenario written is a valid one with the best values.
+    let text = std::fs::read_to_string(out).expect("the best scenario");
+    assert!(text.contains("pfl_energy_kpos"), "{text}");
+    let (code, _, err) = run(&["simulate", "--scenario", out, "--duration", "1"]);
+    assert_eq!(code, 0, "{err}");
+    // The same seed: the same search, line by line (times aside).
+    let (_, second, _) = run(&args[..args.len() - 2]);
+    let strip = |t: &str| -> Vec<String> {
+        t.lines()
+            .filter(|l| l.starts_with("generation") || l.starts_with("best overall"))
+            .map(|l| l.split(" s: ").last().unwrap_or(l).to_string())
+            .collect()
+    };
+    assert_eq!(strip(&first), strip(&second));
+}
+
+#[test]
+fn bad_tune_input_is_refused_with_what_to_do() {
+    for (keys, message) in [
+        ("gains.kx", "--keys unknown key 'gains.kx'"),
+        (
+            "swing.law",
+            "--keys swing.law is one of energy, pfl, pfl-energy and cannot be swept",
+        ),
+        ("gains.ke:5:1", "--keys gains.ke:5:1: the interval 5..1 is empty"),
+        (
+            "gains.ke:0:3",
+            "--keys gains.ke:0:3: 0 is outside gains.ke's range (0, 1e6]",
+        ),
+        ("gains.ke:1", "--keys gains.ke:1: expected KEY or KEY:MIN:MAX"),
+    ] {
+        let (code, _, err) = run(&["tune", "--keys", keys, "--budget", "20"]);
+        assert_eq!(code, 2, "{keys}: {err}");
+        assert!(err.contains(message), "{keys}: expected '{message}' in: {err}");
+    }
+    let (code, _, err) = run(&["tune", "--keys", "gains.ke", "--budget", "4"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--budget 4: give at least 5 runs for 1 key(s): the scenario as it is, and one generation of 4"),
+        "{err}"
+    );
+}
