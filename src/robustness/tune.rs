@@ -52,7 +52,7 @@ impl TuneKey {
                 ));
             }
         };
-        if !(min < max) {
+        if min >= max {
             return Err(format!(
                 "{text}: the interval {min}..{max} is empty; MIN must be below MAX"
             ));
