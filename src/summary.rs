@@ -24,6 +24,10 @@ pub struct Conditions {
     pub energy_error0: f64,
     /// The balancing gain and the closed loop's eigenvalues (None: no balancer).
     pub balancer: Option<([f64; 4], Vec<Complex<f64>>)>,
+    /// The swing-up is the energy law (5.33), which the conditions are about.
+    pub energy_law: bool,
+    /// A law with its own catch (Energy PFL): its LQR gain and level.
+    pub own_catch: Option<([f64; 4], f64)>,
 }
 
 impl Conditions {
@@ -58,6 +62,11 @@ impl Conditions {
             lyapunov0: energy.lyapunov(&x0, params.energy(&x0)),
             energy_error0: params.energy(&x0) - params.energy_top(),
             balancer,
+            energy_law: setup.supervisor.swing == SwingUp::Energy,
+            own_catch: match setup.supervisor.swing {
+                SwingUp::PflEnergy(p) => Some((p.lqr_k, p.level)),
+                SwingUp::Energy | SwingUp::Pfl(_) => None,
+            },
         }
     }
 }
@@ -369,11 +378,20 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
                 fmt_eigs(eig)
             );
         }
+        (None, _) if !c.energy_law => {
+            let _ = writeln!(s, "balancer        its own: the law's LQR catch (see swing-up)");
+        }
         (None, _) => {
             let _ = writeln!(s, "balancer        none: the swing-up runs for the whole duration");
         }
     }
     let _ = writeln!(s, "conditions");
+    if !c.energy_law {
+        let _ = writeln!(
+            s,
+            "  (the swing-up is not the energy law: (5.29) and (5.32) below are about (5.33) and its V, which the report still shows)"
+        );
+    }
     let sf = c.singularity_free;
     let _ = writeln!(
         s,

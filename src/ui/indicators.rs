@@ -111,6 +111,9 @@ impl LabApp {
         ui.separator();
         ui.heading("Conditions");
         if let Some(c) = &self.conditions {
+            if !c.energy_law {
+                ui.label("The swing-up is not the energy law: these conditions are about (5.33) and its V.");
+            }
             let sf = c.singularity_free;
             if sf.holds() {
                 ui.colored_label(good, "(5.29) holds: the swing-up law can never divide by zero.");
@@ -143,9 +146,17 @@ impl LabApp {
                         k[0], k[1], k[2], k[3]
                     ));
                 }
-                None => {
-                    ui.label("no balancer: the swing-up runs for ever");
-                }
+                None => match c.own_catch {
+                    Some((k, level)) => {
+                        ui.label(format!(
+                            "its own LQR catch where y'Sy <= {level}: K = [{:.2}, {:.2}, {:.2}, {:.2}]",
+                            k[0], k[1], k[2], k[3]
+                        ));
+                    }
+                    None => {
+                        ui.label("no balancer: the swing-up runs for ever");
+                    }
+                },
             }
         }
     }
