@@ -442,3 +442,46 @@ fn the_dfki_energy_pfl_peer_swings_the_dfki_pendubot_up_within_the_protocols_10_
     assert!(sim.peak_tau() <= 3.0);
     assert_eq!(sim.controller.mode(), Mode::Balance);
 }
+
+#[test]
+fn a_noisy_map_is_the_same_bytes_for_a_seed_on_either_backend_and_another_seed_changes_it() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let map = |name: &str, backend: &str, seed: &str| {
+        let path = dir.path().join(name);
+        let seed = format!("plant.seed={seed}");
+        let o = pendubot(&[
+            "basin",
+            "--backend",
+            backend,
+            "--x",
+            "initial.q1:1.3:1.8",
+            "--y",
+            "initial.q2:-0.4:0.4",
+            "--grid",
+            "8",
+            "--duration",
+            "3",
+            "--set",
+            "sensor.noise_dq1=0.3",
+            "--set",
+            "actuator.torque_noise=0.3",
+            "--set",
+            "sim.control_period=0.002",
+            "--set",
+            &seed,
+            "--csv",
+            path.to_str().expect("utf-8"),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(&path).expect("csv")
+    };
+    for backend in ["cpu", "gpu"] {
+        let (a, b, c) = (
+            map("a.csv", backend, "4"),
+            map("b.csv", backend, "4"),
+            map("c.csv", backend, "5"),
+        );
+        assert_eq!(a, b, "{backend}");
+        assert_ne!(a, c, "{backend}: another seed, the same map");
+    }
+}
