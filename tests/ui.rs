@@ -252,3 +252,35 @@ fn the_plant_window_shows_the_error_in_percent_and_k_kicks() {
     h.key_press(egui::Key::R);
     step_until(&mut h, |s| s.generation >= 1 && s.pulses.is_empty());
 }
+
+#[test]
+fn the_robustness_window_scores_the_scenario_in_the_background() {
+    let mut h = harness("dfki-energy-pfl", false);
+    assert!(
+        h.query_by_label("Torque step response").is_none(),
+        "the window starts closed"
+    );
+    h.key_press(egui::Key::U);
+    h.step();
+    // The protocol's columns at once, while the runs go on in the background.
+    for column in [
+        "Model",
+        "Velocity noise",
+        "Torque noise",
+        "Torque step response",
+        "Time delay",
+    ] {
+        assert!(h.query_by_label(column).is_some(), "the column {column}");
+    }
+    assert!(h.query_by_label_contains("computing dfki-v1 on").is_some());
+    let start = Instant::now();
+    while h.state().robustness().outcome.is_none() && start.elapsed() < Duration::from_secs(300) {
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    h.step();
+    // The published, deterministic figures of the preset under dfki-v1.
+    for score in ["11.0 %", "9.5 %", "19.0 %"] {
+        assert!(h.query_by_label_contains(score).is_some(), "the score {score}");
+    }
+}

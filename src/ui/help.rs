@@ -6,7 +6,7 @@ use super::{Action, KICK_AMPLITUDE, LabApp, next_scale};
 use crate::sim::Joint;
 
 /// The keys the help window lists, in its order.
-const KEYS: [(&str, &str); 13] = [
+const KEYS: [(&str, &str); 14] = [
     ("Space", "play / pause"),
     ("R", "reset to the initial state"),
     ("S", "single step"),
@@ -14,6 +14,7 @@ const KEYS: [(&str, &str); 13] = [
     ("F", "fullscreen"),
     ("Ctrl+S", "screenshot of the window (PNG)"),
     ("M", "maps: which starts or gains swing up"),
+    ("U", "robustness: the score under a protocol (dfki-v1, dfki-v2)"),
     ("B", "book: the book's figures 5.2-5.4 for this run"),
     ("P", "plant: model error, friction, sensors, motor, re-engaging"),
     ("K", "kick: a 0.2 N m pulse (0.05 s wide) on the elbow"),
@@ -32,7 +33,7 @@ impl LabApp {
         if ui.ctx().egui_wants_keyboard_input() {
             return;
         }
-        let (space, r, s, plus, minus, f, shot, help, esc, m, b, p, k) = ui.input_mut(|i| {
+        let (space, r, s, plus, minus, f, shot, help, esc, m, b, p, k, u) = ui.input_mut(|i| {
             (
                 i.consume_key(Modifiers::NONE, Key::Space),
                 i.consume_key(Modifiers::NONE, Key::R),
@@ -50,6 +51,7 @@ impl LabApp {
                 i.consume_key(Modifiers::NONE, Key::B),
                 i.consume_key(Modifiers::NONE, Key::P),
                 i.consume_key(Modifiers::NONE, Key::K),
+                i.consume_key(Modifiers::NONE, Key::U),
             )
         });
         if p {
@@ -63,6 +65,9 @@ impl LabApp {
         }
         if m {
             self.maps.open = !self.maps.open;
+        }
+        if u {
+            self.robustness.open = !self.robustness.open;
         }
         if b {
             self.book.open = !self.book.open;

@@ -16,6 +16,7 @@ pub mod map_view;
 pub mod maps;
 pub mod plant;
 pub mod plots;
+pub mod robustness;
 mod toolbar;
 pub mod window;
 
@@ -144,6 +145,7 @@ pub struct LabApp {
     requests: WindowRequests,
     drag: Option<arm_view::Drag>,
     maps: maps::MapsPanel,
+    robustness: robustness::RobustnessPanel,
     book: figure::BookPanel,
     actions: Vec<Action>,
     applied_zoom: f32,
@@ -175,6 +177,7 @@ impl LabApp {
             requests: WindowRequests::default(),
             drag: None,
             maps: maps::MapsPanel::default(),
+            robustness: robustness::RobustnessPanel::default(),
             book: figure::BookPanel::default(),
             actions: Vec::new(),
             applied_zoom: 0.0,
@@ -234,6 +237,14 @@ impl LabApp {
 
     pub fn maps_mut(&mut self) -> &mut maps::MapsPanel {
         &mut self.maps
+    }
+
+    pub fn robustness(&self) -> &robustness::RobustnessPanel {
+        &self.robustness
+    }
+
+    pub fn robustness_mut(&mut self) -> &mut robustness::RobustnessPanel {
+        &mut self.robustness
     }
 
     /// Whether the Plant window is open.
@@ -453,6 +464,9 @@ impl LabApp {
         if self.maps.open {
             self.maps_ui(ui);
         }
+        if self.robustness.open {
+            self.robustness_ui(ui);
+        }
         if self.book.open {
             self.book_ui(ui);
         }
@@ -537,6 +551,22 @@ impl LabApp {
         if let Some(s) = load {
             self.act(Action::Load(Box::new(s), "the run of a map cell".into()));
         }
+    }
+}
+
+impl LabApp {
+    /// The Robustness window: the scenario's score under a protocol, in the background.
+    fn robustness_ui(&mut self, ui: &mut egui::Ui) {
+        let mut open = self.robustness.open;
+        let current = self.scenario.clone();
+        egui::Window::new("Robustness")
+            .open(&mut open)
+            .default_width(640.0)
+            .default_height(640.0)
+            .show(ui.ctx(), |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.robustness.ui(ui, &current));
+            });
+        self.robustness.open = open;
     }
 }
 

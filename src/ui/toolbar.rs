@@ -77,6 +77,13 @@ impl LabApp {
                 self.maps.open = !self.maps.open;
             }
             if ui
+                .button("Robustness (U)")
+                .on_hover_text("the score under a robustness protocol (dfki-v1, dfki-v2)")
+                .clicked()
+            {
+                self.robustness.open = !self.robustness.open;
+            }
+            if ui
                 .button("Book (B)")
                 .on_hover_text("the book's figures for this run")
                 .clicked()
