@@ -561,8 +561,8 @@ impl LabApp {
         let current = self.scenario.clone();
         egui::Window::new("Robustness")
             .open(&mut open)
-            .default_width(640.0)
-            .default_height(640.0)
+            .default_width(860.0)
+            .default_height(740.0)
             .show(ui.ctx(), |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| self.robustness.ui(ui, &current));
             });

@@ -233,6 +233,8 @@ impl RobustnessPanel {
                     {
                         if !in_ {
                             panel.title = format!("{}: computing ...", criterion.title);
+                            // No runs yet: no curve rather than a row of zeros.
+                            panel.curves.clear();
                         }
                     }
                     if !pass.full {
@@ -345,8 +347,9 @@ impl RobustnessPanel {
         });
         if let Some(o) = &self.outcome {
             ui.separator();
-            let width = ui.available_width().max(480.0);
-            ui.allocate_ui(egui::vec2(width, (0.6 * width).max(300.0)), |ui| {
+            // The picture as `pendubot robustness --out` draws it.
+            let width = ui.available_width().max(600.0);
+            ui.allocate_ui(egui::vec2(width, (0.55 * width).max(330.0)), |ui| {
                 picture_ui(ui, &o.picture)
             });
         }
