@@ -355,3 +355,34 @@ impl RobustnessPanel {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cancel_flag(panel: &RobustnessPanel) -> Arc<AtomicBool> {
+        panel.job.as_ref().map(|j| j.cancel.clone()).expect("a job in flight")
+    }
+
+    #[test]
+    fn a_gain_change_supersedes_the_job_and_a_change_the_protocol_owns_does_not() {
+        let mut panel = RobustnessPanel::default();
+        let mut scenario = Scenario::preset("dfki-energy-pfl").expect("preset");
+        panel.request(&scenario);
+        let first = cancel_flag(&panel);
+        // The protocol owns the start: the same nominal scenario, the same job.
+        scenario.set("initial.q1=0.3").expect("q1");
+        panel.request(&scenario);
+        assert!(Arc::ptr_eq(&first, &cancel_flag(&panel)), "no new job");
+        assert!(!first.load(Ordering::Relaxed));
+        // A gain is the controller's: a new job, the old one cancelled.
+        scenario.set("gains.ke=7").expect("kE");
+        panel.request(&scenario);
+        let second = cancel_flag(&panel);
+        assert!(!Arc::ptr_eq(&first, &second), "a new job");
+        assert!(first.load(Ordering::Relaxed), "the old job is cancelled");
+        assert!(!second.load(Ordering::Relaxed));
+        drop(panel);
+        assert!(second.load(Ordering::Relaxed), "closing the app cancels it too");
+    }
+}
