@@ -6,6 +6,7 @@ use egui::accesskit::Role;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use pendubot::app::worker::{Snapshot, TimeScale, Worker};
+use pendubot::robustness::{Engine, Protocol, scores};
 use pendubot::scenario::Scenario;
 use pendubot::ui::LabApp;
 
@@ -283,4 +284,31 @@ fn the_robustness_window_scores_the_scenario_in_the_background() {
     for score in ["11.0 %", "9.5 %", "19.0 %"] {
         assert!(h.query_by_label_contains(score).is_some(), "the score {score}");
     }
+}
+
+/// The whole protocol in the window, as `pendubot robustness` scores it: 2 x 672 runs,
+/// about 70 s in a debug build on 2 cores, so not by default:
+/// `cargo test --release --test ui -- --ignored robustness`.
+#[test]
+#[ignore = "slow in a debug build (2 x 672 runs)"]
+fn the_robustness_window_ends_with_the_whole_protocols_scores() {
+    let mut h = harness("dfki-energy-pfl", false);
+    h.key_press(egui::Key::U);
+    h.step();
+    let start = Instant::now();
+    while !h.state().robustness().outcome.as_ref().is_some_and(|o| o.full) && start.elapsed() < Duration::from_secs(600)
+    {
+        h.step();
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    h.step();
+    let scenario = Scenario::preset("dfki-energy-pfl").expect("preset");
+    let engine = Engine::new(Protocol::load("dfki-v1").expect("dfki-v1"), &scenario, 0).expect("engine");
+    let records = engine.run_cpu(&mut |_| Ok(())).expect("runs");
+    let expected = scores(engine.protocol(), &records);
+    let shown = h.state().robustness().outcome.as_ref().map(|o| o.scores.clone());
+    assert_eq!(shown.as_ref(), Some(&expected));
+    let overall = format!("{:.1} %", 100.0 * expected.overall);
+    assert!(h.query_by_label_contains(&overall).is_some(), "the overall {overall}");
+    assert!(h.query_by_label_contains("computing").is_none());
 }
