@@ -385,4 +385,18 @@ mod tests {
         drop(panel);
         assert!(second.load(Ordering::Relaxed), "closing the app cancels it too");
     }
+
+    #[test]
+    fn each_built_in_protocol_starts_a_job_on_the_preset() {
+        let scenario = Scenario::preset("dfki-energy-pfl").expect("preset");
+        for name in protocol_names() {
+            let mut panel = RobustnessPanel {
+                protocol: name.to_string(),
+                ..RobustnessPanel::default()
+            };
+            panel.request(&scenario);
+            assert!(panel.busy(), "{name}: {}", panel.message);
+            assert_eq!(panel.shown_protocol().map(|p| p.name.as_str()), Some(name));
+        }
+    }
 }
