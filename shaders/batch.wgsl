@@ -33,7 +33,10 @@ struct Cell {
     p2: vec4<f32>,
     p3: vec4<f32>,
     misc: vec4<f32>,      // sublevel e^T P e <= level (0: off), dt, PFL kp, PFL kd
-    flags: vec4<u32>,     // steps in all, hold steps (0: continuous), law (0 energy, 1 PFL), has balancer
+    flags: vec4<u32>,     // steps in all, hold steps (0: continuous), law (0 energy, 1 PFL, 2 pfl-energy), has balancer
+    judge: vec4<f32>,     // a success box on |e| (angles wrapped), for a judged run
+    pfl: vec4<f32>,       // pfl-energy: k1, k2, k3, kick (its LQR row in k, its S in p, its level in misc.x)
+    judge_flags: vec4<u32>, // the success test: 0 none, 1 any (the run stops at its first state inside), 2 final
 }
 
 // The run's state between dispatches (src/batch/gpu.rs: RunGpu).
@@ -42,6 +45,7 @@ struct Run {
     comp: vec4<f32>,   // Kahan compensation of x
     stats: vec4<f32>,  // peak |tau|, smallest denominator of (5.33), held tau, unused
     flags: vec4<u32>,  // mode (0 swing, 1 balance), diverged (0 no, 1 non-finite, 2 runaway), switch step, switched (0 no, 1 yes)
+    verdict: vec4<u32>, // judged: was inside (0 no, 1 yes), its first step, the last state inside, stopped (0 no, 1 yes)
 }
 
 @group(0) @binding(0) var<uniform> dispatch: Dispatch;
@@ -142,8 +146,63 @@ fn swing_torque(c: Cell, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> 
     return (t.delta * v - t.f) / c.theta.y;
 }
 
+// Energy PFL's error from the top in its coordinates (src/control/pfl_energy.rs):
+// q1 - pi with its q1 (ours + pi/2) in [0, 2 pi), q2 in [-pi, pi).
+fn pfl_error(x: vec4<f32>) -> vec4<f32> {
+    let a = x.x + HALF_PI;
+    let q1 = a - TAU * floor(a / TAU);
+    let b = x.z + PI;
+    let q2 = b - TAU * floor(b / TAU) - PI;
+    return vec4<f32>(q1 - PI, x.y, q2, x.w);
+}
+
+// Its LQR takes over where y^T S y <= level (no latch).
+fn pfl_catches(c: Cell, y: vec4<f32>) -> bool {
+    let sy = c.p0 * y.x + c.p1 * y.y + c.p2 * y.z + c.p3 * y.w;
+    return dot(y, sy) <= c.misc.x;
+}
+
+// PflEnergy::torque: the LQR where it catches; the kick at rest hanging (the test as
+// published, only q1 in absolute value); else the collocated PFL with energy shaping,
+// ddq1 = v = -k1 (q1 - pi) - k2 dq1 + k3 dq2 (E - E_top) on the controller's model.
+fn pfl_energy_torque(c: Cell, x: vec4<f32>, t: Terms) -> f32 {
+    let y = pfl_error(x);
+    if pfl_catches(c, y) {
+        return -dot(c.k, y);
+    }
+    if abs(y.x + PI) < 0.01 && y.z < 0.01 && x.y < 0.01 && x.w < 0.01 {
+        return c.pfl.w;
+    }
+    let e_top = (c.theta.w + c.theta5_g_b.x) * c.theta5_g_b.y;
+    let v = -c.pfl.x * y.x - c.pfl.y * x.y + c.pfl.z * x.w * (t.energy - e_top);
+    return (t.delta * v - t.f) / c.theta.y;
+}
+
+// The success test on the true state x after `step` steps: whether it is inside the
+// box, the first step it was; under `any` the run stops there (robustness Judge).
+fn judge(c: Cell, run: Run, x: vec4<f32>, step: u32) -> Run {
+    var r = run;
+    if c.judge_flags.x == 0u {
+        return r;
+    }
+    let inside = all(abs(error_from_top(x)) <= c.judge);
+    r.verdict.z = select(0u, 1u, inside);
+    if inside && r.verdict.x == 0u {
+        r.verdict.x = 1u;
+        r.verdict.y = step;
+    }
+    if inside && c.judge_flags.x == 1u {
+        r.verdict.w = 1u;
+    }
+    return r;
+}
+
 // The supervisor's torque in `mode`, as its law asks for it.
 fn law(c: Cell, mode: u32, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> f32 {
+    if c.flags.z == 2u {
+        // Energy PFL brings its own catch and has no balancer.
+        return pfl_energy_torque(c, x, t);
+    }
     if mode == 1u {
         return -dot(c.k, error_from_top(x));
     }
@@ -225,9 +284,12 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         r.flags.z = 0u;
         r.flags.w = 1u;
     }
+    if dispatch.step_begin == 0u {
+        r = judge(c, r, r.x, 0u);
+    }
     var lowest = r.stats.y;
     for (var k = dispatch.step_begin; k < end; k = k + 1u) {
-        if r.flags.y != 0u {
+        if r.flags.y != 0u || r.verdict.w != 0u {
             break;
         }
         let x = r.x;
@@ -273,6 +335,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
             r.flags.z = k + 1u;
             r.flags.w = 1u;
         }
+        r = judge(c, r, y, k + 1u);
     }
     r.stats.y = lowest;
     runs[i] = r;
@@ -467,6 +530,16 @@ fn is_lost(p: PlantHead, x: vec4<f32>) -> bool {
 // one recorded), or give the arm up.
 fn decide(c: Cell, p: PlantHead, run: Run, x: vec4<f32>, step: u32) -> Run {
     var r = run;
+    if c.flags.z == 2u {
+        // Energy PFL's mode: whether its LQR has the arm (no latch).
+        let caught = pfl_catches(c, pfl_error(x));
+        r.flags.x = select(0u, 1u, caught);
+        if caught && r.flags.w == 0u {
+            r.flags.z = step;
+            r.flags.w = 1u;
+        }
+        return r;
+    }
     if r.flags.x == 0u {
         if c.flags.w != 0u && admits(c, x) {
             r.flags.x = 1u;
@@ -496,9 +569,12 @@ fn general(i: u32) {
     if dispatch.step_begin == 0u && exact {
         r = decide(c, p, r, r.x, 0u);
     }
+    if dispatch.step_begin == 0u {
+        r = judge(c, r, r.x, 0u);
+    }
     var lowest = r.stats.y;
     for (var k = dispatch.step_begin; k < end; k = k + 1u) {
-        if r.flags.y != 0u {
+        if r.flags.y != 0u || r.verdict.w != 0u {
             break;
         }
         let x = r.x;
@@ -546,6 +622,7 @@ fn general(i: u32) {
         if exact {
             r = decide(c, p, r, y, k + 1u);
         }
+        r = judge(c, r, y, k + 1u);
     }
     r.stats.y = lowest;
     runs[i] = r;

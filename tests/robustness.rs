@@ -360,15 +360,6 @@ fn a_malformed_protocol_file_is_exit_2_with_its_file_and_line() {
 }
 
 #[test]
-fn the_gpu_backend_is_refused_until_it_exists() {
-    assert_rejected_with(
-        &["robustness", "--backend", "gpu"],
-        &[("--csv", "out.csv"), ("--json", "out.json")],
-        "GPU backend",
-    );
-}
-
-#[test]
 fn the_command_writes_one_csv_row_per_run_and_the_scores_as_json() {
     let dir = tempfile::tempdir().expect("dir");
     let protocol = dir.path().join("small.toml");

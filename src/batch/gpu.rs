@@ -59,6 +59,9 @@ struct CellGpu {
     p: [[f32; 4]; 4],
     misc: [f32; 4],
     flags: [u32; 4],
+    judge: [f32; 4],
+    pfl: [f32; 4],
+    judge_flags: [u32; 4],
 }
 
 /// A run's state between dispatches (the shader's `Run`).
@@ -69,6 +72,7 @@ struct RunGpu {
     comp: [f32; 4],
     stats: [f32; 4],
     flags: [u32; 4],
+    verdict: [u32; 4],
 }
 
 #[repr(C)]
@@ -103,14 +107,22 @@ fn pack(setup: &Setup, steps: u32) -> CellGpu {
     let (law, pfl_kp, pfl_kd) = match sup.swing {
         SwingUp::Energy => (0, 0.0, 0.0),
         SwingUp::Pfl(p) => (1, p.kp, p.kd),
-        // Refused before packing (`Packed::push`).
-        SwingUp::PflEnergy(_) => (0, 0.0, 0.0),
+        SwingUp::PflEnergy(_) => (2, 0.0, 0.0),
     };
-    let k = sup.balancer.map_or([0.0; 4], |b| b.k);
-    let (p, level) = match &sup.rule.lyapunov {
+    let mut k = sup.balancer.map_or([0.0; 4], |b| b.k);
+    let (mut p, mut level) = match &sup.rule.lyapunov {
         Some((p, level)) => (columns(p), *level),
         None => ([[0.0; 4]; 4], 0.0),
     };
+    let mut pfl = [0.0; 4];
+    // Energy PFL has no balancer nor switching rule: its LQR row, S and level take
+    // their places.
+    if let SwingUp::PflEnergy(law) = &sup.swing {
+        k = law.lqr_k;
+        p = columns(&law.s);
+        level = law.level;
+        pfl = [law.k[0], law.k[1], law.k[2], law.kick];
+    }
     let f = |v: [f64; 4]| v.map(|a| a as f32);
     CellGpu {
         theta: f([t1, t2, t3, t4]),
@@ -126,6 +138,9 @@ fn pack(setup: &Setup, steps: u32) -> CellGpu {
             law,
             u32::from(sup.balancer.is_some()),
         ],
+        judge: [0.0; 4],
+        pfl: f(pfl),
+        judge_flags: [0; 4],
     }
 }
 
@@ -137,6 +152,7 @@ fn initial_run(x: &State) -> RunGpu {
         comp: [0.0; 4],
         stats: [0.0, NO_DENOMINATOR, 0.0, 0.0],
         flags: [0; 4],
+        verdict: [0; 4],
     }
 }
 
@@ -260,9 +276,6 @@ struct Packed {
 
 impl Packed {
     fn push(&mut self, setup: &Setup, duration: f64) -> Result<(), BatchError> {
-        if let SwingUp::PflEnergy(_) = setup.supervisor.swing {
-            return Err(BatchError::LawNotOnGpu("pfl-energy"));
-        }
         if is_real(setup) {
             if self.plants.is_empty() {
                 self.plants.resize(self.cells.len(), PlantGpu::zeroed());
@@ -323,39 +336,121 @@ pub fn run_gpu_cells(
                 packed.push(&s, spec.duration)?;
             }
         }
-        let total_steps = packed.cells.iter().map(|c| c.flags[0]).max().unwrap_or(0);
-        // A real plant's step costs several of a book cell's (about 7 on lavapipe).
-        let stride = packed.memory_stride();
-        let cost = if stride == 0 { 1 } else { REAL_STEP_COST };
-        let by_work = (options.work_per_dispatch / (packed.cells.len() as u64 * cost)).clamp(1, u64::from(u32::MAX));
-        let steps_per_dispatch = options.steps_per_dispatch.min(by_work as u32).max(1);
-        // Real plants take more memory a cell: as many cells at a time as fit.
-        let per_cell = (u64::from(stride) * 16).max(size_of::<PlantGpu>() as u64);
-        let fit = if stride == 0 {
-            packed.cells.len()
-        } else {
-            (limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / per_cell).max(1) as usize
-        };
-        let mut outcomes = Vec::with_capacity(packed.cells.len());
-        for part in (0..packed.cells.len()).step_by(fit) {
-            let range = part..(part + fit).min(packed.cells.len());
-            let plants = if stride == 0 {
-                &[][..]
-            } else {
-                &packed.plants[range.clone()]
-            };
-            let work = Work {
-                cells: &packed.cells[range.clone()],
-                runs: &packed.runs[range.clone()],
-                plants,
-                memory_stride: stride,
-            };
-            let runs = run_batch(gpu, &pipeline, &work, total_steps, steps_per_dispatch)?;
-            outcomes.extend(runs.iter().zip(&packed.dts[range]).map(|(r, &dt)| outcome(r, dt)));
-        }
+        let runs = run_packed(gpu, &pipeline, &limits, &options, &packed)?;
+        let outcomes: Vec<Outcome> = runs.iter().zip(&packed.dts).map(|(r, &dt)| outcome(r, dt)).collect();
         sink(first, &outcomes)?;
     }
     Ok(())
+}
+
+/// A packed batch on the GPU, in as many parts as the device's buffers need: every
+/// run's state at its end.
+fn run_packed(
+    gpu: &Gpu,
+    pipeline: &Pipeline,
+    limits: &wgpu::Limits,
+    options: &GpuBatchOptions,
+    packed: &Packed,
+) -> Result<Vec<RunGpu>, BatchError> {
+    let total_steps = packed.cells.iter().map(|c| c.flags[0]).max().unwrap_or(0);
+    // A real plant's step costs several of a book cell's (about 7 on lavapipe).
+    let stride = packed.memory_stride();
+    let cost = if stride == 0 { 1 } else { REAL_STEP_COST };
+    let by_work = (options.work_per_dispatch / (packed.cells.len().max(1) as u64 * cost)).clamp(1, u64::from(u32::MAX));
+    let steps_per_dispatch = options.steps_per_dispatch.min(by_work as u32).max(1);
+    // Real plants take more memory a cell: as many cells at a time as fit.
+    let per_cell = (u64::from(stride) * 16).max(size_of::<PlantGpu>() as u64);
+    let fit = if stride == 0 {
+        packed.cells.len().max(1)
+    } else {
+        (limits.max_storage_buffer_binding_size.min(limits.max_buffer_size) / per_cell).max(1) as usize
+    };
+    let mut out = Vec::with_capacity(packed.cells.len());
+    for part in (0..packed.cells.len()).step_by(fit) {
+        let range = part..(part + fit).min(packed.cells.len());
+        let plants = if stride == 0 {
+            &[][..]
+        } else {
+            &packed.plants[range.clone()]
+        };
+        let work = Work {
+            cells: &packed.cells[range.clone()],
+            runs: &packed.runs[range],
+            plants,
+            memory_stride: stride,
+        };
+        out.extend(run_batch(gpu, pipeline, &work, total_steps, steps_per_dispatch)?);
+    }
+    Ok(out)
+}
+
+/// The success test of a judged run (a robustness protocol's): the box on the
+/// wrapped error from the top, in the protocol's order (q1, q2, dq1, dq2), and whether
+/// a run stops at its first state inside (`any`) or runs to its end (`final`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JudgeBox {
+    pub tolerance: [f64; 4],
+    pub stop_inside: bool,
+}
+
+/// What a judged run gave on the GPU.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JudgedRun {
+    /// The first time the true state was inside the box.
+    pub first_inside: Option<f64>,
+    /// The last state reached (at the end, at the first inside under `stop_inside`,
+    /// or the last before a divergence) was inside.
+    pub last_inside: bool,
+    /// The run diverged (non-finite, or a joint speed above 1000 rad/s).
+    pub diverged: bool,
+    pub last_state: State,
+    /// The largest |torque| applied until the run ended.
+    pub peak_tau: f64,
+}
+
+/// Runs `setups` on the GPU, each to its own duration (`setup.duration`), judged by
+/// `judge` in the shader at every step; `progress` gets the runs done after each
+/// batch, and may stop them by returning an error. The results come in order.
+pub fn run_gpu_judged(
+    gpu: &Gpu,
+    setups: &[Setup],
+    judge: JudgeBox,
+    options: GpuBatchOptions,
+    progress: &mut dyn FnMut(usize) -> Result<(), BatchError>,
+) -> Result<Vec<JudgedRun>, BatchError> {
+    let pipeline = pipeline(&gpu.device, "main")?;
+    let limits = gpu.device.limits();
+    let per_batch = cells_per_batch(&limits, &options);
+    let [t_q1, t_q2, t_dq1, t_dq2] = judge.tolerance;
+    // The shader's order is error_from_top's: (q1, dq1, q2, dq2).
+    let tolerance = [t_q1, t_dq1, t_q2, t_dq2].map(|v| v as f32);
+    let kind = if judge.stop_inside { 1 } else { 2 };
+    let mut out = Vec::with_capacity(setups.len());
+    for chunk in setups.chunks(per_batch) {
+        let mut packed = Packed::default();
+        for setup in chunk {
+            packed.push(setup, setup.duration)?;
+            if let Some(cell) = packed.cells.last_mut() {
+                cell.judge = tolerance;
+                cell.judge_flags = [kind, 0, 0, 0];
+            }
+        }
+        let runs = run_packed(gpu, &pipeline, &limits, &options, &packed)?;
+        out.extend(runs.iter().zip(&packed.dts).map(|(r, &dt)| JudgedRun {
+            first_inside: (r.verdict[0] != 0).then(|| f64::from(r.verdict[1]) * dt),
+            last_inside: r.verdict[2] != 0,
+            diverged: r.flags[1] != 0,
+            last_state: State::new(
+                f64::from(r.x[0]),
+                f64::from(r.x[1]),
+                f64::from(r.x[2]),
+                f64::from(r.x[3]),
+            ),
+            peak_tau: f64::from(r.stats[0]),
+        }));
+        progress(out.len())?;
+    }
+    Ok(out)
 }
 
 /// What one run of the shader works on.

@@ -13,7 +13,10 @@ mod real;
 pub use boundary::{Boundary, Theory};
 pub use cells::CellSetups;
 pub use cpu::{outcome_of, run_cpu, run_cpu_cells, run_cpu_streaming, simulate_cell};
-pub use gpu::{GpuBatchOptions, NoiseDraw, noise_on_gpu, run_gpu, run_gpu_cells, run_gpu_streaming, run_gpu_with};
+pub use gpu::{
+    GpuBatchOptions, JudgeBox, JudgedRun, NoiseDraw, noise_on_gpu, run_gpu, run_gpu_cells, run_gpu_judged,
+    run_gpu_streaming, run_gpu_with,
+};
 pub use real::{MAX_GPU_DELAY_PERIODS, MAX_GPU_PULSES};
 
 use thiserror::Error;

@@ -6,6 +6,7 @@
 use bytemuck::{Pod, Zeroable};
 
 use super::BatchError;
+use crate::control::SwingUp;
 use crate::scenario::Setup;
 use crate::sim::{Joint, SpeedSource};
 
@@ -49,11 +50,13 @@ impl PlantGpu {
 }
 
 /// Whether a cell leaves the book's loop: the plant differs from the controller's
-/// model or from the five-theta form, the hardware is not ideal, or the supervisor may
-/// give the arm up (which the shader's book path does not do).
+/// model or from the five-theta form, the hardware is not ideal, the supervisor may
+/// give the arm up, or the law is Energy PFL (whose mode follows its own catch): the
+/// shader's book path does neither.
 pub(super) fn is_real(setup: &Setup) -> bool {
     !(setup.control_params == setup.model.params && setup.model.is_book_form() && setup.hardware.is_ideal())
         || setup.supervisor.rule.lost.is_some()
+        || matches!(setup.supervisor.swing, SwingUp::PflEnergy(_))
 }
 
 /// The real plant of a cell that [`is_real`], checked against the shader's limits.

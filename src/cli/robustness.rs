@@ -41,7 +41,7 @@ pub struct RobustnessArgs {
     /// Write the scores as fractions, as JSON, here.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
-    /// The adapter the picture is drawn on, by (part of) its name.
+    /// The adapter the runs (--backend gpu) and the picture go on, by (part of) its name.
     #[arg(long, value_name = "NAME")]
     pub adapter: Option<String>,
 }
@@ -132,11 +132,6 @@ fn check_outputs(args: &RobustnessArgs) -> Result<()> {
 }
 
 pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
-    if args.backend == Backend::Gpu {
-        bail!(
-            "--backend gpu: the GPU backend of the robustness protocol is not available yet (it needs the GPU batch of the real plant); use --backend cpu"
-        );
-    }
     let scenario = args.scenario.load()?;
     let protocol = Protocol::load(&args.protocol)?;
     let size = parse_size(&args.size)?;
@@ -168,11 +163,26 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     } else {
         indicatif::ProgressBar::hidden()
     };
+    // The compute adapter before the runs too, and out of their time.
+    let gpu = match args.backend {
+        Backend::Gpu => Some(crate::gpu::headless(args.adapter.as_deref()).context("--backend gpu")?),
+        Backend::Cpu => None,
+    };
     let start = Instant::now();
-    let records = engine.run_cpu(&mut |batch| {
+    let mut progress = |batch: &[RunRecord]| {
         bar.inc(batch.len() as u64);
         crate::export::cancel::check().map_err(RobustnessError::Interrupted)
-    })?;
+    };
+    let (records, label) = match &gpu {
+        Some(gpu) => (
+            engine.run_gpu(gpu, &mut progress)?,
+            format!("GPU f32, {}", crate::gpu::describe(&gpu.adapter.get_info())),
+        ),
+        None => (
+            engine.run_cpu(&mut progress)?,
+            format!("CPU f64, {} threads", rayon::current_num_threads()),
+        ),
+    };
     bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     let scores = scores(protocol, &records);
@@ -195,10 +205,9 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
         None => None,
     };
     Stdout::print(format_args!(
-        "{} on {name} (seed {}): {runs} runs of {steps} steps at most, CPU f64, {} threads, {seconds:.2} s\n{}",
+        "{} on {name} (seed {}): {runs} runs of {steps} steps at most, {label}, {seconds:.2} s\n{}",
         protocol.name,
         args.seed,
-        rayon::current_num_threads(),
         table(&scores)
     ))?;
     if let Some(path) = &args.csv {

@@ -4,7 +4,9 @@
 
 use rayon::prelude::*;
 
-use super::{Judge, Perturbation, Physical, Protocol, PulseDraw, RobustnessError, Target};
+use super::{Judge, Perturbation, Physical, Protocol, PulseDraw, RobustnessError, SuccessKind, Target};
+use crate::batch::{GpuBatchOptions, JudgeBox, run_gpu_judged};
+use crate::gpu::Gpu;
 use crate::scenario::{ActuatorSection, InertiaAbout, JointWord, Key, PulseSection, Scenario, ScenarioError, Setup};
 use crate::sim::{pcg4d, uniform};
 
@@ -405,7 +407,53 @@ impl Engine {
         }
         Ok(records)
     }
+
+    /// Every run on the GPU batch (f32, `shaders/batch.wgsl`), judged in the shader at
+    /// every step by the success test, as [`Self::run_cpu`] judges them; `progress` as
+    /// there. The records come in the order of [`Self::specs`].
+    pub fn run_gpu(
+        &self,
+        gpu: &Gpu,
+        progress: &mut dyn FnMut(&[RunRecord]) -> Result<(), RobustnessError>,
+    ) -> Result<Vec<RunRecord>, RobustnessError> {
+        let specs = self.specs();
+        let setups: Vec<Setup> = specs
+            .par_iter()
+            .map(|spec| self.setup(spec))
+            .collect::<Result<_, _>>()?;
+        let success = self.protocol.success;
+        let judge = JudgeBox {
+            tolerance: success.tolerance,
+            stop_inside: success.kind == SuccessKind::Any,
+        };
+        let mut records = Vec::with_capacity(specs.len());
+        // Pieces of the runs, so that the bar moves and a signal is seen between them.
+        for (specs, setups) in specs.chunks(GPU_PIECE).zip(setups.chunks(GPU_PIECE)) {
+            crate::export::cancel::check().map_err(RobustnessError::Interrupted)?;
+            let runs = run_gpu_judged(gpu, setups, judge, GpuBatchOptions::default(), &mut |_| Ok(()))?;
+            let batch: Vec<RunRecord> = specs
+                .iter()
+                .zip(&runs)
+                .map(|(&spec, run)| RunRecord {
+                    spec,
+                    success: match success.kind {
+                        SuccessKind::Any => run.first_inside.is_some(),
+                        SuccessKind::Final => !run.diverged && run.last_inside,
+                    },
+                    swing_up_time: run.first_inside,
+                    peak_torque: run.peak_tau,
+                })
+                .collect();
+            progress(&batch)?;
+            records.extend(batch);
+        }
+        Ok(records)
+    }
 }
+
+/// Runs of a protocol on the GPU at a time: a whole dfki-v1 in one piece (lavapipe
+/// runs the invocations on all cores only when there are many).
+const GPU_PIECE: usize = 1024;
 
 /// A run's random pulses (see [`PulseDraw`]), drawn from `seed`.
 pub fn pulses(draw: &PulseDraw, seed: u32) -> Vec<PulseSection> {

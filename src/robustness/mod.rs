@@ -53,6 +53,9 @@ pub enum RobustnessError {
     },
     #[error("{0}")]
     Interrupted(#[source] crate::export::cancel::Interrupted),
+    /// The GPU batch could not run the protocol's runs.
+    #[error(transparent)]
+    Gpu(#[from] crate::batch::BatchError),
 }
 
 /// The success test applied to a run's states as they come: the first time a state is
