@@ -2,7 +2,8 @@
 //! CPU, all cores, for the controller of the `dfki-pendubot` preset (the energy law
 //! with kP = 3, kD = 0.2, kE = 0.05, a Riccati catch and re-engaging). The goal is under
 //! 1 s on the 2-core CI machine. Under the `any` success test a run stops at its first
-//! success, so the time depends on the controller: a perfect one is faster.
+//! success, so the time depends on the controller: a perfect one is faster. The same
+//! scores on the GPU batch (lavapipe on that machine) beside them.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pendubot::robustness::{Engine, Protocol, scores};
@@ -56,5 +57,29 @@ fn setups(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, score, setups);
+/// One score on the GPU batch (f32, the headless adapter: lavapipe here), setups
+/// included, the adapter made once outside the timing.
+fn score_gpu(c: &mut Criterion) {
+    let scenario = controller();
+    let gpu = pendubot::gpu::headless(None).expect("a headless adapter (lavapipe)");
+    let name = pendubot::gpu::describe(&gpu.adapter.get_info());
+    let mut group = c.benchmark_group("robustness");
+    group.sample_size(10);
+    for protocol in ["dfki-v1", "dfki-v2"] {
+        let protocol = Protocol::load(protocol).expect("protocol");
+        let runs = protocol.runs() as u64;
+        let label = format!("{} score, GPU f32, {name}", protocol.name);
+        let engine = Engine::new(protocol, &scenario, 0).expect("engine");
+        group.throughput(Throughput::Elements(runs));
+        group.bench_function(label, |b| {
+            b.iter(|| {
+                let records = engine.run_gpu(&gpu, &mut |_| Ok(())).expect("runs");
+                std::hint::black_box(scores(engine.protocol(), &records))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, score, score_gpu, setups);
 criterion_main!(benches);
