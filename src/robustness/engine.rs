@@ -410,7 +410,10 @@ impl Engine {
 
     /// Every run on the GPU batch (f32, `shaders/batch.wgsl`), judged in the shader at
     /// every step by the success test, as [`Self::run_cpu`] judges them; `progress` as
-    /// there. The records come in the order of [`Self::specs`].
+    /// there. The records come in the order of [`Self::specs`]. In f32 a run that
+    /// swings up late, after many swings, may go the other way than in f64: for the
+    /// dfki-pendubot gains every run of dfki-v1 and dfki-v2 agrees; for the peer's
+    /// Energy PFL, which swings up slowly, 36 of dfki-v1's 672 runs differ (lavapipe).
     pub fn run_gpu(
         &self,
         gpu: &Gpu,
