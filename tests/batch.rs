@@ -3,7 +3,7 @@
 
 use std::collections::HashSet;
 mod common;
-use common::{assert_rejected_with, pendubot, stderr};
+use common::{assert_rejected_with, pendubot, software_gpu, stderr};
 #[path = "common/snapshot.rs"]
 mod snapshot;
 
@@ -13,23 +13,8 @@ use pendubot::batch::{
 };
 use pendubot::cli::headless::{FrameMaker, MapFrame};
 use pendubot::control::Mode;
-use pendubot::gpu::Gpu;
 use pendubot::scenario::Scenario;
 use pendubot::ui::map_view::{DIVERGED, LOST, NEVER, time_colour};
-
-/// The software adapter the tests run on; no adapter is a failure, never a skip.
-fn software_gpu() -> Gpu {
-    let gpu = pendubot::gpu::headless(None)
-        .unwrap_or_else(|e| panic!("the batch tests need a software adapter (lavapipe or llvmpipe): {e}"));
-    let info = gpu.adapter.get_info();
-    assert_eq!(
-        info.device_type,
-        wgpu::DeviceType::Cpu,
-        "expected a software adapter, got {}",
-        pendubot::gpu::describe(&info)
-    );
-    gpu
-}
 
 fn axis(text: &str) -> Axis {
     Axis::parse(text).expect("a valid axis")

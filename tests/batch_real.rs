@@ -8,23 +8,11 @@ use pendubot::batch::{
     self, Axis, BatchError, GpuBatchOptions, Map, MapSpec, OutcomeClass, run_cpu, run_gpu, run_gpu_with,
 };
 use pendubot::control::Mode;
-use pendubot::gpu::Gpu;
 use pendubot::scenario::Scenario;
 use pendubot::sim::{Channel, gaussians, pcg4d};
 
-/// The software adapter the tests run on; no adapter is a failure, never a skip.
-fn software_gpu() -> Gpu {
-    let gpu = pendubot::gpu::headless(None)
-        .unwrap_or_else(|e| panic!("the batch tests need a software adapter (lavapipe or llvmpipe): {e}"));
-    let info = gpu.adapter.get_info();
-    assert_eq!(
-        info.device_type,
-        wgpu::DeviceType::Cpu,
-        "expected a software adapter, got {}",
-        pendubot::gpu::describe(&info)
-    );
-    gpu
-}
+mod common;
+use common::software_gpu;
 
 fn axis(text: &str) -> Axis {
     Axis::parse(text).expect("a valid axis")

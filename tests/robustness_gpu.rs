@@ -2,20 +2,11 @@
 //! judges it, for the book's law and the peer's (Energy PFL), and the command's table.
 
 use pendubot::batch::{GpuBatchOptions, JudgeBox, run_gpu_judged};
-use pendubot::gpu::Gpu;
 use pendubot::robustness::{Engine, Protocol, RunRecord, scores};
 use pendubot::scenario::Scenario;
 
 mod common;
-use common::{pendubot, stderr};
-
-/// The software adapter the tests run on; no adapter is a failure, never a skip.
-fn software_gpu() -> Gpu {
-    let gpu = pendubot::gpu::headless(None)
-        .unwrap_or_else(|e| panic!("the GPU robustness tests need a software adapter (lavapipe): {e}"));
-    assert_eq!(gpu.adapter.get_info().device_type, wgpu::DeviceType::Cpu);
-    gpu
-}
+use common::{pendubot, software_gpu, stderr};
 
 /// The dfki-pendubot preset's controller (kP 3, kD 0.2, kE 0.05, Riccati, reswing).
 fn book_controller() -> Scenario {

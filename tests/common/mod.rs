@@ -4,6 +4,8 @@
 
 use std::process::{Command, Output};
 
+use pendubot::gpu::Gpu;
+
 pub fn pendubot(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_pendubot"))
         .args(args)
@@ -77,4 +79,18 @@ pub fn names_in(dir: &std::path::Path) -> Vec<String> {
         .unwrap_or_default();
     names.sort();
     names
+}
+
+/// The software adapter the GPU tests run on; no adapter is a failure, never a skip.
+pub fn software_gpu() -> Gpu {
+    let gpu = pendubot::gpu::headless(None)
+        .unwrap_or_else(|e| panic!("the GPU tests need a software adapter (lavapipe or llvmpipe): {e}"));
+    let info = gpu.adapter.get_info();
+    assert_eq!(
+        info.device_type,
+        wgpu::DeviceType::Cpu,
+        "expected a software adapter, got {}",
+        pendubot::gpu::describe(&info)
+    );
+    gpu
 }
