@@ -376,6 +376,11 @@ impl Engine {
         Ok(self.judge(spec, &self.setup(&spec)?))
     }
 
+    /// The setups of `specs`, all built first: a bad level is reported before any run.
+    fn setups(&self, specs: &[RunSpec]) -> Result<Vec<Setup>, RobustnessError> {
+        specs.par_iter().map(|spec| self.setup(spec)).collect()
+    }
+
     /// Every run, on all cores; `progress` gets each batch of records as it finishes
     /// and may stop the runs by returning an error. The records come in the order of
     /// [`Self::specs`].
@@ -383,12 +388,16 @@ impl Engine {
         &self,
         progress: &mut dyn FnMut(&[RunRecord]) -> Result<(), RobustnessError>,
     ) -> Result<Vec<RunRecord>, RobustnessError> {
-        let specs = self.specs();
-        // Every setup first: a bad level is reported before any run.
-        let setups: Vec<Setup> = specs
-            .par_iter()
-            .map(|spec| self.setup(spec))
-            .collect::<Result<_, _>>()?;
+        self.run_cpu_specs(&self.specs(), progress)
+    }
+
+    /// The runs `specs` (some of [`Self::specs`]), as [`Self::run_cpu`] runs them all.
+    pub fn run_cpu_specs(
+        &self,
+        specs: &[RunSpec],
+        progress: &mut dyn FnMut(&[RunRecord]) -> Result<(), RobustnessError>,
+    ) -> Result<Vec<RunRecord>, RobustnessError> {
+        let setups = self.setups(specs)?;
         let mut records = Vec::with_capacity(specs.len());
         // Batches of a few runs per thread, so that the bar moves and a signal is seen.
         let per_batch = (rayon::current_num_threads() * 16).max(1);
@@ -420,10 +429,7 @@ impl Engine {
         progress: &mut dyn FnMut(&[RunRecord]) -> Result<(), RobustnessError>,
     ) -> Result<Vec<RunRecord>, RobustnessError> {
         let specs = self.specs();
-        let setups: Vec<Setup> = specs
-            .par_iter()
-            .map(|spec| self.setup(spec))
-            .collect::<Result<_, _>>()?;
+        let setups = self.setups(&specs)?;
         let success = self.protocol.success;
         let judge = JudgeBox {
             tolerance: success.tolerance,

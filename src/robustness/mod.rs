@@ -27,6 +27,9 @@ pub enum RobustnessError {
     Unknown { name: String },
     #[error("tune: {0}")]
     Tune(String),
+    /// The caller stopped the runs (a newer computation supersedes them).
+    #[error("stopped before the end")]
+    Cancelled,
     #[error("cannot read protocol file {path}: {source}")]
     Io {
         path: String,

@@ -9,17 +9,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, TryRecvError, channel};
 use std::time::{Duration, Instant};
 
-use rayon::prelude::*;
-
 use crate::robustness::picture::{Picture, picture_ui};
-use crate::robustness::{Engine, Protocol, RunRecord, RunSpec, Scores, protocol_names, scores};
+use crate::robustness::{Engine, Protocol, RobustnessError, RunRecord, RunSpec, Scores, protocol_names, scores};
 use crate::scenario::Scenario;
 
 /// How long the scenario must stay unchanged before a job starts.
 pub const DEBOUNCE: Duration = Duration::from_millis(400);
-
-/// Runs between two looks at the cancel flag.
-const CHUNK: usize = 32;
 
 /// A finished pass of a job: every record so far.
 struct Pass {
@@ -177,21 +172,21 @@ impl RobustnessPanel {
                     if specs.is_empty() && !full {
                         continue;
                     }
-                    for chunk in specs.chunks(CHUNK) {
+                    let mut stopped = |_: &[RunRecord]| {
                         if stop.load(Ordering::Relaxed) {
-                            return;
+                            Err(RobustnessError::Cancelled)
+                        } else {
+                            Ok(())
                         }
-                        match chunk
-                            .par_iter()
-                            .map(|s| engine.run_one(*s))
-                            .collect::<Result<Vec<_>, _>>()
-                        {
-                            Ok(batch) => records.extend(batch),
-                            Err(e) => {
-                                // The UI may be gone already; nothing else to tell.
-                                let _ = tx.send(Err(e.to_string()));
-                                return;
-                            }
+                    };
+                    match engine.run_cpu_specs(&specs, &mut stopped) {
+                        Ok(batch) => records.extend(batch),
+                        // Superseded: nobody waits for this job any more.
+                        Err(_) if stop.load(Ordering::Relaxed) => return,
+                        Err(e) => {
+                            // The UI may be gone already; nothing else to tell.
+                            let _ = tx.send(Err(e.to_string()));
+                            return;
                         }
                     }
                     let pass = Pass {
