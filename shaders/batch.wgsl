@@ -263,6 +263,31 @@ fn admits(c: Cell, x: vec4<f32>) -> bool {
     return true;
 }
 
+// The end of an RK4 step, both paths: x += the step's increment, compensated (Kahan)
+// against f32 round-off; a non-finite state or a runaway speed ends the run (false).
+// Only sin and cos of q2 enter the dynamics, and the box and balancer wrap it: keeping
+// it in (-pi, pi] keeps f32 precise while link 2 spins.
+fn advance(r: ptr<function, Run>, x: vec4<f32>, step: vec4<f32>) -> bool {
+    let inc = step - (*r).comp;
+    let next = x + inc;
+    (*r).comp = (next - x) - inc;
+    if not_finite(next.x) || not_finite(next.y) || not_finite(next.z) || not_finite(next.w) {
+        (*r).flags.y = 1u;
+        return false;
+    }
+    if max(abs(next.y), abs(next.w)) > RUNAWAY_SPEED {
+        (*r).flags.y = 2u;
+        return false;
+    }
+    var y = next;
+    if abs(y.z) > PI {
+        y.z = wrap(y.z);
+        (*r).comp.z = 0.0;
+    }
+    (*r).x = y;
+    return true;
+}
+
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x;
@@ -310,26 +335,10 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         let k2 = derivative(c, mode, x + 0.5 * dt * k1, held, r.stats.z, &lowest);
         let k3 = derivative(c, mode, x + 0.5 * dt * k2, held, r.stats.z, &lowest);
         let k4 = derivative(c, mode, x + dt * k3, held, r.stats.z, &lowest);
-        // x += dt/6 (k1 + 2 k2 + 2 k3 + k4), compensated (Kahan) against f32 round-off.
-        let inc = (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4) - r.comp;
-        let next = x + inc;
-        r.comp = (next - x) - inc;
-        if not_finite(next.x) || not_finite(next.y) || not_finite(next.z) || not_finite(next.w) {
-            r.flags.y = 1u;
+        if !advance(&r, x, (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)) {
             break;
         }
-        if max(abs(next.y), abs(next.w)) > RUNAWAY_SPEED {
-            r.flags.y = 2u;
-            break;
-        }
-        // Only sin and cos of q2 enter the dynamics, and the box and balancer wrap it:
-        // keeping it in (-pi, pi] keeps f32 precise while link 2 spins.
-        var y = next;
-        if abs(y.z) > PI {
-            y.z = wrap(y.z);
-            r.comp.z = 0.0;
-        }
-        r.x = y;
+        let y = r.x;
         if mode == 0u && c.flags.w != 0u && admits(c, y) {
             r.flags.x = 1u;
             r.flags.z = k + 1u;
@@ -602,23 +611,10 @@ fn general(i: u32) {
         let k3 = general_derivative(i, p, y3, t + 0.5 * dt, stage_torque(c, mode, y3, sampled, held, &lowest));
         let y4 = x + dt * k3;
         let k4 = general_derivative(i, p, y4, t + dt, stage_torque(c, mode, y4, sampled, held, &lowest));
-        let inc = (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4) - r.comp;
-        let next = x + inc;
-        r.comp = (next - x) - inc;
-        if not_finite(next.x) || not_finite(next.y) || not_finite(next.z) || not_finite(next.w) {
-            r.flags.y = 1u;
+        if !advance(&r, x, (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)) {
             break;
         }
-        if max(abs(next.y), abs(next.w)) > RUNAWAY_SPEED {
-            r.flags.y = 2u;
-            break;
-        }
-        var y = next;
-        if abs(y.z) > PI {
-            y.z = wrap(y.z);
-            r.comp.z = 0.0;
-        }
-        r.x = y;
+        let y = r.x;
         if exact {
             r = decide(c, p, r, y, k + 1u);
         }
