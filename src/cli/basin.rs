@@ -247,22 +247,34 @@ fn summary(run: &Run, c: Counts, steps_per_run: f64) -> Result<(), StdoutError> 
 
 /// The outputs can be written, are two different files, and the picture is a PNG.
 fn check_basin_outputs(args: &BasinArgs) -> Result<()> {
-    if let Some(out) = &args.out {
+    let scenario = std::path::Path::new(&args.scenario.scenario);
+    check_map_outputs(args.out.as_deref(), args.csv.as_deref(), &[("--scenario", scenario)])
+}
+
+/// A map's picture and CSV (basin's and basin-merge's): writable, a PNG, two
+/// different files, and none of them one of the `inputs` (flag, path).
+pub(crate) fn check_map_outputs(
+    out: Option<&std::path::Path>,
+    csv: Option<&std::path::Path>,
+    inputs: &[(&str, &std::path::Path)],
+) -> Result<()> {
+    if let Some(out) = out {
         if !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
             anyhow::bail!("--out {}: give a file name ending in .png", out.display());
         }
         check_output("--out", out)?;
     }
-    if let Some(csv) = &args.csv {
+    if let Some(csv) = csv {
         check_output("--csv", csv)?;
     }
-    if let (Some(out), Some(csv)) = (&args.out, &args.csv) {
+    if let (Some(out), Some(csv)) = (out, csv) {
         check_distinct(("--csv", csv), ("--out", out))?;
     }
-    let scenario = std::path::Path::new(&args.scenario.scenario);
-    for (flag, path) in [("--out", &args.out), ("--csv", &args.csv)] {
+    for (flag, path) in [("--out", out), ("--csv", csv)] {
         if let Some(path) = path {
-            check_distinct((flag, path), ("--scenario", scenario))?;
+            for &input in inputs {
+                check_distinct((flag, path), input)?;
+            }
         }
     }
     Ok(())

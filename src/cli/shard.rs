@@ -14,9 +14,9 @@ use clap::Args;
 use serde::{Deserialize, Serialize};
 
 use crate::batch::{Axis, Map, MapSpec, Outcome};
-use crate::cli::basin::{image_size, parse_grid, write_csv, write_csv_rows};
+use crate::cli::Stdout;
+use crate::cli::basin::{check_map_outputs, image_size, parse_grid, write_csv, write_csv_rows};
 use crate::cli::headless::FrameMaker;
-use crate::cli::{Stdout, check_distinct, check_output};
 use crate::control::Mode;
 use crate::export::{number, write_atomic};
 use crate::scenario::Scenario;
@@ -217,25 +217,8 @@ fn parse_row(line: &str, spec: &MapSpec, i: usize) -> Result<Outcome, String> {
 
 pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
     let (png_w, png_h) = image_size(&args.size)?;
-    if let Some(out) = &args.out {
-        if !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
-            bail!("--out {}: give a file name ending in .png", out.display());
-        }
-        check_output("--out", out)?;
-    }
-    if let Some(csv) = &args.csv {
-        check_output("--csv", csv)?;
-    }
-    if let (Some(out), Some(csv)) = (&args.out, &args.csv) {
-        check_distinct(("--csv", csv), ("--out", out))?;
-    }
-    for part in &args.parts {
-        for (flag, path) in [("--out", &args.out), ("--csv", &args.csv)] {
-            if let Some(path) = path {
-                check_distinct((flag, path), ("a part", part))?;
-            }
-        }
-    }
+    let inputs: Vec<(&str, &Path)> = args.parts.iter().map(|p| ("a part", p.as_path())).collect();
+    check_map_outputs(args.out.as_deref(), args.csv.as_deref(), &inputs)?;
     let parts = args
         .parts
         .iter()
