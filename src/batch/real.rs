@@ -8,7 +8,7 @@ use bytemuck::{Pod, Zeroable};
 use super::BatchError;
 use crate::control::SwingUp;
 use crate::scenario::Setup;
-use crate::sim::{Joint, SpeedSource};
+use crate::sim::{Joint, SpeedSource, is_book_loop};
 
 /// The most torque pulses a cell may have on the GPU (the shader's `MAX_PULSES`).
 pub const MAX_GPU_PULSES: usize = 8;
@@ -54,7 +54,7 @@ impl PlantGpu {
 /// give the arm up, or the law is Energy PFL (whose mode follows its own catch): the
 /// shader's book path does neither.
 pub(super) fn is_real(setup: &Setup) -> bool {
-    !(setup.control_params == setup.model.params && setup.model.is_book_form() && setup.hardware.is_ideal())
+    !is_book_loop(&setup.model, &setup.control_params, &setup.hardware)
         || setup.supervisor.rule.lost.is_some()
         || matches!(setup.supervisor.swing, SwingUp::PflEnergy(_))
 }

@@ -436,23 +436,15 @@ impl Key {
             (Kind::Text, _) => return Err(KeyError::NotOneValue(self)),
         };
         if matches!(v, Value::Number(_)) {
-            let plant = matches!(
-                self,
-                Key::PlantM1 | Key::PlantM2 | Key::PlantLc1 | Key::PlantLc2 | Key::PlantI1 | Key::PlantI2
-            );
-            let plant_theta = matches!(
-                self,
-                Key::PlantTheta1 | Key::PlantTheta2 | Key::PlantTheta3 | Key::PlantTheta4 | Key::PlantTheta5
-            );
             let p = &mut s.params;
             let q = &mut s.plant;
             if self.is_physical_only() {
                 [p.theta1, p.theta2, p.theta3, p.theta4, p.theta5] = [None; 5];
             } else if self.is_theta() {
                 [p.m1, p.m2, p.lc1, p.lc2, p.i1, p.i2] = [None; 6];
-            } else if plant {
+            } else if self.is_plant_physical_only() {
                 [q.theta1, q.theta2, q.theta3, q.theta4, q.theta5] = [None; 5];
-            } else if plant_theta {
+            } else if self.is_plant_theta() {
                 [q.m1, q.m2, q.lc1, q.lc2, q.i1, q.i2] = [None; 6];
             }
         }
@@ -464,26 +456,28 @@ impl Key {
     fn is_param(self) -> bool {
         self.is_theta()
             || self.is_physical_only()
+            || self.is_plant_theta()
+            || self.is_plant_physical_only()
             || matches!(
                 self,
-                Key::G
-                    | Key::L1
-                    | Key::L2
-                    | Key::PlantTheta1
-                    | Key::PlantTheta2
-                    | Key::PlantTheta3
-                    | Key::PlantTheta4
-                    | Key::PlantTheta5
-                    | Key::PlantG
-                    | Key::PlantM1
-                    | Key::PlantM2
-                    | Key::PlantL1
-                    | Key::PlantL2
-                    | Key::PlantLc1
-                    | Key::PlantLc2
-                    | Key::PlantI1
-                    | Key::PlantI2
+                Key::G | Key::L1 | Key::L2 | Key::PlantG | Key::PlantL1 | Key::PlantL2
             )
+    }
+
+    /// The plant's own thetas, `plant.theta1..5`.
+    fn is_plant_theta(self) -> bool {
+        matches!(
+            self,
+            Key::PlantTheta1 | Key::PlantTheta2 | Key::PlantTheta3 | Key::PlantTheta4 | Key::PlantTheta5
+        )
+    }
+
+    /// The keys only the physical form of `[plant]` has.
+    fn is_plant_physical_only(self) -> bool {
+        matches!(
+            self,
+            Key::PlantM1 | Key::PlantM2 | Key::PlantLc1 | Key::PlantLc2 | Key::PlantI1 | Key::PlantI2
+        )
     }
 
     fn is_theta(self) -> bool {
@@ -646,6 +640,13 @@ mod tests {
         Key::M1.set(&mut s, Value::Number(0.5)).expect("m1");
         assert_eq!((s.params.theta1, s.params.m1), (None, Some(0.5)));
         Key::Theta1.set(&mut s, Value::Number(0.03)).expect("theta1");
+        assert_eq!((s.params.theta1, s.params.m1), (Some(0.03), None));
+        // The plant's own two forms work alike, and leave the model's alone.
+        Key::PlantTheta2.set(&mut s, Value::Number(0.02)).expect("plant.theta2");
+        Key::PlantM2.set(&mut s, Value::Number(0.6)).expect("plant.m2");
+        assert_eq!((s.plant.theta2, s.plant.m2), (None, Some(0.6)));
+        Key::PlantTheta2.set(&mut s, Value::Number(0.02)).expect("plant.theta2");
+        assert_eq!((s.plant.theta2, s.plant.m2), (Some(0.02), None));
         assert_eq!((s.params.theta1, s.params.m1), (Some(0.03), None));
     }
 }

@@ -88,6 +88,13 @@ pub struct Sample {
     pub disturbance: [f64; 2],
 }
 
+/// The book's loop: the controller knows the plant (`control_params` are the plant's),
+/// the plant has the book's form, and the hardware is ideal. The simulator's ideal path
+/// and the GPU's book path run exactly these.
+pub fn is_book_loop(model: &Model, control_params: &Params, hardware: &Hardware) -> bool {
+    *control_params == model.params && model.is_book_form() && hardware.is_ideal()
+}
+
 /// A running simulation. It owns the state; everything else reads [`Sample`]s.
 ///
 /// `model` is the plant. The controller has its own model of it (`control_params`,
@@ -191,7 +198,7 @@ impl<C: Controller> Simulation<C> {
         // balanced from t = 0, not after a step of the swing-up law. Through a sensor
         // that is not exact, the supervisor decides on the first measurement instead.
         let switched = (hardware.sensor.is_exact() && controller.after_step(0.0, &initial)).then_some((0.0, initial));
-        let ideal = Self::is_ideal_loop(&model, &control_params, &hardware);
+        let ideal = is_book_loop(&model, &control_params, &hardware);
         Self {
             model,
             controller,
@@ -217,14 +224,10 @@ impl<C: Controller> Simulation<C> {
         }
     }
 
-    fn is_ideal_loop(model: &Model, control_params: &Params, hardware: &Hardware) -> bool {
-        *control_params == model.params && model.is_book_form() && hardware.is_ideal()
-    }
-
     /// Changes the plant, the controller's model of it and the hardware of a running
     /// simulation (the state, time and mode go on).
     pub fn set_plant(&mut self, model: Model, control_params: Params, hardware: Hardware) {
-        self.ideal = Self::is_ideal_loop(&model, &control_params, &hardware);
+        self.ideal = is_book_loop(&model, &control_params, &hardware);
         if hardware.sensor.is_exact() {
             // The controller reads the true state from now on, not the last measurement.
             self.instruments.measured = None;
