@@ -210,13 +210,6 @@ impl Model {
         ]
     }
 
-    /// The power the friction takes out, `sum dq_i friction_i` (at least zero for
-    /// friction of the usual sign; the robustness protocols also try negative values).
-    pub fn friction_power(&self, x: &State) -> f64 {
-        let [f1, f2] = self.friction_torques(x);
-        x.dq1 * f1 + x.dq2 * f2
-    }
-
     /// The accelerations of the plant in full: `D ddq = tau + bias - friction`, with
     /// `tau = (tau1, tau2)` the torques on the two joints (the motor's and any
     /// disturbance), Coulomb friction and the rotor's inertia. The ideal integrator

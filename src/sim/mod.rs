@@ -237,11 +237,6 @@ impl<C: Controller> Simulation<C> {
         self.hardware = hardware;
     }
 
-    /// The controller's model of the plant.
-    pub fn control_params(&self) -> &Params {
-        &self.control_params
-    }
-
     pub fn hardware(&self) -> &Hardware {
         &self.hardware
     }
