@@ -7,7 +7,7 @@ use std::time::Duration;
 use pendubot::app::worker::{Clock, Command, STEP_CAP, Stopped, TimeScale, Worker};
 use pendubot::control::Controller;
 use pendubot::scenario::Scenario;
-use pendubot::sim::{LEVEL_CAPACITY, Trace};
+use pendubot::sim::{LEVEL_CAPACITY, Pulse, Sample, Trace};
 
 #[derive(Clone, Default)]
 struct MockClock(Arc<AtomicU64>);
@@ -470,4 +470,121 @@ fn a_kick_adds_a_pulse_that_changes_the_run_and_a_reset_drops_it() {
         "{:?}",
         s.refused
     );
+}
+
+/// Every sample of the main run and of the compared one, from batches of the
+/// generation `generation` on, until the main run reaches `t_end`.
+fn both_lanes(worker: &Worker, generation: u64, t_end: f64) -> (Vec<Sample>, Vec<Sample>) {
+    let (mut main, mut other) = (Vec::new(), Vec::new());
+    for _ in 0..400 {
+        let Some(b) = worker.recv_timeout(Duration::from_millis(50)) else {
+            continue;
+        };
+        if b.snapshot.generation < generation {
+            continue;
+        }
+        main.extend(b.samples);
+        if let Some(c) = b.compare {
+            assert_eq!(
+                c.snapshot.generation, b.snapshot.generation,
+                "one clock, one generation"
+            );
+            other.extend(c.samples);
+        }
+        if main.last().is_some_and(|s| s.t >= t_end - 1e-9) {
+            return (main, other);
+        }
+    }
+    panic!("the worker never reached t = {t_end}");
+}
+
+/// The same samples, bit for bit; else the first that differs.
+#[track_caller]
+fn same_run(what: &str, got: &[Sample], want: &[Sample]) {
+    assert_eq!(got.len(), want.len(), "{what}: samples");
+    if let Some((i, (a, b))) = got.iter().zip(want).enumerate().find(|(_, (a, b))| a != b) {
+        panic!("{what}: sample {i} differs:\n{a:?}\n{b:?}");
+    }
+}
+
+/// `scenario` run alone for `n` steps, each kick given after its number of steps (as
+/// the worker gives it): every sample from t = 0.
+fn solo(scenario: &Scenario, n: u64, kicks: &[(u64, Pulse)]) -> Vec<Sample> {
+    let mut sim = scenario.setup().expect("setup").simulation();
+    let mut out = vec![sim.sample()];
+    for i in 0..n {
+        for (_, k) in kicks.iter().filter(|(at, _)| *at == i) {
+            sim.add_pulse(*k);
+        }
+        sim.step().expect("no divergence");
+        out.push(sim.sample());
+    }
+    out
+}
+
+#[test]
+fn a_compared_run_steps_in_lockstep_and_each_run_is_its_solo_run() {
+    use pendubot::app::worker::KICK_LEAD;
+    use pendubot::sim::Joint;
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let mut pfl = scenario.clone();
+    pfl.set("swing.law=pfl").expect("law");
+    let worker = paused(&scenario);
+    worker.send(Command::Step(50));
+    let _ = wait_for(&worker, |s| (s.sample.t - 0.05).abs() < 1e-9);
+    // Starting a comparison restarts both from t = 0.
+    worker.send(Command::Compare(Some(Box::new(pfl.clone()))));
+    worker.send(Command::Step(300));
+    // A kick reaches both at the same moment.
+    worker.send(Command::Kick {
+        joint: Joint::Elbow,
+        amplitude: 0.2,
+        width: 0.05,
+    });
+    worker.send(Command::Step(900));
+    let (main, other) = both_lanes(&worker, 1, 1.2);
+    let kick = Pulse {
+        joint: Joint::Elbow,
+        t: 0.3 + KICK_LEAD * 0.05,
+        width: 0.05,
+        amplitude: 0.2,
+    };
+    assert_eq!(main.len(), 1201, "t = 0 and 1200 steps");
+    let times = |v: &[Sample]| v.iter().map(|s| s.t.to_bits()).collect::<Vec<_>>();
+    assert_eq!(times(&main), times(&other), "the same times, step for step");
+    // Bit for bit the runs alone (the kick's time is the same expression of 300 steps).
+    let kick = Pulse {
+        t: solo(&scenario, 300, &[])[300].t + KICK_LEAD * 0.05,
+        ..kick
+    };
+    same_run("the main run", &main, &solo(&scenario, 1200, &[(300, kick)]));
+    same_run("the compared run", &other, &solo(&pfl, 1200, &[(300, kick)]));
+    assert_ne!(main[1200].state, other[1200].state, "two different laws");
+    // Ended: the batches carry the main run only, which goes on.
+    worker.send(Command::Compare(None));
+    worker.send(Command::Step(10));
+    let b = (0..100)
+        .find_map(|_| {
+            worker
+                .recv_timeout(Duration::from_millis(50))
+                .filter(|b| (b.snapshot.sample.t - 1.21).abs() < 1e-9)
+        })
+        .expect("the main run goes on");
+    assert!(b.compare.is_none());
+}
+
+#[test]
+fn a_compared_scenario_on_another_clock_is_refused_in_words() {
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let mut other = scenario.clone();
+    other.set("sim.dt=0.002").expect("dt");
+    let worker = paused(&scenario);
+    worker.send(Command::Compare(Some(Box::new(other))));
+    let s = wait_for(&worker, |s| s.refused.is_some());
+    let why = s.refused.unwrap_or_default();
+    assert!(
+        why.starts_with("The comparison was not started:") && why.contains("sim.dt"),
+        "{why}"
+    );
+    assert_eq!(s.generation, 0, "the main run goes on unchanged");
 }

@@ -2,7 +2,6 @@
 //! bounded channel and receives [`Batch`]es of samples with a [`Snapshot`]; it never
 //! touches the integrator's state, and no lock is shared.
 
-use std::panic::AssertUnwindSafe;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -11,6 +10,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::backlog::{Extremes, GAP_BLOCKS, Gap, HELD_RAW};
+use super::compare::{Companion, check_pair, run_steps};
+use super::pacer::Pacer;
 use crate::control::{Controller, Gains};
 use crate::model::State;
 use crate::scenario::{Scenario, ScenarioError, Setup};
@@ -48,6 +49,10 @@ pub enum Command {
     Step(u64),
     Reset,
     SetTimeScale(TimeScale),
+    /// Runs this scenario beside the main one, both from their initial states again
+    /// and in lockstep (it must step at the same `sim.dt`); `None` ends the comparison.
+    /// Kicks go to both; `Update` changes the main one only.
+    Compare(Option<Box<Scenario>>),
     Shutdown,
 }
 
@@ -128,11 +133,26 @@ pub struct Batch {
     pub gap: Option<Gap>,
     pub samples: Vec<Sample>,
     pub snapshot: Snapshot,
+    /// The compared run's samples over the same steps, and its snapshot (None when
+    /// nothing is compared).
+    pub compare: Option<Box<Batch>>,
 }
 
 impl Batch {
+    fn empty(snapshot: Snapshot) -> Batch {
+        Batch {
+            gap: None,
+            samples: Vec::new(),
+            snapshot,
+            compare: None,
+        }
+    }
+
     /// Folds the oldest samples into the gap once more than `2 HELD_RAW` are held.
     fn bound(&mut self) {
+        if let Some(c) = &mut self.compare {
+            c.bound();
+        }
         if self.samples.len() <= 2 * HELD_RAW {
             return;
         }
@@ -150,6 +170,7 @@ impl Batch {
                 .gap
                 .as_ref()
                 .map_or(0, |g| g.blocks.capacity() * std::mem::size_of::<(Extremes, u64)>())
+            + self.compare.as_ref().map_or(0, |c| c.bytes())
     }
 }
 
@@ -165,7 +186,8 @@ pub struct Held {
 }
 
 /// The most a held batch can take: `2 HELD_RAW` samples plus one tick's worth (the
-/// allocation may round that up to a power of two) and a full gap.
+/// allocation may round that up to a power of two) and a full gap; a comparison holds
+/// twice this.
 pub const HELD_LIMIT_BYTES: usize = (2 * (2 * HELD_RAW + STEP_CAP as usize)).next_power_of_two()
     * std::mem::size_of::<Sample>()
     + 2 * (GAP_BLOCKS + 1) * std::mem::size_of::<(Extremes, u64)>();
@@ -212,54 +234,6 @@ impl Default for SystemClock {
 impl Clock for SystemClock {
     fn now(&self) -> Duration {
         self.0.elapsed()
-    }
-}
-
-/// Keeps simulated time at the requested pace without spiralling: at most `cap`
-/// steps a tick; when that is not enough, it drops the debt and says it is behind.
-#[derive(Debug, Clone)]
-pub(crate) struct Pacer {
-    pub scale: TimeScale,
-    pub cap: u64,
-    anchor_wall: Duration,
-    anchor_steps: u64,
-}
-
-impl Pacer {
-    pub fn new(scale: TimeScale, cap: u64, now: Duration, steps: u64) -> Self {
-        Self {
-            scale,
-            cap,
-            anchor_wall: now,
-            anchor_steps: steps,
-        }
-    }
-
-    /// Re-anchors at `now` (after a pause, a reset or a change of scale).
-    pub fn restart(&mut self, now: Duration, steps: u64) {
-        self.anchor_wall = now;
-        self.anchor_steps = steps;
-    }
-
-    /// The steps due at `now`, given the steps done so far; and whether the pace had
-    /// to be capped.
-    pub fn due(&mut self, now: Duration, steps_done: u64, dt: f64) -> (u64, bool) {
-        match self.scale {
-            TimeScale::AsFastAsPossible => (self.cap, false),
-            TimeScale::Factor(f) => {
-                let sim_elapsed = (now.saturating_sub(self.anchor_wall)).as_secs_f64() * f;
-                let target = self.anchor_steps + (sim_elapsed / dt).floor() as u64;
-                let due = target.saturating_sub(steps_done);
-                if due > self.cap {
-                    // Falling behind: run the cap and forget the rest of the debt, so a
-                    // slow moment never turns into an ever-growing backlog.
-                    self.restart(now, steps_done + self.cap);
-                    (self.cap, true)
-                } else {
-                    (due, false)
-                }
-            }
-        }
     }
 }
 
@@ -390,9 +364,11 @@ struct WorkerState<C: Clock> {
     behind: bool,
     rate_window: (Duration, f64),
     real_time_factor: f64,
+    /// The run compared with this one, stepped in lockstep with it.
+    companion: Option<Companion>,
 }
 
-fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
+pub(crate) fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
     if let Some(s) = p.downcast_ref::<&str>() {
         s.to_string()
     } else if let Some(s) = p.downcast_ref::<String>() {
@@ -422,6 +398,7 @@ impl<C: Clock> WorkerState<C> {
             behind: false,
             rate_window: (now, 0.0),
             real_time_factor: 0.0,
+            companion: None,
         }
     }
 
@@ -435,6 +412,20 @@ impl<C: Clock> WorkerState<C> {
         self.pending.push(self.sim.sample());
         self.pacer.restart(self.clock.now(), 0);
         self.rate_window = (self.clock.now(), 0.0);
+        if let Some(c) = &mut self.companion {
+            c.reset();
+        }
+    }
+
+    /// A new main run at another step cannot keep the comparison's clock: it ends.
+    fn keep_clock(&mut self) {
+        let dt = self.scenario.sim.dt;
+        if let Some(c) = &self.companion
+            && let Err(e) = check_pair(dt, &c.scenario)
+        {
+            self.refused = Some(format!("The comparison ended: {e}."));
+            self.companion = None;
+        }
     }
 
     fn apply(&mut self, command: Command) -> bool {
@@ -444,6 +435,7 @@ impl<C: Clock> WorkerState<C> {
                     self.refused = None;
                     self.scenario = *s;
                     self.setup = setup;
+                    self.keep_clock();
                     self.reset();
                 }
                 Err(e) => self.refused = Some(format!("The scenario was not loaded: {e}")),
@@ -455,6 +447,7 @@ impl<C: Clock> WorkerState<C> {
                     self.scenario = *s;
                     self.setup = setup;
                     if restart {
+                        self.keep_clock();
                         self.reset();
                     } else {
                         self.update_live();
@@ -476,6 +469,9 @@ impl<C: Clock> WorkerState<C> {
                     };
                     self.kicks.push(pulse);
                     self.sim.add_pulse(pulse);
+                    if let Some(c) = &mut self.companion {
+                        c.add_pulse(pulse);
+                    }
                 } else {
                     self.refused = Some(format!(
                         "The kick was not applied: its peak ({amplitude} N m) must be finite and its width ({width} s) positive."
@@ -495,6 +491,16 @@ impl<C: Clock> WorkerState<C> {
                 self.pacer.scale = scale;
                 self.pacer.restart(self.clock.now(), self.sim.steps());
             }
+            Command::Compare(None) => self.companion = None,
+            Command::Compare(Some(s)) => match check_pair(self.scenario.sim.dt, &s) {
+                Ok(setup) => {
+                    self.refused = None;
+                    self.companion = Some(Companion::new(*s, setup));
+                    // Both from the start, so that their steps are the same times.
+                    self.reset();
+                }
+                Err(e) => self.refused = Some(format!("The comparison was not started: {e}.")),
+            },
             Command::Shutdown => return false,
         }
         true
@@ -515,31 +521,33 @@ impl<C: Clock> WorkerState<C> {
     }
 
     /// Runs `n` steps, keeping every sample; a divergence or a panic stops the run.
+    /// The compared run takes the same steps.
     fn advance(&mut self, n: u64) {
         if self.stopped.is_some() {
             return;
         }
-        let sim = &mut self.sim;
-        let pending = &mut self.pending;
-        let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
-            for _ in 0..n {
-                sim.step()?;
-                pending.push(sim.sample());
-            }
-            Ok::<(), crate::sim::Divergence>(())
-        }));
-        match result {
-            Ok(Ok(())) => {}
-            Ok(Err(divergence)) => {
-                self.stopped = Some(Stopped::Diverged(divergence));
-                self.running = false;
-            }
-            Err(p) => {
-                self.stopped = Some(Stopped::Crashed {
-                    message: panic_message(p.as_ref()),
-                });
-                self.running = false;
-            }
+        let before = self.sim.steps();
+        self.stopped = run_steps(&mut self.sim, &mut self.pending, n);
+        if self.stopped.is_some() {
+            self.running = false;
+        }
+        if let Some(c) = &mut self.companion {
+            c.advance(self.sim.steps() - before);
+        }
+    }
+
+    /// The compared run's snapshot: its own sample and conditions, the run state of
+    /// the pair.
+    fn companion_snapshot(&self, c: &Companion) -> Snapshot {
+        Snapshot {
+            generation: self.generation,
+            running: self.running,
+            time_scale: self.pacer.scale,
+            real_time_factor: self.real_time_factor,
+            behind: self.behind,
+            stopped: c.stopped.clone(),
+            refused: None,
+            ..Snapshot::of(&c.sim)
         }
     }
 
@@ -585,17 +593,25 @@ impl<C: Clock> WorkerState<C> {
             // Deliver; if the UI is busy, keep accumulating rather than drop samples,
             // folding the oldest into extremes so that what is held stays bounded.
             let snapshot = self.snapshot();
-            let mut batch = held.take().unwrap_or(Batch {
-                gap: None,
-                samples: Vec::new(),
-                snapshot: snapshot.clone(),
-            });
+            let mut batch = held.take().unwrap_or_else(|| Batch::empty(snapshot.clone()));
             if batch.snapshot.generation != snapshot.generation {
                 // A reset: what was held belongs to the old run.
                 batch.gap = None;
                 batch.samples.clear();
+                batch.compare = None;
             }
             batch.samples.append(&mut self.pending);
+            let compared = self.companion.as_ref().map(|c| self.companion_snapshot(c));
+            match (&mut self.companion, compared) {
+                (Some(c), Some(snap)) => {
+                    let lane = batch
+                        .compare
+                        .get_or_insert_with(|| Box::new(Batch::empty(snap.clone())));
+                    lane.samples.append(&mut c.pending);
+                    lane.snapshot = snap;
+                }
+                _ => batch.compare = None,
+            }
             batch.bound();
             batch.snapshot = snapshot;
             match batches.try_send(batch) {
@@ -616,38 +632,5 @@ impl<C: Clock> WorkerState<C> {
             self.real_time_factor = self.rate_window.1 / span;
             self.rate_window = (now, 0.0);
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use std::time::Duration;
-
-    use super::{Pacer, TimeScale};
-
-    #[test]
-    fn pacer_keeps_wall_clock_pace() {
-        let dt = 1e-3;
-        let mut p = Pacer::new(TimeScale::Factor(10.0), 100_000, Duration::ZERO, 0);
-        // 0.1 s of wall time at 10x is 1 simulated second: 1000 steps.
-        let (due, behind) = p.due(Duration::from_millis(100), 0, dt);
-        assert_eq!((due, behind), (1000, false));
-        // Having done them, nothing more is due until the clock moves.
-        assert_eq!(p.due(Duration::from_millis(100), 1000, dt), (0, false));
-        assert_eq!(p.due(Duration::from_millis(150), 1000, dt), (500, false));
-        let mut slow = Pacer::new(TimeScale::Factor(0.1), 100_000, Duration::ZERO, 0);
-        assert_eq!(slow.due(Duration::from_secs(1), 0, dt), (100, false));
-    }
-
-    #[test]
-    fn pacer_caps_steps_and_does_not_spiral() {
-        let dt = 1e-3;
-        let mut p = Pacer::new(TimeScale::Factor(100.0), 5_000, Duration::ZERO, 0);
-        // One wall second at 100x asks 100 000 steps: capped, and marked behind.
-        assert_eq!(p.due(Duration::from_secs(1), 0, dt), (5_000, true));
-        // The debt is dropped: 10 ms later only the new 1 000 steps are due, not 96 000.
-        assert_eq!(p.due(Duration::from_millis(1010), 5_000, dt), (1_000, false));
-        let mut fast = Pacer::new(TimeScale::AsFastAsPossible, 5_000, Duration::ZERO, 0);
-        assert_eq!(fast.due(Duration::from_millis(1), 0, dt), (5_000, false));
     }
 }
