@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use super::headless::{ClipTarget, FrameMaker, FrameSpec, FrameTimes, GifWriter, Recording, check_time, frame_times};
-use super::{FrameArgs, ScenarioArgs, check_output, check_steps};
+use super::{CompareArgs, FrameArgs, ScenarioArgs, check_output, check_steps};
 use crate::export::cancel;
 use crate::export::video::{self, Ffmpeg, VideoSettings};
 use crate::export::{write_atomic, write_frame_png, write_through};
@@ -18,6 +18,8 @@ use crate::render::PendingFrame;
 pub struct ExportArgs {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
+    #[command(flatten)]
+    pub compare: CompareArgs,
     /// Simulated time of the first frame, seconds.
     #[arg(long, value_name = "S", default_value_t = 0.0, allow_negative_numbers = true)]
     pub from: f64,
@@ -108,6 +110,7 @@ fn create_folders(dir: &Path) -> Result<()> {
 
 pub(crate) fn run(args: ExportArgs) -> Result<i32> {
     let scenario = args.scenario.load()?;
+    let compare = args.compare.load(&args.scenario, &scenario)?;
     let duration = scenario.sim.duration;
     let to = args.to.unwrap_or(duration);
     check_time("--from", args.from, duration)?;
@@ -149,6 +152,9 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let mut recording = Recording::new(scenario)?;
+    if let Some((other, names)) = compare {
+        recording = recording.with_compare(other, names)?;
+    }
     // The frame bar counts; the steps between two frames are too few for a bar of their own.
     let hidden = indicatif::ProgressBar::hidden();
     let started = std::time::Instant::now();

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context as _, Result, bail};
 use thiserror::Error;
 
+use crate::app::compare::check_pair;
 use crate::batch::Map;
 use crate::export::cancel::{self, Interrupted};
 use crate::export::video::VideoFormat;
@@ -268,17 +269,38 @@ pub fn map_frame_scale([w, h]: [u32; 2]) -> f32 {
 }
 
 /// A simulation whose every sample goes into an offline app's traces as it runs, so
-/// a frame at any time shows the history up to it.
+/// a frame at any time shows the history up to it; and the run compared with it, if
+/// any, stepped to the same times.
 pub struct Recording {
     pub sim: Simulation,
     pub app: LabApp,
+    /// The compared run (`--compare`): the same clock, its samples in the app's overlay.
+    pub compare: Option<Simulation>,
 }
 
 impl Recording {
     pub fn new(scenario: Scenario) -> Result<Self> {
         let sim = scenario.setup()?.simulation();
         let app = LabApp::offline(scenario, [sim.sample()], &sim);
-        Ok(Self { sim, app })
+        Ok(Self {
+            sim,
+            app,
+            compare: None,
+        })
+    }
+
+    /// Runs `scenario` beside the main run (which must not have started), named in the
+    /// legends by `names` (the main run's first). It must step at the same `sim.dt`.
+    pub fn with_compare(mut self, scenario: Scenario, names: [String; 2]) -> Result<Self> {
+        let setup = check_pair(self.sim.config.dt, &scenario).context("--compare")?;
+        let sim = setup.simulation();
+        self.app.set_compare(scenario, names);
+        if let Some(data) = self.app.compare_data_mut() {
+            data.push(&sim.sample());
+        }
+        self.app.show_compare_finished(&sim);
+        self.compare = Some(sim);
+        Ok(self)
     }
 
     /// Runs to time `t` (a divergence stops the run where it happened).
@@ -286,15 +308,32 @@ impl Recording {
         let data = self.app.data_mut();
         let _ = self.sim.run_until(t, |sim, _| data.push(&sim.sample()));
         self.app.show_finished(&self.sim);
+        if let (Some(sim), Some(data)) = (&mut self.compare, self.app.compare_data_mut()) {
+            let _ = sim.run_until(t, |sim, _| data.push(&sim.sample()));
+        }
+        self.show_compare();
     }
 
     /// As [`Self::advance_to`], in chunks: stops when a signal asks, and moves
-    /// `progress` on by the steps taken.
+    /// `progress` on by the steps taken (of the main run).
     pub fn advance_polling(&mut self, t: f64, progress: &indicatif::ProgressBar) -> Result<(), Interrupted> {
         let data = self.app.data_mut();
         let result = run_polling(&mut self.sim, t, progress, |sim| data.push(&sim.sample()));
         self.app.show_finished(&self.sim);
-        result
+        result?;
+        if let (Some(sim), Some(data)) = (&mut self.compare, self.app.compare_data_mut()) {
+            let hidden = indicatif::ProgressBar::hidden();
+            let result = run_polling(sim, t, &hidden, |sim| data.push(&sim.sample()));
+            self.show_compare();
+            result?;
+        }
+        Ok(())
+    }
+
+    fn show_compare(&mut self) {
+        if let Some(sim) = &self.compare {
+            self.app.show_compare_finished(sim);
+        }
     }
 }
 

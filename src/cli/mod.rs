@@ -18,7 +18,7 @@ mod tune;
 use std::io::Write;
 use std::path::Path;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use thiserror::Error;
 
@@ -102,6 +102,53 @@ impl ScenarioArgs {
             scenario.set(assignment)?;
         }
         Ok(scenario)
+    }
+}
+
+/// A second scenario run beside the first, in lockstep (`app`, `render`, `export`).
+#[derive(Debug, Clone, Default, Args)]
+pub struct CompareArgs {
+    /// Run a second scenario beside the first, on the same clock: a preset name or a
+    /// scenario TOML file (loaded as --scenario is).
+    #[arg(long, value_name = "NAME|FILE")]
+    pub compare: Option<String>,
+    /// Change one key of the compared scenario (repeatable); without --compare, the
+    /// compared scenario is the main one with these changes.
+    #[arg(long = "compare-set", value_name = "KEY=VALUE")]
+    pub compare_set: Vec<String>,
+}
+
+impl CompareArgs {
+    /// The compared scenario, validated, and the legend's names of the two runs
+    /// (None when nothing is compared). It must step at the main run's `sim.dt`.
+    pub fn load(&self, main: &ScenarioArgs, scenario: &Scenario) -> Result<Option<(Scenario, [String; 2])>> {
+        use crate::ui::compare::with_sets;
+        let named = |s: &Scenario, arg: &str| {
+            if s.name.is_empty() {
+                arg.to_string()
+            } else {
+                s.name.clone()
+            }
+        };
+        let first = with_sets(&named(scenario, &main.scenario), &main.set);
+        let (mut other, base) = match &self.compare {
+            Some(arg) => {
+                let other = Scenario::load(arg).context("--compare")?;
+                let base = named(&other, arg);
+                (other, base)
+            }
+            None if self.compare_set.is_empty() => return Ok(None),
+            None => (scenario.clone(), first.clone()),
+        };
+        for assignment in &self.compare_set {
+            other.set(assignment).context("--compare-set")?;
+        }
+        crate::app::compare::check_pair(scenario.sim.dt, &other).context("--compare")?;
+        let mut second = with_sets(&base, &self.compare_set);
+        if second == first {
+            second += " (compared)";
+        }
+        Ok(Some((other, [first, second])))
     }
 }
 
@@ -277,6 +324,7 @@ pub fn run(cli: Cli) -> Result<i32> {
                 scenario: DEFAULT_PRESET.to_string(),
                 set: Vec::new(),
             },
+            compare: CompareArgs::default(),
             time_scale: 10.0,
             bench_seconds: None,
         }),

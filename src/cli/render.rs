@@ -7,13 +7,15 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use super::headless::{FrameMaker, Recording, check_time};
-use super::{FrameArgs, ScenarioArgs, check_output, check_steps, step_progress};
+use super::{CompareArgs, FrameArgs, ScenarioArgs, check_output, check_steps, step_progress};
 use crate::export::write_png;
 
 #[derive(Debug, Args)]
 pub struct RenderArgs {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
+    #[command(flatten)]
+    pub compare: CompareArgs,
     /// Simulated time of the frame, seconds (the traces show everything up to it).
     #[arg(long, value_name = "SECONDS", default_value_t = 0.0, allow_negative_numbers = true)]
     pub at: f64,
@@ -26,6 +28,7 @@ pub struct RenderArgs {
 
 pub(crate) fn run(args: RenderArgs) -> Result<i32> {
     let scenario = args.scenario.load()?;
+    let compare = args.compare.load(&args.scenario, &scenario)?;
     check_time("--at", args.at, scenario.sim.duration)?;
     let spec = args.frame.spec()?;
     if !args.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
@@ -36,6 +39,9 @@ pub(crate) fn run(args: RenderArgs) -> Result<i32> {
     let mut maker = FrameMaker::new(args.frame.adapter.as_deref())?;
     maker.check(&spec)?;
     let mut recording = Recording::new(scenario)?;
+    if let Some((other, names)) = compare {
+        recording = recording.with_compare(other, names)?;
+    }
     let progress = step_progress("render", steps);
     recording.advance_polling(args.at, &progress)?;
     progress.finish_and_clear();

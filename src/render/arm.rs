@@ -110,7 +110,12 @@ pub struct ArmPalette {
     pub trail: [f32; 4],
     pub torque_positive: [f32; 4],
     pub torque_negative: [f32; 4],
+    /// The compared run's arm (`--compare`), drawn over the first.
+    pub compare: [f32; 4],
 }
+
+/// The compared run's colour in the plots (sRGB): the arm view's `compare`, opaque.
+pub const COMPARE_RGB: [u8; 3] = [40, 200, 190];
 
 impl ArmPalette {
     pub fn new(dark: bool) -> Self {
@@ -125,6 +130,7 @@ impl ArmPalette {
                 trail: [0.98, 0.70, 0.25, 0.75],
                 torque_positive: [0.95, 0.33, 0.30, 0.95],
                 torque_negative: [0.30, 0.78, 0.95, 0.95],
+                compare: compare_colour(0.8),
             }
         } else {
             Self {
@@ -137,9 +143,15 @@ impl ArmPalette {
                 trail: [0.88, 0.46, 0.05, 0.7],
                 torque_positive: [0.85, 0.15, 0.12, 0.95],
                 torque_negative: [0.05, 0.50, 0.80, 0.95],
+                compare: compare_colour(0.8),
             }
         }
     }
+}
+
+fn compare_colour(alpha: f32) -> [f32; 4] {
+    let [r, g, b] = COMPARE_RGB.map(|c| f32::from(c) / 255.0);
+    [r, g, b, alpha]
 }
 
 /// Everything the arm view shows: a plain description, no GPU.
@@ -155,6 +167,8 @@ pub struct ArmScene {
     pub trail: Vec<[f64; 2]>,
     pub palette: ArmPalette,
     pub show_ghost: bool,
+    /// The compared run's (q1, q2), drawn over this arm in its own colour.
+    pub compare: Option<[f64; 2]>,
 }
 
 fn with_alpha(c: [f32; 4], a: f32) -> [f32; 4] {
@@ -223,6 +237,14 @@ impl ArmScene {
         out.push(ShapeInstance::disc(o, 0.75 * r, pal.joint));
         out.push(ShapeInstance::disc(e, 0.65 * r, pal.joint));
         out.push(ShapeInstance::disc(t, 0.45 * r, pal.link2));
+        if let Some([q1, q2]) = self.compare {
+            // Thinner than the first arm, so that where both lie, both show.
+            let (e, t) = layout.joints(self.lengths, q1, q2);
+            out.push(ShapeInstance::capsule(o, e, 0.55 * r, pal.compare));
+            out.push(ShapeInstance::capsule(e, t, 0.45 * r, pal.compare));
+            out.push(ShapeInstance::disc(e, 0.5 * r, pal.compare));
+            out.push(ShapeInstance::disc(t, 0.4 * r, pal.compare));
+        }
         out
     }
 }

@@ -133,6 +133,14 @@ impl LabApp {
             trail,
             palette: ArmPalette::new(visuals.dark_mode),
             show_ghost: true,
+            // The compared run's arm, unless the first is being posed.
+            compare: self
+                .compare
+                .run
+                .as_ref()
+                .and_then(|r| r.data.latest)
+                .filter(|_| !posing)
+                .map(|s| [s.state.q1, s.state.q2]),
         };
         let shapes = scene.shapes(layout.size);
         ui.painter().add(egui_wgpu::Callback::new_paint_callback(

@@ -6,7 +6,7 @@ use super::{Action, KICK_AMPLITUDE, LabApp, next_scale};
 use crate::sim::Joint;
 
 /// The keys the help window lists, in its order.
-const KEYS: [(&str, &str); 14] = [
+const KEYS: [(&str, &str); 15] = [
     ("Space", "play / pause"),
     ("R", "reset to the initial state"),
     ("S", "single step"),
@@ -17,6 +17,10 @@ const KEYS: [(&str, &str); 14] = [
     ("U", "robustness: the score under a protocol (dfki-v1, dfki-v2)"),
     ("B", "book: the book's figures 5.2-5.4 for this run"),
     ("P", "plant: model error, friction, sensors, motor, re-engaging"),
+    (
+        "C",
+        "compare: a second controller beside this one (PFL, book K, real plant)",
+    ),
     ("K", "kick: a 0.2 N m pulse (0.05 s wide) on the elbow"),
     ("H or F1", "this help"),
     ("drag the arm", "pose the initial state (paused, or link 1)"),

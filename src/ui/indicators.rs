@@ -28,6 +28,7 @@ impl LabApp {
             ui.colored_label(bad, format!("This change is not applied: {p}"));
             ui.separator();
         }
+        self.compare_indicators_ui(ui);
         let snap = self.data.snapshot.clone();
         if let Some(snap) = &snap {
             if let Some(why) = &snap.refused {

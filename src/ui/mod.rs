@@ -7,6 +7,7 @@
 //! this one only wires them together and carries out the [`Action`]s they ask for.
 
 mod arm_view;
+pub mod compare;
 pub mod controls;
 pub mod data;
 pub mod figure;
@@ -108,6 +109,8 @@ pub enum Action {
     Open(String),
     /// Save the edited scenario to a file.
     Save(String),
+    /// Start a comparison of the current scenario, or end it.
+    Compare(compare::CompareChoice),
     /// A torque pulse on the running simulation (K, or a drag on link 2).
     Kick {
         joint: Joint,
@@ -147,6 +150,7 @@ pub struct LabApp {
     maps: maps::MapsPanel,
     robustness: robustness::RobustnessPanel,
     book: figure::BookPanel,
+    compare: compare::ComparePanel,
     actions: Vec<Action>,
     applied_zoom: f32,
     applied_dark: Option<bool>,
@@ -179,6 +183,7 @@ impl LabApp {
             maps: maps::MapsPanel::default(),
             robustness: robustness::RobustnessPanel::default(),
             book: figure::BookPanel::default(),
+            compare: compare::ComparePanel::default(),
             actions: Vec::new(),
             applied_zoom: 0.0,
             applied_dark: None,
@@ -307,7 +312,8 @@ impl LabApp {
             Some(w) => w.drain(),
             None => return,
         };
-        for b in batches {
+        for mut b in batches {
+            self.ingest_compare(&mut b);
             self.data.ingest(b);
         }
         self.check_worker();
@@ -317,7 +323,8 @@ impl LabApp {
     pub fn wait_for_worker(&mut self, timeout: std::time::Duration) -> bool {
         let batch = self.worker.as_ref().and_then(|w| w.recv_timeout(timeout));
         match batch {
-            Some(b) => {
+            Some(mut b) => {
+                self.ingest_compare(&mut b);
                 self.data.ingest(b);
                 true
             }
@@ -361,6 +368,7 @@ impl LabApp {
                 Err(e) => self.status = format!("Could not open {path}: {e}"),
             },
             Action::Save(path) => self.status = self.save(std::path::Path::new(&path)),
+            Action::Compare(choice) => self.start_compare(choice),
             Action::Kick { joint, amplitude } => self.send(Command::Kick {
                 joint,
                 amplitude,
@@ -410,6 +418,7 @@ impl LabApp {
                 self.status = format!("Loaded {what}.");
                 self.send(Command::Load(Box::new(self.scenario.clone())));
                 self.send(Command::Play);
+                self.follow_compare();
             }
             Err(e) => self.status = format!("Could not load {what}: {e}"),
         }
@@ -439,6 +448,7 @@ impl LabApp {
         self.apply_style(ui.ctx());
         self.poll_worker();
         self.shortcuts_ui(ui);
+        self.compare_shortcut_ui(ui);
         self.run_actions();
         let central = |ui: &egui::Ui| egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style())));
         match self.view {
@@ -448,12 +458,24 @@ impl LabApp {
             }
             ViewMode::Phase => {
                 central(ui).show(ui, |ui| {
-                    plots::phase_ui(ui, &self.data, &self.params(), self.settings.history)
+                    plots::phase_ui(
+                        ui,
+                        &self.data,
+                        &self.params(),
+                        self.settings.history,
+                        self.overlay().as_ref(),
+                    )
                 });
             }
             ViewMode::Traces => {
                 central(ui).show(ui, |ui| {
-                    plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v)
+                    plots::traces_ui(
+                        ui,
+                        &self.data,
+                        self.settings.history,
+                        self.settings.log_v,
+                        self.overlay().as_ref(),
+                    )
                 });
             }
         }
@@ -472,6 +494,9 @@ impl LabApp {
         }
         if self.plant_open {
             self.plant_window_ui(ui);
+        }
+        if self.compare.open {
+            self.compare_window_ui(ui);
         }
         self.run_actions();
         if self.running() {
@@ -525,13 +550,26 @@ impl LabApp {
                     if w >= 160.0 {
                         ui.columns(2, |cols| {
                             self.arm_ui(&mut cols[0]);
-                            plots::phase_ui(&mut cols[1], &self.data, &self.params(), self.settings.history);
+                            let overlay = self.overlay();
+                            plots::phase_ui(
+                                &mut cols[1],
+                                &self.data,
+                                &self.params(),
+                                self.settings.history,
+                                overlay.as_ref(),
+                            );
                         });
                     } else {
                         self.arm_ui(ui);
                     }
                 });
-                plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v);
+                plots::traces_ui(
+                    ui,
+                    &self.data,
+                    self.settings.history,
+                    self.settings.log_v,
+                    self.overlay().as_ref(),
+                );
             });
     }
 

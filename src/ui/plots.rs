@@ -6,6 +6,22 @@ use super::data::ViewData;
 use crate::model::Params;
 use crate::sim::Trace;
 
+/// A compared run drawn over the main one (`--compare`), and the legend's names of
+/// the two (the main run's first).
+pub struct Overlay<'a> {
+    pub data: &'a ViewData,
+    pub names: [&'a str; 2],
+}
+
+/// The compared run's colours: its first line (and the arm), its second (q2).
+fn compare_colours() -> [egui::Color32; 2] {
+    let [r, g, b] = crate::render::arm::COMPARE_RGB;
+    [
+        egui::Color32::from_rgb(r, g, b),
+        egui::Color32::from_rgb(r / 2 + 110, g / 2 + 110, b / 2 + 120),
+    ]
+}
+
 /// How much history the traces show.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum History {
@@ -29,7 +45,7 @@ pub fn homoclinic(params: &Params, n: usize) -> [Vec<[f64; 2]>; 2] {
     [pts(1.0), pts(-1.0)]
 }
 
-pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: History) {
+pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: History, overlay: Option<&Overlay>) {
     let now = data.latest.map(|s| s.t).unwrap_or(0.0);
     let from = match history {
         History::LastSeconds(s) => now - s,
@@ -75,7 +91,25 @@ pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: Hi
                 .map(|p| [p[1], p[2]])
                 .collect();
             wrapped_path_ui(plot, "link 2 measured", &measured, units, faint(colour));
-            wrapped_path_ui(plot, "link 2", &path, units, colour);
+            wrapped_path_ui(plot, overlay.map_or("link 2", |o| o.names[0]), &path, units, colour);
+            if let Some(o) = overlay {
+                let path: Vec<[f64; 2]> = o
+                    .data
+                    .phase
+                    .iter()
+                    .filter(|p| p[0] >= from)
+                    .map(|p| [p[1], p[2]])
+                    .collect();
+                wrapped_path_ui(plot, o.names[1], &path, units, compare_colours()[0]);
+                if let Some(s) = o.data.latest {
+                    let q2 = crate::model::wrap_angle(s.state.q2);
+                    plot.points(
+                        Points::new("", vec![[q2, s.state.dq2]])
+                            .radius(4.0)
+                            .color(compare_colours()[0]),
+                    );
+                }
+            }
             if let Some(s) = data.latest {
                 let q2 = crate::model::wrap_angle(s.state.q2);
                 plot.points(
@@ -230,7 +264,7 @@ pub fn series(trace: &Trace, from: f64, to: f64, size_px: [f64; 2], map: impl Fn
 
 /// The traces: E - E_top, V (optionally log10), tau, and q1, q2 against time, their
 /// time axes linked, each with the moments of switching marked.
-pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bool) {
+pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bool, overlay: Option<&Overlay>) {
     let now = data.latest.map(|s| s.t).unwrap_or(0.0);
     let from = match history {
         History::LastSeconds(s) => (now - s).max(0.0),
@@ -254,6 +288,26 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
         ("torque", "tau (N m)", &data.traces.tau, false),
         ("angles", "q1, q2 (rad)", &data.traces.q1, false),
     ];
+    // The compared run's trace of the same row.
+    let compared = |id: &str| {
+        overlay.map(|o| {
+            let t = &o.data.traces;
+            match id {
+                "energy" => &t.energy_error,
+                "lyapunov" => &t.lyapunov,
+                "torque" => &t.tau,
+                _ => &t.q1,
+            }
+        })
+    };
+    // Two runs' names make long legends: in small type, so that the lines still show.
+    let legend = match overlay {
+        Some(_) => Legend::default()
+            .position(egui_plot::Corner::LeftTop)
+            .text_style(egui::TextStyle::Small)
+            .background_alpha(0.5),
+        None => Legend::default().position(egui_plot::Corner::LeftTop),
+    };
     for (id, label, trace, log) in rows {
         Plot::new(id)
             .height(height)
@@ -262,7 +316,7 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
             .y_axis_label(label)
             .y_axis_min_width(48.0)
             .y_axis_formatter(|mark, _| compact(mark.value))
-            .legend(Legend::default().position(egui_plot::Corner::LeftTop))
+            .legend(legend.clone())
             .allow_drag(false)
             .allow_zoom(false)
             .allow_scroll(false)
@@ -270,7 +324,12 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
                 plot.set_plot_bounds_x(from..=to);
                 plot.set_auto_bounds([false, true]);
                 let map = |v: f64| if log { v.max(1e-300).log10() } else { v };
-                let name = if id == "angles" { "q1" } else { label };
+                let name = match (overlay, id) {
+                    (Some(o), "angles") => format!("q1 {}", o.names[0]),
+                    (Some(o), _) => o.names[0].to_string(),
+                    (None, "angles") => "q1".to_string(),
+                    (None, _) => label.to_string(),
+                };
                 if id == "angles" {
                     // What the controller read, faintly under the true angles.
                     // One legend entry for both (egui_plot joins equal names).
@@ -294,11 +353,14 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
                 if id == "angles" {
                     plot.line(
                         Line::new(
-                            "q2",
+                            overlay.map_or("q2".to_string(), |o| format!("q2 {}", o.names[0])),
                             PlotPoints::from(series(&data.traces.q2, from, to, size_px, |v| v)),
                         )
                         .width(1.2),
                     );
+                }
+                if let (Some(o), Some(other)) = (overlay, compared(id)) {
+                    compared_ui(plot, o, id, other, [from, to], size_px, map);
                 }
                 for &t in switches {
                     plot.vline(
@@ -328,6 +390,50 @@ pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bo
                     );
                 }
             });
+    }
+}
+
+/// The compared run's line of one row of the traces (both angles in the last), and
+/// its switches, dashed in its colour.
+fn compared_ui(
+    plot: &mut egui_plot::PlotUi,
+    o: &Overlay,
+    id: &str,
+    trace: &Trace,
+    [from, to]: [f64; 2],
+    size_px: [f64; 2],
+    map: impl Fn(f64) -> f64,
+) {
+    let [first, second] = compare_colours();
+    let name = o.names[1];
+    let points = series(trace, from, to, size_px, &map);
+    if id == "angles" {
+        plot.line(
+            Line::new(format!("q1 {name}"), PlotPoints::from(points))
+                .color(first)
+                .width(1.2),
+        );
+        let q2 = series(&o.data.traces.q2, from, to, size_px, &map);
+        plot.line(
+            Line::new(format!("q2 {name}"), PlotPoints::from(q2))
+                .color(second)
+                .width(1.2),
+        );
+    } else {
+        plot.line(Line::new(name, PlotPoints::from(points)).color(first).width(1.2));
+    }
+    let label = if id == "energy" {
+        format!("switched: {name}")
+    } else {
+        String::new()
+    };
+    for &t in &o.data.traces.switches {
+        plot.vline(
+            VLine::new(label.clone(), t)
+                .color(first)
+                .style(egui_plot::LineStyle::dashed_loose())
+                .width(1.5),
+        );
     }
 }
 

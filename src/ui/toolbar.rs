@@ -35,6 +35,11 @@ impl LabApp {
                             chosen = Some(name);
                         }
                     }
+                    // The Compare menu (also the C window): only in the open list, so
+                    // the toolbar looks as before.
+                    ui.separator();
+                    ui.label("compare with (C)");
+                    self.compare_menu_ui(ui);
                 });
             if let Some(name) = chosen {
                 self.act(Action::LoadPreset(name));

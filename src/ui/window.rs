@@ -18,6 +18,8 @@ use crate::scenario::Scenario;
 /// How the window starts.
 pub struct Options {
     pub scenario: Scenario,
+    /// A scenario run beside it (`--compare`), and the legend's names of the two.
+    pub compare: Option<(Scenario, [String; 2])>,
     pub time_scale: f64,
     /// Log pace and memory every 10 s and close after this long (a benchmark).
     pub bench_seconds: Option<f64>,
@@ -177,6 +179,9 @@ impl Running {
         let worker = Worker::spawn(scenario.clone(), settings.time_scale(), true)?;
         let mut lab = LabApp::new(scenario, Some(worker));
         *lab.settings_mut() = settings;
+        if let Some((other, names)) = options.compare {
+            lab.set_compare(other, names);
+        }
         let bench = options.bench_seconds.map(|until| Bench {
             started: std::time::Instant::now(),
             until,
