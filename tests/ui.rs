@@ -312,3 +312,37 @@ fn the_robustness_window_ends_with_the_whole_protocols_scores() {
     assert!(h.query_by_label_contains(&overall).is_some(), "the overall {overall}");
     assert!(h.query_by_label_contains("computing").is_none());
 }
+
+#[test]
+fn the_compare_window_runs_pfl_beside_the_energy_law_in_lockstep() {
+    let mut h = harness("book-sim", true);
+    step_until(&mut h, |s| s.sample.t > 0.0);
+    h.key_press(egui::Key::C);
+    h.step();
+    h.get_by_label("energy law vs Spong's PFL").click();
+    let start = Instant::now();
+    while h
+        .state()
+        .compare_run()
+        .and_then(|r| r.data.latest)
+        .is_none_or(|s| s.t < 0.2)
+    {
+        assert!(start.elapsed() < Duration::from_secs(10), "no compared samples");
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let app = h.state();
+    let run = app.compare_run().expect("a comparison");
+    assert_eq!(
+        run.names,
+        ["book-sim".to_string(), "book-sim + swing.law=pfl".to_string()]
+    );
+    // Both restarted together and arrive in the same batches: the same samples' times.
+    let (main, other) = (app.data(), &run.data);
+    assert_eq!(main.traces.q1.len(), other.traces.q1.len());
+    assert_eq!(main.latest.map(|s| s.t), other.latest.map(|s| s.t));
+    assert_ne!(main.latest.map(|s| s.tau), other.latest.map(|s| s.tau), "two laws");
+    h.get_by_label("off").click();
+    h.step();
+    assert!(h.state().compare_run().is_none());
+}

@@ -164,6 +164,11 @@ impl LabApp {
         self.send(Command::Compare(Some(Box::new(scenario))));
     }
 
+    /// The compared run, its names and data (None when nothing is compared).
+    pub fn compare_run(&self) -> Option<&CompareRun> {
+        self.compare.run.as_ref()
+    }
+
     /// The compared run's data (None when nothing is compared).
     pub fn compare_data_mut(&mut self) -> Option<&mut ViewData> {
         self.compare.run.as_mut().map(|r| &mut r.data)
