@@ -457,26 +457,10 @@ impl LabApp {
                 central(ui).show(ui, |ui| self.arm_ui(ui));
             }
             ViewMode::Phase => {
-                central(ui).show(ui, |ui| {
-                    plots::phase_ui(
-                        ui,
-                        &self.data,
-                        &self.params(),
-                        self.settings.history,
-                        self.overlay().as_ref(),
-                    )
-                });
+                central(ui).show(ui, |ui| self.phase_plot_ui(ui));
             }
             ViewMode::Traces => {
-                central(ui).show(ui, |ui| {
-                    plots::traces_ui(
-                        ui,
-                        &self.data,
-                        self.settings.history,
-                        self.settings.log_v,
-                        self.overlay().as_ref(),
-                    )
-                });
+                central(ui).show(ui, |ui| self.traces_plot_ui(ui));
             }
         }
         self.run_actions();
@@ -550,26 +534,13 @@ impl LabApp {
                     if w >= 160.0 {
                         ui.columns(2, |cols| {
                             self.arm_ui(&mut cols[0]);
-                            let overlay = self.overlay();
-                            plots::phase_ui(
-                                &mut cols[1],
-                                &self.data,
-                                &self.params(),
-                                self.settings.history,
-                                overlay.as_ref(),
-                            );
+                            self.phase_plot_ui(&mut cols[1]);
                         });
                     } else {
                         self.arm_ui(ui);
                     }
                 });
-                plots::traces_ui(
-                    ui,
-                    &self.data,
-                    self.settings.history,
-                    self.settings.log_v,
-                    self.overlay().as_ref(),
-                );
+                self.traces_plot_ui(ui);
             });
     }
 

@@ -121,6 +121,30 @@ pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: Hi
         });
 }
 
+impl super::LabApp {
+    /// The phase plot of the run, the compared run over it.
+    pub(super) fn phase_plot_ui(&self, ui: &mut egui::Ui) {
+        phase_ui(
+            ui,
+            &self.data,
+            &self.params(),
+            self.settings.history,
+            self.overlay().as_ref(),
+        );
+    }
+
+    /// The traces of the run, the compared run's over them.
+    pub(super) fn traces_plot_ui(&self, ui: &mut egui::Ui) {
+        traces_ui(
+            ui,
+            &self.data,
+            self.settings.history,
+            self.settings.log_v,
+            self.overlay().as_ref(),
+        );
+    }
+}
+
 /// A phase path of wrapped angles, split where the angle jumps across +-pi.
 fn wrapped_path_ui(
     plot: &mut egui_plot::PlotUi,
