@@ -263,6 +263,9 @@ impl LabApp {
             .show(ui.ctx(), |ui| {
                 ui.label("Run a second controller beside this one, from the same start, in lockstep:");
                 self.compare_menu_ui(ui);
+                if self.compare.choice == CompareChoice::Given {
+                    ui.label(RichText::new(CompareChoice::Given.label()).strong());
+                }
                 if let Some(p) = &self.compare.problem {
                     ui.colored_label(egui::Color32::from_rgb(240, 90, 80), p);
                 }
