@@ -158,7 +158,12 @@ fn a_compared_scenario_that_fails_to_load_is_refused_before_anything_is_written(
         assert_rejected_with(
             &[command, "--compare-set", "gains.kq=1"],
             &[("--out", out)],
-            "unknown key 'gains.kq'",
+            "--compare-set gains.kq=1: unknown key 'gains.kq'",
+        );
+        assert_rejected_with(
+            &[command, "--compare-set", "swing.law"],
+            &[("--out", out)],
+            "--compare-set swing.law: expected KEY=VALUE",
         );
         assert_rejected_with(
             &[command, "--compare-set", "sim.dt=0.002"],

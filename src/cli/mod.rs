@@ -34,7 +34,7 @@ use crate::batch::BatchError;
 use crate::export::cancel::{self, Interrupted};
 use crate::export::video::VideoError;
 use crate::gpu::GpuError;
-use crate::scenario::{DEFAULT_PRESET, PRESETS, Scenario};
+use crate::scenario::{DEFAULT_PRESET, PRESETS, Scenario, ScenarioError};
 use crate::ui::ViewMode;
 use headless::{FrameSpec, parse_size};
 
@@ -141,7 +141,16 @@ impl CompareArgs {
             None => (scenario.clone(), first.clone()),
         };
         for assignment in &self.compare_set {
-            other.set(assignment).context("--compare-set")?;
+            // The setter's message names --set; this flag is another.
+            other.set(assignment).map_err(|e| match e {
+                ScenarioError::Set { error, .. } => anyhow::anyhow!("--compare-set {assignment}: {error}"),
+                ScenarioError::SetSyntax(_) => {
+                    anyhow::anyhow!(
+                        "--compare-set {assignment}: expected KEY=VALUE, for example --compare-set swing.law=pfl"
+                    )
+                }
+                e => anyhow::Error::from(e).context("--compare-set"),
+            })?;
         }
         crate::app::compare::check_pair(scenario.sim.dt, &other).context("--compare")?;
         let mut second = with_sets(&base, &self.compare_set);
