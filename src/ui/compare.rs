@@ -226,10 +226,17 @@ impl LabApp {
         }
     }
 
-    /// After a new scenario is loaded: the menu's comparison follows it.
+    /// After a new scenario is loaded: the menu's comparison follows it; one from the
+    /// command line goes on beside the new scenario (the worker restarts both).
     pub(super) fn follow_compare(&mut self) {
-        if !matches!(self.compare.choice, CompareChoice::Off | CompareChoice::Given) {
-            self.start_compare(self.compare.choice);
+        match self.compare.choice {
+            CompareChoice::Off => {}
+            CompareChoice::Given => {
+                if let Some(run) = &mut self.compare.run {
+                    run.names[0] = scenario_name(&self.scenario);
+                }
+            }
+            choice => self.start_compare(choice),
         }
     }
 
@@ -370,5 +377,23 @@ mod tests {
         assert_eq!(ideal.sensor, book.sensor);
         assert_eq!(names[1], "book-sim, ideal plant");
         assert!(CompareChoice::Off.compared(&book).expect("valid").is_none());
+    }
+
+    #[test]
+    fn a_menu_comparison_follows_a_new_scenario_and_a_given_one_stays() {
+        let book = Scenario::preset("book-sim").expect("preset");
+        let mut app = LabApp::new(book.clone(), None);
+        app.start_compare(CompareChoice::EnergyVsPfl);
+        app.run_action(Action::LoadPreset("pfl"));
+        let names = app.compare_run().map(|r| r.names.clone());
+        assert_eq!(names, Some(["pfl".to_string(), "pfl + swing.law=energy".to_string()]));
+        app.start_compare(CompareChoice::Off);
+        assert!(app.compare_run().is_none());
+        // One from the command line is kept beside the new scenario.
+        let mut app = LabApp::new(book.clone(), None);
+        app.set_compare(book, ["book-sim".into(), "other".into()]);
+        app.run_action(Action::LoadPreset("hanging"));
+        let names = app.compare_run().map(|r| r.names.clone());
+        assert_eq!(names, Some(["hanging".to_string(), "other".to_string()]));
     }
 }
