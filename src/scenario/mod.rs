@@ -10,6 +10,7 @@ use crate::control::{Gains, LqrError, SwitchRule};
 use crate::model::ParamError;
 
 mod keys;
+pub mod lesson;
 mod presets;
 mod setup;
 
