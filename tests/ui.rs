@@ -228,7 +228,7 @@ fn the_plant_window_shows_the_error_in_percent_and_k_kicks() {
         .build_ui_state(|ui, app: &mut LabApp| app.ui(ui), LabApp::new(scenario, Some(worker)));
     h.step();
     assert!(h.query_by_label("+10.0 %").is_none(), "the window starts closed");
-    h.key_press(egui::Key::P);
+    h.key_press(egui::Key::T);
     h.step();
     // theta5 of the plant is 10 % above the model's, and only theta5.
     assert!(h.query_by_label("+10.0 %").is_some(), "theta5's error");

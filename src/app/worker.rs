@@ -48,6 +48,9 @@ pub enum Command {
     Step(u64),
     Reset,
     SetTimeScale(TimeScale),
+    /// Pause once simulated time reaches this (s), on the step that reaches it; None
+    /// cancels. A `Load` or `Reset` cancels it too. (A lesson step's `to`.)
+    PauseAt(Option<f64>),
     Shutdown,
 }
 
@@ -390,6 +393,8 @@ struct WorkerState<C: Clock> {
     behind: bool,
     rate_window: (Duration, f64),
     real_time_factor: f64,
+    /// Where to pause (a lesson step's end).
+    pause_at: Option<f64>,
 }
 
 fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
@@ -422,6 +427,7 @@ impl<C: Clock> WorkerState<C> {
             behind: false,
             rate_window: (now, 0.0),
             real_time_factor: 0.0,
+            pause_at: None,
         }
     }
 
@@ -429,6 +435,7 @@ impl<C: Clock> WorkerState<C> {
         // The scenario's own hardware: the kicks go.
         self.sim = self.setup.simulation();
         self.kicks.clear();
+        self.pause_at = None;
         self.generation += 1;
         self.stopped = None;
         self.pending.clear();
@@ -495,6 +502,7 @@ impl<C: Clock> WorkerState<C> {
                 self.pacer.scale = scale;
                 self.pacer.restart(self.clock.now(), self.sim.steps());
             }
+            Command::PauseAt(t) => self.pause_at = t.filter(|t| t.is_finite()),
             Command::Shutdown => return false,
         }
         true
@@ -543,6 +551,25 @@ impl<C: Clock> WorkerState<C> {
         }
     }
 
+    /// At most the steps left before `pause_at` (those that end within half a step
+    /// of it).
+    fn due_before_pause(&self, due: u64) -> u64 {
+        match self.pause_at {
+            Some(stop) => due.min(((stop - self.sim.time()) / self.sim.config.dt - 0.5).ceil().max(0.0) as u64),
+            None => due,
+        }
+    }
+
+    /// Pauses once `pause_at` is reached.
+    fn pause_if_reached(&mut self) {
+        if let Some(stop) = self.pause_at
+            && self.sim.time() >= stop - 0.5 * self.sim.config.dt
+        {
+            self.running = false;
+            self.pause_at = None;
+        }
+    }
+
     fn snapshot(&self) -> Snapshot {
         Snapshot {
             generation: self.generation,
@@ -579,7 +606,8 @@ impl<C: Clock> WorkerState<C> {
             if self.running {
                 let (due, behind) = self.pacer.due(self.clock.now(), self.sim.steps(), self.sim.config.dt);
                 self.behind = behind;
-                self.advance(due);
+                self.advance(self.due_before_pause(due));
+                self.pause_if_reached();
             }
             self.measure_rate(self.sim.time() - started);
             // Deliver; if the UI is busy, keep accumulating rather than drop samples,

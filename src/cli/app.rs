@@ -4,6 +4,7 @@ use anyhow::Result;
 use clap::Args;
 
 use super::ScenarioArgs;
+use crate::scenario::lesson::{Lesson, lesson_names};
 
 #[derive(Debug, Args)]
 pub struct AppArgs {
@@ -16,10 +17,25 @@ pub struct AppArgs {
     /// window after this many seconds.
     #[arg(long, value_name = "S")]
     pub bench_seconds: Option<f64>,
+    #[arg(long, value_name = "NAME|FILE", help = lesson_help(), conflicts_with_all = ["scenario", "set"])]
+    pub lesson: Option<String>,
+}
+
+/// `--lesson`'s help, naming the built-in lessons.
+fn lesson_help() -> String {
+    format!(
+        "Give a lesson: a lesson TOML file or a built-in lesson ({}); Page Down / Page Up step through it",
+        lesson_names().join(", ")
+    )
 }
 
 pub(crate) fn run(args: AppArgs) -> Result<i32> {
-    let scenario = args.scenario.load()?;
+    // A lesson is checked whole (every step's scenario built) before the window opens.
+    let lesson = args.lesson.as_deref().map(Lesson::load).transpose()?;
+    let scenario = match lesson.as_ref().and_then(|l| l.steps.first()) {
+        Some(step) => step.scenario.clone(),
+        None => args.scenario.load()?,
+    };
     if !(args.time_scale.is_finite() && (0.1..=100.0).contains(&args.time_scale)) {
         anyhow::bail!("--time-scale {}: give a factor from 0.1 to 100", args.time_scale);
     }
@@ -32,6 +48,7 @@ pub(crate) fn run(args: AppArgs) -> Result<i32> {
         scenario,
         time_scale: args.time_scale,
         bench_seconds: args.bench_seconds,
+        lesson,
     })?;
     Ok(0)
 }

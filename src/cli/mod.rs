@@ -279,6 +279,7 @@ pub fn run(cli: Cli) -> Result<i32> {
             },
             time_scale: 10.0,
             bench_seconds: None,
+            lesson: None,
         }),
         Some(Command::App(args)) => app::run(args),
         Some(Command::Render(args)) => render::run(args),

@@ -226,7 +226,9 @@ impl Lesson {
             if lines > MAX_CAPTION_LINES {
                 return Err(fail(
                     header,
-                    format!("the caption has {lines} lines; keep it to {MAX_CAPTION_LINES} at most, so the back row can read it"),
+                    format!(
+                        "the caption has {lines} lines; keep it to {MAX_CAPTION_LINES} at most, so the back row can read it"
+                    ),
                 ));
             }
             steps.push(LessonStep {

@@ -131,7 +131,11 @@ impl LabApp {
             tau,
             tau_full_scale: 5.0,
             trail,
-            palette: ArmPalette::new(visuals.dark_mode),
+            palette: if self.settings.presentation {
+                super::presentation::high_contrast_arm()
+            } else {
+                ArmPalette::new(visuals.dark_mode)
+            },
             show_ghost: true,
         };
         let shapes = scene.shapes(layout.size);
@@ -142,13 +146,18 @@ impl LabApp {
                 size_points: layout.size,
             },
         ));
-        ui.painter().text(
-            rect.left_top() + Vec2::new(8.0, 6.0),
-            egui::Align2::LEFT_TOP,
-            format!("tau = {tau:+.2} N m"),
-            egui::FontId::proportional(13.0),
-            visuals.text_color(),
-        );
+        if self.settings.presentation {
+            self.time_and_mode_ui(ui, rect);
+        } else {
+            ui.painter().text(
+                rect.left_top() + Vec2::new(8.0, 6.0),
+                egui::Align2::LEFT_TOP,
+                format!("tau = {tau:+.2} N m"),
+                egui::FontId::proportional(13.0),
+                visuals.text_color(),
+            );
+        }
+        self.caption_ui(ui, rect);
         // The kick being dragged: an arrow from the grab, and its size.
         if let Some(Drag::Kick { from, to, amplitude }) = self.drag {
             let (a, b) = (

@@ -220,7 +220,7 @@ impl LabApp {
                 1.0 / s.sim.control_period
             ));
         }
-        if ui.button("Plant (P): model error, friction, sensors, motor").clicked() {
+        if ui.button("Plant (T): model error, friction, sensors, motor").clicked() {
             self.plant_open = !self.plant_open;
         }
         ui.separator();

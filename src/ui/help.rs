@@ -6,7 +6,7 @@ use super::{Action, KICK_AMPLITUDE, LabApp, next_scale};
 use crate::sim::Joint;
 
 /// The keys the help window lists, in its order.
-const KEYS: [(&str, &str); 14] = [
+const KEYS: [(&str, &str); 16] = [
     ("Space", "play / pause"),
     ("R", "reset to the initial state"),
     ("S", "single step"),
@@ -16,7 +16,9 @@ const KEYS: [(&str, &str); 14] = [
     ("M", "maps: which starts or gains swing up"),
     ("U", "robustness: the score under a protocol (dfki-v1, dfki-v2)"),
     ("B", "book: the book's figures 5.2-5.4 for this run"),
-    ("P", "plant: model error, friction, sensors, motor, re-engaging"),
+    ("T", "plant: model error, friction, sensors, motor, re-engaging"),
+    ("P", "presentation: the arm large beside one trace, for a projector"),
+    ("Page Down / Page Up", "lesson: the next / the previous step (--lesson)"),
     ("K", "kick: a 0.2 N m pulse (0.05 s wide) on the elbow"),
     ("H or F1", "this help"),
     ("drag the arm", "pose the initial state (paused, or link 1)"),
@@ -33,7 +35,7 @@ impl LabApp {
         if ui.ctx().egui_wants_keyboard_input() {
             return;
         }
-        let (space, r, s, plus, minus, f, shot, help, esc, m, b, p, k, u) = ui.input_mut(|i| {
+        let (space, r, s, plus, minus, f, shot, help, esc, m, b, t, k, u, p, next, back) = ui.input_mut(|i| {
             (
                 i.consume_key(Modifiers::NONE, Key::Space),
                 i.consume_key(Modifiers::NONE, Key::R),
@@ -49,13 +51,25 @@ impl LabApp {
                 i.consume_key(Modifiers::NONE, Key::Escape),
                 i.consume_key(Modifiers::NONE, Key::M),
                 i.consume_key(Modifiers::NONE, Key::B),
-                i.consume_key(Modifiers::NONE, Key::P),
+                i.consume_key(Modifiers::NONE, Key::T),
                 i.consume_key(Modifiers::NONE, Key::K),
                 i.consume_key(Modifiers::NONE, Key::U),
+                i.consume_key(Modifiers::NONE, Key::P),
+                i.consume_key(Modifiers::NONE, Key::PageDown),
+                i.consume_key(Modifiers::NONE, Key::PageUp),
             )
         });
-        if p {
+        if t {
             self.plant_open = !self.plant_open;
+        }
+        if p {
+            self.settings.presentation = !self.settings.presentation;
+        }
+        if next {
+            self.lesson_step(true);
+        }
+        if back {
+            self.lesson_step(false);
         }
         if k {
             self.act(Action::Kick {

@@ -12,10 +12,12 @@ pub mod data;
 pub mod figure;
 mod help;
 mod indicators;
+pub mod lesson;
 pub mod map_view;
 pub mod maps;
 pub mod plant;
 pub mod plots;
+pub mod presentation;
 pub mod robustness;
 mod toolbar;
 pub mod window;
@@ -24,7 +26,9 @@ use egui::Vec2;
 
 pub use controls::{SliderRow, slider_row_ui};
 pub use data::ViewData;
+pub use lesson::LessonPlayer;
 pub use plots::History;
+pub use presentation::Presented;
 
 use crate::app::worker::{Batch, Command, Snapshot, TimeScale, Worker};
 use crate::scenario::{Scenario, Setup};
@@ -51,6 +55,10 @@ pub struct Settings {
     /// Simulated seconds per wall second.
     pub time_scale: f64,
     pub as_fast_as_possible: bool,
+    /// Presentation mode (P): the arm large beside one trace, for a projector.
+    pub presentation: bool,
+    /// The trace presentation mode shows.
+    pub presented: Presented,
 }
 
 impl Default for Settings {
@@ -63,6 +71,8 @@ impl Default for Settings {
             show_help: false,
             time_scale: 10.0,
             as_fast_as_possible: false,
+            presentation: false,
+            presented: Presented::default(),
         }
     }
 }
@@ -148,8 +158,11 @@ pub struct LabApp {
     robustness: robustness::RobustnessPanel,
     book: figure::BookPanel,
     actions: Vec<Action>,
+    /// The lesson being given (`--lesson`), if any.
+    lesson: Option<LessonPlayer>,
     applied_zoom: f32,
-    applied_dark: Option<bool>,
+    /// The look applied: (dark, presentation).
+    applied_look: Option<(bool, bool)>,
 }
 
 impl LabApp {
@@ -180,8 +193,9 @@ impl LabApp {
             robustness: robustness::RobustnessPanel::default(),
             book: figure::BookPanel::default(),
             actions: Vec::new(),
+            lesson: None,
             applied_zoom: 0.0,
-            applied_dark: None,
+            applied_look: None,
         }
     }
 
@@ -420,17 +434,29 @@ impl LabApp {
     }
 
     fn apply_style(&mut self, ctx: &egui::Context) {
-        if self.applied_dark != Some(self.settings.dark) {
-            ctx.set_theme(if self.settings.dark {
+        let look = (self.settings.dark, self.settings.presentation);
+        if self.applied_look != Some(look) {
+            if self.settings.presentation {
+                ctx.set_visuals_of(egui::Theme::Dark, presentation::high_contrast());
+            } else if self.applied_look.is_some_and(|(_, p)| p) {
+                // Back from presentation mode: egui's own dark look again.
+                ctx.set_visuals_of(egui::Theme::Dark, egui::Visuals::dark());
+            }
+            ctx.set_theme(if self.settings.dark || self.settings.presentation {
                 egui::Theme::Dark
             } else {
                 egui::Theme::Light
             });
-            self.applied_dark = Some(self.settings.dark);
+            self.applied_look = Some(look);
         }
-        if self.applied_zoom != self.settings.ui_scale {
-            ctx.set_zoom_factor(self.settings.ui_scale);
-            self.applied_zoom = self.settings.ui_scale;
+        let zoom = if self.settings.presentation {
+            self.settings.ui_scale * presentation::PRESENTATION_ZOOM
+        } else {
+            self.settings.ui_scale
+        };
+        if self.applied_zoom != zoom {
+            ctx.set_zoom_factor(zoom);
+            self.applied_zoom = zoom;
         }
     }
 
@@ -442,6 +468,7 @@ impl LabApp {
         self.run_actions();
         let central = |ui: &egui::Ui| egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style())));
         match self.view {
+            ViewMode::Full if self.settings.presentation => self.presentation_ui(ui),
             ViewMode::Full => self.full_ui(ui),
             ViewMode::Arm => {
                 central(ui).show(ui, |ui| self.arm_ui(ui));

@@ -155,7 +155,7 @@ fn parameters_ui(ui: &mut egui::Ui, setup: Option<&Setup>, scenario: &mut Scenar
 }
 
 impl LabApp {
-    /// The Plant window (P).
+    /// The Plant window (T).
     pub(super) fn plant_window_ui(&mut self, ui: &mut egui::Ui) {
         let mut open = self.plant_open;
         egui::Window::new("Plant")

@@ -91,7 +91,7 @@ impl LabApp {
                 self.book.open = !self.book.open;
             }
             if ui
-                .button("Plant (P)")
+                .button("Plant (T)")
                 .on_hover_text("the plant beside the controller's model, its sensors and motor")
                 .clicked()
             {

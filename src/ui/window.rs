@@ -21,6 +21,8 @@ pub struct Options {
     pub time_scale: f64,
     /// Log pace and memory every 10 s and close after this long (a benchmark).
     pub bench_seconds: Option<f64>,
+    /// A lesson to give from its first step (`--lesson`); it replaces `scenario`.
+    pub lesson: Option<crate::scenario::lesson::Lesson>,
 }
 
 /// Resident memory of this process in bytes (Linux), for the benchmark log.
@@ -177,6 +179,9 @@ impl Running {
         let worker = Worker::spawn(scenario.clone(), settings.time_scale(), true)?;
         let mut lab = LabApp::new(scenario, Some(worker));
         *lab.settings_mut() = settings;
+        if let Some(lesson) = options.lesson {
+            lab.start_lesson(lesson);
+        }
         let bench = options.bench_seconds.map(|until| Bench {
             started: std::time::Instant::now(),
             until,
