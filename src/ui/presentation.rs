@@ -158,8 +158,13 @@ impl LabApp {
             Presented::Angles | Presented::Phase => ("q1, q2 (rad)", vec![("q1", &t.q1), ("q2", &t.q2)]),
         };
         let log = which == Presented::Lyapunov && log_v;
-        Plot::new("presented")
-            .height(ui.available_height())
+        // Zero always in view for E - E_top and tau: a constant energy reads as a
+        // flat line, not as its rounding magnified.
+        let mut plot = Plot::new("presented");
+        if matches!(which, Presented::Energy | Presented::Torque) {
+            plot = plot.include_y(0.0);
+        }
+        plot.height(ui.available_height())
             .x_axis_label("t (s)")
             .y_axis_label(label)
             .y_axis_formatter(|mark, _| compact(mark.value))
