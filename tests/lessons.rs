@@ -423,3 +423,24 @@ fn app_refuses_a_lesson_with_a_bad_step_before_any_window() {
     let o = command(&["app", "--help"]).output().expect("runs");
     assert!(String::from_utf8_lossy(&o.stdout).contains("--lesson <NAME|FILE>"));
 }
+
+#[test]
+fn the_readme_documents_the_lessons_and_presentation_mode() {
+    let readme = std::fs::read_to_string("README.md").expect("README.md");
+    assert!(readme.contains("[--lesson NAME\\|FILE]"));
+    for (name, _) in LESSONS {
+        assert!(readme.contains(&format!("`pendubot app --lesson {name}`")), "{name}");
+        assert!(readme.contains(&format!("assets/lessons/{name}.toml")), "{name}");
+    }
+    for label in pendubot::ui::presentation::presented_labels() {
+        assert!(readme.contains(label), "the selector's {label}");
+    }
+    for keys in [
+        "P presentation mode",
+        "Page Down / Page Up",
+        "T plant",
+        "**Plant window** (T",
+    ] {
+        assert!(readme.contains(keys), "{keys}");
+    }
+}

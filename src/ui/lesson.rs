@@ -123,16 +123,12 @@ impl LabApp {
         let Some(step) = player.lesson.steps.get(player.index) else {
             return;
         };
-        let size = (rect.width() / 30.0).clamp(13.0, 30.0);
+        let size = (rect.width() / 32.0).clamp(13.0, 30.0);
         let margin = 0.5 * size;
         let wrap = (rect.width() - 4.0 * margin).max(40.0);
         let painter = ui.painter_at(rect);
         let head = painter.layout(
-            format!(
-                "{} · {}    (Page Down: next, Page Up: back)",
-                player.position(),
-                player.lesson.title
-            ),
+            format!("{} · {}  ·  PgDn / PgUp", player.position(), player.lesson.title),
             FontId::proportional(0.75 * size),
             Color32::from_rgb(255, 214, 90),
             wrap,

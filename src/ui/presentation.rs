@@ -213,13 +213,26 @@ impl LabApp {
             FontId::proportional(size),
             colour,
         );
-        painter.text(
-            rect.right_top() + Vec2::new(-0.4 * size, 0.4 * size),
-            egui::Align2::RIGHT_TOP,
-            format!("tau = {:+.2} N m", s.tau),
-            FontId::monospace(0.7 * size),
-            Color32::WHITE,
-        );
+        let scale = if self.settings.as_fast_as_possible {
+            "as fast as possible".to_string()
+        } else {
+            format!("{}x", compact(self.settings.time_scale))
+        };
+        for (i, text) in [
+            format!("tau = {:+.2} N m", if s.tau.abs() < 0.005 { 0.0 } else { s.tau }),
+            scale,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            painter.text(
+                rect.right_top() + Vec2::new(-0.4 * size, (0.4 + 0.9 * i as f32) * size),
+                egui::Align2::RIGHT_TOP,
+                text,
+                FontId::monospace(0.7 * size),
+                Color32::WHITE,
+            );
+        }
     }
 }
 
