@@ -371,6 +371,7 @@ fn p_toggles_presentation_mode() {
     h.step();
     // Off by default: the full layout, its controls and no trace selector.
     assert!(!h.state().settings().presentation);
+    let (style, zoom) = (h.ctx.global_style(), h.ctx.zoom_factor());
     assert!(h.query_by_label("phase of link 2").is_none());
     assert!(h.query_by_label("Maps (M)").is_some());
     h.key_press(egui::Key::P);
@@ -381,10 +382,16 @@ fn p_toggles_presentation_mode() {
     h.get_by_label("phase of link 2").click();
     h.step();
     assert_eq!(h.state().settings().presented, pendubot::ui::Presented::Phase);
+    assert_ne!(h.ctx.global_style(), style, "its own look");
+    assert_ne!(h.ctx.zoom_factor(), zoom, "and larger");
     h.key_press(egui::Key::P);
     h.step();
     assert!(!h.state().settings().presentation);
     assert!(h.query_by_label("Maps (M)").is_some());
+    // Left, the window looks exactly as before (a zoom takes effect a frame later).
+    h.step();
+    assert_eq!(h.ctx.global_style(), style);
+    assert_eq!(h.ctx.zoom_factor(), zoom);
 }
 
 #[test]

@@ -163,6 +163,8 @@ pub struct LabApp {
     applied_zoom: f32,
     /// The look applied: (dark, presentation).
     applied_look: Option<(bool, bool)>,
+    /// The dark theme's look before presentation mode, put back when it ends.
+    saved_visuals: Option<egui::Visuals>,
 }
 
 impl LabApp {
@@ -196,6 +198,7 @@ impl LabApp {
             lesson: None,
             applied_zoom: 0.0,
             applied_look: None,
+            saved_visuals: None,
         }
     }
 
@@ -437,10 +440,13 @@ impl LabApp {
         let look = (self.settings.dark, self.settings.presentation);
         if self.applied_look != Some(look) {
             if self.settings.presentation {
-                ctx.set_visuals_of(egui::Theme::Dark, presentation::high_contrast());
-            } else if self.applied_look.is_some_and(|(_, p)| p) {
-                // Back from presentation mode: egui's own dark look again.
-                ctx.set_visuals_of(egui::Theme::Dark, egui::Visuals::dark());
+                let saved = self
+                    .saved_visuals
+                    .get_or_insert_with(|| ctx.style_of(egui::Theme::Dark).visuals.clone());
+                ctx.set_visuals_of(egui::Theme::Dark, presentation::high_contrast(saved.clone()));
+            } else if let Some(saved) = self.saved_visuals.take() {
+                // Back from presentation mode: the look it found.
+                ctx.set_visuals_of(egui::Theme::Dark, saved);
             }
             ctx.set_theme(if self.settings.dark || self.settings.presentation {
                 egui::Theme::Dark

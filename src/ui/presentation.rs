@@ -50,9 +50,9 @@ const LINE: [Color32; 2] = [Color32::from_rgb(255, 214, 60), Color32::from_rgb(9
 const SWITCH: Color32 = Color32::from_rgb(90, 230, 120);
 const LOST: Color32 = Color32::from_rgb(255, 150, 50);
 
-/// White on black, with thicker strokes: the look of presentation mode.
-pub(super) fn high_contrast() -> egui::Visuals {
-    let mut v = egui::Visuals::dark();
+/// White on black, with thicker strokes: the look of presentation mode, made from the
+/// dark look `v`.
+pub(super) fn high_contrast(mut v: egui::Visuals) -> egui::Visuals {
     v.panel_fill = Color32::BLACK;
     v.extreme_bg_color = Color32::BLACK;
     v.window_fill = Color32::from_gray(12);
