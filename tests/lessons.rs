@@ -451,3 +451,48 @@ fn the_readme_documents_the_lessons_and_presentation_mode() {
         assert!(readme.contains(keys), "{keys}");
     }
 }
+
+/// The real window gives a lesson in presentation mode: P, Page Down twice, Page Up,
+/// then Ctrl+S saves a 1920x1080 screenshot, and the app ends cleanly. Needs Xvfb and
+/// xdotool: `cargo test --test lessons -- --ignored`.
+#[test]
+#[ignore = "needs xvfb-run and xdotool"]
+fn the_window_gives_a_lesson_in_presentation_mode() {
+    let app = env!("CARGO_BIN_EXE_pendubot");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let script = format!(
+        "cd '{}' && '{app}' app --lesson chapter5 > log.txt 2>&1 & P=$!; \
+         W=$(xdotool search --sync --name 'Pendubot Lab' | head -1); sleep 2; \
+         xdotool windowsize $W 1920 1080; xdotool windowfocus --sync $W; sleep 1; \
+         for k in p Next Next Prior ctrl+s; do xdotool key $k; sleep 1; done; sleep 3; \
+         xdotool windowclose $W; wait $P; echo \"rc=$?\"",
+        dir.path().display()
+    );
+    let o = std::process::Command::new("timeout")
+        .args([
+            "120",
+            "xvfb-run",
+            "-a",
+            "-s",
+            "-screen 0 1920x1080x24",
+            "sh",
+            "-c",
+            &script,
+        ])
+        .output()
+        .expect("xvfb-run and xdotool (apt-get install xvfb xdotool)");
+    let rc = String::from_utf8_lossy(&o.stdout);
+    let log = std::fs::read_to_string(dir.path().join("log.txt")).unwrap_or_default();
+    assert!(rc.contains("rc=0"), "{rc}\n{log}");
+    assert!(!log.contains("panicked"), "{log}");
+    let shots: Vec<_> = common::names_in(dir.path())
+        .into_iter()
+        .filter(|n| n.starts_with("pendubot-screenshot-") && n.ends_with(".png"))
+        .collect();
+    assert_eq!(shots.len(), 1, "{shots:?}\n{log}");
+    // The PNG's size, from its IHDR chunk.
+    let png = std::fs::read(dir.path().join(&shots[0])).expect("the screenshot");
+    let be = |i: usize| u32::from_be_bytes([png[i], png[i + 1], png[i + 2], png[i + 3]]);
+    assert_eq!(&png[12..16], b"IHDR");
+    assert_eq!((be(16), be(20)), (1920, 1080));
+}
