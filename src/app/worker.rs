@@ -53,6 +53,9 @@ pub enum Command {
     /// and in lockstep (it must step at the same `sim.dt`); `None` ends the comparison.
     /// Kicks go to both; `Update` changes the main one only.
     Compare(Option<Box<Scenario>>),
+    /// Pause once simulated time reaches this (s), on the step that reaches it; None
+    /// cancels. A `Load` or `Reset` cancels it too. (A lesson step's `to`.)
+    PauseAt(Option<f64>),
     Shutdown,
 }
 
@@ -366,6 +369,8 @@ struct WorkerState<C: Clock> {
     real_time_factor: f64,
     /// The run compared with this one, stepped in lockstep with it.
     companion: Option<Companion>,
+    /// Where to pause (a lesson step's end).
+    pause_at: Option<f64>,
 }
 
 pub(crate) fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
@@ -399,6 +404,7 @@ impl<C: Clock> WorkerState<C> {
             rate_window: (now, 0.0),
             real_time_factor: 0.0,
             companion: None,
+            pause_at: None,
         }
     }
 
@@ -406,6 +412,7 @@ impl<C: Clock> WorkerState<C> {
         // The scenario's own hardware: the kicks go.
         self.sim = self.setup.simulation();
         self.kicks.clear();
+        self.pause_at = None;
         self.generation += 1;
         self.stopped = None;
         self.pending.clear();
@@ -501,6 +508,7 @@ impl<C: Clock> WorkerState<C> {
                 }
                 Err(e) => self.refused = Some(format!("The comparison was not started: {e}.")),
             },
+            Command::PauseAt(t) => self.pause_at = t.filter(|t| t.is_finite()),
             Command::Shutdown => return false,
         }
         true
@@ -551,6 +559,25 @@ impl<C: Clock> WorkerState<C> {
         }
     }
 
+    /// At most the steps left before `pause_at` (those that end within half a step
+    /// of it).
+    fn due_before_pause(&self, due: u64) -> u64 {
+        match self.pause_at {
+            Some(stop) => due.min(((stop - self.sim.time()) / self.sim.config.dt - 0.5).ceil().max(0.0) as u64),
+            None => due,
+        }
+    }
+
+    /// Pauses once `pause_at` is reached.
+    fn pause_if_reached(&mut self) {
+        if let Some(stop) = self.pause_at
+            && self.sim.time() >= stop - 0.5 * self.sim.config.dt
+        {
+            self.running = false;
+            self.pause_at = None;
+        }
+    }
+
     fn snapshot(&self) -> Snapshot {
         Snapshot {
             generation: self.generation,
@@ -587,7 +614,8 @@ impl<C: Clock> WorkerState<C> {
             if self.running {
                 let (due, behind) = self.pacer.due(self.clock.now(), self.sim.steps(), self.sim.config.dt);
                 self.behind = behind;
-                self.advance(due);
+                self.advance(self.due_before_pause(due));
+                self.pause_if_reached();
             }
             self.measure_rate(self.sim.time() - started);
             // Deliver; if the UI is busy, keep accumulating rather than drop samples,

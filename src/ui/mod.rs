@@ -13,10 +13,12 @@ pub mod data;
 pub mod figure;
 mod help;
 mod indicators;
+pub mod lesson;
 pub mod map_view;
 pub mod maps;
 pub mod plant;
 pub mod plots;
+pub mod presentation;
 pub mod robustness;
 mod toolbar;
 pub mod window;
@@ -25,7 +27,9 @@ use egui::Vec2;
 
 pub use controls::{SliderRow, slider_row_ui};
 pub use data::ViewData;
+pub use lesson::LessonPlayer;
 pub use plots::History;
+pub use presentation::Presented;
 
 use crate::app::worker::{Batch, Command, Snapshot, TimeScale, Worker};
 use crate::scenario::{Scenario, Setup};
@@ -52,6 +56,10 @@ pub struct Settings {
     /// Simulated seconds per wall second.
     pub time_scale: f64,
     pub as_fast_as_possible: bool,
+    /// Presentation mode (P): the arm large beside one trace, for a projector.
+    pub presentation: bool,
+    /// The trace presentation mode shows.
+    pub presented: Presented,
 }
 
 impl Default for Settings {
@@ -64,6 +72,8 @@ impl Default for Settings {
             show_help: false,
             time_scale: 10.0,
             as_fast_as_possible: false,
+            presentation: false,
+            presented: Presented::default(),
         }
     }
 }
@@ -152,8 +162,13 @@ pub struct LabApp {
     book: figure::BookPanel,
     compare: compare::ComparePanel,
     actions: Vec<Action>,
+    /// The lesson being given (`--lesson`), if any.
+    lesson: Option<LessonPlayer>,
     applied_zoom: f32,
-    applied_dark: Option<bool>,
+    /// The look applied: (dark, presentation).
+    applied_look: Option<(bool, bool)>,
+    /// The dark theme's look before presentation mode, put back when it ends.
+    saved_visuals: Option<egui::Visuals>,
 }
 
 impl LabApp {
@@ -185,8 +200,10 @@ impl LabApp {
             book: figure::BookPanel::default(),
             compare: compare::ComparePanel::default(),
             actions: Vec::new(),
+            lesson: None,
             applied_zoom: 0.0,
-            applied_dark: None,
+            applied_look: None,
+            saved_visuals: None,
         }
     }
 
@@ -429,17 +446,32 @@ impl LabApp {
     }
 
     fn apply_style(&mut self, ctx: &egui::Context) {
-        if self.applied_dark != Some(self.settings.dark) {
-            ctx.set_theme(if self.settings.dark {
+        let look = (self.settings.dark, self.settings.presentation);
+        if self.applied_look != Some(look) {
+            if self.settings.presentation {
+                let saved = self
+                    .saved_visuals
+                    .get_or_insert_with(|| ctx.style_of(egui::Theme::Dark).visuals.clone());
+                ctx.set_visuals_of(egui::Theme::Dark, presentation::high_contrast(saved.clone()));
+            } else if let Some(saved) = self.saved_visuals.take() {
+                // Back from presentation mode: the look it found.
+                ctx.set_visuals_of(egui::Theme::Dark, saved);
+            }
+            ctx.set_theme(if self.settings.dark || self.settings.presentation {
                 egui::Theme::Dark
             } else {
                 egui::Theme::Light
             });
-            self.applied_dark = Some(self.settings.dark);
+            self.applied_look = Some(look);
         }
-        if self.applied_zoom != self.settings.ui_scale {
-            ctx.set_zoom_factor(self.settings.ui_scale);
-            self.applied_zoom = self.settings.ui_scale;
+        let zoom = if self.settings.presentation {
+            self.settings.ui_scale * presentation::PRESENTATION_ZOOM
+        } else {
+            self.settings.ui_scale
+        };
+        if self.applied_zoom != zoom {
+            ctx.set_zoom_factor(zoom);
+            self.applied_zoom = zoom;
         }
     }
 
@@ -452,6 +484,7 @@ impl LabApp {
         self.run_actions();
         let central = |ui: &egui::Ui| egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style())));
         match self.view {
+            ViewMode::Full if self.settings.presentation => self.presentation_ui(ui),
             ViewMode::Full => self.full_ui(ui),
             ViewMode::Arm => {
                 central(ui).show(ui, |ui| self.arm_ui(ui));
