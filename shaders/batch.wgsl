@@ -33,7 +33,7 @@ struct Cell {
     p2: vec4<f32>,
     p3: vec4<f32>,
     misc: vec4<f32>,      // sublevel e^T P e <= level (0: off), dt, PFL kp, PFL kd
-    flags: vec4<u32>,     // steps in all, hold steps (0: continuous), law (0 energy, 1 PFL, 2 pfl-energy), has balancer
+    flags: vec4<u32>,     // steps in all, hold steps (0: continuous), law (0 energy, 1 PFL, 2 pfl-energy, 3 none), has balancer
     judge: vec4<f32>,     // a success box on |e| (angles wrapped), for a judged run
     pfl: vec4<f32>,       // pfl-energy: k1, k2, k3, kick (its LQR row in k, its S in p, its level in misc.x)
     judge_flags: vec4<u32>, // the success test: 0 none, 1 any (the run stops at its first state inside), 2 final
@@ -133,6 +133,10 @@ fn denominator(c: Cell, t: Terms) -> f32 {
 // The swing-up torque; `lowest` takes the denominator of (5.33) where the energy law
 // runs, so that the smallest is taken at every stage where the law is evaluated.
 fn swing_torque(c: Cell, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> f32 {
+    if c.flags.z == 3u {
+        // No swing-up law: the passive pendubot.
+        return 0.0;
+    }
     if c.flags.z == 0u {
         // tau1 = -(kD F + Delta (dq1 + kP q1~)) / (Delta kE E~ + kD theta2)   (5.33)
         let q1 = x.x - HALF_PI;

@@ -65,7 +65,7 @@ impl Conditions {
             energy_law: setup.supervisor.swing == SwingUp::Energy,
             own_catch: match setup.supervisor.swing {
                 SwingUp::PflEnergy(p) => Some((p.lqr_k, p.level)),
-                SwingUp::Energy | SwingUp::Pfl(_) => None,
+                SwingUp::Energy | SwingUp::Pfl(_) | SwingUp::None => None,
             },
         }
     }
@@ -356,6 +356,10 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
         SwingUp::PflEnergy(pe) => format!(
             "Energy PFL (DFKI), k = ({}, {}, {}), its LQR K = ({:.4}, {:.4}, {:.4}, {:.4}) where y'Sy <= {}",
             pe.k[0], pe.k[1], pe.k[2], pe.lqr_k[0], pe.lqr_k[1], pe.lqr_k[2], pe.lqr_k[3], pe.level
+        ),
+        SwingUp::None => format!(
+            "none: no torque while swinging, the passive pendubot (V uses kP = {}, kD = {}, kE = {})",
+            g.kp, g.kd, g.ke
         ),
     };
     let _ = writeln!(s, "swing-up        {law}");

@@ -80,6 +80,37 @@ fn gpu_and_cpu_agree_on_a_small_start_map() {
     }
 }
 
+/// `swing.law = "none"`: the passive pendubot until the switching box admits it. On
+/// both backends a run that never switched was never driven, and one that starts in
+/// the box is balanced.
+#[test]
+fn with_no_swing_up_law_only_the_balancer_drives_on_both_backends() {
+    let mut scenario = Scenario::preset("book-sim").expect("preset");
+    scenario.set("swing.law=none").expect("law");
+    let spec = start_map(8, 3.0);
+    let on_gpu = run_gpu(&software_gpu(), &scenario, &spec).expect("GPU map");
+    let on_cpu = run_cpu(&scenario, &spec).expect("CPU map");
+    let mut unswitched = 0;
+    for (g, c) in on_gpu.cells.iter().zip(&on_cpu.cells) {
+        if c.switch_time.is_none() {
+            unswitched += 1;
+            assert_eq!(c.peak_tau, 0.0, "a passive run on the CPU was driven");
+        }
+        if g.switch_time.is_none() {
+            assert_eq!(g.peak_tau, 0.0, "a passive run on the GPU was driven");
+        }
+    }
+    assert!(unswitched > 0, "every cell switched: the test shows nothing");
+    // A cell near the top at rest (q1 = 1.475, q2 = -0.15: inside the box) is caught
+    // at once and held.
+    let near_top = 3 * 8 + 3;
+    for map in [&on_gpu, &on_cpu] {
+        let o = &map.cells[near_top];
+        assert!(o.switch_time.is_some_and(|t| t <= 0.01), "{o:?}");
+        assert!(o.balanced, "{o:?}");
+    }
+}
+
 /// Starts inside the switching box that the book's K cannot hold (its basin at rest
 /// reaches only |q2| = 0.25, physics.md fact 4): the balancer takes over at t = 0 and
 /// runs away.
@@ -530,7 +561,7 @@ fn basin_rejects_bad_input_with_exit_code_2() {
     assert_rejected(&["--x", Q1, "--y", "gains.kd"], "expected KEY:MIN:MAX");
     assert_rejected(
         &["--x", "swing.law:0:1", "--y", Q2],
-        "swing.law is one of energy, pfl, pfl-energy and cannot be swept; the numeric keys are: params.theta1",
+        "swing.law is one of energy, pfl, pfl-energy, none and cannot be swept; the numeric keys are: params.theta1",
     );
     assert_rejected(&["--x", Q1, "--y", "gains.kd:a:2"], "'a' is not a finite number");
     assert_rejected(&["--x", "gains.ke:40:1", "--y", Q2], "empty or inverted range");

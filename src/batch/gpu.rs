@@ -108,6 +108,7 @@ fn pack(setup: &Setup, steps: u32) -> CellGpu {
         SwingUp::Energy => (0, 0.0, 0.0),
         SwingUp::Pfl(p) => (1, p.kp, p.kd),
         SwingUp::PflEnergy(_) => (2, 0.0, 0.0),
+        SwingUp::None => (3, 0.0, 0.0),
     };
     let mut k = sup.balancer.map_or([0.0; 4], |b| b.k);
     let (mut p, mut level) = match &sup.rule.lyapunov {

@@ -29,6 +29,9 @@ pub enum SwingUp {
     /// The DFKI platform's Energy PFL with its own LQR catch: it decides the mode
     /// itself at every evaluation (the supervisor's box and balancer are not used).
     PflEnergy(PflEnergy),
+    /// No swing-up torque: the passive pendubot of section 5.3, whose energy is
+    /// constant; a balancer, if there is one, still catches the arm.
+    None,
 }
 
 /// How the balancing gain is chosen (the scenario's `balance.law`).
@@ -170,6 +173,7 @@ impl Controller for Supervisor {
             SwingUp::Energy => self.energy.torque_and_denominator(t, x, terms),
             SwingUp::Pfl(p) => (p.torque(t, x, terms), None),
             SwingUp::PflEnergy(p) => (p.torque(t, x, terms), None),
+            SwingUp::None => (0.0, None),
         }
     }
 
@@ -209,5 +213,36 @@ impl Controller for Supervisor {
 
     fn lyapunov(&self, x: &State, terms: &Terms) -> f64 {
         self.energy.lyapunov(x, terms.energy)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::Gains;
+    use crate::model::Params;
+
+    #[test]
+    fn with_no_swing_up_law_the_motor_is_idle_until_the_balancer_takes_over() {
+        let params = Params::BOOK;
+        let energy = EnergySwingUp::new(params, Gains::BOOK_SIMULATION);
+        let rule = SwitchRule {
+            bounds: [0.2, 0.2, 0.3, 0.2],
+            lyapunov: None,
+            lost: None,
+        };
+        let mut sup = Supervisor::new(energy, SwingUp::None, Some(LinearBalancer::BOOK), rule);
+        let swinging = State::new(0.3, 1.0, -2.0, 0.5);
+        assert_eq!(
+            sup.torque_and_denominator(0.0, &swinging, &params.terms(&swinging)),
+            (0.0, None)
+        );
+        assert!(!sup.after_step(0.0, &swinging));
+        let near_top = State::new(1.6, 0.0, 0.05, 0.0);
+        assert!(sup.after_step(0.0, &near_top));
+        let terms = params.terms(&near_top);
+        let balancing = LinearBalancer::BOOK.torque(0.0, &near_top, &terms);
+        assert_ne!(balancing, 0.0);
+        assert_eq!(sup.torque(0.0, &near_top, &terms), balancing);
     }
 }

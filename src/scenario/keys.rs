@@ -221,7 +221,7 @@ keys! {
     InitialDq1 => "initial.dq1", [initial.dq1], "rad/s", Kind::Number(SPEED), "initial speed of link 1";
     InitialQ2 => "initial.q2", [initial.q2], "rad", Kind::Number(ANGLE), "initial angle of link 2 relative to link 1";
     InitialDq2 => "initial.dq2", [initial.dq2], "rad/s", Kind::Number(SPEED), "initial speed of link 2";
-    SwingLaw => "swing.law", [swing.law], "", Kind::Word(SwingLaw::NAMES), "the swing-up law: energy (5.33), pfl (Spong and Block), or pfl-energy (the DFKI platform's Energy PFL with its own LQR catch from balance.*; the switch box is not used)";
+    SwingLaw => "swing.law", [swing.law], "", Kind::Word(SwingLaw::NAMES), "the swing-up law: energy (5.33), pfl (Spong and Block), pfl-energy (the DFKI platform's Energy PFL with its own LQR catch from balance.*; the switch box is not used), or none (no torque while swinging: the passive pendubot of section 5.3; with balance.law = none the arm is never driven)";
     SwingPflKp => "swing.pfl_kp", [swing.pfl_kp], "1/s^2", Kind::Number(GAIN), "PFL outer-loop stiffness (default 75)";
     SwingPflKd => "swing.pfl_kd", [swing.pfl_kd], "1/s", Kind::Number(WEIGHT), "PFL outer-loop damping (default 10)";
     SwingPflEnergyKpos => "swing.pfl_energy_kpos", [swing.pfl_energy_kpos], "1/s^2", Kind::Number(WEIGHT), "pfl-energy: k1 of ddq1 = -k1 (q1 - pi) - k2 dq1 + k3 dq2 (E - E_top), q1 from hanging (default 1)";

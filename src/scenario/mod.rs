@@ -362,6 +362,8 @@ pub enum SwingLaw {
     /// The DFKI platform's "Energy PFL" with its LQR catch.
     #[serde(rename = "pfl-energy")]
     PflEnergy,
+    /// No swing-up torque: the passive pendubot.
+    None,
 }
 
 /// `[swing]`: the swing-up law, and the PFL outer-loop gains.

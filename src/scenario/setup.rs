@@ -429,6 +429,7 @@ impl Scenario {
         let energy = EnergySwingUp::new(params, self.gains()?);
         let swing = match self.swing.law {
             SwingLaw::Energy => SwingUp::Energy,
+            SwingLaw::None => SwingUp::None,
             SwingLaw::Pfl => SwingUp::Pfl(PflSwingUp::new(params, self.swing.pfl_kp, self.swing.pfl_kd)),
             SwingLaw::PflEnergy => {
                 // Its LQR from the balance weights (the published Q, R in the preset).
@@ -449,7 +450,7 @@ impl Scenario {
         // Energy PFL brings its own catch: no supervisor's balancer.
         let choice = match self.swing.law {
             SwingLaw::PflEnergy => BalancerChoice::None,
-            SwingLaw::Energy | SwingLaw::Pfl => self.balancer_choice(),
+            SwingLaw::Energy | SwingLaw::Pfl | SwingLaw::None => self.balancer_choice(),
         };
         let (balancer, q, r) = match choice {
             BalancerChoice::Riccati { q, r } => {

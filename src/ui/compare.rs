@@ -64,7 +64,7 @@ impl CompareChoice {
             CompareChoice::Off | CompareChoice::Given => return Ok(None),
             CompareChoice::EnergyVsPfl => vec![match current.swing.law {
                 SwingLaw::Pfl => "swing.law=energy".into(),
-                SwingLaw::Energy | SwingLaw::PflEnergy => "swing.law=pfl".into(),
+                SwingLaw::Energy | SwingLaw::PflEnergy | SwingLaw::None => "swing.law=pfl".into(),
             }],
             CompareChoice::BookKVsRiccati => vec![match current.balance.law {
                 BalanceLaw::Book => "balance.law=riccati".into(),

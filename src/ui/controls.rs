@@ -143,6 +143,10 @@ impl LabApp {
                 .selectable_value(&mut s.swing.law, SwingLaw::PflEnergy, "Energy PFL")
                 .on_hover_text("the DFKI platform's Energy PFL, with its own LQR catch from the balancer's weights")
                 .changed();
+            law_edited |= ui
+                .selectable_value(&mut s.swing.law, SwingLaw::None, "none")
+                .on_hover_text("no torque while swinging: the passive pendubot, its energy constant")
+                .changed();
         });
         match s.swing.law {
             SwingLaw::Pfl => {
@@ -155,7 +159,7 @@ impl LabApp {
                     row(ui, s, r);
                 }
             }
-            SwingLaw::Energy => {}
+            SwingLaw::Energy | SwingLaw::None => {}
         }
         ui.separator();
         ui.heading("Initial state (resets)");

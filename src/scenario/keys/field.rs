@@ -88,13 +88,14 @@ impl<W: Word> Field for W {
 }
 
 impl Word for SwingLaw {
-    const ALL: &'static [Self] = &[SwingLaw::Energy, SwingLaw::Pfl, SwingLaw::PflEnergy];
-    const NAMES: &'static [&'static str] = &["energy", "pfl", "pfl-energy"];
+    const ALL: &'static [Self] = &[SwingLaw::Energy, SwingLaw::Pfl, SwingLaw::PflEnergy, SwingLaw::None];
+    const NAMES: &'static [&'static str] = &["energy", "pfl", "pfl-energy", "none"];
     fn name(self) -> &'static str {
         match self {
             SwingLaw::Energy => "energy",
             SwingLaw::Pfl => "pfl",
             SwingLaw::PflEnergy => "pfl-energy",
+            SwingLaw::None => "none",
         }
     }
 }
