@@ -141,6 +141,9 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
             Vec::new()
         }
     };
+    if !keep_freed_memory() {
+        log::debug!("the C library's allocator keeps its defaults: frames fault their working memory in again");
+    }
     let mut maker = FrameMaker::new(args.frame.adapter.as_deref())?;
     maker.check(&spec)?;
     let progress = indicatif::ProgressBar::new(frame_count as u64);
@@ -234,6 +237,33 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
         }
     );
     Ok(0)
+}
+
+/// The largest allocation glibc serves from its heaps, and the free memory it keeps
+/// at a heap's top before it gives it back to the system.
+const KEPT_FREE_BYTES: libc::c_int = 32 << 20;
+
+/// Keeps memory freed between frames in the process. Lavapipe allocates and frees
+/// several megabytes on its own thread every frame; glibc otherwise hands them back
+/// (`madvise`) and the next frame faults them in again, 4 KB at a time: a quarter of
+/// a second of a 120-frame export went to the kernel. The cost is at most
+/// [`KEPT_FREE_BYTES`] of unused memory per heap. Only the allocator's tuning
+/// changes, so a failure (another C library) changes nothing else.
+fn keep_freed_memory() -> bool {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        // SAFETY: `mallopt` only sets the allocator's tuning parameters, under its own
+        // lock; both values are in the documented ranges (the mmap threshold at most
+        // 32 MiB on 64-bit systems).
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, KEPT_FREE_BYTES) == 1
+                && libc::mallopt(libc::M_TRIM_THRESHOLD, KEPT_FREE_BYTES) == 1
+        }
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        false
+    }
 }
 
 /// A clip being made: its frame times, the run they show, and where the time goes.
@@ -342,4 +372,15 @@ fn spawn_writer(
         Ok(busy)
     });
     (tx, writer, recycled)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    fn glibc_accepts_the_allocator_tuning() {
+        assert!(keep_freed_memory());
+    }
 }
