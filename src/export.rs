@@ -385,11 +385,19 @@ pub fn write_frame_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Res
     write_output(path, true, |w| encode_png(w, width, height, rgba))
 }
 
+/// Every PNG is encoded with fdeflate's fastest deflate and the Up filter on every
+/// row (the `png` crate's `Compression::Fastest`); still lossless. Measured on a
+/// 1280x720 export frame (`cargo bench --bench frame -- png`): 2.1 ms and 468 KB,
+/// against 3.7 ms and 259 KB with the adaptive filter (which tries all five filters
+/// on each row), 13.8 ms and 221 KB for zlib level 1, 66 ms and 172 KB for level 6.
+/// A clip's frames are encoded while the next ones render on the same two cores, so
+/// the encoder's time is the clip's; `render` writes the same bytes as `export`.
 fn encode_png(w: &mut BufWriter<File>, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
     let mut encoder = png::Encoder::new(w, width, height);
     encoder.set_color(png::ColorType::Rgba);
     encoder.set_depth(png::BitDepth::Eight);
-    encoder.set_compression(png::Compression::Fast);
+    encoder.set_deflate_compression(png::DeflateCompression::FdeflateUltraFast);
+    encoder.set_filter(png::Filter::Up);
     let mut writer = encoder.write_header()?;
     writer.write_image_data(rgba)?;
     writer.finish()?;
@@ -452,6 +460,42 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&file).expect("read"), "new");
         let mode = std::fs::metadata(&file).expect("meta").permissions().mode();
         assert_eq!(mode & 0o777, 0o600, "the replaced file keeps its permissions");
+    }
+
+    #[test]
+    fn pngs_read_back_pixel_for_pixel() {
+        // Flat runs, edges, a gradient and noise, with every alpha: what the fast
+        // filter and deflate must keep exactly.
+        let (w, h) = (37u32, 23u32);
+        let mut state = 0x9e37_79b9_u32;
+        let rgba: Vec<u8> = (0..w * h * 4)
+            .map(|i| {
+                let (p, c) = (i / 4, i % 4);
+                let (x, y) = (p % w, p / w);
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                match (y / 6, c) {
+                    (0, _) => 40,
+                    (1, _) => {
+                        if x < 18 {
+                            0
+                        } else {
+                            255
+                        }
+                    }
+                    (2, _) => (x * 7 + c * 30) as u8,
+                    _ => (state >> 24) as u8,
+                }
+            })
+            .collect();
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("p.png");
+        write_png(&path, w, h, &rgba).expect("written");
+        let decoder = png::Decoder::new(std::io::BufReader::new(File::open(&path).expect("open")));
+        let mut reader = decoder.read_info().expect("a PNG");
+        let mut back = vec![0; reader.output_buffer_size().expect("size")];
+        let info = reader.next_frame(&mut back).expect("a frame");
+        assert_eq!((info.width, info.height, info.color_type), (w, h, png::ColorType::Rgba));
+        assert_eq!(back, rgba);
     }
 
     #[test]

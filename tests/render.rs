@@ -312,3 +312,41 @@ fn frame_times_are_exact_in_simulated_time() {
     assert!((t[1] - 2.0 / 3.0).abs() < 1e-12);
     assert!((t[900] - 600.0).abs() < 1e-9);
 }
+
+#[test]
+fn export_frames_are_the_bytes_render_at_writes() {
+    // The full view, so the UI, the plots and the arm all go through the pipelined
+    // path: frame k shows t = k / 2 and must be the very file `render --at` writes.
+    let dir = tempfile::tempdir().expect("temp dir");
+    let clip = dir.path().join("clip");
+    let frame_args = ["--size", "480x300", "--scale", "0.75"];
+    let mut args = vec![
+        "export",
+        "--to",
+        "1.5",
+        "--fps",
+        "2",
+        "--out",
+        clip.to_str().expect("utf-8"),
+    ];
+    args.extend(frame_args);
+    let o = pendubot(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let frames: Vec<Vec<u8>> = (0..4)
+        .map(|k| std::fs::read(clip.join(format!("frame_{k:05}.png"))).expect("a frame"))
+        .collect();
+    for (k, at) in [(1, "0.5"), (3, "1.5")] {
+        let png = dir.path().join(format!("at{at}.png"));
+        let mut args = vec!["render", "--at", at, "--out", png.to_str().expect("utf-8")];
+        args.extend(frame_args);
+        let o = pendubot(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let single = std::fs::read(&png).expect("the render");
+        assert!(single == frames[k], "frame {k} is not the file render --at {at} writes");
+        assert!(
+            single != frames[k - 1],
+            "frames {k} and {} are alike: nothing moved",
+            k - 1
+        );
+    }
+}
