@@ -141,9 +141,6 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
             Vec::new()
         }
     };
-    if !keep_freed_memory() {
-        log::debug!("the C library's allocator keeps its defaults: frames fault their working memory in again");
-    }
     let mut maker = FrameMaker::new(args.frame.adapter.as_deref())?;
     maker.check(&spec)?;
     let progress = indicatif::ProgressBar::new(frame_count as u64);
@@ -248,13 +245,15 @@ const KEPT_FREE_BYTES: libc::c_int = 32 << 20;
 /// (`madvise`) and the next frame faults them in again, 4 KB at a time: a quarter of
 /// a second of a 120-frame export went to the kernel. The cost is at most
 /// [`KEPT_FREE_BYTES`] of unused memory per heap. Only the allocator's tuning
-/// changes, so a failure (another C library) changes nothing else.
-fn keep_freed_memory() -> bool {
+/// changes, so a failure (another C library) changes nothing else. Call it before any
+/// other thread is started (`cli::main` does, for `export`): malloc reads these
+/// settings without a lock.
+pub(crate) fn keep_freed_memory() -> bool {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
-        // SAFETY: `mallopt` only sets the allocator's tuning parameters, under its own
-        // lock; both values are in the documented ranges (the mmap threshold at most
-        // 32 MiB on 64-bit systems).
+        // SAFETY: `mallopt` only sets the allocator's tuning parameters; it is called
+        // while this is the only thread (see above), and both values are in the
+        // documented ranges (the mmap threshold at most 32 MiB on 64-bit systems).
         unsafe {
             libc::mallopt(libc::M_MMAP_THRESHOLD, KEPT_FREE_BYTES) == 1
                 && libc::mallopt(libc::M_TRIM_THRESHOLD, KEPT_FREE_BYTES) == 1
@@ -372,15 +371,4 @@ fn spawn_writer(
         Ok(busy)
     });
     (tx, writer, recycled)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    fn glibc_accepts_the_allocator_tuning() {
-        assert!(keep_freed_memory());
-    }
 }

@@ -189,6 +189,10 @@ pub fn main() -> i32 {
     if !matches!(cli.command, None | Some(Command::App(_))) {
         headless::ensure_runtime_dir();
     }
+    // Before any thread is started: the allocator's tuning is read without a lock.
+    if matches!(cli.command, Some(Command::Export(_))) && !export::keep_freed_memory() {
+        log::debug!("the C library's allocator keeps its defaults: frames fault their working memory in again");
+    }
     if let Err(e) = signals::install(polls) {
         report(&message(&e));
         return EXIT_MACHINE;
