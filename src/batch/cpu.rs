@@ -2,25 +2,14 @@
 
 use rayon::prelude::*;
 
-use super::{BALANCE_TOLERANCE, BatchError, CellSetups, Map, MapSpec, Outcome, Sink, collect};
-use crate::control::{Controller, Mode};
+use super::simd::{CellRun, CpuLanes, simulate_cells_with};
+use super::{BatchError, CellSetups, Map, MapSpec, Outcome, Sink, collect};
 use crate::scenario::{Scenario, Setup};
 use crate::sim::Simulation;
 
 /// The outcome of a simulation as it stands.
 pub fn outcome_of(sim: &Simulation) -> Outcome {
-    // The mode does not change once the run has diverged: it is the one it diverged in.
-    let diverged_in = sim.diverged().map(|_| sim.controller.mode());
-    let balanced = diverged_in.is_none()
-        && sim.controller.mode() == Mode::Balance
-        && sim.state().error_from_top().iter().all(|e| e.abs() < BALANCE_TOLERANCE);
-    Outcome {
-        switch_time: sim.switched().map(|(t, _)| t),
-        balanced,
-        diverged_in,
-        peak_tau: sim.peak_tau(),
-        min_denominator: sim.min_denominator(),
-    }
+    CellRun::of(sim).outcome()
 }
 
 /// Runs one cell's setup to `duration` with the core's [`Simulation::step`].
@@ -40,7 +29,7 @@ pub fn simulate_cells(setups: &[Setup], duration: f64) -> Vec<Outcome> {
 /// Steps each simulation to `duration` (or its divergence), a step of each in turn:
 /// one run's RK stages form a single chain of dependent operations, and the core
 /// overlaps two independent chains better (the same steps, so the same outcomes).
-fn run_in_turn(sims: &mut [Simulation], duration: f64) {
+pub(super) fn run_in_turn(sims: &mut [Simulation], duration: f64) {
     let mut left: Vec<u64> = sims.iter().map(|s| s.steps_until(duration)).collect();
     loop {
         let mut stepping = false;
@@ -77,8 +66,21 @@ pub fn run_cpu_streaming(scenario: &Scenario, spec: &MapSpec, sink: Sink) -> Res
 
 /// The cells `cells` of the map (row-major indices) on the CPU, batch by batch, as
 /// [`run_cpu_streaming`] runs them all: a shard of a map computes exactly what the
-/// whole map computes for those cells.
+/// whole map computes for those cells. The cells run in the widest vector lanes the
+/// CPU has ([`CpuLanes::best`]; the same outcomes bit for bit as the scalar step).
 pub fn run_cpu_cells(
+    scenario: &Scenario,
+    spec: &MapSpec,
+    cells: std::ops::Range<usize>,
+    sink: Sink,
+) -> Result<(), BatchError> {
+    run_cpu_cells_with(CpuLanes::best(), scenario, spec, cells, sink)
+}
+
+/// [`run_cpu_cells`] with the cells stepped as `lanes` says (a kind the CPU lacks runs
+/// scalar).
+pub fn run_cpu_cells_with(
+    lanes: CpuLanes,
     scenario: &Scenario,
     spec: &MapSpec,
     cells: std::ops::Range<usize>,
@@ -91,11 +93,22 @@ pub fn run_cpu_cells(
     let per_batch = CPU_BATCH;
     for first in (cells.start..n).step_by(per_batch) {
         let batch = setups.setups(first..(first + per_batch).min(n))?;
-        let outcomes: Vec<Outcome> = batch
-            .par_chunks(CELLS_IN_TURN)
-            .with_min_len(1)
-            .flat_map_iter(|chunk| simulate_cells(chunk, spec.duration))
-            .collect();
+        let outcomes: Vec<Outcome> = match lanes {
+            CpuLanes::Scalar => batch
+                .par_chunks(CELLS_IN_TURN)
+                .with_min_len(1)
+                .flat_map_iter(|chunk| simulate_cells(chunk, spec.duration))
+                .collect(),
+            _ => batch
+                .par_chunks(lanes.width())
+                .with_min_len(1)
+                .flat_map_iter(|group| {
+                    simulate_cells_with(lanes, group, spec.duration)
+                        .into_iter()
+                        .map(|run| run.outcome())
+                })
+                .collect(),
+        };
         sink(first, &outcomes)?;
     }
     Ok(())

@@ -9,15 +9,17 @@ mod cells;
 mod cpu;
 mod gpu;
 mod real;
+mod simd;
 
 pub use boundary::{Boundary, Theory};
 pub use cells::CellSetups;
-pub use cpu::{outcome_of, run_cpu, run_cpu_cells, run_cpu_streaming, simulate_cell};
+pub use cpu::{outcome_of, run_cpu, run_cpu_cells, run_cpu_cells_with, run_cpu_streaming, simulate_cell};
 pub use gpu::{
     GpuBatchOptions, JudgeBox, JudgedRun, NoiseDraw, noise_on_gpu, run_gpu, run_gpu_cells, run_gpu_judged,
     run_gpu_streaming, run_gpu_with,
 };
 pub use real::{MAX_GPU_DELAY_PERIODS, MAX_GPU_PULSES};
+pub use simd::{CellRun, CpuLanes, simulate_cells_with};
 
 use thiserror::Error;
 

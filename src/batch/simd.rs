@@ -1,0 +1,801 @@
+//! The CPU batch with several cells in the lanes of the vector registers: the book's
+//! ideal loop ([`Simulation::step`] on its ideal path) for the energy law (5.33) and
+//! the LQR catch, lane by lane with the same IEEE operations in the same order as the
+//! scalar step (the fused multiply-adds fused in the lanes too, `sin_cos` from the C
+//! library per lane at the same rare instants), so every lane's state is bit-identical
+//! to the scalar step's, and so are the outcomes.
+//!
+//! The lanes are plain `[f64; N]` arrays worked on element by element inside functions
+//! compiled for AVX2 + FMA or AVX-512, which LLVM vectorizes (ymm / zmm `vfmadd...pd`
+//! in the release build). The cells of one group of lanes run in lockstep (the same
+//! step, the same number of steps): the exact-trig instants and the hold's control
+//! instants are the same for every lane. A lane that diverges is recorded and then
+//! runs a harmless state (the top, no torque) unobserved until its group ends.
+//!
+//! Not covered, so run by the scalar step instead: cells off the ideal path (a real
+//! plant: Coulomb friction, a rotor, sensors, a motor, pulses, a model error), the PFL
+//! and Energy-PFL swing-ups, and a group whose cells differ in the step or the hold.
+
+use std::f64::consts::FRAC_PI_2;
+
+use super::{BALANCE_TOLERANCE, Outcome};
+use crate::control::{Controller, Mode, Supervisor, SwingUp};
+use crate::model::{State, wrap_angle};
+use crate::scenario::Setup;
+use crate::sim::{RUNAWAY_SPEED, Simulation};
+
+/// How the CPU batch steps its cells.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CpuLanes {
+    /// One cell at a time with [`Simulation::step`] (two in turn per thread).
+    Scalar,
+    /// 4 cells per group, in the lanes of the 256-bit AVX2 registers (with FMA).
+    Avx2,
+    /// 8 cells per group, in the lanes of the 512-bit AVX-512 registers.
+    Avx512,
+}
+
+impl CpuLanes {
+    /// The widest kind this CPU runs: AVX-512, else AVX2 with FMA, else scalar.
+    pub fn best() -> CpuLanes {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if Self::Avx512.is_available() {
+                return CpuLanes::Avx512;
+            }
+            if Self::Avx2.is_available() {
+                return CpuLanes::Avx2;
+            }
+        }
+        CpuLanes::Scalar
+    }
+
+    /// Whether this CPU has the instructions the kind needs.
+    pub fn is_available(self) -> bool {
+        match self {
+            CpuLanes::Scalar => true,
+            #[cfg(target_arch = "x86_64")]
+            CpuLanes::Avx2 => std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
+            #[cfg(target_arch = "x86_64")]
+            CpuLanes::Avx512 => {
+                Self::Avx2.is_available()
+                    && std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("avx512dq")
+                    && std::arch::is_x86_feature_detected!("avx512vl")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// Cells per group of lanes (1 for the scalar step).
+    pub fn width(self) -> usize {
+        match self {
+            CpuLanes::Scalar => 1,
+            CpuLanes::Avx2 => AVX2_LANES,
+            CpuLanes::Avx512 => AVX512_LANES,
+        }
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CpuLanes::Scalar => "scalar",
+            CpuLanes::Avx2 => "AVX2",
+            CpuLanes::Avx512 => "AVX-512",
+        }
+    }
+}
+
+/// One register per operation (4 lanes of AVX2, 8 of AVX-512): groups of two registers
+/// (two independent chains) were no faster, measured, and with AVX-512 slower (spills).
+const AVX2_LANES: usize = 4;
+const AVX512_LANES: usize = 8;
+
+/// How a run ended: what [`Outcome`] needs, and the final state and step count, so that
+/// a test can compare a lane with the scalar step bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellRun {
+    /// The last state (before the divergent step, if the run diverged).
+    pub state: State,
+    /// Steps taken, the divergent one included.
+    pub steps: u64,
+    /// When the controller first switched to the balancer.
+    pub switch_time: Option<f64>,
+    /// The controller's mode at the end.
+    pub mode: Mode,
+    pub diverged: bool,
+    pub peak_tau: f64,
+    pub min_denominator: f64,
+}
+
+impl CellRun {
+    /// The end of a scalar simulation.
+    pub fn of(sim: &Simulation) -> CellRun {
+        CellRun {
+            state: sim.state(),
+            steps: sim.steps(),
+            switch_time: sim.switched().map(|(t, _)| t),
+            mode: sim.controller.mode(),
+            diverged: sim.diverged().is_some(),
+            peak_tau: sim.peak_tau(),
+            min_denominator: sim.min_denominator(),
+        }
+    }
+
+    pub fn outcome(&self) -> Outcome {
+        // The mode does not change once the run has diverged: it is the one it diverged in.
+        let diverged_in = self.diverged.then_some(self.mode);
+        let balanced = !self.diverged
+            && self.mode == Mode::Balance
+            && self.state.error_from_top().iter().all(|e| e.abs() < BALANCE_TOLERANCE);
+        Outcome {
+            switch_time: self.switch_time,
+            balanced,
+            diverged_in,
+            peak_tau: self.peak_tau,
+            min_denominator: self.min_denominator,
+        }
+    }
+}
+
+/// Whether the lanes run this simulation exactly as its own step would: the ideal path
+/// with the energy law (whose model is the plant's), not yet stepped.
+fn lanes_can_run(sim: &Simulation) -> bool {
+    sim.is_ideal()
+        && matches!(sim.controller.swing, SwingUp::Energy)
+        && sim.controller.energy.params == sim.model.params
+        && sim.steps() == 0
+        && sim.diverged().is_none()
+}
+
+/// Runs the setups to `duration`, `lanes` cells at a time where they can (see the
+/// module), one by one with the scalar step where they cannot. The runs are in the
+/// order of `setups`.
+pub fn simulate_cells_with(lanes: CpuLanes, setups: &[Setup], duration: f64) -> Vec<CellRun> {
+    let lanes = if lanes.is_available() { lanes } else { CpuLanes::Scalar };
+    let mut runs = Vec::with_capacity(setups.len());
+    for group in setups.chunks(lanes.width()) {
+        let sims: Vec<Simulation> = group.iter().map(Setup::simulation).collect();
+        match lanes {
+            CpuLanes::Scalar => runs.extend(run_scalar(sims, duration)),
+            CpuLanes::Avx2 => runs.extend(run_group::<AVX2_LANES>(lanes, sims, duration)),
+            CpuLanes::Avx512 => runs.extend(run_group::<AVX512_LANES>(lanes, sims, duration)),
+        }
+    }
+    runs
+}
+
+/// The scalar step's runs, two in turn (as the scalar batch runs them).
+fn run_scalar(mut sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
+    for pair in sims.chunks_mut(2) {
+        super::cpu::run_in_turn(pair, duration);
+    }
+    sims.iter().map(CellRun::of).collect()
+}
+
+/// One group of at most `N` cells: in the lanes if every one can run there and they
+/// share the step and the hold, else with the scalar step. A short group is padded
+/// with copies of its first cell, whose runs are dropped.
+fn run_group<const N: usize>(lanes: CpuLanes, sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
+    let Some(first) = sims.first() else {
+        return Vec::new();
+    };
+    let steps = first.steps_until(duration);
+    let uniform = sims
+        .iter()
+        .all(|s| lanes_can_run(s) && s.config.dt == first.config.dt && s.config.hold_steps == first.config.hold_steps);
+    if !uniform {
+        return run_scalar(sims, duration);
+    }
+    let count = sims.len();
+    let padded: [Simulation; N] = std::array::from_fn(|i| sims.get(i).unwrap_or(first).clone());
+    let mut group = Lanes::new(&padded);
+    let (dt, hold) = (first.config.dt, first.config.hold_steps);
+    match lanes {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `simulate_cells_with` runs a kind only where the CPU has its features.
+        CpuLanes::Avx2 => unsafe { run_avx2(&mut group, steps, dt, hold) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        CpuLanes::Avx512 => unsafe { run_avx512(&mut group, steps, dt, hold) },
+        _ => return run_scalar(sims, duration),
+    }
+    group.finish(steps).into_iter().take(count).collect()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn run_avx2<const N: usize>(group: &mut Lanes<N>, steps: u64, dt: f64, hold: Option<u32>) {
+    group.run(steps, dt, hold);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+fn run_avx512<const N: usize>(group: &mut Lanes<N>, steps: u64, dt: f64, hold: Option<u32>) {
+    group.run(steps, dt, hold);
+}
+
+/// One value per lane.
+type L<const N: usize> = [f64; N];
+
+/// `f(i)` for every lane: the element-wise loops LLVM turns into vector instructions.
+#[inline(always)]
+fn lanes<const N: usize>(mut f: impl FnMut(usize) -> f64) -> L<N> {
+    let mut out = [0.0; N];
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = f(i);
+    }
+    out
+}
+
+/// The states of the lanes, `(q1, dq1, q2, dq2)`.
+#[derive(Clone, Copy)]
+struct X<const N: usize> {
+    q1: L<N>,
+    dq1: L<N>,
+    q2: L<N>,
+    dq2: L<N>,
+}
+
+/// `[sin q1, cos q1, sin q2, cos q2]` per lane.
+#[derive(Clone, Copy)]
+struct Trig<const N: usize> {
+    s1: L<N>,
+    c1: L<N>,
+    s2: L<N>,
+    c2: L<N>,
+}
+
+/// What a stage needs of [`crate::model::Terms`], per lane.
+struct T<const N: usize> {
+    delta: L<N>,
+    inv_delta: L<N>,
+    d11: L<N>,
+    d12: L<N>,
+    bias2: L<N>,
+    bias1: L<N>,
+    f: L<N>,
+    potential: L<N>,
+}
+
+/// A stage's derivative, as the scalar step's `Derivative`: the accelerations kept as
+/// `free + gain tau`.
+struct D<const N: usize> {
+    dq1: L<N>,
+    dq2: L<N>,
+    free1: L<N>,
+    free2: L<N>,
+    gain1: L<N>,
+    gain2: L<N>,
+    tau: L<N>,
+}
+
+impl<const N: usize> D<N> {
+    #[inline(always)]
+    fn ddq1(&self) -> L<N> {
+        lanes(|i| self.gain1[i].mul_add(self.tau[i], self.free1[i]))
+    }
+    #[inline(always)]
+    fn ddq2(&self) -> L<N> {
+        lanes(|i| self.gain2[i].mul_add(self.tau[i], self.free2[i]))
+    }
+    /// `dq + h ddq`, the torque entering through one multiply-add.
+    #[inline(always)]
+    fn speeds_after(&self, dq1: &L<N>, dq2: &L<N>, h: f64) -> (L<N>, L<N>) {
+        (
+            lanes(|i| (h * self.gain1[i]).mul_add(self.tau[i], h.mul_add(self.free1[i], dq1[i]))),
+            lanes(|i| (h * self.gain2[i]).mul_add(self.tau[i], h.mul_add(self.free2[i], dq2[i]))),
+        )
+    }
+}
+
+/// Below this a rotation takes the short series (as `model::rotate`), else `sin_cos`.
+const ROTATE_SERIES_BOUND: f64 = 0.015625;
+
+/// How often the carried sines and cosines are recomputed exactly (as the scalar step).
+const EXACT_TRIG_EVERY: u64 = 64;
+
+/// `(sin(a + d), cos(a + d))` from `(sin a, cos a)` per lane, as `model::rotate`: the
+/// series in every lane, then `sin_cos` in the rare lanes whose `d` is too large.
+#[inline(always)]
+fn rotate<const N: usize>(s: &L<N>, c: &L<N>, d: &L<N>) -> (L<N>, L<N>) {
+    let d2: L<N> = lanes(|i| d[i] * d[i]);
+    let sd: L<N> = lanes(|i| d[i] - (d[i] * d2[i]) * ((1.0 / 6.0) - d2[i] * (1.0 / 120.0)));
+    let cd: L<N> = lanes(|i| 1.0 - d2[i] * (0.5 - d2[i] * ((1.0 / 24.0) - d2[i] * (1.0 / 720.0))));
+    let mut sn = lanes(|i| s[i] * cd[i] + c[i] * sd[i]);
+    let mut cn = lanes(|i| c[i] * cd[i] - s[i] * sd[i]);
+    if any::<N>(|i| !in_series(d[i])) {
+        for i in 0..N {
+            if !in_series(d[i]) {
+                let (sd, cd) = d[i].sin_cos();
+                sn[i] = s[i] * cd + c[i] * sd;
+                cn[i] = c[i] * cd - s[i] * sd;
+            }
+        }
+    }
+    (sn, cn)
+}
+
+/// A stage state `x + h k`, its trig values from the step's own by rotation.
+#[inline(always)]
+fn stage<const N: usize>(x: &X<N>, trig0: &Trig<N>, k: &D<N>, h: f64) -> (X<N>, Trig<N>) {
+    let d1: L<N> = lanes(|i| h * k.dq1[i]);
+    let d2: L<N> = lanes(|i| h * k.dq2[i]);
+    let (s1, c1) = rotate(&trig0.s1, &trig0.c1, &d1);
+    let (s2, c2) = rotate(&trig0.s2, &trig0.c2, &d2);
+    let (dq1, dq2) = k.speeds_after(&x.dq1, &x.dq2, h);
+    let y = X {
+        q1: lanes(|i| x.q1[i] + d1[i]),
+        dq1,
+        q2: lanes(|i| x.q2[i] + d2[i]),
+        dq2,
+    };
+    (y, Trig { s1, c1, s2, c2 })
+}
+
+/// The rotation by `d` takes the series (false for a NaN, as in `model::rotate`).
+#[inline(always)]
+fn in_series(d: f64) -> bool {
+    d.abs() < ROTATE_SERIES_BOUND
+}
+
+/// A group of cells in lockstep: per lane the plant, the laws, the state and what the
+/// outcome records.
+struct Lanes<const N: usize> {
+    // The plant in the book's form: thetas, g, viscous friction.
+    t1: L<N>,
+    t2: L<N>,
+    t3: L<N>,
+    t4: L<N>,
+    t5: L<N>,
+    g: L<N>,
+    b1: L<N>,
+    b2: L<N>,
+    // The energy law (5.33) and its E_top.
+    kp: L<N>,
+    kd: L<N>,
+    ke: L<N>,
+    e_top: L<N>,
+    /// The balancer's gain (zero without one).
+    k: [L<N>; 4],
+    /// The torque limit (infinite without one: clamping to it changes nothing).
+    limit: L<N>,
+    /// The switching box's speed bounds: a state beyond either is not admitted.
+    box_dq1: L<N>,
+    box_dq2: L<N>,
+    /// The balancer drives the lane (else the energy law), and in how many lanes.
+    balance: [bool; N],
+    balancing: usize,
+    /// The lane has a balancer, and a rule for losing the arm.
+    has_balancer: [bool; N],
+    lost_rule: [bool; N],
+    /// Not diverged.
+    running: [bool; N],
+    x: X<N>,
+    trig: Trig<N>,
+    held_tau: L<N>,
+    peak_tau: L<N>,
+    min_denominator: L<N>,
+    /// The supervisors decide the switches, lane by lane, exactly as in the scalar step.
+    supervisors: [Supervisor; N],
+    switch_time: [Option<f64>; N],
+    /// The runs of the lanes that diverged (the others are still running).
+    diverged: [Option<CellRun>; N],
+}
+
+impl<const N: usize> Lanes<N> {
+    fn new(sims: &[Simulation; N]) -> Self {
+        let per = |f: &dyn Fn(&Simulation) -> f64| -> L<N> { lanes(|i| f(&sims[i])) };
+        let theta = |j: usize| per(&|s| s.model.params.theta[j]);
+        let gain = |j: usize| per(&|s| s.controller.balancer.map_or(0.0, |b| b.k[j]));
+        let x = X {
+            q1: per(&|s| s.state().q1),
+            dq1: per(&|s| s.state().dq1),
+            q2: per(&|s| s.state().q2),
+            dq2: per(&|s| s.state().dq2),
+        };
+        let balance: [bool; N] = std::array::from_fn(|i| in_balance(&sims[i].controller));
+        Lanes {
+            t1: theta(0),
+            t2: theta(1),
+            t3: theta(2),
+            t4: theta(3),
+            t5: theta(4),
+            g: per(&|s| s.model.params.g),
+            b1: per(&|s| s.model.friction[0]),
+            b2: per(&|s| s.model.friction[1]),
+            kp: per(&|s| s.controller.energy.gains.kp),
+            kd: per(&|s| s.controller.energy.gains.kd),
+            ke: per(&|s| s.controller.energy.gains.ke),
+            e_top: per(&|s| s.controller.energy.params.energy_top()),
+            k: [gain(0), gain(1), gain(2), gain(3)],
+            limit: per(&|s| s.config.torque_limit.unwrap_or(f64::INFINITY)),
+            box_dq1: per(&|s| s.controller.rule.bounds[1]),
+            box_dq2: per(&|s| s.controller.rule.bounds[3]),
+            balance,
+            balancing: balance.iter().filter(|b| **b).count(),
+            has_balancer: std::array::from_fn(|i| sims[i].controller.balancer.is_some()),
+            lost_rule: std::array::from_fn(|i| sims[i].controller.rule.lost.is_some()),
+            running: [true; N],
+            x,
+            trig: exact_trig(&x),
+            held_tau: [0.0; N],
+            peak_tau: per(&|s| s.peak_tau()),
+            min_denominator: per(&|s| s.min_denominator()),
+            supervisors: std::array::from_fn(|i| sims[i].controller),
+            switch_time: std::array::from_fn(|i| sims[i].switched().map(|(t, _)| t)),
+            diverged: [None; N],
+        }
+    }
+
+    /// The runs at the end of `steps` steps.
+    fn finish(&self, steps: u64) -> [CellRun; N] {
+        std::array::from_fn(|i| {
+            self.diverged[i].unwrap_or(CellRun {
+                state: self.state(i),
+                steps,
+                switch_time: self.switch_time[i],
+                mode: self.supervisors[i].mode(),
+                diverged: false,
+                peak_tau: self.peak_tau[i],
+                min_denominator: self.min_denominator[i],
+            })
+        })
+    }
+
+    fn state(&self, i: usize) -> State {
+        State::new(self.x.q1[i], self.x.dq1[i], self.x.q2[i], self.x.dq2[i])
+    }
+
+    #[inline(always)]
+    fn run(&mut self, steps: u64, dt: f64, hold: Option<u32>) {
+        for step in 0..steps {
+            self.step(step, dt, hold);
+        }
+    }
+
+    /// The terms of `x` given its trig values, as `Params::terms_with_trig`.
+    #[inline(always)]
+    fn terms(&self, x: &X<N>, tr: &Trig<N>) -> T<N> {
+        let (t1, t2, t3, t4, t5, g) = (&self.t1, &self.t2, &self.t3, &self.t4, &self.t5, &self.g);
+        let s12: L<N> = lanes(|i| tr.s1[i].mul_add(tr.c2[i], tr.c1[i] * tr.s2[i]));
+        let c12: L<N> = lanes(|i| tr.c1[i].mul_add(tr.c2[i], -(tr.s1[i] * tr.s2[i])));
+        let delta = lanes(|i| (-(t3[i] * t3[i]) * tr.c2[i]).mul_add(tr.c2[i], t1[i] * t2[i]));
+        let d11 = lanes(|i| (2.0 * t3[i]).mul_add(tr.c2[i], t1[i] + t2[i]));
+        let d12: L<N> = lanes(|i| t3[i].mul_add(tr.c2[i], t2[i]));
+        let h: L<N> = lanes(|i| t3[i] * tr.s2[i]);
+        let g2: L<N> = lanes(|i| t5[i] * g[i] * c12[i]);
+        let bias1: L<N> = lanes(|i| {
+            h[i].mul_add(
+                x.dq2[i] * 2.0f64.mul_add(x.dq1[i], x.dq2[i]),
+                -(t4[i] * g[i]).mul_add(tr.c1[i], g2[i]),
+            )
+        });
+        let bias2: L<N> = lanes(|i| -h[i].mul_add(x.dq1[i] * x.dq1[i], g2[i]));
+        let f = lanes(|i| t2[i].mul_add(bias1[i], -(d12[i] * bias2[i])));
+        let potential = lanes(|i| (t4[i] * g[i]).mul_add(tr.s1[i], t5[i] * g[i] * s12[i]));
+        T {
+            inv_delta: lanes(|i| 1.0 / delta[i]),
+            delta,
+            d11,
+            d12,
+            bias1,
+            bias2,
+            f,
+            potential,
+        }
+    }
+
+    /// The saturated torque of the lane's law at `x`, and the energy law's denominator
+    /// (which counts only in the lanes it drives), as `Supervisor::torque_and_denominator`.
+    #[inline(always)]
+    fn control(&self, x: &X<N>, tm: &T<N>) -> (L<N>, L<N>) {
+        let (kp, kd, ke, t2) = (&self.kp, &self.kd, &self.ke, &self.t2);
+        // Each law only where some lane needs it: most groups swing or balance throughout.
+        let (mut den, mut swing) = ([f64::INFINITY; N], [0.0; N]);
+        if self.balancing < N {
+            // EnergySwingUp::denominator and numerator.
+            den = lanes(|i| {
+                let k = tm.delta[i] * ke[i];
+                let constant = k.mul_add(tm.potential[i] - self.e_top[i], kd[i] * t2[i]);
+                x.dq1[i].mul_add(
+                    (0.5 * k * tm.d11[i]).mul_add(x.dq1[i], (k * tm.d12[i]) * x.dq2[i]),
+                    ((0.5 * k * t2[i]) * x.dq2[i]).mul_add(x.dq2[i], constant),
+                )
+            });
+            let num: L<N> =
+                lanes(|i| kd[i].mul_add(tm.f[i], tm.delta[i] * kp[i].mul_add(x.q1[i] - FRAC_PI_2, x.dq1[i])));
+            swing = lanes(|i| -num[i] / den[i]);
+        }
+        let mut balancer = [0.0; N];
+        if self.balancing > 0 {
+            // LinearBalancer::torque on the wrapped error from the top.
+            let k = &self.k;
+            balancer = lanes(|i| {
+                let (e0, e2) = (wrap_angle(x.q1[i] - FRAC_PI_2), wrap_angle(x.q2[i]));
+                -(k[0][i] * e0 + k[1][i] * x.dq1[i] + k[2][i] * e2 + k[3][i] * x.dq2[i])
+            });
+        }
+        let tau = lanes(|i| {
+            let tau = if self.balance[i] { balancer[i] } else { swing[i] };
+            // f64::clamp(tau, -limit, limit), spelled out.
+            let tau = if tau < -self.limit[i] { -self.limit[i] } else { tau };
+            if tau > self.limit[i] { self.limit[i] } else { tau }
+        });
+        (tau, den)
+    }
+
+    /// The derivative at `x` with terms `tm` under torque `tau` (`Model::affine_accelerations`).
+    #[inline(always)]
+    fn derivative_from(&self, x: &X<N>, tm: &T<N>, tau: L<N>) -> D<N> {
+        let t2 = &self.t2;
+        let u1: L<N> = lanes(|i| self.b1[i] * x.dq1[i]);
+        let u2: L<N> = lanes(|i| self.b2[i] * x.dq2[i]);
+        D {
+            dq1: x.dq1,
+            dq2: x.dq2,
+            free1: lanes(|i| (tm.f[i] - t2[i].mul_add(u1[i], -(tm.d12[i] * u2[i]))) * tm.inv_delta[i]),
+            free2: lanes(|i| {
+                tm.d11[i].mul_add(tm.bias2[i] - u2[i], -(tm.d12[i] * (tm.bias1[i] - u1[i]))) * tm.inv_delta[i]
+            }),
+            gain1: lanes(|i| t2[i] * tm.inv_delta[i]),
+            gain2: lanes(|i| -tm.d12[i] * tm.inv_delta[i]),
+            tau,
+        }
+    }
+
+    /// The derivative at a stage state, and the law's denominator where it ran.
+    #[inline(always)]
+    fn derivative(&self, x: &X<N>, tr: &Trig<N>, held: Option<&L<N>>) -> (D<N>, Option<L<N>>) {
+        let tm = self.terms(x, tr);
+        match held {
+            Some(tau) => (self.derivative_from(x, &tm, *tau), None),
+            None => {
+                let (tau, den) = self.control(x, &tm);
+                (self.derivative_from(x, &tm, tau), Some(den))
+            }
+        }
+    }
+
+    /// The smallest denominator so far, where the energy law drives the lane.
+    #[inline(always)]
+    fn lowest(&mut self, den: Option<L<N>>) {
+        if let Some(d) = den {
+            self.min_denominator = lanes(|i| {
+                let m = self.min_denominator[i];
+                if !self.balance[i] & (d[i] < m) { d[i] } else { m }
+            });
+        }
+    }
+
+    /// One RK4 step of every lane, step number `step` (from 0): `Simulation::step_body`.
+    #[inline(always)]
+    fn step(&mut self, step: u64, dt: f64, hold: Option<u32>) {
+        let x = self.x;
+        let trig0 = if step.is_multiple_of(EXACT_TRIG_EVERY) {
+            exact_trig(&x)
+        } else {
+            self.trig
+        };
+        let terms = self.terms(&x, &trig0);
+        let mut d1 = None;
+        let held = match hold {
+            Some(n) => {
+                if step.is_multiple_of(u64::from(n)) {
+                    let (tau, den) = self.control(&x, &terms);
+                    self.held_tau = tau;
+                    d1 = Some(den);
+                }
+                Some(self.held_tau)
+            }
+            None => None,
+        };
+        let tau0 = match held {
+            Some(tau) => tau,
+            None => {
+                let (tau, den) = self.control(&x, &terms);
+                d1 = Some(den);
+                tau
+            }
+        };
+        let k1 = self.derivative_from(&x, &terms, tau0);
+        self.peak_tau = lanes(|i| self.peak_tau[i].max(tau0[i].abs()));
+        let held = held.as_ref();
+        // Plain calls, not closures: a closure too big to inline is compiled apart,
+        // without the vector features of the function that runs the lanes.
+        let (y2, trig2) = stage(&x, &trig0, &k1, 0.5 * dt);
+        let (k2, d2) = self.derivative(&y2, &trig2, held);
+        let (y3, trig3) = stage(&x, &trig0, &k2, 0.5 * dt);
+        let (k3, d3) = self.derivative(&y3, &trig3, held);
+        let (y4, trig4) = stage(&x, &trig0, &k3, dt);
+        let (k4, d4) = self.derivative(&y4, &trig4, held);
+        // One call each: an array of the four would be copied through memory.
+        self.lowest(d1);
+        self.lowest(d2);
+        self.lowest(d3);
+        self.lowest(d4);
+        let w = dt / 6.0;
+        // The speeds as x + w (k1 + 2 k2 + 2 k3 + free4) + w gain4 tau4.
+        let (a1, a2) = (k1.ddq1(), k1.ddq2());
+        let (b1, b2) = (k2.ddq1(), k2.ddq2());
+        let (c1, c2) = (k3.ddq1(), k3.ddq2());
+        let (dq1, dq2) = k4.speeds_after(
+            &lanes(|i| w.mul_add(2.0f64.mul_add(b1[i] + c1[i], a1[i]), x.dq1[i])),
+            &lanes(|i| w.mul_add(2.0f64.mul_add(b2[i] + c2[i], a2[i]), x.dq2[i])),
+            w,
+        );
+        let sum =
+            |a: &L<N>, b: &L<N>, c: &L<N>, d: &L<N>| -> L<N> { lanes(|i| 2.0f64.mul_add(b[i] + c[i], a[i] + d[i])) };
+        let (v1, v2) = (
+            sum(&k1.dq1, &k2.dq1, &k3.dq1, &k4.dq1),
+            sum(&k1.dq2, &k2.dq2, &k3.dq2, &k4.dq2),
+        );
+        let next = X {
+            q1: lanes(|i| w.mul_add(v1[i], x.q1[i])),
+            dq1,
+            q2: lanes(|i| w.mul_add(v2[i], x.q2[i])),
+            dq2,
+        };
+        // t = steps * dt, as the scalar step keeps it.
+        let t_next = (step + 1) as f64 * dt;
+        let (s1, c1) = rotate(&trig0.s1, &trig0.c1, &lanes(|i| next.q1[i] - x.q1[i]));
+        let (s2, c2) = rotate(&trig0.s2, &trig0.c2, &lanes(|i| next.q2[i] - x.q2[i]));
+        self.x = next;
+        self.trig = Trig { s1, c1, s2, c2 };
+        // Divergence (`Simulation::check_divergence`): a non-finite state or a runaway.
+        if any::<N>(|i| !is_sound(&next, i)) {
+            self.diverge(&x, step + 1);
+        }
+        self.after_step(t_next);
+    }
+
+    /// Records the lanes whose new state diverged, with the state before the step, and
+    /// gives them a harmless state to run from (the top, no torque: it stays finite).
+    #[cold]
+    fn diverge(&mut self, before: &X<N>, steps: u64) {
+        for i in 0..N {
+            if is_sound(&self.x, i) {
+                continue;
+            }
+            if self.diverged[i].is_none() {
+                self.diverged[i] = Some(CellRun {
+                    state: State::new(before.q1[i], before.dq1[i], before.q2[i], before.dq2[i]),
+                    steps,
+                    switch_time: self.switch_time[i],
+                    mode: self.supervisors[i].mode(),
+                    diverged: true,
+                    peak_tau: self.peak_tau[i],
+                    min_denominator: self.min_denominator[i],
+                });
+            }
+            let top = State::TOP;
+            (self.x.q1[i], self.x.dq1[i], self.x.q2[i], self.x.dq2[i]) = (top.q1, top.dq1, top.q2, top.dq2);
+            (self.trig.s1[i], self.trig.c1[i]) = top.q1.sin_cos();
+            (self.trig.s2[i], self.trig.c2[i]) = top.q2.sin_cos();
+            self.running[i] = false;
+            self.set_balance(i, true);
+            for k in &mut self.k {
+                k[i] = 0.0;
+            }
+            self.held_tau[i] = 0.0;
+        }
+    }
+
+    /// The supervisors' switching rule on the new states, lane by lane. A swinging lane
+    /// whose speeds lie outside the box cannot be admitted (`SwitchRule::inside_box`
+    /// looks at them first), nor can a balancing lane without a lost rule fall back:
+    /// those skip the call.
+    #[inline(always)]
+    fn after_step(&mut self, t: f64) {
+        let mut may_change = [false; N];
+        for (i, may) in may_change.iter_mut().enumerate() {
+            // A running lane's state is finite (no NaN to compare).
+            let inside = (self.x.dq1[i].abs() <= self.box_dq1[i]) & (self.x.dq2[i].abs() <= self.box_dq2[i]);
+            *may = self.running[i]
+                & if self.balance[i] {
+                    self.lost_rule[i]
+                } else {
+                    self.has_balancer[i] & inside
+                };
+        }
+        if !any::<N>(|i| may_change[i]) {
+            return;
+        }
+        for (i, may) in may_change.into_iter().enumerate() {
+            if may {
+                let x = self.state(i);
+                let sup = &mut self.supervisors[i];
+                if sup.after_step(t, &x) {
+                    if sup.mode() == Mode::Balance {
+                        self.switch_time[i].get_or_insert(t);
+                    }
+                    let balance = in_balance(sup);
+                    self.set_balance(i, balance);
+                }
+            }
+        }
+    }
+
+    fn set_balance(&mut self, i: usize, balance: bool) {
+        if self.balance[i] != balance {
+            self.balance[i] = balance;
+            self.balancing = if balance {
+                self.balancing + 1
+            } else {
+                self.balancing - 1
+            };
+        }
+    }
+}
+
+/// Whether `f` holds in any lane (an OR of every lane, no early exit: it vectorizes).
+#[inline(always)]
+fn any<const N: usize>(f: impl Fn(usize) -> bool) -> bool {
+    let mut m = 0u64;
+    for i in 0..N {
+        m |= u64::from(f(i));
+    }
+    m != 0
+}
+
+/// A finite state with no runaway speed (`Simulation::check_divergence`).
+#[inline(always)]
+fn is_sound<const N: usize>(x: &X<N>, i: usize) -> bool {
+    // A sum is finite only if every term is.
+    let finite = (x.q1[i] + x.dq1[i] + x.q2[i] + x.dq2[i]).is_finite();
+    finite & (x.dq1[i].abs().max(x.dq2[i].abs()) <= RUNAWAY_SPEED)
+}
+
+/// The balancer drives the arm (`Supervisor::torque_and_denominator`).
+fn in_balance(sup: &Supervisor) -> bool {
+    sup.mode() == Mode::Balance && sup.balancer.is_some()
+}
+
+/// `sin_cos` of both angles, lane by lane (the C library's, as the scalar step).
+#[inline(always)]
+fn exact_trig<const N: usize>(x: &X<N>) -> Trig<N> {
+    let mut tr = Trig {
+        s1: [0.0; N],
+        c1: [0.0; N],
+        s2: [0.0; N],
+        c2: [0.0; N],
+    };
+    for i in 0..N {
+        (tr.s1[i], tr.c1[i]) = x.q1[i].sin_cos();
+        (tr.s2[i], tr.c2[i]) = x.q2[i].sin_cos();
+    }
+    tr
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::rotate_pair;
+
+    #[test]
+    fn lane_rotation_gives_the_bits_of_the_scalar_one() {
+        // Steps on both sides of the series' bound (2^-6), and a NaN.
+        let d = [1e-9, -3.7e-4, 2.5e-3, -0.0099, 0.015625, -0.0157, 0.4, f64::NAN];
+        let a: [f64; 8] = std::array::from_fn(|i| -3.0 + 0.83 * i as f64);
+        let (s, c): (Vec<f64>, Vec<f64>) = a.iter().map(|a| a.sin_cos()).unzip();
+        let (s, c): ([f64; 8], [f64; 8]) = (s.try_into().expect("8"), c.try_into().expect("8"));
+        let (sn, cn) = rotate(&s, &c, &d);
+        for i in 0..8 {
+            // rotate_pair with the same angle twice: its lanes are model::rotate's.
+            let (ps, pc) = rotate_pair([s[i]; 2], [c[i]; 2], [d[i]; 2]);
+            assert_eq!(
+                [sn[i], cn[i]].map(f64::to_bits),
+                [ps[0], pc[0]].map(f64::to_bits),
+                "lane {i}"
+            );
+        }
+    }
+
+    #[test]
+    fn any_lane() {
+        assert!(!any::<4>(|_| false));
+        for k in 0..4 {
+            assert!(any::<4>(|i| i == k));
+        }
+    }
+}
