@@ -1,12 +1,13 @@
-//! Pendubot-steps per second of the batch: the CPU on all cores (rayon, f64; goal
-//! 2e7 on the 2-core CI machine) and the GPU compute shader (f32; here a software
-//! adapter, lavapipe). A 32 x 32 start map of book-sim over 5 s: 5.1 million steps.
+//! Pendubot-steps per second of the batch: the CPU on all cores (rayon, f64, in the
+//! widest vector lanes the CPU has; goal 6e7 on the 2-core CI machine) and the GPU
+//! compute shader (f32; here a software adapter, lavapipe). The CPU batch also with
+//! each kind of lanes (scalar step, AVX2, AVX-512) side by side. A 32 x 32 start map of book-sim over 5 s: 5.1 million steps.
 //! The same map with every effect of a real plant on (issue 11: `benches/common/real_plant.rs`), on
 //! both. Also the cost of building the cells' setups of a 64 x 64 gain map (patched
 //! from one validated setup), to set against the run itself (64 x 64 x 20 s on the CPU).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use pendubot::batch::{Axis, CellSetups, MapSpec, run_cpu, run_gpu};
+use pendubot::batch::{Axis, CellSetups, CpuLanes, MapSpec, run_cpu, run_cpu_cells_with, run_gpu};
 use pendubot::scenario::Scenario;
 
 #[path = "common/real_plant.rs"]
@@ -36,12 +37,50 @@ fn batch(c: &mut Criterion) {
         let steps = (spec.cells() as f64 * (spec.duration / scenario.sim.dt).round()) as u64;
         group.throughput(Throughput::Elements(steps));
         group.bench_function(
-            format!("CPU f64, {} threads, 32x32 x 5 s{label}", rayon::current_num_threads()),
+            format!(
+                "CPU f64 {}, {} threads, 32x32 x 5 s{label}",
+                CpuLanes::best().as_str(),
+                rayon::current_num_threads()
+            ),
             |b| b.iter(|| std::hint::black_box(run_cpu(&scenario, &spec).expect("CPU map"))),
         );
         group.bench_function(format!("GPU f32, {name}, 32x32 x 5 s{label}"), |b| {
             b.iter(|| std::hint::black_box(run_gpu(&gpu, &scenario, &spec).expect("GPU map")))
         });
+    }
+    group.finish();
+}
+
+/// The CPU batch with each kind of lanes this CPU has, on book-sim's start map and a
+/// gain map of dfki-pendubot (500 Hz hold, 6 N m limit).
+fn cpu_lanes(c: &mut Criterion) {
+    let mut group = c.benchmark_group("cpu lanes");
+    group.sample_size(10);
+    let dfki = MapSpec {
+        x: Axis::parse("gains.ke:0.01:0.5").expect("axis"),
+        y: Axis::parse("gains.kd:0.05:1").expect("axis"),
+        ..spec()
+    };
+    for (preset, spec) in [("book-sim", spec()), ("dfki-pendubot", dfki)] {
+        let scenario = Scenario::preset(preset).expect("preset");
+        let steps = (spec.cells() as f64 * (spec.duration / scenario.sim.dt).round()) as u64;
+        group.throughput(Throughput::Elements(steps));
+        for lanes in [CpuLanes::Scalar, CpuLanes::Avx2, CpuLanes::Avx512] {
+            if !lanes.is_available() {
+                continue;
+            }
+            group.bench_function(format!("{preset} 32x32 x 5 s, {}", lanes.as_str()), |b| {
+                b.iter(|| {
+                    let mut balanced = 0;
+                    run_cpu_cells_with(lanes, &scenario, &spec, 0..spec.cells(), &mut |_, outcomes| {
+                        balanced += outcomes.iter().filter(|o| o.balanced).count();
+                        Ok(())
+                    })
+                    .expect("CPU map");
+                    std::hint::black_box(balanced)
+                })
+            });
+        }
     }
     group.finish();
 }
@@ -66,5 +105,5 @@ fn cell_setups(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, batch, cell_setups);
+criterion_group!(benches, batch, cpu_lanes, cell_setups);
 criterion_main!(benches);

@@ -145,7 +145,7 @@ fn setups_the_lanes_do_not_cover_run_scalar() {
     }
 }
 
-/// The full maps the issue names, 64 x 64: about a minute in a release build
+/// The full maps the issue names, 64 x 64: about two minutes in a release build
 /// (`cargo test --release --test simd -- --ignored`).
 #[test]
 #[ignore]

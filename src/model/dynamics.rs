@@ -284,7 +284,7 @@ pub(crate) fn rotate_pair(sin_a: [f64; 2], cos_a: [f64; 2], d: [f64; 2]) -> ([f6
 }
 
 /// Below this the series of [`small_sin_cos`] is exact to the last bit or so.
-const ROTATE_SERIES_BOUND: f64 = 0.015625;
+pub(crate) const ROTATE_SERIES_BOUND: f64 = 0.015625;
 
 /// Taylor to d^5 and d^6: for |d| < 2^-6 the first omitted terms, d^7 / 7! and
 /// d^8 / 8!, are below 2^-54, half an ulp of a sine near 1 (and far below for the

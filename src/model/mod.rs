@@ -5,8 +5,8 @@ mod dynamics;
 mod linear;
 mod params;
 
-pub(crate) use dynamics::rotate_pair;
 pub use dynamics::{Accelerations, AffineAccelerations, MassMatrix, Terms};
+pub(crate) use dynamics::{ROTATE_SERIES_BOUND, rotate_pair};
 pub use linear::{Linearization, controllable};
 pub use params::{ParamError, Params, Physical};
 

@@ -138,7 +138,7 @@ pub struct Simulation<C = Supervisor> {
 
 /// How often the carried sines and cosines are recomputed from scratch: rotation
 /// adds about an ulp a step, so the carried values never drift beyond ~1e-14.
-const EXACT_TRIG_EVERY: u64 = 64;
+pub(crate) const EXACT_TRIG_EVERY: u64 = 64;
 
 /// The derivative at one RK stage: the speeds, and the accelerations kept as
 /// `free + gain tau` so that the stage after can take the torque in late.

@@ -1,219 +1,12 @@
-//! The CPU batch with several cells in the lanes of the vector registers: the book's
-//! ideal loop ([`Simulation::step`] on its ideal path) for the energy law (5.33) and
-//! the LQR catch, lane by lane with the same IEEE operations in the same order as the
-//! scalar step (the fused multiply-adds fused in the lanes too, `sin_cos` from the C
-//! library per lane at the same rare instants), so every lane's state is bit-identical
-//! to the scalar step's, and so are the outcomes.
-//!
-//! The lanes are plain `[f64; N]` arrays worked on element by element inside functions
-//! compiled for AVX2 + FMA or AVX-512, which LLVM vectorizes (ymm / zmm `vfmadd...pd`
-//! in the release build). The cells of one group of lanes run in lockstep (the same
-//! step, the same number of steps): the exact-trig instants and the hold's control
-//! instants are the same for every lane. A lane that diverges is recorded and then
-//! runs a harmless state (the top, no torque) unobserved until its group ends.
-//!
-//! Not covered, so run by the scalar step instead: cells off the ideal path (a real
-//! plant: Coulomb friction, a rotor, sensors, a motor, pulses, a model error), the PFL
-//! and Energy-PFL swing-ups, and a group whose cells differ in the step or the hold.
+//! The lanes themselves: one group of cells stepped in lockstep, each operation
+//! element by element over `[f64; N]` (see the module above for why and how).
 
 use std::f64::consts::FRAC_PI_2;
 
-use super::{BALANCE_TOLERANCE, Outcome};
-use crate::control::{Controller, Mode, Supervisor, SwingUp};
-use crate::model::{State, wrap_angle};
-use crate::scenario::Setup;
-use crate::sim::{RUNAWAY_SPEED, Simulation};
-
-/// How the CPU batch steps its cells.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CpuLanes {
-    /// One cell at a time with [`Simulation::step`] (two in turn per thread).
-    Scalar,
-    /// 4 cells per group, in the lanes of the 256-bit AVX2 registers (with FMA).
-    Avx2,
-    /// 8 cells per group, in the lanes of the 512-bit AVX-512 registers.
-    Avx512,
-}
-
-impl CpuLanes {
-    /// The widest kind this CPU runs: AVX-512, else AVX2 with FMA, else scalar.
-    pub fn best() -> CpuLanes {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if Self::Avx512.is_available() {
-                return CpuLanes::Avx512;
-            }
-            if Self::Avx2.is_available() {
-                return CpuLanes::Avx2;
-            }
-        }
-        CpuLanes::Scalar
-    }
-
-    /// Whether this CPU has the instructions the kind needs.
-    pub fn is_available(self) -> bool {
-        match self {
-            CpuLanes::Scalar => true,
-            #[cfg(target_arch = "x86_64")]
-            CpuLanes::Avx2 => std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
-            #[cfg(target_arch = "x86_64")]
-            CpuLanes::Avx512 => {
-                Self::Avx2.is_available()
-                    && std::arch::is_x86_feature_detected!("avx512f")
-                    && std::arch::is_x86_feature_detected!("avx512dq")
-                    && std::arch::is_x86_feature_detected!("avx512vl")
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => false,
-        }
-    }
-
-    /// Cells per group of lanes (1 for the scalar step).
-    pub fn width(self) -> usize {
-        match self {
-            CpuLanes::Scalar => 1,
-            CpuLanes::Avx2 => AVX2_LANES,
-            CpuLanes::Avx512 => AVX512_LANES,
-        }
-    }
-
-    pub fn as_str(self) -> &'static str {
-        match self {
-            CpuLanes::Scalar => "scalar",
-            CpuLanes::Avx2 => "AVX2",
-            CpuLanes::Avx512 => "AVX-512",
-        }
-    }
-}
-
-/// One register per operation (4 lanes of AVX2, 8 of AVX-512): groups of two registers
-/// (two independent chains) were no faster, measured, and with AVX-512 slower (spills).
-const AVX2_LANES: usize = 4;
-const AVX512_LANES: usize = 8;
-
-/// How a run ended: what [`Outcome`] needs, and the final state and step count, so that
-/// a test can compare a lane with the scalar step bit for bit.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CellRun {
-    /// The last state (before the divergent step, if the run diverged).
-    pub state: State,
-    /// Steps taken, the divergent one included.
-    pub steps: u64,
-    /// When the controller first switched to the balancer.
-    pub switch_time: Option<f64>,
-    /// The controller's mode at the end.
-    pub mode: Mode,
-    pub diverged: bool,
-    pub peak_tau: f64,
-    pub min_denominator: f64,
-}
-
-impl CellRun {
-    /// The end of a scalar simulation.
-    pub fn of(sim: &Simulation) -> CellRun {
-        CellRun {
-            state: sim.state(),
-            steps: sim.steps(),
-            switch_time: sim.switched().map(|(t, _)| t),
-            mode: sim.controller.mode(),
-            diverged: sim.diverged().is_some(),
-            peak_tau: sim.peak_tau(),
-            min_denominator: sim.min_denominator(),
-        }
-    }
-
-    pub fn outcome(&self) -> Outcome {
-        // The mode does not change once the run has diverged: it is the one it diverged in.
-        let diverged_in = self.diverged.then_some(self.mode);
-        let balanced = !self.diverged
-            && self.mode == Mode::Balance
-            && self.state.error_from_top().iter().all(|e| e.abs() < BALANCE_TOLERANCE);
-        Outcome {
-            switch_time: self.switch_time,
-            balanced,
-            diverged_in,
-            peak_tau: self.peak_tau,
-            min_denominator: self.min_denominator,
-        }
-    }
-}
-
-/// Whether the lanes run this simulation exactly as its own step would: the ideal path
-/// with the energy law (whose model is the plant's), not yet stepped.
-fn lanes_can_run(sim: &Simulation) -> bool {
-    sim.is_ideal()
-        && matches!(sim.controller.swing, SwingUp::Energy)
-        && sim.controller.energy.params == sim.model.params
-        && sim.steps() == 0
-        && sim.diverged().is_none()
-}
-
-/// Runs the setups to `duration`, `lanes` cells at a time where they can (see the
-/// module), one by one with the scalar step where they cannot. The runs are in the
-/// order of `setups`.
-pub fn simulate_cells_with(lanes: CpuLanes, setups: &[Setup], duration: f64) -> Vec<CellRun> {
-    let lanes = if lanes.is_available() { lanes } else { CpuLanes::Scalar };
-    let mut runs = Vec::with_capacity(setups.len());
-    for group in setups.chunks(lanes.width()) {
-        let sims: Vec<Simulation> = group.iter().map(Setup::simulation).collect();
-        match lanes {
-            CpuLanes::Scalar => runs.extend(run_scalar(sims, duration)),
-            CpuLanes::Avx2 => runs.extend(run_group::<AVX2_LANES>(lanes, sims, duration)),
-            CpuLanes::Avx512 => runs.extend(run_group::<AVX512_LANES>(lanes, sims, duration)),
-        }
-    }
-    runs
-}
-
-/// The scalar step's runs, two in turn (as the scalar batch runs them).
-fn run_scalar(mut sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
-    for pair in sims.chunks_mut(2) {
-        super::cpu::run_in_turn(pair, duration);
-    }
-    sims.iter().map(CellRun::of).collect()
-}
-
-/// One group of at most `N` cells: in the lanes if every one can run there and they
-/// share the step and the hold, else with the scalar step. A short group is padded
-/// with copies of its first cell, whose runs are dropped.
-fn run_group<const N: usize>(lanes: CpuLanes, sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
-    let Some(first) = sims.first() else {
-        return Vec::new();
-    };
-    let steps = first.steps_until(duration);
-    let uniform = sims
-        .iter()
-        .all(|s| lanes_can_run(s) && s.config.dt == first.config.dt && s.config.hold_steps == first.config.hold_steps);
-    if !uniform {
-        return run_scalar(sims, duration);
-    }
-    let count = sims.len();
-    let padded: [Simulation; N] = std::array::from_fn(|i| sims.get(i).unwrap_or(first).clone());
-    let mut group = Lanes::new(&padded);
-    let (dt, hold) = (first.config.dt, first.config.hold_steps);
-    match lanes {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `simulate_cells_with` runs a kind only where the CPU has its features.
-        CpuLanes::Avx2 => unsafe { run_avx2(&mut group, steps, dt, hold) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        CpuLanes::Avx512 => unsafe { run_avx512(&mut group, steps, dt, hold) },
-        _ => return run_scalar(sims, duration),
-    }
-    group.finish(steps).into_iter().take(count).collect()
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn run_avx2<const N: usize>(group: &mut Lanes<N>, steps: u64, dt: f64, hold: Option<u32>) {
-    group.run(steps, dt, hold);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-fn run_avx512<const N: usize>(group: &mut Lanes<N>, steps: u64, dt: f64, hold: Option<u32>) {
-    group.run(steps, dt, hold);
-}
+use super::CellRun;
+use crate::control::{Controller, Mode, Supervisor};
+use crate::model::{ROTATE_SERIES_BOUND, State, wrap_angle};
+use crate::sim::{EXACT_TRIG_EVERY, RUNAWAY_SPEED, Simulation};
 
 /// One value per lane.
 type L<const N: usize> = [f64; N];
@@ -289,12 +82,6 @@ impl<const N: usize> D<N> {
     }
 }
 
-/// Below this a rotation takes the short series (as `model::rotate`), else `sin_cos`.
-const ROTATE_SERIES_BOUND: f64 = 0.015625;
-
-/// How often the carried sines and cosines are recomputed exactly (as the scalar step).
-const EXACT_TRIG_EVERY: u64 = 64;
-
 /// `(sin(a + d), cos(a + d))` from `(sin a, cos a)` per lane, as `model::rotate`: the
 /// series in every lane, then `sin_cos` in the rare lanes whose `d` is too large.
 #[inline(always)]
@@ -341,7 +128,7 @@ fn in_series(d: f64) -> bool {
 
 /// A group of cells in lockstep: per lane the plant, the laws, the state and what the
 /// outcome records.
-struct Lanes<const N: usize> {
+pub(super) struct Lanes<const N: usize> {
     // The plant in the book's form: thetas, g, viscous friction.
     t1: L<N>,
     t2: L<N>,
@@ -384,7 +171,7 @@ struct Lanes<const N: usize> {
 }
 
 impl<const N: usize> Lanes<N> {
-    fn new(sims: &[Simulation; N]) -> Self {
+    pub(super) fn new(sims: &[Simulation; N]) -> Self {
         let per = |f: &dyn Fn(&Simulation) -> f64| -> L<N> { lanes(|i| f(&sims[i])) };
         let theta = |j: usize| per(&|s| s.model.params.theta[j]);
         let gain = |j: usize| per(&|s| s.controller.balancer.map_or(0.0, |b| b.k[j]));
@@ -429,7 +216,7 @@ impl<const N: usize> Lanes<N> {
     }
 
     /// The runs at the end of `steps` steps.
-    fn finish(&self, steps: u64) -> [CellRun; N] {
+    pub(super) fn finish(&self, steps: u64) -> [CellRun; N] {
         std::array::from_fn(|i| {
             self.diverged[i].unwrap_or(CellRun {
                 state: self.state(i),
@@ -448,7 +235,7 @@ impl<const N: usize> Lanes<N> {
     }
 
     #[inline(always)]
-    fn run(&mut self, steps: u64, dt: f64, hold: Option<u32>) {
+    pub(super) fn run(&mut self, steps: u64, dt: f64, hold: Option<u32>) {
         for step in 0..steps {
             self.step(step, dt, hold);
         }
