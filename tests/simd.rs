@@ -44,6 +44,8 @@ struct Seen {
     diverged_in_balance: usize,
     saturated: usize,
     swinging_at_end: usize,
+    /// Caught, then swinging again (the lost rule).
+    fell_back: usize,
 }
 
 /// Runs the map's cells scalar and in each kind of lanes this CPU has, asserts that
@@ -83,21 +85,30 @@ fn compare(preset: &str, spec: &MapSpec) -> Seen {
         seen.diverged_in_balance += usize::from(r.diverged && r.mode == Mode::Balance);
         seen.saturated += usize::from(limit == Some(r.peak_tau));
         seen.swinging_at_end += usize::from(!r.diverged && r.mode == Mode::Swing);
+        seen.fell_back += usize::from(!r.diverged && r.mode == Mode::Swing && r.switch_time.is_some());
     }
+    eprintln!(
+        "{preset}, {} x {}, {} s: {seen:?}",
+        spec.x.key, spec.y.key, spec.duration
+    );
     seen
 }
 
+/// Starts around the top: some are caught at once, some swing up first, some are lost.
+const NEAR_TOP: (&str, &str) = ("initial.q1:0.6:2.6", "initial.q2:-1.2:1.2");
+
 #[test]
 fn book_sim_start_and_gain_maps_are_bit_identical_in_lanes() {
-    // 20 x 20: whole groups of 4 and 8 lanes, and a short last group of 8.
-    let start = compare("book-sim", &spec(START.0, START.1, 20, 4.0));
+    // Groups of 4 and 8 lanes; 36 cells leave a short last group of 8.
+    let start = compare("book-sim", &spec(NEAR_TOP.0, NEAR_TOP.1, 12, 3.0));
     assert!(
         start.switched > 0 && start.balanced > 0 && start.swinging_at_end > 0,
         "{start:?}"
     );
-    // Gains that break (5.29): the denominator crosses zero and some runs diverge.
-    let gains = compare("book-sim", &spec(GAINS.0, GAINS.1, 16, 4.0));
-    assert!(gains.diverged > 0 && gains.swinging_at_end > 0, "{gains:?}");
+    assert!(start.diverged_in_balance > 0, "{start:?}");
+    // Gains that break (5.29): the denominator crosses zero and a run diverges.
+    let gains = compare("book-sim", &spec("gains.ke:20:40", "gains.kd:0.1:0.5", 8, 3.0));
+    assert!(gains.diverged > gains.diverged_in_balance, "{gains:?}");
     // Fast starts: rotations by more than 2^-6 rad in a stage take `sin_cos`.
     let fast = compare("book-sim", &spec("initial.dq1:-20:20", "initial.dq2:-40:40", 6, 1.0));
     assert!(fast.swinging_at_end > 0, "{fast:?}");
@@ -105,11 +116,20 @@ fn book_sim_start_and_gain_maps_are_bit_identical_in_lanes() {
 
 #[test]
 fn dfki_pendubot_start_and_gain_maps_are_bit_identical_in_lanes() {
-    // The hold, the torque limit and the lost rule.
-    let start = compare("dfki-pendubot", &spec(START.0, START.1, 20, 4.0));
-    assert!(start.switched > 0 && start.saturated > 0, "{start:?}");
-    let gains = compare("dfki-pendubot", &spec(DFKI_GAINS.0, DFKI_GAINS.1, 12, 8.0));
-    assert!(gains.saturated > 0 && gains.swinging_at_end > 0, "{gains:?}");
+    // The hold, the torque limit and the lost rule (a caught arm swinging up again).
+    let start = compare(
+        "dfki-pendubot",
+        &spec("initial.q1:1.0:2.1", "initial.q2:-0.6:0.6", 10, 3.0),
+    );
+    assert!(
+        start.switched > 0 && start.saturated > 0 && start.fell_back > 0,
+        "{start:?}"
+    );
+    let gains = compare("dfki-pendubot", &spec(DFKI_GAINS.0, DFKI_GAINS.1, 8, 6.0));
+    assert!(
+        gains.switched > 0 && gains.saturated > 0 && gains.swinging_at_end > 0,
+        "{gains:?}"
+    );
 }
 
 #[test]
