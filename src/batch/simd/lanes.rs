@@ -437,7 +437,9 @@ impl<const N: usize> Lanes<N> {
     }
 
     /// Records the lanes whose new state diverged, with the state before the step, and
-    /// gives them a harmless state to run from (the top, no torque: it stays finite).
+    /// gives them a cheap state to run from: hanging at rest under no torque, it stays
+    /// there and needs no `sin_cos` (a fall from the top would swing fast enough for
+    /// the stages' rotations to take it).
     #[cold]
     fn diverge(&mut self, before: &X<N>, steps: u64) {
         for i in 0..N {
@@ -455,10 +457,10 @@ impl<const N: usize> Lanes<N> {
                     min_denominator: self.min_denominator[i],
                 });
             }
-            let top = State::TOP;
-            (self.x.q1[i], self.x.dq1[i], self.x.q2[i], self.x.dq2[i]) = (top.q1, top.dq1, top.q2, top.dq2);
-            (self.trig.s1[i], self.trig.c1[i]) = top.q1.sin_cos();
-            (self.trig.s2[i], self.trig.c2[i]) = top.q2.sin_cos();
+            let rest = State::HANGING;
+            (self.x.q1[i], self.x.dq1[i], self.x.q2[i], self.x.dq2[i]) = (rest.q1, rest.dq1, rest.q2, rest.dq2);
+            (self.trig.s1[i], self.trig.c1[i]) = rest.q1.sin_cos();
+            (self.trig.s2[i], self.trig.c2[i]) = rest.q2.sin_cos();
             self.running[i] = false;
             self.set_balance(i, true);
             for k in &mut self.k {

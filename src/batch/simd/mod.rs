@@ -10,7 +10,7 @@
 //! in the release build). The cells of one group of lanes run in lockstep (the same
 //! step, the same number of steps): the exact-trig instants and the hold's control
 //! instants are the same for every lane. A lane that diverges is recorded and then
-//! runs a harmless state (the top, no torque) unobserved until its group ends.
+//! runs a cheap state (hanging at rest, no torque) unobserved until its group ends.
 //!
 //! Not covered, so run by the scalar step instead: cells off the ideal path (a real
 //! plant: Coulomb friction, a rotor, sensors, a motor, pulses, a model error), the PFL
