@@ -51,8 +51,8 @@ fn batch(c: &mut Criterion) {
     group.finish();
 }
 
-/// The CPU batch with each kind of lanes this CPU has, on book-sim's start map and a
-/// gain map of dfki-pendubot (500 Hz hold, 6 N m limit).
+/// The CPU batch with each kind of lanes this CPU has, on book-sim's start and gain
+/// maps and a gain map of dfki-pendubot (500 Hz hold, 6 N m limit).
 fn cpu_lanes(c: &mut Criterion) {
     let mut group = c.benchmark_group("cpu lanes");
     group.sample_size(10);
@@ -61,7 +61,16 @@ fn cpu_lanes(c: &mut Criterion) {
         y: Axis::parse("gains.kd:0.05:1").expect("axis"),
         ..spec()
     };
-    for (preset, spec) in [("book-sim", spec()), ("dfki-pendubot", dfki)] {
+    let gains = MapSpec {
+        x: Axis::parse("gains.ke:1:40").expect("axis"),
+        y: Axis::parse("gains.kd:0.1:2").expect("axis"),
+        ..spec()
+    };
+    for (preset, map, spec) in [
+        ("book-sim", "start", spec()),
+        ("book-sim", "gain", gains),
+        ("dfki-pendubot", "gain", dfki),
+    ] {
         let scenario = Scenario::preset(preset).expect("preset");
         let steps = (spec.cells() as f64 * (spec.duration / scenario.sim.dt).round()) as u64;
         group.throughput(Throughput::Elements(steps));
@@ -69,7 +78,7 @@ fn cpu_lanes(c: &mut Criterion) {
             if !lanes.is_available() {
                 continue;
             }
-            group.bench_function(format!("{preset} 32x32 x 5 s, {}", lanes.as_str()), |b| {
+            group.bench_function(format!("{preset} {map} map 32x32 x 5 s, {}", lanes.as_str()), |b| {
                 b.iter(|| {
                     let mut balanced = 0;
                     run_cpu_cells_with(lanes, &scenario, &spec, 0..spec.cells(), &mut |_, outcomes| {
