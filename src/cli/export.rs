@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use super::headless::{ClipTarget, FrameMaker, FrameSpec, FrameTimes, GifWriter, Recording, check_time, frame_times};
-use super::{FrameArgs, ScenarioArgs, check_output, check_steps};
+use super::{CompareArgs, FrameArgs, ScenarioArgs, check_output, check_steps};
 use crate::export::cancel;
 use crate::export::video::{self, Ffmpeg, VideoSettings};
 use crate::export::{write_atomic, write_frame_png, write_through};
@@ -18,6 +18,8 @@ use crate::render::PendingFrame;
 pub struct ExportArgs {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
+    #[command(flatten)]
+    pub compare: CompareArgs,
     /// Simulated time of the first frame, seconds.
     #[arg(long, value_name = "S", default_value_t = 0.0, allow_negative_numbers = true)]
     pub from: f64,
@@ -108,6 +110,7 @@ fn create_folders(dir: &Path) -> Result<()> {
 
 pub(crate) fn run(args: ExportArgs) -> Result<i32> {
     let scenario = args.scenario.load()?;
+    let compare = args.compare.load(&args.scenario, &scenario)?;
     let duration = scenario.sim.duration;
     let to = args.to.unwrap_or(duration);
     check_time("--from", args.from, duration)?;
@@ -149,6 +152,9 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let mut recording = Recording::new(scenario)?;
+    if let Some((other, names)) = compare {
+        recording = recording.with_compare(other, names)?;
+    }
     // The frame bar counts; the steps between two frames are too few for a bar of their own.
     let hidden = indicatif::ProgressBar::hidden();
     let started = std::time::Instant::now();
@@ -234,6 +240,35 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
         }
     );
     Ok(0)
+}
+
+/// The largest allocation glibc serves from its heaps, and the free memory it keeps
+/// at a heap's top before it gives it back to the system.
+const KEPT_FREE_BYTES: libc::c_int = 32 << 20;
+
+/// Keeps memory freed between frames in the process. Lavapipe allocates and frees
+/// several megabytes on its own thread every frame; glibc otherwise hands them back
+/// (`madvise`) and the next frame faults them in again, 4 KB at a time: a quarter of
+/// a second of a 120-frame export went to the kernel. The cost is at most
+/// [`KEPT_FREE_BYTES`] of unused memory per heap. Only the allocator's tuning
+/// changes, so a failure (another C library) changes nothing else. Call it before any
+/// other thread is started (`cli::main` does, for `export`): malloc reads these
+/// settings without a lock.
+pub(crate) fn keep_freed_memory() -> bool {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        // SAFETY: `mallopt` only sets the allocator's tuning parameters; it is called
+        // while this is the only thread (see above), and both values are in the
+        // documented ranges (the mmap threshold at most 32 MiB on 64-bit systems).
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, KEPT_FREE_BYTES) == 1
+                && libc::mallopt(libc::M_TRIM_THRESHOLD, KEPT_FREE_BYTES) == 1
+        }
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        false
+    }
 }
 
 /// A clip being made: its frame times, the run they show, and where the time goes.

@@ -10,6 +10,7 @@ use crate::control::{Gains, LqrError, SwitchRule};
 use crate::model::ParamError;
 
 mod keys;
+pub mod lesson;
 mod presets;
 mod setup;
 
@@ -361,6 +362,8 @@ pub enum SwingLaw {
     /// The DFKI platform's "Energy PFL" with its LQR catch.
     #[serde(rename = "pfl-energy")]
     PflEnergy,
+    /// No swing-up torque: the passive pendubot.
+    None,
 }
 
 /// `[swing]`: the swing-up law, and the PFL outer-loop gains.

@@ -7,15 +7,18 @@
 //! this one only wires them together and carries out the [`Action`]s they ask for.
 
 mod arm_view;
+pub mod compare;
 pub mod controls;
 pub mod data;
 pub mod figure;
 mod help;
 mod indicators;
+pub mod lesson;
 pub mod map_view;
 pub mod maps;
 pub mod plant;
 pub mod plots;
+pub mod presentation;
 pub mod robustness;
 mod toolbar;
 pub mod window;
@@ -24,7 +27,9 @@ use egui::Vec2;
 
 pub use controls::{SliderRow, slider_row_ui};
 pub use data::ViewData;
+pub use lesson::LessonPlayer;
 pub use plots::History;
+pub use presentation::Presented;
 
 use crate::app::worker::{Batch, Command, Snapshot, TimeScale, Worker};
 use crate::scenario::{Scenario, Setup};
@@ -51,6 +56,10 @@ pub struct Settings {
     /// Simulated seconds per wall second.
     pub time_scale: f64,
     pub as_fast_as_possible: bool,
+    /// Presentation mode (P): the arm large beside one trace, for a projector.
+    pub presentation: bool,
+    /// The trace presentation mode shows.
+    pub presented: Presented,
 }
 
 impl Default for Settings {
@@ -63,6 +72,8 @@ impl Default for Settings {
             show_help: false,
             time_scale: 10.0,
             as_fast_as_possible: false,
+            presentation: false,
+            presented: Presented::default(),
         }
     }
 }
@@ -108,6 +119,8 @@ pub enum Action {
     Open(String),
     /// Save the edited scenario to a file.
     Save(String),
+    /// Start a comparison of the current scenario, or end it.
+    Compare(compare::CompareChoice),
     /// A torque pulse on the running simulation (K, or a drag on link 2).
     Kick {
         joint: Joint,
@@ -147,9 +160,15 @@ pub struct LabApp {
     maps: maps::MapsPanel,
     robustness: robustness::RobustnessPanel,
     book: figure::BookPanel,
+    compare: compare::ComparePanel,
     actions: Vec<Action>,
+    /// The lesson being given (`--lesson`), if any.
+    lesson: Option<LessonPlayer>,
     applied_zoom: f32,
-    applied_dark: Option<bool>,
+    /// The look applied: (dark, presentation).
+    applied_look: Option<(bool, bool)>,
+    /// The dark theme's look before presentation mode, put back when it ends.
+    saved_visuals: Option<egui::Visuals>,
 }
 
 impl LabApp {
@@ -179,9 +198,12 @@ impl LabApp {
             maps: maps::MapsPanel::default(),
             robustness: robustness::RobustnessPanel::default(),
             book: figure::BookPanel::default(),
+            compare: compare::ComparePanel::default(),
             actions: Vec::new(),
+            lesson: None,
             applied_zoom: 0.0,
-            applied_dark: None,
+            applied_look: None,
+            saved_visuals: None,
         }
     }
 
@@ -307,7 +329,8 @@ impl LabApp {
             Some(w) => w.drain(),
             None => return,
         };
-        for b in batches {
+        for mut b in batches {
+            self.ingest_compare(&mut b);
             self.data.ingest(b);
         }
         self.check_worker();
@@ -317,7 +340,8 @@ impl LabApp {
     pub fn wait_for_worker(&mut self, timeout: std::time::Duration) -> bool {
         let batch = self.worker.as_ref().and_then(|w| w.recv_timeout(timeout));
         match batch {
-            Some(b) => {
+            Some(mut b) => {
+                self.ingest_compare(&mut b);
                 self.data.ingest(b);
                 true
             }
@@ -361,6 +385,7 @@ impl LabApp {
                 Err(e) => self.status = format!("Could not open {path}: {e}"),
             },
             Action::Save(path) => self.status = self.save(std::path::Path::new(&path)),
+            Action::Compare(choice) => self.start_compare(choice),
             Action::Kick { joint, amplitude } => self.send(Command::Kick {
                 joint,
                 amplitude,
@@ -410,6 +435,7 @@ impl LabApp {
                 self.status = format!("Loaded {what}.");
                 self.send(Command::Load(Box::new(self.scenario.clone())));
                 self.send(Command::Play);
+                self.follow_compare();
             }
             Err(e) => self.status = format!("Could not load {what}: {e}"),
         }
@@ -420,17 +446,32 @@ impl LabApp {
     }
 
     fn apply_style(&mut self, ctx: &egui::Context) {
-        if self.applied_dark != Some(self.settings.dark) {
-            ctx.set_theme(if self.settings.dark {
+        let look = (self.settings.dark, self.settings.presentation);
+        if self.applied_look != Some(look) {
+            if self.settings.presentation {
+                let saved = self
+                    .saved_visuals
+                    .get_or_insert_with(|| ctx.style_of(egui::Theme::Dark).visuals.clone());
+                ctx.set_visuals_of(egui::Theme::Dark, presentation::high_contrast(saved.clone()));
+            } else if let Some(saved) = self.saved_visuals.take() {
+                // Back from presentation mode: the look it found.
+                ctx.set_visuals_of(egui::Theme::Dark, saved);
+            }
+            ctx.set_theme(if self.settings.dark || self.settings.presentation {
                 egui::Theme::Dark
             } else {
                 egui::Theme::Light
             });
-            self.applied_dark = Some(self.settings.dark);
+            self.applied_look = Some(look);
         }
-        if self.applied_zoom != self.settings.ui_scale {
-            ctx.set_zoom_factor(self.settings.ui_scale);
-            self.applied_zoom = self.settings.ui_scale;
+        let zoom = if self.settings.presentation {
+            self.settings.ui_scale * presentation::PRESENTATION_ZOOM
+        } else {
+            self.settings.ui_scale
+        };
+        if self.applied_zoom != zoom {
+            ctx.set_zoom_factor(zoom);
+            self.applied_zoom = zoom;
         }
     }
 
@@ -439,22 +480,20 @@ impl LabApp {
         self.apply_style(ui.ctx());
         self.poll_worker();
         self.shortcuts_ui(ui);
+        self.compare_shortcut_ui(ui);
         self.run_actions();
         let central = |ui: &egui::Ui| egui::CentralPanel::default().frame(bare(egui::Frame::central_panel(ui.style())));
         match self.view {
+            ViewMode::Full if self.settings.presentation => self.presentation_ui(ui),
             ViewMode::Full => self.full_ui(ui),
             ViewMode::Arm => {
                 central(ui).show(ui, |ui| self.arm_ui(ui));
             }
             ViewMode::Phase => {
-                central(ui).show(ui, |ui| {
-                    plots::phase_ui(ui, &self.data, &self.params(), self.settings.history)
-                });
+                central(ui).show(ui, |ui| self.phase_plot_ui(ui));
             }
             ViewMode::Traces => {
-                central(ui).show(ui, |ui| {
-                    plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v)
-                });
+                central(ui).show(ui, |ui| self.traces_plot_ui(ui));
             }
         }
         self.run_actions();
@@ -472,6 +511,9 @@ impl LabApp {
         }
         if self.plant_open {
             self.plant_window_ui(ui);
+        }
+        if self.compare.open {
+            self.compare_window_ui(ui);
         }
         self.run_actions();
         if self.running() {
@@ -525,13 +567,13 @@ impl LabApp {
                     if w >= 160.0 {
                         ui.columns(2, |cols| {
                             self.arm_ui(&mut cols[0]);
-                            plots::phase_ui(&mut cols[1], &self.data, &self.params(), self.settings.history);
+                            self.phase_plot_ui(&mut cols[1]);
                         });
                     } else {
                         self.arm_ui(ui);
                     }
                 });
-                plots::traces_ui(ui, &self.data, self.settings.history, self.settings.log_v);
+                self.traces_plot_ui(ui);
             });
     }
 

@@ -35,6 +35,11 @@ impl LabApp {
                             chosen = Some(name);
                         }
                     }
+                    // The Compare menu (also the C window): only in the open list, so
+                    // the toolbar looks as before.
+                    ui.separator();
+                    ui.label("compare with (C)");
+                    self.compare_menu_ui(ui);
                 });
             if let Some(name) = chosen {
                 self.act(Action::LoadPreset(name));
@@ -91,7 +96,7 @@ impl LabApp {
                 self.book.open = !self.book.open;
             }
             if ui
-                .button("Plant (P)")
+                .button("Plant (T)")
                 .on_hover_text("the plant beside the controller's model, its sensors and motor")
                 .clicked()
             {

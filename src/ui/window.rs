@@ -18,9 +18,13 @@ use crate::scenario::Scenario;
 /// How the window starts.
 pub struct Options {
     pub scenario: Scenario,
+    /// A scenario run beside it (`--compare`), and the legend's names of the two.
+    pub compare: Option<(Scenario, [String; 2])>,
     pub time_scale: f64,
     /// Log pace and memory every 10 s and close after this long (a benchmark).
     pub bench_seconds: Option<f64>,
+    /// A lesson to give from its first step (`--lesson`); it replaces `scenario`.
+    pub lesson: Option<crate::scenario::lesson::Lesson>,
 }
 
 /// Resident memory of this process in bytes (Linux), for the benchmark log.
@@ -177,6 +181,12 @@ impl Running {
         let worker = Worker::spawn(scenario.clone(), settings.time_scale(), true)?;
         let mut lab = LabApp::new(scenario, Some(worker));
         *lab.settings_mut() = settings;
+        if let Some((other, names)) = options.compare {
+            lab.set_compare(other, names);
+        }
+        if let Some(lesson) = options.lesson {
+            lab.start_lesson(lesson);
+        }
         let bench = options.bench_seconds.map(|until| Bench {
             started: std::time::Instant::now(),
             until,
