@@ -14,7 +14,8 @@
 //!
 //! Not covered, so run by the scalar step instead: cells off the ideal path (a real
 //! plant: Coulomb friction, a rotor, sensors, a motor, pulses, a model error), the PFL
-//! and Energy-PFL swing-ups, and a group whose cells differ in the step or the hold.
+//! and Energy-PFL swing-ups and none (no swing-up torque), and a group whose cells
+//! differ in the step or the hold.
 
 mod lanes;
 
