@@ -126,6 +126,9 @@ fn in_series(d: f64) -> bool {
     d.abs() < ROTATE_SERIES_BOUND
 }
 
+/// Below this size an angle needs no wrapping into (-pi, pi] (see `Lanes::wrapped`).
+const UNWRAPPED: f64 = 3.0;
+
 /// A group of cells in lockstep: per lane the plant, the laws, the state and what the
 /// outcome records.
 pub(super) struct Lanes<const N: usize> {
@@ -298,10 +301,8 @@ impl<const N: usize> Lanes<N> {
         if self.balancing > 0 {
             // LinearBalancer::torque on the wrapped error from the top.
             let k = &self.k;
-            balancer = lanes(|i| {
-                let (e0, e2) = (wrap_angle(x.q1[i] - FRAC_PI_2), wrap_angle(x.q2[i]));
-                -(k[0][i] * e0 + k[1][i] * x.dq1[i] + k[2][i] * e2 + k[3][i] * x.dq2[i])
-            });
+            let (e0, e2) = (self.wrapped(lanes(|i| x.q1[i] - FRAC_PI_2)), self.wrapped(x.q2));
+            balancer = lanes(|i| -(k[0][i] * e0[i] + k[1][i] * x.dq1[i] + k[2][i] * e2[i] + k[3][i] * x.dq2[i]));
         }
         let tau = lanes(|i| {
             let tau = if self.balance[i] { balancer[i] } else { swing[i] };
@@ -310,6 +311,20 @@ impl<const N: usize> Lanes<N> {
             if tau > self.limit[i] { self.limit[i] } else { tau }
         });
         (tau, den)
+    }
+
+    /// `wrap_angle` of each lane's angle where the balancer drives it. An angle below
+    /// [`UNWRAPPED`] in size is its own wrap, to the bit (`floor((a + pi) / 2 pi)` is
+    /// 0, and `a - 0 = a`), so the two divisions are needed only where a balancing
+    /// lane's angle is larger (a lane caught after its link 2 turned over); the lanes
+    /// that swing get the angle as it is, and their balancer torque is not used.
+    #[inline(always)]
+    fn wrapped(&self, a: L<N>) -> L<N> {
+        if any::<N>(|i| self.running[i] & self.balance[i] & (a[i].abs() >= UNWRAPPED)) {
+            lanes(|i| wrap_angle(a[i]))
+        } else {
+            a
+        }
     }
 
     /// The derivative at `x` with terms `tm` under torque `tau` (`Model::affine_accelerations`).
@@ -578,6 +593,22 @@ mod tests {
                 "lane {i}"
             );
         }
+    }
+
+    #[test]
+    fn an_angle_below_the_bound_is_its_own_wrap() {
+        let below = f64::from_bits(UNWRAPPED.to_bits() - 1);
+        let mut angles = vec![0.0, -0.0, 1e-300, -1e-300, below, -below, 1.0, -2.5];
+        angles.extend(
+            (0..2000)
+                .map(|k| -UNWRAPPED + 0.003 * k as f64)
+                .filter(|a| a.abs() < UNWRAPPED),
+        );
+        for a in angles {
+            assert_eq!(wrap_angle(a).to_bits(), a.to_bits(), "{a}");
+        }
+        // At the bound and beyond the wrap does change angles (so the bound matters).
+        assert_ne!(wrap_angle(3.2), 3.2);
     }
 
     #[test]
