@@ -98,7 +98,7 @@ impl LabApp {
                     );
                 }
                 None => {
-                    ui.label("denominator of (5.33): not in use (balancing or PFL)");
+                    ui.label("denominator of (5.33): not in use (balancing, or another law)");
                 }
             }
             if snap.min_denominator.is_finite() {
