@@ -51,8 +51,12 @@ struct Seen {
 /// Runs the map's cells scalar and in each kind of lanes this CPU has, asserts that
 /// every cell's run is the same to the bit, and says what the cells did.
 fn compare(preset: &str, spec: &MapSpec) -> Seen {
-    let scenario = Scenario::preset(preset).expect("preset");
-    let mut cells = CellSetups::new(&scenario, spec).expect("valid map");
+    compare_scenario(preset, &Scenario::preset(preset).expect("preset"), spec)
+}
+
+/// [`compare`] for any scenario, named `preset` in the messages.
+fn compare_scenario(preset: &str, scenario: &Scenario, spec: &MapSpec) -> Seen {
+    let mut cells = CellSetups::new(scenario, spec).expect("valid map");
     let setups = cells.setups(0..spec.cells()).expect("setups");
     let scalar = simulate_cells_with(CpuLanes::Scalar, &setups, spec.duration);
     let kinds: Vec<CpuLanes> = [CpuLanes::Avx2, CpuLanes::Avx512]
@@ -133,6 +137,25 @@ fn dfki_pendubot_start_and_gain_maps_are_bit_identical_in_lanes() {
 }
 
 #[test]
+fn pfl_and_no_swing_up_law_are_bit_identical_in_lanes() {
+    // Spong's PFL throws link 2 up: caught, balanced, some still swinging at the end.
+    let pfl = compare("pfl", &spec(NEAR_TOP.0, NEAR_TOP.1, 10, 3.0));
+    assert!(
+        pfl.switched > 0 && pfl.balanced > 0 && pfl.swinging_at_end > 0,
+        "{pfl:?}"
+    );
+    // No swing-up law: the passive arm falls unless it starts in the box.
+    let mut passive = Scenario::preset("book-sim").expect("preset");
+    passive.set("swing.law=none").expect("law");
+    let none = compare_scenario(
+        "book-sim, swing.law=none",
+        &passive,
+        &spec(NEAR_TOP.0, NEAR_TOP.1, 10, 3.0),
+    );
+    assert!(none.switched > 0 && none.swinging_at_end > 0, "{none:?}");
+}
+
+#[test]
 fn the_default_cpu_batch_gives_the_scalar_outcomes() {
     // run_cpu takes the widest lanes; the scalar kind's outcomes are the reference.
     let scenario = Scenario::preset("book-sim").expect("preset");
@@ -149,8 +172,8 @@ fn the_default_cpu_batch_gives_the_scalar_outcomes() {
 
 #[test]
 fn setups_the_lanes_do_not_cover_run_scalar() {
-    // The PFL swing-up and a real plant take the scalar step: the same runs either way.
-    for preset in ["pfl", "dfki-pendubot-friction", "dfki-energy-pfl"] {
+    // A real plant and Energy PFL take the scalar step: the same runs either way.
+    for preset in ["dfki-pendubot-friction", "dfki-energy-pfl"] {
         let scenario = Scenario::preset(preset).expect("preset");
         let spec = spec(START.0, START.1, 4, 1.0);
         let mut cells = CellSetups::new(&scenario, &spec).expect("valid map");
@@ -174,4 +197,5 @@ fn full_64x64_maps_are_bit_identical_in_lanes() {
     compare("book-sim", &spec(GAINS.0, GAINS.1, 64, 20.0));
     compare("dfki-pendubot", &spec(START.0, START.1, 64, 30.0));
     compare("dfki-pendubot", &spec(DFKI_GAINS.0, DFKI_GAINS.1, 64, 30.0));
+    compare("pfl", &spec(START.0, START.1, 64, 30.0));
 }

@@ -4,7 +4,7 @@
 use std::f64::consts::FRAC_PI_2;
 
 use super::CellRun;
-use crate::control::{Controller, Mode, Supervisor};
+use crate::control::{Controller, Mode, PflSwingUp, Supervisor, SwingUp};
 use crate::model::{ROTATE_SERIES_BOUND, State, wrap_angle};
 use crate::sim::{EXACT_TRIG_EVERY, RUNAWAY_SPEED, Simulation};
 
@@ -146,6 +146,12 @@ pub(super) struct Lanes<const N: usize> {
     kd: L<N>,
     ke: L<N>,
     e_top: L<N>,
+    /// The lane's swing-up law (`SwingUp`): the energy law, Spong's PFL with its
+    /// gains and target, or none; and whether any swinging lane has the energy law.
+    swing_law: [SwingKind; N],
+    pfl_kp: L<N>,
+    pfl_kd: L<N>,
+    pfl_target: L<N>,
     /// The balancer's gain (zero without one).
     k: [L<N>; 4],
     /// The torque limit (infinite without one: clamping to it changes nothing).
@@ -185,7 +191,17 @@ impl<const N: usize> Lanes<N> {
             dq2: per(&|s| s.state().dq2),
         };
         let balance: [bool; N] = std::array::from_fn(|i| in_balance(&sims[i].controller));
+        let pfl = |f: &dyn Fn(&PflSwingUp) -> f64| {
+            per(&|s| match &s.controller.swing {
+                SwingUp::Pfl(p) => f(p),
+                _ => 0.0,
+            })
+        };
         Lanes {
+            swing_law: std::array::from_fn(|i| SwingKind::of(&sims[i].controller.swing)),
+            pfl_kp: pfl(&|p| p.kp),
+            pfl_kd: pfl(&|p| p.kd),
+            pfl_target: pfl(&|p| p.q1_target),
             t1: theta(0),
             t2: theta(1),
             t3: theta(2),
@@ -283,7 +299,8 @@ impl<const N: usize> Lanes<N> {
         let (kp, kd, ke, t2) = (&self.kp, &self.kd, &self.ke, &self.t2);
         // Each law only where some lane needs it: most groups swing or balance throughout.
         let (mut den, mut swing) = ([f64::INFINITY; N], [0.0; N]);
-        if self.balancing < N {
+        let swings = |law: SwingKind| any::<N>(|i| !self.balance[i] & (self.swing_law[i] == law));
+        if swings(SwingKind::Energy) {
             // EnergySwingUp::denominator and numerator.
             den = lanes(|i| {
                 let k = tm.delta[i] * ke[i];
@@ -297,6 +314,34 @@ impl<const N: usize> Lanes<N> {
                 lanes(|i| kd[i].mul_add(tm.f[i], tm.delta[i] * kp[i].mul_add(x.q1[i] - FRAC_PI_2, x.dq1[i])));
             swing = lanes(|i| -num[i] / den[i]);
         }
+        if swings(SwingKind::Pfl) {
+            // PflSwingUp::torque: ddq1 = v = kp (q1_target - q1) - kd dq1 through (5.17).
+            let (kp, kd, target) = (&self.pfl_kp, &self.pfl_kd, &self.pfl_target);
+            let v: L<N> = lanes(|i| kp[i] * (target[i] - x.q1[i]) - kd[i] * x.dq1[i]);
+            let pfl: L<N> = lanes(|i| (tm.delta[i] * v[i] - tm.f[i]) / t2[i]);
+            swing = lanes(|i| {
+                if self.swing_law[i] == SwingKind::Pfl {
+                    pfl[i]
+                } else {
+                    swing[i]
+                }
+            });
+        }
+        // Only the energy law has a denominator; no swing-up law gives no torque.
+        den = lanes(|i| {
+            if self.swing_law[i] == SwingKind::Energy {
+                den[i]
+            } else {
+                f64::INFINITY
+            }
+        });
+        swing = lanes(|i| {
+            if self.swing_law[i] == SwingKind::None {
+                0.0
+            } else {
+                swing[i]
+            }
+        });
         let mut balancer = [0.0; N];
         if self.balancing > 0 {
             // LinearBalancer::torque on the wrapped error from the top.
@@ -528,6 +573,25 @@ impl<const N: usize> Lanes<N> {
             } else {
                 self.balancing - 1
             };
+        }
+    }
+}
+
+/// A lane's swing-up law, as the lanes run it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SwingKind {
+    Energy,
+    Pfl,
+    None,
+}
+
+impl SwingKind {
+    fn of(swing: &SwingUp) -> SwingKind {
+        match swing {
+            SwingUp::Pfl(_) => SwingKind::Pfl,
+            SwingUp::None => SwingKind::None,
+            // Energy PFL never reaches the lanes (see `lanes_can_run`).
+            SwingUp::Energy | SwingUp::PflEnergy(_) => SwingKind::Energy,
         }
     }
 }

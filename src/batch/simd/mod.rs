@@ -1,6 +1,6 @@
 //! The CPU batch with several cells in the lanes of the vector registers: the book's
-//! ideal loop ([`Simulation::step`] on its ideal path) for the energy law (5.33) and
-//! the LQR catch, lane by lane with the same IEEE operations in the same order as the
+//! ideal loop ([`Simulation::step`] on its ideal path) for the energy law (5.33),
+//! Spong's PFL or no swing-up law, and the LQR catch, lane by lane with the same IEEE operations in the same order as the
 //! scalar step (the fused multiply-adds fused in the lanes too, `sin_cos` from the C
 //! library per lane at the same rare instants), so every lane's state is bit-identical
 //! to the scalar step's, and so are the outcomes.
@@ -13,9 +13,9 @@
 //! runs a cheap state (hanging at rest, no torque) unobserved until its group ends.
 //!
 //! Not covered, so run by the scalar step instead: cells off the ideal path (a real
-//! plant: Coulomb friction, a rotor, sensors, a motor, pulses, a model error), the PFL
-//! and Energy-PFL swing-ups and none (no swing-up torque), and a group whose cells
-//! differ in the step or the hold.
+//! plant: Coulomb friction, a rotor, sensors, a motor, pulses, a model error), the
+//! Energy-PFL swing-up (it runs the general path's sampled control), and a group whose
+//! cells differ in the step or the hold.
 
 mod lanes;
 
@@ -142,10 +142,16 @@ impl CellRun {
 }
 
 /// Whether the lanes run this simulation exactly as its own step would: the ideal path
-/// with the energy law (whose model is the plant's), not yet stepped.
+/// with the energy law (whose model is the plant's), PFL or no swing-up law, not yet
+/// stepped.
 fn lanes_can_run(sim: &Simulation) -> bool {
     sim.is_ideal()
-        && matches!(sim.controller.swing, SwingUp::Energy)
+        && match &sim.controller.swing {
+            SwingUp::Energy | SwingUp::None => true,
+            // Its torque on its own model, which must be the plant's for the lanes.
+            SwingUp::Pfl(p) => p.params == sim.model.params,
+            SwingUp::PflEnergy(_) => false,
+        }
         && sim.controller.energy.params == sim.model.params
         && sim.steps() == 0
         && sim.diverged().is_none()
@@ -216,4 +222,30 @@ fn run_avx2<const N: usize>(group: &mut Lanes<N>, steps: u64, dt: f64, hold: Opt
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
 fn run_avx512<const N: usize>(group: &mut Lanes<N>, steps: u64, dt: f64, hold: Option<u32>) {
     group.run(steps, dt, hold);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    fn simulation(preset: &str, sets: &[&str]) -> Simulation {
+        let mut s = Scenario::preset(preset).expect("preset");
+        for kv in sets {
+            s.set(kv).expect("set");
+        }
+        s.setup().expect("setup").simulation()
+    }
+
+    #[test]
+    fn the_lanes_take_the_ideal_loop_with_each_law_they_cover_and_nothing_else() {
+        assert!(lanes_can_run(&simulation("book-sim", &[])));
+        assert!(lanes_can_run(&simulation("pfl", &[])));
+        assert!(lanes_can_run(&simulation("book-sim", &["swing.law=none"])));
+        assert!(lanes_can_run(&simulation("dfki-pendubot", &[])));
+        assert!(!lanes_can_run(&simulation("dfki-energy-pfl", &[])));
+        assert!(!lanes_can_run(&simulation("dfki-pendubot-friction", &[])));
+        // PFL on a plant other than its model is off the ideal path.
+        assert!(!lanes_can_run(&simulation("pfl", &["plant.scale.theta5=1.1"])));
+    }
 }
