@@ -547,16 +547,7 @@ impl<C: Clock> WorkerState<C> {
     /// The compared run's snapshot: its own sample and conditions, the run state of
     /// the pair.
     fn companion_snapshot(&self, c: &Companion) -> Snapshot {
-        Snapshot {
-            generation: self.generation,
-            running: self.running,
-            time_scale: self.pacer.scale,
-            real_time_factor: self.real_time_factor,
-            behind: self.behind,
-            stopped: c.stopped.clone(),
-            refused: None,
-            ..Snapshot::of(&c.sim)
-        }
+        self.snapshot_of(&c.sim, c.stopped.clone(), None)
     }
 
     /// At most the steps left before `pause_at` (those that end within half a step
@@ -579,15 +570,20 @@ impl<C: Clock> WorkerState<C> {
     }
 
     fn snapshot(&self) -> Snapshot {
+        self.snapshot_of(&self.sim, self.stopped.clone(), self.refused.clone())
+    }
+
+    /// A run's snapshot with the worker's own state (generation, pacing).
+    fn snapshot_of(&self, sim: &Simulation, stopped: Option<Stopped>, refused: Option<String>) -> Snapshot {
         Snapshot {
             generation: self.generation,
             running: self.running,
             time_scale: self.pacer.scale,
             real_time_factor: self.real_time_factor,
             behind: self.behind,
-            stopped: self.stopped.clone(),
-            refused: self.refused.clone(),
-            ..Snapshot::of(&self.sim)
+            stopped,
+            refused,
+            ..Snapshot::of(sim)
         }
     }
 

@@ -286,15 +286,21 @@ pub fn series(trace: &Trace, from: f64, to: f64, size_px: [f64; 2], map: impl Fn
     )
 }
 
-/// The traces: E - E_top, V (optionally log10), tau, and q1, q2 against time, their
-/// time axes linked, each with the moments of switching marked.
-pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bool, overlay: Option<&Overlay>) {
+/// The span of time the traces show: the history chosen, up to the latest sample (never
+/// empty, so that a plot has a width before the first step).
+pub(super) fn time_window(data: &ViewData, history: History) -> (f64, f64) {
     let now = data.latest.map(|s| s.t).unwrap_or(0.0);
     let from = match history {
         History::LastSeconds(s) => (now - s).max(0.0),
         History::Everything => 0.0,
     };
-    let to = now.max(from + 1e-3);
+    (from, now.max(from + 1e-3))
+}
+
+/// The traces: E - E_top, V (optionally log10), tau, and q1, q2 against time, their
+/// time axes linked, each with the moments of switching marked.
+pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bool, overlay: Option<&Overlay>) {
+    let (from, to) = time_window(data, history);
     let ppp = f64::from(ui.ctx().pixels_per_point());
     let columns = (f64::from(ui.available_width()) * ppp).max(16.0);
     let height = ((ui.available_height() - 12.0) / 4.0).max(40.0);

@@ -5,7 +5,7 @@
 use egui::{Color32, FontId, Vec2};
 use egui_plot::{Line, Plot, PlotPoints, VLine};
 
-use super::plots::{History, compact, series};
+use super::plots::{self, compact, series};
 use super::{Action, LabApp};
 use crate::control::Mode;
 use crate::render::ArmPalette;
@@ -138,12 +138,7 @@ impl LabApp {
             return;
         }
         let data = &self.data;
-        let now = data.latest.map(|s| s.t).unwrap_or(0.0);
-        let from = match history {
-            History::LastSeconds(s) => (now - s).max(0.0),
-            History::Everything => 0.0,
-        };
-        let to = now.max(from + 1e-3);
+        let (from, to) = plots::time_window(data, history);
         let ppp = f64::from(ui.ctx().pixels_per_point());
         let size_px = [
             f64::from(ui.available_width()) * ppp,
