@@ -148,3 +148,53 @@ fn figure_rejects_bad_input() {
     assert!(err.contains("is a folder; give a file name ending in .png"), "{err}");
     assert!(names_in(dir.path()).is_empty());
 }
+
+/// Under a comparison the Book window's figure draws the compared run over the main
+/// one, in the compared run's colour, in every panel; without one, none of it.
+#[test]
+fn a_figure_draws_a_compared_run_over_the_main_one() {
+    use pendubot::render::arm::COMPARE_RGB;
+    use pendubot::ui::figure::{FigureData, figure_frame_ui};
+    use pendubot::ui::plots::Overlay;
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let mut other = scenario.clone();
+    other.set("gains.ke=10").expect("key");
+    let mut main = Recording::new(scenario.clone()).expect("valid");
+    let mut compared = Recording::new(other).expect("valid");
+    main.advance_to(20.0);
+    compared.advance_to(20.0);
+    let mut maker = FrameMaker::new(None).unwrap_or_else(|e| {
+        panic!("rendering tests need a software adapter (apt-get install mesa-vulkan-drivers): {e}")
+    });
+    let size = [960, 720];
+    let mut data = FigureData::new(Figure::Energy, 20.0, main.app.data(), &scenario).expect("figure");
+    let plain = maker
+        .render_ui(size, 1.0, |ui| figure_frame_ui(ui, &data))
+        .expect("rendered");
+    data.compared = Some(Overlay {
+        data: compared.app.data(),
+        names: ["book-sim", "book-sim + gains.ke=10"],
+    });
+    let over = maker
+        .render_ui(size, 1.0, |ui| figure_frame_ui(ui, &data))
+        .expect("rendered");
+    // Pixels of the compared run's colour, in each quarter of the frame (the four panels).
+    let teal = |rgba: &[u8], quarter: usize| {
+        rgba.chunks_exact(4)
+            .enumerate()
+            .filter(|(i, p)| {
+                let (x, y) = (i % 960, i / 960);
+                (x >= 480) as usize + 2 * (y >= 400) as usize == quarter
+                    && p[..3].iter().zip(COMPARE_RGB).all(|(a, b)| a.abs_diff(b) < 40)
+            })
+            .count()
+    };
+    for quarter in 0..4 {
+        assert_eq!(
+            teal(&plain, quarter),
+            0,
+            "panel {quarter}: the compared colour without a comparison"
+        );
+        assert!(teal(&over, quarter) > 50, "panel {quarter}: no compared run drawn");
+    }
+}

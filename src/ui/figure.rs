@@ -4,12 +4,11 @@
 //! `pendubot figure` (offscreen) and the app's Book window (the app's traces).
 
 use egui::{Color32, RichText, Vec2, vec2};
-use egui_plot::{GridInput, GridMark, Line, Plot, PlotPoints, VLine};
+use egui_plot::{Corner, GridInput, GridMark, Legend, Line, Plot, PlotPoints, VLine};
 
 use super::data::ViewData;
 use super::map_view::{mark_label, marks_125};
-use super::plots::{homoclinic, series, simplify, units_per_pixel};
-use super::{Action, LabApp};
+use super::plots::{Overlay, compare_colours, homoclinic, series, simplify, units_per_pixel};
 use crate::control::EnergySwingUp;
 use crate::model::Params;
 use crate::scenario::{PlantSection, Scenario, ScenarioError, SpeedWord};
@@ -172,6 +171,8 @@ pub struct FigureData<'a> {
     pub claims: Vec<Claim>,
     /// What the run shown is, and how it differs from the book's.
     pub note: String,
+    /// A compared run drawn over this one (the app's Book window under `--compare`).
+    pub compared: Option<Overlay<'a>>,
 }
 
 impl<'a> FigureData<'a> {
@@ -302,6 +303,7 @@ impl<'a> FigureData<'a> {
             params,
             claims,
             note,
+            compared: None,
         })
     }
 }
@@ -502,6 +504,12 @@ fn panel_ui(ui: &mut egui::Ui, data: &FigureData, panel: Panel, index: usize, ce
             .allow_double_click_reset(false)
             .show_x(false)
             .show_y(false);
+        // A legend of the two runs' names only where there are two.
+        let plot = match &data.compared {
+            Some(_) => plot.legend(Legend::default().position(Corner::LeftTop)),
+            None => plot,
+        };
+        let names = data.compared.as_ref().map(|o| o.names);
         match panel {
             Panel::Time(quantity, _) => {
                 plot.x_axis_label("Time [s]")
@@ -511,10 +519,18 @@ fn panel_ui(ui: &mut egui::Ui, data: &FigureData, panel: Panel, index: usize, ce
                         plot.set_auto_bounds([false, true]);
                         let points = series(quantity.trace(data.traces), 0.0, data.span, size_px, |v| v);
                         plot.line(
-                            Line::new(quantity.axis(), PlotPoints::from(points))
+                            Line::new(names.map_or(quantity.axis(), |n| n[0]), PlotPoints::from(points))
                                 .color(line_colour(dark))
                                 .width(1.2),
                         );
+                        if let Some(o) = &data.compared {
+                            let points = series(quantity.trace(&o.data.traces), 0.0, data.span, size_px, |v| v);
+                            plot.line(
+                                Line::new(o.names[1], PlotPoints::from(points))
+                                    .color(compare_colours()[0])
+                                    .width(1.2),
+                            );
+                        }
                         for &t in data.traces.switches.iter().filter(|&&t| t <= data.span) {
                             plot.vline(
                                 VLine::new("switched", t)
@@ -558,10 +574,25 @@ fn panel_ui(ui: &mut egui::Ui, data: &FigureData, panel: Panel, index: usize, ce
                             }
                         }
                         plot.line(
-                            Line::new("link 2", PlotPoints::from(path))
+                            Line::new(names.map_or("link 2", |n| n[0]), PlotPoints::from(path))
                                 .color(line_colour(dark))
                                 .width(1.0),
                         );
+                        if let Some(o) = &data.compared {
+                            let path: Vec<[f64; 2]> = o
+                                .data
+                                .book_phase
+                                .iter()
+                                .filter(|p| p[0] <= data.span + 1e-9)
+                                .map(|p| [p[1], p[2]])
+                                .collect();
+                            let path = simplify(&path, units, 0.2);
+                            plot.line(
+                                Line::new(o.names[1], PlotPoints::from(path))
+                                    .color(compare_colours()[0])
+                                    .width(1.0),
+                            );
+                        }
                     });
             }
         }
@@ -585,63 +616,6 @@ fn claims_ui(ui: &mut egui::Ui, data: &FigureData) {
                 ui.end_row();
             }
         });
-}
-
-/// The app's Book window: which figure it shows.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BookPanel {
-    pub open: bool,
-    pub figure: Figure,
-}
-
-impl Default for BookPanel {
-    fn default() -> Self {
-        Self {
-            open: false,
-            figure: Figure::Angles,
-        }
-    }
-}
-
-impl LabApp {
-    /// The Book window: the chosen figure of the book for the current run.
-    pub(super) fn book_ui(&mut self, ui: &mut egui::Ui) {
-        let mut open = self.book.open;
-        let mut load = None;
-        egui::Window::new("Book")
-            .open(&mut open)
-            .default_size([900.0, 680.0])
-            .show(ui.ctx(), |ui| {
-                ui.horizontal(|ui| {
-                    for f in Figure::ALL {
-                        let text = format!("Figure {}", f.number());
-                        if ui.selectable_label(self.book.figure == f, text).clicked() {
-                            self.book.figure = f;
-                        }
-                    }
-                    ui.separator();
-                    let preset = self.book.figure.preset();
-                    if ui
-                        .button(format!("Run {preset}"))
-                        .on_hover_text("load the preset the book's figure shows")
-                        .clicked()
-                    {
-                        load = Some(preset);
-                    }
-                });
-                let figure = self.book.figure;
-                match FigureData::new(figure, figure.span(), &self.data, &self.scenario) {
-                    Ok(data) => figure_ui(ui, &data),
-                    Err(e) => {
-                        ui.label(format!("The scenario is not valid: {e}"));
-                    }
-                }
-            });
-        self.book.open = open;
-        if let Some(preset) = load {
-            self.act(Action::LoadPreset(preset));
-        }
-    }
 }
 
 #[cfg(test)]

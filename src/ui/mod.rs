@@ -7,6 +7,7 @@
 //! this one only wires them together and carries out the [`Action`]s they ask for.
 
 mod arm_view;
+pub mod book;
 pub mod compare;
 pub mod controls;
 pub mod data;
@@ -159,7 +160,7 @@ pub struct LabApp {
     drag: Option<arm_view::Drag>,
     maps: maps::MapsPanel,
     robustness: robustness::RobustnessPanel,
-    book: figure::BookPanel,
+    book: book::BookPanel,
     compare: compare::ComparePanel,
     actions: Vec<Action>,
     /// The lesson being given (`--lesson`), if any.
@@ -197,7 +198,7 @@ impl LabApp {
             drag: None,
             maps: maps::MapsPanel::default(),
             robustness: robustness::RobustnessPanel::default(),
-            book: figure::BookPanel::default(),
+            book: book::BookPanel::default(),
             compare: compare::ComparePanel::default(),
             actions: Vec::new(),
             lesson: None,
@@ -275,7 +276,7 @@ impl LabApp {
     }
 
     /// The Book window: open or not, and which figure.
-    pub fn book_mut(&mut self) -> &mut figure::BookPanel {
+    pub fn book_mut(&mut self) -> &mut book::BookPanel {
         &mut self.book
     }
 

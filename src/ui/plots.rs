@@ -14,7 +14,7 @@ pub struct Overlay<'a> {
 }
 
 /// The compared run's colours: its first line (and the arm), its second (q2).
-fn compare_colours() -> [egui::Color32; 2] {
+pub(super) fn compare_colours() -> [egui::Color32; 2] {
     let [r, g, b] = crate::render::arm::COMPARE_RGB;
     [
         egui::Color32::from_rgb(r, g, b),

@@ -9,6 +9,7 @@ use super::plots::{self, compact, series};
 use super::{Action, LabApp};
 use crate::control::Mode;
 use crate::render::ArmPalette;
+use crate::sim::{Trace, TraceSet};
 
 /// How much larger everything is drawn in presentation mode (on top of the UI scale).
 pub const PRESENTATION_ZOOM: f32 = 1.6;
@@ -146,12 +147,19 @@ impl LabApp {
         ];
         let log_v = self.settings.log_v;
         let t = &data.traces;
-        let (label, lines): (&str, Vec<(&str, &crate::sim::Trace)>) = match which {
-            Presented::Energy => ("E - E_top (J)", vec![("E - E_top", &t.energy_error)]),
-            Presented::Lyapunov => (if log_v { "log10 V" } else { "V" }, vec![("V", &t.lyapunov)]),
-            Presented::Torque => ("tau (N m)", vec![("tau", &t.tau)]),
-            Presented::Angles | Presented::Phase => ("q1, q2 (rad)", vec![("q1", &t.q1), ("q2", &t.q2)]),
+        let label = match which {
+            Presented::Energy => "E - E_top (J)",
+            Presented::Lyapunov if log_v => "log10 V",
+            Presented::Lyapunov => "V",
+            Presented::Torque => "tau (N m)",
+            Presented::Angles | Presented::Phase => "q1, q2 (rad)",
         };
+        let lines = presented_lines(which, t);
+        // A compared run's lines over them, each named after its run.
+        let overlay = self.overlay();
+        let compared = overlay
+            .as_ref()
+            .map(|o| (o.names, presented_lines(which, &o.data.traces)));
         let log = which == Presented::Lyapunov && log_v;
         // Zero always in view for E - E_top and tau: a constant energy reads as a
         // flat line, not as its rounding magnified.
@@ -173,7 +181,18 @@ impl LabApp {
                 let map = |v: f64| if log { v.max(1e-300).log10() } else { v };
                 for ((name, trace), colour) in lines.into_iter().zip(LINE) {
                     let points = series(trace, from, to, size_px, map);
+                    let name = match &compared {
+                        Some((names, _)) => format!("{} {name}", names[0]),
+                        None => name.to_string(),
+                    };
                     plot.line(Line::new(name, PlotPoints::from(points)).color(colour).width(3.0));
+                }
+                if let Some((names, other)) = &compared {
+                    for ((name, trace), colour) in other.iter().zip(plots::compare_colours()) {
+                        let points = series(trace, from, to, size_px, map);
+                        let name = format!("{} {name}", names[1]);
+                        plot.line(Line::new(name, PlotPoints::from(points)).color(colour).width(3.0));
+                    }
                 }
                 for &t in &t.switches {
                     plot.vline(VLine::new("switched", t).color(SWITCH).width(3.0));
@@ -234,4 +253,14 @@ impl LabApp {
 /// The selector's labels, for the README and tests.
 pub fn presented_labels() -> Vec<&'static str> {
     Presented::ALL.iter().map(|p| p.label()).collect()
+}
+
+/// The traces presentation mode draws for `which`, with their names.
+fn presented_lines(which: Presented, t: &TraceSet) -> Vec<(&'static str, &Trace)> {
+    match which {
+        Presented::Energy => vec![("E - E_top", &t.energy_error)],
+        Presented::Lyapunov => vec![("V", &t.lyapunov)],
+        Presented::Torque => vec![("tau", &t.tau)],
+        Presented::Angles | Presented::Phase => vec![("q1", &t.q1), ("q2", &t.q2)],
+    }
 }
