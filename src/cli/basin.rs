@@ -51,15 +51,8 @@ pub struct BasinArgs {
     /// The GPU adapter, by (part of) its name.
     #[arg(long, value_name = "NAME")]
     pub adapter: Option<String>,
-    /// Write the heatmap PNG here.
-    #[arg(long, value_name = "FILE.png")]
-    pub out: Option<PathBuf>,
-    /// The PNG's size in pixels.
-    #[arg(long, value_name = "WxH", default_value = "960x720")]
-    pub size: String,
-    /// Write one CSV row per cell here.
-    #[arg(long, value_name = "FILE")]
-    pub csv: Option<PathBuf>,
+    #[command(flatten)]
+    pub output: MapOutputs,
     /// Compute only shard I of N (whole rows, an even split) and write it to --part;
     /// `pendubot basin-merge` puts the parts together.
     #[arg(long, value_name = "I/N")]
@@ -144,7 +137,7 @@ fn run_shard(
     shard: &str,
     part: &std::path::Path,
 ) -> Result<i32> {
-    if args.out.is_some() || args.csv.is_some() || args.compare {
+    if args.output.out.is_some() || args.output.csv.is_some() || args.compare {
         anyhow::bail!(
             "--shard writes only its --part; drop --out, --csv and --compare here and give them to pendubot basin-merge"
         );
@@ -248,36 +241,49 @@ fn summary(run: &Run, c: Counts, steps_per_run: f64) -> Result<(), StdoutError> 
 /// The outputs can be written, are two different files, and the picture is a PNG.
 fn check_basin_outputs(args: &BasinArgs) -> Result<()> {
     let scenario = std::path::Path::new(&args.scenario.scenario);
-    check_map_outputs(args.out.as_deref(), args.csv.as_deref(), &[("--scenario", scenario)])
+    args.output.check(&[("--scenario", scenario)])
 }
 
-/// A map's picture and CSV (basin's and basin-merge's): writable, a PNG, two
-/// different files, and none of them one of the `inputs` (flag, path).
-pub(crate) fn check_map_outputs(
-    out: Option<&std::path::Path>,
-    csv: Option<&std::path::Path>,
-    inputs: &[(&str, &std::path::Path)],
-) -> Result<()> {
-    if let Some(out) = out {
-        if !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
-            anyhow::bail!("--out {}: give a file name ending in .png", out.display());
+/// A map's picture and CSV, as `basin` and `basin-merge` write them.
+#[derive(Debug, Args)]
+pub struct MapOutputs {
+    /// Write the heatmap PNG here.
+    #[arg(long, value_name = "FILE.png")]
+    pub out: Option<PathBuf>,
+    /// The PNG's size in pixels.
+    #[arg(long, value_name = "WxH", default_value = "960x720")]
+    pub size: String,
+    /// Write one CSV row per cell here.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+}
+
+impl MapOutputs {
+    /// Writable, a PNG, two different files, and none of them one of the `inputs`
+    /// (flag, path).
+    pub(crate) fn check(&self, inputs: &[(&str, &std::path::Path)]) -> Result<()> {
+        let (out, csv) = (self.out.as_deref(), self.csv.as_deref());
+        if let Some(out) = out {
+            if !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+                anyhow::bail!("--out {}: give a file name ending in .png", out.display());
+            }
+            check_output("--out", out)?;
         }
-        check_output("--out", out)?;
-    }
-    if let Some(csv) = csv {
-        check_output("--csv", csv)?;
-    }
-    if let (Some(out), Some(csv)) = (out, csv) {
-        check_distinct(("--csv", csv), ("--out", out))?;
-    }
-    for (flag, path) in [("--out", out), ("--csv", csv)] {
-        if let Some(path) = path {
-            for &input in inputs {
-                check_distinct((flag, path), input)?;
+        if let Some(csv) = csv {
+            check_output("--csv", csv)?;
+        }
+        if let (Some(out), Some(csv)) = (out, csv) {
+            check_distinct(("--csv", csv), ("--out", out))?;
+        }
+        for (flag, path) in [("--out", out), ("--csv", csv)] {
+            if let Some(path) = path {
+                for &input in inputs {
+                    check_distinct((flag, path), input)?;
+                }
             }
         }
+        Ok(())
     }
-    Ok(())
 }
 
 /// A map's work, refused beyond [`MAX_STEPS`] steps in all and stated when large.
@@ -310,7 +316,7 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         Some(d) => d,
         None => scenario.sim.duration,
     };
-    let (png_w, png_h) = image_size(&args.size)?;
+    let (png_w, png_h) = image_size(&args.output.size)?;
     let spec = MapSpec {
         x,
         y,
@@ -336,7 +342,7 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     check_basin_outputs(&args)?;
     check_basin_steps(width * height, duration, scenario.sim.dt)?;
     // The picture's adapter before the runs, so that a missing one costs no time.
-    let mut frames = match &args.out {
+    let mut frames = match &args.output.out {
         Some(_) => Some(FrameMaker::new(args.adapter.as_deref()).context("--out draws the map on a GPU adapter")?),
         None => None,
     };
@@ -344,7 +350,7 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     // The outcomes the picture and --compare need; the CSV rows are written as each
     // batch of cells finishes.
     let mut cells: Vec<Outcome> = Vec::with_capacity(spec.cells());
-    let main = match &args.csv {
+    let main = match &args.output.csv {
         Some(path) => {
             let mut main = None;
             write_atomic(path, |w| {
@@ -414,10 +420,10 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
             a.differing_at_boundary
         ))?;
     }
-    if let Some(path) = &args.csv {
+    if let Some(path) = &args.output.csv {
         Stdout::print(format_args!("wrote {}\n", path.display()))?;
     }
-    if let (Some(path), Some(frames)) = (&args.out, &mut frames) {
+    if let (Some(path), Some(frames)) = (&args.output.out, &mut frames) {
         let frame = frames
             .render_map(&map, &scenario, backend_label(args.backend), [png_w, png_h])
             .context("--out")?;

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::batch::{Axis, Map, MapSpec, Outcome};
 use crate::cli::Stdout;
-use crate::cli::basin::{check_map_outputs, image_size, parse_grid, write_csv, write_csv_rows};
+use crate::cli::basin::{MapOutputs, image_size, parse_grid, write_csv, write_csv_rows};
 use crate::cli::headless::FrameMaker;
 use crate::control::Mode;
 use crate::export::{number, write_atomic};
@@ -120,15 +120,8 @@ pub struct MergeArgs {
     /// The part files of one map, from `basin --shard I/N --part FILE`, in any order.
     #[arg(required = true, value_name = "PART")]
     pub parts: Vec<PathBuf>,
-    /// Write the heatmap PNG here.
-    #[arg(long, value_name = "FILE.png")]
-    pub out: Option<PathBuf>,
-    /// The PNG's size in pixels.
-    #[arg(long, value_name = "WxH", default_value = "960x720")]
-    pub size: String,
-    /// Write one CSV row per cell here.
-    #[arg(long, value_name = "FILE")]
-    pub csv: Option<PathBuf>,
+    #[command(flatten)]
+    pub output: MapOutputs,
     /// The GPU adapter that draws the picture, by (part of) its name.
     #[arg(long, value_name = "NAME")]
     pub adapter: Option<String>,
@@ -216,9 +209,9 @@ fn parse_row(line: &str, spec: &MapSpec, i: usize) -> Result<Outcome, String> {
 }
 
 pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
-    let (png_w, png_h) = image_size(&args.size)?;
+    let (png_w, png_h) = image_size(&args.output.size)?;
     let inputs: Vec<(&str, &Path)> = args.parts.iter().map(|p| ("a part", p.as_path())).collect();
-    check_map_outputs(args.out.as_deref(), args.csv.as_deref(), &inputs)?;
+    args.output.check(&inputs)?;
     let parts = args
         .parts
         .iter()
@@ -314,11 +307,11 @@ pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
         c.diverged
     );
     Stdout::print(line)?;
-    if let Some(path) = &args.csv {
+    if let Some(path) = &args.output.csv {
         write_atomic(path, |w| Ok(write_csv(w, &map)?)).with_context(|| format!("--csv {}", path.display()))?;
         Stdout::print(format_args!("wrote {}\n", path.display()))?;
     }
-    if let Some(path) = &args.out {
+    if let Some(path) = &args.output.out {
         let mut frames = FrameMaker::new(args.adapter.as_deref()).context("--out draws the map on a GPU adapter")?;
         let frame = frames
             .render_map(&map, &scenario, &first.backend, [png_w, png_h])
