@@ -3,7 +3,7 @@
 
 use std::collections::HashSet;
 mod common;
-use common::{assert_rejected_with, pendubot, software_gpu, stderr};
+use common::{assert_rejected_with, gpu_map_whole_and_split, pendubot, software_gpu, stderr};
 #[path = "common/snapshot.rs"]
 mod snapshot;
 
@@ -346,20 +346,7 @@ fn split_batches_and_dispatches_give_the_same_map() {
         height: 7,
         duration: 1.0,
     };
-    let gpu = software_gpu();
-    let whole = run_gpu(&gpu, &scenario, &spec).expect("GPU map");
-    let split = run_gpu_with(
-        &gpu,
-        &scenario,
-        &spec,
-        GpuBatchOptions {
-            steps_per_dispatch: 333,
-            max_cells_per_batch: 10,
-            ..GpuBatchOptions::default()
-        },
-    )
-    .expect("split GPU map");
-    assert_eq!(whole, split);
+    gpu_map_whole_and_split(&software_gpu(), &scenario, &spec);
 }
 
 /// A frame maker on a software adapter, or a loud failure.

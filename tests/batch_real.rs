@@ -4,15 +4,13 @@
 
 use std::collections::HashSet;
 
-use pendubot::batch::{
-    self, Axis, BatchError, GpuBatchOptions, Map, MapSpec, OutcomeClass, run_cpu, run_gpu, run_gpu_with,
-};
+use pendubot::batch::{self, Axis, BatchError, Map, MapSpec, OutcomeClass, run_cpu, run_gpu};
 use pendubot::control::Mode;
 use pendubot::scenario::Scenario;
 use pendubot::sim::{Channel, gaussians, pcg4d};
 
 mod common;
-use common::software_gpu;
+use common::{gpu_map_whole_and_split, software_gpu};
 
 fn axis(text: &str) -> Axis {
     Axis::parse(text).expect("a valid axis")
@@ -350,19 +348,7 @@ fn split_batches_of_a_real_plant_give_the_same_map() {
         duration: 1.0,
     };
     let gpu = software_gpu();
-    let whole = run_gpu(&gpu, &scenario, &spec).expect("GPU map");
-    let split = run_gpu_with(
-        &gpu,
-        &scenario,
-        &spec,
-        GpuBatchOptions {
-            steps_per_dispatch: 333,
-            max_cells_per_batch: 10,
-            ..GpuBatchOptions::default()
-        },
-    )
-    .expect("split GPU map");
-    assert_eq!(whole, split);
+    let whole = gpu_map_whole_and_split(&gpu, &scenario, &spec);
     // And the delay matters: without it the map differs.
     let undelayed = {
         let mut s = scenario.clone();

@@ -94,3 +94,23 @@ pub fn software_gpu() -> Gpu {
     );
     gpu
 }
+
+/// `scenario`'s map of `spec` on the GPU, whole and split (a third of the steps per
+/// dispatch, 10 cells a batch), asserted to be the same map; the whole one.
+#[track_caller]
+pub fn gpu_map_whole_and_split(
+    gpu: &Gpu,
+    scenario: &pendubot::scenario::Scenario,
+    spec: &pendubot::batch::MapSpec,
+) -> pendubot::batch::Map {
+    use pendubot::batch::{GpuBatchOptions, run_gpu, run_gpu_with};
+    let whole = run_gpu(gpu, scenario, spec).expect("GPU map");
+    let options = GpuBatchOptions {
+        steps_per_dispatch: 333,
+        max_cells_per_batch: 10,
+        ..GpuBatchOptions::default()
+    };
+    let split = run_gpu_with(gpu, scenario, spec, options).expect("split GPU map");
+    assert_eq!(whole, split);
+    whole
+}
