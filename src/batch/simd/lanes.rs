@@ -146,9 +146,9 @@ pub(super) struct Lanes<const N: usize> {
     kd: L<N>,
     ke: L<N>,
     e_top: L<N>,
-    /// The lane's swing-up law (`SwingUp`): the energy law, Spong's PFL with its
-    /// gains and target, or none; and whether any swinging lane has the energy law.
-    swing_law: [SwingKind; N],
+    /// The group's swing-up law (one for every lane, see `run_group`): the energy law,
+    /// Spong's PFL with its gains and target, or none.
+    swing_law: SwingKind,
     pfl_kp: L<N>,
     pfl_kd: L<N>,
     pfl_target: L<N>,
@@ -198,7 +198,7 @@ impl<const N: usize> Lanes<N> {
             })
         };
         Lanes {
-            swing_law: std::array::from_fn(|i| SwingKind::of(&sims[i].controller.swing)),
+            swing_law: SwingKind::of(&sims[0].controller.swing),
             pfl_kp: pfl(&|p| p.kp),
             pfl_kd: pfl(&|p| p.kd),
             pfl_target: pfl(&|p| p.q1_target),
@@ -297,51 +297,35 @@ impl<const N: usize> Lanes<N> {
     #[inline(always)]
     fn control(&self, x: &X<N>, tm: &T<N>) -> (L<N>, L<N>) {
         let (kp, kd, ke, t2) = (&self.kp, &self.kd, &self.ke, &self.t2);
-        // Each law only where some lane needs it: most groups swing or balance throughout.
+        // The swing-up law only where some lane swings: most groups swing or balance
+        // throughout. Only the energy law has a denominator.
         let (mut den, mut swing) = ([f64::INFINITY; N], [0.0; N]);
-        let swings = |law: SwingKind| any::<N>(|i| !self.balance[i] & (self.swing_law[i] == law));
-        if swings(SwingKind::Energy) {
-            // EnergySwingUp::denominator and numerator.
-            den = lanes(|i| {
-                let k = tm.delta[i] * ke[i];
-                let constant = k.mul_add(tm.potential[i] - self.e_top[i], kd[i] * t2[i]);
-                x.dq1[i].mul_add(
-                    (0.5 * k * tm.d11[i]).mul_add(x.dq1[i], (k * tm.d12[i]) * x.dq2[i]),
-                    ((0.5 * k * t2[i]) * x.dq2[i]).mul_add(x.dq2[i], constant),
-                )
-            });
-            let num: L<N> =
-                lanes(|i| kd[i].mul_add(tm.f[i], tm.delta[i] * kp[i].mul_add(x.q1[i] - FRAC_PI_2, x.dq1[i])));
-            swing = lanes(|i| -num[i] / den[i]);
-        }
-        if swings(SwingKind::Pfl) {
-            // PflSwingUp::torque: ddq1 = v = kp (q1_target - q1) - kd dq1 through (5.17).
-            let (kp, kd, target) = (&self.pfl_kp, &self.pfl_kd, &self.pfl_target);
-            let v: L<N> = lanes(|i| kp[i] * (target[i] - x.q1[i]) - kd[i] * x.dq1[i]);
-            let pfl: L<N> = lanes(|i| (tm.delta[i] * v[i] - tm.f[i]) / t2[i]);
-            swing = lanes(|i| {
-                if self.swing_law[i] == SwingKind::Pfl {
-                    pfl[i]
-                } else {
-                    swing[i]
+        if self.balancing < N {
+            match self.swing_law {
+                SwingKind::Energy => {
+                    // EnergySwingUp::denominator and numerator.
+                    den = lanes(|i| {
+                        let k = tm.delta[i] * ke[i];
+                        let constant = k.mul_add(tm.potential[i] - self.e_top[i], kd[i] * t2[i]);
+                        x.dq1[i].mul_add(
+                            (0.5 * k * tm.d11[i]).mul_add(x.dq1[i], (k * tm.d12[i]) * x.dq2[i]),
+                            ((0.5 * k * t2[i]) * x.dq2[i]).mul_add(x.dq2[i], constant),
+                        )
+                    });
+                    let num: L<N> =
+                        lanes(|i| kd[i].mul_add(tm.f[i], tm.delta[i] * kp[i].mul_add(x.q1[i] - FRAC_PI_2, x.dq1[i])));
+                    swing = lanes(|i| -num[i] / den[i]);
                 }
-            });
+                SwingKind::Pfl => {
+                    // PflSwingUp::torque: ddq1 = v = kp (q1_target - q1) - kd dq1 through (5.17).
+                    let (kp, kd, target) = (&self.pfl_kp, &self.pfl_kd, &self.pfl_target);
+                    let v: L<N> = lanes(|i| kp[i] * (target[i] - x.q1[i]) - kd[i] * x.dq1[i]);
+                    swing = lanes(|i| (tm.delta[i] * v[i] - tm.f[i]) / t2[i]);
+                }
+                // No swing-up torque.
+                SwingKind::None => {}
+            }
         }
-        // Only the energy law has a denominator; no swing-up law gives no torque.
-        den = lanes(|i| {
-            if self.swing_law[i] == SwingKind::Energy {
-                den[i]
-            } else {
-                f64::INFINITY
-            }
-        });
-        swing = lanes(|i| {
-            if self.swing_law[i] == SwingKind::None {
-                0.0
-            } else {
-                swing[i]
-            }
-        });
         let mut balancer = [0.0; N];
         if self.balancing > 0 {
             // LinearBalancer::torque on the wrapped error from the top.
@@ -577,16 +561,16 @@ impl<const N: usize> Lanes<N> {
     }
 }
 
-/// A lane's swing-up law, as the lanes run it.
+/// A group's swing-up law, as the lanes run it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum SwingKind {
+pub(super) enum SwingKind {
     Energy,
     Pfl,
     None,
 }
 
 impl SwingKind {
-    fn of(swing: &SwingUp) -> SwingKind {
+    pub(super) fn of(swing: &SwingUp) -> SwingKind {
         match swing {
             SwingUp::Pfl(_) => SwingKind::Pfl,
             SwingUp::None => SwingKind::None,

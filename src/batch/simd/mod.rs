@@ -15,11 +15,11 @@
 //! Not covered, so run by the scalar step instead: cells off the ideal path (a real
 //! plant: Coulomb friction, a rotor, sensors, a motor, pulses, a model error), the
 //! Energy-PFL swing-up (it runs the general path's sampled control), and a group whose
-//! cells differ in the step or the hold.
+//! cells differ in the step, the hold or the swing-up law.
 
 mod lanes;
 
-use lanes::Lanes;
+use lanes::{Lanes, SwingKind};
 
 use super::{BALANCE_TOLERANCE, Outcome};
 use crate::control::{Controller, Mode, SwingUp};
@@ -183,16 +183,20 @@ fn run_scalar(mut sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
 }
 
 /// One group of at most `N` cells: in the lanes if every one can run there and they
-/// share the step and the hold, else with the scalar step. A short group is padded
+/// share the step, the hold and the swing-up law, else with the scalar step. A short group is padded
 /// with copies of its first cell, whose runs are dropped.
 fn run_group<const N: usize>(lanes: CpuLanes, sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
     let Some(first) = sims.first() else {
         return Vec::new();
     };
     let steps = first.steps_until(duration);
-    let uniform = sims
-        .iter()
-        .all(|s| lanes_can_run(s) && s.config.dt == first.config.dt && s.config.hold_steps == first.config.hold_steps);
+    let law = SwingKind::of(&first.controller.swing);
+    let uniform = sims.iter().all(|s| {
+        lanes_can_run(s)
+            && s.config.dt == first.config.dt
+            && s.config.hold_steps == first.config.hold_steps
+            && SwingKind::of(&s.controller.swing) == law
+    });
     if !uniform {
         return run_scalar(sims, duration);
     }
