@@ -24,7 +24,7 @@ impl<C: Controller> Simulation<C> {
     /// The derivative of the general path at a stage: the plant's full dynamics under
     /// the motor's torque (held, or the law at this stage on the true state) plus the
     /// pulses.
-    #[inline]
+    #[inline(always)]
     fn general_derivative(&self, t: f64, y: &State, held: Option<f64>) -> GeneralDerivative {
         let terms = self.model.params.terms(y);
         let (tau, denominator) = match held {
@@ -47,6 +47,7 @@ impl<C: Controller> Simulation<C> {
     }
 
     /// One RK4 step of the general path (see [`Simulation`]).
+    #[inline(always)]
     pub(super) fn step_general(&mut self) -> Result<StepEvent, Divergence> {
         if let Some(d) = &self.diverged {
             return Err(d.clone());

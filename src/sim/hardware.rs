@@ -188,6 +188,7 @@ impl Instruments {
 
     /// The measurement at control instant `k` (period `period` seconds) of true
     /// state `x`: delayed, quantized, noisy, speeds measured or estimated.
+    #[inline]
     pub fn measure(&mut self, hw: &Hardware, k: u64, period: f64, x: State) -> State {
         let s = &hw.sensor;
         // Transport delay: the state of `delay_periods` instants ago; before the run
@@ -230,6 +231,7 @@ impl Instruments {
 
     /// The torque the motor applies at control instant `k` when asked for `desired`:
     /// its response, then its noise, then the saturation at `limit`, in that order.
+    #[inline]
     pub fn actuate(&mut self, hw: &Hardware, k: u64, desired: f64, limit: Option<f64>) -> f64 {
         let m = &hw.motor;
         let mut u = if m.response == 1.0 {

@@ -409,15 +409,21 @@ impl<C: Controller> Simulation<C> {
     /// The three-operand encoding cut a step's instructions by a fifth (counted with
     /// callgrind) and the fused ones by a few percent more; on baseline SSE2 each
     /// `mul_add` is a call into the C library.
+    ///
+    /// The general path runs compiled for AVX2 and FMA too, for the same reason, and
+    /// because without FMA each of its `mul_add`s is a call (the C library's `fma`).
     #[inline]
     pub fn step(&mut self) -> Result<StepEvent, Divergence> {
-        if !self.ideal {
-            return self.step_general();
-        }
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU has the features `step_avx2` is compiled for.
-            return unsafe { self.step_avx2() };
+            // SAFETY: the CPU has the features these are compiled for.
+            return unsafe {
+                if self.ideal {
+                    self.step_avx2()
+                } else {
+                    self.step_general_avx2()
+                }
+            };
         }
         self.step_portable()
     }
@@ -428,8 +434,17 @@ impl<C: Controller> Simulation<C> {
         self.step_body()
     }
 
-    /// [`Self::step`] compiled for the baseline CPU of the target.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn step_general_avx2(&mut self) -> Result<StepEvent, Divergence> {
+        self.step_general()
+    }
+
+    /// [`Self::step`] compiled for the baseline CPU of the target (either path).
     pub(crate) fn step_portable(&mut self) -> Result<StepEvent, Divergence> {
+        if !self.ideal {
+            return self.step_general();
+        }
         self.step_body()
     }
 

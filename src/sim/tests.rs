@@ -206,3 +206,78 @@ fn the_general_path_agrees_with_the_ideal_path_on_the_books_loop() {
         }
     }
 }
+
+#[test]
+fn the_general_path_compiled_for_this_cpu_gives_the_portable_steps_bits() {
+    eprintln!("the general path runs the AVX2+FMA copy: {}", avx2_fma());
+    let params = Params::BOOK;
+    let mut model = Model::new(
+        Params::new(
+            [
+                params.theta[0],
+                params.theta[1],
+                params.theta[2],
+                params.theta[3],
+                1.05 * params.theta[4],
+            ],
+            params.g,
+        )
+        .expect("valid"),
+    );
+    model.friction = [0.001, 0.001];
+    model.coulomb = [0.002, 0.001];
+    model.rotor = crate::model::Rotor {
+        inertia: 1e-5,
+        gear_ratio: 6.0,
+    };
+    let hardware = Hardware {
+        sensor: Sensor {
+            encoder_counts: 4096,
+            speed: SpeedSource::Difference,
+            speed_cutoff: 50.0,
+            noise: [5e-4, 5e-4, 0.01, 0.01],
+            delay_periods: 2,
+        },
+        motor: Motor {
+            response: 0.8,
+            torque_noise: 0.02,
+        },
+        pulses: vec![Pulse {
+            joint: Joint::Elbow,
+            t: 2.0,
+            width: 0.05,
+            amplitude: 0.2,
+        }],
+        seed: 1,
+    };
+    let config = SimConfig {
+        hold_steps: Some(2),
+        torque_limit: Some(2.5),
+        ..SimConfig::default()
+    };
+    let start = State::new(0.0, 0.0, 0.0, 0.0);
+    let sup = supervisor(params, Gains::BOOK_SIMULATION, SwingUp::Energy);
+    let sim = Simulation::with_hardware(model, params, hardware, sup, config, start);
+    assert!(!sim.is_ideal());
+    let (mut fast, mut portable) = (sim.clone(), sim);
+    for _ in 0..5_000 {
+        let (a, b) = (fast.step(), portable.step_portable());
+        assert_eq!(a, b);
+    }
+    let bits = |s: &Simulation| {
+        let mut v = s.state().to_array().map(f64::to_bits).to_vec();
+        v.extend(
+            [
+                s.work(),
+                s.dissipation(),
+                s.friction_loss(),
+                s.disturbance_work(),
+                s.peak_tau(),
+            ]
+            .map(f64::to_bits),
+        );
+        v
+    };
+    assert_eq!(bits(&fast), bits(&portable));
+    assert!(fast.time() > 4.9 && fast.work() != 0.0);
+}
