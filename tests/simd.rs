@@ -2,7 +2,7 @@
 //! the step count, the switch time, the mode, the divergence flag, the peak torque and
 //! the smallest denominator of every cell, on start and gain maps of book-sim
 //! (continuous feedback, no limit, a switch for good) and dfki-pendubot (a 500 Hz hold,
-//! a 6 N m limit, a lost rule that swings up again).
+//! a 6 N m limit, a lost rule that swings up again), and the DFKI entry's Energy PFL.
 
 use pendubot::batch::{Axis, CellRun, CellSetups, CpuLanes, MapSpec, run_cpu, simulate_cells_with};
 use pendubot::control::Mode;
@@ -156,6 +156,23 @@ fn pfl_and_no_swing_up_law_are_bit_identical_in_lanes() {
 }
 
 #[test]
+fn energy_pfl_is_bit_identical_in_lanes() {
+    // The DFKI entry (a 2 ms hold, a 3 N m limit, its kick at rest hanging and its own
+    // catch, no latch): from around hanging (kicked, swung up, caught) and around the
+    // top (caught at once, or lost as it falls).
+    let hanging = compare(
+        "dfki-energy-pfl",
+        &spec("initial.q1:-2.0:-1.1", "initial.q2:-0.5:0.5", 6, 5.0),
+    );
+    assert!(
+        hanging.switched > 0 && hanging.saturated > 0 && hanging.swinging_at_end > 0,
+        "{hanging:?}"
+    );
+    let top = compare("dfki-energy-pfl", &spec(NEAR_TOP.0, NEAR_TOP.1, 6, 3.0));
+    assert!(top.balanced > 0 && top.fell_back + top.swinging_at_end > 0, "{top:?}");
+}
+
+#[test]
 fn the_default_cpu_batch_gives_the_scalar_outcomes() {
     // run_cpu takes the widest lanes; the scalar kind's outcomes are the reference.
     let scenario = Scenario::preset("book-sim").expect("preset");
@@ -172,20 +189,19 @@ fn the_default_cpu_batch_gives_the_scalar_outcomes() {
 
 #[test]
 fn setups_the_lanes_do_not_cover_run_scalar() {
-    // A real plant and Energy PFL take the scalar step: the same runs either way.
-    for preset in ["dfki-pendubot-friction", "dfki-energy-pfl"] {
-        let scenario = Scenario::preset(preset).expect("preset");
-        let spec = spec(START.0, START.1, 4, 1.0);
-        let mut cells = CellSetups::new(&scenario, &spec).expect("valid map");
-        let setups = cells.setups(0..spec.cells()).expect("setups");
-        let scalar = simulate_cells_with(CpuLanes::Scalar, &setups, spec.duration);
-        let lanes = simulate_cells_with(CpuLanes::best(), &setups, spec.duration);
-        assert_eq!(
-            scalar.iter().map(bits).collect::<Vec<_>>(),
-            lanes.iter().map(bits).collect::<Vec<_>>(),
-            "{preset}"
-        );
-    }
+    // A real plant takes the scalar step: the same runs either way.
+    let preset = "dfki-pendubot-friction";
+    let scenario = Scenario::preset(preset).expect("preset");
+    let spec = spec(START.0, START.1, 4, 1.0);
+    let mut cells = CellSetups::new(&scenario, &spec).expect("valid map");
+    let setups = cells.setups(0..spec.cells()).expect("setups");
+    let scalar = simulate_cells_with(CpuLanes::Scalar, &setups, spec.duration);
+    let lanes = simulate_cells_with(CpuLanes::best(), &setups, spec.duration);
+    assert_eq!(
+        scalar.iter().map(bits).collect::<Vec<_>>(),
+        lanes.iter().map(bits).collect::<Vec<_>>(),
+        "{preset}"
+    );
 }
 
 /// The full maps the issue names, 64 x 64: about two minutes in a release build
@@ -198,4 +214,5 @@ fn full_64x64_maps_are_bit_identical_in_lanes() {
     compare("dfki-pendubot", &spec(START.0, START.1, 64, 30.0));
     compare("dfki-pendubot", &spec(DFKI_GAINS.0, DFKI_GAINS.1, 64, 30.0));
     compare("pfl", &spec(START.0, START.1, 64, 30.0));
+    compare("dfki-energy-pfl", &spec(START.0, START.1, 64, 10.0));
 }

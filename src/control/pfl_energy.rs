@@ -30,8 +30,8 @@ impl PflEnergy {
     /// `q1` (ours + pi/2) in [0, 2 pi), `q2` in [-pi, pi).
     #[inline]
     fn error(x: &State) -> [f64; 4] {
-        let q1 = (x.q1 + 0.5 * PI).rem_euclid(TAU);
-        let q2 = (x.q2 + PI).rem_euclid(TAU) - PI;
+        let q1 = rem_tau(x.q1 + 0.5 * PI);
+        let q2 = rem_tau(x.q2 + PI) - PI;
         [q1 - PI, x.dq1, q2, x.dq2]
     }
 
@@ -46,6 +46,22 @@ impl PflEnergy {
     #[inline]
     pub fn catches(&self, x: &State) -> bool {
         self.cost(x) <= self.level
+    }
+}
+
+/// `a.rem_euclid(TAU)`, to the bit, without the C library's `fmod` for the angles a
+/// run meets: within one turn either side the remainder is `a`, `a - TAU` (exact, by
+/// Sterbenz's lemma, as `fmod` is) or `a + TAU` (rounded, as `rem_euclid` rounds it).
+#[inline]
+fn rem_tau(a: f64) -> f64 {
+    if (0.0..TAU).contains(&a) {
+        a
+    } else if (TAU..2.0 * TAU).contains(&a) {
+        a - TAU
+    } else if a > -TAU && a < 0.0 {
+        a + TAU
+    } else {
+        a.rem_euclid(TAU)
     }
 }
 
@@ -100,6 +116,22 @@ mod tests {
             s,
             level: 15.0,
             kick: 3.0,
+        }
+    }
+
+    #[test]
+    fn the_remainder_is_rem_euclids_to_the_bit() {
+        let next = |a: f64, up: bool| {
+            let b = a.to_bits();
+            f64::from_bits(if (a > 0.0) == up { b + 1 } else { b - 1 })
+        };
+        let mut angles = vec![0.0, -0.0, 1e-300, -1e-300, f64::NAN, f64::INFINITY, -50.0, 1e6];
+        for edge in [TAU, 2.0 * TAU, -TAU, -2.0 * TAU, PI, -PI] {
+            angles.extend([edge, next(edge, true), next(edge, false)]);
+        }
+        angles.extend((0..20_000).map(|k| -15.0 + 0.0015 * k as f64));
+        for a in angles {
+            assert_eq!(rem_tau(a).to_bits(), a.rem_euclid(TAU).to_bits(), "{a:e}");
         }
     }
 

@@ -5,7 +5,7 @@ use std::f64::consts::FRAC_PI_2;
 
 use super::CellRun;
 use crate::control::{Controller, Mode, PflSwingUp, Supervisor, SwingUp};
-use crate::model::{ROTATE_SERIES_BOUND, State, wrap_angle};
+use crate::model::{Params, ROTATE_SERIES_BOUND, State, wrap_angle};
 use crate::sim::{EXACT_TRIG_EVERY, RUNAWAY_SPEED, Simulation};
 
 /// One value per lane.
@@ -132,30 +132,41 @@ const UNWRAPPED: f64 = 3.0;
 /// A group of cells in lockstep: per lane the plant, the laws, the state and what the
 /// outcome records.
 pub(super) struct Lanes<const N: usize> {
-    // The plant in the book's form: thetas, g, viscous friction.
-    t1: L<N>,
+    // The plant in the book's form: theta2, theta3, viscous friction, and the
+    // products of thetas and g that every stage uses, computed once (each exactly the
+    // product the scalar step computes at every stage, so the same bits).
     t2: L<N>,
     t3: L<N>,
-    t4: L<N>,
-    t5: L<N>,
-    g: L<N>,
+    /// `theta1 theta2`, `theta1 + theta2`, `2 theta3`, `-(theta3^2)`, `theta4 g`,
+    /// `theta5 g`.
+    t1_t2: L<N>,
+    t1_plus_t2: L<N>,
+    two_t3: L<N>,
+    minus_t3_squared: L<N>,
+    t4_g: L<N>,
+    t5_g: L<N>,
     b1: L<N>,
     b2: L<N>,
-    // The energy law (5.33) and its E_top.
+    // The energy law (5.33), its E_top, and `kD theta2`.
     kp: L<N>,
     kd: L<N>,
     ke: L<N>,
     e_top: L<N>,
+    kd_t2: L<N>,
     /// The group's swing-up law (one for every lane, see `run_group`): the energy law,
-    /// Spong's PFL with its gains and target, or none.
+    /// Spong's PFL with its gains and target, the DFKI platform's Energy PFL, or none.
     swing_law: SwingKind,
+    /// The plant's parameters, for the terms Energy PFL takes per lane.
+    params: [Params; N],
     pfl_kp: L<N>,
     pfl_kd: L<N>,
     pfl_target: L<N>,
     /// The balancer's gain (zero without one).
     k: [L<N>; 4],
-    /// The torque limit (infinite without one: clamping to it changes nothing).
+    /// The torque limit (infinite without one: clamping to it changes nothing), and
+    /// whether any lane has one.
     limit: L<N>,
+    limited: bool,
     /// The switching box's speed bounds: a state beyond either is not admitted.
     box_dq1: L<N>,
     box_dq2: L<N>,
@@ -199,15 +210,19 @@ impl<const N: usize> Lanes<N> {
         };
         Lanes {
             swing_law: SwingKind::of(&sims[0].controller.swing),
+            params: std::array::from_fn(|i| sims[i].model.params),
             pfl_kp: pfl(&|p| p.kp),
             pfl_kd: pfl(&|p| p.kd),
             pfl_target: pfl(&|p| p.q1_target),
-            t1: theta(0),
             t2: theta(1),
             t3: theta(2),
-            t4: theta(3),
-            t5: theta(4),
-            g: per(&|s| s.model.params.g),
+            t1_t2: per(&|s| s.model.params.theta[0] * s.model.params.theta[1]),
+            t1_plus_t2: per(&|s| s.model.params.theta[0] + s.model.params.theta[1]),
+            two_t3: per(&|s| 2.0 * s.model.params.theta[2]),
+            minus_t3_squared: per(&|s| -(s.model.params.theta[2] * s.model.params.theta[2])),
+            t4_g: per(&|s| s.model.params.theta[3] * s.model.params.g),
+            t5_g: per(&|s| s.model.params.theta[4] * s.model.params.g),
+            kd_t2: per(&|s| s.controller.energy.gains.kd * s.model.params.theta[1]),
             b1: per(&|s| s.model.friction[0]),
             b2: per(&|s| s.model.friction[1]),
             kp: per(&|s| s.controller.energy.gains.kp),
@@ -216,6 +231,7 @@ impl<const N: usize> Lanes<N> {
             e_top: per(&|s| s.controller.energy.params.energy_top()),
             k: [gain(0), gain(1), gain(2), gain(3)],
             limit: per(&|s| s.config.torque_limit.unwrap_or(f64::INFINITY)),
+            limited: sims.iter().any(|s| s.config.torque_limit.is_some()),
             box_dq1: per(&|s| s.controller.rule.bounds[1]),
             box_dq2: per(&|s| s.controller.rule.bounds[3]),
             balance,
@@ -253,33 +269,45 @@ impl<const N: usize> Lanes<N> {
         State::new(self.x.q1[i], self.x.dq1[i], self.x.q2[i], self.x.dq2[i])
     }
 
+    /// Runs `steps` steps, the step compiled once for each law so that the law is
+    /// chosen here, not at every stage.
     #[inline(always)]
     pub(super) fn run(&mut self, steps: u64, dt: f64, hold: Option<u32>) {
+        match self.swing_law {
+            SwingKind::Energy => self.run_law::<ENERGY>(steps, dt, hold),
+            SwingKind::Pfl => self.run_law::<PFL>(steps, dt, hold),
+            SwingKind::PflEnergy => self.run_law::<PFL_ENERGY>(steps, dt, hold),
+            SwingKind::None => self.run_law::<NONE>(steps, dt, hold),
+        }
+    }
+
+    #[inline(always)]
+    fn run_law<const LAW: u8>(&mut self, steps: u64, dt: f64, hold: Option<u32>) {
         for step in 0..steps {
-            self.step(step, dt, hold);
+            self.step::<LAW>(step, dt, hold);
         }
     }
 
     /// The terms of `x` given its trig values, as `Params::terms_with_trig`.
     #[inline(always)]
     fn terms(&self, x: &X<N>, tr: &Trig<N>) -> T<N> {
-        let (t1, t2, t3, t4, t5, g) = (&self.t1, &self.t2, &self.t3, &self.t4, &self.t5, &self.g);
+        let (t2, t3, t4_g, t5_g) = (&self.t2, &self.t3, &self.t4_g, &self.t5_g);
         let s12: L<N> = lanes(|i| tr.s1[i].mul_add(tr.c2[i], tr.c1[i] * tr.s2[i]));
         let c12: L<N> = lanes(|i| tr.c1[i].mul_add(tr.c2[i], -(tr.s1[i] * tr.s2[i])));
-        let delta = lanes(|i| (-(t3[i] * t3[i]) * tr.c2[i]).mul_add(tr.c2[i], t1[i] * t2[i]));
-        let d11 = lanes(|i| (2.0 * t3[i]).mul_add(tr.c2[i], t1[i] + t2[i]));
+        let delta = lanes(|i| (self.minus_t3_squared[i] * tr.c2[i]).mul_add(tr.c2[i], self.t1_t2[i]));
+        let d11 = lanes(|i| self.two_t3[i].mul_add(tr.c2[i], self.t1_plus_t2[i]));
         let d12: L<N> = lanes(|i| t3[i].mul_add(tr.c2[i], t2[i]));
         let h: L<N> = lanes(|i| t3[i] * tr.s2[i]);
-        let g2: L<N> = lanes(|i| t5[i] * g[i] * c12[i]);
+        let g2: L<N> = lanes(|i| t5_g[i] * c12[i]);
         let bias1: L<N> = lanes(|i| {
             h[i].mul_add(
                 x.dq2[i] * 2.0f64.mul_add(x.dq1[i], x.dq2[i]),
-                -(t4[i] * g[i]).mul_add(tr.c1[i], g2[i]),
+                -t4_g[i].mul_add(tr.c1[i], g2[i]),
             )
         });
         let bias2: L<N> = lanes(|i| -h[i].mul_add(x.dq1[i] * x.dq1[i], g2[i]));
         let f = lanes(|i| t2[i].mul_add(bias1[i], -(d12[i] * bias2[i])));
-        let potential = lanes(|i| (t4[i] * g[i]).mul_add(tr.s1[i], t5[i] * g[i] * s12[i]));
+        let potential = lanes(|i| t4_g[i].mul_add(tr.s1[i], t5_g[i] * s12[i]));
         T {
             inv_delta: lanes(|i| 1.0 / delta[i]),
             delta,
@@ -292,21 +320,22 @@ impl<const N: usize> Lanes<N> {
         }
     }
 
-    /// The saturated torque of the lane's law at `x`, and the energy law's denominator
-    /// (which counts only in the lanes it drives), as `Supervisor::torque_and_denominator`.
+    /// The saturated torque of the lane's law `LAW` at time `t` and state `x` (trig
+    /// values `tr`, terms `tm`), and the energy law's denominator (which counts only in
+    /// the lanes it drives), as `Supervisor::torque_and_denominator`.
     #[inline(always)]
-    fn control(&self, x: &X<N>, tm: &T<N>) -> (L<N>, L<N>) {
+    fn control<const LAW: u8>(&self, t: f64, x: &X<N>, tr: &Trig<N>, tm: &T<N>) -> (L<N>, L<N>) {
         let (kp, kd, ke, t2) = (&self.kp, &self.kd, &self.ke, &self.t2);
         // The swing-up law only where some lane swings: most groups swing or balance
         // throughout. Only the energy law has a denominator.
         let (mut den, mut swing) = ([f64::INFINITY; N], [0.0; N]);
         if self.balancing < N {
-            match self.swing_law {
-                SwingKind::Energy => {
+            match LAW {
+                ENERGY => {
                     // EnergySwingUp::denominator and numerator.
                     den = lanes(|i| {
                         let k = tm.delta[i] * ke[i];
-                        let constant = k.mul_add(tm.potential[i] - self.e_top[i], kd[i] * t2[i]);
+                        let constant = k.mul_add(tm.potential[i] - self.e_top[i], self.kd_t2[i]);
                         x.dq1[i].mul_add(
                             (0.5 * k * tm.d11[i]).mul_add(x.dq1[i], (k * tm.d12[i]) * x.dq2[i]),
                             ((0.5 * k * t2[i]) * x.dq2[i]).mul_add(x.dq2[i], constant),
@@ -316,14 +345,25 @@ impl<const N: usize> Lanes<N> {
                         lanes(|i| kd[i].mul_add(tm.f[i], tm.delta[i] * kp[i].mul_add(x.q1[i] - FRAC_PI_2, x.dq1[i])));
                     swing = lanes(|i| -num[i] / den[i]);
                 }
-                SwingKind::Pfl => {
+                PFL => {
                     // PflSwingUp::torque: ddq1 = v = kp (q1_target - q1) - kd dq1 through (5.17).
                     let (kp, kd, target) = (&self.pfl_kp, &self.pfl_kd, &self.pfl_target);
                     let v: L<N> = lanes(|i| kp[i] * (target[i] - x.q1[i]) - kd[i] * x.dq1[i]);
                     swing = lanes(|i| (tm.delta[i] * v[i] - tm.f[i]) / t2[i]);
                 }
+                PFL_ENERGY => {
+                    // Its law decides on its own catch and kick: the scalar code, lane by
+                    // lane, on the terms the scalar step hands it (the plant's).
+                    for (i, tau) in swing.iter_mut().enumerate() {
+                        if !self.balance[i] {
+                            let xi = State::new(x.q1[i], x.dq1[i], x.q2[i], x.dq2[i]);
+                            let terms = self.params[i].terms_with_trig(&xi, [tr.s1[i], tr.c1[i], tr.s2[i], tr.c2[i]]);
+                            *tau = self.supervisors[i].torque_and_denominator(t, &xi, &terms).0;
+                        }
+                    }
+                }
                 // No swing-up torque.
-                SwingKind::None => {}
+                _ => {}
             }
         }
         let mut balancer = [0.0; N];
@@ -333,10 +373,25 @@ impl<const N: usize> Lanes<N> {
             let (e0, e2) = (self.wrapped(lanes(|i| x.q1[i] - FRAC_PI_2)), self.wrapped(x.q2));
             balancer = lanes(|i| -(k[0][i] * e0[i] + k[1][i] * x.dq1[i] + k[2][i] * e2[i] + k[3][i] * x.dq2[i]));
         }
+        // Each lane's law: a select only in a group that both swings and balances.
+        let tau = if self.balancing == 0 {
+            swing
+        } else if self.balancing == N {
+            balancer
+        } else {
+            lanes(|i| if self.balance[i] { balancer[i] } else { swing[i] })
+        };
+        if !self.limited {
+            // Clamping to an infinite limit changes no torque, NaN included.
+            return (tau, den);
+        }
         let tau = lanes(|i| {
-            let tau = if self.balance[i] { balancer[i] } else { swing[i] };
             // f64::clamp(tau, -limit, limit), spelled out.
-            let tau = if tau < -self.limit[i] { -self.limit[i] } else { tau };
+            let tau = if tau[i] < -self.limit[i] {
+                -self.limit[i]
+            } else {
+                tau[i]
+            };
             if tau > self.limit[i] { self.limit[i] } else { tau }
         });
         (tau, den)
@@ -377,12 +432,12 @@ impl<const N: usize> Lanes<N> {
 
     /// The derivative at a stage state, and the law's denominator where it ran.
     #[inline(always)]
-    fn derivative(&self, x: &X<N>, tr: &Trig<N>, held: Option<&L<N>>) -> (D<N>, Option<L<N>>) {
+    fn derivative<const LAW: u8>(&self, t: f64, x: &X<N>, tr: &Trig<N>, held: Option<&L<N>>) -> (D<N>, Option<L<N>>) {
         let tm = self.terms(x, tr);
         match held {
             Some(tau) => (self.derivative_from(x, &tm, *tau), None),
             None => {
-                let (tau, den) = self.control(x, &tm);
+                let (tau, den) = self.control::<LAW>(t, x, tr, &tm);
                 (self.derivative_from(x, &tm, tau), Some(den))
             }
         }
@@ -390,18 +445,34 @@ impl<const N: usize> Lanes<N> {
 
     /// The smallest denominator so far, where the energy law drives the lane.
     #[inline(always)]
-    fn lowest(&mut self, den: Option<L<N>>) {
+    fn lowest<const LAW: u8>(&mut self, den: Option<L<N>>) {
+        // Only the energy law has a denominator, and only where it drives the lane.
+        if LAW != ENERGY || self.balancing == N {
+            return;
+        }
         if let Some(d) = den {
-            self.min_denominator = lanes(|i| {
-                let m = self.min_denominator[i];
-                if !self.balance[i] & (d[i] < m) { d[i] } else { m }
-            });
+            self.min_denominator = if self.balancing == 0 {
+                lanes(|i| {
+                    if d[i] < self.min_denominator[i] {
+                        d[i]
+                    } else {
+                        self.min_denominator[i]
+                    }
+                })
+            } else {
+                lanes(|i| {
+                    let m = self.min_denominator[i];
+                    if !self.balance[i] & (d[i] < m) { d[i] } else { m }
+                })
+            };
         }
     }
 
     /// One RK4 step of every lane, step number `step` (from 0): `Simulation::step_body`.
     #[inline(always)]
-    fn step(&mut self, step: u64, dt: f64, hold: Option<u32>) {
+    fn step<const LAW: u8>(&mut self, step: u64, dt: f64, hold: Option<u32>) {
+        // t = steps * dt, as the scalar step keeps it.
+        let t = step as f64 * dt;
         let x = self.x;
         let trig0 = if step.is_multiple_of(EXACT_TRIG_EVERY) {
             exact_trig(&x)
@@ -413,7 +484,7 @@ impl<const N: usize> Lanes<N> {
         let held = match hold {
             Some(n) => {
                 if step.is_multiple_of(u64::from(n)) {
-                    let (tau, den) = self.control(&x, &terms);
+                    let (tau, den) = self.control::<LAW>(t, &x, &trig0, &terms);
                     self.held_tau = tau;
                     d1 = Some(den);
                 }
@@ -424,7 +495,7 @@ impl<const N: usize> Lanes<N> {
         let tau0 = match held {
             Some(tau) => tau,
             None => {
-                let (tau, den) = self.control(&x, &terms);
+                let (tau, den) = self.control::<LAW>(t, &x, &trig0, &terms);
                 d1 = Some(den);
                 tau
             }
@@ -432,42 +503,40 @@ impl<const N: usize> Lanes<N> {
         let k1 = self.derivative_from(&x, &terms, tau0);
         self.peak_tau = lanes(|i| self.peak_tau[i].max(tau0[i].abs()));
         let held = held.as_ref();
-        // Plain calls, not closures: a closure too big to inline is compiled apart,
-        // without the vector features of the function that runs the lanes.
-        let (y2, trig2) = stage(&x, &trig0, &k1, 0.5 * dt);
-        let (k2, d2) = self.derivative(&y2, &trig2, held);
-        let (y3, trig3) = stage(&x, &trig0, &k2, 0.5 * dt);
-        let (k3, d3) = self.derivative(&y3, &trig3, held);
-        let (y4, trig4) = stage(&x, &trig0, &k3, dt);
-        let (k4, d4) = self.derivative(&y4, &trig4, held);
-        // One call each: an array of the four would be copied through memory.
-        self.lowest(d1);
-        self.lowest(d2);
-        self.lowest(d3);
-        self.lowest(d4);
-        let w = dt / 6.0;
-        // The speeds as x + w (k1 + 2 k2 + 2 k3 + free4) + w gain4 tau4.
+        // What the RK4 sum needs of each stage is taken as soon as the stage is known
+        // (the same operations in the same order as the scalar step's sums), so that
+        // the stages' other values need not live in registers until the end: fewer
+        // spills. Plain calls, not closures: a closure too big to inline is compiled
+        // apart, without the vector features of the function that runs the lanes.
         let (a1, a2) = (k1.ddq1(), k1.ddq2());
+        self.lowest::<LAW>(d1);
+        let (y2, trig2) = stage(&x, &trig0, &k1, 0.5 * dt);
+        let (k2, d2) = self.derivative::<LAW>(t + 0.5 * dt, &y2, &trig2, held);
+        self.lowest::<LAW>(d2);
         let (b1, b2) = (k2.ddq1(), k2.ddq2());
+        let (y3, trig3) = stage(&x, &trig0, &k2, 0.5 * dt);
+        let (k3, d3) = self.derivative::<LAW>(t + 0.5 * dt, &y3, &trig3, held);
+        self.lowest::<LAW>(d3);
+        let w = dt / 6.0;
+        // The speeds as x + w (k1 + 2 k2 + 2 k3 + free4) + w gain4 tau4; the angles as
+        // x + w (k1 + 2 (k2 + k3) + k4).
         let (c1, c2) = (k3.ddq1(), k3.ddq2());
-        let (dq1, dq2) = k4.speeds_after(
-            &lanes(|i| w.mul_add(2.0f64.mul_add(b1[i] + c1[i], a1[i]), x.dq1[i])),
-            &lanes(|i| w.mul_add(2.0f64.mul_add(b2[i] + c2[i], a2[i]), x.dq2[i])),
-            w,
-        );
-        let sum =
-            |a: &L<N>, b: &L<N>, c: &L<N>, d: &L<N>| -> L<N> { lanes(|i| 2.0f64.mul_add(b[i] + c[i], a[i] + d[i])) };
-        let (v1, v2) = (
-            sum(&k1.dq1, &k2.dq1, &k3.dq1, &k4.dq1),
-            sum(&k1.dq2, &k2.dq2, &k3.dq2, &k4.dq2),
-        );
+        let s1: L<N> = lanes(|i| w.mul_add(2.0f64.mul_add(b1[i] + c1[i], a1[i]), x.dq1[i]));
+        let s2: L<N> = lanes(|i| w.mul_add(2.0f64.mul_add(b2[i] + c2[i], a2[i]), x.dq2[i]));
+        let m1: L<N> = lanes(|i| k2.dq1[i] + k3.dq1[i]);
+        let m2: L<N> = lanes(|i| k2.dq2[i] + k3.dq2[i]);
+        let (y4, trig4) = stage(&x, &trig0, &k3, dt);
+        let (k4, d4) = self.derivative::<LAW>(t + dt, &y4, &trig4, held);
+        self.lowest::<LAW>(d4);
+        let (dq1, dq2) = k4.speeds_after(&s1, &s2, w);
+        let v1: L<N> = lanes(|i| 2.0f64.mul_add(m1[i], k1.dq1[i] + k4.dq1[i]));
+        let v2: L<N> = lanes(|i| 2.0f64.mul_add(m2[i], k1.dq2[i] + k4.dq2[i]));
         let next = X {
             q1: lanes(|i| w.mul_add(v1[i], x.q1[i])),
             dq1,
             q2: lanes(|i| w.mul_add(v2[i], x.q2[i])),
             dq2,
         };
-        // t = steps * dt, as the scalar step keeps it.
         let t_next = (step + 1) as f64 * dt;
         let (s1, c1) = rotate(&trig0.s1, &trig0.c1, &lanes(|i| next.q1[i] - x.q1[i]));
         let (s2, c2) = rotate(&trig0.s2, &trig0.c2, &lanes(|i| next.q2[i] - x.q2[i]));
@@ -477,7 +546,7 @@ impl<const N: usize> Lanes<N> {
         if any::<N>(|i| !is_sound(&next, i)) {
             self.diverge(&x, step + 1);
         }
-        self.after_step(t_next);
+        self.after_step::<LAW>(t_next);
     }
 
     /// Records the lanes whose new state diverged, with the state before the step, and
@@ -519,13 +588,16 @@ impl<const N: usize> Lanes<N> {
     /// looks at them first), nor can a balancing lane without a lost rule fall back:
     /// those skip the call.
     #[inline(always)]
-    fn after_step(&mut self, t: f64) {
+    fn after_step<const LAW: u8>(&mut self, t: f64) {
         let mut may_change = [false; N];
         for (i, may) in may_change.iter_mut().enumerate() {
             // A running lane's state is finite (no NaN to compare).
             let inside = (self.x.dq1[i].abs() <= self.box_dq1[i]) & (self.x.dq2[i].abs() <= self.box_dq2[i]);
+            // Energy PFL decides its mode on its own catch at every step.
             *may = self.running[i]
-                & if self.balance[i] {
+                & if LAW == PFL_ENERGY {
+                    true
+                } else if self.balance[i] {
                     self.lost_rule[i]
                 } else {
                     self.has_balancer[i] & inside
@@ -566,19 +638,26 @@ impl<const N: usize> Lanes<N> {
 pub(super) enum SwingKind {
     Energy,
     Pfl,
+    PflEnergy,
     None,
 }
 
 impl SwingKind {
     pub(super) fn of(swing: &SwingUp) -> SwingKind {
         match swing {
+            SwingUp::Energy => SwingKind::Energy,
             SwingUp::Pfl(_) => SwingKind::Pfl,
+            SwingUp::PflEnergy(_) => SwingKind::PflEnergy,
             SwingUp::None => SwingKind::None,
-            // Energy PFL never reaches the lanes (see `lanes_can_run`).
-            SwingUp::Energy | SwingUp::PflEnergy(_) => SwingKind::Energy,
         }
     }
 }
+
+// The laws as the step's const parameter (`Lanes::run`).
+const ENERGY: u8 = 0;
+const PFL: u8 = 1;
+const PFL_ENERGY: u8 = 2;
+const NONE: u8 = 3;
 
 /// Whether `f` holds in any lane (an OR of every lane, no early exit: it vectorizes).
 #[inline(always)]

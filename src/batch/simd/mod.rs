@@ -1,9 +1,11 @@
 //! The CPU batch with several cells in the lanes of the vector registers: the book's
 //! ideal loop ([`Simulation::step`] on its ideal path) for the energy law (5.33),
-//! Spong's PFL or no swing-up law, and the LQR catch, lane by lane with the same IEEE operations in the same order as the
-//! scalar step (the fused multiply-adds fused in the lanes too, `sin_cos` from the C
-//! library per lane at the same rare instants), so every lane's state is bit-identical
-//! to the scalar step's, and so are the outcomes.
+//! Spong's PFL, the DFKI platform's Energy PFL or no swing-up law, and the LQR catch,
+//! lane by lane with the same IEEE operations in the same order as the scalar step
+//! (the fused multiply-adds fused in the lanes too, `sin_cos` from the C library per
+//! lane at the same rare instants), so every lane's state is bit-identical to the
+//! scalar step's, and so are the outcomes. Energy PFL's law (its catch, its kick) is
+//! its scalar code, called lane by lane where a lane swings.
 //!
 //! The lanes are plain `[f64; N]` arrays worked on element by element inside functions
 //! compiled for AVX2 + FMA or AVX-512, which LLVM vectorizes (ymm / zmm `vfmadd...pd`
@@ -13,9 +15,8 @@
 //! runs a cheap state (hanging at rest, no torque) unobserved until its group ends.
 //!
 //! Not covered, so run by the scalar step instead: cells off the ideal path (a real
-//! plant: Coulomb friction, a rotor, sensors, a motor, pulses, a model error), the
-//! Energy-PFL swing-up (it runs the general path's sampled control), and a group whose
-//! cells differ in the step, the hold or the swing-up law.
+//! plant: Coulomb friction, a rotor, sensors, a motor, pulses, a model error), and a
+//! group whose cells differ in the step, the hold or the swing-up law.
 
 mod lanes;
 
@@ -142,15 +143,16 @@ impl CellRun {
 }
 
 /// Whether the lanes run this simulation exactly as its own step would: the ideal path
-/// with the energy law (whose model is the plant's), PFL or no swing-up law, not yet
-/// stepped.
+/// with the energy law (whose model is the plant's), PFL, Energy PFL or no swing-up
+/// law, not yet stepped.
 fn lanes_can_run(sim: &Simulation) -> bool {
     sim.is_ideal()
         && match &sim.controller.swing {
             SwingUp::Energy | SwingUp::None => true,
             // Its torque on its own model, which must be the plant's for the lanes.
             SwingUp::Pfl(p) => p.params == sim.model.params,
-            SwingUp::PflEnergy(_) => false,
+            // The lanes call its scalar law, on the plant's terms as the scalar step does.
+            SwingUp::PflEnergy(_) => true,
         }
         && sim.controller.energy.params == sim.model.params
         && sim.steps() == 0
@@ -247,7 +249,11 @@ mod tests {
         assert!(lanes_can_run(&simulation("pfl", &[])));
         assert!(lanes_can_run(&simulation("book-sim", &["swing.law=none"])));
         assert!(lanes_can_run(&simulation("dfki-pendubot", &[])));
-        assert!(!lanes_can_run(&simulation("dfki-energy-pfl", &[])));
+        assert!(lanes_can_run(&simulation("dfki-energy-pfl", &[])));
+        assert!(!lanes_can_run(&simulation(
+            "dfki-energy-pfl",
+            &["sensor.noise_dq1=0.01"]
+        )));
         assert!(!lanes_can_run(&simulation("dfki-pendubot-friction", &[])));
         // PFL on a plant other than its model is off the ideal path.
         assert!(!lanes_can_run(&simulation("pfl", &["plant.scale.theta5=1.1"])));
