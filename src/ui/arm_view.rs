@@ -34,6 +34,24 @@ pub(super) fn kick_of_drag(d: glam::DVec2, a: f64, l2: f64) -> f64 {
 /// The largest kick a drag gives, N m.
 const KICK_MAX: f64 = 5.0 * KICK_AMPLITUDE;
 
+/// Whether a drag from `p` grabs link 2 (from `elbow` to `tip`) rather than link 1
+/// (from `shoulder` to `elbow`): the link whose segment lies nearer the pointer. (Not
+/// the joint nearer it: on an upright arm the lower part of link 2 lies nearer the
+/// elbow than the tip, and a drag meant to kick it would pose the start instead.)
+pub(super) fn grabs_link2(p: glam::Vec2, shoulder: glam::Vec2, elbow: glam::Vec2, tip: glam::Vec2) -> bool {
+    distance_to_segment(p, elbow, tip) <= distance_to_segment(p, shoulder, elbow)
+}
+
+fn distance_to_segment(p: glam::Vec2, a: glam::Vec2, b: glam::Vec2) -> f32 {
+    let ab = b - a;
+    let along = if ab.length_squared() > 0.0 {
+        ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    p.distance(a + along * ab)
+}
+
 impl LabApp {
     pub(super) fn arm_ui(&mut self, ui: &mut egui::Ui) {
         let size = ui.available_size().max(Vec2::splat(32.0));
@@ -57,7 +75,7 @@ impl LabApp {
             if response.drag_started() {
                 // Grab the link nearer the pointer, in the pose on screen.
                 let (elbow, tip) = layout.joints(lengths, q1, q2);
-                let link2 = p.distance(elbow) >= p.distance(tip);
+                let link2 = grabs_link2(p, layout.shoulder, elbow, tip);
                 self.drag = Some(if link2 && self.running() {
                     // The arm runs on: a drag on link 2 kicks it.
                     Drag::Kick {
@@ -189,8 +207,27 @@ impl LabApp {
 mod tests {
     use glam::DVec2;
 
-    use super::{KICK_MAX, kick_of_drag};
+    use super::{KICK_MAX, grabs_link2, kick_of_drag};
     use crate::ui::{KICK_AMPLITUDE, KICK_PER_LINK};
+
+    #[test]
+    fn a_drag_grabs_the_link_whose_segment_is_nearer() {
+        use glam::Vec2;
+        // Balanced upright (view y down): shoulder, elbow 100 above, tip 60 above that.
+        let (shoulder, elbow, tip) = (Vec2::new(0.0, 0.0), Vec2::new(0.0, -100.0), Vec2::new(0.0, -160.0));
+        // On link 2 just above the elbow, nearer the elbow than the tip: link 2.
+        assert!(grabs_link2(Vec2::new(4.0, -115.0), shoulder, elbow, tip));
+        assert!(grabs_link2(Vec2::new(-6.0, -150.0), shoulder, elbow, tip));
+        assert!(grabs_link2(Vec2::new(0.0, -200.0), shoulder, elbow, tip));
+        // On link 1, anywhere along it: link 1.
+        for y in [-10.0, -50.0, -90.0] {
+            assert!(!grabs_link2(Vec2::new(5.0, y), shoulder, elbow, tip), "{y}");
+        }
+        // Folded: link 2 back down along link 1's right, a pointer right of it.
+        let folded_tip = Vec2::new(30.0, -50.0);
+        assert!(grabs_link2(Vec2::new(28.0, -60.0), shoulder, elbow, folded_tip));
+        assert!(!grabs_link2(Vec2::new(-8.0, -40.0), shoulder, elbow, folded_tip));
+    }
 
     #[test]
     fn a_kick_follows_the_drag_across_link_2() {
