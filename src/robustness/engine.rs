@@ -111,10 +111,6 @@ pub struct Engine {
 /// Runs stepped in turn on one thread.
 const RUNS_IN_TURN: usize = 2;
 
-/// What [`Engine::run_cpu`] tells of its progress: called with each few records as
-/// they finish, from any of the threads (one call at a time); an error stops the runs.
-pub type CpuProgress<'a> = dyn FnMut(&[RunRecord]) -> Result<(), RobustnessError> + Send + 'a;
-
 /// Steps between two looks at the stop flag within a run.
 const CANCEL_POLL: u64 = 1 << 13;
 
@@ -385,51 +381,40 @@ impl Engine {
         specs.par_iter().map(|spec| self.setup(spec)).collect()
     }
 
-    /// Every run, on all cores; `progress` gets each few records as they finish (in
-    /// no particular order) and may stop the runs by returning an error. The records
-    /// come in the order of [`Self::specs`].
-    pub fn run_cpu(&self, progress: &mut CpuProgress<'_>) -> Result<Vec<RunRecord>, RobustnessError> {
+    /// Every run, on all cores; `progress` gets each batch of records as it finishes
+    /// and may stop the runs by returning an error. The records come in the order of
+    /// [`Self::specs`].
+    pub fn run_cpu(
+        &self,
+        progress: &mut dyn FnMut(&[RunRecord]) -> Result<(), RobustnessError>,
+    ) -> Result<Vec<RunRecord>, RobustnessError> {
         self.run_cpu_specs(&self.specs(), progress)
     }
 
     /// The runs `specs` (some of [`Self::specs`]), as [`Self::run_cpu`] runs them all.
-    ///
-    /// One parallel loop over all the runs, two in turn per task: a run stops at its
-    /// verdict, so runs differ in length, and batches with a barrier after each left a
-    /// core idle while the batch's longest run finished (measured: one core's worth of
-    /// CPU time for the whole protocol).
     pub fn run_cpu_specs(
         &self,
         specs: &[RunSpec],
-        progress: &mut CpuProgress<'_>,
+        progress: &mut dyn FnMut(&[RunRecord]) -> Result<(), RobustnessError>,
     ) -> Result<Vec<RunRecord>, RobustnessError> {
         let setups = self.setups(specs)?;
-        let progress = std::sync::Mutex::new(progress);
-        let stopped = std::sync::atomic::AtomicBool::new(false);
-        let batches: Vec<Vec<RunRecord>> = specs
-            .par_chunks(RUNS_IN_TURN)
-            .zip(setups.par_chunks(RUNS_IN_TURN))
-            .map(|(specs, setups)| {
-                if stopped.load(std::sync::atomic::Ordering::Relaxed) {
-                    return Err(RobustnessError::Cancelled);
-                }
-                let setups: Vec<&Setup> = setups.iter().collect();
-                let records = self.judge_in_turn(specs, &setups);
-                let told = crate::export::cancel::check()
-                    .map_err(RobustnessError::Interrupted)
-                    .and_then(|()| {
-                        // A panic cannot leave the callback half-done: there is no
-                        // state to distrust in a poisoned lock.
-                        let mut progress = progress.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-                        progress(&records)
-                    });
-                if told.is_err() {
-                    stopped.store(true, std::sync::atomic::Ordering::Relaxed);
-                }
-                told.map(|()| records)
-            })
-            .collect::<Result<_, _>>()?;
-        Ok(batches.into_iter().flatten().collect())
+        let mut records = Vec::with_capacity(specs.len());
+        // Batches of a few runs per thread, so that the bar moves and a signal is seen.
+        let per_batch = (rayon::current_num_threads() * 16).max(1);
+        for (specs, setups) in specs.chunks(per_batch).zip(setups.chunks(per_batch)) {
+            let batch: Vec<RunRecord> = specs
+                .par_chunks(RUNS_IN_TURN)
+                .zip(setups.par_chunks(RUNS_IN_TURN))
+                .flat_map_iter(|(specs, setups)| {
+                    let setups: Vec<&Setup> = setups.iter().collect();
+                    self.judge_in_turn(specs, &setups)
+                })
+                .collect();
+            crate::export::cancel::check().map_err(RobustnessError::Interrupted)?;
+            progress(&batch)?;
+            records.extend(batch);
+        }
+        Ok(records)
     }
 
     /// Every run on the GPU batch (f32, `shaders/batch.wgsl`), judged in the shader at

@@ -14,7 +14,7 @@ pub mod picture;
 mod protocol;
 mod tune;
 
-pub use engine::{CpuProgress, Engine, RunRecord, RunSpec};
+pub use engine::{Engine, RunRecord, RunSpec};
 pub use protocol::{
     Criterion, PROTOCOLS, Perturbation, Physical, Protocol, PulseDraw, ScoreRule, Success, SuccessKind, Sweep, Target,
     protocol_names,
