@@ -19,7 +19,7 @@ pub use gpu::{
     run_gpu_streaming, run_gpu_with,
 };
 pub use real::{MAX_GPU_DELAY_PERIODS, MAX_GPU_PULSES};
-pub use simd::{CellRun, CpuLanes, simulate_cells_with};
+pub use simd::{CellRun, CpuLanes, LanePath, group_paths, simulate_cells_with};
 
 use thiserror::Error;
 

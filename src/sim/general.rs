@@ -55,36 +55,12 @@ impl<C: Controller> Simulation<C> {
         let dt = self.config.dt;
         let (t, x) = (self.t, self.state);
         let mut event = StepEvent::Continue;
-        let lowest = |m: f64, d: Option<f64>| match d {
-            Some(d) if d < m => d,
-            _ => m,
-        };
-        let held = if self.is_sampled() {
-            let period = u64::from(self.config.hold_steps.unwrap_or(1));
+        let held = self.control_period().map(|period| {
             if self.steps.is_multiple_of(period) {
-                // A control instant: measure, let the supervisor decide on what it
-                // reads, compute the law on the controller's model, drive the motor.
-                let k = self.steps / period;
-                let seen = if self.hardware.sensor.is_exact() {
-                    x
-                } else {
-                    let m = self.instruments.measure(&self.hardware, k, period as f64 * dt, x);
-                    if self.controller.after_step(t, &m) {
-                        event = self.mode_changed(t, x);
-                    }
-                    m
-                };
-                let terms = self.control_params.terms(&seen);
-                let (desired, d) = self.controller.torque_and_denominator(t, &seen, &terms);
-                self.min_denominator = lowest(self.min_denominator, d);
-                self.held_tau = self
-                    .instruments
-                    .actuate(&self.hardware, k, desired, self.config.torque_limit);
+                event = self.control_instant(self.steps / period, period, t, x);
             }
-            Some(self.held_tau)
-        } else {
-            None
-        };
+            self.held_tau
+        });
         let shift = |k: &GeneralDerivative, h: f64| {
             State::new(
                 x.q1 + h * k.k[0],
@@ -121,9 +97,76 @@ impl<C: Controller> Simulation<C> {
         // The ideal path's carried sines are stale now, should it take over again.
         self.trig = None;
         self.state = next;
-        if self.hardware.sensor.is_exact() && self.controller.after_step(t_next, &next) {
-            event = self.mode_changed(t_next, next);
+        if let Some(changed) = self.after_general_step(t_next, next) {
+            event = changed;
         }
         Ok(event)
+    }
+
+    /// Whether the controller is sampled (see [`Self::control_instant`]) and every how
+    /// many steps (the general path's period; None: the law runs at every stage).
+    pub(crate) fn control_period(&self) -> Option<u64> {
+        self.is_sampled()
+            .then(|| u64::from(self.config.hold_steps.unwrap_or(1)))
+    }
+
+    /// The `k`-th control instant of the general path, every `period` steps, at time
+    /// `t` and true state `x`: measure, let the supervisor decide on what it reads,
+    /// compute the law on the controller's model, drive the motor (the torque then
+    /// held is [`Self::held_torque`]). The CPU lanes call it per lane, so that the
+    /// stateful parts run the very code of the scalar step.
+    #[inline(always)]
+    pub(crate) fn control_instant(&mut self, k: u64, period: u64, t: f64, x: State) -> StepEvent {
+        let mut event = StepEvent::Continue;
+        let seen = if self.hardware.sensor.is_exact() {
+            x
+        } else {
+            let m = self
+                .instruments
+                .measure(&self.hardware, k, period as f64 * self.config.dt, x);
+            if self.controller.after_step(t, &m) {
+                event = self.mode_changed(t, x);
+            }
+            m
+        };
+        let terms = self.control_params.terms(&seen);
+        let (desired, d) = self.controller.torque_and_denominator(t, &seen, &terms);
+        self.min_denominator = lowest(self.min_denominator, d);
+        self.held_tau = self
+            .instruments
+            .actuate(&self.hardware, k, desired, self.config.torque_limit);
+        event
+    }
+
+    /// The torque held since the last control instant.
+    pub(crate) fn held_torque(&self) -> f64 {
+        self.held_tau
+    }
+
+    /// The law's saturated torque at a stage of the general path under continuous
+    /// control, on the controller's own model, and its denominator of (5.33) where it
+    /// has one; `trig` is `[sin q1, cos q1, sin q2, cos q2]` of `y` (the same bits as
+    /// the terms' own `sin_cos`).
+    #[inline(always)]
+    pub(crate) fn continuous_control(&self, t: f64, y: &State, trig: [f64; 4]) -> (f64, Option<f64>) {
+        self.control(t, y, &self.control_params.terms_with_trig(y, trig))
+    }
+
+    /// After a step of the general path to `next` at `t_next`: with exact sensors the
+    /// supervisor decides on the true state (the event of its change, if it made one).
+    #[inline(always)]
+    pub(crate) fn after_general_step(&mut self, t_next: f64, next: State) -> Option<StepEvent> {
+        (self.hardware.sensor.is_exact() && self.controller.after_step(t_next, &next))
+            .then(|| self.mode_changed(t_next, next))
+    }
+}
+
+/// The smaller of a running minimum and a denominator, where there is one (a NaN never
+/// replaces a number).
+#[inline(always)]
+pub(crate) fn lowest(m: f64, d: Option<f64>) -> f64 {
+    match d {
+        Some(d) if d < m => d,
+        _ => m,
     }
 }

@@ -13,7 +13,7 @@ type L<const N: usize> = [f64; N];
 
 /// `f(i)` for every lane: the element-wise loops LLVM turns into vector instructions.
 #[inline(always)]
-fn lanes<const N: usize>(mut f: impl FnMut(usize) -> f64) -> L<N> {
+pub(super) fn lanes<const N: usize>(mut f: impl FnMut(usize) -> f64) -> L<N> {
     let mut out = [0.0; N];
     for (i, o) in out.iter_mut().enumerate() {
         *o = f(i);
@@ -661,7 +661,7 @@ const NONE: u8 = 3;
 
 /// Whether `f` holds in any lane (an OR of every lane, no early exit: it vectorizes).
 #[inline(always)]
-fn any<const N: usize>(f: impl Fn(usize) -> bool) -> bool {
+pub(super) fn any<const N: usize>(f: impl Fn(usize) -> bool) -> bool {
     let mut m = 0u64;
     for i in 0..N {
         m |= u64::from(f(i));

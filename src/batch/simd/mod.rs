@@ -14,12 +14,21 @@
 //! instants are the same for every lane. A lane that diverges is recorded and then
 //! runs a cheap state (hanging at rest, no torque) unobserved until its group ends.
 //!
-//! Not covered, so run by the scalar step instead: cells off the ideal path (a real
-//! plant: Coulomb friction, a rotor, sensors, a motor, pulses, a model error), and a
-//! group whose cells differ in the step, the hold or the swing-up law.
+//! Cells off the ideal path (a real plant: Coulomb friction, a rotor, sensors, a motor,
+//! pulses, a model error) run the general path's RK4 in lanes ([`general`]): its stages
+//! element by element, with the C library's `sin_cos` and `atan` per lane, and what is
+//! stateful or rare (the control instants: sensors, supervisor, law, motor; the law at
+//! each stage under continuous control; the supervisor after a step) as the scalar
+//! step's own code on each lane's own simulation. Bit-identical too, for the same reasons.
+//!
+//! Not covered, so run by the scalar step instead: a group that mixes the two paths,
+//! and a group whose cells differ in the step, the hold, the control period or (on the
+//! ideal path) the swing-up law.
 
+mod general;
 mod lanes;
 
+use general::GeneralLanes;
 use lanes::{Lanes, SwingKind};
 
 use super::{BALANCE_TOLERANCE, Outcome};
@@ -159,6 +168,62 @@ fn lanes_can_run(sim: &Simulation) -> bool {
         && sim.diverged().is_none()
 }
 
+/// Whether the general lanes run this simulation exactly as its own step would: off
+/// the ideal path, not yet stepped.
+fn general_can_run(sim: &Simulation) -> bool {
+    !sim.is_ideal() && sim.steps() == 0 && sim.diverged().is_none()
+}
+
+/// Which path a group of cells takes through the CPU lanes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LanePath {
+    /// The book's ideal loop in lanes.
+    Ideal,
+    /// The general path (a real plant) in lanes.
+    General,
+    /// One cell at a time with the scalar step.
+    Scalar,
+}
+
+/// The path of one group (see [`run_group`]).
+fn path_of(sims: &[Simulation]) -> LanePath {
+    let Some(first) = sims.first() else {
+        return LanePath::Scalar;
+    };
+    let same_step = sims
+        .iter()
+        .all(|s| s.config.dt == first.config.dt && s.config.hold_steps == first.config.hold_steps);
+    let law = SwingKind::of(&first.controller.swing);
+    if !same_step {
+        LanePath::Scalar
+    } else if sims
+        .iter()
+        .all(|s| lanes_can_run(s) && SwingKind::of(&s.controller.swing) == law)
+    {
+        LanePath::Ideal
+    } else if sims
+        .iter()
+        .all(|s| general_can_run(s) && s.control_period() == first.control_period())
+    {
+        LanePath::General
+    } else {
+        LanePath::Scalar
+    }
+}
+
+/// The path each group of `setups` takes with `lanes` (the groups as
+/// [`simulate_cells_with`] forms them), so that a test can tell that the lanes ran.
+pub fn group_paths(lanes: CpuLanes, setups: &[Setup]) -> Vec<LanePath> {
+    let lanes = if lanes.is_available() { lanes } else { CpuLanes::Scalar };
+    setups
+        .chunks(lanes.width())
+        .map(|group| match lanes {
+            CpuLanes::Scalar => LanePath::Scalar,
+            _ => path_of(&group.iter().map(Setup::simulation).collect::<Vec<_>>()),
+        })
+        .collect()
+}
+
 /// Runs the setups to `duration`, `lanes` cells at a time where they can (see the
 /// module), one by one with the scalar step where they cannot. The runs are in the
 /// order of `setups`.
@@ -184,38 +249,53 @@ fn run_scalar(mut sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
     sims.iter().map(CellRun::of).collect()
 }
 
-/// One group of at most `N` cells: in the lanes if every one can run there and they
-/// share the step, the hold and the swing-up law, else with the scalar step. A short group is padded
-/// with copies of its first cell, whose runs are dropped.
+/// One group of at most `N` cells: in the ideal lanes if every one can run there and
+/// they share the step, the hold and the swing-up law; in the general lanes if every
+/// one is on the general path and they share the step, the hold and the control
+/// period; else with the scalar step. A short group is padded with copies of its first
+/// cell, whose runs are dropped.
 fn run_group<const N: usize>(lanes: CpuLanes, sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
     let Some(first) = sims.first() else {
         return Vec::new();
     };
-    let steps = first.steps_until(duration);
-    let law = SwingKind::of(&first.controller.swing);
-    let uniform = sims.iter().all(|s| {
-        lanes_can_run(s)
-            && s.config.dt == first.config.dt
-            && s.config.hold_steps == first.config.hold_steps
-            && SwingKind::of(&s.controller.swing) == law
-    });
-    if !uniform {
+    let path = path_of(&sims);
+    if path == LanePath::Scalar {
         return run_scalar(sims, duration);
     }
+    let steps = first.steps_until(duration);
+    let (dt, hold) = (first.config.dt, first.config.hold_steps);
     let count = sims.len();
     let padded: [Simulation; N] = std::array::from_fn(|i| sims.get(i).unwrap_or(first).clone());
-    let mut group = Lanes::new(&padded);
-    let (dt, hold) = (first.config.dt, first.config.hold_steps);
-    match lanes {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `simulate_cells_with` runs a kind only where the CPU has its features.
-        CpuLanes::Avx2 => unsafe { run_avx2(&mut group, steps, dt, hold) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        CpuLanes::Avx512 => unsafe { run_avx512(&mut group, steps, dt, hold) },
+    let runs = match (path, lanes) {
+        (LanePath::Ideal, CpuLanes::Avx2 | CpuLanes::Avx512) => {
+            let mut group = Lanes::new(&padded);
+            match lanes {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `simulate_cells_with` runs a kind only where the CPU has its features.
+                CpuLanes::Avx2 => unsafe { run_avx2(&mut group, steps, dt, hold) },
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: as above.
+                CpuLanes::Avx512 => unsafe { run_avx512(&mut group, steps, dt, hold) },
+                _ => return run_scalar(sims, duration),
+            }
+            group.finish(steps)
+        }
+        (LanePath::General, CpuLanes::Avx2 | CpuLanes::Avx512) => {
+            let mut group = GeneralLanes::new(padded);
+            match lanes {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: as above.
+                CpuLanes::Avx2 => unsafe { run_general_avx2(&mut group, steps, dt) },
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: as above.
+                CpuLanes::Avx512 => unsafe { run_general_avx512(&mut group, steps, dt) },
+                _ => return run_scalar(sims, duration),
+            }
+            group.finish(steps)
+        }
         _ => return run_scalar(sims, duration),
-    }
-    group.finish(steps).into_iter().take(count).collect()
+    };
+    runs.into_iter().take(count).collect()
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -228,6 +308,18 @@ fn run_avx2<const N: usize>(group: &mut Lanes<N>, steps: u64, dt: f64, hold: Opt
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
 fn run_avx512<const N: usize>(group: &mut Lanes<N>, steps: u64, dt: f64, hold: Option<u32>) {
     group.run(steps, dt, hold);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn run_general_avx2<const N: usize>(group: &mut GeneralLanes<N>, steps: u64, dt: f64) {
+    group.run(steps, dt);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+fn run_general_avx512<const N: usize>(group: &mut GeneralLanes<N>, steps: u64, dt: f64) {
+    group.run(steps, dt);
 }
 
 #[cfg(test)]
@@ -257,5 +349,35 @@ mod tests {
         assert!(!lanes_can_run(&simulation("dfki-pendubot-friction", &[])));
         // PFL on a plant other than its model is off the ideal path.
         assert!(!lanes_can_run(&simulation("pfl", &["plant.scale.theta5=1.1"])));
+    }
+
+    #[test]
+    fn the_general_lanes_take_every_cell_off_the_ideal_path() {
+        for (preset, sets) in [
+            ("dfki-pendubot-friction", &[][..]),
+            ("pfl", &["plant.scale.theta5=1.1"][..]),
+            ("book-sim", &["friction.coulomb_elbow=0.01"][..]),
+            ("book-sim", &["actuator.response=0.5"][..]),
+            ("dfki-energy-pfl", &["sensor.noise_q1=0.001"][..]),
+        ] {
+            let sim = simulation(preset, sets);
+            assert!(general_can_run(&sim) && !lanes_can_run(&sim), "{preset} {sets:?}");
+            assert_eq!(path_of(&[sim.clone(), sim]), LanePath::General, "{preset} {sets:?}");
+        }
+        let ideal = simulation("book-sim", &[]);
+        assert!(!general_can_run(&ideal));
+        assert_eq!(path_of(&[ideal.clone(), ideal.clone()]), LanePath::Ideal);
+        // Energy PFL on the ideal path is in neither.
+        let pfl_energy = simulation("dfki-energy-pfl", &[]);
+        assert_eq!(path_of(&[pfl_energy.clone(), pfl_energy]), LanePath::Scalar);
+        // Mixed paths, or general cells with different control periods: scalar.
+        let real = simulation("dfki-pendubot-friction", &[]);
+        assert_eq!(path_of(&[ideal, real.clone()]), LanePath::Scalar);
+        let faster = simulation("dfki-pendubot-friction", &["sim.control_period=0.001"]);
+        assert_eq!(path_of(&[real, faster]), LanePath::Scalar);
+        // A stepped simulation is not started afresh by the lanes.
+        let mut stepped = simulation("dfki-pendubot-friction", &[]);
+        stepped.step().expect("a step");
+        assert!(!general_can_run(&stepped));
     }
 }

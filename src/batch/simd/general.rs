@@ -1,0 +1,354 @@
+//! The general path in lanes: a group of cells on the real plant's RK4
+//! (`Simulation::step_general`) in lockstep. The stages run element by element over
+//! `[f64; N]` with the scalar step's IEEE operations in its order (no fusing where it
+//! writes none), the C library's `sin_cos` and `atan` per lane; what is stateful or rare
+//! runs the scalar code itself on each lane's own [`Simulation`]: the control instants
+//! (sensors, supervisor, law, motor), the law at every stage under continuous control,
+//! and the supervisor after each step. So every lane is bit-identical to the scalar step.
+
+use super::CellRun;
+use super::lanes::{any, lanes};
+use crate::control::Controller;
+use crate::model::State;
+use crate::sim::{RUNAWAY_SPEED, Simulation, lowest, pulse_torques};
+
+/// One value per lane.
+type L<const N: usize> = [f64; N];
+
+/// The states of the lanes, `(q1, dq1, q2, dq2)`.
+#[derive(Clone, Copy)]
+struct X<const N: usize> {
+    q1: L<N>,
+    dq1: L<N>,
+    q2: L<N>,
+    dq2: L<N>,
+}
+
+/// A stage's derivative `(dq1, ddq1, dq2, ddq2)` and the motor's torque there, as the
+/// scalar step's `GeneralDerivative` (the energy balance's terms are not needed).
+struct K<const N: usize> {
+    dq1: L<N>,
+    ddq1: L<N>,
+    dq2: L<N>,
+    ddq2: L<N>,
+    tau: L<N>,
+}
+
+/// A group of cells on the general path in lockstep.
+pub(super) struct GeneralLanes<const N: usize> {
+    /// Each lane's own simulation: its controller, instruments, held torque, switch
+    /// record and (under sampled control) smallest denominator. Its state and time are
+    /// not kept up: the lanes carry them.
+    sims: [Simulation; N],
+    /// Control every this many steps (None: the law at every stage).
+    period: Option<u64>,
+    // The plant: thetas, g, viscous and Coulomb friction, the steepness of the latter.
+    t1: L<N>,
+    t2: L<N>,
+    t3: L<N>,
+    t4: L<N>,
+    t5: L<N>,
+    g: L<N>,
+    b1: L<N>,
+    b2: L<N>,
+    cf1: L<N>,
+    cf2: L<N>,
+    steepness: L<N>,
+    /// Some lane has Coulomb friction at the shoulder, the elbow (else no `atan`).
+    coulomb: [bool; 2],
+    /// The rotor's additions to D11 and D12, and D22 (theta2 plus the rotor's).
+    a11: L<N>,
+    a12: L<N>,
+    d22: L<N>,
+    /// Every lane has the first lane's pulses: their torques are computed once.
+    shared_pulses: bool,
+    x: X<N>,
+    /// The torque held since the last control instant.
+    held: L<N>,
+    peak_tau: L<N>,
+    /// The smallest denominator under continuous control (the sampled law's is the
+    /// simulation's own).
+    min_denominator: L<N>,
+    /// Not diverged.
+    running: [bool; N],
+    /// The runs of the lanes that diverged.
+    diverged: [Option<CellRun>; N],
+    /// `sin_cos` of the parked state's angles.
+    rest_trig: [f64; 4],
+}
+
+impl<const N: usize> GeneralLanes<N> {
+    /// The group of `sims`, which are on the general path, unstepped, with one period.
+    pub(super) fn new(sims: [Simulation; N]) -> Self {
+        let per = |f: &dyn Fn(&Simulation) -> f64| -> L<N> { lanes(|i| f(&sims[i])) };
+        let theta = |j: usize| per(&|s| s.model.params.theta[j]);
+        let added = |j: usize| per(&|s| s.model.rotor.added_inertia()[j]);
+        let x = X {
+            q1: per(&|s| s.state().q1),
+            dq1: per(&|s| s.state().dq1),
+            q2: per(&|s| s.state().q2),
+            dq2: per(&|s| s.state().dq2),
+        };
+        let (t2, a22) = (theta(1), added(2));
+        let (cf1, cf2) = (per(&|s| s.model.coulomb[0]), per(&|s| s.model.coulomb[1]));
+        let rest = State::HANGING;
+        let ((rs1, rc1), (rs2, rc2)) = (rest.q1.sin_cos(), rest.q2.sin_cos());
+        Self {
+            period: sims[0].control_period(),
+            t1: theta(0),
+            t2,
+            t3: theta(2),
+            t4: theta(3),
+            t5: theta(4),
+            g: per(&|s| s.model.params.g),
+            b1: per(&|s| s.model.friction[0]),
+            b2: per(&|s| s.model.friction[1]),
+            coulomb: [cf1.iter().any(|c| *c != 0.0), cf2.iter().any(|c| *c != 0.0)],
+            cf1,
+            cf2,
+            steepness: per(&|s| s.model.coulomb_steepness),
+            a11: added(0),
+            a12: added(1),
+            // `params.theta[1] + a22`, as `Model::mass_matrix`.
+            d22: lanes(|i| t2[i] + a22[i]),
+            shared_pulses: sims.iter().all(|s| s.hardware().pulses == sims[0].hardware().pulses),
+            x,
+            held: per(&|s| s.held_torque()),
+            peak_tau: per(&|s| s.peak_tau()),
+            min_denominator: per(&|s| s.min_denominator()),
+            running: [true; N],
+            diverged: [None; N],
+            rest_trig: [rs1, rc1, rs2, rc2],
+            sims,
+        }
+    }
+
+    fn state(&self, i: usize) -> State {
+        State::new(self.x.q1[i], self.x.dq1[i], self.x.q2[i], self.x.dq2[i])
+    }
+
+    /// The smallest denominator of lane `i` so far.
+    fn min_denominator(&self, i: usize) -> f64 {
+        match self.period {
+            Some(_) => self.sims[i].min_denominator(),
+            None => self.min_denominator[i],
+        }
+    }
+
+    /// The lane's run as it stands after `steps` steps.
+    fn run_of(&self, i: usize, state: State, steps: u64, diverged: bool) -> CellRun {
+        let sim = &self.sims[i];
+        CellRun {
+            state,
+            steps,
+            switch_time: sim.switched().map(|(t, _)| t),
+            mode: sim.controller.mode(),
+            diverged,
+            peak_tau: self.peak_tau[i],
+            min_denominator: self.min_denominator(i),
+        }
+    }
+
+    /// The runs at the end of `steps` steps.
+    pub(super) fn finish(&self, steps: u64) -> [CellRun; N] {
+        std::array::from_fn(|i| self.diverged[i].unwrap_or_else(|| self.run_of(i, self.state(i), steps, false)))
+    }
+
+    #[inline(always)]
+    pub(super) fn run(&mut self, steps: u64, dt: f64) {
+        for step in 0..steps {
+            self.step(step, dt);
+        }
+    }
+
+    /// One RK4 step of every lane, step number `step` (from 0): `step_general`.
+    #[inline(always)]
+    fn step(&mut self, step: u64, dt: f64) {
+        // t = steps * dt, as the scalar step keeps it.
+        let t = step as f64 * dt;
+        let x = self.x;
+        if let Some(period) = self.period
+            && step.is_multiple_of(period)
+        {
+            self.control_instants(step / period, period, t);
+        }
+        let held = self.period.map(|_| self.held);
+        let held = held.as_ref();
+        let k1 = self.derivative(t, &x, held);
+        let y2 = shift(&x, &k1, 0.5 * dt);
+        let k2 = self.derivative(t + 0.5 * dt, &y2, held);
+        let y3 = shift(&x, &k2, 0.5 * dt);
+        let k3 = self.derivative(t + 0.5 * dt, &y3, held);
+        let y4 = shift(&x, &k3, dt);
+        let k4 = self.derivative(t + dt, &y4, held);
+        self.peak_tau = lanes(|i| self.peak_tau[i].max(k1.tau[i].abs()));
+        let w = dt / 6.0;
+        let next = X {
+            q1: advance(&x.q1, w, &k1.dq1, &k2.dq1, &k3.dq1, &k4.dq1),
+            dq1: advance(&x.dq1, w, &k1.ddq1, &k2.ddq1, &k3.ddq1, &k4.ddq1),
+            q2: advance(&x.q2, w, &k1.dq2, &k2.dq2, &k3.dq2, &k4.dq2),
+            dq2: advance(&x.dq2, w, &k1.ddq2, &k2.ddq2, &k3.ddq2, &k4.ddq2),
+        };
+        self.x = next;
+        // Divergence (`Simulation::check_divergence`): a non-finite state or a runaway.
+        if any::<N>(|i| !is_sound(&next, i)) {
+            self.diverge(&x, step + 1);
+        }
+        let t_next = (step + 1) as f64 * dt;
+        for i in 0..N {
+            if self.running[i] {
+                let next = self.state(i);
+                // The event is the app's; the switch is recorded in the simulation.
+                let _event = self.sims[i].after_general_step(t_next, next);
+            }
+        }
+    }
+
+    /// The `k`-th control instant of every running lane, at time `t`: the scalar code.
+    #[inline(always)]
+    fn control_instants(&mut self, k: u64, period: u64, t: f64) {
+        for i in 0..N {
+            if self.running[i] {
+                let x = self.state(i);
+                let sim = &mut self.sims[i];
+                // As above: a switch on the measurement is recorded in the simulation.
+                let _event = sim.control_instant(k, period, t, x);
+                self.held[i] = sim.held_torque();
+            }
+        }
+    }
+
+    /// The derivative at stage state `y`, time `t`, under the held torques or (None)
+    /// the law: `general_derivative`.
+    #[inline(always)]
+    fn derivative(&mut self, t: f64, y: &X<N>, held: Option<&L<N>>) -> K<N> {
+        // `sin_cos` per lane (a parked lane's is its rest's: it is not observed).
+        let (mut s1, mut c1, mut s2, mut c2) = ([0.0; N], [0.0; N], [0.0; N], [0.0; N]);
+        for i in 0..N {
+            [s1[i], c1[i], s2[i], c2[i]] = if self.running[i] {
+                let ((a, b), (c, d)) = (y.q1[i].sin_cos(), y.q2[i].sin_cos());
+                [a, b, c, d]
+            } else {
+                self.rest_trig
+            };
+        }
+        let tau = match held {
+            Some(held) => *held,
+            None => {
+                let mut tau = [0.0; N];
+                for i in 0..N {
+                    if self.running[i] {
+                        let yi = State::new(y.q1[i], y.dq1[i], y.q2[i], y.dq2[i]);
+                        let (u, d) = self.sims[i].continuous_control(t, &yi, [s1[i], c1[i], s2[i], c2[i]]);
+                        tau[i] = u;
+                        self.min_denominator[i] = lowest(self.min_denominator[i], d);
+                    }
+                }
+                tau
+            }
+        };
+        let (p1, p2) = self.pulses(t);
+        // `Params::terms_with_trig`, the parts the general path uses.
+        let (t1, t2, t3, t4, t5, g) = (&self.t1, &self.t2, &self.t3, &self.t4, &self.t5, &self.g);
+        let c12: L<N> = lanes(|i| c1[i].mul_add(c2[i], -(s1[i] * s2[i])));
+        let d11: L<N> = lanes(|i| (2.0 * t3[i]).mul_add(c2[i], t1[i] + t2[i]));
+        let d12: L<N> = lanes(|i| t3[i].mul_add(c2[i], t2[i]));
+        let h: L<N> = lanes(|i| t3[i] * s2[i]);
+        let g2: L<N> = lanes(|i| t5[i] * g[i] * c12[i]);
+        let bias1: L<N> = lanes(|i| {
+            h[i].mul_add(
+                y.dq2[i] * 2.0f64.mul_add(y.dq1[i], y.dq2[i]),
+                -(t4[i] * g[i]).mul_add(c1[i], g2[i]),
+            )
+        });
+        let bias2: L<N> = lanes(|i| -h[i].mul_add(y.dq1[i] * y.dq1[i], g2[i]));
+        // `Model::friction_torques`: viscous plus Coulomb, `atan` only where it is on.
+        let f1 = self.friction(&self.b1, &self.cf1, &y.dq1, self.coulomb[0]);
+        let f2 = self.friction(&self.b2, &self.cf2, &y.dq2, self.coulomb[1]);
+        // `Model::mass_matrix` and `accelerations_with_friction`, torques (tau + p1, p2).
+        let m11: L<N> = lanes(|i| d11[i] + self.a11[i]);
+        let m12: L<N> = lanes(|i| d12[i] + self.a12[i]);
+        let d22 = &self.d22;
+        let det: L<N> = lanes(|i| m11[i] * d22[i] - m12[i] * m12[i]);
+        let u1: L<N> = lanes(|i| (tau[i] + p1[i]) + bias1[i] - f1[i]);
+        let u2: L<N> = lanes(|i| p2[i] + bias2[i] - f2[i]);
+        let inv: L<N> = lanes(|i| 1.0 / det[i]);
+        K {
+            dq1: y.dq1,
+            ddq1: lanes(|i| (d22[i] * u1[i] - m12[i] * u2[i]) * inv[i]),
+            dq2: y.dq2,
+            ddq2: lanes(|i| (m11[i] * u2[i] - m12[i] * u1[i]) * inv[i]),
+            tau,
+        }
+    }
+
+    /// `b dq + cf atan(k dq)` per lane, the Coulomb part 0 where `cf` is (no `atan`).
+    #[inline(always)]
+    fn friction(&self, b: &L<N>, cf: &L<N>, dq: &L<N>, coulomb: bool) -> L<N> {
+        let mut c = [0.0; N];
+        if coulomb {
+            for i in 0..N {
+                if cf[i] != 0.0 {
+                    c[i] = cf[i] * (self.steepness[i] * dq[i]).atan();
+                }
+            }
+        }
+        lanes(|i| b[i] * dq[i] + c[i])
+    }
+
+    /// The pulses' torques on (shoulder, elbow) at `t`, per lane.
+    #[inline(always)]
+    fn pulses(&self, t: f64) -> (L<N>, L<N>) {
+        if self.shared_pulses {
+            let [p1, p2] = pulse_torques(&self.sims[0].hardware().pulses, t);
+            ([p1; N], [p2; N])
+        } else {
+            let p: [[f64; 2]; N] = std::array::from_fn(|i| pulse_torques(&self.sims[i].hardware().pulses, t));
+            (lanes(|i| p[i][0]), lanes(|i| p[i][1]))
+        }
+    }
+
+    /// Records the lanes whose new state diverged, with the state before the step, and
+    /// parks them hanging at rest under no torque, unobserved until the group ends.
+    #[cold]
+    fn diverge(&mut self, before: &X<N>, steps: u64) {
+        for i in 0..N {
+            if is_sound(&self.x, i) {
+                continue;
+            }
+            if self.diverged[i].is_none() {
+                let state = State::new(before.q1[i], before.dq1[i], before.q2[i], before.dq2[i]);
+                self.diverged[i] = Some(self.run_of(i, state, steps, true));
+            }
+            let rest = State::HANGING;
+            (self.x.q1[i], self.x.dq1[i], self.x.q2[i], self.x.dq2[i]) = (rest.q1, rest.dq1, rest.q2, rest.dq2);
+            self.running[i] = false;
+            self.held[i] = 0.0;
+        }
+    }
+}
+
+/// A stage state `x + h k`.
+#[inline(always)]
+fn shift<const N: usize>(x: &X<N>, k: &K<N>, h: f64) -> X<N> {
+    X {
+        q1: lanes(|i| x.q1[i] + h * k.dq1[i]),
+        dq1: lanes(|i| x.dq1[i] + h * k.ddq1[i]),
+        q2: lanes(|i| x.q2[i] + h * k.dq2[i]),
+        dq2: lanes(|i| x.dq2[i] + h * k.ddq2[i]),
+    }
+}
+
+/// `x + w (k1 + 2 (k2 + k3) + k4)`, summed as `step_general` sums it (no fusing).
+#[inline(always)]
+fn advance<const N: usize>(x: &L<N>, w: f64, k1: &L<N>, k2: &L<N>, k3: &L<N>, k4: &L<N>) -> L<N> {
+    lanes(|i| x[i] + w * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]))
+}
+
+/// A finite state with no runaway speed (`Simulation::check_divergence`).
+#[inline(always)]
+fn is_sound<const N: usize>(x: &X<N>, i: usize) -> bool {
+    // A sum is finite only if every term is.
+    let finite = (x.q1[i] + x.dq1[i] + x.q2[i] + x.dq2[i]).is_finite();
+    finite & (x.dq1[i].abs().max(x.dq2[i].abs()) <= RUNAWAY_SPEED)
+}
