@@ -52,7 +52,8 @@ fn batch(c: &mut Criterion) {
 }
 
 /// The CPU batch with each kind of lanes this CPU has, on book-sim's start and gain
-/// maps and a gain map of dfki-pendubot (500 Hz hold, 6 N m limit).
+/// maps, a gain map of dfki-pendubot (500 Hz hold, 6 N m limit) and the real plant's
+/// start map (every effect on: the general path).
 fn cpu_lanes(c: &mut Criterion) {
     let mut group = c.benchmark_group("cpu lanes");
     group.sample_size(10);
@@ -66,12 +67,22 @@ fn cpu_lanes(c: &mut Criterion) {
         y: Axis::parse("gains.kd:0.1:2").expect("axis"),
         ..spec()
     };
-    for (preset, map, spec) in [
-        ("book-sim", "start", spec()),
-        ("book-sim", "gain", gains),
-        ("dfki-pendubot", "gain", dfki),
+    for (preset, map, spec, scenario) in [
+        (
+            "book-sim",
+            "start",
+            spec(),
+            Scenario::preset("book-sim").expect("preset"),
+        ),
+        ("book-sim", "gain", gains, Scenario::preset("book-sim").expect("preset")),
+        (
+            "dfki-pendubot",
+            "gain",
+            dfki,
+            Scenario::preset("dfki-pendubot").expect("preset"),
+        ),
+        ("real plant", "start", spec(), real_plant()),
     ] {
-        let scenario = Scenario::preset(preset).expect("preset");
         let steps = (spec.cells() as f64 * (spec.duration / scenario.sim.dt).round()) as u64;
         group.throughput(Throughput::Elements(steps));
         for lanes in [CpuLanes::Scalar, CpuLanes::Avx2, CpuLanes::Avx512] {

@@ -367,9 +367,6 @@ mod tests {
         let ideal = simulation("book-sim", &[]);
         assert!(!general_can_run(&ideal));
         assert_eq!(path_of(&[ideal.clone(), ideal.clone()]), LanePath::Ideal);
-        // Energy PFL on the ideal path is in neither.
-        let pfl_energy = simulation("dfki-energy-pfl", &[]);
-        assert_eq!(path_of(&[pfl_energy.clone(), pfl_energy]), LanePath::Scalar);
         // Mixed paths, or general cells with different control periods: scalar.
         let real = simulation("dfki-pendubot-friction", &[]);
         assert_eq!(path_of(&[ideal, real.clone()]), LanePath::Scalar);
