@@ -10,7 +10,7 @@ use super::CellRun;
 use super::lanes::{any, lanes};
 use crate::control::Controller;
 use crate::model::State;
-use crate::sim::{RUNAWAY_SPEED, Simulation, lowest, pulse_torques};
+use crate::sim::{Pulse, RUNAWAY_SPEED, Simulation, lowest, pulse_torques};
 
 /// One value per lane.
 type L<const N: usize> = [f64; N];
@@ -62,6 +62,9 @@ pub(super) struct GeneralLanes<const N: usize> {
     d22: L<N>,
     /// Every lane has the first lane's pulses: their torques are computed once.
     shared_pulses: bool,
+    /// Per pulse of the first lane, times `(a, b)` at and outside which its torque is
+    /// surely 0 (see [`reach`]).
+    reach: Vec<(f64, f64)>,
     x: X<N>,
     /// The torque held since the last control instant.
     held: L<N>,
@@ -112,6 +115,7 @@ impl<const N: usize> GeneralLanes<N> {
             // `params.theta[1] + a22`, as `Model::mass_matrix`.
             d22: lanes(|i| t2[i] + a22[i]),
             shared_pulses: sims.iter().all(|s| s.hardware().pulses == sims[0].hardware().pulses),
+            reach: sims[0].hardware().pulses.iter().map(reach).collect(),
             x,
             held: per(&|s| s.held_torque()),
             peak_tau: per(&|s| s.peak_tau()),
@@ -300,6 +304,10 @@ impl<const N: usize> GeneralLanes<N> {
     #[inline(always)]
     fn pulses(&self, t: f64) -> (L<N>, L<N>) {
         if self.shared_pulses {
+            // Far from every pulse the sum is 0 + 0 + ..., exactly 0 (no division).
+            if self.reach.iter().all(|&(a, b)| t <= a || t >= b) {
+                return ([0.0; N], [0.0; N]);
+            }
             let [p1, p2] = pulse_torques(&self.sims[0].hardware().pulses, t);
             ([p1; N], [p2; N])
         } else {
@@ -328,6 +336,20 @@ impl<const N: usize> GeneralLanes<N> {
     }
 }
 
+/// Times `(a, b)` at and beyond which `pulse.torque(t)` is surely 0: there
+/// `fl(t - centre)` is beyond 16 widths (rounding is monotone, and `a`, `b` are checked
+/// so), so `s = fl(fl(t - centre) / width)` is beyond 16 > `Pulse::REACH` (8) in size.
+/// A pulse whose check fails (a width that is not a positive number) is never skipped.
+fn reach(p: &Pulse) -> (f64, f64) {
+    let (c, w) = (p.t, p.width);
+    let (a, b) = (c - 32.0 * w, c + 32.0 * w);
+    if w > 0.0 && (a - c) < -16.0 * w && (b - c) > 16.0 * w {
+        (a, b)
+    } else {
+        (f64::NEG_INFINITY, f64::INFINITY)
+    }
+}
+
 /// A stage state `x + h k`.
 #[inline(always)]
 fn shift<const N: usize>(x: &X<N>, k: &K<N>, h: f64) -> X<N> {
@@ -351,4 +373,47 @@ fn is_sound<const N: usize>(x: &X<N>, i: usize) -> bool {
     // A sum is finite only if every term is.
     let finite = (x.q1[i] + x.dq1[i] + x.q2[i] + x.dq2[i]).is_finite();
     finite & (x.dq1[i].abs().max(x.dq2[i].abs()) <= RUNAWAY_SPEED)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::Joint;
+
+    #[test]
+    fn a_pulse_is_zero_at_and_beyond_its_reach_and_not_within() {
+        for (t, width) in [
+            (2.0, 0.05),
+            (3.0, 0.02),
+            (0.1, 1e-3),
+            (1e3, 1e-9),
+            (7.3, 2.5),
+            (0.0, 1e-300),
+        ] {
+            let p = Pulse {
+                joint: Joint::Elbow,
+                t,
+                width,
+                amplitude: 1.0,
+            };
+            let (a, b) = reach(&p);
+            assert!(a.is_finite() && b.is_finite() && a < t && t < b, "{p:?}: {a} {b}");
+            let before = |x: f64| f64::from_bits(x.to_bits() - 1);
+            for s in [a, a - width, a - 1.0, b, b + width, b + 1.0] {
+                assert_eq!(p.torque(s).to_bits(), 0.0f64.to_bits(), "{p:?} at {s}");
+            }
+            // Just inside the reach it need not be zero, and near the centre it is not.
+            assert!(p.torque(before(b)) >= 0.0 && p.torque(t + 7.0 * width) > 0.0, "{p:?}");
+        }
+        // No width to go by: never skipped.
+        for width in [0.0, -1.0, f64::NAN, f64::INFINITY, f64::MAX] {
+            let p = Pulse {
+                joint: Joint::Shoulder,
+                t: 1.0,
+                width,
+                amplitude: 1.0,
+            };
+            assert_eq!(reach(&p), (f64::NEG_INFINITY, f64::INFINITY), "{width}");
+        }
+    }
 }
