@@ -188,8 +188,9 @@ fn the_default_cpu_batch_gives_the_scalar_outcomes() {
 }
 
 #[test]
-fn setups_the_lanes_do_not_cover_run_scalar() {
-    // A real plant takes the scalar step: the same runs either way.
+fn a_real_plant_gives_the_scalar_runs_in_lanes_too() {
+    // A real plant takes the general path's lanes (tests/simd_general.rs; a group that
+    // mixes the two paths runs scalar): the same runs either way.
     let preset = "dfki-pendubot-friction";
     let scenario = Scenario::preset(preset).expect("preset");
     let spec = spec(START.0, START.1, 4, 1.0);
