@@ -57,7 +57,7 @@ impl<C: Controller> Simulation<C> {
         let mut event = StepEvent::Continue;
         let held = self.control_period().map(|period| {
             if self.steps.is_multiple_of(period) {
-                event = self.control_instant(self.steps / period, period, t, x);
+                event = self.control_instant(self.steps / period, period, t, x, None);
             }
             self.held_tau
         });
@@ -114,9 +114,18 @@ impl<C: Controller> Simulation<C> {
     /// `t` and true state `x`: measure, let the supervisor decide on what it reads,
     /// compute the law on the controller's model, drive the motor (the torque then
     /// held is [`Self::held_torque`]). The CPU lanes call it per lane, so that the
-    /// stateful parts run the very code of the scalar step.
+    /// stateful parts run the very code of the scalar step; they pass `trig_x`, `[sin
+    /// q1, cos q1, sin q2, cos q2]` of `x` (which they need for the first stage anyway),
+    /// taken where the law reads `x` itself: the same bits as the terms' own `sin_cos`.
     #[inline(always)]
-    pub(crate) fn control_instant(&mut self, k: u64, period: u64, t: f64, x: State) -> StepEvent {
+    pub(crate) fn control_instant(
+        &mut self,
+        k: u64,
+        period: u64,
+        t: f64,
+        x: State,
+        trig_x: Option<[f64; 4]>,
+    ) -> StepEvent {
         let mut event = StepEvent::Continue;
         let seen = if self.hardware.sensor.is_exact() {
             x
@@ -129,7 +138,10 @@ impl<C: Controller> Simulation<C> {
             }
             m
         };
-        let terms = self.control_params.terms(&seen);
+        let terms = match trig_x {
+            Some(trig) if self.hardware.sensor.is_exact() => self.control_params.terms_with_trig(&seen, trig),
+            _ => self.control_params.terms(&seen),
+        };
         let (desired, d) = self.controller.torque_and_denominator(t, &seen, &terms);
         self.min_denominator = lowest(self.min_denominator, d);
         self.held_tau = self

@@ -24,6 +24,23 @@ struct X<const N: usize> {
     dq2: L<N>,
 }
 
+/// `[sin q1, cos q1, sin q2, cos q2]` per lane.
+#[derive(Clone, Copy)]
+struct Trig<const N: usize> {
+    s1: L<N>,
+    c1: L<N>,
+    s2: L<N>,
+    c2: L<N>,
+}
+
+impl<const N: usize> Trig<N> {
+    /// Lane `i`'s, as `Params::terms_with_trig` takes them.
+    #[inline(always)]
+    fn of(&self, i: usize) -> [f64; 4] {
+        [self.s1[i], self.c1[i], self.s2[i], self.c2[i]]
+    }
+}
+
 /// A stage's derivative `(dq1, ddq1, dq2, ddq2)` and the motor's torque there, as the
 /// scalar step's `GeneralDerivative` (the energy balance's terms are not needed).
 struct K<const N: usize> {
@@ -171,14 +188,15 @@ impl<const N: usize> GeneralLanes<N> {
         // t = steps * dt, as the scalar step keeps it.
         let t = step as f64 * dt;
         let x = self.x;
+        let trig_x = self.trig(&x);
         if let Some(period) = self.period
             && step.is_multiple_of(period)
         {
-            self.control_instants(step / period, period, t);
+            self.control_instants(step / period, period, t, &trig_x);
         }
         let held = self.period.map(|_| self.held);
         let held = held.as_ref();
-        let k1 = self.derivative(t, &x, held);
+        let k1 = self.derivative_with(t, &x, held, &trig_x);
         let y2 = shift(&x, &k1, 0.5 * dt);
         let k2 = self.derivative(t + 0.5 * dt, &y2, held);
         let y3 = shift(&x, &k2, 0.5 * dt);
@@ -208,15 +226,16 @@ impl<const N: usize> GeneralLanes<N> {
         }
     }
 
-    /// The `k`-th control instant of every running lane, at time `t`: the scalar code.
+    /// The `k`-th control instant of every running lane, at time `t`: the scalar code
+    /// (given the sines of the lanes' states, `trig_x`).
     #[inline(always)]
-    fn control_instants(&mut self, k: u64, period: u64, t: f64) {
+    fn control_instants(&mut self, k: u64, period: u64, t: f64, trig_x: &Trig<N>) {
         for i in 0..N {
             if self.running[i] {
                 let x = self.state(i);
                 let sim = &mut self.sims[i];
                 // As above: a switch on the measurement is recorded in the simulation.
-                let _event = sim.control_instant(k, period, t, x);
+                let _event = sim.control_instant(k, period, t, x, Some(trig_x.of(i)));
                 self.held[i] = sim.held_torque();
             }
         }
@@ -226,25 +245,44 @@ impl<const N: usize> GeneralLanes<N> {
     /// the law: `general_derivative`.
     #[inline(always)]
     fn derivative(&mut self, t: f64, y: &X<N>, held: Option<&L<N>>) -> K<N> {
-        // `sin_cos` per lane (a parked lane's is its rest's: it is not observed).
-        let (mut s1, mut c1, mut s2, mut c2) = ([0.0; N], [0.0; N], [0.0; N], [0.0; N]);
+        let trig = self.trig(y);
+        self.derivative_with(t, y, held, &trig)
+    }
+
+    /// `sin_cos` of the angles of `y`, lane by lane (a parked lane's is its rest's: it
+    /// is not observed).
+    #[inline(always)]
+    fn trig(&self, y: &X<N>) -> Trig<N> {
+        let mut tr = Trig {
+            s1: [0.0; N],
+            c1: [0.0; N],
+            s2: [0.0; N],
+            c2: [0.0; N],
+        };
         for i in 0..N {
-            [s1[i], c1[i], s2[i], c2[i]] = if self.running[i] {
+            [tr.s1[i], tr.c1[i], tr.s2[i], tr.c2[i]] = if self.running[i] {
                 let ((a, b), (c, d)) = (y.q1[i].sin_cos(), y.q2[i].sin_cos());
                 [a, b, c, d]
             } else {
                 self.rest_trig
             };
         }
+        tr
+    }
+
+    /// [`Self::derivative`] given the sines of `y`.
+    #[inline(always)]
+    fn derivative_with(&mut self, t: f64, y: &X<N>, held: Option<&L<N>>, trig: &Trig<N>) -> K<N> {
+        let Trig { s1, c1, s2, c2 } = *trig;
         let tau = match held {
             Some(held) => *held,
             None => {
                 let mut tau = [0.0; N];
-                for i in 0..N {
+                for (i, tau) in tau.iter_mut().enumerate() {
                     if self.running[i] {
                         let yi = State::new(y.q1[i], y.dq1[i], y.q2[i], y.dq2[i]);
-                        let (u, d) = self.sims[i].continuous_control(t, &yi, [s1[i], c1[i], s2[i], c2[i]]);
-                        tau[i] = u;
+                        let (u, d) = self.sims[i].continuous_control(t, &yi, trig.of(i));
+                        *tau = u;
                         self.min_denominator[i] = lowest(self.min_denominator[i], d);
                     }
                 }
