@@ -7,39 +7,10 @@
 //! and the supervisor after each step. So every lane is bit-identical to the scalar step.
 
 use super::CellRun;
-use super::lanes::{any, lanes};
+use super::ops::{L, Trig, X, any, is_sound, lanes};
 use crate::control::Controller;
 use crate::model::State;
-use crate::sim::{Pulse, RUNAWAY_SPEED, Simulation, lowest, pulse_torques};
-
-/// One value per lane.
-type L<const N: usize> = [f64; N];
-
-/// The states of the lanes, `(q1, dq1, q2, dq2)`.
-#[derive(Clone, Copy)]
-struct X<const N: usize> {
-    q1: L<N>,
-    dq1: L<N>,
-    q2: L<N>,
-    dq2: L<N>,
-}
-
-/// `[sin q1, cos q1, sin q2, cos q2]` per lane.
-#[derive(Clone, Copy)]
-struct Trig<const N: usize> {
-    s1: L<N>,
-    c1: L<N>,
-    s2: L<N>,
-    c2: L<N>,
-}
-
-impl<const N: usize> Trig<N> {
-    /// Lane `i`'s, as `Params::terms_with_trig` takes them.
-    #[inline(always)]
-    fn of(&self, i: usize) -> [f64; 4] {
-        [self.s1[i], self.c1[i], self.s2[i], self.c2[i]]
-    }
-}
+use crate::sim::{Pulse, Simulation, lowest, pulse_torques};
 
 /// A stage's derivative `(dq1, ddq1, dq2, ddq2)` and the motor's torque there, as the
 /// scalar step's `GeneralDerivative` (the energy balance's terms are not needed).
@@ -403,14 +374,6 @@ fn shift<const N: usize>(x: &X<N>, k: &K<N>, h: f64) -> X<N> {
 #[inline(always)]
 fn advance<const N: usize>(x: &L<N>, w: f64, k1: &L<N>, k2: &L<N>, k3: &L<N>, k4: &L<N>) -> L<N> {
     lanes(|i| x[i] + w * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]))
-}
-
-/// A finite state with no runaway speed (`Simulation::check_divergence`).
-#[inline(always)]
-fn is_sound<const N: usize>(x: &X<N>, i: usize) -> bool {
-    // A sum is finite only if every term is.
-    let finite = (x.q1[i] + x.dq1[i] + x.q2[i] + x.dq2[i]).is_finite();
-    finite & (x.dq1[i].abs().max(x.dq2[i].abs()) <= RUNAWAY_SPEED)
 }
 
 #[cfg(test)]

@@ -4,40 +4,10 @@
 use std::f64::consts::FRAC_PI_2;
 
 use super::CellRun;
+use super::ops::{L, Trig, X, any, exact_trig, is_sound, lanes, rotate};
 use crate::control::{Controller, Mode, PflSwingUp, Supervisor, SwingUp};
-use crate::model::{Params, ROTATE_SERIES_BOUND, State, wrap_angle};
-use crate::sim::{EXACT_TRIG_EVERY, RUNAWAY_SPEED, Simulation};
-
-/// One value per lane.
-type L<const N: usize> = [f64; N];
-
-/// `f(i)` for every lane: the element-wise loops LLVM turns into vector instructions.
-#[inline(always)]
-pub(super) fn lanes<const N: usize>(mut f: impl FnMut(usize) -> f64) -> L<N> {
-    let mut out = [0.0; N];
-    for (i, o) in out.iter_mut().enumerate() {
-        *o = f(i);
-    }
-    out
-}
-
-/// The states of the lanes, `(q1, dq1, q2, dq2)`.
-#[derive(Clone, Copy)]
-struct X<const N: usize> {
-    q1: L<N>,
-    dq1: L<N>,
-    q2: L<N>,
-    dq2: L<N>,
-}
-
-/// `[sin q1, cos q1, sin q2, cos q2]` per lane.
-#[derive(Clone, Copy)]
-struct Trig<const N: usize> {
-    s1: L<N>,
-    c1: L<N>,
-    s2: L<N>,
-    c2: L<N>,
-}
+use crate::model::{Params, State, wrap_angle};
+use crate::sim::{EXACT_TRIG_EVERY, Simulation};
 
 /// What a stage needs of [`crate::model::Terms`], per lane.
 struct T<const N: usize> {
@@ -82,27 +52,6 @@ impl<const N: usize> D<N> {
     }
 }
 
-/// `(sin(a + d), cos(a + d))` from `(sin a, cos a)` per lane, as `model::rotate`: the
-/// series in every lane, then `sin_cos` in the rare lanes whose `d` is too large.
-#[inline(always)]
-fn rotate<const N: usize>(s: &L<N>, c: &L<N>, d: &L<N>) -> (L<N>, L<N>) {
-    let d2: L<N> = lanes(|i| d[i] * d[i]);
-    let sd: L<N> = lanes(|i| d[i] - (d[i] * d2[i]) * ((1.0 / 6.0) - d2[i] * (1.0 / 120.0)));
-    let cd: L<N> = lanes(|i| 1.0 - d2[i] * (0.5 - d2[i] * ((1.0 / 24.0) - d2[i] * (1.0 / 720.0))));
-    let mut sn = lanes(|i| s[i] * cd[i] + c[i] * sd[i]);
-    let mut cn = lanes(|i| c[i] * cd[i] - s[i] * sd[i]);
-    if any::<N>(|i| !in_series(d[i])) {
-        for i in 0..N {
-            if !in_series(d[i]) {
-                let (sd, cd) = d[i].sin_cos();
-                sn[i] = s[i] * cd + c[i] * sd;
-                cn[i] = c[i] * cd - s[i] * sd;
-            }
-        }
-    }
-    (sn, cn)
-}
-
 /// A stage state `x + h k`, its trig values from the step's own by rotation.
 #[inline(always)]
 fn stage<const N: usize>(x: &X<N>, trig0: &Trig<N>, k: &D<N>, h: f64) -> (X<N>, Trig<N>) {
@@ -118,12 +67,6 @@ fn stage<const N: usize>(x: &X<N>, trig0: &Trig<N>, k: &D<N>, h: f64) -> (X<N>, 
         dq2,
     };
     (y, Trig { s1, c1, s2, c2 })
-}
-
-/// The rotation by `d` takes the series (false for a NaN, as in `model::rotate`).
-#[inline(always)]
-fn in_series(d: f64) -> bool {
-    d.abs() < ROTATE_SERIES_BOUND
 }
 
 /// Below this size an angle needs no wrapping into (-pi, pi] (see `Lanes::wrapped`).
@@ -659,68 +602,14 @@ const PFL: u8 = 1;
 const PFL_ENERGY: u8 = 2;
 const NONE: u8 = 3;
 
-/// Whether `f` holds in any lane (an OR of every lane, no early exit: it vectorizes).
-#[inline(always)]
-pub(super) fn any<const N: usize>(f: impl Fn(usize) -> bool) -> bool {
-    let mut m = 0u64;
-    for i in 0..N {
-        m |= u64::from(f(i));
-    }
-    m != 0
-}
-
-/// A finite state with no runaway speed (`Simulation::check_divergence`).
-#[inline(always)]
-fn is_sound<const N: usize>(x: &X<N>, i: usize) -> bool {
-    // A sum is finite only if every term is.
-    let finite = (x.q1[i] + x.dq1[i] + x.q2[i] + x.dq2[i]).is_finite();
-    finite & (x.dq1[i].abs().max(x.dq2[i].abs()) <= RUNAWAY_SPEED)
-}
-
 /// The balancer drives the arm (`Supervisor::torque_and_denominator`).
 fn in_balance(sup: &Supervisor) -> bool {
     sup.mode() == Mode::Balance && sup.balancer.is_some()
 }
 
-/// `sin_cos` of both angles, lane by lane (the C library's, as the scalar step).
-#[inline(always)]
-fn exact_trig<const N: usize>(x: &X<N>) -> Trig<N> {
-    let mut tr = Trig {
-        s1: [0.0; N],
-        c1: [0.0; N],
-        s2: [0.0; N],
-        c2: [0.0; N],
-    };
-    for i in 0..N {
-        (tr.s1[i], tr.c1[i]) = x.q1[i].sin_cos();
-        (tr.s2[i], tr.c2[i]) = x.q2[i].sin_cos();
-    }
-    tr
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::rotate_pair;
-
-    #[test]
-    fn lane_rotation_gives_the_bits_of_the_scalar_one() {
-        // Steps on both sides of the series' bound (2^-6), and a NaN.
-        let d = [1e-9, -3.7e-4, 2.5e-3, -0.0099, 0.015625, -0.0157, 0.4, f64::NAN];
-        let a: [f64; 8] = std::array::from_fn(|i| -3.0 + 0.83 * i as f64);
-        let (s, c): (Vec<f64>, Vec<f64>) = a.iter().map(|a| a.sin_cos()).unzip();
-        let (s, c): ([f64; 8], [f64; 8]) = (s.try_into().expect("8"), c.try_into().expect("8"));
-        let (sn, cn) = rotate(&s, &c, &d);
-        for i in 0..8 {
-            // rotate_pair with the same angle twice: its lanes are model::rotate's.
-            let (ps, pc) = rotate_pair([s[i]; 2], [c[i]; 2], [d[i]; 2]);
-            assert_eq!(
-                [sn[i], cn[i]].map(f64::to_bits),
-                [ps[0], pc[0]].map(f64::to_bits),
-                "lane {i}"
-            );
-        }
-    }
 
     #[test]
     fn an_angle_below_the_bound_is_its_own_wrap() {
@@ -736,13 +625,5 @@ mod tests {
         }
         // At the bound and beyond the wrap does change angles (so the bound matters).
         assert_ne!(wrap_angle(3.2), 3.2);
-    }
-
-    #[test]
-    fn any_lane() {
-        assert!(!any::<4>(|_| false));
-        for k in 0..4 {
-            assert!(any::<4>(|i| i == k));
-        }
     }
 }

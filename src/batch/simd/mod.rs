@@ -27,6 +27,7 @@
 
 mod general;
 mod lanes;
+mod ops;
 
 use general::GeneralLanes;
 use lanes::{Lanes, SwingKind};
