@@ -1,12 +1,19 @@
 //! The CPU batch in vector lanes against the scalar step, bit for bit: the final state,
 //! the step count, the switch time, the mode, the divergence flag, the peak torque and
-//! the smallest denominator of every cell, on start and gain maps of book-sim
-//! (continuous feedback, no limit, a switch for good) and dfki-pendubot (a 500 Hz hold,
-//! a 6 N m limit, a lost rule that swings up again), and the DFKI entry's Energy PFL.
+//! the smallest denominator of every cell, with a check that each group really ran in
+//! the lanes it should. The ideal loop: start and gain maps of book-sim (continuous
+//! feedback, no limit, a switch for good), dfki-pendubot (a 500 Hz hold, a 6 N m limit,
+//! a lost rule that swings up again), PFL, no swing-up law and the DFKI entry's Energy
+//! PFL. The general path (a real plant): each effect alone and all of them at once.
 
-use pendubot::batch::{Axis, CellRun, CellSetups, CpuLanes, MapSpec, run_cpu, simulate_cells_with};
+use pendubot::batch::{
+    Axis, CellRun, CellSetups, CpuLanes, LanePath, MapSpec, group_paths, run_cpu, simulate_cells_with,
+};
 use pendubot::control::Mode;
 use pendubot::scenario::Scenario;
+
+#[path = "../benches/common/real_plant.rs"]
+mod real_plant;
 
 fn spec(x: &str, y: &str, n: usize, duration: f64) -> MapSpec {
     MapSpec {
@@ -46,16 +53,24 @@ struct Seen {
     swinging_at_end: usize,
     /// Caught, then swinging again (the lost rule).
     fell_back: usize,
+    /// Some stage's energy-law denominator was recorded.
+    denominators: usize,
 }
 
 /// Runs the map's cells scalar and in each kind of lanes this CPU has, asserts that
-/// every cell's run is the same to the bit, and says what the cells did.
+/// every group took the ideal lanes and every cell's run is the same to the bit, and
+/// says what the cells did.
 fn compare(preset: &str, spec: &MapSpec) -> Seen {
     compare_scenario(preset, &Scenario::preset(preset).expect("preset"), spec)
 }
 
 /// [`compare`] for any scenario, named `preset` in the messages.
 fn compare_scenario(preset: &str, scenario: &Scenario, spec: &MapSpec) -> Seen {
+    compare_on(LanePath::Ideal, preset, scenario, spec)
+}
+
+/// [`compare_scenario`] for cells that all take `path`.
+fn compare_on(path: LanePath, name: &str, scenario: &Scenario, spec: &MapSpec) -> Seen {
     let mut cells = CellSetups::new(scenario, spec).expect("valid map");
     let setups = cells.setups(0..spec.cells()).expect("setups");
     let scalar = simulate_cells_with(CpuLanes::Scalar, &setups, spec.duration);
@@ -68,13 +83,19 @@ fn compare_scenario(preset: &str, scenario: &Scenario, spec: &MapSpec) -> Seen {
         "this CPU has neither AVX2 with FMA nor AVX-512: nothing to compare"
     );
     for kind in kinds {
+        let paths = group_paths(kind, &setups);
+        assert!(
+            paths.iter().all(|p| *p == path),
+            "{name}, {}: not every group takes the {path:?} lanes: {paths:?}",
+            kind.as_str()
+        );
         let lanes = simulate_cells_with(kind, &setups, spec.duration);
         assert_eq!(lanes.len(), scalar.len());
         for (i, (a, b)) in scalar.iter().zip(&lanes).enumerate() {
             assert_eq!(
                 bits(a),
                 bits(b),
-                "{preset}, {}, cell {i}: scalar {a:?}, lanes {b:?}",
+                "{name}, {}, cell {i}: scalar {a:?}, lanes {b:?}",
                 kind.as_str()
             );
         }
@@ -90,11 +111,9 @@ fn compare_scenario(preset: &str, scenario: &Scenario, spec: &MapSpec) -> Seen {
         seen.saturated += usize::from(limit == Some(r.peak_tau));
         seen.swinging_at_end += usize::from(!r.diverged && r.mode == Mode::Swing);
         seen.fell_back += usize::from(!r.diverged && r.mode == Mode::Swing && r.switch_time.is_some());
+        seen.denominators += usize::from(r.min_denominator.is_finite());
     }
-    eprintln!(
-        "{preset}, {} x {}, {} s: {seen:?}",
-        spec.x.key, spec.y.key, spec.duration
-    );
+    eprintln!("{name}, {} x {}, {} s: {seen:?}", spec.x.key, spec.y.key, spec.duration);
     seen
 }
 
@@ -187,24 +206,6 @@ fn the_default_cpu_batch_gives_the_scalar_outcomes() {
     assert_eq!(map.cells, scalar);
 }
 
-#[test]
-fn a_real_plant_gives_the_scalar_runs_in_lanes_too() {
-    // A real plant takes the general path's lanes (tests/simd_general.rs; a group that
-    // mixes the two paths runs scalar): the same runs either way.
-    let preset = "dfki-pendubot-friction";
-    let scenario = Scenario::preset(preset).expect("preset");
-    let spec = spec(START.0, START.1, 4, 1.0);
-    let mut cells = CellSetups::new(&scenario, &spec).expect("valid map");
-    let setups = cells.setups(0..spec.cells()).expect("setups");
-    let scalar = simulate_cells_with(CpuLanes::Scalar, &setups, spec.duration);
-    let lanes = simulate_cells_with(CpuLanes::best(), &setups, spec.duration);
-    assert_eq!(
-        scalar.iter().map(bits).collect::<Vec<_>>(),
-        lanes.iter().map(bits).collect::<Vec<_>>(),
-        "{preset}"
-    );
-}
-
 /// The full maps the issue names, 64 x 64: about two minutes in a release build
 /// (`cargo test --release --test simd -- --ignored`).
 #[test]
@@ -216,4 +217,174 @@ fn full_64x64_maps_are_bit_identical_in_lanes() {
     compare("dfki-pendubot", &spec(DFKI_GAINS.0, DFKI_GAINS.1, 64, 30.0));
     compare("pfl", &spec(START.0, START.1, 64, 30.0));
     compare("dfki-energy-pfl", &spec(START.0, START.1, 64, 10.0));
+}
+
+/// [`compare_on`] for cells on the general path (a real plant).
+fn general(name: &str, scenario: &Scenario, spec: &MapSpec) -> Seen {
+    compare_on(LanePath::General, name, scenario, spec)
+}
+
+fn scenario(preset: &str, sets: &[&str]) -> Scenario {
+    let mut s = Scenario::preset(preset).expect("preset");
+    for kv in sets {
+        s.set(kv).expect("a valid key");
+    }
+    s
+}
+
+#[test]
+fn the_real_plant_with_every_effect_is_bit_identical_in_lanes() {
+    let real = real_plant::real_plant();
+    // 36 cells: a short last group of 8 lanes.
+    let start = general("real plant", &real, &spec(NEAR_TOP.0, NEAR_TOP.1, 6, 4.0));
+    assert!(start.switched > 0 && start.swinging_at_end > 0, "{start:?}");
+    // From near the top, so that some gains catch the arm within the run.
+    let mut near = real.clone();
+    near.set("initial.q1=1.2").expect("key");
+    near.set("initial.q2=0.4").expect("key");
+    let gains = general("real plant", &near, &spec(GAINS.0, GAINS.1, 6, 4.0));
+    assert!(gains.switched > 0 && gains.denominators > 0, "{gains:?}");
+}
+
+#[test]
+fn a_model_error_alone_under_continuous_control_is_bit_identical_in_lanes() {
+    // The law at every stage on the controller's own model, not the plant's.
+    let s = scenario("book-sim", &["plant.scale.theta5=1.1"]);
+    let start = general("model error", &s, &spec(NEAR_TOP.0, NEAR_TOP.1, 6, 3.0));
+    assert!(start.switched > 0 && start.denominators > 0, "{start:?}");
+    // Gains that break (5.29): the denominator crosses zero and some runs diverge.
+    let gains = general("model error", &s, &spec("gains.ke:20:40", "gains.kd:0.1:0.5", 6, 3.0));
+    assert!(gains.diverged > 0, "{gains:?}");
+}
+
+#[test]
+fn coulomb_friction_alone_is_bit_identical_in_lanes() {
+    let s = scenario(
+        "book-sim",
+        &["friction.coulomb_shoulder=0.002", "friction.coulomb_elbow=0.001"],
+    );
+    let start = general("Coulomb friction", &s, &spec(NEAR_TOP.0, NEAR_TOP.1, 6, 3.0));
+    assert!(start.switched > 0 && start.swinging_at_end > 0, "{start:?}");
+    // Only the elbow's: the shoulder's atan is skipped in every lane.
+    let elbow = scenario("book-sim", &["friction.coulomb_elbow=0.003"]);
+    general("elbow Coulomb friction", &elbow, &spec(GAINS.0, GAINS.1, 4, 2.0));
+}
+
+#[test]
+fn sensors_alone_are_bit_identical_in_lanes() {
+    // Encoders, noise on every channel, two periods of delay, 500 Hz.
+    let s = scenario(
+        "book-sim",
+        &[
+            "sim.control_period=0.002",
+            "sensor.encoder_counts=4096",
+            "sensor.noise_q1=0.0005",
+            "sensor.noise_q2=0.0005",
+            "sensor.noise_dq1=0.01",
+            "sensor.noise_dq2=0.01",
+            "sensor.delay=0.004",
+        ],
+    );
+    let start = general("sensors", &s, &spec(NEAR_TOP.0, NEAR_TOP.1, 6, 3.0));
+    assert!(start.switched > 0, "{start:?}");
+    general("sensors", &s, &spec(GAINS.0, GAINS.1, 4, 3.0));
+    // Speeds differenced and low-passed.
+    let mut diff = s.clone();
+    diff.set("sensor.speed=difference").expect("key");
+    diff.set("sensor.speed_cutoff=50").expect("key");
+    general("differenced speeds", &diff, &spec(NEAR_TOP.0, NEAR_TOP.1, 4, 3.0));
+}
+
+#[test]
+fn the_motor_alone_is_bit_identical_in_lanes() {
+    let s = scenario(
+        "book-sim",
+        &[
+            "actuator.response=0.8",
+            "actuator.torque_noise=0.02",
+            "actuator.torque_limit=2.5",
+        ],
+    );
+    let start = general("motor", &s, &spec(NEAR_TOP.0, NEAR_TOP.1, 6, 3.0));
+    assert!(start.switched > 0, "{start:?}");
+    general("motor", &s, &spec(GAINS.0, GAINS.1, 4, 3.0));
+}
+
+#[test]
+fn pulses_alone_are_bit_identical_in_lanes() {
+    let s = scenario(
+        "book-sim",
+        &[
+            "disturbance.pulse=[{ joint = \"elbow\", t = 0.5, width = 0.05, amplitude = 0.2 }, \
+           { joint = \"shoulder\", t = 1, width = 0.02, amplitude = -0.3 }]",
+        ],
+    );
+    let start = general("pulses", &s, &spec(NEAR_TOP.0, NEAR_TOP.1, 6, 2.0));
+    assert!(start.switched > 0, "{start:?}");
+    general("pulses", &s, &spec(GAINS.0, GAINS.1, 4, 2.0));
+}
+
+#[test]
+fn dfki_pendubot_friction_is_bit_identical_in_lanes() {
+    let s = Scenario::preset("dfki-pendubot-friction").expect("preset");
+    let start = general(
+        "dfki-pendubot-friction",
+        &s,
+        &spec("initial.q1:1.0:2.1", "initial.q2:-0.6:0.6", 6, 3.0),
+    );
+    assert!(start.switched > 0, "{start:?}");
+    general("dfki-pendubot-friction", &s, &spec(DFKI_GAINS.0, DFKI_GAINS.1, 4, 4.0));
+    general("dfki-pendubot-friction", &s, &spec(START.0, START.1, 4, 3.0));
+}
+
+#[test]
+fn dfki_energy_pfl_with_sensor_noise_is_bit_identical_in_lanes() {
+    let s = scenario(
+        "dfki-energy-pfl",
+        &[
+            "sensor.noise_q1=0.0005",
+            "sensor.noise_q2=0.0005",
+            "sensor.noise_dq1=0.01",
+            "sensor.noise_dq2=0.01",
+        ],
+    );
+    let start = general("dfki-energy-pfl, noisy", &s, &spec(NEAR_TOP.0, NEAR_TOP.1, 6, 4.0));
+    assert!(start.switched > 0, "{start:?}");
+    general("dfki-energy-pfl, noisy", &s, &spec(START.0, START.1, 4, 4.0));
+}
+
+#[test]
+fn groups_that_mix_the_paths_run_scalar() {
+    // A map whose axis turns the model error on part way: the first cells are on the
+    // ideal path, the others on the general one.
+    let s = Scenario::preset("book-sim").expect("preset");
+    let spec = spec("plant.scale.theta5:0.9:1.1", "initial.q1:0.6:2.6", 3, 0.5);
+    let mut cells = CellSetups::new(&s, &spec).expect("valid map");
+    let setups = cells.setups(0..spec.cells()).expect("setups");
+    let scalar = simulate_cells_with(CpuLanes::Scalar, &setups, spec.duration);
+    let best = CpuLanes::best();
+    let paths = group_paths(best, &setups);
+    assert!(paths.contains(&LanePath::Scalar), "{paths:?}");
+    let lanes = simulate_cells_with(best, &setups, spec.duration);
+    assert_eq!(
+        scalar.iter().map(bits).collect::<Vec<_>>(),
+        lanes.iter().map(bits).collect::<Vec<_>>()
+    );
+}
+
+/// Bigger maps of the real plant and dfki-pendubot-friction, 32 x 32: a release build
+/// (`cargo test --release --test simd -- --ignored`).
+#[test]
+#[ignore]
+fn full_32x32_real_plant_maps_are_bit_identical_in_lanes() {
+    let real = real_plant::real_plant();
+    general("real plant", &real, &spec(START.0, START.1, 32, 10.0));
+    general("real plant", &real, &spec(GAINS.0, GAINS.1, 32, 10.0));
+    let friction = Scenario::preset("dfki-pendubot-friction").expect("preset");
+    general("dfki-pendubot-friction", &friction, &spec(START.0, START.1, 32, 10.0));
+    general(
+        "dfki-pendubot-friction",
+        &friction,
+        &spec(DFKI_GAINS.0, DFKI_GAINS.1, 32, 10.0),
+    );
 }
