@@ -8,8 +8,8 @@ use common::{assert_rejected_with, gpu_map_whole_and_split, pendubot, software_g
 mod snapshot;
 
 use pendubot::batch::{
-    self, Axis, BatchError, Boundary, CellSetups, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, cell_scenario,
-    run_cpu, run_cpu_streaming, run_gpu, run_gpu_streaming, run_gpu_with, simulate_cell,
+    self, Axis, BatchError, Boundary, CellSetups, CpuLanes, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass,
+    cell_scenario, run_cpu, run_cpu_streaming, run_gpu, run_gpu_streaming, run_gpu_with, simulate_cell,
 };
 use pendubot::cli::headless::{FrameMaker, MapFrame};
 use pendubot::control::Mode;
@@ -571,6 +571,77 @@ fn basin_rejects_bad_input_with_exit_code_2() {
     );
     assert_rejected(&["--x", Q1, "--y", Q2, "--scenario", "nope"], "unknown scenario 'nope'");
     assert_rejected(&["--x", Q1, "--y", Q2, "--size", "10x10"], "--size 10x10");
+    assert_rejected(
+        &["--x", Q1, "--y", Q2, "--lanes", "avx2"],
+        "--lanes chooses how the CPU batch runs: use it with --backend cpu (or --compare)",
+    );
+    assert_rejected(
+        &["--x", Q1, "--y", Q2, "--backend", "cpu", "--lanes", "sse"],
+        "invalid value 'sse' for '--lanes <KIND>'",
+    );
+}
+
+#[test]
+fn basin_lanes_give_the_same_csv_as_the_scalar_step() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let run = |lanes: Option<&str>| {
+        let csv = dir.path().join(format!("{}.csv", lanes.unwrap_or("default")));
+        let mut args = vec![
+            "basin",
+            "--x",
+            Q1,
+            "--y",
+            Q2,
+            "--grid",
+            "9x7",
+            "--duration",
+            "2",
+            "--backend",
+            "cpu",
+        ];
+        if let Some(kind) = lanes {
+            args.extend(["--lanes", kind]);
+        }
+        let csv_arg = csv.to_str().expect("utf-8").to_string();
+        args.extend(["--csv", &csv_arg]);
+        let o = pendubot(&args);
+        assert!(o.status.success(), "{lanes:?}: {}", stderr(&o));
+        let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+        (std::fs::read(&csv).expect("csv"), stdout)
+    };
+    let (scalar, said) = run(Some("scalar"));
+    assert!(said.contains("63 cells on CPU f64 (the scalar step)"), "{said}");
+    let (best, said) = run(None);
+    assert_eq!(best, scalar, "the default lanes");
+    assert!(said.contains("63 cells on CPU f64 ("), "{said}");
+    for (kind, lanes) in [("avx2", CpuLanes::Avx2), ("avx512", CpuLanes::Avx512)] {
+        if lanes.is_available() {
+            let (csv, said) = run(Some(kind));
+            assert_eq!(csv, scalar, "--lanes {kind}");
+            assert!(said.contains(&format!("({} lanes)", lanes.as_str())), "{said}");
+        } else {
+            // Refused in words, with what the CPU has instead.
+            let o = pendubot(&[
+                "basin",
+                "--x",
+                Q1,
+                "--y",
+                Q2,
+                "--grid",
+                "2",
+                "--backend",
+                "cpu",
+                "--lanes",
+                kind,
+            ]);
+            assert_eq!(o.status.code(), Some(2));
+            assert!(
+                stderr(&o).contains(&format!("--lanes {kind}: this CPU has no")),
+                "{}",
+                stderr(&o)
+            );
+        }
+    }
 }
 
 #[test]

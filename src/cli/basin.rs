@@ -8,8 +8,8 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
 use crate::batch::{
-    Axis, BatchError, CellSetups, Counts, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, Sink,
-    agreement_of_classes, run_cpu_cells, run_gpu_cells,
+    Axis, BatchError, CellSetups, Counts, CpuLanes, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, Sink,
+    agreement_of_classes, run_cpu_cells_with, run_gpu_cells,
 };
 use crate::cli::headless::FrameMaker;
 use crate::cli::shard::{Shard, write_part};
@@ -45,6 +45,10 @@ pub struct BasinArgs {
     pub duration: Option<f64>,
     #[arg(long, value_enum, default_value_t = Backend::Gpu)]
     pub backend: Backend,
+    /// The CPU batch's vector lanes (default: the widest this CPU has). Every kind gives
+    /// the same outcomes, bit for bit; scalar is there to compare and to time.
+    #[arg(long, value_enum, value_name = "KIND")]
+    pub lanes: Option<CpuLanes>,
     /// Run both backends and print how far their outcomes agree (outputs: --backend's map).
     #[arg(long)]
     pub compare: bool,
@@ -198,8 +202,13 @@ fn compute(
     };
     let label = match backend {
         Backend::Cpu => {
-            run_cpu_cells(scenario, spec, cells, sink)?;
-            format!("CPU f64, {} threads", rayon::current_num_threads())
+            let lanes = args.lanes.unwrap_or_else(CpuLanes::best);
+            run_cpu_cells_with(lanes, scenario, spec, cells, sink)?;
+            let kind = match lanes {
+                CpuLanes::Scalar => "the scalar step".to_string(),
+                _ => format!("{} lanes", lanes.as_str()),
+            };
+            format!("CPU f64 ({kind}), {} threads", rayon::current_num_threads())
         }
         Backend::Gpu => {
             let gpu = crate::gpu::headless(args.adapter.as_deref())?;
@@ -304,7 +313,31 @@ fn check_basin_steps(cells: usize, duration: f64, dt: f64) -> Result<()> {
     Ok(())
 }
 
+/// `--lanes` asks for the CPU batch, in lanes this CPU has.
+fn check_lanes(args: &BasinArgs) -> Result<()> {
+    let Some(lanes) = args.lanes else {
+        return Ok(());
+    };
+    if args.backend == Backend::Gpu && !args.compare {
+        anyhow::bail!("--lanes chooses how the CPU batch runs: use it with --backend cpu (or --compare)");
+    }
+    if !lanes.is_available() {
+        let name = lanes
+            .to_possible_value()
+            .map(|v| v.get_name().to_string())
+            .unwrap_or_default();
+        let best = CpuLanes::best();
+        anyhow::bail!(
+            "--lanes {name}: this CPU has no {} (the widest it has: {}); leave --lanes out for that",
+            lanes.as_str(),
+            best.as_str()
+        );
+    }
+    Ok(())
+}
+
 pub(crate) fn run(args: BasinArgs) -> Result<i32> {
+    check_lanes(&args)?;
     let mut scenario = args.scenario.load_unvalidated()?;
     let x = Axis::parse(&args.x).context("--x")?;
     let y = Axis::parse(&args.y).context("--y")?;

@@ -38,14 +38,15 @@ use crate::model::State;
 use crate::scenario::Setup;
 use crate::sim::Simulation;
 
-/// How the CPU batch steps its cells.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How the CPU batch steps its cells (`basin --lanes`; every kind gives the same runs,
+/// bit for bit).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum CpuLanes {
-    /// One cell at a time with [`Simulation::step`] (two in turn per thread).
+    /// The scalar step, one cell at a time (two in turn per thread).
     Scalar,
-    /// 4 cells per group, in the lanes of the 256-bit AVX2 registers (with FMA).
+    /// 4 cells at once, in the 256-bit registers of AVX2 (with FMA).
     Avx2,
-    /// 8 cells per group, in the lanes of the 512-bit AVX-512 registers.
+    /// 8 cells at once, in the 512-bit registers of AVX-512.
     Avx512,
 }
 
