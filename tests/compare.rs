@@ -176,3 +176,43 @@ fn a_compared_scenario_that_fails_to_load_is_refused_before_anything_is_written(
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--compare: unknown scenario"));
 }
+
+/// Presentation mode's trace draws the compared run over the main one, in the compared
+/// run's colour; without a comparison, none of it. (Its frame is laid out at the
+/// presentation zoom, as the window lays it out.)
+#[test]
+fn presentation_mode_draws_the_compared_run_in_its_trace() {
+    use pendubot::render::arm::COMPARE_RGB;
+    let (hanging, pfl, names) = energy_vs_pfl();
+    let (w, h) = (1280u32, 720u32);
+    let frame = |compare: bool| {
+        let rec = Recording::new(hanging.clone()).expect("valid");
+        let mut rec = if compare {
+            rec.with_compare(pfl.clone(), names.clone()).expect("one clock")
+        } else {
+            rec
+        };
+        rec.advance_to(20.0);
+        rec.app.settings_mut().presentation = true;
+        maker()
+            .render(&mut rec.app, &spec([w, h], ViewMode::Full))
+            .expect("rendered")
+    };
+    // Pixels of the compared colour right of the arm (at most 60 % of the width).
+    let in_trace = |px: &[u8]| {
+        px.chunks_exact(4)
+            .enumerate()
+            .filter(|(i, p)| {
+                (*i as u32 % w) as f32 > 0.62 * w as f32
+                    && p[..3].iter().zip(COMPARE_RGB).all(|(a, b)| a.abs_diff(b) < 40)
+            })
+            .count()
+    };
+    let (plain, over) = (frame(false), frame(true));
+    assert_eq!(in_trace(&plain), 0, "the compared colour without a comparison");
+    assert!(
+        in_trace(&over) > 300,
+        "no compared run in the trace: {}",
+        in_trace(&over)
+    );
+}

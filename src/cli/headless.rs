@@ -197,8 +197,11 @@ impl FrameMaker {
         self.check_size(size, scale)?;
         // A few passes so that the layout settles: the same inputs give the same pixels.
         let ctx = self.ctx.clone();
-        let points = egui::vec2(size[0] as f32 / scale, size[1] as f32 / scale);
         let input = || {
+            // The frame in points as egui-winit gives a window's: its pixels over the
+            // native scale and over the zoom the UI asks for (presentation mode's, the
+            // UI scale), which egui multiplies back in when it paints.
+            let points = egui::vec2(size[0] as f32, size[1] as f32) / (scale * ctx.zoom_factor());
             let mut raw = egui::RawInput {
                 screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, points)),
                 time: Some(0.0),
