@@ -92,10 +92,17 @@ fn cpu_lanes(c: &mut Criterion) {
             group.bench_function(format!("{preset} {map} map 32x32 x 5 s, {}", lanes.as_str()), |b| {
                 b.iter(|| {
                     let mut balanced = 0;
-                    run_cpu_cells_with(lanes, &scenario, &spec, 0..spec.cells(), &mut |_, outcomes| {
-                        balanced += outcomes.iter().filter(|o| o.balanced).count();
-                        Ok(())
-                    })
+                    run_cpu_cells_with(
+                        lanes,
+                        &scenario,
+                        &spec,
+                        0..spec.cells(),
+                        &mut |_, outcomes| {
+                            balanced += outcomes.iter().filter(|o| o.balanced).count();
+                            Ok(())
+                        },
+                        &|_| {},
+                    )
                     .expect("CPU map");
                     std::hint::black_box(balanced)
                 })

@@ -9,7 +9,8 @@ mod snapshot;
 
 use pendubot::batch::{
     self, Axis, BatchError, Boundary, CellSetups, CpuLanes, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass,
-    cell_scenario, run_cpu, run_cpu_streaming, run_gpu, run_gpu_streaming, run_gpu_with, simulate_cell,
+    cell_scenario, run_cpu, run_cpu_cells_with, run_cpu_streaming, run_gpu, run_gpu_streaming, run_gpu_with,
+    simulate_cell,
 };
 use pendubot::cli::headless::{FrameMaker, MapFrame};
 use pendubot::control::Mode;
@@ -695,5 +696,46 @@ fn basin_writes_the_csv_and_the_png() {
                 .count();
             assert!(n >= 20, "{backend}: {n} pixels of {colour:?}");
         }
+    }
+}
+
+#[test]
+fn the_cpu_batch_tells_of_its_cells_as_each_group_finishes() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let spec = MapSpec {
+        x: Axis::parse("initial.q1:0.6:2.6").expect("x"),
+        y: Axis::parse("initial.q2:-1.2:1.2").expect("y"),
+        width: 9,
+        height: 7,
+        duration: 0.5,
+    };
+    for lanes in [CpuLanes::Scalar, CpuLanes::best()] {
+        let (cells, calls, largest) = (AtomicUsize::new(0), AtomicUsize::new(0), AtomicUsize::new(0));
+        let mut batches = 0;
+        run_cpu_cells_with(
+            lanes,
+            &scenario,
+            &spec,
+            0..spec.cells(),
+            &mut |_, outcomes| {
+                batches += 1;
+                assert_eq!(cells.load(Ordering::SeqCst), outcomes.len(), "told before handed on");
+                Ok(())
+            },
+            &|n| {
+                cells.fetch_add(n, Ordering::SeqCst);
+                calls.fetch_add(1, Ordering::SeqCst);
+                largest.fetch_max(n, Ordering::SeqCst);
+            },
+        )
+        .expect("map");
+        // One batch of 63 cells, told of group by group (2 cells in turn, or a group
+        // of lanes), not once at its end.
+        assert_eq!(batches, 1, "{lanes:?}");
+        assert_eq!(cells.into_inner(), 63, "{lanes:?}");
+        let group = lanes.width().max(2);
+        assert_eq!(largest.into_inner(), group, "{lanes:?}");
+        assert_eq!(calls.into_inner(), 63usize.div_ceil(group), "{lanes:?}");
     }
 }

@@ -74,41 +74,52 @@ pub fn run_cpu_cells(
     cells: std::ops::Range<usize>,
     sink: Sink,
 ) -> Result<(), BatchError> {
-    run_cpu_cells_with(CpuLanes::best(), scenario, spec, cells, sink)
+    run_cpu_cells_with(CpuLanes::best(), scenario, spec, cells, sink, &|_| {})
 }
 
 /// [`run_cpu_cells`] with the cells stepped as `lanes` says (a kind the CPU lacks runs
-/// scalar).
+/// scalar), and `done` told of every few cells as they finish (from any thread), long
+/// before their batch is handed to `sink`: a progress bar moves with it. A stop request
+/// (Ctrl+C) skips the groups of cells not yet started, so the run ends within one
+/// group's time.
 pub fn run_cpu_cells_with(
     lanes: CpuLanes,
     scenario: &Scenario,
     spec: &MapSpec,
     cells: std::ops::Range<usize>,
     sink: Sink,
+    done: &(dyn Fn(usize) + Sync),
 ) -> Result<(), BatchError> {
     let mut setups = CellSetups::new(scenario, spec)?;
     let n = cells.end.min(spec.cells());
-    // Smaller batches (about a second's work each, for a livelier progress bar) cost
-    // up to 50% more CPU time on a 64x64 x 60 s map, measured: keep them large.
+    let run_group = |group: &[Setup]| -> Result<Vec<Outcome>, crate::export::cancel::Interrupted> {
+        crate::export::cancel::check()?;
+        let outcomes: Vec<Outcome> = match lanes {
+            CpuLanes::Scalar => simulate_cells(group, spec.duration),
+            _ => simulate_cells_with(lanes, group, spec.duration)
+                .into_iter()
+                .map(|run| run.outcome())
+                .collect(),
+        };
+        done(group.len());
+        Ok(outcomes)
+    };
+    let group = match lanes {
+        CpuLanes::Scalar => CELLS_IN_TURN,
+        _ => lanes.width(),
+    };
+    // Smaller batches (about a second's work each) cost up to 50% more CPU time on a
+    // 64x64 x 60 s map, measured: keep them large (`done` tells the progress).
     let per_batch = CPU_BATCH;
     for first in (cells.start..n).step_by(per_batch) {
         let batch = setups.setups(first..(first + per_batch).min(n))?;
-        let outcomes: Vec<Outcome> = match lanes {
-            CpuLanes::Scalar => batch
-                .par_chunks(CELLS_IN_TURN)
-                .with_min_len(1)
-                .flat_map_iter(|chunk| simulate_cells(chunk, spec.duration))
-                .collect(),
-            _ => batch
-                .par_chunks(lanes.width())
-                .with_min_len(1)
-                .flat_map_iter(|group| {
-                    simulate_cells_with(lanes, group, spec.duration)
-                        .into_iter()
-                        .map(|run| run.outcome())
-                })
-                .collect(),
-        };
+        let groups: Vec<Vec<Outcome>> = batch
+            .par_chunks(group)
+            .with_min_len(1)
+            .map(run_group)
+            .collect::<Result<_, _>>()
+            .map_err(BatchError::Interrupted)?;
+        let outcomes: Vec<Outcome> = groups.into_iter().flatten().collect();
         sink(first, &outcomes)?;
     }
     Ok(())

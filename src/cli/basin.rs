@@ -195,15 +195,19 @@ fn compute(
 ) -> Result<Run> {
     let start = Instant::now();
     let bar = cell_progress(cells.len(), spec.duration / scenario.sim.dt);
+    // The CPU batch tells of its cells as each few finish; the GPU's, by batch.
+    let by_batch = backend == Backend::Gpu;
     let sink: Sink = &mut |first, outcomes| {
         sink(first, outcomes)?;
-        bar.inc(outcomes.len() as u64);
+        if by_batch {
+            bar.inc(outcomes.len() as u64);
+        }
         crate::export::cancel::check().map_err(BatchError::Interrupted)
     };
     let label = match backend {
         Backend::Cpu => {
             let lanes = args.lanes.unwrap_or_else(CpuLanes::best);
-            run_cpu_cells_with(lanes, scenario, spec, cells, sink)?;
+            run_cpu_cells_with(lanes, scenario, spec, cells, sink, &|n| bar.inc(n as u64))?;
             let kind = match lanes {
                 CpuLanes::Scalar => "the scalar step".to_string(),
                 _ => format!("{} lanes", lanes.as_str()),
