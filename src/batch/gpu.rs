@@ -604,6 +604,8 @@ fn run_batch(
         // timeout bounds each piece of work.
         let submission = queue.submit([encoder.finish()]);
         wait(device, submission)?;
+        // A stop request (Ctrl+C) ends the batch between two dispatches.
+        crate::export::cancel::check().map_err(BatchError::Interrupted)?;
         begin = end;
     }
 }
