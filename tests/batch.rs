@@ -8,9 +8,8 @@ use common::{assert_rejected_with, gpu_map_whole_and_split, pendubot, software_g
 mod snapshot;
 
 use pendubot::batch::{
-    self, Axis, BatchError, Boundary, CellSetups, CpuLanes, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass,
-    cell_scenario, run_cpu, run_cpu_cells_with, run_cpu_streaming, run_gpu, run_gpu_streaming, run_gpu_with,
-    simulate_cell,
+    self, Axis, BatchError, Boundary, CellSetups, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, cell_scenario,
+    run_cpu, run_cpu_streaming, run_gpu, run_gpu_streaming, run_gpu_with, simulate_cell,
 };
 use pendubot::cli::headless::{FrameMaker, MapFrame};
 use pendubot::control::Mode;
@@ -583,69 +582,6 @@ fn basin_rejects_bad_input_with_exit_code_2() {
 }
 
 #[test]
-fn basin_lanes_give_the_same_csv_as_the_scalar_step() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let run = |lanes: Option<&str>| {
-        let csv = dir.path().join(format!("{}.csv", lanes.unwrap_or("default")));
-        let mut args = vec![
-            "basin",
-            "--x",
-            Q1,
-            "--y",
-            Q2,
-            "--grid",
-            "9x7",
-            "--duration",
-            "2",
-            "--backend",
-            "cpu",
-        ];
-        if let Some(kind) = lanes {
-            args.extend(["--lanes", kind]);
-        }
-        let csv_arg = csv.to_str().expect("utf-8").to_string();
-        args.extend(["--csv", &csv_arg]);
-        let o = pendubot(&args);
-        assert!(o.status.success(), "{lanes:?}: {}", stderr(&o));
-        let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
-        (std::fs::read(&csv).expect("csv"), stdout)
-    };
-    let (scalar, said) = run(Some("scalar"));
-    assert!(said.contains("63 cells on CPU f64 (the scalar step)"), "{said}");
-    let (best, said) = run(None);
-    assert_eq!(best, scalar, "the default lanes");
-    assert!(said.contains("63 cells on CPU f64 ("), "{said}");
-    for (kind, lanes) in [("avx2", CpuLanes::Avx2), ("avx512", CpuLanes::Avx512)] {
-        if lanes.is_available() {
-            let (csv, said) = run(Some(kind));
-            assert_eq!(csv, scalar, "--lanes {kind}");
-            assert!(said.contains(&format!("({} lanes)", lanes.as_str())), "{said}");
-        } else {
-            // Refused in words, with what the CPU has instead.
-            let o = pendubot(&[
-                "basin",
-                "--x",
-                Q1,
-                "--y",
-                Q2,
-                "--grid",
-                "2",
-                "--backend",
-                "cpu",
-                "--lanes",
-                kind,
-            ]);
-            assert_eq!(o.status.code(), Some(2));
-            assert!(
-                stderr(&o).contains(&format!("--lanes {kind}: this CPU has no")),
-                "{}",
-                stderr(&o)
-            );
-        }
-    }
-}
-
-#[test]
 fn basin_writes_the_csv_and_the_png() {
     let dir = tempfile::tempdir().expect("temp dir");
     let png = dir.path().join("map.png");
@@ -700,42 +636,41 @@ fn basin_writes_the_csv_and_the_png() {
 }
 
 #[test]
-fn the_cpu_batch_tells_of_its_cells_as_each_group_finishes() {
-    use std::sync::atomic::{AtomicUsize, Ordering};
+fn the_gpu_batch_tells_of_its_cells_after_each_dispatch() {
     let scenario = Scenario::preset("book-sim").expect("preset");
     let spec = MapSpec {
         x: Axis::parse("initial.q1:0.6:2.6").expect("x"),
         y: Axis::parse("initial.q2:-1.2:1.2").expect("y"),
         width: 9,
         height: 7,
-        duration: 0.5,
+        duration: 1.0,
     };
-    for lanes in [CpuLanes::Scalar, CpuLanes::best()] {
-        let (cells, calls, largest) = (AtomicUsize::new(0), AtomicUsize::new(0), AtomicUsize::new(0));
-        let mut batches = 0;
-        run_cpu_cells_with(
-            lanes,
-            &scenario,
-            &spec,
-            0..spec.cells(),
-            &mut |_, outcomes| {
-                batches += 1;
-                assert_eq!(cells.load(Ordering::SeqCst), outcomes.len(), "told before handed on");
-                Ok(())
-            },
-            &|n| {
-                cells.fetch_add(n, Ordering::SeqCst);
-                calls.fetch_add(1, Ordering::SeqCst);
-                largest.fetch_max(n, Ordering::SeqCst);
-            },
-        )
-        .expect("map");
-        // One batch of 63 cells, told of group by group (2 cells in turn, or a group
-        // of lanes), not once at its end.
-        assert_eq!(batches, 1, "{lanes:?}");
-        assert_eq!(cells.into_inner(), 63, "{lanes:?}");
-        let group = lanes.width().max(2);
-        assert_eq!(largest.into_inner(), group, "{lanes:?}");
-        assert_eq!(calls.into_inner(), 63usize.div_ceil(group), "{lanes:?}");
-    }
+    // 1000 steps in dispatches of 100: ten moves of the 63 cells' progress, then the
+    // batch.
+    let options = GpuBatchOptions {
+        steps_per_dispatch: 100,
+        ..GpuBatchOptions::default()
+    };
+    let told = std::cell::RefCell::new(Vec::new());
+    let mut batches = 0;
+    batch::run_gpu_cells_told(
+        &software_gpu(),
+        &scenario,
+        &spec,
+        options,
+        0..spec.cells(),
+        &mut |_, outcomes| {
+            batches += 1;
+            let sum: usize = told.borrow().iter().sum();
+            assert_eq!(sum, outcomes.len(), "told of every cell before the batch is handed on");
+            Ok(())
+        },
+        &mut |n| told.borrow_mut().push(n),
+    )
+    .expect("map");
+    let told = told.into_inner();
+    assert_eq!(batches, 1);
+    assert_eq!(told.iter().sum::<usize>(), 63, "{told:?}");
+    assert_eq!(told.len(), 10, "{told:?}");
+    assert!(told.iter().all(|&n| (6..=7).contains(&n)), "{told:?}");
 }

@@ -7,13 +7,17 @@
 //! PFL. The general path (a real plant): each effect alone and all of them at once.
 
 use pendubot::batch::{
-    Axis, CellRun, CellSetups, CpuLanes, LanePath, MapSpec, group_paths, run_cpu, simulate_cells_with,
+    Axis, CellRun, CellSetups, CpuLanes, LanePath, MapSpec, group_paths, run_cpu, run_cpu_cells_with,
+    simulate_cells_with,
 };
 use pendubot::control::Mode;
 use pendubot::scenario::Scenario;
 
 #[path = "../benches/common/real_plant.rs"]
 mod real_plant;
+
+mod common;
+use common::{pendubot, stderr};
 
 fn spec(x: &str, y: &str, n: usize, duration: f64) -> MapSpec {
     MapSpec {
@@ -387,4 +391,108 @@ fn full_32x32_real_plant_maps_are_bit_identical_in_lanes() {
         &friction,
         &spec(DFKI_GAINS.0, DFKI_GAINS.1, 32, 10.0),
     );
+}
+
+#[test]
+fn basin_lanes_give_the_same_csv_as_the_scalar_step() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let run = |lanes: Option<&str>| {
+        let csv = dir.path().join(format!("{}.csv", lanes.unwrap_or("default")));
+        let mut args = vec![
+            "basin",
+            "--x",
+            START.0,
+            "--y",
+            START.1,
+            "--grid",
+            "9x7",
+            "--duration",
+            "2",
+            "--backend",
+            "cpu",
+        ];
+        if let Some(kind) = lanes {
+            args.extend(["--lanes", kind]);
+        }
+        let csv_arg = csv.to_str().expect("utf-8").to_string();
+        args.extend(["--csv", &csv_arg]);
+        let o = pendubot(&args);
+        assert!(o.status.success(), "{lanes:?}: {}", stderr(&o));
+        let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+        (std::fs::read(&csv).expect("csv"), stdout)
+    };
+    let (scalar, said) = run(Some("scalar"));
+    assert!(said.contains("63 cells on CPU f64 (the scalar step)"), "{said}");
+    let (best, said) = run(None);
+    assert_eq!(best, scalar, "the default lanes");
+    assert!(said.contains("63 cells on CPU f64 ("), "{said}");
+    for (kind, lanes) in [("avx2", CpuLanes::Avx2), ("avx512", CpuLanes::Avx512)] {
+        if lanes.is_available() {
+            let (csv, said) = run(Some(kind));
+            assert_eq!(csv, scalar, "--lanes {kind}");
+            assert!(said.contains(&format!("({} lanes)", lanes.as_str())), "{said}");
+        } else {
+            // Refused in words, with what the CPU has instead.
+            let o = pendubot(&[
+                "basin",
+                "--x",
+                START.0,
+                "--y",
+                START.1,
+                "--grid",
+                "2",
+                "--backend",
+                "cpu",
+                "--lanes",
+                kind,
+            ]);
+            assert_eq!(o.status.code(), Some(2));
+            assert!(
+                stderr(&o).contains(&format!("--lanes {kind}: this CPU has no")),
+                "{}",
+                stderr(&o)
+            );
+        }
+    }
+}
+
+#[test]
+fn the_cpu_batch_tells_of_its_cells_as_each_group_finishes() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let scenario = Scenario::preset("book-sim").expect("preset");
+    let spec = MapSpec {
+        x: Axis::parse("initial.q1:0.6:2.6").expect("x"),
+        y: Axis::parse("initial.q2:-1.2:1.2").expect("y"),
+        width: 9,
+        height: 7,
+        duration: 0.5,
+    };
+    for lanes in [CpuLanes::Scalar, CpuLanes::best()] {
+        let (cells, calls, largest) = (AtomicUsize::new(0), AtomicUsize::new(0), AtomicUsize::new(0));
+        let mut batches = 0;
+        run_cpu_cells_with(
+            lanes,
+            &scenario,
+            &spec,
+            0..spec.cells(),
+            &mut |_, outcomes| {
+                batches += 1;
+                assert_eq!(cells.load(Ordering::SeqCst), outcomes.len(), "told before handed on");
+                Ok(())
+            },
+            &|n| {
+                cells.fetch_add(n, Ordering::SeqCst);
+                calls.fetch_add(1, Ordering::SeqCst);
+                largest.fetch_max(n, Ordering::SeqCst);
+            },
+        )
+        .expect("map");
+        // One batch of 63 cells, told of group by group (2 cells in turn, or a group
+        // of lanes), not once at its end.
+        assert_eq!(batches, 1, "{lanes:?}");
+        assert_eq!(cells.into_inner(), 63, "{lanes:?}");
+        let group = lanes.width().max(2);
+        assert_eq!(largest.into_inner(), group, "{lanes:?}");
+        assert_eq!(calls.into_inner(), 63usize.div_ceil(group), "{lanes:?}");
+    }
 }

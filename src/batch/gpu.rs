@@ -323,6 +323,21 @@ pub fn run_gpu_cells(
     cells: std::ops::Range<usize>,
     sink: Sink,
 ) -> Result<(), BatchError> {
+    run_gpu_cells_told(gpu, scenario, spec, options, cells, sink, &mut |_| {})
+}
+
+/// [`run_gpu_cells`], with `done` told of the cells' progress after each dispatch, in
+/// cells (a batch's cells times the share of its steps done), long before the batch is
+/// handed to `sink`: a progress bar moves with it.
+pub fn run_gpu_cells_told(
+    gpu: &Gpu,
+    scenario: &Scenario,
+    spec: &MapSpec,
+    options: GpuBatchOptions,
+    cells: std::ops::Range<usize>,
+    sink: Sink,
+    done: &mut dyn FnMut(usize),
+) -> Result<(), BatchError> {
     let mut setups = CellSetups::new(scenario, spec)?;
     let device = &gpu.device;
     let pipeline = pipeline(device, "main")?;
@@ -337,7 +352,7 @@ pub fn run_gpu_cells(
                 packed.push(&s, spec.duration)?;
             }
         }
-        let runs = run_packed(gpu, &pipeline, &limits, &options, &packed)?;
+        let runs = run_packed(gpu, &pipeline, &limits, &options, &packed, done)?;
         let outcomes: Vec<Outcome> = runs.iter().zip(&packed.dts).map(|(r, &dt)| outcome(r, dt)).collect();
         sink(first, &outcomes)?;
     }
@@ -345,13 +360,14 @@ pub fn run_gpu_cells(
 }
 
 /// A packed batch on the GPU, in as many parts as the device's buffers need: every
-/// run's state at its end.
+/// run's state at its end; `done` is told of the cells' progress after each dispatch.
 fn run_packed(
     gpu: &Gpu,
     pipeline: &Pipeline,
     limits: &wgpu::Limits,
     options: &GpuBatchOptions,
     packed: &Packed,
+    done: &mut dyn FnMut(usize),
 ) -> Result<Vec<RunGpu>, BatchError> {
     let total_steps = packed.cells.iter().map(|c| c.flags[0]).max().unwrap_or(0);
     // A real plant's step costs several of a book cell's (about 7 on lavapipe).
@@ -369,6 +385,7 @@ fn run_packed(
     let mut out = Vec::with_capacity(packed.cells.len());
     for part in (0..packed.cells.len()).step_by(fit) {
         let range = part..(part + fit).min(packed.cells.len());
+        let range_len = range.len();
         let plants = if stride == 0 {
             &[][..]
         } else {
@@ -380,7 +397,25 @@ fn run_packed(
             plants,
             memory_stride: stride,
         };
-        out.extend(run_batch(gpu, pipeline, &work, total_steps, steps_per_dispatch)?);
+        // The part's cells times the share of the steps done, as each dispatch ends.
+        let (cells, mut told) = (range_len, 0usize);
+        let mut steps_done = |end: u32| {
+            let now = if total_steps == 0 {
+                cells
+            } else {
+                (cells as u64 * u64::from(end) / u64::from(total_steps)) as usize
+            };
+            done(now - told);
+            told = now;
+        };
+        out.extend(run_batch(
+            gpu,
+            pipeline,
+            &work,
+            total_steps,
+            steps_per_dispatch,
+            &mut steps_done,
+        )?);
     }
     Ok(out)
 }
@@ -436,7 +471,7 @@ pub fn run_gpu_judged(
                 cell.judge_flags = [kind, 0, 0, 0];
             }
         }
-        let runs = run_packed(gpu, &pipeline, &limits, &options, &packed)?;
+        let runs = run_packed(gpu, &pipeline, &limits, &options, &packed, &mut |_| {})?;
         out.extend(runs.iter().zip(&packed.dts).map(|(r, &dt)| JudgedRun {
             first_inside: (r.verdict[0] != 0).then(|| f64::from(r.verdict[1]) * dt),
             last_inside: r.verdict[2] != 0,
@@ -578,6 +613,7 @@ fn run_batch(
     work: &Work,
     total_steps: u32,
     steps_per_dispatch: u32,
+    steps_done: &mut dyn FnMut(u32),
 ) -> Result<Vec<RunGpu>, BatchError> {
     let (device, queue) = (&gpu.device, &gpu.queue);
     let bound = bind(gpu, pipeline, work)?;
@@ -598,12 +634,15 @@ fn run_batch(
             dispatch(&mut encoder, pipeline, &bound, cell_count);
         }
         if last {
-            return finish(gpu, &bound, encoder);
+            let runs = finish(gpu, &bound, encoder)?;
+            steps_done(total_steps);
+            return Ok(runs);
         }
         // One dispatch in flight at a time: the queue stays short and the poll's
         // timeout bounds each piece of work.
         let submission = queue.submit([encoder.finish()]);
         wait(device, submission)?;
+        steps_done(end);
         // A stop request (Ctrl+C) ends the batch between two dispatches.
         crate::export::cancel::check().map_err(BatchError::Interrupted)?;
         begin = end;

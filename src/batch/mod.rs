@@ -15,8 +15,8 @@ pub use boundary::{Boundary, Theory};
 pub use cells::CellSetups;
 pub use cpu::{outcome_of, run_cpu, run_cpu_cells, run_cpu_cells_with, run_cpu_streaming, simulate_cell};
 pub use gpu::{
-    GpuBatchOptions, JudgeBox, JudgedRun, NoiseDraw, noise_on_gpu, run_gpu, run_gpu_cells, run_gpu_judged,
-    run_gpu_streaming, run_gpu_with,
+    GpuBatchOptions, JudgeBox, JudgedRun, NoiseDraw, noise_on_gpu, run_gpu, run_gpu_cells, run_gpu_cells_told,
+    run_gpu_judged, run_gpu_streaming, run_gpu_with,
 };
 pub use real::{MAX_GPU_DELAY_PERIODS, MAX_GPU_PULSES};
 pub use simd::{CellRun, CpuLanes, LanePath, group_paths, simulate_cells_with};

@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 
 use crate::batch::{
     Axis, BatchError, CellSetups, Counts, CpuLanes, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, Sink,
-    agreement_of_classes, run_cpu_cells_with, run_gpu_cells,
+    agreement_of_classes, run_cpu_cells_with, run_gpu_cells_told,
 };
 use crate::cli::headless::FrameMaker;
 use crate::cli::shard::{Shard, write_part};
@@ -195,13 +195,10 @@ fn compute(
 ) -> Result<Run> {
     let start = Instant::now();
     let bar = cell_progress(cells.len(), spec.duration / scenario.sim.dt);
-    // The CPU batch tells of its cells as each few finish; the GPU's, by batch.
-    let by_batch = backend == Backend::Gpu;
+    // Both backends tell of their cells' progress as they go (the CPU's by group,
+    // the GPU's by dispatch), long before a batch reaches the sink.
     let sink: Sink = &mut |first, outcomes| {
         sink(first, outcomes)?;
-        if by_batch {
-            bar.inc(outcomes.len() as u64);
-        }
         crate::export::cancel::check().map_err(BatchError::Interrupted)
     };
     let label = match backend {
@@ -217,7 +214,8 @@ fn compute(
         Backend::Gpu => {
             let gpu = crate::gpu::headless(args.adapter.as_deref())?;
             let name = crate::gpu::describe(&gpu.adapter.get_info());
-            run_gpu_cells(&gpu, scenario, spec, GpuBatchOptions::default(), cells, sink)?;
+            let options = GpuBatchOptions::default();
+            run_gpu_cells_told(&gpu, scenario, spec, options, cells, sink, &mut |n| bar.inc(n as u64))?;
             format!("GPU f32, {name}")
         }
     };
