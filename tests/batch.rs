@@ -638,14 +638,8 @@ fn basin_writes_the_csv_and_the_png() {
 #[test]
 fn the_gpu_batch_tells_of_its_cells_after_each_dispatch() {
     let scenario = Scenario::preset("book-sim").expect("preset");
-    let spec = MapSpec {
-        x: Axis::parse("initial.q1:0.6:2.6").expect("x"),
-        y: Axis::parse("initial.q2:-1.2:1.2").expect("y"),
-        width: 9,
-        height: 7,
-        duration: 1.0,
-    };
-    // 1000 steps in dispatches of 100: ten moves of the 63 cells' progress, then the
+    let spec = start_map(7, 1.0);
+    // 1000 steps in dispatches of 100: ten moves of the 49 cells' progress, then the
     // batch.
     let options = GpuBatchOptions {
         steps_per_dispatch: 100,
@@ -670,7 +664,7 @@ fn the_gpu_batch_tells_of_its_cells_after_each_dispatch() {
     .expect("map");
     let told = told.into_inner();
     assert_eq!(batches, 1);
-    assert_eq!(told.iter().sum::<usize>(), 63, "{told:?}");
+    assert_eq!(told.iter().sum::<usize>(), 49, "{told:?}");
     assert_eq!(told.len(), 10, "{told:?}");
-    assert!(told.iter().all(|&n| (6..=7).contains(&n)), "{told:?}");
+    assert!(told.iter().all(|&n| (4..=5).contains(&n)), "{told:?}");
 }

@@ -228,6 +228,14 @@ fn general(name: &str, scenario: &Scenario, spec: &MapSpec) -> Seen {
     compare_on(LanePath::General, name, scenario, spec)
 }
 
+/// [`general`] on a 6x6 start map near the top, where some cells are caught, and on a
+/// 4x4 gain map, both `duration` long.
+fn caught_on_start_and_gain_maps(name: &str, scenario: &Scenario, duration: f64) {
+    let start = general(name, scenario, &spec(NEAR_TOP.0, NEAR_TOP.1, 6, duration));
+    assert!(start.switched > 0, "{start:?}");
+    general(name, scenario, &spec(GAINS.0, GAINS.1, 4, duration));
+}
+
 fn scenario(preset: &str, sets: &[&str]) -> Scenario {
     let mut s = Scenario::preset(preset).expect("preset");
     for kv in sets {
@@ -289,9 +297,7 @@ fn sensors_alone_are_bit_identical_in_lanes() {
             "sensor.delay=0.004",
         ],
     );
-    let start = general("sensors", &s, &spec(NEAR_TOP.0, NEAR_TOP.1, 6, 3.0));
-    assert!(start.switched > 0, "{start:?}");
-    general("sensors", &s, &spec(GAINS.0, GAINS.1, 4, 3.0));
+    caught_on_start_and_gain_maps("sensors", &s, 3.0);
     // Speeds differenced and low-passed.
     let mut diff = s.clone();
     diff.set("sensor.speed=difference").expect("key");
@@ -309,9 +315,7 @@ fn the_motor_alone_is_bit_identical_in_lanes() {
             "actuator.torque_limit=2.5",
         ],
     );
-    let start = general("motor", &s, &spec(NEAR_TOP.0, NEAR_TOP.1, 6, 3.0));
-    assert!(start.switched > 0, "{start:?}");
-    general("motor", &s, &spec(GAINS.0, GAINS.1, 4, 3.0));
+    caught_on_start_and_gain_maps("motor", &s, 3.0);
 }
 
 #[test]
@@ -323,9 +327,7 @@ fn pulses_alone_are_bit_identical_in_lanes() {
            { joint = \"shoulder\", t = 1, width = 0.02, amplitude = -0.3 }]",
         ],
     );
-    let start = general("pulses", &s, &spec(NEAR_TOP.0, NEAR_TOP.1, 6, 2.0));
-    assert!(start.switched > 0, "{start:?}");
-    general("pulses", &s, &spec(GAINS.0, GAINS.1, 4, 2.0));
+    caught_on_start_and_gain_maps("pulses", &s, 2.0);
 }
 
 #[test]
@@ -460,13 +462,7 @@ fn basin_lanes_give_the_same_csv_as_the_scalar_step() {
 fn the_cpu_batch_tells_of_its_cells_as_each_group_finishes() {
     use std::sync::atomic::{AtomicUsize, Ordering};
     let scenario = Scenario::preset("book-sim").expect("preset");
-    let spec = MapSpec {
-        x: Axis::parse("initial.q1:0.6:2.6").expect("x"),
-        y: Axis::parse("initial.q2:-1.2:1.2").expect("y"),
-        width: 9,
-        height: 7,
-        duration: 0.5,
-    };
+    let spec = spec(NEAR_TOP.0, NEAR_TOP.1, 7, 0.5);
     for lanes in [CpuLanes::Scalar, CpuLanes::best()] {
         let (cells, calls, largest) = (AtomicUsize::new(0), AtomicUsize::new(0), AtomicUsize::new(0));
         let mut batches = 0;
@@ -487,12 +483,12 @@ fn the_cpu_batch_tells_of_its_cells_as_each_group_finishes() {
             },
         )
         .expect("map");
-        // One batch of 63 cells, told of group by group (2 cells in turn, or a group
+        // One batch of 49 cells, told of group by group (2 cells in turn, or a group
         // of lanes), not once at its end.
         assert_eq!(batches, 1, "{lanes:?}");
-        assert_eq!(cells.into_inner(), 63, "{lanes:?}");
+        assert_eq!(cells.into_inner(), 49, "{lanes:?}");
         let group = lanes.width().max(2);
         assert_eq!(largest.into_inner(), group, "{lanes:?}");
-        assert_eq!(calls.into_inner(), 63usize.div_ceil(group), "{lanes:?}");
+        assert_eq!(calls.into_inner(), 49usize.div_ceil(group), "{lanes:?}");
     }
 }
