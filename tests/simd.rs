@@ -487,7 +487,7 @@ fn the_cpu_batch_tells_of_its_cells_as_each_group_finishes() {
         // of lanes), not once at its end.
         assert_eq!(batches, 1, "{lanes:?}");
         assert_eq!(cells.into_inner(), 49, "{lanes:?}");
-        let group = lanes.width().max(2);
+        let group = lanes.width();
         assert_eq!(largest.into_inner(), group, "{lanes:?}");
         assert_eq!(calls.into_inner(), 49usize.div_ceil(group), "{lanes:?}");
     }

@@ -19,13 +19,6 @@ pub fn simulate_cell(setup: &Setup, duration: f64) -> Outcome {
     outcome_of(&sims[0])
 }
 
-/// Runs several cells' setups to `duration` on one thread (see [`run_in_turn`]).
-pub fn simulate_cells(setups: &[Setup], duration: f64) -> Vec<Outcome> {
-    let mut sims: Vec<Simulation> = setups.iter().map(Setup::simulation).collect();
-    run_in_turn(&mut sims, duration);
-    sims.iter().map(outcome_of).collect()
-}
-
 /// Steps each simulation to `duration` (or its divergence), a step of each in turn:
 /// one run's RK stages form a single chain of dependent operations, and the core
 /// overlaps two independent chains better (the same steps, so the same outcomes).
@@ -44,9 +37,6 @@ pub(super) fn run_in_turn(sims: &mut [Simulation], duration: f64) {
         }
     }
 }
-
-/// Cells stepped in turn on one thread by [`simulate_cells`].
-const CELLS_IN_TURN: usize = 2;
 
 /// Cells per batch at most: their setups are built, run and handed on together (a
 /// batch's setups take about 10 MB, and a batch is long enough that the threads' tails
@@ -94,19 +84,12 @@ pub fn run_cpu_cells_with(
     let n = cells.end.min(spec.cells());
     let run_group = |group: &[Setup]| -> Result<Vec<Outcome>, crate::export::cancel::Interrupted> {
         crate::export::cancel::check()?;
-        let outcomes: Vec<Outcome> = match lanes {
-            CpuLanes::Scalar => simulate_cells(group, spec.duration),
-            _ => simulate_cells_with(lanes, group, spec.duration)
-                .into_iter()
-                .map(|run| run.outcome())
-                .collect(),
-        };
+        let outcomes: Vec<Outcome> = simulate_cells_with(lanes, group, spec.duration)
+            .iter()
+            .map(CellRun::outcome)
+            .collect();
         done(group.len());
         Ok(outcomes)
-    };
-    let group = match lanes {
-        CpuLanes::Scalar => CELLS_IN_TURN,
-        _ => lanes.width(),
     };
     // Smaller batches (about a second's work each) cost up to 50% more CPU time on a
     // 64x64 x 60 s map, measured: keep them large (`done` tells the progress).
@@ -114,7 +97,7 @@ pub fn run_cpu_cells_with(
     for first in (cells.start..n).step_by(per_batch) {
         let batch = setups.setups(first..(first + per_batch).min(n))?;
         let groups: Vec<Vec<Outcome>> = batch
-            .par_chunks(group)
+            .par_chunks(lanes.width())
             .with_min_len(1)
             .map(run_group)
             .collect::<Result<_, _>>()

@@ -385,7 +385,6 @@ fn run_packed(
     let mut out = Vec::with_capacity(packed.cells.len());
     for part in (0..packed.cells.len()).step_by(fit) {
         let range = part..(part + fit).min(packed.cells.len());
-        let range_len = range.len();
         let plants = if stride == 0 {
             &[][..]
         } else {
@@ -398,7 +397,7 @@ fn run_packed(
             memory_stride: stride,
         };
         // The part's cells times the share of the steps done, as each dispatch ends.
-        let (cells, mut told) = (range_len, 0usize);
+        let (cells, mut told) = (work.cells.len(), 0usize);
         let mut steps_done = |end: u32| {
             let now = if total_steps == 0 {
                 cells

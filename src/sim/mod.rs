@@ -505,10 +505,6 @@ impl<C: Controller> Simulation<C> {
         let (k4, d4) = self.derivative(t + dt, &y4, trig4, held);
         // The smallest denominator over every stage where the law ran, not only the first
         // (a compare and select each: no branch, and a NaN never replaces a number).
-        let lowest = |m: f64, d: Option<f64>| match d {
-            Some(d) if d < m => d,
-            _ => m,
-        };
         self.min_denominator = lowest(lowest(lowest(lowest(self.min_denominator, d1), d2), d3), d4);
         let w = dt / 6.0;
         let sum = |f: fn(&Derivative) -> f64| 2.0f64.mul_add(f(&k2) + f(&k3), f(&k1) + f(&k4));

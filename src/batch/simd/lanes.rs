@@ -578,6 +578,7 @@ impl<const N: usize> Lanes<N> {
 
 /// A group's swing-up law, as the lanes run it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
 pub(super) enum SwingKind {
     Energy,
     Pfl,
@@ -596,11 +597,12 @@ impl SwingKind {
     }
 }
 
-// The laws as the step's const parameter (`Lanes::run`).
-const ENERGY: u8 = 0;
-const PFL: u8 = 1;
-const PFL_ENERGY: u8 = 2;
-const NONE: u8 = 3;
+// The laws as the step's const parameter (`Lanes::run`), from the enum so the two
+// cannot drift apart.
+const ENERGY: u8 = SwingKind::Energy as u8;
+const PFL: u8 = SwingKind::Pfl as u8;
+const PFL_ENERGY: u8 = SwingKind::PflEnergy as u8;
+const NONE: u8 = SwingKind::None as u8;
 
 /// The balancer drives the arm (`Supervisor::torque_and_denominator`).
 fn in_balance(sup: &Supervisor) -> bool {

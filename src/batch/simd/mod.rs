@@ -83,10 +83,10 @@ impl CpuLanes {
         }
     }
 
-    /// Cells per group of lanes (1 for the scalar step).
+    /// Cells per group: the lanes', or the scalar step's two stepped in turn.
     pub fn width(self) -> usize {
         match self {
-            CpuLanes::Scalar => 1,
+            CpuLanes::Scalar => SCALAR_IN_TURN,
             CpuLanes::Avx2 => AVX2_LANES,
             CpuLanes::Avx512 => AVX512_LANES,
         }
@@ -104,6 +104,9 @@ impl CpuLanes {
 /// One register per operation (4 lanes of AVX2, 8 of AVX-512): groups of two registers
 /// (two independent chains) were no faster, measured, and with AVX-512 slower (spills).
 const AVX2_LANES: usize = 4;
+/// The scalar step's cells stepped in turn on one thread: one run's RK stages are a
+/// single chain of dependent operations, and the core overlaps two chains better.
+const SCALAR_IN_TURN: usize = 2;
 const AVX512_LANES: usize = 8;
 
 /// How a run ended: what [`Outcome`] needs, and the final state and step count, so that
@@ -245,7 +248,7 @@ pub fn simulate_cells_with(lanes: CpuLanes, setups: &[Setup], duration: f64) -> 
 
 /// The scalar step's runs, two in turn (as the scalar batch runs them).
 fn run_scalar(mut sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
-    for pair in sims.chunks_mut(2) {
+    for pair in sims.chunks_mut(SCALAR_IN_TURN) {
         super::cpu::run_in_turn(pair, duration);
     }
     sims.iter().map(CellRun::of).collect()
