@@ -143,12 +143,9 @@ fn chapter5() -> Lesson {
 #[test]
 fn the_built_in_lessons_load_and_every_step_builds() {
     for (name, _) in LESSONS {
+        // Loading checks the title and builds every step's scenario.
         let lesson = Lesson::load(name).expect("loads");
-        assert!(!lesson.title.is_empty());
         for (i, step) in lesson.steps.iter().enumerate() {
-            step.scenario
-                .setup()
-                .unwrap_or_else(|e| panic!("{name} step {}: {e}", i + 1));
             assert!(step.to.is_some_and(|to| to > step.from), "{name} step {}", i + 1);
         }
     }
@@ -359,6 +356,29 @@ fn page_down_and_page_up_step_through_the_lesson() {
     assert_eq!(index(&h), Some(0));
     assert_eq!(h.state().scenario(), &lesson.steps[0].scenario);
     paused_at(&mut h, 1.0);
+}
+
+#[test]
+fn a_comparison_follows_the_lessons_steps() {
+    let lesson = Lesson::from_toml(STEPPING, "stepping", None).expect("lesson");
+    let mut h = lesson_harness(&lesson);
+    paused_at(&mut h, 1.0);
+    press(&mut h, egui::Key::C);
+    h.get_by_label("energy law vs Spong's PFL").click();
+    h.step();
+    let names = |h: &Harness<'_, LabApp>| h.state().compare_run().map(|r| r.names.clone());
+    assert_eq!(
+        names(&h),
+        Some(["book-sim".to_string(), "book-sim + swing.law=pfl".to_string()])
+    );
+    // Step 3 loads another preset: the comparison is made again from it.
+    press(&mut h, egui::Key::PageDown);
+    press(&mut h, egui::Key::PageDown);
+    assert_eq!(h.state().scenario().name, "pfl");
+    assert_eq!(
+        names(&h),
+        Some(["pfl".to_string(), "pfl + swing.law=energy".to_string()])
+    );
 }
 
 #[test]

@@ -7,7 +7,6 @@ use egui::{Color32, FontId, Rect, Vec2};
 use super::LabApp;
 use crate::app::worker::{Command, TimeScale};
 use crate::scenario::lesson::Lesson;
-use crate::summary::Conditions;
 
 /// A lesson being given: which step is showing.
 #[derive(Debug, Clone)]
@@ -78,28 +77,19 @@ impl LabApp {
         let generation = if continues {
             Some(generation)
         } else {
-            match step.scenario.setup() {
-                Ok(setup) => {
-                    self.conditions = Some(Conditions::of(&setup));
-                    self.data.set_lengths(setup.model.lengths);
-                    self.setup = Some(setup);
-                }
-                // Checked when the lesson was loaded; say so should it fail now.
-                Err(e) => {
-                    self.status = format!("Could not load step {}: {e}", index + 1);
-                    return;
-                }
-            }
-            self.scenario = step.scenario.clone();
-            self.problem = None;
             self.send(Command::Pause);
-            self.send(Command::Load(Box::new(step.scenario.clone())));
+            // Checked when the lesson was loaded; say so should it fail now.
+            if let Err(e) = self.apply_scenario(step.scenario.clone()) {
+                self.status = format!("Could not load step {}: {e}", index + 1);
+                return;
+            }
             // Run to `from` at once (the traces keep all of it).
             let steps = (step.from / step.scenario.sim.dt).round();
             if steps >= 1.0 {
                 self.send(Command::Step(steps as u64));
             }
-            // The `Load` makes the worker's next generation.
+            // The `Load` makes the worker's next generation (a comparison restarting
+            // too makes one more: the next step then loads again, which is safe).
             Some(generation + 1)
         };
         self.send(Command::PauseAt(step.to));

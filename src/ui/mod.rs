@@ -426,20 +426,27 @@ impl LabApp {
     }
 
     fn load_scenario(&mut self, scenario: Scenario, what: &str) {
-        match scenario.setup() {
-            Ok(setup) => {
-                self.conditions = Some(Conditions::of(&setup));
-                self.data.set_lengths(setup.model.lengths);
-                self.setup = Some(setup);
-                self.scenario = scenario;
-                self.problem = None;
+        match self.apply_scenario(scenario) {
+            Ok(()) => {
                 self.status = format!("Loaded {what}.");
-                self.send(Command::Load(Box::new(self.scenario.clone())));
                 self.send(Command::Play);
-                self.follow_compare();
             }
             Err(e) => self.status = format!("Could not load {what}: {e}"),
         }
+    }
+
+    /// Makes `scenario` the app's and loads it into the worker, a comparison following
+    /// it; with no valid setup nothing changes.
+    fn apply_scenario(&mut self, scenario: Scenario) -> Result<(), crate::scenario::ScenarioError> {
+        let setup = scenario.setup()?;
+        self.conditions = Some(Conditions::of(&setup));
+        self.data.set_lengths(setup.model.lengths);
+        self.setup = Some(setup);
+        self.scenario = scenario;
+        self.problem = None;
+        self.send(Command::Load(Box::new(self.scenario.clone())));
+        self.follow_compare();
+        Ok(())
     }
 
     pub fn running(&self) -> bool {
