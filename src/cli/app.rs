@@ -39,8 +39,9 @@ pub(crate) fn run(args: AppArgs) -> Result<i32> {
         None => args.scenario.load()?,
     };
     let compare = args.compare.load(&args.scenario, &scenario)?;
-    if !(args.time_scale.is_finite() && (0.1..=100.0).contains(&args.time_scale)) {
-        anyhow::bail!("--time-scale {}: give a factor from 0.1 to 100", args.time_scale);
+    let (low, high) = crate::scenario::lesson::TIME_SCALES;
+    if !(args.time_scale.is_finite() && (low..=high).contains(&args.time_scale)) {
+        anyhow::bail!("--time-scale {}: give a factor from {low} to {high}", args.time_scale);
     }
     if let Some(s) = args.bench_seconds
         && !(s.is_finite() && s > 0.0)

@@ -32,7 +32,7 @@ pub const LESSONS: [(&str, &str); 1] = [("chapter5", include_str!("../../assets/
 pub const MAX_FAST_FORWARD_STEPS: f64 = 1e6;
 /// The most lines a caption may have: it is read from the back of a room.
 pub const MAX_CAPTION_LINES: usize = 8;
-/// The time scales a step may ask for (the app's slider).
+/// The time scales the app runs at: its slider, `app --time-scale` and a lesson step.
 pub const TIME_SCALES: (f64, f64) = (0.1, 100.0);
 
 pub fn lesson_names() -> Vec<&'static str> {

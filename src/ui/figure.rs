@@ -541,12 +541,7 @@ fn panel_ui(ui: &mut egui::Ui, data: &FigureData, panel: Panel, index: usize, ce
                     });
             }
             Panel::Phase(_) => {
-                let path: Vec<[f64; 2]> = data
-                    .phase
-                    .iter()
-                    .filter(|p| p[0] <= data.span + 1e-9)
-                    .map(|p| [p[1], p[2]])
-                    .collect();
+                let path = phase_path(data.phase, data.span);
                 let units = units_per_pixel(&path, None, size_px);
                 let path = simplify(&path, units, 0.2);
                 let (lo, hi) = path
@@ -579,14 +574,7 @@ fn panel_ui(ui: &mut egui::Ui, data: &FigureData, panel: Panel, index: usize, ce
                                 .width(1.0),
                         );
                         if let Some(o) = &data.compared {
-                            let path: Vec<[f64; 2]> = o
-                                .data
-                                .book_phase
-                                .iter()
-                                .filter(|p| p[0] <= data.span + 1e-9)
-                                .map(|p| [p[1], p[2]])
-                                .collect();
-                            let path = simplify(&path, units, 0.2);
+                            let path = simplify(&phase_path(&o.data.book_phase, data.span), units, 0.2);
                             plot.line(
                                 Line::new(o.names[1], PlotPoints::from(path))
                                     .color(compare_colours()[0])
@@ -616,6 +604,15 @@ fn claims_ui(ui: &mut egui::Ui, data: &FigureData) {
                 ui.end_row();
             }
         });
+}
+
+/// The phase path `(q2, dq2)` of samples `(t, q2, dq2)` up to the figure's span.
+fn phase_path(phase: &[[f64; 3]], span: f64) -> Vec<[f64; 2]> {
+    phase
+        .iter()
+        .filter(|p| p[0] <= span + 1e-9)
+        .map(|p| [p[1], p[2]])
+        .collect()
 }
 
 #[cfg(test)]

@@ -371,7 +371,8 @@ impl LabApp {
                 self.send(Command::Play);
             }
             Action::SetTimeScale(factor) => {
-                self.settings.time_scale = factor.clamp(0.1, 100.0);
+                let (low, high) = crate::scenario::lesson::TIME_SCALES;
+                self.settings.time_scale = factor.clamp(low, high);
                 self.send(Command::SetTimeScale(self.settings.time_scale()));
             }
             Action::TimeScaleChanged => self.send(Command::SetTimeScale(self.settings.time_scale())),

@@ -47,7 +47,8 @@ impl LabApp {
             ui.separator();
             ui.label("time scale");
             let mut scale = self.settings.time_scale;
-            let slider = egui::Slider::new(&mut scale, 0.1..=100.0).logarithmic(true).suffix("x");
+            let (low, high) = crate::scenario::lesson::TIME_SCALES;
+            let slider = egui::Slider::new(&mut scale, low..=high).logarithmic(true).suffix("x");
             if ui.add_enabled(!self.settings.as_fast_as_possible, slider).changed() {
                 self.act(Action::SetTimeScale(scale));
             }
