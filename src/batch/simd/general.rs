@@ -7,7 +7,7 @@
 //! and the supervisor after each step. So every lane is bit-identical to the scalar step.
 
 use super::CellRun;
-use super::ops::{L, Trig, X, any, is_sound, lanes};
+use super::ops::{L, Thetas, Trig, X, any, is_sound, lanes};
 use crate::control::Controller;
 use crate::model::State;
 use crate::sim::{Pulse, Simulation, lowest, pulse_torques};
@@ -30,13 +30,8 @@ pub(super) struct GeneralLanes<const N: usize> {
     sims: [Simulation; N],
     /// Control every this many steps (None: the law at every stage).
     period: Option<u64>,
-    // The plant: thetas, g, viscous and Coulomb friction, the steepness of the latter.
-    t1: L<N>,
-    t2: L<N>,
-    t3: L<N>,
-    t4: L<N>,
-    t5: L<N>,
-    g: L<N>,
+    // The plant: thetas and g, viscous and Coulomb friction, the steepness of the latter.
+    thetas: Thetas<N>,
     b1: L<N>,
     b2: L<N>,
     cf1: L<N>,
@@ -72,7 +67,6 @@ impl<const N: usize> GeneralLanes<N> {
     /// The group of `sims`, which are on the general path, unstepped, with one period.
     pub(super) fn new(sims: [Simulation; N]) -> Self {
         let per = |f: &dyn Fn(&Simulation) -> f64| -> L<N> { lanes(|i| f(&sims[i])) };
-        let theta = |j: usize| per(&|s| s.model.params.theta[j]);
         let added = |j: usize| per(&|s| s.model.rotor.added_inertia()[j]);
         let x = X {
             q1: per(&|s| s.state().q1),
@@ -80,18 +74,13 @@ impl<const N: usize> GeneralLanes<N> {
             q2: per(&|s| s.state().q2),
             dq2: per(&|s| s.state().dq2),
         };
-        let (t2, a22) = (theta(1), added(2));
+        let a22 = added(2);
         let (cf1, cf2) = (per(&|s| s.model.coulomb[0]), per(&|s| s.model.coulomb[1]));
         let rest = State::HANGING;
         let ((rs1, rc1), (rs2, rc2)) = (rest.q1.sin_cos(), rest.q2.sin_cos());
         Self {
             period: sims[0].control_period(),
-            t1: theta(0),
-            t2,
-            t3: theta(2),
-            t4: theta(3),
-            t5: theta(4),
-            g: per(&|s| s.model.params.g),
+            thetas: Thetas::new(|i| sims[i].model.params),
             b1: per(&|s| s.model.friction[0]),
             b2: per(&|s| s.model.friction[1]),
             coulomb: [cf1.iter().any(|c| *c != 0.0), cf2.iter().any(|c| *c != 0.0)],
@@ -101,7 +90,7 @@ impl<const N: usize> GeneralLanes<N> {
             a11: added(0),
             a12: added(1),
             // `params.theta[1] + a22`, as `Model::mass_matrix`.
-            d22: lanes(|i| t2[i] + a22[i]),
+            d22: lanes(|i| sims[i].model.params.theta[1] + a22[i]),
             shared_pulses: sims.iter().all(|s| s.hardware().pulses == sims[0].hardware().pulses),
             reach: sims[0].hardware().pulses.iter().map(reach).collect(),
             x,
@@ -244,7 +233,6 @@ impl<const N: usize> GeneralLanes<N> {
     /// [`Self::derivative`] given the sines of `y`.
     #[inline(always)]
     fn derivative_with(&mut self, t: f64, y: &X<N>, held: Option<&L<N>>, trig: &Trig<N>) -> K<N> {
-        let Trig { s1, c1, s2, c2 } = *trig;
         let tau = match held {
             Some(held) => *held,
             None => {
@@ -262,19 +250,7 @@ impl<const N: usize> GeneralLanes<N> {
         };
         let (p1, p2) = self.pulses(t);
         // `Params::terms_with_trig`, the parts the general path uses.
-        let (t1, t2, t3, t4, t5, g) = (&self.t1, &self.t2, &self.t3, &self.t4, &self.t5, &self.g);
-        let c12: L<N> = lanes(|i| c1[i].mul_add(c2[i], -(s1[i] * s2[i])));
-        let d11: L<N> = lanes(|i| (2.0 * t3[i]).mul_add(c2[i], t1[i] + t2[i]));
-        let d12: L<N> = lanes(|i| t3[i].mul_add(c2[i], t2[i]));
-        let h: L<N> = lanes(|i| t3[i] * s2[i]);
-        let g2: L<N> = lanes(|i| t5[i] * g[i] * c12[i]);
-        let bias1: L<N> = lanes(|i| {
-            h[i].mul_add(
-                y.dq2[i] * 2.0f64.mul_add(y.dq1[i], y.dq2[i]),
-                -(t4[i] * g[i]).mul_add(c1[i], g2[i]),
-            )
-        });
-        let bias2: L<N> = lanes(|i| -h[i].mul_add(y.dq1[i] * y.dq1[i], g2[i]));
+        let (d11, d12, bias1, bias2) = self.thetas.inertia_and_bias(y, trig);
         // `Model::friction_torques`: viscous plus Coulomb, `atan` only where it is on.
         let f1 = self.friction(&self.b1, &self.cf1, &y.dq1, self.coulomb[0]);
         let f2 = self.friction(&self.b2, &self.cf2, &y.dq2, self.coulomb[1]);

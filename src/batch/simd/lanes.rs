@@ -4,7 +4,7 @@
 use std::f64::consts::FRAC_PI_2;
 
 use super::CellRun;
-use super::ops::{L, Trig, X, any, exact_trig, is_sound, lanes, rotate};
+use super::ops::{L, Thetas, Trig, X, any, exact_trig, is_sound, lanes, rotate};
 use crate::control::{Controller, Mode, PflSwingUp, Supervisor, SwingUp};
 use crate::model::{Params, State, wrap_angle};
 use crate::sim::{EXACT_TRIG_EVERY, Simulation};
@@ -75,19 +75,8 @@ const UNWRAPPED: f64 = 3.0;
 /// A group of cells in lockstep: per lane the plant, the laws, the state and what the
 /// outcome records.
 pub(super) struct Lanes<const N: usize> {
-    // The plant in the book's form: theta2, theta3, viscous friction, and the
-    // products of thetas and g that every stage uses, computed once (each exactly the
-    // product the scalar step computes at every stage, so the same bits).
-    t2: L<N>,
-    t3: L<N>,
-    /// `theta1 theta2`, `theta1 + theta2`, `2 theta3`, `-(theta3^2)`, `theta4 g`,
-    /// `theta5 g`.
-    t1_t2: L<N>,
-    t1_plus_t2: L<N>,
-    two_t3: L<N>,
-    minus_t3_squared: L<N>,
-    t4_g: L<N>,
-    t5_g: L<N>,
+    // The plant in the book's form: its thetas and g, viscous friction.
+    thetas: Thetas<N>,
     b1: L<N>,
     b2: L<N>,
     // The energy law (5.33), its E_top, and `kD theta2`.
@@ -136,7 +125,6 @@ pub(super) struct Lanes<const N: usize> {
 impl<const N: usize> Lanes<N> {
     pub(super) fn new(sims: &[Simulation; N]) -> Self {
         let per = |f: &dyn Fn(&Simulation) -> f64| -> L<N> { lanes(|i| f(&sims[i])) };
-        let theta = |j: usize| per(&|s| s.model.params.theta[j]);
         let gain = |j: usize| per(&|s| s.controller.balancer.map_or(0.0, |b| b.k[j]));
         let x = X {
             q1: per(&|s| s.state().q1),
@@ -157,14 +145,7 @@ impl<const N: usize> Lanes<N> {
             pfl_kp: pfl(&|p| p.kp),
             pfl_kd: pfl(&|p| p.kd),
             pfl_target: pfl(&|p| p.q1_target),
-            t2: theta(1),
-            t3: theta(2),
-            t1_t2: per(&|s| s.model.params.theta[0] * s.model.params.theta[1]),
-            t1_plus_t2: per(&|s| s.model.params.theta[0] + s.model.params.theta[1]),
-            two_t3: per(&|s| 2.0 * s.model.params.theta[2]),
-            minus_t3_squared: per(&|s| -(s.model.params.theta[2] * s.model.params.theta[2])),
-            t4_g: per(&|s| s.model.params.theta[3] * s.model.params.g),
-            t5_g: per(&|s| s.model.params.theta[4] * s.model.params.g),
+            thetas: Thetas::new(|i| sims[i].model.params),
             kd_t2: per(&|s| s.controller.energy.gains.kd * s.model.params.theta[1]),
             b1: per(&|s| s.model.friction[0]),
             b2: per(&|s| s.model.friction[1]),
@@ -234,21 +215,11 @@ impl<const N: usize> Lanes<N> {
     /// The terms of `x` given its trig values, as `Params::terms_with_trig`.
     #[inline(always)]
     fn terms(&self, x: &X<N>, tr: &Trig<N>) -> T<N> {
-        let (t2, t3, t4_g, t5_g) = (&self.t2, &self.t3, &self.t4_g, &self.t5_g);
+        let th = &self.thetas;
+        let (t2, t4_g, t5_g) = (&th.t2, &th.t4_g, &th.t5_g);
         let s12: L<N> = lanes(|i| tr.s1[i].mul_add(tr.c2[i], tr.c1[i] * tr.s2[i]));
-        let c12: L<N> = lanes(|i| tr.c1[i].mul_add(tr.c2[i], -(tr.s1[i] * tr.s2[i])));
-        let delta = lanes(|i| (self.minus_t3_squared[i] * tr.c2[i]).mul_add(tr.c2[i], self.t1_t2[i]));
-        let d11 = lanes(|i| self.two_t3[i].mul_add(tr.c2[i], self.t1_plus_t2[i]));
-        let d12: L<N> = lanes(|i| t3[i].mul_add(tr.c2[i], t2[i]));
-        let h: L<N> = lanes(|i| t3[i] * tr.s2[i]);
-        let g2: L<N> = lanes(|i| t5_g[i] * c12[i]);
-        let bias1: L<N> = lanes(|i| {
-            h[i].mul_add(
-                x.dq2[i] * 2.0f64.mul_add(x.dq1[i], x.dq2[i]),
-                -t4_g[i].mul_add(tr.c1[i], g2[i]),
-            )
-        });
-        let bias2: L<N> = lanes(|i| -h[i].mul_add(x.dq1[i] * x.dq1[i], g2[i]));
+        let delta = th.delta(tr);
+        let (d11, d12, bias1, bias2) = th.inertia_and_bias(x, tr);
         let f = lanes(|i| t2[i].mul_add(bias1[i], -(d12[i] * bias2[i])));
         let potential = lanes(|i| t4_g[i].mul_add(tr.s1[i], t5_g[i] * s12[i]));
         T {
@@ -268,7 +239,7 @@ impl<const N: usize> Lanes<N> {
     /// the lanes it drives), as `Supervisor::torque_and_denominator`.
     #[inline(always)]
     fn control<const LAW: u8>(&self, t: f64, x: &X<N>, tr: &Trig<N>, tm: &T<N>) -> (L<N>, L<N>) {
-        let (kp, kd, ke, t2) = (&self.kp, &self.kd, &self.ke, &self.t2);
+        let (kp, kd, ke, t2) = (&self.kp, &self.kd, &self.ke, &self.thetas.t2);
         // The swing-up law only where some lane swings: most groups swing or balance
         // throughout. Only the energy law has a denominator.
         let (mut den, mut swing) = ([f64::INFINITY; N], [0.0; N]);
@@ -357,7 +328,7 @@ impl<const N: usize> Lanes<N> {
     /// The derivative at `x` with terms `tm` under torque `tau` (`Model::affine_accelerations`).
     #[inline(always)]
     fn derivative_from(&self, x: &X<N>, tm: &T<N>, tau: L<N>) -> D<N> {
-        let t2 = &self.t2;
+        let t2 = &self.thetas.t2;
         let u1: L<N> = lanes(|i| self.b1[i] * x.dq1[i]);
         let u2: L<N> = lanes(|i| self.b2[i] * x.dq2[i]);
         D {

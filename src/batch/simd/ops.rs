@@ -2,7 +2,7 @@
 //! one `f64` per lane in plain arrays, worked on element by element (see the module
 //! above), the states and sines of a group, and the checks and rotations they share.
 
-use crate::model::ROTATE_SERIES_BOUND;
+use crate::model::{Params, ROTATE_SERIES_BOUND};
 use crate::sim::RUNAWAY_SPEED;
 
 /// One value per lane.
@@ -103,6 +103,69 @@ pub(super) fn exact_trig<const N: usize>(x: &X<N>) -> Trig<N> {
         (tr.s2[i], tr.c2[i]) = x.q2[i].sin_cos();
     }
     tr
+}
+
+/// The plant's five thetas and g per lane as the stages use them: theta2, theta3, and
+/// the products of them that every stage would otherwise form again (each the very
+/// product the scalar step forms, so the same bits).
+pub(super) struct Thetas<const N: usize> {
+    pub(super) t2: L<N>,
+    pub(super) t3: L<N>,
+    /// `theta1 theta2`, `theta1 + theta2`, `2 theta3`, `-(theta3^2)`, `theta4 g`,
+    /// `theta5 g`.
+    t1_t2: L<N>,
+    t1_plus_t2: L<N>,
+    two_t3: L<N>,
+    minus_t3_squared: L<N>,
+    pub(super) t4_g: L<N>,
+    pub(super) t5_g: L<N>,
+}
+
+impl<const N: usize> Thetas<N> {
+    pub(super) fn new(params: impl Fn(usize) -> Params) -> Self {
+        let of = |f: &dyn Fn([f64; 5], f64) -> f64| -> L<N> {
+            lanes(|i| {
+                let p = params(i);
+                f(p.theta, p.g)
+            })
+        };
+        Thetas {
+            t2: of(&|t, _| t[1]),
+            t3: of(&|t, _| t[2]),
+            t1_t2: of(&|t, _| t[0] * t[1]),
+            t1_plus_t2: of(&|t, _| t[0] + t[1]),
+            two_t3: of(&|t, _| 2.0 * t[2]),
+            minus_t3_squared: of(&|t, _| -(t[2] * t[2])),
+            t4_g: of(&|t, g| t[3] * g),
+            t5_g: of(&|t, g| t[4] * g),
+        }
+    }
+
+    /// `Delta` (5.18) given the sines, as `Params::terms_with_trig`.
+    #[inline(always)]
+    pub(super) fn delta(&self, tr: &Trig<N>) -> L<N> {
+        lanes(|i| (self.minus_t3_squared[i] * tr.c2[i]).mul_add(tr.c2[i], self.t1_t2[i]))
+    }
+
+    /// `(D11, D12, bias1, bias2)` at `x` given its sines: the inertia terms (5.5) and
+    /// the bias forces `-C dq - g` (5.6)-(5.7), as `Params::terms_with_trig`.
+    #[inline(always)]
+    pub(super) fn inertia_and_bias(&self, x: &X<N>, tr: &Trig<N>) -> (L<N>, L<N>, L<N>, L<N>) {
+        let (t2, t3) = (&self.t2, &self.t3);
+        let c12: L<N> = lanes(|i| tr.c1[i].mul_add(tr.c2[i], -(tr.s1[i] * tr.s2[i])));
+        let d11 = lanes(|i| self.two_t3[i].mul_add(tr.c2[i], self.t1_plus_t2[i]));
+        let d12 = lanes(|i| t3[i].mul_add(tr.c2[i], t2[i]));
+        let h: L<N> = lanes(|i| t3[i] * tr.s2[i]);
+        let g2: L<N> = lanes(|i| self.t5_g[i] * c12[i]);
+        let bias1 = lanes(|i| {
+            h[i].mul_add(
+                x.dq2[i] * 2.0f64.mul_add(x.dq1[i], x.dq2[i]),
+                -self.t4_g[i].mul_add(tr.c1[i], g2[i]),
+            )
+        });
+        let bias2 = lanes(|i| -h[i].mul_add(x.dq1[i] * x.dq1[i], g2[i]));
+        (d11, d12, bias1, bias2)
+    }
 }
 
 #[cfg(test)]
