@@ -156,12 +156,15 @@ impl<C: Controller> Simulation<C> {
     }
 
     /// The law's saturated torque at a stage of the general path under continuous
-    /// control, on the controller's own model, and its denominator of (5.33) where it
-    /// has one; `trig` is `[sin q1, cos q1, sin q2, cos q2]` of `y` (the same bits as
-    /// the terms' own `sin_cos`).
+    /// control, on the controller's own model, its denominator of (5.33) taken into the
+    /// smallest so far (the stages in order, as `step_general` takes them); `trig` is
+    /// `[sin q1, cos q1, sin q2, cos q2]` of `y` (the same bits as the terms' own
+    /// `sin_cos`).
     #[inline(always)]
-    pub(crate) fn continuous_control(&self, t: f64, y: &State, trig: [f64; 4]) -> (f64, Option<f64>) {
-        self.control(t, y, &self.control_params.terms_with_trig(y, trig))
+    pub(crate) fn continuous_control(&mut self, t: f64, y: &State, trig: [f64; 4]) -> f64 {
+        let (tau, denominator) = self.control(t, y, &self.control_params.terms_with_trig(y, trig));
+        self.min_denominator = lowest(self.min_denominator, denominator);
+        tau
     }
 
     /// After a step of the general path to `next` at `t_next`: with exact sensors the
@@ -176,7 +179,7 @@ impl<C: Controller> Simulation<C> {
 /// The smaller of a running minimum and a denominator, where there is one (a NaN never
 /// replaces a number).
 #[inline(always)]
-pub(crate) fn lowest(m: f64, d: Option<f64>) -> f64 {
+pub(super) fn lowest(m: f64, d: Option<f64>) -> f64 {
     match d {
         Some(d) if d < m => d,
         _ => m,

@@ -7,7 +7,7 @@ mod hardware;
 mod noise;
 mod trace;
 
-pub(crate) use general::lowest;
+use general::lowest;
 pub(crate) use hardware::Instruments;
 pub use hardware::{Hardware, Joint, Motor, Pulse, Sensor, SpeedSource, pulse_torques, quantize};
 pub use noise::{Channel, gaussians, pcg4d, uniform};

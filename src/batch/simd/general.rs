@@ -8,9 +8,8 @@
 
 use super::CellRun;
 use super::ops::{L, Thetas, Trig, X, any, is_sound, lanes};
-use crate::control::Controller;
 use crate::model::State;
-use crate::sim::{Pulse, Simulation, lowest, pulse_torques};
+use crate::sim::{Pulse, Simulation, pulse_torques};
 
 /// A stage's derivative `(dq1, ddq1, dq2, ddq2)` and the motor's torque there, as the
 /// scalar step's `GeneralDerivative` (the energy balance's terms are not needed).
@@ -52,9 +51,6 @@ pub(super) struct GeneralLanes<const N: usize> {
     /// The torque held since the last control instant.
     held: L<N>,
     peak_tau: L<N>,
-    /// The smallest denominator under continuous control (the sampled law's is the
-    /// simulation's own).
-    min_denominator: L<N>,
     /// Not diverged.
     running: [bool; N],
     /// The runs of the lanes that diverged.
@@ -96,7 +92,6 @@ impl<const N: usize> GeneralLanes<N> {
             x,
             held: per(&|s| s.held_torque()),
             peak_tau: per(&|s| s.peak_tau()),
-            min_denominator: per(&|s| s.min_denominator()),
             running: [true; N],
             diverged: [None; N],
             rest_trig: [rs1, rc1, rs2, rc2],
@@ -108,25 +103,16 @@ impl<const N: usize> GeneralLanes<N> {
         State::new(self.x.q1[i], self.x.dq1[i], self.x.q2[i], self.x.dq2[i])
     }
 
-    /// The smallest denominator of lane `i` so far.
-    fn min_denominator(&self, i: usize) -> f64 {
-        match self.period {
-            Some(_) => self.sims[i].min_denominator(),
-            None => self.min_denominator[i],
-        }
-    }
-
     /// The lane's run as it stands after `steps` steps.
     fn run_of(&self, i: usize, state: State, steps: u64, diverged: bool) -> CellRun {
-        let sim = &self.sims[i];
+        // The simulation keeps the switch, the mode and the smallest denominator; the
+        // lanes the state, the step count and the peak torque.
         CellRun {
             state,
             steps,
-            switch_time: sim.switched().map(|(t, _)| t),
-            mode: sim.controller.mode(),
             diverged,
             peak_tau: self.peak_tau[i],
-            min_denominator: self.min_denominator(i),
+            ..CellRun::of(&self.sims[i])
         }
     }
 
@@ -240,9 +226,7 @@ impl<const N: usize> GeneralLanes<N> {
                 for (i, tau) in tau.iter_mut().enumerate() {
                     if self.running[i] {
                         let yi = State::new(y.q1[i], y.dq1[i], y.q2[i], y.dq2[i]);
-                        let (u, d) = self.sims[i].continuous_control(t, &yi, trig.of(i));
-                        *tau = u;
-                        self.min_denominator[i] = lowest(self.min_denominator[i], d);
+                        *tau = self.sims[i].continuous_control(t, &yi, trig.of(i));
                     }
                 }
                 tau
