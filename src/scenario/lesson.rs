@@ -16,7 +16,7 @@
 //! caption = "A larger kE."
 //! ```
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::Deserialize;
 use thiserror::Error;
@@ -297,24 +297,16 @@ fn set_message(assignment: &str, e: ScenarioError) -> String {
     }
 }
 
-/// A preset by name, or a scenario file relative to `dir`.
+/// A preset by name, or a scenario file relative to `dir` (as `Scenario::load` reads
+/// one).
 fn resolve(name: &str, dir: Option<&Path>) -> Result<Scenario, ScenarioError> {
     if PRESETS.iter().any(|(n, _)| *n == name) {
         return Scenario::preset(name);
     }
-    let path: PathBuf = match dir {
-        Some(d) => d.join(name),
-        None => PathBuf::from(name),
-    };
-    let shown = path.display().to_string();
-    if !path.exists() {
-        return Err(ScenarioError::UnknownPreset { name: shown });
+    match dir {
+        Some(d) => Scenario::load(&d.join(name).to_string_lossy()),
+        None => Scenario::load(name),
     }
-    let text = std::fs::read_to_string(&path).map_err(|source| ScenarioError::Io {
-        path: shown.clone(),
-        source,
-    })?;
-    Scenario::from_toml(&text, &shown)
 }
 
 /// The line (from 1) of byte `offset` of `text`.
