@@ -3,7 +3,7 @@
 
 use std::collections::HashSet;
 mod common;
-use common::{assert_rejected_with, gpu_map_whole_and_split, pendubot, software_gpu, stderr};
+use common::{assert_rejected_with, frame_maker, gpu_map_whole_and_split, pendubot, software_gpu, stderr};
 #[path = "common/snapshot.rs"]
 mod snapshot;
 
@@ -11,7 +11,7 @@ use pendubot::batch::{
     self, Axis, BatchError, Boundary, CellSetups, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, cell_scenario,
     run_cpu, run_cpu_streaming, run_gpu, run_gpu_streaming, run_gpu_with, simulate_cell,
 };
-use pendubot::cli::headless::{FrameMaker, MapFrame};
+use pendubot::cli::headless::MapFrame;
 use pendubot::control::Mode;
 use pendubot::scenario::Scenario;
 use pendubot::ui::map_view::{DIVERGED, LOST, NEVER, time_colour};
@@ -349,12 +349,6 @@ fn split_batches_and_dispatches_give_the_same_map() {
     gpu_map_whole_and_split(&software_gpu(), &scenario, &spec);
 }
 
-/// A frame maker on a software adapter, or a loud failure.
-fn frames() -> FrameMaker {
-    FrameMaker::new(None)
-        .unwrap_or_else(|e| panic!("the picture tests need a software adapter (lavapipe or llvmpipe): {e}"))
-}
-
 fn rgb(c: egui::Color32) -> [u8; 3] {
     [c.r(), c.g(), c.b()]
 }
@@ -428,7 +422,7 @@ fn the_picture_puts_each_cell_where_its_axes_say_beside_a_legend() {
     );
     let scenario = Scenario::preset("book-sim").expect("preset");
     // A figure on white whatever the maker's theme, which it leaves as it was.
-    let mut maker = frames();
+    let mut maker = frame_maker();
     maker.context().set_theme(egui::Theme::Dark);
     let frame = maker.render_map(&map, &scenario, "CPU f64", [640, 480]).expect("drawn");
     assert_eq!(
@@ -489,7 +483,7 @@ fn a_gain_map_draws_the_5_29_line_and_only_there() {
         duration: 0.5,
     };
     let map = run_cpu(&scenario, &spec).expect("CPU map");
-    let frame = frames()
+    let frame = frame_maker()
         .render_map(&map, &scenario, "CPU f64", [960, 720])
         .expect("drawn");
     // (5.29): kD/kE = 2 (theta4 + theta5) g theta1, 0.192 for book-sim.
@@ -522,7 +516,7 @@ fn a_start_map_matches_its_reference_image() {
         duration: 2.0,
     };
     let map = run_cpu(&scenario, &spec).expect("CPU map");
-    let frame = frames()
+    let frame = frame_maker()
         .render_map(&map, &scenario, "CPU f64", [640, 480])
         .expect("drawn");
     snapshot::check_snapshot("map_start", frame.size, &frame.rgba);

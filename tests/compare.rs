@@ -6,22 +6,16 @@
 //! `UPDATE_SNAPSHOTS=1 cargo test --test compare` rewrites them.
 
 mod common;
-use common::{assert_rejected_with, pendubot};
+use common::{assert_rejected_with, frame_maker, pendubot};
 #[path = "common/snapshot.rs"]
 mod snapshot;
 use snapshot::{check_snapshot, read_png};
 
 use glam::Vec2;
-use pendubot::cli::headless::{FrameMaker, FrameSpec, Recording};
+use pendubot::cli::headless::{FrameSpec, Recording};
 use pendubot::render::ArmLayout;
 use pendubot::scenario::Scenario;
 use pendubot::ui::ViewMode;
-
-fn maker() -> FrameMaker {
-    FrameMaker::new(None).unwrap_or_else(|e| {
-        panic!("rendering tests need a software adapter (apt-get install mesa-vulkan-drivers): {e}")
-    })
-}
 
 fn spec(size: [u32; 2], view: ViewMode) -> FrameSpec {
     FrameSpec {
@@ -55,7 +49,7 @@ fn a_compare_frame_matches_its_reference() {
     assert!(compared.switched().is_some_and(|(t, _)| t < 1.0));
     assert!(rec.sim.switched().is_none());
     let size = [1280, 720];
-    let px = maker()
+    let px = frame_maker()
         .render(&mut rec.app, &spec(size, ViewMode::Full))
         .expect("rendered");
     check_snapshot("compare_hanging_pfl_20s", size, &px);
@@ -74,7 +68,7 @@ fn the_second_arm_lies_where_its_kinematics_put_it() {
         .with_compare(other, names)
         .expect("one clock");
     let (w, h) = (500u32, 400u32);
-    let px = maker()
+    let px = frame_maker()
         .render(&mut rec.app, &spec([w, h], ViewMode::Arm))
         .expect("rendered");
     let margin = 8.0;
@@ -194,7 +188,7 @@ fn presentation_mode_draws_the_compared_run_in_its_trace() {
         };
         rec.advance_to(20.0);
         rec.app.settings_mut().presentation = true;
-        maker()
+        frame_maker()
             .render(&mut rec.app, &spec([w, h], ViewMode::Full))
             .expect("rendered")
     };

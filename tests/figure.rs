@@ -10,7 +10,7 @@ use common::{assert_rejected_with, names_in, pendubot, stderr};
 use snapshot::check_snapshot;
 
 use pendubot::cli::figure::{draw, record};
-use pendubot::cli::headless::{FrameMaker, FrameSpec, Recording};
+use pendubot::cli::headless::{FrameSpec, Recording};
 use pendubot::scenario::Scenario;
 use pendubot::ui::ViewMode;
 use pendubot::ui::figure::Figure;
@@ -19,9 +19,7 @@ use pendubot::ui::figure::Figure;
 /// and 5.3, and 25 s of book-experiment), light theme, 960 x 720.
 #[test]
 fn snapshots_of_the_books_figures() {
-    let mut maker = FrameMaker::new(None).unwrap_or_else(|e| {
-        panic!("rendering tests need a software adapter (apt-get install mesa-vulkan-drivers): {e}")
-    });
+    let mut maker = common::frame_maker();
     let size = [960, 720];
     let (sim_scenario, sim_run) = record(Figure::Angles, 200.0).expect("book-sim runs");
     let (exp_scenario, exp_run) = record(Figure::Experiment, 25.0).expect("book-experiment runs");
@@ -45,9 +43,7 @@ fn snapshot_of_the_book_window() {
     rec.advance_to(20.0);
     rec.app.book_mut().open = true;
     rec.app.book_mut().figure = Figure::Energy;
-    let mut maker = FrameMaker::new(None).unwrap_or_else(|e| {
-        panic!("rendering tests need a software adapter (apt-get install mesa-vulkan-drivers): {e}")
-    });
+    let mut maker = common::frame_maker();
     let spec = FrameSpec {
         size: [1280, 720],
         scale: 1.0,
@@ -163,9 +159,7 @@ fn a_figure_draws_a_compared_run_over_the_main_one() {
     let mut compared = Recording::new(other).expect("valid");
     main.advance_to(20.0);
     compared.advance_to(20.0);
-    let mut maker = FrameMaker::new(None).unwrap_or_else(|e| {
-        panic!("rendering tests need a software adapter (apt-get install mesa-vulkan-drivers): {e}")
-    });
+    let mut maker = common::frame_maker();
     let size = [960, 720];
     let mut data = FigureData::new(Figure::Energy, 20.0, main.app.data(), &scenario).expect("figure");
     let plain = maker

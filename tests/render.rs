@@ -22,9 +22,7 @@ use pendubot::ui::ViewMode;
 fn maker() -> &'static Mutex<FrameMaker> {
     static MAKER: OnceLock<Mutex<FrameMaker>> = OnceLock::new();
     MAKER.get_or_init(|| {
-        let m = FrameMaker::new(None).unwrap_or_else(|e| {
-            panic!("rendering tests need a software adapter (apt-get install mesa-vulkan-drivers): {e}")
-        });
+        let m = common::frame_maker();
         eprintln!("rendering on {}", m.adapter_name());
         Mutex::new(m)
     })

@@ -81,6 +81,13 @@ pub fn names_in(dir: &std::path::Path) -> Vec<String> {
     names
 }
 
+/// A frame maker on a software adapter; no adapter is a failure, never a skip.
+pub fn frame_maker() -> pendubot::cli::headless::FrameMaker {
+    pendubot::cli::headless::FrameMaker::new(None).unwrap_or_else(|e| {
+        panic!("rendering tests need a software adapter (apt-get install mesa-vulkan-drivers): {e}")
+    })
+}
+
 /// The software adapter the GPU tests run on; no adapter is a failure, never a skip.
 pub fn software_gpu() -> Gpu {
     let gpu = pendubot::gpu::headless(None)
