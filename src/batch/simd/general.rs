@@ -99,10 +99,6 @@ impl<const N: usize> GeneralLanes<N> {
         }
     }
 
-    fn state(&self, i: usize) -> State {
-        State::new(self.x.q1[i], self.x.dq1[i], self.x.q2[i], self.x.dq2[i])
-    }
-
     /// The lane's run as it stands after `steps` steps.
     fn run_of(&self, i: usize, state: State, steps: u64, diverged: bool) -> CellRun {
         // The simulation keeps the switch, the mode and the smallest denominator; the
@@ -118,7 +114,7 @@ impl<const N: usize> GeneralLanes<N> {
 
     /// The runs at the end of `steps` steps.
     pub(super) fn finish(&self, steps: u64) -> [CellRun; N] {
-        std::array::from_fn(|i| self.diverged[i].unwrap_or_else(|| self.run_of(i, self.state(i), steps, false)))
+        std::array::from_fn(|i| self.diverged[i].unwrap_or_else(|| self.run_of(i, self.x.state(i), steps, false)))
     }
 
     #[inline(always)]
@@ -165,7 +161,7 @@ impl<const N: usize> GeneralLanes<N> {
         let t_next = (step + 1) as f64 * dt;
         for i in 0..N {
             if self.running[i] {
-                let next = self.state(i);
+                let next = self.x.state(i);
                 // The event is the app's; the switch is recorded in the simulation.
                 let _event = self.sims[i].after_general_step(t_next, next);
             }
@@ -178,7 +174,7 @@ impl<const N: usize> GeneralLanes<N> {
     fn control_instants(&mut self, k: u64, period: u64, t: f64, trig_x: &Trig<N>) {
         for i in 0..N {
             if self.running[i] {
-                let x = self.state(i);
+                let x = self.x.state(i);
                 let sim = &mut self.sims[i];
                 // As above: a switch on the measurement is recorded in the simulation.
                 let _event = sim.control_instant(k, period, t, x, Some(trig_x.of(i)));
@@ -225,7 +221,7 @@ impl<const N: usize> GeneralLanes<N> {
                 let mut tau = [0.0; N];
                 for (i, tau) in tau.iter_mut().enumerate() {
                     if self.running[i] {
-                        let yi = State::new(y.q1[i], y.dq1[i], y.q2[i], y.dq2[i]);
+                        let yi = y.state(i);
                         *tau = self.sims[i].continuous_control(t, &yi, trig.of(i));
                     }
                 }
@@ -294,7 +290,7 @@ impl<const N: usize> GeneralLanes<N> {
                 continue;
             }
             if self.diverged[i].is_none() {
-                let state = State::new(before.q1[i], before.dq1[i], before.q2[i], before.dq2[i]);
+                let state = before.state(i);
                 self.diverged[i] = Some(self.run_of(i, state, steps, true));
             }
             let rest = State::HANGING;

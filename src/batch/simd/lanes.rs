@@ -176,21 +176,20 @@ impl<const N: usize> Lanes<N> {
 
     /// The runs at the end of `steps` steps.
     pub(super) fn finish(&self, steps: u64) -> [CellRun; N] {
-        std::array::from_fn(|i| {
-            self.diverged[i].unwrap_or(CellRun {
-                state: self.state(i),
-                steps,
-                switch_time: self.switch_time[i],
-                mode: self.supervisors[i].mode(),
-                diverged: false,
-                peak_tau: self.peak_tau[i],
-                min_denominator: self.min_denominator[i],
-            })
-        })
+        std::array::from_fn(|i| self.diverged[i].unwrap_or_else(|| self.run_of(i, self.x.state(i), steps, false)))
     }
 
-    fn state(&self, i: usize) -> State {
-        State::new(self.x.q1[i], self.x.dq1[i], self.x.q2[i], self.x.dq2[i])
+    /// Lane `i`'s run as it stands after `steps` steps, at `state`.
+    fn run_of(&self, i: usize, state: State, steps: u64, diverged: bool) -> CellRun {
+        CellRun {
+            state,
+            steps,
+            switch_time: self.switch_time[i],
+            mode: self.supervisors[i].mode(),
+            diverged,
+            peak_tau: self.peak_tau[i],
+            min_denominator: self.min_denominator[i],
+        }
     }
 
     /// Runs `steps` steps, the step compiled once for each law so that the law is
@@ -270,7 +269,7 @@ impl<const N: usize> Lanes<N> {
                     // lane, on the terms the scalar step hands it (the plant's).
                     for (i, tau) in swing.iter_mut().enumerate() {
                         if !self.balance[i] {
-                            let xi = State::new(x.q1[i], x.dq1[i], x.q2[i], x.dq2[i]);
+                            let xi = x.state(i);
                             let terms = self.params[i].terms_with_trig(&xi, [tr.s1[i], tr.c1[i], tr.s2[i], tr.c2[i]]);
                             *tau = self.supervisors[i].torque_and_denominator(t, &xi, &terms).0;
                         }
@@ -474,15 +473,7 @@ impl<const N: usize> Lanes<N> {
                 continue;
             }
             if self.diverged[i].is_none() {
-                self.diverged[i] = Some(CellRun {
-                    state: State::new(before.q1[i], before.dq1[i], before.q2[i], before.dq2[i]),
-                    steps,
-                    switch_time: self.switch_time[i],
-                    mode: self.supervisors[i].mode(),
-                    diverged: true,
-                    peak_tau: self.peak_tau[i],
-                    min_denominator: self.min_denominator[i],
-                });
+                self.diverged[i] = Some(self.run_of(i, before.state(i), steps, true));
             }
             let rest = State::HANGING;
             (self.x.q1[i], self.x.dq1[i], self.x.q2[i], self.x.dq2[i]) = (rest.q1, rest.dq1, rest.q2, rest.dq2);
@@ -522,7 +513,7 @@ impl<const N: usize> Lanes<N> {
         }
         for (i, may) in may_change.into_iter().enumerate() {
             if may {
-                let x = self.state(i);
+                let x = self.x.state(i);
                 let sup = &mut self.supervisors[i];
                 if sup.after_step(t, &x) {
                     if sup.mode() == Mode::Balance {

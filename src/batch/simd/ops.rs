@@ -2,7 +2,7 @@
 //! one `f64` per lane in plain arrays, worked on element by element (see the module
 //! above), the states and sines of a group, and the checks and rotations they share.
 
-use crate::model::{Params, ROTATE_SERIES_BOUND};
+use crate::model::{Params, ROTATE_SERIES_BOUND, State};
 use crate::sim::RUNAWAY_SPEED;
 
 /// One value per lane.
@@ -25,6 +25,14 @@ pub(super) struct X<const N: usize> {
     pub(super) dq1: L<N>,
     pub(super) q2: L<N>,
     pub(super) dq2: L<N>,
+}
+
+impl<const N: usize> X<N> {
+    /// Lane `i`'s state.
+    #[inline(always)]
+    pub(super) fn state(&self, i: usize) -> State {
+        State::new(self.q1[i], self.dq1[i], self.q2[i], self.dq2[i])
+    }
 }
 
 /// `[sin q1, cos q1, sin q2, cos q2]` per lane.
