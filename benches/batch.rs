@@ -7,8 +7,8 @@
 //! from one validated setup), to set against the run itself (64 x 64 x 20 s on the CPU).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use pendubot::batch::{Axis, CellSetups, CpuLanes, MapSpec, run_cpu, run_cpu_cells_with, run_gpu};
-use pendubot::scenario::Scenario;
+use pendubot_batch::{Axis, CellSetups, CpuLanes, MapSpec, run_cpu, run_cpu_cells_with, run_gpu};
+use pendubot_core::scenario::Scenario;
 
 #[path = "common/real_plant.rs"]
 mod real_plant;
@@ -26,7 +26,7 @@ fn spec() -> MapSpec {
 
 fn batch(c: &mut Criterion) {
     let spec = spec();
-    let gpu = pendubot::gpu::headless(None).expect("a GPU adapter (software is fine)");
+    let gpu = pendubot_gpu::headless(None).expect("a GPU adapter (software is fine)");
     let name = gpu.adapter.get_info().name;
     let mut group = c.benchmark_group("batch");
     group.sample_size(10);

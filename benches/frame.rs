@@ -4,9 +4,9 @@
 //! frame could be encoded with (the one the exports use was chosen here).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use pendubot::cli::headless::{FrameMaker, FrameSpec, Recording};
-use pendubot::scenario::Scenario;
-use pendubot::ui::{History, ViewMode};
+use pendubot_app::headless::{FrameMaker, FrameSpec, Recording};
+use pendubot_core::scenario::Scenario;
+use pendubot_app::ui::{History, ViewMode};
 
 fn frame_preparation(c: &mut Criterion) {
     let mut scenario = Scenario::preset("hanging").expect("preset");

@@ -1,7 +1,7 @@
 //! Closed-loop RK4 steps per second on one core (issue: at least 10 million).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use pendubot::scenario::Scenario;
+use pendubot_core::scenario::Scenario;
 
 #[path = "common/real_plant.rs"]
 mod real_plant;

@@ -6,8 +6,8 @@
 //! scores on the GPU batch (lavapipe on that machine) beside them.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use pendubot::robustness::{Engine, Protocol, scores};
-use pendubot::scenario::Scenario;
+use pendubot_batch::robustness::{Engine, Protocol, scores};
+use pendubot_core::scenario::Scenario;
 
 /// The dfki-pendubot preset's controller on book-sim (the protocol sets the plant).
 fn controller() -> Scenario {
@@ -61,8 +61,8 @@ fn setups(c: &mut Criterion) {
 /// included, the adapter made once outside the timing.
 fn score_gpu(c: &mut Criterion) {
     let scenario = controller();
-    let gpu = pendubot::gpu::headless(None).expect("a headless adapter (lavapipe)");
-    let name = pendubot::gpu::describe(&gpu.adapter.get_info());
+    let gpu = pendubot_gpu::headless(None).expect("a headless adapter (lavapipe)");
+    let name = pendubot_gpu::describe(&gpu.adapter.get_info());
     let mut group = c.benchmark_group("robustness");
     group.sample_size(10);
     for protocol in ["dfki-v1", "dfki-v2"] {

@@ -4,10 +4,10 @@
 
 use std::collections::HashSet;
 
-use pendubot::batch::{self, Axis, BatchError, Map, MapSpec, OutcomeClass, run_cpu, run_gpu};
-use pendubot::control::Mode;
-use pendubot::scenario::Scenario;
-use pendubot::sim::{Channel, gaussians, pcg4d};
+use pendubot_batch::{self as batch, Axis, BatchError, Map, MapSpec, OutcomeClass, run_cpu, run_gpu};
+use pendubot_core::control::Mode;
+use pendubot_core::scenario::Scenario;
+use pendubot_core::sim::{Channel, gaussians, pcg4d};
 
 mod common;
 use common::{gpu_map_whole_and_split, software_gpu};

@@ -12,10 +12,10 @@ mod snapshot;
 use snapshot::{check_snapshot, read_png};
 
 use glam::Vec2;
-use pendubot::cli::headless::{FrameSpec, Recording};
-use pendubot::render::ArmLayout;
-use pendubot::scenario::Scenario;
-use pendubot::ui::ViewMode;
+use pendubot_app::headless::{FrameSpec, Recording};
+use pendubot_render::ArmLayout;
+use pendubot_core::scenario::Scenario;
+use pendubot_app::ui::ViewMode;
 
 fn spec(size: [u32; 2], view: ViewMode) -> FrameSpec {
     FrameSpec {
@@ -176,7 +176,7 @@ fn a_compared_scenario_that_fails_to_load_is_refused_before_anything_is_written(
 /// presentation zoom, as the window lays it out.)
 #[test]
 fn presentation_mode_draws_the_compared_run_in_its_trace() {
-    use pendubot::render::arm::COMPARE_RGB;
+    use pendubot_render::arm::COMPARE_RGB;
     let (hanging, pfl, names) = energy_vs_pfl();
     let (w, h) = (1280u32, 720u32);
     let frame = |compare: bool| {

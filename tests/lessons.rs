@@ -6,12 +6,12 @@ use std::time::{Duration, Instant};
 
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
-use pendubot::app::worker::{Command, Snapshot, TimeScale, Worker};
-use pendubot::scenario::lesson::{LESSONS, Lesson, LessonError};
-use pendubot::scenario::{Scenario, Setup};
-use pendubot::sim::StepEvent;
-use pendubot::summary::Conditions;
-use pendubot::ui::LabApp;
+use pendubot_app::worker::{Command, Snapshot, TimeScale, Worker};
+use pendubot_core::scenario::lesson::{LESSONS, Lesson, LessonError};
+use pendubot_core::scenario::{Scenario, Setup};
+use pendubot_core::sim::StepEvent;
+use pendubot_core::summary::Conditions;
+use pendubot_app::ui::LabApp;
 
 mod common;
 use common::command;
@@ -401,7 +401,7 @@ fn p_toggles_presentation_mode() {
     // The selector picks the trace beside the arm.
     h.get_by_label("phase of link 2").click();
     h.step();
-    assert_eq!(h.state().settings().presented, pendubot::ui::Presented::Phase);
+    assert_eq!(h.state().settings().presented, pendubot_app::ui::Presented::Phase);
     assert_ne!(h.ctx.global_style(), style, "its own look");
     assert_ne!(h.ctx.zoom_factor(), zoom, "and larger");
     h.key_press(egui::Key::P);
@@ -459,7 +459,7 @@ fn the_readme_documents_the_lessons_and_presentation_mode() {
         assert!(readme.contains(&format!("`pendubot app --lesson {name}`")), "{name}");
         assert!(readme.contains(&format!("assets/lessons/{name}.toml")), "{name}");
     }
-    for label in pendubot::ui::presentation::presented_labels() {
+    for label in pendubot_app::ui::presentation::presented_labels() {
         assert!(readme.contains(label), "the selector's {label}");
     }
     for keys in [

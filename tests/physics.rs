@@ -3,9 +3,9 @@
 use std::f64::consts::FRAC_PI_2;
 
 use nalgebra::{Matrix2, Vector2};
-use pendubot::control::{Controller, EnergySwingUp, Gains, LinearBalancer, OpenLoop, lyapunov_matrix, solve_riccati};
-use pendubot::model::{Model, ParamError, Params, Physical, State, controllable, wrap_angle};
-use pendubot::sim::{SimConfig, Simulation};
+use pendubot_core::control::{Controller, EnergySwingUp, Gains, LinearBalancer, OpenLoop, lyapunov_matrix, solve_riccati};
+use pendubot_core::model::{Model, ParamError, Params, Physical, State, controllable, wrap_angle};
+use pendubot_core::sim::{SimConfig, Simulation};
 
 const BOOK: Params = Params::BOOK;
 
@@ -362,8 +362,8 @@ fn denominator_and_numerator_of_5_33_match_their_definitions() {
 
 #[test]
 fn a_start_inside_the_switching_box_is_balanced_from_t_0() {
-    use pendubot::control::Mode;
-    use pendubot::scenario::Scenario;
+    use pendubot_core::control::Mode;
+    use pendubot_core::scenario::Scenario;
     let mut scenario = Scenario::preset("book-sim").expect("preset");
     scenario.set("initial.q1=1.6").expect("q1");
     scenario.set("initial.q2=0.1").expect("q2");

@@ -5,10 +5,10 @@
 
 use std::f64::consts::{FRAC_PI_2, TAU};
 
-use pendubot::control::{Controller, Mode};
-use pendubot::model::State;
-use pendubot::scenario::Scenario;
-use pendubot::sim::{Sample, Simulation, StepEvent};
+use pendubot_core::control::{Controller, Mode};
+use pendubot_core::model::State;
+use pendubot_core::scenario::Scenario;
+use pendubot_core::sim::{Sample, Simulation, StepEvent};
 
 mod common;
 use common::{pendubot, stderr};

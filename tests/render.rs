@@ -13,10 +13,10 @@ use snapshot::{check_snapshot, read_png};
 use std::sync::{Mutex, OnceLock};
 
 use glam::Vec2;
-use pendubot::cli::headless::{FrameMaker, FrameSpec, Recording};
-use pendubot::render::{ArmLayout, ArmPalette};
-use pendubot::scenario::Scenario;
-use pendubot::ui::ViewMode;
+use pendubot_app::headless::{FrameMaker, FrameSpec, Recording};
+use pendubot_render::{ArmLayout, ArmPalette};
+use pendubot_core::scenario::Scenario;
+use pendubot_app::ui::ViewMode;
 
 /// One renderer for the whole file: a software adapter, or a loud failure.
 fn maker() -> &'static Mutex<FrameMaker> {
@@ -298,7 +298,7 @@ fn render_and_export_write_what_they_say() {
 
 #[test]
 fn frame_times_are_exact_in_simulated_time() {
-    let t: Vec<f64> = pendubot::cli::headless::frame_times(0.0, 600.0, 30.0, 20.0)
+    let t: Vec<f64> = pendubot_app::headless::frame_times(0.0, 600.0, 30.0, 20.0)
         .expect("a valid clip")
         .collect();
     assert_eq!(

@@ -3,10 +3,10 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-use pendubot::model::State;
-use pendubot::robustness::{Engine, Judge, Protocol, RunRecord, RunSpec, Success, SuccessKind, scores};
-use pendubot::scenario::Scenario;
-use pendubot::sim::Joint;
+use pendubot_core::model::State;
+use pendubot_batch::robustness::{Engine, Judge, Protocol, RunRecord, RunSpec, Success, SuccessKind, scores};
+use pendubot_core::scenario::Scenario;
+use pendubot_core::sim::Joint;
 
 mod common;
 use common::{assert_rejected_with, pendubot, stderr};

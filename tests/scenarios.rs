@@ -1,9 +1,9 @@
 //! The presets behave as physics.md says.
 
-use pendubot::control::Mode;
-use pendubot::model::{Rotor, State, wrap_angle};
-use pendubot::scenario::{Key, PRESETS, Scenario, Setup, SwingLaw};
-use pendubot::sim::Simulation;
+use pendubot_core::control::Mode;
+use pendubot_core::model::{Rotor, State, wrap_angle};
+use pendubot_core::scenario::{Key, PRESETS, Scenario, Setup, SwingLaw};
+use pendubot_core::sim::Simulation;
 
 /// Runs until the first switch (or `limit`), returning the switch time.
 fn run_to_switch(sim: &mut Simulation, limit: f64) -> Option<f64> {

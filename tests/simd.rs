@@ -6,12 +6,12 @@
 //! a lost rule that swings up again), PFL, no swing-up law and the DFKI entry's Energy
 //! PFL. The general path (a real plant): each effect alone and all of them at once.
 
-use pendubot::batch::{
+use pendubot_batch::{
     Axis, CellRun, CellSetups, CpuLanes, LanePath, MapSpec, group_paths, run_cpu, run_cpu_cells_with,
     simulate_cells_with,
 };
-use pendubot::control::Mode;
-use pendubot::scenario::Scenario;
+use pendubot_core::control::Mode;
+use pendubot_core::scenario::Scenario;
 
 #[path = "../benches/common/real_plant.rs"]
 mod real_plant;

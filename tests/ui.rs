@@ -5,10 +5,10 @@ use std::time::{Duration, Instant};
 use egui::accesskit::Role;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
-use pendubot::app::worker::{Snapshot, TimeScale, Worker};
-use pendubot::robustness::{Engine, Protocol, scores};
-use pendubot::scenario::Scenario;
-use pendubot::ui::LabApp;
+use pendubot_app::worker::{Snapshot, TimeScale, Worker};
+use pendubot_batch::robustness::{Engine, Protocol, scores};
+use pendubot_core::scenario::Scenario;
+use pendubot_app::ui::LabApp;
 
 fn harness(scenario: &str, running: bool) -> Harness<'static, LabApp> {
     let scenario = Scenario::preset(scenario).expect("preset");
@@ -96,7 +96,7 @@ fn a_dead_worker_is_shown() {
     let scenario = Scenario::preset("book-sim").expect("preset");
     let worker = Worker::spawn(scenario.clone(), TimeScale::Factor(1.0), false).expect("worker");
     // The thread ends before the app ever talks to it.
-    worker.send(pendubot::app::worker::Command::Shutdown);
+    worker.send(pendubot_app::worker::Command::Shutdown);
     let mut h = Harness::builder()
         .with_size(egui::vec2(1280.0, 800.0))
         .build_ui_state(|ui, app: &mut LabApp| app.ui(ui), LabApp::new(scenario, Some(worker)));
@@ -243,10 +243,10 @@ fn the_plant_window_shows_the_error_in_percent_and_k_kicks() {
     h.key_press(egui::Key::K);
     let s = step_until(&mut h, |s| !s.pulses.is_empty());
     let kick = s.pulses[0];
-    assert_eq!(kick.joint, pendubot::sim::Joint::Elbow);
+    assert_eq!(kick.joint, pendubot_core::sim::Joint::Elbow);
     assert_eq!(
         (kick.amplitude, kick.width),
-        (pendubot::ui::KICK_AMPLITUDE, pendubot::ui::KICK_WIDTH)
+        (pendubot_app::ui::KICK_AMPLITUDE, pendubot_app::ui::KICK_WIDTH)
     );
     assert!(kick.t > before.sample.t, "centred after the key press");
     // A reset drops the kick.

@@ -4,10 +4,10 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-use pendubot::app::worker::{Clock, Command, STEP_CAP, Stopped, TimeScale, Worker};
-use pendubot::control::Controller;
-use pendubot::scenario::Scenario;
-use pendubot::sim::{LEVEL_CAPACITY, Pulse, Sample, Trace};
+use pendubot_app::worker::{Clock, Command, STEP_CAP, Stopped, TimeScale, Worker};
+use pendubot_core::control::Controller;
+use pendubot_core::scenario::Scenario;
+use pendubot_core::sim::{LEVEL_CAPACITY, Pulse, Sample, Trace};
 
 #[derive(Clone, Default)]
 struct MockClock(Arc<AtomicU64>);
@@ -26,7 +26,7 @@ impl Clock for MockClock {
 
 /// Waits for a snapshot that satisfies `ok`.
 #[track_caller]
-fn wait_for(worker: &Worker, ok: impl Fn(&pendubot::app::worker::Snapshot) -> bool) -> pendubot::app::worker::Snapshot {
+fn wait_for(worker: &Worker, ok: impl Fn(&pendubot_app::worker::Snapshot) -> bool) -> pendubot_app::worker::Snapshot {
     for _ in 0..400 {
         if let Some(b) = worker.recv_timeout(Duration::from_millis(50))
             && ok(&b.snapshot)
@@ -206,7 +206,7 @@ fn trace_memory_is_bounded() {
 }
 
 /// Min and max of each of the seven traces over the whole run, per column.
-fn columns(traces: &pendubot::sim::TraceSet, columns: usize) -> Vec<Vec<(f64, f64)>> {
+fn columns(traces: &pendubot_core::sim::TraceSet, columns: usize) -> Vec<Vec<(f64, f64)>> {
     let t_end = traces.last_time();
     [
         &traces.energy_error,
@@ -234,10 +234,10 @@ fn columns(traces: &pendubot::sim::TraceSet, columns: usize) -> Vec<Vec<(f64, f6
 
 #[test]
 fn a_consumer_that_stops_reading_finds_bounded_memory_and_every_extreme() {
-    use pendubot::app::backlog::HELD_RAW;
-    use pendubot::app::worker::HELD_LIMIT_BYTES;
-    use pendubot::sim::TraceSet;
-    use pendubot::ui::ViewData;
+    use pendubot_app::backlog::HELD_RAW;
+    use pendubot_app::worker::HELD_LIMIT_BYTES;
+    use pendubot_core::sim::TraceSet;
+    use pendubot_app::ui::ViewData;
     let scenario = Scenario::preset("book-sim").expect("preset");
     let dt = scenario.sim.dt;
     // 10 minutes of simulated time, far more than a held batch keeps raw (the window
@@ -288,7 +288,7 @@ fn a_consumer_that_stops_reading_finds_bounded_memory_and_every_extreme() {
     let mut reference = TraceSet::new(dt);
     // The true range of every trace, as the traces keep values (f32).
     let mut range = [(f64::MAX, f64::MIN); 7];
-    let mut take = |s: &pendubot::sim::Sample, reference: &mut TraceSet| {
+    let mut take = |s: &pendubot_core::sim::Sample, reference: &mut TraceSet| {
         reference.push(s);
         for (r, v) in range.iter_mut().zip([
             s.energy_error,
@@ -357,7 +357,7 @@ fn an_invalid_scenario_is_refused_in_words_and_the_run_goes_on() {
 }
 
 /// Runs `n` steps of `sim`.
-fn steps(sim: &mut pendubot::sim::Simulation, n: u64) {
+fn steps(sim: &mut pendubot_core::sim::Simulation, n: u64) {
     for _ in 0..n {
         sim.step().expect("no divergence");
     }
@@ -406,8 +406,8 @@ fn an_update_of_the_plant_acts_at_once_without_a_reset() {
 
 #[test]
 fn a_kick_adds_a_pulse_that_changes_the_run_and_a_reset_drops_it() {
-    use pendubot::app::worker::KICK_LEAD;
-    use pendubot::sim::{Joint, Pulse};
+    use pendubot_app::worker::KICK_LEAD;
+    use pendubot_core::sim::{Joint, Pulse};
     let scenario = Scenario::preset("book-sim").expect("preset");
     let worker = paused(&scenario);
     worker.send(Command::Step(100));
@@ -524,8 +524,8 @@ fn solo(scenario: &Scenario, n: u64, kicks: &[(u64, Pulse)]) -> Vec<Sample> {
 
 #[test]
 fn a_compared_run_steps_in_lockstep_and_each_run_is_its_solo_run() {
-    use pendubot::app::worker::KICK_LEAD;
-    use pendubot::sim::Joint;
+    use pendubot_app::worker::KICK_LEAD;
+    use pendubot_core::sim::Joint;
     let scenario = Scenario::preset("book-sim").expect("preset");
     let mut pfl = scenario.clone();
     pfl.set("swing.law=pfl").expect("law");

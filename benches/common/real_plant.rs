@@ -1,6 +1,6 @@
 //! The benches' real plant: book-sim with every effect of issue 11 on.
 
-use pendubot::scenario::Scenario;
+use pendubot_core::scenario::Scenario;
 
 /// Every effect of a real plant at once: a plant unlike the controller's model (link 2
 /// 5% heavier, a rotor, viscous and Coulomb friction), 500 Hz control through

@@ -4,7 +4,7 @@ use anyhow::Result;
 use clap::Args;
 
 use super::{CompareArgs, ScenarioArgs};
-use crate::scenario::lesson::{Lesson, lesson_names};
+use pendubot_core::scenario::lesson::{Lesson, lesson_names};
 
 #[derive(Debug, Args)]
 pub struct AppArgs {
@@ -39,7 +39,7 @@ pub(crate) fn run(args: AppArgs) -> Result<i32> {
         None => args.scenario.load()?,
     };
     let compare = args.compare.load(&args.scenario, &scenario)?;
-    let (low, high) = crate::scenario::lesson::TIME_SCALES;
+    let (low, high) = pendubot_core::scenario::lesson::TIME_SCALES;
     if !(args.time_scale.is_finite() && (low..=high).contains(&args.time_scale)) {
         anyhow::bail!("--time-scale {}: give a factor from {low} to {high}", args.time_scale);
     }
@@ -48,7 +48,7 @@ pub(crate) fn run(args: AppArgs) -> Result<i32> {
     {
         anyhow::bail!("--bench-seconds {s}: give a positive number of seconds");
     }
-    crate::ui::window::run(crate::ui::window::Options {
+    pendubot_app::ui::window::run(pendubot_app::ui::window::Options {
         scenario,
         compare,
         time_scale: args.time_scale,

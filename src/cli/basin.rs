@@ -7,17 +7,17 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
-use crate::batch::{
+use pendubot_batch::{
     Axis, BatchError, CellSetups, Counts, CpuLanes, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, Sink,
     agreement_of_classes, run_cpu_cells_with, run_gpu_cells_told,
 };
-use crate::cli::headless::FrameMaker;
+use pendubot_app::headless::FrameMaker;
 use crate::cli::shard::{Shard, write_part};
 use crate::cli::{
     LARGE_STEPS, MAX_STEPS, ScenarioArgs, Stdout, StdoutError, check_distinct, check_output, check_steps,
 };
-use crate::export::{number, write_atomic};
-use crate::scenario::{Key, Scenario};
+use pendubot_core::output::{number, write_atomic};
+use pendubot_core::scenario::{Key, Scenario};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Backend {
@@ -199,7 +199,7 @@ fn compute(
     // the GPU's by dispatch), long before a batch reaches the sink.
     let sink: Sink = &mut |first, outcomes| {
         sink(first, outcomes)?;
-        crate::export::cancel::check().map_err(BatchError::Interrupted)
+        pendubot_core::cancel::check().map_err(BatchError::Interrupted)
     };
     let label = match backend {
         Backend::Cpu => {
@@ -212,8 +212,8 @@ fn compute(
             format!("CPU f64 ({kind}), {} threads", rayon::current_num_threads())
         }
         Backend::Gpu => {
-            let gpu = crate::gpu::headless(args.adapter.as_deref())?;
-            let name = crate::gpu::describe(&gpu.adapter.get_info());
+            let gpu = pendubot_gpu::headless(args.adapter.as_deref())?;
+            let name = pendubot_gpu::describe(&gpu.adapter.get_info());
             let options = GpuBatchOptions::default();
             run_gpu_cells_told(&gpu, scenario, spec, options, cells, sink, &mut |n| bar.inc(n as u64))?;
             format!("GPU f32, {name}")
@@ -462,7 +462,7 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         let frame = frames
             .render_map(&map, &scenario, backend_label(args.backend), [png_w, png_h])
             .context("--out")?;
-        crate::export::write_png(path, png_w, png_h, &frame.rgba).context("--out")?;
+        pendubot_core::output::write_png(path, png_w, png_h, &frame.rgba).context("--out")?;
         Stdout::print(format_args!(
             "wrote {}
 ",

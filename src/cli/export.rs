@@ -7,12 +7,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 
-use super::headless::{ClipTarget, FrameMaker, FrameSpec, FrameTimes, GifWriter, Recording, check_time, frame_times};
+use pendubot_app::headless::{ClipTarget, FrameMaker, FrameSpec, FrameTimes, GifWriter, Recording, check_time, frame_times};
 use super::{CompareArgs, FrameArgs, ScenarioArgs, check_output, check_steps};
-use crate::export::cancel;
-use crate::export::video::{self, Ffmpeg, VideoSettings};
-use crate::export::{write_atomic, write_frame_png, write_through};
-use crate::render::PendingFrame;
+use pendubot_core::cancel;
+use pendubot_render::video::{self, Ffmpeg, VideoSettings};
+use pendubot_core::output::{write_atomic, write_frame_png, write_through};
+use pendubot_render::PendingFrame;
 
 #[derive(Debug, Args)]
 pub struct ExportArgs {

@@ -7,7 +7,7 @@ mod app;
 pub mod basin;
 mod export;
 pub mod figure;
-pub mod headless;
+
 mod render;
 pub mod robustness;
 mod shard;
@@ -30,13 +30,13 @@ pub use render::RenderArgs;
 pub use robustness::RobustnessArgs;
 pub use simulate::SimulateArgs;
 
-use crate::batch::BatchError;
-use crate::export::cancel::{self, Interrupted};
-use crate::export::video::VideoError;
-use crate::gpu::GpuError;
-use crate::scenario::{DEFAULT_PRESET, PRESETS, Scenario, ScenarioError};
-use crate::ui::ViewMode;
-use headless::{FrameSpec, parse_size};
+use pendubot_batch::BatchError;
+use pendubot_core::cancel::{self, Interrupted};
+use pendubot_render::video::VideoError;
+use pendubot_gpu::GpuError;
+use pendubot_core::scenario::{DEFAULT_PRESET, PRESETS, Scenario, ScenarioError};
+use pendubot_app::ui::ViewMode;
+use pendubot_app::headless::{FrameSpec, parse_size};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -122,7 +122,7 @@ impl CompareArgs {
     /// The compared scenario, validated, and the legend's names of the two runs
     /// (None when nothing is compared). It must step at the main run's `sim.dt`.
     pub fn load(&self, main: &ScenarioArgs, scenario: &Scenario) -> Result<Option<(Scenario, [String; 2])>> {
-        use crate::ui::compare::with_sets;
+        use pendubot_app::ui::compare::with_sets;
         let named = |s: &Scenario, arg: &str| {
             if s.name.is_empty() {
                 arg.to_string()
@@ -152,7 +152,7 @@ impl CompareArgs {
                 e => anyhow::Error::from(e).context("--compare-set"),
             })?;
         }
-        crate::app::compare::check_pair(scenario.sim.dt, &other).context("--compare")?;
+        pendubot_app::compare::check_pair(scenario.sim.dt, &other).context("--compare")?;
         let mut second = with_sets(&base, &self.compare_set);
         if second == first {
             second += " (compared)";
@@ -243,7 +243,7 @@ pub fn main() -> i32 {
     // cells) and clean up.
     let polls = !matches!(cli.command, None | Some(Command::App(_)) | Some(Command::Scenarios));
     if !matches!(cli.command, None | Some(Command::App(_))) {
-        headless::ensure_runtime_dir();
+        pendubot_app::headless::ensure_runtime_dir();
     }
     // Before any thread is started: the allocator's tuning is read without a lock.
     if matches!(cli.command, Some(Command::Export(_))) && !export::keep_freed_memory() {
@@ -459,7 +459,7 @@ pub(crate) fn step_progress(what: &str, total: u64) -> indicatif::ProgressBar {
 
 /// Refuses two outputs, or an output and an input, that are one file.
 pub(crate) fn check_distinct(a: (&str, &Path), b: (&str, &Path)) -> Result<()> {
-    if crate::export::same_file(a.1, b.1) {
+    if pendubot_core::output::same_file(a.1, b.1) {
         anyhow::bail!(
             "{} {} and {} {} are the same file; give each its own",
             a.0,
@@ -474,6 +474,6 @@ pub(crate) fn check_distinct(a: (&str, &Path), b: (&str, &Path)) -> Result<()> {
 /// Fails early, before any work, when an output cannot be written (its folder is
 /// missing, or it is a folder or a socket).
 pub(crate) fn check_output(flag: &str, path: &Path) -> Result<()> {
-    crate::export::destination(path).map_err(|e| anyhow::anyhow!("{flag} {e}"))?;
+    pendubot_core::output::destination(path).map_err(|e| anyhow::anyhow!("{flag} {e}"))?;
     Ok(())
 }

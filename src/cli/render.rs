@@ -6,9 +6,9 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use super::headless::{FrameMaker, Recording, check_time};
+use pendubot_app::headless::{FrameMaker, Recording, check_time};
 use super::{CompareArgs, FrameArgs, ScenarioArgs, check_output, check_steps, step_progress};
-use crate::export::write_png;
+use pendubot_core::output::write_png;
 
 #[derive(Debug, Args)]
 pub struct RenderArgs {

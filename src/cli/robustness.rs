@@ -11,11 +11,11 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 
 use super::basin::Backend;
-use super::headless::{FrameMaker, map_frame_scale, parse_size};
+use pendubot_app::headless::{FrameMaker, map_frame_scale, parse_size};
 use super::{LARGE_STEPS, ScenarioArgs, Stdout, check_distinct, check_output};
-use crate::export::{number, write_atomic, write_png};
-use crate::robustness::picture::{Picture, picture_frame_ui};
-use crate::robustness::{Engine, Protocol, RobustnessError, RunRecord, Scores, scores};
+use pendubot_core::output::{number, write_atomic, write_png};
+use pendubot_app::ui::robustness_picture::{Picture, picture_frame_ui};
+use pendubot_batch::robustness::{Engine, Protocol, RobustnessError, RunRecord, Scores, scores};
 
 #[derive(Debug, Args)]
 pub struct RobustnessArgs {
@@ -165,18 +165,18 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     };
     // The compute adapter before the runs too, and out of their time.
     let gpu = match args.backend {
-        Backend::Gpu => Some(crate::gpu::headless(args.adapter.as_deref()).context("--backend gpu")?),
+        Backend::Gpu => Some(pendubot_gpu::headless(args.adapter.as_deref()).context("--backend gpu")?),
         Backend::Cpu => None,
     };
     let start = Instant::now();
     let mut progress = |batch: &[RunRecord]| {
         bar.inc(batch.len() as u64);
-        crate::export::cancel::check().map_err(RobustnessError::Interrupted)
+        pendubot_core::cancel::check().map_err(RobustnessError::Interrupted)
     };
     let (records, label) = match &gpu {
         Some(gpu) => (
             engine.run_gpu(gpu, &mut progress)?,
-            format!("GPU f32, {}", crate::gpu::describe(&gpu.adapter.get_info())),
+            format!("GPU f32, {}", pendubot_gpu::describe(&gpu.adapter.get_info())),
         ),
         None => (
             engine.run_cpu(&mut progress)?,
@@ -236,7 +236,7 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::robustness::CriterionScore;
+    use pendubot_batch::robustness::CriterionScore;
 
     fn scores(names: &[(&str, &str, f64)]) -> Scores {
         let criteria: Vec<CriterionScore> = names

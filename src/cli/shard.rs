@@ -13,13 +13,13 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::{Deserialize, Serialize};
 
-use crate::batch::{Axis, Map, MapSpec, Outcome};
+use pendubot_batch::{Axis, Map, MapSpec, Outcome};
 use crate::cli::Stdout;
 use crate::cli::basin::{MapOutputs, image_size, parse_grid, write_csv, write_csv_rows};
-use crate::cli::headless::FrameMaker;
-use crate::control::Mode;
-use crate::export::{number, write_atomic};
-use crate::scenario::Scenario;
+use pendubot_app::headless::FrameMaker;
+use pendubot_core::control::Mode;
+use pendubot_core::output::{number, write_atomic};
+use pendubot_core::scenario::Scenario;
 
 /// The first line of every part, and the format's version.
 const FORMAT: &str = "pendubot basin part 1";
@@ -316,7 +316,7 @@ pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
         let frame = frames
             .render_map(&map, &scenario, &first.backend, [png_w, png_h])
             .context("--out")?;
-        crate::export::write_png(path, png_w, png_h, &frame.rgba).context("--out")?;
+        pendubot_core::output::write_png(path, png_w, png_h, &frame.rgba).context("--out")?;
         Stdout::print(format_args!("wrote {}\n", path.display()))?;
     }
     Ok(0)

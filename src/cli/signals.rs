@@ -1,5 +1,5 @@
 //! SIGINT and SIGTERM: the first asks the run to stop (the long loops poll
-//! [`crate::export::cancel::check`] and end through the normal error path, which
+//! [`pendubot_core::cancel::check`] and end through the normal error path, which
 //! removes what they were writing); a second, or the first for a command that does not
 //! poll, removes what is being written and exits at once with 128 + the signal.
 
@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use signal_hook::consts::{SIGINT, SIGTERM};
 use signal_hook::iterator::Signals;
 
-use crate::export::cancel;
+use pendubot_core::cancel;
 
 /// How long a polling command has to stop by itself after the first signal (a blocked
 /// write, e.g. to a FIFO nobody reads, never reaches a poll).

@@ -6,11 +6,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 
-use super::headless::run_polling;
+use pendubot_app::headless::run_polling;
 use super::{EXIT_DIVERGED, ScenarioArgs, Stdout, check_distinct, check_output, check_steps, step_progress};
-use crate::export::{csv_header, csv_row, write_atomic};
-use crate::scenario::Key;
-use crate::summary;
+use pendubot_core::output::{csv_header, csv_row, write_atomic};
+use pendubot_core::scenario::Key;
+use pendubot_core::summary;
 
 #[derive(Debug, Args)]
 pub struct SimulateArgs {

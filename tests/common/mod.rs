@@ -4,7 +4,7 @@
 
 use std::process::{Command, Output};
 
-use pendubot::gpu::Gpu;
+use pendubot_gpu::Gpu;
 
 pub fn pendubot(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_pendubot"))
@@ -82,22 +82,22 @@ pub fn names_in(dir: &std::path::Path) -> Vec<String> {
 }
 
 /// A frame maker on a software adapter; no adapter is a failure, never a skip.
-pub fn frame_maker() -> pendubot::cli::headless::FrameMaker {
-    pendubot::cli::headless::FrameMaker::new(None).unwrap_or_else(|e| {
+pub fn frame_maker() -> pendubot_app::headless::FrameMaker {
+    pendubot_app::headless::FrameMaker::new(None).unwrap_or_else(|e| {
         panic!("rendering tests need a software adapter (apt-get install mesa-vulkan-drivers): {e}")
     })
 }
 
 /// The software adapter the GPU tests run on; no adapter is a failure, never a skip.
 pub fn software_gpu() -> Gpu {
-    let gpu = pendubot::gpu::headless(None)
+    let gpu = pendubot_gpu::headless(None)
         .unwrap_or_else(|e| panic!("the GPU tests need a software adapter (lavapipe or llvmpipe): {e}"));
     let info = gpu.adapter.get_info();
     assert_eq!(
         info.device_type,
         wgpu::DeviceType::Cpu,
         "expected a software adapter, got {}",
-        pendubot::gpu::describe(&info)
+        pendubot_gpu::describe(&info)
     );
     gpu
 }
@@ -107,10 +107,10 @@ pub fn software_gpu() -> Gpu {
 #[track_caller]
 pub fn gpu_map_whole_and_split(
     gpu: &Gpu,
-    scenario: &pendubot::scenario::Scenario,
-    spec: &pendubot::batch::MapSpec,
-) -> pendubot::batch::Map {
-    use pendubot::batch::{GpuBatchOptions, run_gpu, run_gpu_with};
+    scenario: &pendubot_core::scenario::Scenario,
+    spec: &pendubot_batch::MapSpec,
+) -> pendubot_batch::Map {
+    use pendubot_batch::{GpuBatchOptions, run_gpu, run_gpu_with};
     let whole = run_gpu(gpu, scenario, spec).expect("GPU map");
     let options = GpuBatchOptions {
         steps_per_dispatch: 333,

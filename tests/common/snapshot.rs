@@ -20,7 +20,7 @@ pub fn read_png(path: &Path) -> Option<(u32, u32, Vec<u8>)> {
 }
 
 fn write_png(path: &Path, w: u32, h: u32, rgba: &[u8]) {
-    pendubot::export::write_png(path, w, h, rgba).expect("png written");
+    pendubot_core::output::write_png(path, w, h, rgba).expect("png written");
 }
 
 #[track_caller]

@@ -1,0 +1,397 @@
+//! The Robustness window: the current scenario's score under a protocol, computed on
+//! a background thread whenever the scenario changes (after a short pause, so that a
+//! dragged slider starts one job, not one per frame). The deterministic criteria come
+//! first (one run per level), then the repeated noisy ones; a newer change cancels
+//! the job in flight. The UI only reads the latest finished pass.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, TryRecvError, channel};
+use std::time::{Duration, Instant};
+
+use crate::ui::robustness_picture::{Picture, picture_ui};
+use pendubot_batch::robustness::{Engine, Protocol, RobustnessError, RunRecord, RunSpec, Scores, protocol_names, scores};
+use pendubot_core::scenario::Scenario;
+
+/// How long the scenario must stay unchanged before a job starts.
+pub const DEBOUNCE: Duration = Duration::from_millis(400);
+
+/// A finished pass of a job: every record so far.
+struct Pass {
+    records: Vec<RunRecord>,
+    /// Every criterion is in (the noisy ones too).
+    full: bool,
+}
+
+/// A job in flight: its passes arrive on `passes`; dropping it cancels it.
+struct Job {
+    passes: Receiver<Result<Pass, String>>,
+    cancel: Arc<AtomicBool>,
+}
+
+impl Drop for Job {
+    fn drop(&mut self) {
+        self.cancel.store(true, Ordering::Relaxed);
+    }
+}
+
+/// The latest finished pass, as shown.
+pub struct Outcome {
+    pub scores: Scores,
+    /// Which criteria are in (the coarse pass leaves out the repeated ones).
+    pub done: Vec<bool>,
+    /// Every criterion is in.
+    pub full: bool,
+    picture: Picture,
+}
+
+pub struct RobustnessPanel {
+    pub open: bool,
+    /// The protocol's name (a built-in one).
+    pub protocol: String,
+    /// The seed of the noise and pulse draws (the CLI's default).
+    pub seed: u32,
+    pub debounce: Duration,
+    /// The scenario and protocol last seen, and when they last changed (None: no
+    /// request pending).
+    seen: Option<(Scenario, String)>,
+    changed_at: Option<Instant>,
+    /// The protocol, scenario name and nominal scenario of the job or result shown.
+    target: Option<(Protocol, String, Scenario)>,
+    job: Option<Job>,
+    /// The latest finished pass for `target`.
+    pub outcome: Option<Outcome>,
+    pub message: String,
+}
+
+impl Default for RobustnessPanel {
+    fn default() -> Self {
+        Self {
+            open: false,
+            protocol: "dfki-v1".into(),
+            seed: 0,
+            debounce: DEBOUNCE,
+            seen: None,
+            changed_at: None,
+            target: None,
+            job: None,
+            outcome: None,
+            message: String::new(),
+        }
+    }
+}
+
+impl RobustnessPanel {
+    pub fn busy(&self) -> bool {
+        self.job.is_some()
+    }
+
+    /// The protocol of the job or result shown.
+    pub fn shown_protocol(&self) -> Option<&Protocol> {
+        self.target.as_ref().map(|(p, _, _)| p)
+    }
+
+    /// Notes `current`; once it has stayed the same for the debounce time, starts a
+    /// job for it unless the protocol sees no difference from the one shown.
+    fn watch(&mut self, ctx: &egui::Context, current: &Scenario) {
+        let now = Instant::now();
+        let unchanged = self
+            .seen
+            .as_ref()
+            .is_some_and(|(s, p)| s == current && *p == self.protocol);
+        if !unchanged {
+            // The first look computes at once; later changes wait for a pause.
+            self.changed_at = Some(if self.seen.is_none() { now - self.debounce } else { now });
+            self.seen = Some((current.clone(), self.protocol.clone()));
+        }
+        if let Some(at) = self.changed_at {
+            let waited = now.duration_since(at);
+            if waited >= self.debounce {
+                self.changed_at = None;
+                self.request(current);
+            } else {
+                ctx.request_repaint_after(self.debounce - waited);
+            }
+        }
+    }
+
+    /// Starts a job for `scenario` unless the one shown is for the same nominal
+    /// scenario (the protocol owns the plant, start and step: a change there is moot).
+    fn request(&mut self, scenario: &Scenario) {
+        let protocol = match Protocol::load(&self.protocol) {
+            Ok(p) => p,
+            Err(e) => {
+                self.fail(e.to_string());
+                return;
+            }
+        };
+        let engine = match Engine::new(protocol.clone(), scenario, self.seed) {
+            Ok(e) => e,
+            Err(e) => {
+                self.fail(e.to_string());
+                return;
+            }
+        };
+        if let Some((p, _, nominal)) = &self.target
+            && *p == protocol
+            && nominal == engine.nominal()
+        {
+            return;
+        }
+        let name = if scenario.name.is_empty() {
+            "the edited scenario".to_string()
+        } else {
+            scenario.name.clone()
+        };
+        self.target = Some((protocol, name, engine.nominal().clone()));
+        self.outcome = None;
+        self.start(engine);
+    }
+
+    fn fail(&mut self, message: String) {
+        self.job = None;
+        self.target = None;
+        self.outcome = None;
+        self.message = message;
+    }
+
+    fn start(&mut self, engine: Engine) {
+        let (tx, rx) = channel();
+        let cancel = Arc::new(AtomicBool::new(false));
+        let stop = cancel.clone();
+        // A job replaced is dropped here, which cancels it.
+        self.job = None;
+        let spawned = std::thread::Builder::new()
+            .name("pendubot-robustness".into())
+            .spawn(move || {
+                let repeated = |s: &RunSpec| engine.protocol().criteria[s.criterion].repetitions > 1;
+                let (noisy, deterministic): (Vec<RunSpec>, Vec<RunSpec>) =
+                    engine.specs().into_iter().partition(repeated);
+                let mut records = Vec::with_capacity(noisy.len() + deterministic.len());
+                for (specs, full) in [(deterministic, false), (noisy, true)] {
+                    if specs.is_empty() && !full {
+                        continue;
+                    }
+                    let mut stopped = |_: &[RunRecord]| {
+                        if stop.load(Ordering::Relaxed) {
+                            Err(RobustnessError::Cancelled)
+                        } else {
+                            Ok(())
+                        }
+                    };
+                    match engine.run_cpu_specs(&specs, &mut stopped) {
+                        Ok(batch) => records.extend(batch),
+                        // Superseded: nobody waits for this job any more.
+                        Err(_) if stop.load(Ordering::Relaxed) => return,
+                        Err(e) => {
+                            // The UI may be gone already; nothing else to tell.
+                            let _ = tx.send(Err(e.to_string()));
+                            return;
+                        }
+                    }
+                    let pass = Pass {
+                        records: records.clone(),
+                        full,
+                    };
+                    if tx.send(Ok(pass)).is_err() {
+                        return;
+                    }
+                }
+            });
+        match spawned {
+            Ok(_) => {
+                self.message = String::new();
+                self.job = Some(Job { passes: rx, cancel });
+            }
+            Err(e) => self.message = format!("cannot start the robustness thread: {e}"),
+        }
+    }
+
+    /// Takes in finished passes.
+    pub fn poll(&mut self, ctx: &egui::Context) {
+        let (Some(job), Some((protocol, name, _))) = (&self.job, &self.target) else {
+            return;
+        };
+        let mut done = false;
+        loop {
+            match job.passes.try_recv() {
+                Ok(Ok(pass)) => {
+                    let scores = scores(protocol, &pass.records);
+                    let done_criteria: Vec<bool> = (0..protocol.criteria.len())
+                        .map(|c| pass.full || pass.records.iter().any(|r| r.spec.criterion == c))
+                        .collect();
+                    let mut picture = Picture::new(protocol, name, &pass.records, &scores);
+                    for (panel, (criterion, &in_)) in picture
+                        .panels
+                        .iter_mut()
+                        .zip(protocol.criteria.iter().zip(&done_criteria))
+                    {
+                        if !in_ {
+                            panel.title = format!("{}: computing ...", criterion.title);
+                            // No runs yet: no curve rather than a row of zeros.
+                            panel.curves.clear();
+                        }
+                    }
+                    if !pass.full {
+                        picture.caption =
+                            format!("{} on {name}: the repeated criteria are computing ...", protocol.name);
+                    }
+                    done = pass.full;
+                    self.outcome = Some(Outcome {
+                        scores,
+                        done: done_criteria,
+                        full: pass.full,
+                        picture,
+                    });
+                }
+                Ok(Err(e)) => {
+                    self.message = format!("the protocol failed: {e}");
+                    done = true;
+                    break;
+                }
+                Err(TryRecvError::Empty) => break,
+                Err(TryRecvError::Disconnected) => {
+                    done = true;
+                    break;
+                }
+            }
+        }
+        if done {
+            self.job = None;
+        } else {
+            ctx.request_repaint_after(Duration::from_millis(100));
+        }
+    }
+
+    /// The window's contents for the edited scenario `current`.
+    pub fn ui(&mut self, ui: &mut egui::Ui, current: &Scenario) {
+        self.poll(ui.ctx());
+        self.watch(ui.ctx(), current);
+        ui.horizontal(|ui| {
+            ui.label("protocol");
+            egui::ComboBox::from_id_salt("robustness protocol")
+                .selected_text(self.protocol.clone())
+                .show_ui(ui, |ui| {
+                    for name in protocol_names() {
+                        ui.selectable_value(&mut self.protocol, name.to_string(), name);
+                    }
+                });
+            ui.label(format!("seed {}", self.seed));
+        });
+        if let Some((protocol, name, _)) = &self.target {
+            let state = match (&self.job, &self.outcome) {
+                (Some(_), None) => format!("computing {} on {name} ...", protocol.name),
+                (Some(_), Some(_)) => format!(
+                    "computing {} on {name} ... (deterministic criteria in, the repeated ones running)",
+                    protocol.name
+                ),
+                (None, _) => format!(
+                    "{} on {name}: {} runs of {} steps at most",
+                    protocol.name,
+                    protocol.runs(),
+                    protocol.steps()
+                ),
+            };
+            ui.label(state);
+        }
+        if !self.message.is_empty() {
+            ui.colored_label(ui.visuals().error_fg_color, &self.message);
+        }
+        let Some((protocol, _, _)) = &self.target else {
+            return;
+        };
+        // The protocol's columns, with their scores as they come.
+        egui::Grid::new("robustness scores").num_columns(3).show(ui, |ui| {
+            for (c, criterion) in protocol.criteria.iter().enumerate() {
+                ui.label(&criterion.title);
+                let score = self
+                    .outcome
+                    .as_ref()
+                    .filter(|o| o.done.get(c).copied().unwrap_or(false))
+                    .and_then(|o| o.scores.criteria.get(c));
+                match score {
+                    Some(s) => {
+                        ui.add(
+                            egui::ProgressBar::new(s.score as f32)
+                                .desired_width(200.0)
+                                .text(format!("{:.1} %", 100.0 * s.score)),
+                        );
+                        ui.label(format!("{} of {}", s.passed, s.of));
+                    }
+                    None => {
+                        ui.label("computing ...");
+                        ui.label("");
+                    }
+                }
+                ui.end_row();
+            }
+            ui.label(egui::RichText::new("Overall").strong());
+            match self.outcome.as_ref().filter(|o| o.full) {
+                Some(o) => {
+                    ui.add(
+                        egui::ProgressBar::new(o.scores.overall as f32)
+                            .desired_width(200.0)
+                            .text(format!("{:.1} %", 100.0 * o.scores.overall)),
+                    );
+                }
+                None => {
+                    ui.label("computing ...");
+                }
+            }
+            ui.end_row();
+        });
+        if let Some(o) = &self.outcome {
+            ui.separator();
+            // The picture as `pendubot robustness --out` draws it.
+            let width = ui.available_width().max(600.0);
+            ui.allocate_ui(egui::vec2(width, (0.55 * width).max(330.0)), |ui| {
+                picture_ui(ui, &o.picture)
+            });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cancel_flag(panel: &RobustnessPanel) -> Arc<AtomicBool> {
+        panel.job.as_ref().map(|j| j.cancel.clone()).expect("a job in flight")
+    }
+
+    #[test]
+    fn a_gain_change_supersedes_the_job_and_a_change_the_protocol_owns_does_not() {
+        let mut panel = RobustnessPanel::default();
+        let mut scenario = Scenario::preset("dfki-energy-pfl").expect("preset");
+        panel.request(&scenario);
+        let first = cancel_flag(&panel);
+        // The protocol owns the start: the same nominal scenario, the same job.
+        scenario.set("initial.q1=0.3").expect("q1");
+        panel.request(&scenario);
+        assert!(Arc::ptr_eq(&first, &cancel_flag(&panel)), "no new job");
+        assert!(!first.load(Ordering::Relaxed));
+        // A gain is the controller's: a new job, the old one cancelled.
+        scenario.set("gains.ke=7").expect("kE");
+        panel.request(&scenario);
+        let second = cancel_flag(&panel);
+        assert!(!Arc::ptr_eq(&first, &second), "a new job");
+        assert!(first.load(Ordering::Relaxed), "the old job is cancelled");
+        assert!(!second.load(Ordering::Relaxed));
+        drop(panel);
+        assert!(second.load(Ordering::Relaxed), "closing the app cancels it too");
+    }
+
+    #[test]
+    fn each_built_in_protocol_starts_a_job_on_the_preset() {
+        let scenario = Scenario::preset("dfki-energy-pfl").expect("preset");
+        for name in protocol_names() {
+            let mut panel = RobustnessPanel {
+                protocol: name.to_string(),
+                ..RobustnessPanel::default()
+            };
+            panel.request(&scenario);
+            assert!(panel.busy(), "{name}: {}", panel.message);
+            assert_eq!(panel.shown_protocol().map(|p| p.name.as_str()), Some(name));
+        }
+    }
+}

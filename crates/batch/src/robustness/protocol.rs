@@ -1,0 +1,505 @@
+//! A robustness protocol as a TOML file: the nominal plant and settings as scenario
+//! key assignments, the horizon and step, the success test, and the criteria with
+//! their levels, repetitions and score rules. Every value is checked when the file is
+//! read, and a mistake is reported with its line.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::path::Path;
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use super::RobustnessError;
+use pendubot_core::scenario::{Key, Kind, Scenario, ScenarioError, Value};
+
+/// The built-in protocols: (name, TOML text), the files under `assets/protocols/`.
+pub const PROTOCOLS: [(&str, &str); 2] = [
+    ("dfki-v1", include_str!("../../../../assets/protocols/dfki-v1.toml")),
+    ("dfki-v2", include_str!("../../../../assets/protocols/dfki-v2.toml")),
+];
+
+pub fn protocol_names() -> Vec<&'static str> {
+    PROTOCOLS.iter().map(|(n, _)| *n).collect()
+}
+
+/// When a run counts as a success.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SuccessKind {
+    /// Some state along the run is within the tolerances of the top.
+    Any,
+    /// The final state is.
+    Final,
+}
+
+/// The success test: the kind and the tolerances on `(q1, q2, dq1, dq2)` from the top
+/// (angles wrapped), in the protocol's order.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Success {
+    pub kind: SuccessKind,
+    pub tolerance: [f64; 4],
+}
+
+/// How a criterion's runs make its score.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ScoreRule {
+    /// Successful runs over all runs.
+    Successes,
+    /// Levels where more than half of the repetitions succeed, over all levels.
+    Majority,
+}
+
+/// A physical parameter of the controller's nominal model (inertias about the
+/// joints) that a sweep scales, the others kept: the plant gets the thetas of the
+/// scaled description.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Physical {
+    M1,
+    M2,
+    L1,
+    R1,
+    R2,
+    I1,
+    I2,
+}
+
+/// What a sweep's level changes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Target {
+    /// These numeric keys, each set to the level's value.
+    Keys(Vec<Key>),
+    /// A physical parameter, scaled by the level's value.
+    Physical(Physical),
+}
+
+/// One parameter's levels: `levels` values over the linspace `from..=to`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    pub label: String,
+    pub target: Target,
+    pub from: f64,
+    pub to: f64,
+    pub levels: u32,
+    /// Keys set with every level (`plant.gear_ratio = 6` beside a rotor inertia).
+    pub set: Vec<(Key, Value)>,
+}
+
+impl Sweep {
+    /// The value of level `i` (numpy's linspace: `from + i (to - from) / (n - 1)`, the
+    /// last level exactly `to`).
+    pub fn value(&self, i: u32) -> f64 {
+        if self.levels <= 1 {
+            return self.from;
+        }
+        if i + 1 == self.levels {
+            return self.to;
+        }
+        let step = (self.to - self.from) / f64::from(self.levels - 1);
+        self.from + f64::from(i) * step
+    }
+}
+
+/// Random Gaussian torque pulses, as the DFKI platform draws them: `2 per_joint`
+/// centres, each `spacing` plus up to `slack` seconds after the one before, shuffled
+/// between the joints; widths (standard deviations) and magnitudes uniform in their
+/// ranges, each with a random sign.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PulseDraw {
+    pub per_joint: u32,
+    pub spacing: f64,
+    pub slack: f64,
+    pub width: [f64; 2],
+    pub amplitude: [f64; 2],
+}
+
+/// What a criterion perturbs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Perturbation {
+    Sweeps(Vec<Sweep>),
+    /// One level of `repetitions` runs, each with its own pulses.
+    Pulses(PulseDraw),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Criterion {
+    /// The key in `--json` (`model`, `velocity_noise`, ...).
+    pub name: String,
+    /// The leaderboard's column (`Model`, `Velocity noise`, ...).
+    pub title: String,
+    pub score: ScoreRule,
+    pub repetitions: u32,
+    pub perturbation: Perturbation,
+}
+
+impl Criterion {
+    /// The sweeps (none for pulses).
+    pub fn sweeps(&self) -> &[Sweep] {
+        match &self.perturbation {
+            Perturbation::Sweeps(s) => s,
+            Perturbation::Pulses(_) => &[],
+        }
+    }
+
+    /// The levels of the criterion: one per sweep level, or one for pulses.
+    pub fn levels(&self) -> usize {
+        match &self.perturbation {
+            Perturbation::Sweeps(s) => s.iter().map(|s| s.levels as usize).sum(),
+            Perturbation::Pulses(_) => 1,
+        }
+    }
+
+    pub fn runs(&self) -> usize {
+        self.levels() * self.repetitions as usize
+    }
+}
+
+/// A protocol, checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Protocol {
+    pub name: String,
+    pub description: String,
+    /// Simulated seconds per run.
+    pub horizon: f64,
+    /// The integration step; the torque is computed once per step and held.
+    pub dt: f64,
+    /// The motor's limit, unless the controller's scenario sets a lower one.
+    pub torque_limit: Option<f64>,
+    /// `KEY=VALUE` assignments applied to the user's scenario, with their lines.
+    pub nominal: Vec<(String, usize)>,
+    pub success: Success,
+    pub criteria: Vec<Criterion>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProtocolFile {
+    name: String,
+    #[serde(default)]
+    description: String,
+    horizon: f64,
+    dt: f64,
+    #[serde(default)]
+    torque_limit: f64,
+    #[serde(default)]
+    nominal: BTreeMap<String, Spanned<toml::Value>>,
+    success: Spanned<Success>,
+    criterion: Vec<Spanned<CriterionFile>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CriterionFile {
+    name: String,
+    title: String,
+    score: ScoreRule,
+    #[serde(default = "one")]
+    repetitions: u32,
+    #[serde(default)]
+    sweep: Vec<Spanned<SweepFile>>,
+    pulses: Option<PulseDraw>,
+}
+
+fn one() -> u32 {
+    1
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepFile {
+    label: Option<String>,
+    #[serde(default)]
+    keys: Vec<String>,
+    physical: Option<Physical>,
+    from: f64,
+    to: f64,
+    levels: u32,
+    #[serde(default)]
+    set: BTreeMap<String, toml::Value>,
+}
+
+/// The line (from 1) of byte `at` in `text`.
+fn line_of(text: &str, at: usize) -> usize {
+    text[..at.min(text.len())].matches('\n').count() + 1
+}
+
+/// A TOML value as the text `--set` takes.
+fn value_text(v: &toml::Value) -> Option<String> {
+    match v {
+        toml::Value::String(s) => Some(s.clone()),
+        toml::Value::Float(f) => Some(format!("{f:?}")),
+        toml::Value::Integer(i) => Some(i.to_string()),
+        toml::Value::Boolean(b) => Some(b.to_string()),
+        _ => None,
+    }
+}
+
+impl Protocol {
+    /// A built-in protocol by name, or a TOML file by path.
+    pub fn load(name_or_path: &str) -> Result<Protocol, RobustnessError> {
+        if let Some((_, text)) = PROTOCOLS.iter().find(|(n, _)| *n == name_or_path) {
+            return Protocol::from_toml(text, &format!("protocol {name_or_path}"));
+        }
+        let path = Path::new(name_or_path);
+        if !path.exists() {
+            return Err(RobustnessError::Unknown {
+                name: name_or_path.to_string(),
+            });
+        }
+        let text = std::fs::read_to_string(path).map_err(|source| RobustnessError::Io {
+            path: name_or_path.to_string(),
+            source,
+        })?;
+        Protocol::from_toml(&text, name_or_path)
+    }
+
+    /// Parses and checks a protocol; `origin` names it in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Protocol, RobustnessError> {
+        let malformed = |span: Option<Range<usize>>, message: String| RobustnessError::Malformed {
+            origin: origin.to_string(),
+            line: span.map(|s| line_of(text, s.start)),
+            message,
+        };
+        let file: ProtocolFile =
+            toml::from_str(text).map_err(|e| malformed(e.span(), e.message().trim_end().to_string()))?;
+        let whole = Some(0..0);
+        if !(file.horizon.is_finite() && file.horizon > 0.0 && file.horizon <= 1e6) {
+            return Err(malformed(
+                whole,
+                format!("horizon = {}: must be in (0, 1e6] s", file.horizon),
+            ));
+        }
+        if !(file.dt.is_finite() && file.dt >= 1e-6 && file.dt <= file.horizon) {
+            return Err(malformed(
+                whole,
+                format!("dt = {}: must be at least 1e-6 s and at most the horizon", file.dt),
+            ));
+        }
+        if !(file.torque_limit.is_finite() && file.torque_limit >= 0.0) {
+            return Err(malformed(
+                whole,
+                format!(
+                    "torque_limit = {}: must be 0 (none) or a limit in N m",
+                    file.torque_limit
+                ),
+            ));
+        }
+        // Each nominal assignment is tried on a scenario here, so that a bad key or value
+        // is reported with its line before anything runs.
+        let mut probe = Scenario::default();
+        let mut nominal = Vec::with_capacity(file.nominal.len());
+        for (key, value) in &file.nominal {
+            let span = Some(value.span());
+            let shown = value_text(value.get_ref()).ok_or_else(|| {
+                malformed(
+                    span.clone(),
+                    format!("nominal {key}: expected a number, a word or true/false"),
+                )
+            })?;
+            let assignment = format!("{key}={shown}");
+            probe.set(&assignment).map_err(|e| {
+                let message = match e {
+                    ScenarioError::Set { error, .. } => format!("nominal \"{key}\" = {shown}: {error}"),
+                    other => format!("nominal \"{key}\": {other}"),
+                };
+                malformed(span.clone(), message)
+            })?;
+            nominal.push((assignment, span.map_or(0, |s| line_of(text, s.start))));
+        }
+        let success_span = Some(file.success.span());
+        let success = file.success.into_inner();
+        if !success.tolerance.iter().all(|t| t.is_finite() && *t > 0.0) {
+            return Err(malformed(
+                success_span,
+                "success.tolerance: four positive numbers".to_string(),
+            ));
+        }
+        if file.criterion.is_empty() {
+            return Err(malformed(whole, "no [[criterion]]".to_string()));
+        }
+        let mut criteria = Vec::with_capacity(file.criterion.len());
+        for c in file.criterion {
+            let span = c.span();
+            let c = c.into_inner();
+            let at = |message: String| malformed(Some(span.clone()), format!("criterion {}: {message}", c.name));
+            if criteria.iter().any(|k: &Criterion| k.name == c.name) || c.name == "overall" {
+                return Err(at("the name is taken".to_string()));
+            }
+            if !(1..=100_000).contains(&c.repetitions) {
+                return Err(at(format!("repetitions = {}: must be 1 to 100000", c.repetitions)));
+            }
+            let perturbation = match (c.pulses, c.sweep.is_empty()) {
+                (Some(p), true) => Perturbation::Pulses(check_pulses(p, file.horizon).map_err(at)?),
+                (None, false) => {
+                    let mut sweeps = Vec::with_capacity(c.sweep.len());
+                    for s in c.sweep {
+                        let span = s.span();
+                        sweeps.push(
+                            sweep_of(s.into_inner())
+                                .map_err(|m| malformed(Some(span), format!("criterion {}: {m}", c.name)))?,
+                        );
+                    }
+                    Perturbation::Sweeps(sweeps)
+                }
+                _ => {
+                    return Err(at(
+                        "give either [[criterion.sweep]] tables or one [criterion.pulses]".to_string()
+                    ));
+                }
+            };
+            criteria.push(Criterion {
+                name: c.name,
+                title: c.title,
+                score: c.score,
+                repetitions: c.repetitions,
+                perturbation,
+            });
+        }
+        Ok(Protocol {
+            name: file.name,
+            description: file.description,
+            horizon: file.horizon,
+            dt: file.dt,
+            torque_limit: (file.torque_limit > 0.0).then_some(file.torque_limit),
+            nominal,
+            success,
+            criteria,
+        })
+    }
+
+    /// All runs of the protocol.
+    pub fn runs(&self) -> usize {
+        self.criteria.iter().map(Criterion::runs).sum()
+    }
+
+    /// Steps per run.
+    pub fn steps(&self) -> u64 {
+        (self.horizon / self.dt).round() as u64
+    }
+}
+
+fn check_pulses(p: PulseDraw, horizon: f64) -> Result<PulseDraw, String> {
+    let ok = |v: f64| v.is_finite() && v >= 0.0;
+    if !(1..=1000).contains(&p.per_joint) {
+        return Err(format!("pulses.per_joint = {}: must be 1 to 1000", p.per_joint));
+    }
+    if !(ok(p.spacing)
+        && ok(p.slack)
+        && p.width.iter().all(|&w| ok(w) && w > 0.0)
+        && p.amplitude.iter().all(|&a| ok(a)))
+    {
+        return Err(
+            "pulses: spacing, slack, widths and amplitudes must be non-negative numbers, widths positive".into(),
+        );
+    }
+    if p.width[0] > p.width[1] || p.amplitude[0] > p.amplitude[1] {
+        return Err("pulses: width and amplitude are [min, max] ranges".into());
+    }
+    let last = f64::from(2 * p.per_joint) * (p.spacing + p.slack);
+    if last > horizon {
+        return Err(format!(
+            "pulses: {} centres {} s apart (plus slack) need {last} s, more than the horizon of {horizon} s",
+            2 * p.per_joint,
+            p.spacing
+        ));
+    }
+    Ok(p)
+}
+
+fn sweep_of(s: SweepFile) -> Result<Sweep, String> {
+    if !(1..=100_000).contains(&s.levels) {
+        return Err(format!("levels = {}: must be 1 to 100000", s.levels));
+    }
+    if !(s.from.is_finite() && s.to.is_finite()) {
+        return Err("from and to must be numbers".into());
+    }
+    let (target, label) = match (s.physical, s.keys.is_empty()) {
+        (Some(p), true) => {
+            if !(s.from > 0.0 && s.to > 0.0) {
+                return Err("a physical parameter's levels are positive factors on its nominal value".into());
+            }
+            (Target::Physical(p), format!("{p:?}").to_lowercase())
+        }
+        (None, false) => {
+            let mut keys = Vec::with_capacity(s.keys.len());
+            for name in &s.keys {
+                let key = Key::number_from_name(name).map_err(|e| e.to_string())?;
+                for v in [s.from, s.to] {
+                    key.check(v).map_err(|e| format!("{name} = {v}: {e}"))?;
+                }
+                keys.push(key);
+            }
+            (Target::Keys(keys), s.keys.join(", "))
+        }
+        _ => return Err("give either keys = [..] or physical = \"..\"".into()),
+    };
+    let mut set = Vec::with_capacity(s.set.len());
+    for (name, v) in &s.set {
+        let key = Key::from_name(name).map_err(|e| e.to_string())?;
+        if matches!(key.kind(), Kind::Pulses) {
+            return Err(format!("set: {name} cannot be set with a level"));
+        }
+        let text = value_text(v).ok_or_else(|| format!("set {name}: expected a number, a word or true/false"))?;
+        let value = key.parse(&text).map_err(|e| format!("set {name}: {e}"))?;
+        set.push((key, value));
+    }
+    Ok(Sweep {
+        label: s.label.unwrap_or(label),
+        target,
+        from: s.from,
+        to: s.to,
+        levels: s.levels,
+        set,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn both_builtin_protocols_load() {
+        let v1 = Protocol::load("dfki-v1").expect("v1");
+        assert_eq!(v1.runs(), 210 + 210 + 210 + 21 + 21);
+        assert_eq!(v1.steps(), 5000);
+        let v2 = Protocol::load("dfki-v2").expect("v2");
+        assert_eq!(v2.runs(), 672 + 50);
+        assert_eq!(v2.success.kind, SuccessKind::Final);
+    }
+
+    #[test]
+    fn linspace_levels_end_exactly() {
+        let s = Sweep {
+            label: String::new(),
+            target: Target::Keys(vec![]),
+            from: 0.1,
+            to: 2.0,
+            levels: 21,
+            set: vec![],
+        };
+        assert_eq!(s.value(0), 0.1);
+        assert_eq!(s.value(20), 2.0);
+        assert!((s.value(10) - 1.05).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_bad_key_is_reported_with_its_line() {
+        let text = "name = \"x\"\nhorizon = 1.0\ndt = 0.01\n[nominal]\n\"gains.kq\" = 3.0\n[success]\nkind = \"any\"\ntolerance = [0.1, 0.1, 0.5, 0.5]\n[[criterion]]\nname = \"a\"\ntitle = \"A\"\nscore = \"successes\"\n[[criterion.sweep]]\nkeys = [\"gains.kp\"]\nfrom = 1.0\nto = 2.0\nlevels = 3\n";
+        match Protocol::from_toml(text, "t.toml") {
+            Err(RobustnessError::Malformed { line, message, .. }) => {
+                assert_eq!(line, Some(5), "{message}");
+            }
+            other => panic!("{other:?}"),
+        }
+        let bad_sweep = text.replace("\"gains.kp\"]", "\"gains.kz\"]");
+        let bad_sweep = bad_sweep.replace("\"gains.kq\"", "\"gains.kp\"");
+        match Protocol::from_toml(&bad_sweep, "t.toml") {
+            Err(RobustnessError::Malformed { line, .. }) => assert_eq!(line, Some(13)),
+            other => panic!("{other:?}"),
+        }
+    }
+}

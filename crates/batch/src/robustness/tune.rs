@@ -1,0 +1,221 @@
+//! Automatic tuning: the scenario keys that give the highest robustness score, found
+//! by CMA-ES (the `cmaes` crate): a derivative-free search that adapts its own step
+//! sizes and correlations, suited to a score that is a step function of the keys (a
+//! count of successful runs) and to a handful of keys; seeded, so a tune is
+//! reproducible.
+
+use std::cell::RefCell;
+
+use cmaes::{CMAESOptions, DVector};
+
+use super::{Engine, Protocol, RobustnessError, scores};
+use pendubot_core::scenario::{Key, Scenario};
+
+/// A key to tune and its search interval; `log` searches it on a logarithmic scale.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TuneKey {
+    pub key: Key,
+    pub min: f64,
+    pub max: f64,
+    pub log: bool,
+}
+
+impl TuneKey {
+    /// `KEY` or `KEY:MIN:MAX`. Without bounds: the key's range, or where that spans more
+    /// than two decades from a positive minimum (the gains' (0, 1e6]), a decade either
+    /// side of the scenario's value, on a log scale.
+    pub fn parse(text: &str, scenario: &Scenario) -> Result<TuneKey, String> {
+        let parts: Vec<&str> = text.split(':').map(str::trim).collect();
+        let key = Key::number_from_name(parts[0]).map_err(|e| e.to_string())?;
+        let range = key.range().ok_or_else(|| format!("{key} is not a number"))?;
+        let (min, max) = match parts[..] {
+            [_] => {
+                let value = key.number(scenario).unwrap_or(range.max);
+                if range.max / range.min.max(f64::MIN_POSITIVE) > 100.0 && value > 0.0 {
+                    ((value / 10.0).max(range.min), (value * 10.0).min(range.max))
+                } else {
+                    (range.min, range.max)
+                }
+            }
+            [_, min, max] => {
+                let number = |s: &str| {
+                    s.parse::<f64>()
+                        .ok()
+                        .filter(|v| v.is_finite())
+                        .ok_or_else(|| format!("{text}: '{s}' is not a finite number"))
+                };
+                (number(min)?, number(max)?)
+            }
+            _ => {
+                return Err(format!(
+                    "{text}: expected KEY or KEY:MIN:MAX, for example gains.ke:1:40"
+                ));
+            }
+        };
+        if min >= max {
+            return Err(format!(
+                "{text}: the interval {min}..{max} is empty; MIN must be below MAX"
+            ));
+        }
+        for v in [min, max] {
+            if !range.contains(v) {
+                return Err(format!("{text}: {v} is outside {key}'s range {range}"));
+            }
+        }
+        // A positive interval over two decades or more: search it in logarithms.
+        let log = min > 0.0 && max / min >= 100.0;
+        Ok(TuneKey { key, min, max, log })
+    }
+
+    /// The key's value at `z` in [0, 1] (clamped) of its interval.
+    pub fn value(&self, z: f64) -> f64 {
+        let z = z.clamp(0.0, 1.0);
+        if self.log {
+            (self.min.ln() + z * (self.max.ln() - self.min.ln())).exp()
+        } else {
+            self.min + z * (self.max - self.min)
+        }
+    }
+
+    /// Where `value` lies in the interval, in [0, 1].
+    pub fn position(&self, value: f64) -> f64 {
+        let z = if self.log {
+            (value.ln() - self.min.ln()) / (self.max.ln() - self.min.ln())
+        } else {
+            (value - self.min) / (self.max - self.min)
+        };
+        if z.is_finite() { z.clamp(0.0, 1.0) } else { 0.5 }
+    }
+}
+
+/// One evaluation: the keys' values and the overall score (None: the scenario was
+/// refused there, e.g. no stabilizing LQR).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trial {
+    pub values: Vec<f64>,
+    pub score: Option<f64>,
+}
+
+/// What a tune found.
+#[derive(Debug, Clone)]
+pub struct Tuned {
+    pub best: Trial,
+    pub scenario: Scenario,
+    pub evaluations: usize,
+    pub generations: usize,
+}
+
+/// The scenario with `keys` set to `values`.
+fn with_values(scenario: &Scenario, keys: &[TuneKey], values: &[f64]) -> Result<Scenario, RobustnessError> {
+    let mut s = scenario.clone();
+    for (k, v) in keys.iter().zip(values) {
+        s.set_number(k.key, *v)
+            .map_err(|e| RobustnessError::Tune(format!("{} = {v}: {e}", k.key)))?;
+    }
+    Ok(s)
+}
+
+/// The protocol's overall score of `scenario` with `values` (None where it is refused).
+fn score_of(
+    protocol: &Protocol,
+    scenario: &Scenario,
+    keys: &[TuneKey],
+    values: &[f64],
+    seed: u32,
+) -> Result<Option<f64>, RobustnessError> {
+    let s = with_values(scenario, keys, values)?;
+    if s.setup().is_err() {
+        return Ok(None);
+    }
+    let engine = match Engine::new(protocol.clone(), &s, seed) {
+        Ok(engine) => engine,
+        Err(RobustnessError::Interrupted(e)) => return Err(RobustnessError::Interrupted(e)),
+        Err(_) => return Ok(None),
+    };
+    match engine.run_cpu(&mut |_| Ok(())) {
+        Ok(records) => Ok(Some(scores(protocol, &records).overall)),
+        Err(RobustnessError::Interrupted(e)) => Err(RobustnessError::Interrupted(e)),
+        Err(_) => Ok(None),
+    }
+}
+
+/// Searches `keys` for the highest overall score of `protocol` within `budget`
+/// evaluations (each one whole protocol run; whole generations of CMA-ES's default
+/// population only), from the scenario's own values;
+/// `progress` hears of every generation (its number, evaluations so far, the best
+/// trial so far). The same seed gives the same search and the same result.
+pub fn tune(
+    protocol: &Protocol,
+    scenario: &Scenario,
+    keys: &[TuneKey],
+    budget: usize,
+    seed: u32,
+    progress: &mut dyn FnMut(usize, usize, &Trial),
+) -> Result<Tuned, RobustnessError> {
+    if keys.is_empty() {
+        return Err(RobustnessError::Tune("give at least one key to tune".to_string()));
+    }
+    let start: Vec<f64> = keys
+        .iter()
+        .map(|k| k.position(k.key.number(scenario).unwrap_or(k.value(0.5))))
+        .collect();
+    let values_at = |z: &[f64]| -> Vec<f64> { keys.iter().zip(z).map(|(k, z)| k.value(*z)).collect() };
+    let first = values_at(&start);
+    let mut best = Trial {
+        score: score_of(protocol, scenario, keys, &first, seed)?,
+        values: first,
+    };
+    progress(0, 1, &best);
+    // The objective records its trials here, for the progress between generations.
+    let trials: RefCell<Vec<Trial>> = RefCell::new(Vec::new());
+    let failure: RefCell<Option<RobustnessError>> = RefCell::new(None);
+    let objective = |z: &DVector<f64>| -> f64 {
+        if failure.borrow().is_some() {
+            return 0.0;
+        }
+        let values = values_at(z.as_slice());
+        match score_of(protocol, scenario, keys, &values, seed) {
+            Ok(score) => {
+                trials.borrow_mut().push(Trial { values, score });
+                // CMA-ES minimizes; a refused point is worse than any score.
+                score.map_or(1.0, |s| -s)
+            }
+            Err(e) => {
+                *failure.borrow_mut() = Some(e);
+                0.0
+            }
+        }
+    };
+    // CMA-ES's default population, 4 + 3 ln n, set so that the budget is kept whole:
+    // a generation starts only if all of it fits.
+    let population = 4 + (3.0 * (keys.len() as f64).ln()).floor() as usize;
+    let mut cmaes = CMAESOptions::new(start.clone(), 0.2)
+        .seed(u64::from(seed))
+        .population_size(population)
+        .build(objective)
+        .map_err(|e| RobustnessError::Tune(format!("CMA-ES: {e:?}")))?;
+    let mut generations = 0;
+    while 1 + cmaes.function_evals() + population <= budget {
+        let done = cmaes.next();
+        generations += 1;
+        if let Some(e) = failure.borrow_mut().take() {
+            return Err(e);
+        }
+        for trial in trials.borrow_mut().drain(..) {
+            if trial.score.unwrap_or(-1.0) > best.score.unwrap_or(-1.0) {
+                best = trial;
+            }
+        }
+        progress(generations, 1 + cmaes.function_evals(), &best);
+        if done.is_some() {
+            break;
+        }
+    }
+    let evaluations = 1 + cmaes.function_evals();
+    Ok(Tuned {
+        scenario: with_values(scenario, keys, &best.values)?,
+        best,
+        evaluations,
+        generations,
+    })
+}

@@ -1,9 +1,0 @@
-//! Rendering: the arm pipeline and the one frame routine that draws a whole frame
-//! (egui UI with the arm inside it) into whatever texture view it is handed, so the
-//! window and the headless path show exactly the same pixels.
-
-pub mod arm;
-pub mod frame;
-
-pub use arm::{ArmCallback, ArmLayout, ArmPalette, ArmResources, ArmScene, ShapeInstance};
-pub use frame::{FrameRenderer, Offscreen, PendingFrame};
