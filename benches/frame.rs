@@ -5,8 +5,8 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use pendubot_app::headless::{FrameMaker, FrameSpec, Recording};
-use pendubot_core::scenario::Scenario;
 use pendubot_app::ui::{History, ViewMode};
+use pendubot_core::scenario::Scenario;
 
 fn frame_preparation(c: &mut Criterion) {
     let mut scenario = Scenario::preset("hanging").expect("preset");

@@ -7,14 +7,14 @@ use common::{assert_rejected_with, frame_maker, gpu_map_whole_and_split, pendubo
 #[path = "common/snapshot.rs"]
 mod snapshot;
 
-use pendubot_batch::{
-    self as batch, Axis, BatchError, Boundary, CellSetups, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, cell_scenario,
-    run_cpu, run_cpu_streaming, run_gpu, run_gpu_streaming, run_gpu_with, simulate_cell,
-};
 use pendubot_app::headless::MapFrame;
+use pendubot_app::ui::map_view::{DIVERGED, LOST, NEVER, time_colour};
+use pendubot_batch::{
+    self as batch, Axis, BatchError, Boundary, CellSetups, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass,
+    cell_scenario, run_cpu, run_cpu_streaming, run_gpu, run_gpu_streaming, run_gpu_with, simulate_cell,
+};
 use pendubot_core::control::Mode;
 use pendubot_core::scenario::Scenario;
-use pendubot_app::ui::map_view::{DIVERGED, LOST, NEVER, time_colour};
 
 fn axis(text: &str) -> Axis {
     Axis::parse(text).expect("a valid axis")

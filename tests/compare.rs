@@ -13,9 +13,9 @@ use snapshot::{check_snapshot, read_png};
 
 use glam::Vec2;
 use pendubot_app::headless::{FrameSpec, Recording};
-use pendubot_render::ArmLayout;
-use pendubot_core::scenario::Scenario;
 use pendubot_app::ui::ViewMode;
+use pendubot_core::scenario::Scenario;
+use pendubot_render::ArmLayout;
 
 fn spec(size: [u32; 2], view: ViewMode) -> FrameSpec {
     FrameSpec {

@@ -11,9 +11,9 @@ use snapshot::check_snapshot;
 
 use pendubot::cli::figure::{draw, record};
 use pendubot_app::headless::{FrameSpec, Recording};
-use pendubot_core::scenario::Scenario;
 use pendubot_app::ui::ViewMode;
 use pendubot_app::ui::figure::Figure;
+use pendubot_core::scenario::Scenario;
 
 /// The book's three figures at the book's spans (200 s of book-sim, one run for 5.2
 /// and 5.3, and 25 s of book-experiment), light theme, 960 x 720.
@@ -149,9 +149,9 @@ fn figure_rejects_bad_input() {
 /// one, in the compared run's colour, in every panel; without one, none of it.
 #[test]
 fn a_figure_draws_a_compared_run_over_the_main_one() {
-    use pendubot_render::arm::COMPARE_RGB;
     use pendubot_app::ui::figure::{FigureData, figure_frame_ui};
     use pendubot_app::ui::plots::Overlay;
+    use pendubot_render::arm::COMPARE_RGB;
     let scenario = Scenario::preset("book-sim").expect("preset");
     let mut other = scenario.clone();
     other.set("gains.ke=10").expect("key");

@@ -6,12 +6,12 @@ use std::time::{Duration, Instant};
 
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
+use pendubot_app::ui::LabApp;
 use pendubot_app::worker::{Command, Snapshot, TimeScale, Worker};
 use pendubot_core::scenario::lesson::{LESSONS, Lesson, LessonError};
 use pendubot_core::scenario::{Scenario, Setup};
 use pendubot_core::sim::StepEvent;
 use pendubot_core::summary::Conditions;
-use pendubot_app::ui::LabApp;
 
 mod common;
 use common::command;

@@ -3,7 +3,9 @@
 use std::f64::consts::FRAC_PI_2;
 
 use nalgebra::{Matrix2, Vector2};
-use pendubot_core::control::{Controller, EnergySwingUp, Gains, LinearBalancer, OpenLoop, lyapunov_matrix, solve_riccati};
+use pendubot_core::control::{
+    Controller, EnergySwingUp, Gains, LinearBalancer, OpenLoop, lyapunov_matrix, solve_riccati,
+};
 use pendubot_core::model::{Model, ParamError, Params, Physical, State, controllable, wrap_angle};
 use pendubot_core::sim::{SimConfig, Simulation};
 

@@ -14,9 +14,9 @@ use std::sync::{Mutex, OnceLock};
 
 use glam::Vec2;
 use pendubot_app::headless::{FrameMaker, FrameSpec, Recording};
-use pendubot_render::{ArmLayout, ArmPalette};
-use pendubot_core::scenario::Scenario;
 use pendubot_app::ui::ViewMode;
+use pendubot_core::scenario::Scenario;
+use pendubot_render::{ArmLayout, ArmPalette};
 
 /// One renderer for the whole file: a software adapter, or a loud failure.
 fn maker() -> &'static Mutex<FrameMaker> {

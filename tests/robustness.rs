@@ -3,8 +3,8 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-use pendubot_core::model::State;
 use pendubot_batch::robustness::{Engine, Judge, Protocol, RunRecord, RunSpec, Success, SuccessKind, scores};
+use pendubot_core::model::State;
 use pendubot_core::scenario::Scenario;
 use pendubot_core::sim::Joint;
 

@@ -1,8 +1,8 @@
 //! The robustness protocol on the GPU batch (lavapipe): every run's success as the CPU
 //! judges it, for the book's law and the peer's (Energy PFL), and the command's table.
 
-use pendubot_batch::{GpuBatchOptions, JudgeBox, run_gpu_judged};
 use pendubot_batch::robustness::{Engine, Protocol, RunRecord, scores};
+use pendubot_batch::{GpuBatchOptions, JudgeBox, run_gpu_judged};
 use pendubot_core::scenario::Scenario;
 
 mod common;

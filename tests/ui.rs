@@ -5,10 +5,10 @@ use std::time::{Duration, Instant};
 use egui::accesskit::Role;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
+use pendubot_app::ui::LabApp;
 use pendubot_app::worker::{Snapshot, TimeScale, Worker};
 use pendubot_batch::robustness::{Engine, Protocol, scores};
 use pendubot_core::scenario::Scenario;
-use pendubot_app::ui::LabApp;
 
 fn harness(scenario: &str, running: bool) -> Harness<'static, LabApp> {
     let scenario = Scenario::preset(scenario).expect("preset");

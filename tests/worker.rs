@@ -235,9 +235,9 @@ fn columns(traces: &pendubot_core::sim::TraceSet, columns: usize) -> Vec<Vec<(f6
 #[test]
 fn a_consumer_that_stops_reading_finds_bounded_memory_and_every_extreme() {
     use pendubot_app::backlog::HELD_RAW;
+    use pendubot_app::ui::ViewData;
     use pendubot_app::worker::HELD_LIMIT_BYTES;
     use pendubot_core::sim::TraceSet;
-    use pendubot_app::ui::ViewData;
     let scenario = Scenario::preset("book-sim").expect("preset");
     let dt = scenario.sim.dt;
     // 10 minutes of simulated time, far more than a held batch keeps raw (the window

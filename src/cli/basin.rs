@@ -7,14 +7,14 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
-use pendubot_batch::{
-    Axis, BatchError, CellSetups, Counts, CpuLanes, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, Sink,
-    agreement_of_classes, run_cpu_cells_with, run_gpu_cells_told,
-};
-use pendubot_app::headless::FrameMaker;
 use crate::cli::shard::{Shard, write_part};
 use crate::cli::{
     LARGE_STEPS, MAX_STEPS, ScenarioArgs, Stdout, StdoutError, check_distinct, check_output, check_steps,
+};
+use pendubot_app::headless::FrameMaker;
+use pendubot_batch::{
+    Axis, BatchError, CellSetups, Counts, CpuLanes, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, Sink,
+    agreement_of_classes, run_cpu_cells_with, run_gpu_cells_told,
 };
 use pendubot_core::output::{number, write_atomic};
 use pendubot_core::scenario::{Key, Scenario};

@@ -7,12 +7,14 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 
-use pendubot_app::headless::{ClipTarget, FrameMaker, FrameSpec, FrameTimes, GifWriter, Recording, check_time, frame_times};
 use super::{CompareArgs, FrameArgs, ScenarioArgs, check_output, check_steps};
+use pendubot_app::headless::{
+    ClipTarget, FrameMaker, FrameSpec, FrameTimes, GifWriter, Recording, check_time, frame_times,
+};
 use pendubot_core::cancel;
-use pendubot_render::video::{self, Ffmpeg, VideoSettings};
 use pendubot_core::output::{write_atomic, write_frame_png, write_through};
 use pendubot_render::PendingFrame;
+use pendubot_render::video::{self, Ffmpeg, VideoSettings};
 
 #[derive(Debug, Args)]
 pub struct ExportArgs {

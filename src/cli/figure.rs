@@ -7,11 +7,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 
-use pendubot_app::headless::{FrameMaker, Recording, map_frame_scale, parse_size};
 use super::{Stdout, check_output, step_progress};
+use pendubot_app::headless::{FrameMaker, Recording, map_frame_scale, parse_size};
+use pendubot_app::ui::figure::{Claim, Figure, FigureData, figure_frame_ui};
 use pendubot_core::output::write_png;
 use pendubot_core::scenario::Scenario;
-use pendubot_app::ui::figure::{Claim, Figure, FigureData, figure_frame_ui};
 
 #[derive(Debug, Args)]
 pub struct FigureArgs {

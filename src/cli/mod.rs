@@ -30,13 +30,13 @@ pub use render::RenderArgs;
 pub use robustness::RobustnessArgs;
 pub use simulate::SimulateArgs;
 
+use pendubot_app::headless::{FrameSpec, parse_size};
+use pendubot_app::ui::ViewMode;
 use pendubot_batch::BatchError;
 use pendubot_core::cancel::{self, Interrupted};
-use pendubot_render::video::VideoError;
-use pendubot_gpu::GpuError;
 use pendubot_core::scenario::{DEFAULT_PRESET, PRESETS, Scenario, ScenarioError};
-use pendubot_app::ui::ViewMode;
-use pendubot_app::headless::{FrameSpec, parse_size};
+use pendubot_gpu::GpuError;
+use pendubot_render::video::VideoError;
 
 #[derive(Debug, Parser)]
 #[command(

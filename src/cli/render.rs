@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use pendubot_app::headless::{FrameMaker, Recording, check_time};
 use super::{CompareArgs, FrameArgs, ScenarioArgs, check_output, check_steps, step_progress};
+use pendubot_app::headless::{FrameMaker, Recording, check_time};
 use pendubot_core::output::write_png;
 
 #[derive(Debug, Args)]

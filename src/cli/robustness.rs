@@ -11,11 +11,11 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 
 use super::basin::Backend;
-use pendubot_app::headless::{FrameMaker, map_frame_scale, parse_size};
 use super::{LARGE_STEPS, ScenarioArgs, Stdout, check_distinct, check_output};
-use pendubot_core::output::{number, write_atomic, write_png};
+use pendubot_app::headless::{FrameMaker, map_frame_scale, parse_size};
 use pendubot_app::ui::robustness_picture::{Picture, picture_frame_ui};
 use pendubot_batch::robustness::{Engine, Protocol, RobustnessError, RunRecord, Scores, scores};
+use pendubot_core::output::{number, write_atomic, write_png};
 
 #[derive(Debug, Args)]
 pub struct RobustnessArgs {

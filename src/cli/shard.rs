@@ -13,10 +13,10 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::{Deserialize, Serialize};
 
-use pendubot_batch::{Axis, Map, MapSpec, Outcome};
 use crate::cli::Stdout;
 use crate::cli::basin::{MapOutputs, image_size, parse_grid, write_csv, write_csv_rows};
 use pendubot_app::headless::FrameMaker;
+use pendubot_batch::{Axis, Map, MapSpec, Outcome};
 use pendubot_core::control::Mode;
 use pendubot_core::output::{number, write_atomic};
 use pendubot_core::scenario::Scenario;

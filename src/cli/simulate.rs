@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 
-use pendubot_app::headless::run_polling;
 use super::{EXIT_DIVERGED, ScenarioArgs, Stdout, check_distinct, check_output, check_steps, step_progress};
+use pendubot_app::headless::run_polling;
 use pendubot_core::output::{csv_header, csv_row, write_atomic};
 use pendubot_core::scenario::Key;
 use pendubot_core::summary;

@@ -8,8 +8,8 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 
 use super::{ScenarioArgs, Stdout, check_distinct, check_output};
-use pendubot_core::output::write_atomic;
 use pendubot_batch::robustness::{Protocol, TuneKey, tune};
+use pendubot_core::output::write_atomic;
 
 #[derive(Debug, Args)]
 pub struct TuneArgs {

@@ -9,15 +9,15 @@ use anyhow::{Context as _, Result, bail};
 use thiserror::Error;
 
 use crate::compare::check_pair;
-use pendubot_batch::Map;
-use pendubot_core::cancel::{self, Interrupted};
-use pendubot_render::video::VideoFormat;
-use pendubot_gpu::{self as gpu, GpuError};
-use pendubot_render::{Offscreen, PendingFrame};
-use pendubot_core::scenario::Scenario;
-use pendubot_core::sim::Simulation;
 use crate::ui::map_view::{MapPicture, map_frame_ui};
 use crate::ui::{LabApp, ViewMode};
+use pendubot_batch::Map;
+use pendubot_core::cancel::{self, Interrupted};
+use pendubot_core::scenario::Scenario;
+use pendubot_core::sim::Simulation;
+use pendubot_gpu::{self as gpu, GpuError};
+use pendubot_render::video::VideoFormat;
+use pendubot_render::{Offscreen, PendingFrame};
 
 /// A bad frame request: the user's to fix.
 #[derive(Debug, Error, PartialEq)]

@@ -10,10 +10,10 @@ use wgpu::util::DeviceExt;
 use super::real::{PlantGpu, columns, is_real, pack_plant};
 use super::{BALANCE_TOLERANCE, BatchError, CellSetups, Map, MapSpec, Outcome, Sink, collect};
 use pendubot_core::control::{Mode, SwingUp};
-use pendubot_gpu::{Gpu, read_buffer, wait};
 use pendubot_core::model::State;
 use pendubot_core::scenario::{Scenario, Setup};
 use pendubot_core::sim::Channel;
+use pendubot_gpu::{Gpu, read_buffer, wait};
 
 const WORKGROUP: u32 = 64;
 

@@ -7,7 +7,9 @@
 mod boundary;
 mod cells;
 mod cpu;
+#[cfg(feature = "gpu")]
 mod gpu;
+#[cfg(feature = "gpu")]
 mod real;
 mod simd;
 
@@ -16,22 +18,30 @@ pub mod robustness;
 pub use boundary::{Boundary, Theory};
 pub use cells::CellSetups;
 pub use cpu::{outcome_of, run_cpu, run_cpu_cells, run_cpu_cells_with, run_cpu_streaming, simulate_cell};
+#[cfg(feature = "gpu")]
 pub use gpu::{
     GpuBatchOptions, JudgeBox, JudgedRun, NoiseDraw, noise_on_gpu, run_gpu, run_gpu_cells, run_gpu_cells_told,
     run_gpu_judged, run_gpu_streaming, run_gpu_with,
 };
-pub use real::{MAX_GPU_DELAY_PERIODS, MAX_GPU_PULSES};
 pub use simd::{CellRun, CpuLanes, LanePath, group_paths, simulate_cells_with};
 
 use thiserror::Error;
 
 use pendubot_core::control::Mode;
-use pendubot_gpu::GpuError;
 use pendubot_core::scenario::{Key, KeyError, Scenario, ScenarioError};
+#[cfg(feature = "gpu")]
+use pendubot_gpu::GpuError;
 
 /// Where the outcomes of a map go as each batch of cells finishes: the index of the
 /// batch's first cell (row-major) and the batch's outcomes, in order.
 pub type Sink<'a> = &'a mut dyn FnMut(usize, &[Outcome]) -> Result<(), BatchError>;
+
+/// The most torque pulses a cell may have on the GPU (the shader's `MAX_PULSES`).
+pub const MAX_GPU_PULSES: usize = 8;
+
+/// The longest sensor delay a cell may have on the GPU, in control periods: the
+/// shader keeps a ring of the last `delay + 1` true states per cell.
+pub const MAX_GPU_DELAY_PERIODS: u32 = 64;
 
 /// The most cells a map may have (4096 x 4096): beyond that the outcomes alone fill
 /// gigabytes. Grids below it that exceed a device's limits are split into batches.
@@ -68,6 +78,7 @@ pub enum BatchError {
     Cell { ix: usize, iy: usize, message: String },
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
+    #[cfg(feature = "gpu")]
     #[error(transparent)]
     Gpu(#[from] GpuError),
     #[error("GPU batch: {0}")]

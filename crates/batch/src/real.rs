@@ -10,12 +10,7 @@ use pendubot_core::control::SwingUp;
 use pendubot_core::scenario::Setup;
 use pendubot_core::sim::{Joint, SpeedSource, is_book_loop};
 
-/// The most torque pulses a cell may have on the GPU (the shader's `MAX_PULSES`).
-pub const MAX_GPU_PULSES: usize = 8;
-
-/// The longest sensor delay a cell may have on the GPU, in control periods: the
-/// shader keeps a ring of the last `delay + 1` true states per cell.
-pub const MAX_GPU_DELAY_PERIODS: u32 = 64;
+use super::{MAX_GPU_DELAY_PERIODS, MAX_GPU_PULSES};
 
 // The shader's option bits (`Plant.flags.z`).
 const REAL: u32 = 1;

@@ -10,7 +10,6 @@
 //! Video goes through `ffmpeg` ([`video`]) by the same policy: ffmpeg writes the
 //! temporary file, or the device or FIFO this process opened ([`write_through`]).
 
-
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::os::unix::fs::{FileTypeExt, MetadataExt};

@@ -1,10 +1,10 @@
 //! The frame routine shared by the window and the headless path.
 
+use crate::ArmResources;
 use pendubot_gpu::{
     Gpu, GpuError, MapRequest, SizeError, copy_to_buffer, pack_rows, padded_row, read_mapped, readback_buffer,
     request_map,
 };
-use crate::ArmResources;
 
 /// egui's renderer with our arm pipeline installed in its callback resources.
 pub struct FrameRenderer {

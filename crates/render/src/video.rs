@@ -14,8 +14,8 @@ use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
 
 use thiserror::Error;
 
-use pendubot_core::output::Sink;
 use pendubot_core::cancel::{self, Interrupted};
+use pendubot_core::output::Sink;
 
 /// The container and codec of a clip, from the file name's extension.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

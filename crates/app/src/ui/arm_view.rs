@@ -4,8 +4,8 @@
 use egui::Vec2;
 
 use super::{Action, KICK_AMPLITUDE, KICK_PER_LINK, LabApp};
-use pendubot_render::{ArmCallback, ArmLayout, ArmPalette, ArmScene};
 use pendubot_core::sim::Joint;
+use pendubot_render::{ArmCallback, ArmLayout, ArmPalette, ArmScene};
 
 /// What the user is dragging in the arm view.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -8,8 +8,8 @@ use egui_plot::{Line, Plot, PlotPoints, VLine};
 use super::plots::{self, compact, series};
 use super::{Action, LabApp};
 use pendubot_core::control::Mode;
-use pendubot_render::ArmPalette;
 use pendubot_core::sim::{Trace, TraceSet};
+use pendubot_render::ArmPalette;
 
 /// How much larger everything is drawn in presentation mode (on top of the UI scale).
 pub const PRESENTATION_ZOOM: f32 = 1.6;

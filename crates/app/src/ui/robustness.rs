@@ -10,7 +10,9 @@ use std::sync::mpsc::{Receiver, TryRecvError, channel};
 use std::time::{Duration, Instant};
 
 use crate::ui::robustness_picture::{Picture, picture_ui};
-use pendubot_batch::robustness::{Engine, Protocol, RobustnessError, RunRecord, RunSpec, Scores, protocol_names, scores};
+use pendubot_batch::robustness::{
+    Engine, Protocol, RobustnessError, RunRecord, RunSpec, Scores, protocol_names, scores,
+};
 use pendubot_core::scenario::Scenario;
 
 /// How long the scenario must stay unchanged before a job starts.

@@ -11,9 +11,9 @@ use winit::window::{Fullscreen, Window, WindowId};
 
 use super::LabApp;
 use crate::worker::Worker;
+use pendubot_core::scenario::Scenario;
 use pendubot_gpu::{self as gpu, AdapterPolicy, Gpu};
 use pendubot_render::FrameRenderer;
-use pendubot_core::scenario::Scenario;
 
 /// How the window starts.
 pub struct Options {

@@ -4,11 +4,17 @@
 
 use rayon::prelude::*;
 
-use super::{Judge, Perturbation, Physical, Protocol, PulseDraw, RobustnessError, SuccessKind, Target};
+#[cfg(feature = "gpu")]
+use super::SuccessKind;
+use super::{Judge, Perturbation, Physical, Protocol, PulseDraw, RobustnessError, Target};
+#[cfg(feature = "gpu")]
 use crate::{GpuBatchOptions, JudgeBox, run_gpu_judged};
-use pendubot_gpu::Gpu;
-use pendubot_core::scenario::{ActuatorSection, InertiaAbout, JointWord, Key, PulseSection, Scenario, ScenarioError, Setup};
+use pendubot_core::scenario::{
+    ActuatorSection, InertiaAbout, JointWord, Key, PulseSection, Scenario, ScenarioError, Setup,
+};
 use pendubot_core::sim::{pcg4d, uniform};
+#[cfg(feature = "gpu")]
+use pendubot_gpu::Gpu;
 
 /// One run of a protocol: which criterion, sweep, level and repetition.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -423,6 +429,7 @@ impl Engine {
     /// swings up late, after many swings, may go the other way than in f64: for the
     /// dfki-pendubot gains every run of dfki-v1 and dfki-v2 agrees; for the peer's
     /// Energy PFL, which swings up slowly, 36 of dfki-v1's 672 runs differ (lavapipe).
+    #[cfg(feature = "gpu")]
     pub fn run_gpu(
         &self,
         gpu: &Gpu,
@@ -462,6 +469,7 @@ impl Engine {
 
 /// Runs of a protocol on the GPU at a time: a whole dfki-v1 in one piece (lavapipe
 /// runs the invocations on all cores only when there are many).
+#[cfg(feature = "gpu")]
 const GPU_PIECE: usize = 1024;
 
 /// A run's random pulses (see [`PulseDraw`]), drawn from `seed`.

@@ -118,14 +118,7 @@ impl<C: Controller> Simulation<C> {
     /// q1, cos q1, sin q2, cos q2]` of `x` (which they need for the first stage anyway),
     /// taken where the law reads `x` itself: the same bits as the terms' own `sin_cos`.
     #[inline(always)]
-    pub fn control_instant(
-        &mut self,
-        k: u64,
-        period: u64,
-        t: f64,
-        x: State,
-        trig_x: Option<[f64; 4]>,
-    ) -> StepEvent {
+    pub fn control_instant(&mut self, k: u64, period: u64, t: f64, x: State, trig_x: Option<[f64; 4]>) -> StepEvent {
         let mut event = StepEvent::Continue;
         let seen = if self.hardware.sensor.is_exact() {
             x
