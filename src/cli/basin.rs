@@ -7,15 +7,17 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 
+use super::pictures::Painter;
 use crate::cli::shard::{Shard, write_part};
 use crate::cli::{
     LARGE_STEPS, MAX_STEPS, ScenarioArgs, Stdout, StdoutError, check_distinct, check_output, check_steps,
 };
-use pendubot_app::headless::FrameMaker;
 use pendubot_batch::{
-    Axis, BatchError, CellSetups, Counts, CpuLanes, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass, Sink,
-    agreement_of_classes, run_cpu_cells_with, run_gpu_cells_told,
+    Axis, BatchError, CellSetups, Counts, CpuLanes, Map, MapSpec, Outcome, OutcomeClass, Sink, agreement_of_classes,
+    run_cpu_cells_with,
 };
+#[cfg(feature = "gpu")]
+use pendubot_batch::{GpuBatchOptions, run_gpu_cells_told};
 use pendubot_core::output::{number, write_atomic};
 use pendubot_core::scenario::{Key, Scenario};
 
@@ -25,6 +27,23 @@ pub enum Backend {
     Gpu,
     /// The core simulator, f64, on all cores.
     Cpu,
+}
+
+impl Backend {
+    /// A map's backend unless one is asked for: the GPU where this binary has it.
+    pub const DEFAULT: Backend = if cfg!(feature = "gpu") {
+        Backend::Gpu
+    } else {
+        Backend::Cpu
+    };
+
+    /// `--backend gpu` in a binary built without the GPU batch.
+    #[cfg(not(feature = "gpu"))]
+    pub(crate) fn not_built() -> anyhow::Error {
+        anyhow::anyhow!(
+            "--backend gpu: this pendubot was built without the GPU batch (the feature `gpu`); use --backend cpu, or build it with the default features"
+        )
+    }
 }
 
 #[derive(Debug, Args)]
@@ -43,7 +62,7 @@ pub struct BasinArgs {
     /// Simulated seconds per run (default: the scenario's sim.duration).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub duration: Option<f64>,
-    #[arg(long, value_enum, default_value_t = Backend::Gpu)]
+    #[arg(long, value_enum, default_value_t = Backend::DEFAULT)]
     pub backend: Backend,
     /// The CPU batch's vector lanes (default: the widest this CPU has). Every kind gives
     /// the same outcomes, bit for bit; scalar is there to compare and to time.
@@ -211,6 +230,7 @@ fn compute(
             };
             format!("CPU f64 ({kind}), {} threads", rayon::current_num_threads())
         }
+        #[cfg(feature = "gpu")]
         Backend::Gpu => {
             let gpu = pendubot_gpu::headless(args.adapter.as_deref())?;
             let name = pendubot_gpu::describe(&gpu.adapter.get_info());
@@ -218,6 +238,8 @@ fn compute(
             run_gpu_cells_told(&gpu, scenario, spec, options, cells, sink, &mut |n| bar.inc(n as u64))?;
             format!("GPU f32, {name}")
         }
+        #[cfg(not(feature = "gpu"))]
+        Backend::Gpu => return Err(Backend::not_built()),
     };
     bar.finish_and_clear();
     Ok(Run {
@@ -378,7 +400,7 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     check_basin_steps(width * height, duration, scenario.sim.dt)?;
     // The picture's adapter before the runs, so that a missing one costs no time.
     let mut frames = match &args.output.out {
-        Some(_) => Some(FrameMaker::new(args.adapter.as_deref()).context("--out draws the map on a GPU adapter")?),
+        Some(_) => Some(Painter::new(args.adapter.as_deref(), "map")?),
         None => None,
     };
     let steps_per_run = (duration / scenario.sim.dt).round();
@@ -459,10 +481,10 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         Stdout::print(format_args!("wrote {}\n", path.display()))?;
     }
     if let (Some(path), Some(frames)) = (&args.output.out, &mut frames) {
-        let frame = frames
-            .render_map(&map, &scenario, backend_label(args.backend), [png_w, png_h])
+        let rgba = frames
+            .map(&map, &scenario, backend_label(args.backend), [png_w, png_h])
             .context("--out")?;
-        pendubot_core::output::write_png(path, png_w, png_h, &frame.rgba).context("--out")?;
+        pendubot_core::output::write_png(path, png_w, png_h, &rgba).context("--out")?;
         Stdout::print(format_args!(
             "wrote {}
 ",

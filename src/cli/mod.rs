@@ -3,11 +3,15 @@
 //! One file per subcommand; this one holds what they share: the scenario and frame
 //! arguments, the exit codes and the dispatch.
 
+#[cfg(feature = "window")]
 mod app;
 pub mod basin;
+#[cfg(feature = "render")]
 mod export;
+#[cfg(feature = "render")]
 pub mod figure;
-
+mod pictures;
+#[cfg(feature = "render")]
 mod render;
 pub mod robustness;
 mod shard;
@@ -18,24 +22,34 @@ mod tune;
 use std::io::Write;
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use thiserror::Error;
 
+#[cfg(feature = "window")]
 pub use app::AppArgs;
 pub use basin::BasinArgs;
+#[cfg(feature = "render")]
 pub use export::ExportArgs;
+#[cfg(feature = "render")]
 pub use figure::FigureArgs;
+#[cfg(feature = "render")]
 pub use render::RenderArgs;
 pub use robustness::RobustnessArgs;
 pub use simulate::SimulateArgs;
 
+#[cfg(feature = "render")]
 use pendubot_app::headless::{FrameSpec, parse_size};
+#[cfg(feature = "render")]
 use pendubot_app::ui::ViewMode;
 use pendubot_batch::BatchError;
 use pendubot_core::cancel::{self, Interrupted};
-use pendubot_core::scenario::{DEFAULT_PRESET, PRESETS, Scenario, ScenarioError};
+#[cfg(feature = "render")]
+use pendubot_core::scenario::ScenarioError;
+use pendubot_core::scenario::{DEFAULT_PRESET, PRESETS, Scenario};
+#[cfg(feature = "gpu")]
 use pendubot_gpu::GpuError;
+#[cfg(feature = "render")]
 use pendubot_render::video::VideoError;
 
 #[derive(Debug, Parser)]
@@ -52,10 +66,13 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Open the window on a scenario and run it (the default).
+    #[cfg(feature = "window")]
     App(AppArgs),
     /// Render one frame of the app, offscreen, to a PNG (no display needed).
+    #[cfg(feature = "render")]
     Render(RenderArgs),
     /// Render a clip: numbered PNG frames into a folder, an animated GIF, or an MP4 or WebM video (ffmpeg).
+    #[cfg(feature = "render")]
     Export(ExportArgs),
     /// Run a scenario without a window and print a summary (optionally a CSV trace).
     Simulate(SimulateArgs),
@@ -66,6 +83,7 @@ pub enum Command {
     /// Put the parts of a map computed in shards (basin --shard I/N --part FILE) together.
     BasinMerge(shard::MergeArgs),
     /// Redraw the book's figure 5.2, 5.3 or 5.4 (or all) from a run, to PNG.
+    #[cfg(feature = "render")]
     Figure(FigureArgs),
     /// Score the scenario's controller on a robustness protocol (the DFKI pendubot benchmark).
     Robustness(RobustnessArgs),
@@ -106,6 +124,7 @@ impl ScenarioArgs {
 }
 
 /// A second scenario run beside the first, in lockstep (`app`, `render`, `export`).
+#[cfg(feature = "render")]
 #[derive(Debug, Clone, Default, Args)]
 pub struct CompareArgs {
     /// Run a second scenario beside the first, on the same clock: a preset name or a
@@ -118,6 +137,10 @@ pub struct CompareArgs {
     pub compare_set: Vec<String>,
 }
 
+#[cfg(feature = "render")]
+use anyhow::Context as _;
+
+#[cfg(feature = "render")]
 impl CompareArgs {
     /// The compared scenario, validated, and the legend's names of the two runs
     /// (None when nothing is compared). It must step at the main run's `sim.dt`.
@@ -161,6 +184,7 @@ impl CompareArgs {
     }
 }
 
+#[cfg(feature = "render")]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ViewArg {
     Full,
@@ -169,6 +193,7 @@ pub enum ViewArg {
     Traces,
 }
 
+#[cfg(feature = "render")]
 impl From<ViewArg> for ViewMode {
     fn from(v: ViewArg) -> Self {
         match v {
@@ -181,6 +206,7 @@ impl From<ViewArg> for ViewMode {
 }
 
 /// How a frame looks.
+#[cfg(feature = "render")]
 #[derive(Debug, Clone, Args)]
 pub struct FrameArgs {
     /// Frame size in pixels.
@@ -200,6 +226,7 @@ pub struct FrameArgs {
     pub adapter: Option<String>,
 }
 
+#[cfg(feature = "render")]
 impl FrameArgs {
     pub(crate) fn spec(&self) -> Result<FrameSpec> {
         Ok(FrameSpec {
@@ -241,11 +268,18 @@ pub fn main() -> i32 {
     // The window and the scenario list do not poll the stop flag: a signal ends them at
     // once. The other commands stop at their next poll (a map: between two batches of
     // cells) and clean up.
-    let polls = !matches!(cli.command, None | Some(Command::App(_)) | Some(Command::Scenarios));
-    if !matches!(cli.command, None | Some(Command::App(_))) {
-        pendubot_app::headless::ensure_runtime_dir();
+    let window = match cli.command {
+        None => true,
+        #[cfg(feature = "window")]
+        Some(Command::App(_)) => true,
+        _ => false,
+    };
+    let polls = !window && !matches!(cli.command, Some(Command::Scenarios));
+    if !window {
+        ensure_runtime_dir();
     }
     // Before any thread is started: the allocator's tuning is read without a lock.
+    #[cfg(feature = "render")]
     if matches!(cli.command, Some(Command::Export(_))) && !export::keep_freed_memory() {
         log::debug!("the C library's allocator keeps its defaults: frames fault their working memory in again");
     }
@@ -300,9 +334,11 @@ pub fn exit_code(e: &anyhow::Error) -> i32 {
         {
             return 0;
         }
+        #[cfg(feature = "gpu")]
         if let Some(g) = cause.downcast_ref::<GpuError>() {
             return gpu_exit_code(g);
         }
+        #[cfg(feature = "render")]
         if let Some(v) = cause.downcast_ref::<VideoError>()
             && v.is_machine()
         {
@@ -310,6 +346,7 @@ pub fn exit_code(e: &anyhow::Error) -> i32 {
         }
         if let Some(b) = cause.downcast_ref::<BatchError>() {
             match b {
+                #[cfg(feature = "gpu")]
                 BatchError::Gpu(g) => return gpu_exit_code(g),
                 BatchError::Device(_) => return EXIT_MACHINE,
                 _ => {}
@@ -319,6 +356,7 @@ pub fn exit_code(e: &anyhow::Error) -> i32 {
     EXIT_USAGE
 }
 
+#[cfg(feature = "gpu")]
 fn gpu_exit_code(e: &GpuError) -> i32 {
     match e {
         // A name or a setting the user gave.
@@ -330,8 +368,30 @@ fn gpu_exit_code(e: &GpuError) -> i32 {
     }
 }
 
+/// Gives the headless commands a private `XDG_RUNTIME_DIR` when the environment has
+/// none (or one that is not a folder): Mesa's drivers complain on every run otherwise.
+/// Call before any thread is started: it changes the process's environment.
+fn ensure_runtime_dir() {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| Path::new(&d).is_dir()) {
+        return;
+    }
+    let uid = std::fs::metadata("/proc/self").map(|m| m.uid()).unwrap_or(0);
+    let dir = std::env::temp_dir().join(format!("pendubot-runtime-{uid}"));
+    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+    // Only a folder of ours that nobody else can read will do, as the spec asks.
+    let private = std::fs::symlink_metadata(&dir)
+        .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o777 == 0o700);
+    if private {
+        // SAFETY: called from `cli::main` before any other thread exists, so nothing
+        // reads the environment concurrently.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+    }
+}
+
 pub fn run(cli: Cli) -> Result<i32> {
     match cli.command {
+        #[cfg(feature = "window")]
         None => app::run(AppArgs {
             scenario: ScenarioArgs {
                 scenario: DEFAULT_PRESET.to_string(),
@@ -342,8 +402,15 @@ pub fn run(cli: Cli) -> Result<i32> {
             bench_seconds: None,
             lesson: None,
         }),
+        #[cfg(not(feature = "window"))]
+        None => anyhow::bail!(
+            "this pendubot was built without the window (the feature `window`); give a command (see `pendubot --help`), or build it with the default features for the window"
+        ),
+        #[cfg(feature = "window")]
         Some(Command::App(args)) => app::run(args),
+        #[cfg(feature = "render")]
         Some(Command::Render(args)) => render::run(args),
+        #[cfg(feature = "render")]
         Some(Command::Export(args)) => export::run(args),
         Some(Command::Scenarios) => {
             let mut list = String::new();
@@ -359,6 +426,7 @@ pub fn run(cli: Cli) -> Result<i32> {
         Some(Command::Simulate(args)) => simulate::run(args),
         Some(Command::Basin(args)) => basin::run(args),
         Some(Command::BasinMerge(args)) => shard::run_merge(args),
+        #[cfg(feature = "render")]
         Some(Command::Figure(args)) => figure::run(args),
         Some(Command::Robustness(args)) => robustness::run(args),
         Some(Command::Tune(args)) => tune::run(args),

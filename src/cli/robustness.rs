@@ -11,9 +11,8 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 
 use super::basin::Backend;
+use super::pictures::{Painter, parse_size};
 use super::{LARGE_STEPS, ScenarioArgs, Stdout, check_distinct, check_output};
-use pendubot_app::headless::{FrameMaker, map_frame_scale, parse_size};
-use pendubot_app::ui::robustness_picture::{Picture, picture_frame_ui};
 use pendubot_batch::robustness::{Engine, Protocol, RobustnessError, RunRecord, Scores, scores};
 use pendubot_core::output::{number, write_atomic, write_png};
 
@@ -140,8 +139,8 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     // The picture's adapter before the runs, so that a missing one costs no time.
     let mut maker = match &args.out {
         Some(_) => {
-            let maker = FrameMaker::new(args.adapter.as_deref()).context("--out draws the picture on a GPU adapter")?;
-            maker.check_size(size, map_frame_scale(size))?;
+            let maker = Painter::new(args.adapter.as_deref(), "picture")?;
+            maker.check_size(size)?;
             Some(maker)
         }
         None => None,
@@ -165,7 +164,10 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     };
     // The compute adapter before the runs too, and out of their time.
     let gpu = match args.backend {
+        #[cfg(feature = "gpu")]
         Backend::Gpu => Some(pendubot_gpu::headless(args.adapter.as_deref()).context("--backend gpu")?),
+        #[cfg(not(feature = "gpu"))]
+        Backend::Gpu => return Err(Backend::not_built()),
         Backend::Cpu => None,
     };
     let start = Instant::now();
@@ -173,11 +175,16 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
         bar.inc(batch.len() as u64);
         pendubot_core::cancel::check().map_err(RobustnessError::Interrupted)
     };
+    #[cfg(not(feature = "gpu"))]
+    let gpu: Option<std::convert::Infallible> = gpu;
     let (records, label) = match &gpu {
+        #[cfg(feature = "gpu")]
         Some(gpu) => (
             engine.run_gpu(gpu, &mut progress)?,
             format!("GPU f32, {}", pendubot_gpu::describe(&gpu.adapter.get_info())),
         ),
+        #[cfg(not(feature = "gpu"))]
+        Some(never) => match *never {},
         None => (
             engine.run_cpu(&mut progress)?,
             format!("CPU f64, {} threads", rayon::current_num_threads()),
@@ -193,15 +200,11 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     };
     // The picture is made before any file is written: a failed drawing leaves nothing.
     let picture = match &mut maker {
-        Some(maker) => {
-            let picture = Picture::new(protocol, &name, &records, &scores);
-            let ctx = maker.context().clone();
-            let theme = ctx.options(|o| o.theme_preference);
-            ctx.set_theme(egui::Theme::Light);
-            let rgba = maker.render_ui(size, map_frame_scale(size), |ui| picture_frame_ui(ui, &picture));
-            ctx.set_theme(theme);
-            Some(rgba.context("--out")?)
-        }
+        Some(maker) => Some(
+            maker
+                .robustness(size, protocol, &name, &records, &scores)
+                .context("--out")?,
+        ),
         None => None,
     };
     Stdout::print(format_args!(

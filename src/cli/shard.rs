@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::cli::Stdout;
 use crate::cli::basin::{MapOutputs, image_size, parse_grid, write_csv, write_csv_rows};
-use pendubot_app::headless::FrameMaker;
+use crate::cli::pictures::Painter;
 use pendubot_batch::{Axis, Map, MapSpec, Outcome};
 use pendubot_core::control::Mode;
 use pendubot_core::output::{number, write_atomic};
@@ -312,11 +312,11 @@ pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
         Stdout::print(format_args!("wrote {}\n", path.display()))?;
     }
     if let Some(path) = &args.output.out {
-        let mut frames = FrameMaker::new(args.adapter.as_deref()).context("--out draws the map on a GPU adapter")?;
-        let frame = frames
-            .render_map(&map, &scenario, &first.backend, [png_w, png_h])
+        let mut frames = Painter::new(args.adapter.as_deref(), "map")?;
+        let rgba = frames
+            .map(&map, &scenario, &first.backend, [png_w, png_h])
             .context("--out")?;
-        pendubot_core::output::write_png(path, png_w, png_h, &frame.rgba).context("--out")?;
+        pendubot_core::output::write_png(path, png_w, png_h, &rgba).context("--out")?;
         Stdout::print(format_args!("wrote {}\n", path.display()))?;
     }
     Ok(0)

@@ -7,7 +7,6 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use super::{EXIT_DIVERGED, ScenarioArgs, Stdout, check_distinct, check_output, check_steps, step_progress};
-use pendubot_app::headless::run_polling;
 use pendubot_core::output::{csv_header, csv_row, write_atomic};
 use pendubot_core::scenario::Key;
 use pendubot_core::summary;
@@ -71,7 +70,7 @@ pub(crate) fn run(args: SimulateArgs) -> Result<i32> {
         csv_row(out, &sim.sample(), hardware)?;
         let mut io_error = None;
         // A divergence ends the trace where it happened; the report says so.
-        run_polling(&mut sim, duration, &progress, |sim| {
+        sim.run_polling(duration, &mut |n| progress.inc(n), |sim| {
             if io_error.is_none()
                 && sim.steps().is_multiple_of(every)
                 && let Err(e) = csv_row(out, &sim.sample(), hardware)
@@ -91,7 +90,7 @@ pub(crate) fn run(args: SimulateArgs) -> Result<i32> {
             out.finish()?;
         }
         Some(path) => write_atomic(path, |w| run_with(w)).context("--csv")?,
-        None => run_polling(&mut sim, duration, &progress, |_| {})?,
+        None => sim.run_polling(duration, &mut |n| progress.inc(n), |_| {})?,
     }
     progress.finish_and_clear();
     let report = summary::report(&scenario, &setup, &sim);

@@ -12,7 +12,7 @@ use crate::compare::check_pair;
 use crate::ui::map_view::{MapPicture, map_frame_ui};
 use crate::ui::{LabApp, ViewMode};
 use pendubot_batch::Map;
-use pendubot_core::cancel::{self, Interrupted};
+use pendubot_core::cancel::Interrupted;
 use pendubot_core::scenario::Scenario;
 use pendubot_core::sim::Simulation;
 use pendubot_gpu::{self as gpu, GpuError};
@@ -58,27 +58,6 @@ pub fn parse_size(text: &str) -> Result<[u32; 2], FrameError> {
         return Err(FrameError::ZeroSize(w, h));
     }
     Ok([w, h])
-}
-
-/// Gives the headless commands a private `XDG_RUNTIME_DIR` when the environment has
-/// none (or one that is not a folder): Mesa's drivers complain on every run otherwise.
-/// Call before any thread is started: it changes the process's environment.
-pub fn ensure_runtime_dir() {
-    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
-    if std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| Path::new(&d).is_dir()) {
-        return;
-    }
-    let uid = std::fs::metadata("/proc/self").map(|m| m.uid()).unwrap_or(0);
-    let dir = std::env::temp_dir().join(format!("pendubot-runtime-{uid}"));
-    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
-    // Only a folder of ours that nobody else can read will do, as the spec asks.
-    let private = std::fs::symlink_metadata(&dir)
-        .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o777 == 0o700);
-    if private {
-        // SAFETY: called from `cli::main` before any other thread exists, so nothing
-        // reads the environment concurrently.
-        unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
-    }
 }
 
 /// What a frame shows and how big.
@@ -321,12 +300,13 @@ impl Recording {
     /// `progress` on by the steps taken (of the main run).
     pub fn advance_polling(&mut self, t: f64, progress: &indicatif::ProgressBar) -> Result<(), Interrupted> {
         let data = self.app.data_mut();
-        let result = run_polling(&mut self.sim, t, progress, |sim| data.push(&sim.sample()));
+        let result = self
+            .sim
+            .run_polling(t, &mut |n| progress.inc(n), |sim| data.push(&sim.sample()));
         self.app.show_finished(&self.sim);
         result?;
         if let (Some(sim), Some(data)) = (&mut self.compare, self.app.compare_data_mut()) {
-            let hidden = indicatif::ProgressBar::hidden();
-            let result = run_polling(sim, t, &hidden, |sim| data.push(&sim.sample()));
+            let result = sim.run_polling(t, &mut |_| {}, |sim| data.push(&sim.sample()));
             self.show_compare();
             result?;
         }
@@ -338,33 +318,6 @@ impl Recording {
             self.app.show_compare_finished(sim);
         }
     }
-}
-
-/// Steps between two polls of the stop flag (well under a millisecond of work).
-const POLL_STEPS: u64 = 20_000;
-
-/// Runs `sim` to `t_end` as [`Simulation::run_until`] does, polling the stop flag
-/// every [`POLL_STEPS`] steps; a divergence ends the run where it happened.
-pub fn run_polling(
-    sim: &mut Simulation,
-    t_end: f64,
-    progress: &indicatif::ProgressBar,
-    mut on_step: impl FnMut(&Simulation),
-) -> Result<(), Interrupted> {
-    let dt = sim.config.dt;
-    let last = sim.steps() + sim.steps_until(t_end);
-    while sim.steps() < last && sim.diverged().is_none() {
-        cancel::check()?;
-        let before = sim.steps();
-        let next = (before + POLL_STEPS).min(last);
-        // `steps_until` rounds (next * dt) / dt back to `next` exactly.
-        let diverged = sim.run_until(next as f64 * dt, |sim, _| on_step(sim)).is_err();
-        progress.inc(sim.steps() - before);
-        if diverged || sim.steps() == before {
-            break;
-        }
-    }
-    Ok(())
 }
 
 /// Checks a time against the scenario's duration.

@@ -594,5 +594,35 @@ impl Simulation<Supervisor> {
     }
 }
 
+/// Steps between two polls of the stop flag (well under a millisecond of work).
+const POLL_STEPS: u64 = 20_000;
+
+impl Simulation {
+    /// Runs to `t_end` as [`Simulation::run_until`] does, polling the stop flag
+    /// ([`crate::cancel::check`]) every [`POLL_STEPS`] steps and telling `progress` of
+    /// the steps taken; a divergence ends the run where it happened.
+    pub fn run_polling(
+        &mut self,
+        t_end: f64,
+        progress: &mut dyn FnMut(u64),
+        mut on_step: impl FnMut(&Simulation),
+    ) -> Result<(), crate::cancel::Interrupted> {
+        let dt = self.config.dt;
+        let last = self.steps() + self.steps_until(t_end);
+        while self.steps() < last && self.diverged().is_none() {
+            crate::cancel::check()?;
+            let before = self.steps();
+            let next = (before + POLL_STEPS).min(last);
+            // `steps_until` rounds (next * dt) / dt back to `next` exactly.
+            let diverged = self.run_until(next as f64 * dt, |sim, _| on_step(sim)).is_err();
+            progress(self.steps() - before);
+            if diverged || self.steps() == before {
+                break;
+            }
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests;

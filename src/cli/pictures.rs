@@ -1,0 +1,108 @@
+//! The pictures of the compute commands (`basin --out`, `basin-merge --out`,
+//! `robustness --out`): drawn by the app's frame routine where this binary has it (the
+//! feature `render`), refused in words where it has not, before any run starts.
+
+use pendubot_batch::Map;
+use pendubot_batch::robustness::{Protocol, RunRecord, Scores};
+use pendubot_core::scenario::Scenario;
+
+#[cfg(feature = "render")]
+pub(crate) use drawn::{Painter, parse_size};
+#[cfg(not(feature = "render"))]
+pub(crate) use refused::{Painter, parse_size};
+
+#[cfg(feature = "render")]
+mod drawn {
+    use anyhow::{Context, Result};
+
+    use pendubot_app::headless::{FrameMaker, map_frame_scale};
+    use pendubot_app::ui::robustness_picture::{Picture, picture_frame_ui};
+
+    use super::*;
+
+    pub(crate) use pendubot_app::headless::parse_size;
+
+    /// Draws pictures offscreen on a GPU adapter.
+    pub(crate) struct Painter(FrameMaker);
+
+    impl Painter {
+        /// The adapter the picture of `what` is drawn on.
+        pub(crate) fn new(adapter: Option<&str>, what: &str) -> Result<Painter> {
+            let maker = FrameMaker::new(adapter).with_context(|| format!("--out draws the {what} on a GPU adapter"))?;
+            Ok(Painter(maker))
+        }
+
+        /// Refuses a picture size this adapter cannot draw.
+        pub(crate) fn check_size(&self, size: [u32; 2]) -> Result<()> {
+            Ok(self.0.check_size(size, map_frame_scale(size))?)
+        }
+
+        /// A map's heatmap, RGBA.
+        pub(crate) fn map(&mut self, map: &Map, scenario: &Scenario, backend: &str, size: [u32; 2]) -> Result<Vec<u8>> {
+            Ok(self.0.render_map(map, scenario, backend, size)?.rgba)
+        }
+
+        /// A protocol's scores, one panel per criterion, in the light theme, RGBA.
+        pub(crate) fn robustness(
+            &mut self,
+            size: [u32; 2],
+            protocol: &Protocol,
+            name: &str,
+            records: &[RunRecord],
+            scores: &Scores,
+        ) -> Result<Vec<u8>> {
+            let picture = Picture::new(protocol, name, records, scores);
+            let ctx = self.0.context().clone();
+            let theme = ctx.options(|o| o.theme_preference);
+            ctx.set_theme(egui::Theme::Light);
+            let rgba = self
+                .0
+                .render_ui(size, map_frame_scale(size), |ui| picture_frame_ui(ui, &picture));
+            ctx.set_theme(theme);
+            Ok(rgba?)
+        }
+    }
+}
+
+#[cfg(not(feature = "render"))]
+mod refused {
+    use anyhow::{Result, bail};
+
+    use super::*;
+
+    /// This binary draws nothing: built without the feature `render`.
+    pub(crate) enum Painter {}
+
+    /// `WxH`, as the drawing build reads it.
+    pub(crate) fn parse_size(text: &str) -> Result<[u32; 2]> {
+        let (w, h) = crate::cli::basin::image_size(text)?;
+        Ok([w, h])
+    }
+
+    impl Painter {
+        pub(crate) fn new(_adapter: Option<&str>, what: &str) -> Result<Painter> {
+            bail!(
+                "--out: this pendubot was built without pictures (the feature `render`), so it cannot draw the {what}; leave out --out (the CSV and JSON outputs work), or build it with the default features"
+            )
+        }
+
+        pub(crate) fn check_size(&self, _size: [u32; 2]) -> Result<()> {
+            match *self {}
+        }
+
+        pub(crate) fn map(&mut self, _: &Map, _: &Scenario, _: &str, _: [u32; 2]) -> Result<Vec<u8>> {
+            match *self {}
+        }
+
+        pub(crate) fn robustness(
+            &mut self,
+            _: [u32; 2],
+            _: &Protocol,
+            _: &str,
+            _: &[RunRecord],
+            _: &Scores,
+        ) -> Result<Vec<u8>> {
+            match *self {}
+        }
+    }
+}
