@@ -452,15 +452,16 @@ fn app_refuses_a_lesson_with_a_bad_step_before_any_window() {
 }
 
 #[test]
-fn the_readme_documents_the_lessons_and_presentation_mode() {
-    let readme = std::fs::read_to_string("README.md").expect("README.md");
-    assert!(readme.contains("[--lesson NAME\\|FILE]"));
+fn the_docs_document_the_lessons_and_presentation_mode() {
+    let cli = std::fs::read_to_string("docs/cli.md").expect("docs/cli.md");
+    assert!(cli.contains("[--lesson NAME\\|FILE]"));
+    let classroom = std::fs::read_to_string("docs/classroom.md").expect("docs/classroom.md");
     for (name, _) in LESSONS {
-        assert!(readme.contains(&format!("`pendubot app --lesson {name}`")), "{name}");
-        assert!(readme.contains(&format!("assets/lessons/{name}.toml")), "{name}");
+        assert!(classroom.contains(&format!("`pendubot app --lesson {name}`")), "{name}");
+        assert!(classroom.contains(&format!("assets/lessons/{name}.toml")), "{name}");
     }
     for label in pendubot::ui::presentation::presented_labels() {
-        assert!(readme.contains(label), "the selector's {label}");
+        assert!(classroom.contains(label), "the selector's {label}");
     }
     for keys in [
         "P presentation mode",
@@ -468,7 +469,7 @@ fn the_readme_documents_the_lessons_and_presentation_mode() {
         "T plant",
         "**Plant window** (T",
     ] {
-        assert!(readme.contains(keys), "{keys}");
+        assert!(classroom.contains(keys), "{keys}");
     }
 }
 

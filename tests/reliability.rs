@@ -1,4 +1,4 @@
-//! What every command promises whatever it is given (the README's "Reliability"),
+//! What every command promises whatever it is given (docs/reliability.md),
 //! through the real binary: special files, one file for two outputs, signals,
 //! re-exports, closed and full standard output, sizes and lengths, messages, exit codes.
 

@@ -1,4 +1,4 @@
-//! The presets behave as physics.md says.
+//! The presets behave as docs/physics.md says.
 
 use pendubot::control::Mode;
 use pendubot::model::{Rotor, State, wrap_angle};
@@ -28,7 +28,7 @@ fn book_sim_switches_near_160_s_and_balances() {
     let mut sim = setup.simulation();
     let t = run_to_switch(&mut sim, 170.0).expect("switches before 170 s");
     assert!((150.0..170.0).contains(&t), "switched at {t}");
-    // physics.md fact 3: q2 near -5.98 (a full turn less 0.30) at entry.
+    // docs/physics.md, fact 3: q2 near -5.98 (a full turn less 0.30) at entry.
     let (_, x) = sim.switched().expect("switched");
     assert!((x.q2 + 5.98).abs() < 0.05, "q2 at entry {}", x.q2);
     let t_end = t + 10.0;
@@ -41,7 +41,7 @@ fn hanging_swings_up_and_balances_within_600_s() {
     let setup = Scenario::preset("hanging").expect("preset").setup().expect("valid");
     let mut sim = setup.simulation();
     let t = run_to_switch(&mut sim, 600.0).expect("switches within 600 s");
-    // physics.md fact 5: about 485 s, peak |tau| 7.84 N m.
+    // docs/physics.md, fact 5: about 485 s, peak |tau| 7.84 N m.
     assert!((470.0..500.0).contains(&t), "switched at {t}");
     sim.run_until(t + 10.0, |_, _| {}).expect("no divergence");
     assert_balanced(&sim);
@@ -60,7 +60,7 @@ fn pfl_swings_up_and_balances() {
 
 #[test]
 fn book_sim_with_the_book_k_does_not_catch_at_the_first_entry() {
-    // physics.md fact 4: the sign-corrected book K's basin is too small at that entry.
+    // docs/physics.md, fact 4: the sign-corrected book K's basin is too small at that entry.
     let setup = Scenario::preset("book-sim-book-k")
         .expect("preset")
         .setup()
@@ -114,7 +114,7 @@ fn set_changes_keys_and_rejects_unknown_ones() {
     assert!(err.contains("positive definite"), "{err}");
 }
 
-/// Issue 10 item 10: a value is one value, in its key's range, with the range and the
+/// A value is one value, in its key's range, with the range and the
 /// unit in the message.
 #[test]
 fn set_refuses_values_out_of_range_not_finite_or_not_one_value() {
@@ -171,7 +171,7 @@ fn files_with_values_out_of_range_are_refused() {
     assert_eq!(err, "sim.dt = 0.1: out of range; sim.dt must be in [1e-9, 0.05] s");
 }
 
-/// Issue 9 item 4: the whole scenario is checked once, after every change, so the
+/// The whole scenario is checked once, after every change, so the
 /// order of the changes does not matter.
 #[test]
 fn the_order_of_set_does_not_matter() {
@@ -200,7 +200,7 @@ fn the_order_of_set_does_not_matter() {
 /// thetas switches `[params]` to the physical form, complete once all eight are set.
 #[test]
 fn physical_parameters_are_settable() {
-    // physics.md: design A.0, model 2.0, and its thetas.
+    // docs/physics.md, "The DFKI pendubot": design A.0, model 2.0, and its thetas.
     let physical = [
         "params.m1=0.5593806151425046",
         "params.m2=0.6043459469186889",
@@ -219,7 +219,7 @@ fn physical_parameters_are_settable() {
         s.set(assignment).expect("physical key");
     }
     let theta = s.model().expect("complete").params.theta;
-    // (5.1) with I1, I2 about the centres of mass; physics.md's theta3..theta5.
+    // (5.1) with I1, I2 about the centres of mass; docs/physics.md's theta3..theta5.
     let (m1, m2, l1, lc1, lc2, i1, i2) = (
         0.5593806151425046,
         0.6043459469186889,
@@ -243,14 +243,14 @@ fn physical_parameters_are_settable() {
     s.setup().expect("valid");
 }
 
-/// The README's key table is the one the key table generates.
+/// docs/scenarios.md's key table is the one the key table generates.
 #[test]
-fn the_readme_lists_every_key_as_the_table_does() {
-    let readme = std::fs::read_to_string("README.md").expect("README.md");
+fn the_docs_list_every_key_as_the_table_does() {
+    let docs = std::fs::read_to_string("docs/scenarios.md").expect("docs/scenarios.md");
     let table = Key::markdown_table();
     assert!(
-        readme.contains(&table),
-        "README.md's key table is not the generated one; paste this:\n{table}"
+        docs.contains(&table),
+        "docs/scenarios.md's key table is not the generated one; paste this:\n{table}"
     );
     for key in Key::ALL {
         assert!(table.contains(&format!("| `{key}` |")), "{key}");
@@ -277,7 +277,7 @@ fn round_trips_through_toml() {
     assert_eq!(back, s);
 }
 
-/// physics.md: the DFKI double pendulum, design A.0, model 2.0, in the book's thetas.
+/// docs/physics.md, "The DFKI pendubot": design A.0, model 2.0, in the book's thetas.
 const DFKI_THETA: [f64; 5] = [
     0.10786194548689829,
     0.02392374528789766,
@@ -297,12 +297,13 @@ fn dfki_pendubot_is_physics_md_s_zeroed_set_hanging_at_6_n_m() {
     for (i, (got, want)) in p.theta.iter().zip(DFKI_THETA).enumerate() {
         assert!(
             ((got - want) / want).abs() < 1e-9,
-            "theta{}: {got}, physics.md {want}",
+            "theta{}: {got}, docs/physics.md {want}",
             i + 1
         );
     }
     assert_eq!(p.g, 9.81);
-    // physics.md: E_top = 4.51439 J, (5.29) needs kD/kE > 0.97386.
+    // docs/physics.md, "The DFKI pendubot": E_top = 4.51439 J, (5.29) needs
+    // kD/kE > 0.97386.
     assert!((p.energy_top() - 4.51439).abs() < 1e-5, "{}", p.energy_top());
     let sf = setup.supervisor.energy.singularity_free();
     assert!((sf.rhs - 0.97386).abs() < 1e-5, "{sf:?}");
@@ -356,8 +357,9 @@ fn dfki_pendubot_friction_is_the_identified_plant_under_the_zeroed_model() {
 
 #[test]
 fn the_zeroed_controller_stalls_on_the_identified_plant() {
-    // README: with the plant's friction the energy law never reaches the box; it stalls
-    // with link 2 hanging under an upright link 1, where E~ = -2 theta5 g (5.16).
+    // docs/real-plant.md: with the plant's friction the energy law never reaches the
+    // box; it stalls with link 2 hanging under an upright link 1, where
+    // E~ = -2 theta5 g (5.16).
     let setup = preset_setup("dfki-pendubot-friction");
     let mut sim = setup.simulation();
     assert_eq!(run_to_switch(&mut sim, setup.duration), None);

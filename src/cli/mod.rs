@@ -220,7 +220,7 @@ pub const EXIT_USAGE: i32 = 2;
 pub const EXIT_MACHINE: i32 = 3;
 
 /// The whole program after logging is set up: parses the command line, runs the
-/// command, and returns the exit code (see the README's "Reliability" section).
+/// command, and returns the exit code (see docs/reliability.md).
 pub fn main() -> i32 {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,

@@ -1,7 +1,8 @@
 //! The typed keys of a scenario: one table that knows, for every dotted key of a file
 //! (`gains.ke`, `initial.q1`, ...), its name, meaning, unit, kind and valid range, and
 //! reads and writes it on a [`Scenario`]. `--set`, `basin --x/--y`, the units on map
-//! axes, the key lists in error messages and the README's key table all come from it.
+//! axes, the key lists in error messages and the key table of docs/scenarios.md all
+//! come from it.
 
 use std::fmt;
 
@@ -505,7 +506,7 @@ impl Key {
         matches!(self, Key::GainsKp | Key::GainsKd | Key::GainsKe)
     }
 
-    /// The README's table of every key: name, unit, valid values, meaning.
+    /// The table of every key in docs/scenarios.md: name, unit, valid values, meaning.
     pub fn markdown_table() -> String {
         let mut t = String::from("| key | unit | valid values | meaning |\n|---|---|---|---|\n");
         for k in Key::ALL {

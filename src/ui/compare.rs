@@ -29,7 +29,7 @@ pub enum CompareChoice {
 }
 
 /// The real plant the Compare menu sets on an ideal scenario: link 2 10 % heavier
-/// than the controller's model, 4096-count encoders and noisy speeds (the README's
+/// than the controller's model, 4096-count encoders and noisy speeds (docs/classroom.md's
 /// Plant window example, without its delay, which needs a control period).
 pub const REAL_PLANT: [&str; 4] = [
     "plant.scale.theta5=1.1",

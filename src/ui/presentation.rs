@@ -250,7 +250,7 @@ impl LabApp {
     }
 }
 
-/// The selector's labels, for the README and tests.
+/// The selector's labels, for docs/classroom.md and tests.
 pub fn presented_labels() -> Vec<&'static str> {
     Presented::ALL.iter().map(|p| p.label()).collect()
 }
