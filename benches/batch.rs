@@ -2,7 +2,7 @@
 //! widest vector lanes the CPU has; goal 6e7 on the 2-core CI machine) and the GPU
 //! compute shader (f32; here a software adapter, lavapipe). The CPU batch also with
 //! each kind of lanes (scalar step, AVX2, AVX-512) side by side. A 32 x 32 start map of book-sim over 5 s: 5.1 million steps.
-//! The same map with every effect of a real plant on (issue 11: `benches/common/real_plant.rs`), on
+//! The same map with every effect of a real plant on (`benches/common/real_plant.rs`), on
 //! both. Also the cost of building the cells' setups of a 64 x 64 gain map (patched
 //! from one validated setup), to set against the run itself (64 x 64 x 20 s on the CPU).
 

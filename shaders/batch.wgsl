@@ -1,10 +1,10 @@
 // Many closed-loop pendubots at once, one invocation per run, in f32: the same RK4 as
 // the core simulator (src/sim/mod.rs), the control evaluated at every stage (or held),
 // the energy swing-up (5.33) or Spong's PFL, the supervisor's switching box and the
-// linear balancer. Fantoni and Lozano 2002, ch. 5; formulas in shared/physics.md.
+// linear balancer. Fantoni and Lozano 2002, ch. 5; formulas in docs/physics.md.
 // A cell with a real plant (its own parameters, rotor, Coulomb friction, sensors, motor,
 // pulses, re-engaging) takes `general` instead, the core's general path
-// (src/sim/general.rs, src/sim/hardware.rs); the book's cells keep the code they had.
+// (src/sim/general.rs, src/sim/hardware.rs); the book's cells take the ideal path.
 
 const PI: f32 = 3.14159265358979;
 const TAU: f32 = 6.28318530717959;

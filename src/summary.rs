@@ -499,7 +499,7 @@ mod tests {
 
     #[test]
     fn the_book_experiment_start_inside_the_region_is_not_guaranteed() {
-        // Issue 9: on the ideal plant it runs away at 3 s in swing mode although
+        // On the ideal plant it runs away at 3 s in swing mode although
         // V(0) < kE c^2 / 2, for (5.29) is broken.
         let ideal = [
             "sensor.encoder_counts=0",

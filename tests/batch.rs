@@ -112,7 +112,7 @@ fn with_no_swing_up_law_only_the_balancer_drives_on_both_backends() {
 }
 
 /// Starts inside the switching box that the book's K cannot hold (its basin at rest
-/// reaches only |q2| = 0.25, physics.md fact 4): the balancer takes over at t = 0 and
+/// reaches only |q2| = 0.25, docs/physics.md, fact 4): the balancer takes over at t = 0 and
 /// runs away.
 #[test]
 fn a_balancer_runaway_is_caught_then_lost_on_both_backends() {
@@ -213,7 +213,7 @@ fn cpu_cells_are_the_core_simulator() {
     }
 }
 
-/// Issue 9 item 5: a gain map patches one validated setup (one Riccati solve for the
+/// A gain map patches one validated setup (one Riccati solve for the
 /// whole map); a map over a balancer weight solves once per distinct weight.
 #[test]
 fn cell_setups_solve_once_per_distinct_balancer() {

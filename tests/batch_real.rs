@@ -1,4 +1,4 @@
-//! The GPU batch simulates the real plant of issue 11 as the CPU does: the plant apart
+//! The GPU batch simulates the real plant as the CPU does: the plant apart
 //! from the controller's model, Coulomb friction and a rotor, sensors with the core's
 //! noise, delay and speed estimation, the motor, pulses and the re-engaging swing-up.
 
@@ -58,7 +58,7 @@ fn assert_maps_agree(on_gpu: &Map, on_cpu: &Map, at_least: f64) {
     );
 }
 
-/// Issue 11: the GPU simulates the same real plant as the CPU. A plant 5% heavier in
+/// The GPU simulates the same real plant as the CPU. A plant 5% heavier in
 /// link 2 than the controller thinks, with Coulomb friction at the shoulder, read by
 /// 4096-count encoders with noisy speeds 3 control periods late (1 kHz control, 2 kHz
 /// integration), driven by a lagging motor that saturates at 2.5 N m.

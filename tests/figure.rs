@@ -75,7 +75,7 @@ fn the_claims_lines_are_the_simulations() {
         .simulation();
     sim.run_until(200.0, |_, _| {}).expect("no divergence");
     let (t, _) = sim.switched().expect("book-sim switches within 200 s");
-    assert!((t - 159.0).abs() < 1.0, "physics.md: about 159 s, got {t}");
+    assert!((t - 159.0).abs() < 1.0, "docs/physics.md, fact 3: about 159 s, got {t}");
     let line = format!("Switching to the linear controller occurs at about t = 160 s: book about 160 s; ours {t:.3} s");
     assert!(text.contains(&line), "expected '{line}' in:\n{text}");
 

@@ -1,4 +1,4 @@
-//! Physics invariants and the numbers of physics.md.
+//! Physics invariants and the numbers of docs/physics.md.
 
 use std::f64::consts::FRAC_PI_2;
 
@@ -124,7 +124,8 @@ fn closed_loop_lyapunov_falls_by_the_integral_of_dq1_squared() {
 
 #[test]
 fn sampled_control_breaks_the_lyapunov_decrease() {
-    // physics.md fact 2: with a zero-order hold at 1 ms, V grows from (pi/2 - 0.1, 0, 1, 0).
+    // docs/physics.md, fact 2: with a zero-order hold at 1 ms, V grows from
+    // (pi/2 - 0.1, 0, 1, 0).
     let ctl = EnergySwingUp::new(BOOK, Gains::BOOK_SIMULATION);
     let x0 = State::new(FRAC_PI_2 - 0.1, 0.0, 1.0, 0.0);
     let config = SimConfig {

@@ -1,4 +1,4 @@
-//! The real plant (issue 11): the plant apart from the controller's model, friction,
+//! The real plant: the plant apart from the controller's model, friction,
 //! the rotor, sensors, the motor, pulses, the seeded noise and re-engaging the
 //! swing-up. Each effect changes what it should and nothing else; with every effect
 //! at its neutral value the run is the ideal one, bit for bit.
@@ -282,10 +282,11 @@ fn the_energy_balance_holds_on_the_true_state_with_friction_rotor_and_pulses() {
 
 #[test]
 fn the_rotor_plant_is_the_dfki_platforms_equations() {
-    // physics.md: in the platform's coordinates (q1 from hanging down), M11 = I1 + I2 +
-    // m2 l1^2 + 2 m2 l1 r2 cos q2 + gr^2 Ir + Ir, M12 = I2 + m2 l1 r2 cos q2 - gr Ir,
-    // M22 = I2 + gr^2 Ir; friction b dq + cf atan(100 dq). Computed here on its own,
-    // from the physical parameters (inertias about the joints).
+    // docs/physics.md, "The DFKI pendubot": in the platform's coordinates (q1 from
+    // hanging down), M11 = I1 + I2 + m2 l1^2 + 2 m2 l1 r2 cos q2 + gr^2 Ir + Ir,
+    // M12 = I2 + m2 l1 r2 cos q2 - gr Ir, M22 = I2 + gr^2 Ir; friction
+    // b dq + cf atan(100 dq). Computed here on its own, from the physical parameters
+    // (inertias about the joints).
     let (m1, m2, l1, r1, r2) = (0.5593806151425046, 0.6043459469186889, 0.3, 0.3, 0.18377686083653508);
     let (i1, i2, g) = (0.053470810264216295, 0.02392374528789766, 9.81);
     let (ir, gr, b, cf) = (7.659297952841183e-05, 6.0, [0.001, 0.001], [0.093, 0.078]);

@@ -11,7 +11,8 @@ use pendubot::sim::Joint;
 mod common;
 use common::{assert_rejected_with, pendubot, stderr};
 
-/// Design A.0, model 2.0 (physics.md), as the DFKI platform gives it.
+/// Design A.0, model 2.0 (docs/physics.md, "The DFKI pendubot"), as the DFKI platform
+/// gives it.
 const M1: f64 = 0.5593806151425046;
 const M2: f64 = 0.6043459469186889;
 const L1: f64 = 0.3;
@@ -19,7 +20,7 @@ const R1: f64 = 0.3;
 const R2: f64 = 0.18377686083653508;
 const I1: f64 = 0.053470810264216295;
 const I2: f64 = 0.02392374528789766;
-/// Its thetas, from physics.md.
+/// Its thetas, from docs/physics.md.
 const THETA: [f64; 5] = [
     0.10786194548689829,
     0.02392374528789766,

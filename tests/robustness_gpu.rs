@@ -49,7 +49,7 @@ fn disagreements(engine: &Engine, cpu: &[RunRecord], gpu: &[RunRecord]) -> Vec<S
         .collect()
 }
 
-/// Issue 12: CPU and GPU agree on every run's success for one protocol run: the
+/// CPU and GPU agree on every run's success for one protocol run: the
 /// deterministic criteria of dfki-v1 (model, torque step response, time delay) for the
 /// book's law with the dfki-pendubot gains. The swing-up times agree too, to a few
 /// steps, where both succeed.

@@ -1,4 +1,4 @@
-//! The benches' real plant: book-sim with every effect of issue 11 on.
+//! The benches' real plant: book-sim with every effect of a real plant on.
 
 use pendubot::scenario::Scenario;
 

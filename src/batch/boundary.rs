@@ -144,7 +144,7 @@ mod tests {
             .expect("valid")
             .expect("a gain map has a boundary");
         assert_eq!(b.theory, Theory::SingularityFree);
-        // physics.md: book-sim's (5.29) asks kD/kE > 0.192 (0.200 > 0.192, barely).
+        // docs/physics.md, (5.29): book-sim's asks kD/kE > 0.192 (0.200 > 0.192, barely).
         let c = b.condition(5.0, 1.0);
         assert!((c.lhs - 0.2).abs() < 1e-12 && (c.rhs - 0.1921).abs() < 5e-4, "{c:?}");
         for ke in [1.0, 5.0, 20.0, 40.0] {
@@ -167,7 +167,7 @@ mod tests {
         .expect("valid")
         .expect("a start map has a boundary");
         assert_eq!(b.theory, Theory::Region);
-        // physics.md, fact 3: from (0, 0, 0, 0) V(0) = 21.19 breaks V(0) < kE c^2 / 2
+        // docs/physics.md, fact 3: from (0, 0, 0, 0) V(0) = 21.19 breaks V(0) < kE c^2 / 2
         // (c = 1.432, bound 5.13).
         let start = b.condition(0.0, 0.0);
         assert!(

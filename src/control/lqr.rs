@@ -146,7 +146,7 @@ pub struct LinearBalancer {
 
 impl LinearBalancer {
     /// The book's printed gains `K = [16.46, 3.13, 16.24, 2.07]`, with the sign that
-    /// stabilizes these coordinates: `tau1 = +K_book e` (physics.md, fact 1).
+    /// stabilizes these coordinates: `tau1 = +K_book e` (docs/physics.md, fact 1).
     pub const BOOK: LinearBalancer = LinearBalancer {
         k: [-16.46, -3.13, -16.24, -2.07],
     };

@@ -93,7 +93,7 @@ pub struct Model {
 
 /// A motor's rotor inertia `Ir` (kg m^2, on the motor side) and gear ratio `gr`: they
 /// add `(gr^2 + 1) Ir` to D11, `-gr Ir` to D12 and `gr^2 Ir` to D22 (the DFKI
-/// pendubot's model, physics.md), so that `D(q)` leaves the five-theta form.
+/// pendubot's model, docs/physics.md), so that `D(q)` leaves the five-theta form.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rotor {
     pub inertia: f64,

@@ -136,7 +136,7 @@ impl Params {
     }
 
     /// Link lengths for drawing: `l1 = theta3 / theta5` exactly; `l2` as a uniform rod,
-    /// `1.5 theta2 / theta5` (physics.md).
+    /// `1.5 theta2 / theta5` (docs/physics.md, "The five parameters").
     pub fn default_lengths(&self) -> [f64; 2] {
         let [_, t2, t3, _, t5] = self.theta;
         [t3 / t5, 1.5 * t2 / t5]

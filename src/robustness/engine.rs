@@ -81,9 +81,9 @@ impl JointModel {
         self
     }
 
-    /// The DFKI equations' mass matrix and gravity in the five thetas (physics.md):
-    /// the inertias about the joints are kept as they are, whatever the masses and
-    /// centres, as the platform's simulator keeps them.
+    /// The DFKI equations' mass matrix and gravity in the five thetas (docs/physics.md,
+    /// "The DFKI pendubot"): the inertias about the joints are kept as they are,
+    /// whatever the masses and centres, as the platform's simulator keeps them.
     fn thetas(&self) -> [f64; 5] {
         let JointModel {
             m1,

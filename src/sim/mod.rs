@@ -28,7 +28,7 @@ pub struct SimConfig {
     /// Integration step, seconds.
     pub dt: f64,
     /// Zero-order hold: the torque is computed once every this many steps and held
-    /// (physics.md, fact 2). None: continuous feedback, evaluated at every RK stage.
+    /// (docs/physics.md, fact 2). None: continuous feedback, evaluated at every RK stage.
     pub hold_steps: Option<u32>,
     /// Actuator saturation, N m. None: no limit.
     pub torque_limit: Option<f64>,
