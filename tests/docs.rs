@@ -1,7 +1,8 @@
 //! The documentation belongs to the product: every text file speaks of what the program
 //! does, never of how it was made; every relative link of every Markdown file leads to
 //! a file (and a heading) that exists; every "docs/physics.md, fact N" cited anywhere
-//! is fact N of docs/physics.md; and nothing cites a file outside the repository.
+//! is fact N of docs/physics.md; nothing cites a file outside the repository; and every
+//! test docs/reliability.md names for a promise exists.
 
 use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
@@ -348,6 +349,53 @@ fn nothing_cites_a_file_outside_the_repository() {
     assert!(bad.is_empty(), "cite the repository's own files:\n{}", bad.join("\n"));
 }
 
+/// The tests a table of `docs/reliability.md` names for a promise, as (file, name): the
+/// last cell of a row, each name after the `tests/...` file it belongs to.
+fn named_tests(text: &str) -> Vec<(String, String)> {
+    let mut named = Vec::new();
+    for line in text.lines().filter(|l| l.starts_with('|')) {
+        let cells: Vec<&str> = line.split('|').collect();
+        let Some(held) = cells.len().checked_sub(2).map(|i| cells[i]) else {
+            continue;
+        };
+        let mut file = None;
+        for (i, part) in held.split('`').enumerate() {
+            if i % 2 == 0 {
+                continue;
+            }
+            if part.starts_with("tests/") {
+                file = Some(part.to_string());
+            } else if let Some(file) = &file
+                && part
+                    .chars()
+                    .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+            {
+                named.push((file.clone(), part.to_string()));
+            }
+        }
+    }
+    named
+}
+
+#[test]
+fn the_reliability_table_names_tests_that_exist() {
+    let text = std::fs::read_to_string(root().join("docs/reliability.md")).expect("docs/reliability.md");
+    let named = named_tests(&text);
+    assert!(
+        named.len() >= 30,
+        "only {} tests named: is the parser right?",
+        named.len()
+    );
+    let mut bad = Vec::new();
+    for (file, name) in named {
+        let source = std::fs::read_to_string(root().join(&file)).unwrap_or_default();
+        if !source.contains(&format!("fn {name}(")) {
+            bad.push(format!("{file}: no test {name}"));
+        }
+    }
+    assert!(bad.is_empty(), "docs/reliability.md names:\n{}", bad.join("\n"));
+}
+
 /// Each check finds what it looks for, and nothing in the lines it must let pass.
 #[test]
 fn the_checks_catch_what_they_look_for() {
@@ -396,4 +444,11 @@ fn the_checks_catch_what_they_look_for() {
     assert!(outside_citations(code, &word("(docs/phys|ics.md, fact 2)")).is_empty());
     let link = word("[facts](phys|ics.md#facts)");
     assert!(outside_citations(Path::new("docs/cli.md"), &link).is_empty());
+
+    let row = "| a promise, `simulate` | `tests/cli.rs`: `a`, `b_2`; `tests/ui.rs`: `c` (under Xvfb) |";
+    let cli = |n: &str| ("tests/cli.rs".to_string(), n.to_string());
+    assert_eq!(
+        named_tests(row),
+        [cli("a"), cli("b_2"), ("tests/ui.rs".to_string(), "c".to_string())]
+    );
 }
