@@ -219,3 +219,45 @@ fn a_diverging_run_says_so_and_exits_1() {
         }
     }
 }
+
+/// The completions and the man page come from the parser's own definitions: every
+/// command and option the binary takes is in them.
+#[test]
+fn completions_and_the_man_page_name_every_command() {
+    for shell in ["bash", "zsh", "fish"] {
+        let o = pendubot(&["completions", shell]);
+        assert_eq!(o.status.code(), Some(0), "{shell}: {}", stderr(&o));
+        let script = stdout(&o);
+        for word in ["basin-merge", "robustness", "scenario", "protocol", "completions"] {
+            assert!(script.contains(word), "{shell} completions lack {word}");
+        }
+    }
+    let o = pendubot(&["man"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let page = stdout(&o);
+    assert!(
+        page.starts_with(".ie") || page.contains(".TH pendubot"),
+        "not roff: {}",
+        &page[..80.min(page.len())]
+    );
+    for word in ["basin\\-merge", "robustness", "simulate"] {
+        assert!(page.contains(word), "the man page lacks {word}");
+    }
+    let o = pendubot(&["completions", "tcsh"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("invalid value 'tcsh'"), "{}", stderr(&o));
+}
+
+/// A completions script into a closed pipe ends quietly, as every report does.
+#[test]
+fn completions_into_a_closed_pipe_end_quietly() {
+    let mut child = common::command(&["completions", "bash"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    drop(child.stdout.take());
+    let o = child.wait_with_output().expect("wait");
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+}

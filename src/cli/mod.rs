@@ -15,6 +15,7 @@ mod pictures;
 mod render;
 pub mod robustness;
 mod shard;
+mod shell;
 mod signals;
 mod simulate;
 mod tune;
@@ -89,6 +90,10 @@ pub enum Command {
     Robustness(RobustnessArgs),
     /// Search scenario keys for the highest robustness score (CMA-ES) and write the best scenario.
     Tune(tune::TuneArgs),
+    /// Print the completions of a shell (bash, zsh, fish, elvish, powershell) for this command line.
+    Completions(shell::CompletionsArgs),
+    /// Print the man page (roff): `pendubot man > pendubot.1`.
+    Man,
 }
 
 /// Which scenario, and changes to it.
@@ -274,7 +279,11 @@ pub fn main() -> i32 {
         Some(Command::App(_)) => true,
         _ => false,
     };
-    let polls = !window && !matches!(cli.command, Some(Command::Scenarios));
+    let polls = !window
+        && !matches!(
+            cli.command,
+            Some(Command::Scenarios | Command::Completions(_) | Command::Man)
+        );
     if !window {
         ensure_runtime_dir();
     }
@@ -430,6 +439,8 @@ pub fn run(cli: Cli) -> Result<i32> {
         Some(Command::Figure(args)) => figure::run(args),
         Some(Command::Robustness(args)) => robustness::run(args),
         Some(Command::Tune(args)) => tune::run(args),
+        Some(Command::Completions(args)) => shell::completions(args),
+        Some(Command::Man) => shell::man(),
     }
 }
 
