@@ -1,7 +1,9 @@
 //! `export --out clip.mp4 | clip.webm` through the real binary and the real ffmpeg
 //! (Debian's package `ffmpeg`, which CI installs): frame counts and durations read back
 //! with `ffprobe -count_frames`, the frames' pixels, and the failures: ffmpeg missing,
-//! ffmpeg failing or closing its pipe, odd sizes, Ctrl+C. Nothing is left on failure.
+//! ffmpeg failing or closing its pipe, a disk that fills, an ffmpeg that exits with 0
+//! after an error or with a broken file, `/dev/full`, odd sizes and sizes the encoders
+//! refuse, Ctrl+C. Nothing is left on failure, and nothing is replaced.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -439,4 +441,194 @@ fn ctrl_c_with_ffmpeg_stuck_kills_it_after_the_grace_and_leaves_no_file() {
         !Path::new(&format!("/proc/{pid}")).exists(),
         "the stand-in ({pid}) still runs"
     );
+}
+
+/// A small tmpfs mounted for one test, unmounted when dropped: a disk that fills.
+struct SmallDisk {
+    dir: tempfile::TempDir,
+}
+
+impl SmallDisk {
+    /// Mounts `size` (e.g. "256k") of tmpfs. Mounting needs root, which CI has; it
+    /// fails loudly rather than skip.
+    fn mount(size: &str) -> SmallDisk {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let o = Command::new("mount")
+            .args([
+                "-t",
+                "tmpfs",
+                "-o",
+                &format!("size={size}"),
+                "tmpfs",
+                path_str(dir.path()),
+            ])
+            .output()
+            .expect("mount runs");
+        assert!(
+            o.status.success(),
+            "this test mounts a {size} tmpfs as a disk that fills, which needs root (CI runs as root): {}",
+            stderr(&o)
+        );
+        SmallDisk { dir }
+    }
+
+    fn path(&self) -> &Path {
+        self.dir.path()
+    }
+
+    /// Fills the disk but for about `left` bytes.
+    fn fill_but(&self, left: u64) {
+        let free = {
+            let o = tool("df", &["--output=avail", "-B1", path_str(self.path())]);
+            let text = String::from_utf8_lossy(&o.stdout).into_owned();
+            text.lines()
+                .nth(1)
+                .and_then(|l| l.trim().parse::<u64>().ok())
+                .expect("df")
+        };
+        let filler = vec![0u8; free.saturating_sub(left) as usize];
+        // A short write on the last block is fine: the disk is as full as it gets.
+        let _ = std::fs::write(self.path().join("filler"), filler);
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(self.dir.path()).status();
+    }
+}
+
+/// A clip on a disk that fills while ffmpeg writes it: ffmpeg prints "Error writing
+/// trailer ... No space left on device" and exits with 0, and its file has no index.
+/// The export must see that, exit 2 (the user's disk), and leave the old clip, and a
+/// link's target, byte for byte as they were, with no temporary. A real full disk:
+/// a small tmpfs mounted by the test (root; CI runs as root).
+#[test]
+fn a_video_on_a_disk_that_fills_is_exit_2_and_the_old_clip_stays() {
+    for name in ["clip.mp4", "clip.webm"] {
+        let disk = SmallDisk::mount("512k");
+        let old = disk.path().join(name);
+        let o = export("0.1", "10", &old);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let before = std::fs::read(&old).expect("the old clip");
+        // A link beside it, outside the disk, to the same clip.
+        let outside = tempfile::tempdir().expect("temp dir");
+        let link = outside.path().join(name);
+        std::os::unix::fs::symlink(&old, &link).expect("symlink");
+        disk.fill_but(48 << 10);
+        for out in [&old, &link] {
+            let o = pendubot(&[
+                "export",
+                "--to",
+                "3",
+                "--fps",
+                "30",
+                "--size",
+                "320x240",
+                "--out",
+                path_str(out),
+            ]);
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+            assert!(err.contains("No space left on device"), "{name}: {err}");
+            assert!(!err.contains("wrote"), "{name}: {err}");
+            assert_eq!(
+                std::fs::read(&old).expect("the old clip"),
+                before,
+                "{name}: the old clip changed"
+            );
+            assert_eq!(
+                names_in(disk.path()),
+                [name.to_string(), "filler".to_string()],
+                "{name}"
+            );
+            assert!(std::fs::symlink_metadata(&link).expect("link").file_type().is_symlink());
+        }
+        assert_eq!(probe(&old).frames, 2, "{name}: the old clip still plays");
+    }
+}
+
+/// A stand-in ffmpeg that reads the frames, writes `bytes` into the file it is
+/// given, prints `said` on standard error and exits with 0: an encoder that fails and
+/// says success.
+fn lying_ffmpeg(bytes: &str, said: &str) -> tempfile::TempDir {
+    fake_ffmpeg(
+        "libx264",
+        &format!("for a; do last=\"$a\"; done; cat > /dev/null; printf '{bytes}' > \"${{last#file:}}\"; {said} exit 0"),
+    )
+}
+
+/// `export` of 0.5 s at 64x48 into `out` with `bin`'s stand-in first on `PATH`, the
+/// system's tools after it.
+fn export_with_stand_in(bin: &Path, out: &Path) -> Output {
+    command(&["export", "--to", "0.5", "--size", "64x48", "--out", path_str(out)])
+        .env("PATH", format!("{}:/usr/bin:/bin", bin.display()))
+        .output()
+        .expect("runs")
+}
+
+#[test]
+fn an_ffmpeg_that_exits_0_after_an_error_or_with_a_broken_file_replaces_nothing() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("c.mp4");
+    std::fs::write(&out, "old").expect("write");
+    // It says so: the disk's words make it the user's to fix.
+    let bin = lying_ffmpeg(
+        "\\000\\000\\000\\030ftypisom",
+        "echo 'Error writing trailer of file:x: No space left on device' >&2;",
+    );
+    let o = export_with_stand_in(bin.path(), &out);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("ffmpeg could not write the clip: Error writing trailer of file:x: No space left on device"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&out).expect("old"), "old");
+    assert_eq!(names_in(dir.path()), ["c.mp4"]);
+    // It says nothing, and its file has a box that runs past the end: no index.
+    let bin = lying_ffmpeg("\\000\\000\\000\\014ftypisom\\000\\000\\020\\000mdat", "");
+    let o = export_with_stand_in(bin.path(), &out);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("ffmpeg ended without an error, but the clip it wrote is incomplete (its box 'mdat' at byte 12 claims 4096 bytes, 8 are left)"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&out).expect("old"), "old");
+    assert_eq!(names_in(dir.path()), ["c.mp4"]);
+}
+
+#[test]
+fn a_video_onto_dev_full_through_a_link_is_the_users_output_exit_2() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let link = dir.path().join("full.mp4");
+    std::os::unix::fs::symlink("/dev/full", &link).expect("symlink");
+    let o = export("0.5", "30", &link);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("No space left on device"), "{err}");
+    assert!(err.contains("ffmpeg could not write the clip"), "{err}");
+    use std::os::unix::fs::FileTypeExt;
+    assert!(
+        std::fs::metadata("/dev/full")
+            .expect("/dev/full")
+            .file_type()
+            .is_char_device()
+    );
+    assert!(std::fs::symlink_metadata(&link).expect("link").file_type().is_symlink());
+}
+
+#[test]
+fn a_size_the_encoders_refuse_is_refused_before_any_work() {
+    for (size, name) in [("16384x16384", "c.mp4"), ("16386x16", "c.webm"), ("16x20000", "c.mp4")] {
+        let started = std::time::Instant::now();
+        assert_rejected_with(
+            &["export", "--to", "0.5", "--size", size],
+            &[("--out", name)],
+            &format!("--size {size}: ffmpeg's encoders take at most 16384 pixels a side"),
+        );
+        // No frame of a gigabyte was rendered first.
+        assert!(started.elapsed().as_secs() < 10, "{size}: refused only after work");
+    }
 }

@@ -8,8 +8,8 @@
 //! registry, which kills it on Ctrl+C before the files are removed.
 
 use std::ffi::OsString;
-use std::io::{Read, Write};
-use std::path::Path;
+use std::io::{Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
 
 use thiserror::Error;
@@ -125,6 +125,17 @@ pub enum VideoError {
         h + h % 2
     )]
     OddSize { w: u32, h: u32 },
+    #[error(
+        "--size {w}x{h}: ffmpeg's encoders take at most {MAX_SIDE} pixels a side, and a picture whose (w + 128) (h + 128) is at most {MAX_PADDED_PIXELS} (about 16000x16000); give a smaller --size, e.g. 7680x4320"
+    )]
+    TooLarge { w: u32, h: u32 },
+    /// The clip's output could not take the bytes (a full disk, `/dev/full`, a
+    /// read-only or foreign file system): the user's to fix.
+    #[error("ffmpeg could not write the clip: {tail}; free some space or give another --out")]
+    Write { tail: String },
+    /// ffmpeg said nothing and exited with 0, yet its file is not a whole clip.
+    #[error("ffmpeg ended without an error, but the clip it wrote is incomplete ({reason})")]
+    Incomplete { reason: String },
     #[error("ffmpeg failed ({status}){}", if tail.is_empty() { String::new() } else { format!(": {tail}") })]
     Failed { status: String, tail: String },
     #[error("ffmpeg stopped reading the frames before the clip was complete")]
@@ -144,7 +155,7 @@ impl VideoError {
     pub fn is_machine(&self) -> bool {
         matches!(
             self,
-            Self::Failed { .. } | Self::InputClosed | Self::Pipe(_) | Self::Wait(_)
+            Self::Failed { .. } | Self::Incomplete { .. } | Self::InputClosed | Self::Pipe(_) | Self::Wait(_)
         )
     }
 }
@@ -155,6 +166,22 @@ const FFMPEG: &str = "ffmpeg";
 /// The last bytes of ffmpeg's standard error kept for a failure's message.
 const TAIL_BYTES: usize = 2000;
 
+/// The largest side libx264 and libvpx-vp9 encode (both refuse 16386).
+pub const MAX_SIDE: u32 = 16384;
+/// ffmpeg's bound on any picture it handles (`av_image_check_size`): eight bytes a
+/// pixel of the picture with 128 pixels of margin each way must stay under 2^31 - 1.
+pub const MAX_PADDED_PIXELS: u64 = (i32::MAX as u64) / 8;
+
+/// The operating system's words for an output that cannot take the bytes, as ffmpeg
+/// prints them: the user's output to change, not a failure of the machine.
+const WRITE_ERRORS: [&str; 5] = [
+    "No space left on device",
+    "Disk quota exceeded",
+    "File too large",
+    "Read-only file system",
+    "Permission denied",
+];
+
 /// Refuses a frame size yuv420p cannot hold (odd sides), and checks that ffmpeg is on
 /// `PATH` with the encoder `format` needs: before any work, so that a clip is never
 /// rendered for nothing.
@@ -162,6 +189,9 @@ pub fn check(format: VideoFormat, size: [u32; 2]) -> Result<(), VideoError> {
     let [w, h] = size;
     if w % 2 == 1 || h % 2 == 1 {
         return Err(VideoError::OddSize { w, h });
+    }
+    if w > MAX_SIDE || h > MAX_SIDE || (u64::from(w) + 128) * (u64::from(h) + 128) > MAX_PADDED_PIXELS {
+        return Err(VideoError::TooLarge { w, h });
     }
     let output = Command::new(FFMPEG)
         .args(["-hide_banner", "-encoders"])
@@ -299,6 +329,9 @@ pub struct Ffmpeg {
     child: Child,
     stderr: Option<std::thread::JoinHandle<Vec<u8>>>,
     reaped: bool,
+    format: VideoFormat,
+    /// The file it writes by name (a temporary), checked to be whole when it ends.
+    file: Option<PathBuf>,
 }
 
 /// Where the frames go: ffmpeg's standard input, for a thread of its own.
@@ -311,6 +344,10 @@ impl Ffmpeg {
     /// Starts ffmpeg writing the clip into `sink`.
     pub fn start(settings: &VideoSettings, sink: Sink) -> Result<(Self, FrameInput), VideoError> {
         let mut command = Command::new(FFMPEG);
+        let file = match &sink {
+            Sink::Named(tmp) => Some(tmp.clone()),
+            Sink::Open(_) => None,
+        };
         match sink {
             Sink::Named(tmp) => {
                 // `file:` so that a name with a colon is not taken for a protocol.
@@ -331,6 +368,8 @@ impl Ffmpeg {
             child,
             stderr: None,
             reaped: false,
+            format: settings.format,
+            file,
         };
         ffmpeg.stderr = ffmpeg.child.stderr.take().map(|mut err| {
             std::thread::spawn(move || {
@@ -361,7 +400,9 @@ impl Ffmpeg {
 
     /// Waits for ffmpeg to end (its [`FrameInput`] must be dropped first, which ends
     /// the input), polling the stop flag: Ctrl+C meanwhile kills it. `Ok` only when it
-    /// exited with 0.
+    /// exited with 0, printed no error (it exits with 0 when it cannot write the
+    /// index at the end: "Error writing trailer ... No space left on device"), and
+    /// the file it wrote by name is a whole clip.
     pub fn finish(mut self) -> Result<(), VideoError> {
         let status = loop {
             if let Err(stop) = cancel::check() {
@@ -374,13 +415,21 @@ impl Ffmpeg {
             std::thread::sleep(std::time::Duration::from_millis(5));
         };
         let stderr = self.stderr.take().and_then(|h| h.join().ok()).unwrap_or_default();
-        if status.success() {
-            Ok(())
-        } else {
-            Err(VideoError::Failed {
-                status: status.to_string(),
-                tail: tail(&stderr),
-            })
+        let tail = tail(&stderr);
+        // At `-loglevel error` ffmpeg prints only errors: any line is one.
+        if !status.success() || !tail.is_empty() {
+            return Err(if WRITE_ERRORS.iter().any(|w| tail.contains(w)) {
+                VideoError::Write { tail }
+            } else {
+                VideoError::Failed {
+                    status: status.to_string(),
+                    tail,
+                }
+            });
+        }
+        match &self.file {
+            Some(path) => whole_clip(self.format, path).map_err(|reason| VideoError::Incomplete { reason }),
+            None => Ok(()),
         }
     }
 
@@ -414,6 +463,96 @@ impl Ffmpeg {
                 Ok(Some(_)) | Err(_) => break,
                 Ok(None) => std::thread::sleep(std::time::Duration::from_millis(2)),
             }
+        }
+    }
+}
+
+/// Whether the file at `path` is a whole clip of `format`: its top-level MP4 boxes
+/// tile it exactly with the index (`moov`) and the frames (`mdat`), or its WebM
+/// segment has the size written at the end and ends where the file does.
+pub fn whole_clip(format: VideoFormat, path: &Path) -> Result<(), String> {
+    let mut file = std::fs::File::open(path).map_err(|e| format!("cannot read it back: {e}"))?;
+    let len = file.metadata().map_err(|e| format!("cannot read it back: {e}"))?.len();
+    let mut read_at = |at: u64, buf: &mut [u8]| -> Result<(), String> {
+        file.seek(SeekFrom::Start(at))
+            .and_then(|_| file.read_exact(buf))
+            .map_err(|e| format!("cannot read byte {at}: {e}"))
+    };
+    match format {
+        VideoFormat::Mp4 => {
+            let (mut at, mut kinds) = (0u64, Vec::new());
+            while at < len {
+                if len - at < 8 {
+                    return Err(format!("{} stray bytes at its end", len - at));
+                }
+                let mut head = [0u8; 8];
+                read_at(at, &mut head)?;
+                let kind = [head[4], head[5], head[6], head[7]];
+                let size = match u32::from_be_bytes([head[0], head[1], head[2], head[3]]) {
+                    0 => len - at,
+                    1 => {
+                        let mut large = [0u8; 8];
+                        read_at(at + 8, &mut large)?;
+                        u64::from_be_bytes(large)
+                    }
+                    n => u64::from(n),
+                };
+                if size < 8 || size > len - at {
+                    return Err(format!(
+                        "its box '{}' at byte {at} claims {size} bytes, {} are left",
+                        String::from_utf8_lossy(&kind),
+                        len - at
+                    ));
+                }
+                kinds.push(kind);
+                at += size;
+            }
+            for (kind, what) in [
+                (b"ftyp", "no file type"),
+                (b"moov", "no index (moov)"),
+                (b"mdat", "no frames (mdat)"),
+            ] {
+                if !kinds.contains(kind) {
+                    return Err(what.to_string());
+                }
+            }
+            Ok(())
+        }
+        VideoFormat::WebM => {
+            // EBML: an element is its ID (1 to 4 bytes, marker kept) and its size (1 to
+            // 8 bytes, marker dropped; all ones: unknown).
+            let mut element = |at: u64, id: u32, name: &str| -> Result<(u64, u64), String> {
+                let mut head = [0u8; 12];
+                let n = head.len().min(usize::try_from(len.saturating_sub(at)).unwrap_or(0));
+                if n < 5 {
+                    return Err(format!("no {name} at byte {at}"));
+                }
+                read_at(at, &mut head[..n])?;
+                if u32::from_be_bytes([head[0], head[1], head[2], head[3]]) != id {
+                    return Err(format!("no {name} at byte {at}"));
+                }
+                let first = head[4];
+                let width = first.leading_zeros() as usize + 1;
+                if width > 8 || 4 + width > n {
+                    return Err(format!("the {name}'s size is malformed"));
+                }
+                let mut size = u64::from(first) & (0xff >> width);
+                for b in &head[5..4 + width] {
+                    size = (size << 8) | u64::from(*b);
+                }
+                if size == (1u64 << (7 * width)) - 1 {
+                    return Err(format!("the {name}'s size was never written"));
+                }
+                Ok((at + 4 + width as u64, size))
+            };
+            let (body, size) = element(0, 0x1A45_DFA3, "EBML header")?;
+            let (body, segment) = element(body + size, 0x1853_8067, "segment")?;
+            if body + segment != len {
+                return Err(format!(
+                    "its segment claims {segment} bytes from byte {body}, the file has {len}"
+                ));
+            }
+            Ok(())
         }
     }
 }
