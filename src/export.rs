@@ -246,6 +246,18 @@ fn write_replacing(
 /// open file, handed back when done), syncs it and renames it into place; on failure
 /// or interruption the temporary is removed.
 fn replace_through(target: &Path, part_of_clip: bool, fill: impl FnOnce(&Path, File) -> Result<File>) -> Result<()> {
+    let tmp = fill_temporary(target, fill)?;
+    let registry = cancel::in_progress();
+    let renamed = registry.commit(&tmp, target, part_of_clip, || std::fs::rename(&tmp, target));
+    if renamed.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+        registry.forget(&tmp);
+    }
+    Ok(renamed?)
+}
+
+/// The temporary of `target`: hidden beside it, named for this process.
+fn temporary_of(target: &Path) -> (PathBuf, PathBuf) {
     let dir = match target.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -255,6 +267,14 @@ fn replace_through(target: &Path, part_of_clip: bool, fill: impl FnOnce(&Path, F
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    (dir, tmp)
+}
+
+/// Creates the temporary of `target`, tracked, has `fill` write it and syncs it;
+/// returns its name, still tracked (removed if the run is interrupted). On failure
+/// it is removed.
+fn fill_temporary(target: &Path, fill: impl FnOnce(&Path, File) -> Result<File>) -> Result<PathBuf> {
+    let (dir, tmp) = temporary_of(target);
     let registry = cancel::in_progress();
     registry.track(&tmp);
     let result = (|| -> Result<()> {
@@ -267,12 +287,73 @@ fn replace_through(target: &Path, part_of_clip: bool, fill: impl FnOnce(&Path, F
         }
         let file = fill(&tmp, file)?;
         file.sync_all()?;
-        registry.commit(&tmp, target, part_of_clip, || std::fs::rename(&tmp, target))?;
         Ok(())
     })();
+    match result {
+        Ok(()) => Ok(tmp),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            registry.forget(&tmp);
+            Err(e)
+        }
+    }
+}
+
+/// An output written in full to its temporary but not yet in place: a command that
+/// writes several outputs stages each, then puts them all in place with [`commit`],
+/// so that a failure or a Ctrl+C before then leaves every one as it was. Dropped
+/// uncommitted, the temporary is removed.
+#[derive(Debug)]
+pub struct Staged {
+    /// The temporary and where it goes; None for a device or FIFO, written already.
+    rename: Option<(PathBuf, PathBuf)>,
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if let Some((tmp, _)) = self.rename.take() {
+            let _ = std::fs::remove_file(&tmp);
+            cancel::in_progress().forget(&tmp);
+        }
+    }
+}
+
+/// Writes `path` through `write` by the module's policy, all but the rename: a
+/// regular file is left in its temporary until [`commit`]; a device or FIFO is written
+/// in place at once.
+pub fn write_staged(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> Result<()>) -> Result<Staged> {
+    let staged = match destination(path)? {
+        Destination::InPlace(target) => write_in_place(&target, write).map(|()| Staged { rename: None }),
+        Destination::Replace(target) => fill_temporary(&target, |_, file| {
+            let mut w = BufWriter::new(file);
+            write(&mut w)?;
+            w.flush()?;
+            Ok(w.into_inner().map_err(|e| e.into_error())?)
+        })
+        .map(|tmp| Staged {
+            rename: Some((tmp, target)),
+        }),
+    };
+    staged.with_context(|| format!("writing {}", path.display()))
+}
+
+/// Puts every staged output in place, all under one hold of the registry: a signal's
+/// clean-up sees all of them in place or none. A stop asked for before then renames
+/// nothing (the temporaries go when the staged outputs are dropped).
+pub fn commit(staged: Vec<Staged>) -> Result<()> {
+    let mut renames: Vec<(PathBuf, PathBuf)> = Vec::new();
+    for mut s in staged {
+        renames.extend(s.rename.take());
+    }
+    let registry = cancel::in_progress();
+    let result = registry.commit_all(&renames);
     if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-        registry.forget(&tmp);
+        for (tmp, _) in &renames {
+            if tmp.exists() {
+                let _ = std::fs::remove_file(tmp);
+            }
+            registry.forget(tmp);
+        }
     }
     result
 }
@@ -378,6 +459,12 @@ impl std::fmt::Display for Shortest {
 /// Writes RGBA8 pixels as a PNG, by the output policy.
 pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
     write_output(path, false, |w| encode_png(w, width, height, rgba))
+}
+
+/// Writes RGBA8 pixels as a PNG, by the output policy, all but the rename (see
+/// [`Staged`]).
+pub fn stage_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<Staged> {
+    write_staged(path, |w| encode_png(w, width, height, rgba))
 }
 
 /// Writes one frame of a clip as a PNG: removed again if the clip is not completed.

@@ -154,6 +154,21 @@ impl Registry {
         result
     }
 
+    /// Renames each temporary onto its target, all under the lock, and forgets them:
+    /// a signal's clean-up comes before all of them or after. A stop asked for
+    /// already renames none ([`Interrupted`]); a failed rename stops at it, the
+    /// earlier ones done.
+    pub fn commit_all(&self, renames: &[(PathBuf, PathBuf)]) -> anyhow::Result<()> {
+        let mut list = self.list();
+        check()?;
+        for (from, to) in renames {
+            std::fs::rename(from, to)
+                .map_err(|e| anyhow::anyhow!("cannot move {} onto {}: {e}", from.display(), to.display()))?;
+            list.retain(|e| !matches!(e, Entry::File(p) if p == from));
+        }
+        Ok(())
+    }
+
     /// Everything tracked is finished output (a clip that completed): keep it.
     pub fn keep_all(&self) {
         self.list().clear();
