@@ -82,7 +82,11 @@ pub enum BatchError {
     LawNotOnGpu(&'static str),
     /// Writing the outcomes as they come failed.
     #[error("{context}: {error}")]
-    Output { context: String, error: std::io::Error },
+    Output {
+        context: String,
+        #[source]
+        error: std::io::Error,
+    },
     /// A signal asked the map to stop (between two batches).
     #[error("{0}")]
     Interrupted(#[source] crate::export::cancel::Interrupted),

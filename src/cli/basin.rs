@@ -14,9 +14,10 @@ use crate::batch::{
 use crate::cli::headless::FrameMaker;
 use crate::cli::shard::{Shard, write_part};
 use crate::cli::{
-    LARGE_STEPS, MAX_STEPS, ScenarioArgs, Stdout, StdoutError, check_distinct, check_output, check_steps,
+    LARGE_STEPS, MAX_STEPS, Reports, ScenarioArgs, Stdout, StdoutError, check_distinct, check_output, check_steps,
+    is_stdout, stdout_output,
 };
-use crate::export::{number, write_atomic};
+use crate::export::{commit, number, write_staged};
 use crate::scenario::{Key, Scenario};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -126,7 +127,7 @@ pub fn write_csv(w: &mut dyn Write, map: &Map) -> std::io::Result<()> {
 }
 
 /// The PNG's label of a backend.
-fn backend_label(backend: Backend) -> &'static str {
+pub(crate) fn backend_label(backend: Backend) -> &'static str {
     match backend {
         Backend::Gpu => "GPU f32",
         Backend::Cpu => "CPU f64",
@@ -148,6 +149,9 @@ fn run_shard(
     }
     let shard = Shard::parse(shard, spec.height)?;
     check_output("--part", part)?;
+    let reports = Reports {
+        to_stderr: is_stdout(part),
+    };
     check_distinct(
         ("--part", part),
         ("--scenario", std::path::Path::new(&args.scenario.scenario)),
@@ -160,12 +164,13 @@ fn run_shard(
         Ok(())
     })?;
     summary(
+        reports,
         &run,
         Counts::of(outcomes.iter().map(Outcome::class)),
         (spec.duration / scenario.sim.dt).round(),
     )?;
     write_part(part, scenario, spec, backend_label(args.backend), shard, &outcomes)?;
-    Stdout::print(format_args!(
+    reports.print(format_args!(
         "wrote {} (shard {} of {}: rows {}..{})\n",
         part.display(),
         shard.index,
@@ -240,10 +245,10 @@ fn cell_progress(cells: usize, steps_per_cell: f64) -> indicatif::ProgressBar {
     bar
 }
 
-fn summary(run: &Run, c: Counts, steps_per_run: f64) -> Result<(), StdoutError> {
+fn summary(reports: Reports, run: &Run, c: Counts, steps_per_run: f64) -> Result<(), StdoutError> {
     let cells = c.balanced + c.lost + c.never + c.diverged;
     let rate = cells as f64 * steps_per_run / run.seconds.max(1e-9);
-    Stdout::print(format_args!(
+    reports.print(format_args!(
         "{} cells on {} in {:.2} s ({rate:.3e} pendubot-steps/s): swung up and balanced {}, caught then lost {}, never {}, diverged {}\n",
         cells, run.label, run.seconds, c.balanced, c.lost, c.never, c.diverged
     ))
@@ -264,16 +269,24 @@ pub struct MapOutputs {
     /// The PNG's size in pixels.
     #[arg(long, value_name = "WxH", default_value = "960x720")]
     pub size: String,
-    /// Write one CSV row per cell here.
-    #[arg(long, value_name = "FILE")]
+    /// Write one CSV row per cell here, or to standard output with -.
+    #[arg(long, value_name = "FILE|-")]
     pub csv: Option<PathBuf>,
 }
 
 impl MapOutputs {
+    /// Where the reports go: standard error while the CSV holds standard output.
+    pub(crate) fn reports(&self) -> Reports {
+        Reports {
+            to_stderr: self.csv.as_deref().is_some_and(is_stdout),
+        }
+    }
+
     /// Writable, a PNG, two different files, and none of them one of the `inputs`
     /// (flag, path).
     pub(crate) fn check(&self, inputs: &[(&str, &std::path::Path)]) -> Result<()> {
         let (out, csv) = (self.out.as_deref(), self.csv.as_deref());
+        stdout_output(&[("--out", out), ("--csv", csv)])?;
         if let Some(out) = out {
             if !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
                 anyhow::bail!("--out {}: give a file name ending in .png", out.display());
@@ -382,13 +395,40 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         None => None,
     };
     let steps_per_run = (duration / scenario.sim.dt).round();
+    let reports = args.output.reports();
+    // The outputs written in full, put in place together at the end: a failure or a
+    // Ctrl+C before then (while --compare runs, while the picture is drawn) leaves
+    // every one as it was.
+    let mut staged = Vec::new();
     // The outcomes the picture and --compare need; the CSV rows are written as each
     // batch of cells finishes.
     let mut cells: Vec<Outcome> = Vec::with_capacity(spec.cells());
     let main = match &args.output.csv {
+        Some(path) if is_stdout(path) => {
+            let mut out = Stdout::new();
+            let csv_error = |e: std::io::Error| BatchError::Output {
+                context: "--csv -: cannot write to standard output".to_string(),
+                error: e,
+            };
+            write_csv_header(&mut out, &spec).map_err(csv_error)?;
+            let main = compute(
+                args.backend,
+                &args,
+                &scenario,
+                &spec,
+                0..spec.cells(),
+                &mut |first, outcomes| {
+                    write_csv_rows(&mut out, &spec, first, outcomes).map_err(csv_error)?;
+                    cells.extend_from_slice(outcomes);
+                    Ok(())
+                },
+            )?;
+            out.finish()?;
+            main
+        }
         Some(path) => {
             let mut main = None;
-            write_atomic(path, |w| {
+            staged.push(write_staged(path, |w| {
                 let csv_error = |e: std::io::Error| BatchError::Output {
                     context: format!("--csv {}", path.display()),
                     error: e,
@@ -407,7 +447,7 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
                     },
                 )?);
                 Ok(())
-            })?;
+            })?);
             main.context("the map did not run")?
         }
         None => compute(
@@ -423,7 +463,7 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
         )?,
     };
     let map = Map { spec, cells };
-    summary(&main, map.counts(), steps_per_run)?;
+    summary(reports, &main, map.counts(), steps_per_run)?;
     if args.compare {
         let other_backend = match args.backend {
             Backend::Gpu => Backend::Cpu,
@@ -443,10 +483,10 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
                 Ok(())
             },
         )?;
-        summary(&run, Counts::of(other.iter().copied()), steps_per_run)?;
+        summary(reports, &run, Counts::of(other.iter().copied()), steps_per_run)?;
         let mine: Vec<OutcomeClass> = map.cells.iter().map(Outcome::class).collect();
         let a = agreement_of_classes(&map.spec, &mine, &other);
-        Stdout::print(format_args!(
+        reports.print(format_args!(
             "agreement: {:.2}% ({} of {} cells); {} differ, {} of them next to a boundary between outcomes\n",
             100.0 * a.fraction(),
             a.same,
@@ -455,19 +495,17 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
             a.differing_at_boundary
         ))?;
     }
-    if let Some(path) = &args.output.csv {
-        Stdout::print(format_args!("wrote {}\n", path.display()))?;
-    }
     if let (Some(path), Some(frames)) = (&args.output.out, &mut frames) {
         let frame = frames
             .render_map(&map, &scenario, backend_label(args.backend), [png_w, png_h])
             .context("--out")?;
-        crate::export::write_png(path, png_w, png_h, &frame.rgba).context("--out")?;
-        Stdout::print(format_args!(
-            "wrote {}
-",
-            path.display()
-        ))?;
+        staged.push(crate::export::stage_png(path, png_w, png_h, &frame.rgba).context("--out")?);
+    }
+    commit(staged)?;
+    for path in [&args.output.csv, &args.output.out].into_iter().flatten() {
+        if !is_stdout(path) {
+            reports.print(format_args!("wrote {}\n", path.display()))?;
+        }
     }
     Ok(0)
 }

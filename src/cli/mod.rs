@@ -457,8 +457,50 @@ pub(crate) fn step_progress(what: &str, total: u64) -> indicatif::ProgressBar {
     bar
 }
 
+/// Whether a file option names standard output: `-`.
+pub(crate) fn is_stdout(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// At most one of `outputs` (flag, path) is `-`, standard output; returns whether
+/// one is. The command's reports then go to standard error.
+pub(crate) fn stdout_output(outputs: &[(&str, Option<&Path>)]) -> Result<bool> {
+    let dashes: Vec<&str> = outputs
+        .iter()
+        .filter(|(_, p)| p.is_some_and(is_stdout))
+        .map(|(flag, _)| *flag)
+        .collect();
+    if let [first, second, ..] = dashes[..] {
+        anyhow::bail!("{first} - and {second} - both name standard output; give one of them a file");
+    }
+    Ok(!dashes.is_empty())
+}
+
+/// Where a command's reports go: standard output, or standard error while one of
+/// its outputs is standard output (`--csv -`), so that the output stays clean.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Reports {
+    pub(crate) to_stderr: bool,
+}
+
+impl Reports {
+    /// Prints `text` where reports go; standard error cannot fail a command.
+    pub(crate) fn print(self, text: impl std::fmt::Display) -> Result<(), StdoutError> {
+        if self.to_stderr {
+            let _ = write!(std::io::stderr(), "{text}");
+            Ok(())
+        } else {
+            Stdout::print(text)
+        }
+    }
+}
+
 /// Refuses two outputs, or an output and an input, that are one file.
 pub(crate) fn check_distinct(a: (&str, &Path), b: (&str, &Path)) -> Result<()> {
+    // Standard output is no file of either.
+    if is_stdout(a.1) || is_stdout(b.1) {
+        return Ok(());
+    }
     if crate::export::same_file(a.1, b.1) {
         anyhow::bail!(
             "{} {} and {} {} are the same file; give each its own",
@@ -474,6 +516,9 @@ pub(crate) fn check_distinct(a: (&str, &Path), b: (&str, &Path)) -> Result<()> {
 /// Fails early, before any work, when an output cannot be written (its folder is
 /// missing, or it is a folder or a socket).
 pub(crate) fn check_output(flag: &str, path: &Path) -> Result<()> {
+    if is_stdout(path) {
+        return Ok(());
+    }
     crate::export::destination(path).map_err(|e| anyhow::anyhow!("{flag} {e}"))?;
     Ok(())
 }

@@ -14,11 +14,11 @@ use clap::Args;
 use serde::{Deserialize, Serialize};
 
 use crate::batch::{Axis, Map, MapSpec, Outcome};
-use crate::cli::Stdout;
-use crate::cli::basin::{MapOutputs, image_size, parse_grid, write_csv, write_csv_rows};
+use crate::cli::basin::{Backend, MapOutputs, backend_label, image_size, parse_grid, write_csv, write_csv_rows};
 use crate::cli::headless::FrameMaker;
+use crate::cli::{MAX_STEPS, Stdout, check_steps, is_stdout};
 use crate::control::Mode;
-use crate::export::{number, write_atomic};
+use crate::export::{commit, number, stage_png, write_atomic, write_staged};
 use crate::scenario::Scenario;
 
 /// The first line of every part, and the format's version.
@@ -111,6 +111,10 @@ pub fn write_part(
         cells: String::from_utf8(rows).context("the CSV rows")?,
     };
     let text = toml::to_string(&part).context("the part as TOML")?;
+    if is_stdout(path) {
+        Stdout::print(text).context("--part -")?;
+        return Ok(());
+    }
     write_atomic(path, |w| Ok(w.write_all(text.as_bytes())?)).with_context(|| format!("--part {}", path.display()))?;
     Ok(())
 }
@@ -127,7 +131,23 @@ pub struct MergeArgs {
     pub adapter: Option<String>,
 }
 
-fn read_part(path: &Path) -> Result<Part> {
+/// The most bytes a part's text may take beyond its cells' rows: its header, the
+/// scenario's text the largest part of it.
+const MAX_HEADER_BYTES: u64 = 1 << 20;
+/// The most bytes one cell's CSV row may take: seven fields of at most 24 characters.
+const MAX_ROW_BYTES: u64 = 7 * 25;
+
+/// Reads a part of at most `max_bytes` (its size checked before it is read).
+fn read_part(path: &Path, max_bytes: u64) -> Result<Part> {
+    let size = std::fs::metadata(path)
+        .with_context(|| format!("cannot read part {}", path.display()))?
+        .len();
+    if size > max_bytes {
+        bail!(
+            "{}: {size} bytes, more than the {max_bytes} a part of this map may take (a header and at most {MAX_ROW_BYTES} bytes a cell); make parts with basin --shard I/N --part FILE",
+            path.display()
+        );
+    }
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read part {}", path.display()))?;
     if !text.starts_with("format = ") || !text.contains(FORMAT) {
         bail!(
@@ -189,9 +209,33 @@ fn parse_row(line: &str, spec: &MapSpec, i: usize) -> Result<Outcome, String> {
             want.0, want.1
         ));
     }
-    let float = |s: &str| s.parse::<f64>().map_err(|_| format!("'{s}' is not a number"));
+    // Each number as the map's CSV prints it (so that the merged CSV is the same
+    // text), and in its range.
+    let float = |name: &str, s: &str, range: &str, ok: &dyn Fn(f64) -> bool| -> Result<f64, String> {
+        let v: f64 = s.parse().map_err(|_| format!("{name} '{s}' is not a number"))?;
+        if number(v).to_string() != s {
+            return Err(format!(
+                "{name} '{s}' is not written as the map's CSV writes it ({})",
+                number(v)
+            ));
+        }
+        if !ok(v) {
+            return Err(format!("{name} = {s}: must be {range}"));
+        }
+        Ok(v)
+    };
+    let duration = spec.duration;
     Ok(Outcome {
-        switch_time: if switch.is_empty() { None } else { Some(float(switch)?) },
+        switch_time: if switch.is_empty() {
+            None
+        } else {
+            Some(float(
+                "switch_time",
+                switch,
+                "a time from 0 to the map's duration",
+                &|v| (0.0..=duration).contains(&v),
+            )?)
+        },
         balanced: match balanced {
             "true" => true,
             "false" => false,
@@ -203,39 +247,141 @@ fn parse_row(line: &str, spec: &MapSpec, i: usize) -> Result<Outcome, String> {
             "balance" => Some(Mode::Balance),
             other => return Err(format!("diverged_in is '{other}', not swing, balance or empty")),
         },
-        peak_tau: float(peak)?,
-        min_denominator: float(denominator)?,
+        peak_tau: float("peak_tau", peak, "0 or more", &|v| v >= 0.0)?,
+        min_denominator: float("min_denominator", denominator, "a number", &|v| !v.is_nan())?,
     })
+}
+
+/// The map a part names, its header checked as strictly as `basin` checks the same
+/// values on its command line (the grid, the axes, the duration, the backend, the
+/// shard, the scenario), before anything is allocated for it.
+fn map_of(path: &Path, part: &Part) -> Result<(Scenario, MapSpec)> {
+    let at = |what: &str| format!("{}: {what}", path.display());
+    let scenario = Scenario::from_toml(&part.scenario, &format!("the scenario of {}", path.display()))?;
+    let (width, height) = parse_grid(&part.grid).with_context(|| at("grid"))?;
+    if part.grid != format!("{width}x{height}") {
+        bail!(
+            "{}",
+            at(&format!("grid = {:?}: a part names its grid as WxH", part.grid))
+        );
+    }
+    let spec = MapSpec {
+        x: Axis::parse(&part.x).with_context(|| at("x"))?,
+        y: Axis::parse(&part.y).with_context(|| at("y"))?,
+        width,
+        height,
+        duration: part.duration,
+    };
+    spec.validate().with_context(|| at("the map"))?;
+    for (name, axis, text) in [("x", &spec.x, &part.x), ("y", &spec.y, &part.y)] {
+        if axis_text(axis) != *text {
+            bail!(
+                "{}",
+                at(&format!(
+                    "{name} = {text:?}: not as basin writes it ({})",
+                    axis_text(axis)
+                ))
+            );
+        }
+    }
+    if part.duration.to_bits() != scenario.sim.duration.to_bits() {
+        bail!(
+            "{}",
+            at(&format!(
+                "duration = {}: its scenario's sim.duration is {}; a part's are the same",
+                number(part.duration),
+                number(scenario.sim.duration)
+            ))
+        );
+    }
+    let per_run = check_steps("duration", spec.duration, scenario.sim.dt).with_context(|| at("the map"))?;
+    let total = spec.cells() as f64 * per_run as f64;
+    if total > MAX_STEPS {
+        bail!(
+            "{}",
+            at(&format!(
+                "{} cells of {per_run} steps is {total:.3e} steps, more than the {MAX_STEPS:.3e} (2^40) a map may take",
+                spec.cells()
+            ))
+        );
+    }
+    let backends = [Backend::Gpu, Backend::Cpu].map(backend_label);
+    if !backends.contains(&part.backend.as_str()) {
+        bail!(
+            "{}",
+            at(&format!(
+                "backend = {:?}: a part's backend is one of {}",
+                part.backend,
+                backends.map(|b| format!("{b:?}")).join(", ")
+            ))
+        );
+    }
+    if part.shards == 0 || part.shards > height {
+        bail!(
+            "{}",
+            at(&format!(
+                "shards = {}: a map of {height} rows has 1 to {height} shards (a shard is whole rows)",
+                part.shards
+            ))
+        );
+    }
+    Ok((scenario, spec))
+}
+
+/// The missing shards, the first few named.
+fn missing_text(missing: &[usize], count: usize) -> String {
+    const NAMED: usize = 16;
+    debug_assert!(missing.len() <= NAMED);
+    let mut text = missing
+        .iter()
+        .take(NAMED)
+        .map(usize::to_string)
+        .collect::<Vec<_>>()
+        .join(", ");
+    if count > NAMED {
+        text += &format!(" and {} more", count - NAMED);
+    }
+    text
 }
 
 pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
     let (png_w, png_h) = image_size(&args.output.size)?;
     let inputs: Vec<(&str, &Path)> = args.parts.iter().map(|p| ("a part", p.as_path())).collect();
     args.output.check(&inputs)?;
-    let parts = args
-        .parts
-        .iter()
-        .map(|p| read_part(p).map(|part| (p, part)))
-        .collect::<Result<Vec<_>>>()?;
-    let (first_path, first) = &parts[0];
-    let mut by_shard: Vec<Option<&Path>> = vec![None; first.shards];
-    for (path, part) in &parts {
-        if let Some(what) = same_map(first, part) {
+    let reports = args.output.reports();
+    // The first part names the map; every other must be of its size, checked before
+    // it is read.
+    let first_path = args.parts[0].as_path();
+    let largest = MAX_HEADER_BYTES + crate::batch::MAX_CELLS as u64 * MAX_ROW_BYTES;
+    let first = read_part(first_path, largest)?;
+    let (scenario, spec) = map_of(first_path, &first)?;
+    let (shards, backend) = (first.shards, first.backend.clone());
+    // Which shard a part is, is known once it is read: the largest shard's bound.
+    let part_bytes = MAX_HEADER_BYTES + (spec.height.div_ceil(shards) * spec.width) as u64 * MAX_ROW_BYTES;
+    let mut parts: Vec<(&Path, Part)> = Vec::with_capacity(args.parts.len().min(shards));
+    let mut by_shard: std::collections::BTreeMap<usize, &Path> = std::collections::BTreeMap::new();
+    let mut next = Some(first);
+    for path in &args.parts {
+        let part = match next.take() {
+            Some(first) => first,
+            None => read_part(path, part_bytes)?,
+        };
+        if let Some(what) = parts.first().and_then(|(_, first)| same_map(first, &part)) {
             bail!(
                 "{} belongs to another map than {}: {what} differs",
                 path.display(),
                 first_path.display()
             );
         }
-        let slot = by_shard.get_mut(part.shard).with_context(|| {
-            format!(
+        if part.shard >= part.shards {
+            bail!(
                 "{}: shard {} of {} does not exist",
                 path.display(),
                 part.shard,
                 part.shards
-            )
-        })?;
-        if let Some(other) = slot {
+            );
+        }
+        if let Some(other) = by_shard.insert(part.shard, path) {
             bail!(
                 "shard {} of {} is given twice: {} and {}",
                 part.shard,
@@ -244,51 +390,36 @@ pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
                 path.display()
             );
         }
-        *slot = Some(path.as_path());
+        parts.push((path, part));
     }
-    let missing: Vec<String> = (0..first.shards)
-        .filter(|i| by_shard[*i].is_none())
-        .map(|i| i.to_string())
-        .collect();
-    if !missing.is_empty() {
+    let missing_count = shards - by_shard.len();
+    if missing_count > 0 {
+        let missing: Vec<usize> = (0..shards).filter(|i| !by_shard.contains_key(i)).take(16).collect();
         bail!(
-            "the map has {} shards and these are missing: {} (each is basin --shard I/{} --part FILE)",
-            first.shards,
-            missing.join(", "),
-            first.shards
+            "the map has {shards} shards and these are missing: {} (each is basin --shard I/{shards} --part FILE)",
+            missing_text(&missing, missing_count),
         );
     }
-    let scenario = Scenario::from_toml(&first.scenario, &format!("the scenario of {}", first_path.display()))?;
-    let (width, height) = parse_grid(&first.grid)?;
-    let spec = MapSpec {
-        x: Axis::parse(&first.x)?,
-        y: Axis::parse(&first.y)?,
-        width,
-        height,
-        duration: first.duration,
-    };
-    spec.validate()?;
-    let mut ordered: Vec<&(&PathBuf, Part)> = parts.iter().collect();
-    ordered.sort_by_key(|(_, p)| p.shard);
+    parts.sort_by_key(|(_, p)| p.shard);
     let mut cells = Vec::with_capacity(spec.cells());
-    for (path, part) in ordered {
+    for (path, part) in &parts {
         let shard = Shard {
             index: part.shard,
             count: part.shards,
         };
         let range = shard.cells(&spec);
-        let lines: Vec<&str> = part.cells.lines().collect();
-        if lines.len() != range.len() {
+        let rows = part.cells.lines().count();
+        if rows != range.len() {
             bail!(
                 "{}: shard {} of {} holds {} cells, its rows need {}",
                 path.display(),
                 part.shard,
                 part.shards,
-                lines.len(),
+                rows,
                 range.len()
             );
         }
-        for (line, i) in lines.iter().zip(range) {
+        for (line, i) in part.cells.lines().zip(range) {
             cells.push(parse_row(line, &spec, i).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?);
         }
     }
@@ -300,24 +431,39 @@ pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
         "{} cells from {} parts ({}): swung up and balanced {}, caught then lost {}, never {}, diverged {}",
         map.cells.len(),
         parts.len(),
-        first.backend,
+        backend,
         c.balanced,
         c.lost,
         c.never,
         c.diverged
     );
-    Stdout::print(line)?;
+    reports.print(line)?;
+    // Every output is made in full before any is put in place: a failure or a Ctrl+C
+    // while the picture is drawn leaves the CSV as it was too.
+    let mut staged = Vec::new();
     if let Some(path) = &args.output.csv {
-        write_atomic(path, |w| Ok(write_csv(w, &map)?)).with_context(|| format!("--csv {}", path.display()))?;
-        Stdout::print(format_args!("wrote {}\n", path.display()))?;
+        if is_stdout(path) {
+            let mut out = Stdout::new();
+            write_csv(&mut out, &map).context("--csv -: cannot write to standard output")?;
+            out.finish()?;
+        } else {
+            staged.push(
+                write_staged(path, |w| Ok(write_csv(w, &map)?)).with_context(|| format!("--csv {}", path.display()))?,
+            );
+        }
     }
     if let Some(path) = &args.output.out {
         let mut frames = FrameMaker::new(args.adapter.as_deref()).context("--out draws the map on a GPU adapter")?;
         let frame = frames
-            .render_map(&map, &scenario, &first.backend, [png_w, png_h])
+            .render_map(&map, &scenario, &backend, [png_w, png_h])
             .context("--out")?;
-        crate::export::write_png(path, png_w, png_h, &frame.rgba).context("--out")?;
-        Stdout::print(format_args!("wrote {}\n", path.display()))?;
+        staged.push(stage_png(path, png_w, png_h, &frame.rgba).context("--out")?);
+    }
+    commit(staged)?;
+    for path in [&args.output.csv, &args.output.out].into_iter().flatten() {
+        if !is_stdout(path) {
+            reports.print(format_args!("wrote {}\n", path.display()))?;
+        }
     }
     Ok(0)
 }
