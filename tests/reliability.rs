@@ -530,3 +530,67 @@ fn a_machine_without_an_adapter_is_exit_3() {
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+#[test]
+fn an_out_no_writer_knows_is_refused_not_made_a_folder_of_frames() {
+    for name in ["clip.avi", "clip.PNG", "frames.v2"] {
+        assert_rejected_with(
+            &["export", "--to", "0.1", "--size", "32x24"],
+            &[("--out", name)],
+            &format!(
+                "no writer makes .{} files; give FILE.gif, FILE.mp4 (H.264), FILE.webm (VP9), or a folder for PNG frames (a name without an extension, or one ending in /)",
+                name.rsplit('.').next().expect("extension")
+            ),
+        );
+    }
+    let o = pendubot(&["export", "--to", "0.1", "--size", "32x24", "--out", "-"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--out -: a clip is not written to standard output"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!Path::new("-").exists(), "a folder named - was made");
+    // A folder with a dot is still one when it says so, or exists.
+    let dir = tempfile::tempdir().expect("temp dir");
+    for out in [dir.path().join("run.v2/"), dir.path().to_path_buf()] {
+        let o = pendubot(&[
+            "export",
+            "--to",
+            "0.1",
+            "--size",
+            "32x24",
+            "--force",
+            "--out",
+            path_str(&out),
+        ]);
+        assert!(o.status.success(), "{}: {}", out.display(), stderr(&o));
+    }
+    assert!(dir.path().join("run.v2").join("frame_00000.png").exists());
+}
+
+#[test]
+fn text_from_a_scenario_file_is_checked_as_set_checks_it() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let scenario = dir.path().join("s.toml");
+    let text = std::fs::read_to_string("assets/scenarios/book-sim.toml").expect("preset");
+    std::fs::write(
+        &scenario,
+        format!(
+            "name = \"two\\nlines\"\n{}",
+            text.lines()
+                .filter(|l| !l.starts_with("name"))
+                .collect::<Vec<_>>()
+                .join("\n")
+        ),
+    )
+    .expect("write");
+    let o = pendubot(&["simulate", "--duration", "0.01", "--scenario", path_str(&scenario)]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("name = \"two\\nlines\": a value is one TOML value on one line"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+}

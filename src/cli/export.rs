@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use super::headless::{ClipTarget, FrameMaker, FrameSpec, FrameTimes, GifWriter, Recording, check_time, frame_times};
-use super::{CompareArgs, FrameArgs, ScenarioArgs, check_output, check_steps};
+use super::{CompareArgs, FrameArgs, ScenarioArgs, check_output, check_steps, is_stdout};
 use crate::export::cancel;
 use crate::export::video::{self, Ffmpeg, VideoSettings};
 use crate::export::{write_atomic, write_frame_png, write_through};
@@ -41,6 +41,29 @@ pub struct ExportArgs {
     /// Export into a folder that holds frames already (they are removed first).
     #[arg(long)]
     pub force: bool,
+}
+
+/// `--out` names what a writer makes: a folder for PNG frames (a name without an
+/// extension, one ending in /, or a folder that exists), FILE.gif, FILE.mp4 or
+/// FILE.webm. Any other extension is refused, not taken for a folder.
+fn check_clip_name(out: &Path) -> Result<()> {
+    let kinds = "give FILE.gif, FILE.mp4 (H.264), FILE.webm (VP9), or a folder for PNG frames (a name without an extension, or one ending in /)";
+    if is_stdout(out) {
+        anyhow::bail!("--out -: a clip is not written to standard output; {kinds}");
+    }
+    let folder = out.as_os_str().as_encoded_bytes().ends_with(b"/") || out.is_dir();
+    if let Some(ext) = out.extension()
+        && !folder
+        && video::VideoFormat::of(out).is_none()
+        && !ext.eq_ignore_ascii_case("gif")
+    {
+        anyhow::bail!(
+            "--out {}: no writer makes .{} files; {kinds}",
+            out.display(),
+            ext.to_string_lossy()
+        );
+    }
+    Ok(())
 }
 
 /// The `frame_*.png` files in `dir` (none if it does not exist).
@@ -131,6 +154,7 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
     let spec = args.frame.spec()?;
     let times = frame_times(args.from, to, args.fps, args.speed)?;
     let frame_count = times.len();
+    check_clip_name(&args.out)?;
     let target = ClipTarget::of(&args.out);
     let old = match &target {
         ClipTarget::Gif(path) => {

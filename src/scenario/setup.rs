@@ -256,6 +256,19 @@ impl Scenario {
                 })?;
             }
         }
+        // Text on one line, as `--set name=...` takes it: the name and description go
+        // into report lines, legends and file headers.
+        for key in [Key::Name, Key::Description] {
+            if let super::Value::Text(text) = key.get(self)
+                && text.chars().any(char::is_control)
+            {
+                return Err(ScenarioError::Value {
+                    key,
+                    value: format!("{text:?}"),
+                    error: super::KeyError::NotOneValue(key),
+                });
+            }
+        }
         Ok(())
     }
 
