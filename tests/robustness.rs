@@ -446,3 +446,171 @@ fn runs_in_parallel_and_in_turn_are_the_runs_alone() {
     let alone: Vec<RunRecord> = e.specs().into_iter().map(|s| e.run_one(s).expect("run")).collect();
     assert_eq!(all, alone);
 }
+
+/// `robustness` on the protocol `text` (written to a file), with `args` after it.
+fn robustness_on(text: &str, args: &[&str]) -> std::process::Output {
+    let dir = tempfile::tempdir().expect("dir");
+    let protocol = dir.path().join("p.toml");
+    std::fs::write(&protocol, text).expect("write");
+    let mut all = vec![
+        "robustness".to_string(),
+        "--protocol".to_string(),
+        protocol.to_string_lossy().into_owned(),
+    ];
+    all.extend(args.iter().map(|a| a.to_string()));
+    let all: Vec<&str> = all.iter().map(String::as_str).collect();
+    pendubot(&all)
+}
+
+/// The line of the first `marker` in `text`, from 1.
+fn line_of(text: &str, marker: &str) -> usize {
+    text[..text.find(marker).expect("marker")].matches('\n').count() + 1
+}
+
+#[test]
+fn a_protocol_asking_for_more_runs_or_steps_than_it_may_is_refused_at_load_with_the_figure() {
+    // Within every per-field limit (levels, repetitions), 10^10 runs: 3.2e11 bytes of
+    // run specs alone.
+    let many = SMALL
+        .replace("repetitions = 4", "repetitions = 100000")
+        .replace("levels = 3", "levels = 100000");
+    let started = std::time::Instant::now();
+    let o = robustness_on(&many, &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("10000000000 runs (levels x repetitions: velocity_noise 100000 x 100000), more than the 1000000 a protocol may have"),
+        "{err}"
+    );
+    // 10^8 runs, the limit's hundredfold: refused as fast, no list of setups built.
+    let hundred_million = SMALL
+        .replace("repetitions = 4", "repetitions = 1000")
+        .replace("levels = 3", "levels = 100000");
+    let o = robustness_on(&hundred_million, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("100000000 runs"), "{}", stderr(&o));
+    assert!(started.elapsed().as_secs() < 20, "refused only after work");
+    // Steps: 12 runs of 10^12 steps.
+    let long = SMALL
+        .replace("horizon = 10.0", "horizon = 1e6")
+        .replace("dt = 0.002", "dt = 1e-6");
+    let e = Protocol::from_toml(&long, "long.toml").expect_err("too many steps");
+    assert!(
+        e.to_string().contains("12 runs of 1000000000000 steps (horizon 1000000 s at dt = 0.000001 s) is 1.200e13 steps, more than the 1.100e12 (2^40) a protocol may take"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_sweep_of_a_key_the_protocol_owns_is_refused_naming_the_keys_a_sweep_may_name() {
+    for key in ["sim.dt", "sim.duration", "sim.control_period", "plant.seed"] {
+        let text = SMALL.replace(
+            "keys = [\"sensor.noise_dq1\", \"sensor.noise_dq2\"]\nfrom = 0.3\nto = 0.5",
+            &format!("keys = [\"{key}\"]\nfrom = 0.001\nto = 0.002"),
+        );
+        let e = Protocol::from_toml(&text, "p.toml").expect_err(key).to_string();
+        assert!(
+            e.contains(&format!(
+                "line {}: criterion velocity_noise: {key} cannot be swept: the protocol owns it",
+                line_of(&text, "[[criterion.sweep]]")
+            )),
+            "{e}"
+        );
+        assert!(e.contains("a sweep may name params.theta1, "), "{e}");
+        assert!(e.contains(", sensor.noise_dq1, "), "{e}");
+        let listed = &e[e.find("a sweep may name").expect("the list")..];
+        assert!(!listed.contains("sim.") && !listed.contains("plant.seed"), "{e}");
+        // The same key set with every level, or in the nominal plant.
+        let text = SMALL.replace("levels = 3", &format!("levels = 3\nset = {{ \"{key}\" = 0.001 }}"));
+        let e = Protocol::from_toml(&text, "p.toml").expect_err(key).to_string();
+        assert!(e.contains(&format!("set: {key} cannot be swept")), "{e}");
+        let text = SMALL.replace("[success]", &format!("\"{key}\" = 0.001\n[success]"));
+        let e = Protocol::from_toml(&text, "p.toml").expect_err(key).to_string();
+        assert!(
+            e.contains(&format!(
+                "line {}: nominal \"{key}\": ",
+                line_of(&text, &format!("\"{key}\" = 0.001"))
+            )),
+            "{e}"
+        );
+    }
+}
+
+/// Names, titles and labels that break a format written by hand: a quote, a comma, a
+/// backslash, a bar, non-ASCII text.
+const HOSTILE: [(&str, &str); 3] = [
+    ("name = \"velocity_noise\"", "name = 'a\"b,c\\d é'"),
+    ("title = \"Velocity noise\"", "title = 'Velocity | noise \"x\"'"),
+    (
+        "keys = [\"sensor.noise_dq1\"",
+        r#"label = "k, \"quoted\"\nnext"
+keys = ["sensor.noise_dq1""#,
+    ),
+];
+
+fn hostile() -> String {
+    let mut text = SMALL.to_string();
+    for (from, to) in HOSTILE {
+        text = text.replace(from, to);
+    }
+    text
+}
+
+#[test]
+fn hostile_names_come_out_as_valid_json_csv_and_markdown() {
+    // The label spans two lines in the TOML but is one label: refused below. First
+    // the one-line names.
+    let text = hostile().replace(r#""k, \"quoted\"\nnext""#, r#""k, \"quoted\"""#);
+    let o = robustness_on(&text, &["--json", "-"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).expect("valid JSON on standard output");
+    let keys: Vec<&String> = json.as_object().expect("an object").keys().collect();
+    assert_eq!(keys, ["a\"b,c\\d é", "overall"], "{json}");
+    // The report went to standard error: the JSON is alone on standard output.
+    let err = stderr(&o);
+    let table: Vec<&str> = err.lines().filter(|l| l.starts_with('|')).collect();
+    assert_eq!(table[0], "| Velocity \\| noise \"x\" | Overall |", "{err}");
+    // A Markdown row has as many cells as its header: the bar is escaped.
+    let cells = |l: &str| l.replace("\\|", "").matches('|').count();
+    assert_eq!(cells(table[0]), cells(table[1]), "{err}");
+    let o = robustness_on(&text, &["--csv", "-"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let mut reader = csv::Reader::from_reader(&o.stdout[..]);
+    let rows: Vec<csv::StringRecord> = reader.records().map(|r| r.expect("a CSV row")).collect();
+    assert_eq!(rows.len(), 12);
+    for row in &rows {
+        assert_eq!(row.len(), 8, "{row:?}");
+        assert_eq!(&row[0], "a\"b,c\\d é");
+        assert_eq!(&row[1], "k, \"quoted\"");
+    }
+    // A line break breaks every one of them: refused at load, with its line.
+    let text = hostile();
+    let o = robustness_on(&text, &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!(
+            "line {}: criterion a\\\"b,c\\\\d é: label \"k, \\\"quoted\\\"\\nnext\" holds the control character '\\n'",
+            line_of(&text, "[[criterion.sweep]]")
+        )),
+        "{err}"
+    );
+}
+
+#[test]
+fn dash_is_standard_output_for_the_csv_and_the_json_and_only_one_of_them() {
+    let o = robustness_on(SMALL, &["--csv", "-", "--set", "gains.kp=3"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.starts_with("criterion,parameter,level,value,"), "{out}");
+    assert_eq!(out.lines().count(), 13, "{out}");
+    assert!(stderr(&o).contains("| Velocity noise | Overall |"), "{}", stderr(&o));
+    assert!(!std::path::Path::new("-").exists(), "a file named - was written");
+    let o = robustness_on(SMALL, &["--csv", "-", "--json", "-"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--csv - and --json - both name standard output; give one of them a file"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -12,8 +12,8 @@ use clap::Args;
 
 use super::basin::Backend;
 use super::headless::{FrameMaker, map_frame_scale, parse_size};
-use super::{LARGE_STEPS, ScenarioArgs, Stdout, check_distinct, check_output};
-use crate::export::{number, write_atomic, write_png};
+use super::{LARGE_STEPS, Reports, ScenarioArgs, Stdout, check_distinct, check_output, is_stdout, stdout_output};
+use crate::export::{Staged, commit, number, stage_png, write_staged};
 use crate::robustness::picture::{Picture, picture_frame_ui};
 use crate::robustness::{Engine, Protocol, RobustnessError, RunRecord, Scores, scores};
 
@@ -35,11 +35,11 @@ pub struct RobustnessArgs {
     /// The picture's size in pixels.
     #[arg(long, value_name = "WxH", default_value = "1440x900")]
     pub size: String,
-    /// Write one CSV row per run here.
-    #[arg(long, value_name = "FILE")]
+    /// Write one CSV row per run here, or to standard output with -.
+    #[arg(long, value_name = "FILE|-")]
     pub csv: Option<PathBuf>,
-    /// Write the scores as fractions, as JSON, here.
-    #[arg(long, value_name = "FILE")]
+    /// Write the scores as fractions, as JSON, here, or to standard output with -.
+    #[arg(long, value_name = "FILE|-")]
     pub json: Option<PathBuf>,
     /// The adapter the runs (--backend gpu) and the picture go on, by (part of) its name.
     #[arg(long, value_name = "NAME")]
@@ -54,31 +54,36 @@ pub const CSV_HEADER: &str = "criterion,parameter,level,value,repetition,success
 /// success box (empty if never) and peak |torque| until the run was judged.
 pub fn write_csv(w: &mut dyn Write, protocol: &Protocol, records: &[RunRecord]) -> std::io::Result<()> {
     writeln!(w, "{CSV_HEADER}")?;
+    // The csv crate quotes a field only where it must (a comma, a quote, a line
+    // break), as RFC 4180 reads it back.
+    let mut csv = csv::WriterBuilder::new()
+        .has_headers(false)
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(w);
+    let io = |e: csv::Error| match e.into_kind() {
+        csv::ErrorKind::Io(io) => io,
+        other => std::io::Error::other(format!("{other:?}")),
+    };
     for r in records {
         let criterion = &protocol.criteria[r.spec.criterion];
         let parameter = criterion
             .sweeps()
             .get(r.spec.sweep)
-            .map_or("pulses".to_string(), |s| s.label.clone());
+            .map_or("pulses", |s| s.label.as_str());
         let t = r.swing_up_time.map(|t| number(t).to_string()).unwrap_or_default();
-        // Quoted only where a comma or quote needs it.
-        let parameter = if parameter.contains([',', '"']) {
-            format!("\"{}\"", parameter.replace('"', "\"\""))
-        } else {
-            parameter
-        };
-        writeln!(
-            w,
-            "{},{parameter},{},{},{},{},{t},{}",
-            criterion.name,
-            r.spec.level,
-            number(r.spec.value),
-            r.spec.repetition,
-            r.success,
-            number(r.peak_torque)
-        )?;
+        csv.write_record([
+            criterion.name.as_str(),
+            parameter,
+            &r.spec.level.to_string(),
+            &number(r.spec.value).to_string(),
+            &r.spec.repetition.to_string(),
+            &r.success.to_string(),
+            &t,
+            &number(r.peak_torque).to_string(),
+        ])
+        .map_err(io)?;
     }
-    Ok(())
+    csv.flush()
 }
 
 /// The scores as fractions: `{"model": .., ..., "overall": ..}`, keyed by the
@@ -87,7 +92,7 @@ pub fn json(scores: &Scores) -> String {
     let mut parts: Vec<String> = scores
         .criteria
         .iter()
-        .map(|c| format!("\"{}\": {}", c.name, number(c.score)))
+        .map(|c| format!("{}: {}", serde_json::Value::from(c.name.as_str()), number(c.score)))
         .collect();
     parts.push(format!("\"overall\": {}", number(scores.overall)));
     format!("{{{}}}\n", parts.join(", "))
@@ -96,7 +101,8 @@ pub fn json(scores: &Scores) -> String {
 /// The leaderboard's row: a header of the criteria's titles and their scores in
 /// percent.
 pub fn table(scores: &Scores) -> String {
-    let mut titles: Vec<String> = scores.criteria.iter().map(|c| c.title.clone()).collect();
+    // A bar in a title would end its cell: escaped, as GitHub's tables read it.
+    let mut titles: Vec<String> = scores.criteria.iter().map(|c| c.title.replace('|', "\\|")).collect();
     titles.push("Overall".to_string());
     let mut values: Vec<f64> = scores.criteria.iter().map(|c| c.score).collect();
     values.push(scores.overall);
@@ -115,6 +121,11 @@ fn check_outputs(args: &RobustnessArgs) -> Result<()> {
     {
         bail!("--out {}: give a file name ending in .png", out.display());
     }
+    stdout_output(&[
+        ("--out", args.out.as_deref()),
+        ("--csv", args.csv.as_deref()),
+        ("--json", args.json.as_deref()),
+    ])?;
     let outputs: Vec<(&str, &Path)> = [("--out", &args.out), ("--csv", &args.csv), ("--json", &args.json)]
         .into_iter()
         .filter_map(|(flag, p)| p.as_deref().map(|p| (flag, p)))
@@ -204,31 +215,42 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
         }
         None => None,
     };
-    Stdout::print(format_args!(
+    let reports = Reports {
+        to_stderr: [&args.csv, &args.json].into_iter().flatten().any(|p| is_stdout(p)),
+    };
+    reports.print(format_args!(
         "{} on {name} (seed {}): {runs} runs of {steps} steps at most, {label}, {seconds:.2} s\n{}",
         protocol.name,
         args.seed,
         table(&scores)
     ))?;
+    // Every file is written in full before any is put in place: a failure or a
+    // Ctrl+C meanwhile leaves all of them as they were.
+    let mut staged: Vec<Staged> = Vec::new();
     if let Some(path) = &args.csv {
-        write_atomic(path, |w| {
-            write_csv(w, protocol, &records)?;
-            Ok(())
-        })
-        .context("--csv")?;
-        Stdout::print(format_args!("wrote {}\n", path.display()))?;
+        if is_stdout(path) {
+            let mut out = Stdout::new();
+            write_csv(&mut out, protocol, &records).context("--csv -: cannot write to standard output")?;
+            out.finish()?;
+        } else {
+            staged.push(write_staged(path, |w| Ok(write_csv(w, protocol, &records)?)).context("--csv")?);
+        }
     }
     if let Some(path) = &args.json {
-        write_atomic(path, |w| {
-            w.write_all(json(&scores).as_bytes())?;
-            Ok(())
-        })
-        .context("--json")?;
-        Stdout::print(format_args!("wrote {}\n", path.display()))?;
+        if is_stdout(path) {
+            Stdout::print(json(&scores)).context("--json -")?;
+        } else {
+            staged.push(write_staged(path, |w| Ok(w.write_all(json(&scores).as_bytes())?)).context("--json")?);
+        }
     }
     if let (Some(path), Some(rgba)) = (&args.out, &picture) {
-        write_png(path, size[0], size[1], rgba).context("--out")?;
-        Stdout::print(format_args!("wrote {}\n", path.display()))?;
+        staged.push(stage_png(path, size[0], size[1], rgba).context("--out")?);
+    }
+    commit(staged)?;
+    for path in [&args.csv, &args.json, &args.out].into_iter().flatten() {
+        if !is_stdout(path) {
+            reports.print(format_args!("wrote {}\n", path.display()))?;
+        }
     }
     Ok(0)
 }

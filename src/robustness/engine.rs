@@ -98,6 +98,26 @@ impl JointModel {
     }
 }
 
+/// The sections of a scenario the protocol sets on every run (see [`Engine::new`]):
+/// the plant, its friction, sensors and motor, the disturbances, the start and the
+/// step. The controller's own keys (gains, laws, switching, balancer) and its torque
+/// limit (lowered to the protocol's) stay the scenario's.
+const PROTOCOL_SECTIONS: [&str; 8] = [
+    "params.",
+    "plant.",
+    "friction.",
+    "sensor.",
+    "actuator.",
+    "disturbance.",
+    "initial.",
+    "sim.",
+];
+
+/// Whether every run of a protocol sets `key` itself, whatever the scenario says.
+pub fn protocol_owns(key: Key) -> bool {
+    key != Key::ActuatorTorqueLimit && PROTOCOL_SECTIONS.iter().any(|s| key.name().starts_with(s))
+}
+
 /// A protocol bound to a controller's scenario: the nominal scenario, and every run
 /// of the protocol from it.
 #[derive(Debug, Clone)]
@@ -376,9 +396,19 @@ impl Engine {
         Ok(self.judge(spec, &self.setup(&spec)?))
     }
 
-    /// The setups of `specs`, all built first: a bad level is reported before any run.
+    /// The setups of `specs` (one batch of runs: they are built as the runs need
+    /// them, never all at once).
     fn setups(&self, specs: &[RunSpec]) -> Result<Vec<Setup>, RobustnessError> {
         specs.par_iter().map(|spec| self.setup(spec)).collect()
+    }
+
+    /// Builds the setup of every level's first repetition of `specs`, so that a bad
+    /// level is reported before any run.
+    fn check_levels(&self, specs: &[RunSpec]) -> Result<(), RobustnessError> {
+        specs
+            .par_iter()
+            .filter(|spec| spec.repetition == 0)
+            .try_for_each(|spec| self.setup(spec).map(drop))
     }
 
     /// Every run, on all cores; `progress` gets each batch of records as it finishes
@@ -397,11 +427,12 @@ impl Engine {
         specs: &[RunSpec],
         progress: &mut dyn FnMut(&[RunRecord]) -> Result<(), RobustnessError>,
     ) -> Result<Vec<RunRecord>, RobustnessError> {
-        let setups = self.setups(specs)?;
+        self.check_levels(specs)?;
         let mut records = Vec::with_capacity(specs.len());
         // Batches of a few runs per thread, so that the bar moves and a signal is seen.
         let per_batch = (rayon::current_num_threads() * 16).max(1);
-        for (specs, setups) in specs.chunks(per_batch).zip(setups.chunks(per_batch)) {
+        for specs in specs.chunks(per_batch) {
+            let setups = self.setups(specs)?;
             let batch: Vec<RunRecord> = specs
                 .par_chunks(RUNS_IN_TURN)
                 .zip(setups.par_chunks(RUNS_IN_TURN))
@@ -429,7 +460,7 @@ impl Engine {
         progress: &mut dyn FnMut(&[RunRecord]) -> Result<(), RobustnessError>,
     ) -> Result<Vec<RunRecord>, RobustnessError> {
         let specs = self.specs();
-        let setups = self.setups(&specs)?;
+        self.check_levels(&specs)?;
         let success = self.protocol.success;
         let judge = JudgeBox {
             tolerance: success.tolerance,
@@ -437,9 +468,10 @@ impl Engine {
         };
         let mut records = Vec::with_capacity(specs.len());
         // Pieces of the runs, so that the bar moves and a signal is seen between them.
-        for (specs, setups) in specs.chunks(GPU_PIECE).zip(setups.chunks(GPU_PIECE)) {
+        for specs in specs.chunks(GPU_PIECE) {
             crate::export::cancel::check().map_err(RobustnessError::Interrupted)?;
-            let runs = run_gpu_judged(gpu, setups, judge, GpuBatchOptions::default(), &mut |_| Ok(()))?;
+            let setups = self.setups(specs)?;
+            let runs = run_gpu_judged(gpu, &setups, judge, GpuBatchOptions::default(), &mut |_| Ok(()))?;
             let batch: Vec<RunRecord> = specs
                 .iter()
                 .zip(&runs)

@@ -23,6 +23,50 @@ pub fn protocol_names() -> Vec<&'static str> {
     PROTOCOLS.iter().map(|(n, _)| *n).collect()
 }
 
+/// The most runs a protocol may ask for (the built-in ones have 672 and 722): every
+/// run's record is kept for the scores, the CSV and the picture.
+pub const MAX_RUNS: u64 = 1_000_000;
+
+/// The keys a protocol sets on every run itself, which a sweep cannot change: the
+/// step and the hold are its `dt`, the length its `horizon`, the seed its `--seed`
+/// (drawn per run).
+pub const PROTOCOL_KEYS: [Key; 4] = [Key::SimDt, Key::SimDuration, Key::SimControlPeriod, Key::PlantSeed];
+
+/// The numeric keys a sweep may name: all but [`PROTOCOL_KEYS`].
+pub fn sweepable_keys() -> impl Iterator<Item = Key> {
+    Key::numeric().filter(|k| !PROTOCOL_KEYS.contains(k))
+}
+
+/// A key the protocol owns, refused in a sweep's `keys` or `set`, in words.
+fn owned_key_message(key: Key) -> String {
+    let why = match key {
+        Key::PlantSeed => "each run's seed is drawn from --seed",
+        Key::SimDuration => "every run lasts the protocol's horizon",
+        _ => "every run steps and holds the torque at the protocol's dt",
+    };
+    let keys: Vec<&str> = sweepable_keys().map(Key::name).collect();
+    format!(
+        "{key} cannot be swept: the protocol owns it ({why}); a sweep may name {}",
+        keys.join(", ")
+    )
+}
+
+/// Text from the file that goes into one line of a report, a CSV field, a JSON key,
+/// a Markdown cell: refused with a control character (a newline breaks every one of
+/// those formats), or empty.
+fn one_line(what: &str, text: &str) -> Result<(), String> {
+    if text.trim().is_empty() {
+        return Err(format!("{what} is empty; give it a few words"));
+    }
+    if let Some(c) = text.chars().find(|c| c.is_control()) {
+        return Err(format!(
+            "{what} {:?} holds the control character {:?}; give it on one line, without tabs or control characters",
+            text, c
+        ));
+    }
+    Ok(())
+}
+
 /// When a run counts as a success.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -267,6 +311,10 @@ impl Protocol {
         let file: ProtocolFile =
             toml::from_str(text).map_err(|e| malformed(e.span(), e.message().trim_end().to_string()))?;
         let whole = Some(0..0);
+        one_line("name", &file.name).map_err(|m| malformed(whole.clone(), m))?;
+        if !file.description.is_empty() {
+            one_line("description", &file.description).map_err(|m| malformed(whole.clone(), m))?;
+        }
         if !(file.horizon.is_finite() && file.horizon > 0.0 && file.horizon <= 1e6) {
             return Err(malformed(
                 whole,
@@ -301,6 +349,16 @@ impl Protocol {
                 )
             })?;
             let assignment = format!("{key}={shown}");
+            if let Ok(owned) = Key::from_name(key)
+                && PROTOCOL_KEYS.contains(&owned)
+            {
+                let message = match owned {
+                    Key::PlantSeed => "each run's seed is drawn from --seed",
+                    Key::SimDuration => "the protocol's horizon sets it",
+                    _ => "the protocol's dt sets it (and the hold)",
+                };
+                return Err(malformed(span, format!("nominal \"{key}\": {message}")));
+            }
             probe.set(&assignment).map_err(|e| {
                 let message = match e {
                     ScenarioError::Set { error, .. } => format!("nominal \"{key}\" = {shown}: {error}"),
@@ -325,32 +383,39 @@ impl Protocol {
         for c in file.criterion {
             let span = c.span();
             let c = c.into_inner();
-            let at = |message: String| malformed(Some(span.clone()), format!("criterion {}: {message}", c.name));
+            let at = |message: String| {
+                malformed(
+                    Some(span.clone()),
+                    format!("criterion {}: {message}", c.name.escape_debug()),
+                )
+            };
+            one_line("name", &c.name).map_err(at)?;
+            one_line("title", &c.title).map_err(at)?;
             if criteria.iter().any(|k: &Criterion| k.name == c.name) || c.name == "overall" {
                 return Err(at("the name is taken".to_string()));
             }
             if !(1..=100_000).contains(&c.repetitions) {
                 return Err(at(format!("repetitions = {}: must be 1 to 100000", c.repetitions)));
             }
-            let perturbation = match (c.pulses, c.sweep.is_empty()) {
-                (Some(p), true) => Perturbation::Pulses(check_pulses(p, file.horizon).map_err(at)?),
-                (None, false) => {
-                    let mut sweeps = Vec::with_capacity(c.sweep.len());
-                    for s in c.sweep {
-                        let span = s.span();
-                        sweeps.push(
-                            sweep_of(s.into_inner())
-                                .map_err(|m| malformed(Some(span), format!("criterion {}: {m}", c.name)))?,
-                        );
+            let perturbation =
+                match (c.pulses, c.sweep.is_empty()) {
+                    (Some(p), true) => Perturbation::Pulses(check_pulses(p, file.horizon).map_err(at)?),
+                    (None, false) => {
+                        let mut sweeps = Vec::with_capacity(c.sweep.len());
+                        for s in c.sweep {
+                            let span = s.span();
+                            sweeps.push(sweep_of(s.into_inner()).map_err(|m| {
+                                malformed(Some(span), format!("criterion {}: {m}", c.name.escape_debug()))
+                            })?);
+                        }
+                        Perturbation::Sweeps(sweeps)
                     }
-                    Perturbation::Sweeps(sweeps)
-                }
-                _ => {
-                    return Err(at(
-                        "give either [[criterion.sweep]] tables or one [criterion.pulses]".to_string()
-                    ));
-                }
-            };
+                    _ => {
+                        return Err(at(
+                            "give either [[criterion.sweep]] tables or one [criterion.pulses]".to_string()
+                        ));
+                    }
+                };
             criteria.push(Criterion {
                 name: c.name,
                 title: c.title,
@@ -359,7 +424,7 @@ impl Protocol {
                 perturbation,
             });
         }
-        Ok(Protocol {
+        let protocol = Protocol {
             name: file.name,
             description: file.description,
             horizon: file.horizon,
@@ -368,7 +433,41 @@ impl Protocol {
             nominal,
             success,
             criteria,
-        })
+        };
+        protocol.check_totals().map_err(|m| malformed(whole, m))?;
+        Ok(protocol)
+    }
+
+    /// The totals within their bounds, with the figure and the limit: the runs (each
+    /// one's record is kept), and the steps of all of them (as a map's are).
+    fn check_totals(&self) -> Result<(), String> {
+        let runs: u128 = self
+            .criteria
+            .iter()
+            .map(|c| c.levels() as u128 * u128::from(c.repetitions))
+            .sum();
+        if runs > u128::from(MAX_RUNS) {
+            let each: Vec<String> = self
+                .criteria
+                .iter()
+                .map(|c| format!("{} {} x {}", c.name, c.levels(), c.repetitions))
+                .collect();
+            return Err(format!(
+                "{runs} runs (levels x repetitions: {}), more than the {MAX_RUNS} a protocol may have; give fewer levels or repetitions",
+                each.join(", ")
+            ));
+        }
+        let steps = self.steps() as f64;
+        let total = runs as f64 * steps;
+        if total > crate::cli::MAX_STEPS {
+            return Err(format!(
+                "{runs} runs of {steps} steps (horizon {} s at dt = {} s) is {total:.3e} steps, more than the {:.3e} (2^40) a protocol may take; give fewer runs, a shorter horizon or a larger dt",
+                self.horizon,
+                self.dt,
+                crate::cli::MAX_STEPS
+            ));
+        }
+        Ok(())
     }
 
     /// All runs of the protocol.
@@ -428,6 +527,9 @@ fn sweep_of(s: SweepFile) -> Result<Sweep, String> {
             let mut keys = Vec::with_capacity(s.keys.len());
             for name in &s.keys {
                 let key = Key::number_from_name(name).map_err(|e| e.to_string())?;
+                if PROTOCOL_KEYS.contains(&key) {
+                    return Err(owned_key_message(key));
+                }
                 for v in [s.from, s.to] {
                     key.check(v).map_err(|e| format!("{name} = {v}: {e}"))?;
                 }
@@ -440,12 +542,18 @@ fn sweep_of(s: SweepFile) -> Result<Sweep, String> {
     let mut set = Vec::with_capacity(s.set.len());
     for (name, v) in &s.set {
         let key = Key::from_name(name).map_err(|e| e.to_string())?;
+        if PROTOCOL_KEYS.contains(&key) {
+            return Err(format!("set: {}", owned_key_message(key)));
+        }
         if matches!(key.kind(), Kind::Pulses) {
             return Err(format!("set: {name} cannot be set with a level"));
         }
         let text = value_text(v).ok_or_else(|| format!("set {name}: expected a number, a word or true/false"))?;
         let value = key.parse(&text).map_err(|e| format!("set {name}: {e}"))?;
         set.push((key, value));
+    }
+    if let Some(label) = &s.label {
+        one_line("label", label)?;
     }
     Ok(Sweep {
         label: s.label.unwrap_or(label),
