@@ -134,3 +134,118 @@ fn bad_tune_input_is_refused_with_what_to_do() {
         "{err}"
     );
 }
+
+/// SMALL in a file of a fresh folder, and the folder.
+fn small_protocol() -> (tempfile::TempDir, String) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("small.toml");
+    std::fs::write(&path, SMALL).expect("protocol");
+    let path = path.to_string_lossy().into_owned();
+    (dir, path)
+}
+
+#[test]
+fn keys_the_protocol_owns_or_given_twice_are_refused() {
+    for key in [
+        "initial.q1",
+        "sensor.noise_dq1",
+        "params.m1",
+        "sim.dt",
+        "plant.seed",
+        "friction.elbow",
+    ] {
+        let (code, _, err) = run(&["tune", "--keys", key, "--budget", "20"]);
+        assert_eq!(code, 2, "{key}: {err}");
+        assert!(
+            err.contains(&format!("--keys {key}: the protocol owns it")),
+            "{key}: {err}"
+        );
+        assert!(
+            err.contains("tune the controller's keys: gains.kp, gains.kd, gains.ke, swing."),
+            "{err}"
+        );
+        assert!(
+            err.contains("actuator.torque_limit"),
+            "the torque limit is the controller's: {err}"
+        );
+    }
+    let (code, _, err) = run(&[
+        "tune",
+        "--keys",
+        "gains.ke,gains.kd:0.1:1,gains.ke:1:2",
+        "--budget",
+        "20",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--keys gains.ke,gains.kd:0.1:1,gains.ke:1:2: gains.ke is given twice; give each key once"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_tune_where_every_scenario_is_refused_fails_and_writes_nothing() {
+    let (dir, protocol) = small_protocol();
+    let out = dir.path().join("best.toml");
+    // The lost box must be at least the switching box: every q1 tried here is wider.
+    let (code, stdout, err) = run(&[
+        "tune",
+        "--protocol",
+        &protocol,
+        "--set",
+        "switch.reswing=true",
+        "--keys",
+        "switch.q1:2:5",
+        "--budget",
+        "5",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(code, 2, "{stdout}{err}");
+    assert!(
+        err.contains("no valid scenario: all 5 scenarios tried were refused, so there is no best to write; the first was refused with: switch.lost_q1"),
+        "{err}"
+    );
+    assert!(!stdout.contains("best overall"), "{stdout}");
+    assert!(!out.exists(), "--out was written");
+}
+
+#[test]
+fn dash_is_standard_output_for_the_best_scenario_and_other_extensions_are_refused() {
+    let (_dir, protocol) = small_protocol();
+    let args = [
+        "tune",
+        "--scenario",
+        "dfki-energy-pfl",
+        "--protocol",
+        &protocol,
+        "--keys",
+        "swing.pfl_energy_kpos:0.2:5",
+        "--budget",
+        "5",
+        "--seed",
+        "3",
+    ];
+    let o = pendubot(&[&args[..], &["--out", "-"]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // Standard output is the scenario alone; the reports went to standard error.
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    let best = pendubot::scenario::Scenario::from_toml(&text, "stdout").expect("a scenario on standard output");
+    assert!(
+        best.swing.pfl_energy_kpos >= 0.2 && best.swing.pfl_energy_kpos <= 5.0,
+        "{text}"
+    );
+    assert!(stderr(&o).contains("best overall"), "{}", stderr(&o));
+    assert!(!std::path::Path::new("-").exists(), "a file named - was written");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let txt = dir.path().join("best.txt");
+    let o = pendubot(&[&args[..], &["--out", txt.to_str().expect("utf-8")]].concat());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains(
+            "best.txt: the best scenario is a TOML file; give a name ending in .toml, or - for standard output"
+        ),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 
-use super::{ScenarioArgs, Stdout, check_distinct, check_output};
+use super::{Reports, ScenarioArgs, Stdout, check_distinct, check_output, is_stdout};
 use crate::export::write_atomic;
 use crate::robustness::{Protocol, TuneKey, tune};
 
@@ -28,8 +28,9 @@ pub struct TuneArgs {
     /// The seed of the search and of every noise draw: the same seed, the same result.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub seed: u32,
-    /// Write the best scenario found here (a scenario TOML file).
-    #[arg(long, value_name = "FILE.toml")]
+    /// Write the best scenario found here (a scenario TOML file), or to standard
+    /// output with -.
+    #[arg(long, value_name = "FILE.toml|-")]
     pub out: Option<PathBuf>,
 }
 
@@ -41,6 +42,11 @@ pub(crate) fn run(args: TuneArgs) -> Result<i32> {
         .split(',')
         .map(|k| TuneKey::parse(k, &scenario).map_err(|e| anyhow::anyhow!("--keys {e}")))
         .collect::<Result<Vec<_>>>()?;
+    for (i, k) in keys.iter().enumerate() {
+        if keys[..i].iter().any(|other| other.key == k.key) {
+            bail!("--keys {}: {} is given twice; give each key once", args.keys, k.key);
+        }
+    }
     // The scenario as it is, then at least one whole generation of CMA-ES.
     let population = 4 + (3.0 * (keys.len() as f64).ln()).floor() as usize;
     if args.budget < 1 + population {
@@ -52,6 +58,12 @@ pub(crate) fn run(args: TuneArgs) -> Result<i32> {
         );
     }
     if let Some(out) = &args.out {
+        if !is_stdout(out) && !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml")) {
+            bail!(
+                "--out {}: the best scenario is a TOML file; give a name ending in .toml, or - for standard output",
+                out.display()
+            );
+        }
         check_output("--out", out)?;
         for input in [&args.scenario.scenario, &args.protocol] {
             check_distinct(("--out", out), ("an input", Path::new(input)))?;
@@ -69,7 +81,11 @@ pub(crate) fn run(args: TuneArgs) -> Result<i32> {
             )
         })
         .collect();
-    Stdout::print(format_args!(
+    // The scenario on standard output keeps it to itself: the reports go to stderr.
+    let reports = Reports {
+        to_stderr: args.out.as_deref().is_some_and(is_stdout),
+    };
+    reports.print(format_args!(
         "tune on {} by CMA-ES, at most {} protocol runs, seed {}: {}\n",
         protocol.name,
         args.budget,
@@ -96,7 +112,7 @@ pub(crate) fn run(args: TuneArgs) -> Result<i32> {
             let score = best
                 .score
                 .map_or("refused".to_string(), |s| format!("{:.1} %", 100.0 * s));
-            report = Stdout::print(format_args!(
+            report = reports.print(format_args!(
                 "generation {generation:3}, {evals:4} runs, {:6.1} s: best {score} at {}\n",
                 start.elapsed().as_secs_f64(),
                 values.join(", ")
@@ -104,20 +120,29 @@ pub(crate) fn run(args: TuneArgs) -> Result<i32> {
         },
     )?;
     report?;
-    let score = tuned
-        .best
-        .score
-        .map_or("no valid scenario".to_string(), |s| format!("{:.1} %", 100.0 * s));
-    Stdout::print(format_args!(
-        "best overall {score} after {} runs in {} generations\n",
-        tuned.evaluations, tuned.generations
+    let Some(score) = tuned.best.score else {
+        bail!(
+            "no valid scenario: all {} scenarios tried were refused, so there is no best to write; the first was refused with: {}",
+            tuned.evaluations,
+            tuned.first_refusal.as_deref().unwrap_or("no reason given")
+        );
+    };
+    reports.print(format_args!(
+        "best overall {:.1} % after {} runs in {} generations\n",
+        100.0 * score,
+        tuned.evaluations,
+        tuned.generations
     ))?;
     match &args.out {
+        Some(path) if is_stdout(path) => {
+            let text = tuned.scenario.to_toml().context("the best scenario as TOML")?;
+            Stdout::print(text).context("--out -")?;
+        }
         Some(path) => {
             let text = tuned.scenario.to_toml().context("the best scenario as TOML")?;
             write_atomic(path, |w| Ok(std::io::Write::write_all(w, text.as_bytes())?))
                 .with_context(|| format!("--out {}", path.display()))?;
-            Stdout::print(format_args!("wrote {}\n", path.display()))?;
+            reports.print(format_args!("wrote {}\n", path.display()))?;
         }
         None => {
             let sets: Vec<String> = keys

@@ -27,6 +27,16 @@ impl TuneKey {
     pub fn parse(text: &str, scenario: &Scenario) -> Result<TuneKey, String> {
         let parts: Vec<&str> = text.split(':').map(str::trim).collect();
         let key = Key::number_from_name(parts[0]).map_err(|e| e.to_string())?;
+        if super::engine::protocol_owns(key) {
+            let tunable: Vec<&str> = Key::numeric()
+                .filter(|k| !super::engine::protocol_owns(*k))
+                .map(Key::name)
+                .collect();
+            return Err(format!(
+                "{key}: the protocol owns it (it sets the plant, sensors, motor, disturbances, start and step of every run), so every trial would share one score; tune the controller's keys: {}",
+                tunable.join(", ")
+            ));
+        }
         let range = key.range().ok_or_else(|| format!("{key} is not a number"))?;
         let (min, max) = match parts[..] {
             [_] => {
@@ -103,6 +113,8 @@ pub struct Tuned {
     pub scenario: Scenario,
     pub evaluations: usize,
     pub generations: usize,
+    /// Why the first refused scenario was refused (None: none was).
+    pub first_refusal: Option<String>,
 }
 
 /// The scenario with `keys` set to `values`.
@@ -115,27 +127,28 @@ fn with_values(scenario: &Scenario, keys: &[TuneKey], values: &[f64]) -> Result<
     Ok(s)
 }
 
-/// The protocol's overall score of `scenario` with `values` (None where it is refused).
+/// The protocol's overall score of `scenario` with `values`, or why it is refused
+/// there.
 fn score_of(
     protocol: &Protocol,
     scenario: &Scenario,
     keys: &[TuneKey],
     values: &[f64],
     seed: u32,
-) -> Result<Option<f64>, RobustnessError> {
+) -> Result<Result<f64, String>, RobustnessError> {
     let s = with_values(scenario, keys, values)?;
-    if s.setup().is_err() {
-        return Ok(None);
+    if let Err(e) = s.setup() {
+        return Ok(Err(e.to_string()));
     }
     let engine = match Engine::new(protocol.clone(), &s, seed) {
         Ok(engine) => engine,
         Err(RobustnessError::Interrupted(e)) => return Err(RobustnessError::Interrupted(e)),
-        Err(_) => return Ok(None),
+        Err(e) => return Ok(Err(e.to_string())),
     };
     match engine.run_cpu(&mut |_| Ok(())) {
-        Ok(records) => Ok(Some(scores(protocol, &records).overall)),
+        Ok(records) => Ok(Ok(scores(protocol, &records).overall)),
         Err(RobustnessError::Interrupted(e)) => Err(RobustnessError::Interrupted(e)),
-        Err(_) => Ok(None),
+        Err(e) => Ok(Err(e.to_string())),
     }
 }
 
@@ -155,6 +168,16 @@ pub fn tune(
     if keys.is_empty() {
         return Err(RobustnessError::Tune("give at least one key to tune".to_string()));
     }
+    let first_refusal: RefCell<Option<String>> = RefCell::new(None);
+    let scored = |result: Result<f64, String>| -> Option<f64> {
+        match result {
+            Ok(score) => Some(score),
+            Err(why) => {
+                first_refusal.borrow_mut().get_or_insert(why);
+                None
+            }
+        }
+    };
     let start: Vec<f64> = keys
         .iter()
         .map(|k| k.position(k.key.number(scenario).unwrap_or(k.value(0.5))))
@@ -162,7 +185,7 @@ pub fn tune(
     let values_at = |z: &[f64]| -> Vec<f64> { keys.iter().zip(z).map(|(k, z)| k.value(*z)).collect() };
     let first = values_at(&start);
     let mut best = Trial {
-        score: score_of(protocol, scenario, keys, &first, seed)?,
+        score: scored(score_of(protocol, scenario, keys, &first, seed)?),
         values: first,
     };
     progress(0, 1, &best);
@@ -175,7 +198,8 @@ pub fn tune(
         }
         let values = values_at(z.as_slice());
         match score_of(protocol, scenario, keys, &values, seed) {
-            Ok(score) => {
+            Ok(result) => {
+                let score = scored(result);
                 trials.borrow_mut().push(Trial { values, score });
                 // CMA-ES minimizes; a refused point is worse than any score.
                 score.map_or(1.0, |s| -s)
@@ -212,10 +236,12 @@ pub fn tune(
         }
     }
     let evaluations = 1 + cmaes.function_evals();
+    drop(cmaes);
     Ok(Tuned {
         scenario: with_values(scenario, keys, &best.values)?,
         best,
         evaluations,
         generations,
+        first_refusal: first_refusal.into_inner(),
     })
 }
