@@ -62,12 +62,13 @@ fn a_missing_or_unknown_scenario_is_refused() {
         e.starts_with("lesson test.toml, step 1 (line 3): scenario: unknown scenario 'book-sin'"),
         "{e}"
     );
-    // A whole step that does not build: a valid key whose value breaks the scenario.
+    // A whole step that does not build: a valid key whose value breaks the scenario,
+    // reported at the line of that `set`.
     let e = error_of(
         "title = \"T\"\n[[step]]\nscenario = \"book-sim\"\ncaption = \"a\"\n[[step]]\nset = [\"params.theta1=0.001\"]\ncaption = \"b\"\n",
     );
     assert!(
-        e.starts_with("lesson test.toml, step 2 (line 5): the step's scenario is invalid: "),
+        e.starts_with("lesson test.toml, step 2 (line 6): the step's scenario is invalid: "),
         "{e}"
     );
     let e = error_of("title = \"T\"\n[[step]]\nscenario = \"book-sim\"\n");
@@ -515,4 +516,55 @@ fn the_window_gives_a_lesson_in_presentation_mode() {
     let be = |i: usize| u32::from_be_bytes([png[i], png[i + 1], png[i + 2], png[i + 3]]);
     assert_eq!(&png[12..16], b"IHDR");
     assert_eq!((be(16), be(20)), (1920, 1080));
+}
+
+#[test]
+fn an_error_is_reported_at_the_line_the_fault_is_on() {
+    // A step made invalid by its sets: the line of the one the error names, not
+    // the step's header.
+    let text = "title = \"T\"\n[[step]]\nscenario = \"book-sim\"\nset = [\n  \"switch.reswing=true\",\n  \"switch.lost_q1=0.1\",\n  \"gains.ke=32\",\n]\ncaption = \"a\"\n";
+    let e = error_of(text);
+    assert!(
+        e.starts_with(
+            "lesson test.toml, step 1 (line 6): the step's scenario is invalid: switch.lost_q1: 0.1 must be at least"
+        ),
+        "{e}"
+    );
+    // A caption too long, or empty: its own line.
+    let long = "title = \"T\"\n[[step]]\nscenario = \"book-sim\"\nfrom = 1\n\ncaption = \"\"\"\n1\n2\n3\n4\n5\n6\n7\n8\n9\"\"\"\n";
+    let e = error_of(long);
+    assert!(
+        e.starts_with("lesson test.toml, step 1 (line 6): the caption has 9 lines"),
+        "{e}"
+    );
+    let e = error_of("title = \"T\"\n[[step]]\nscenario = \"book-sim\"\n\ncaption = \"  \"\n");
+    assert!(e.starts_with("lesson test.toml, step 1 (line 5): no caption"), "{e}");
+}
+
+/// A lesson step starting far into a run (book-sim switches at 159 s; the step starts
+/// at 300 s, run at once): the Mode panel names the run's own switch time, not the
+/// time of the first sample the worker kept raw.
+#[test]
+fn a_step_far_into_a_run_shows_the_runs_own_switch_time() {
+    let text = "title = \"Far\"\n[[step]]\nscenario = \"book-sim\"\nfrom = 300\ncaption = \"balanced\"\n";
+    let lesson = Lesson::from_toml(text, "far", None).expect("lesson");
+    let mut sim = lesson.steps[0].scenario.setup().expect("setup").simulation();
+    sim.run_until(300.0, |_, _| {}).expect("book-sim does not diverge");
+    let (switched, _) = sim.switched().expect("it switches before 300 s");
+    assert!(switched < 200.0, "{switched}");
+    let mut h = lesson_harness(&lesson);
+    let start = Instant::now();
+    while h.state().data().snapshot.as_ref().is_none_or(|s| s.sample.t < 300.0) {
+        assert!(start.elapsed() < Duration::from_secs(60), "never reached 300 s");
+        h.step();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    h.step();
+    assert_eq!(h.state().data().traces.switches, vec![switched], "the switches marked");
+    let shown = format!(
+        "BALANCE since t = {:.0} min {:.1} s",
+        (switched / 60.0).floor(),
+        switched % 60.0
+    );
+    assert!(h.query_by_label(&shown).is_some(), "no '{shown}' in the Mode panel");
 }

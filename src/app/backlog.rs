@@ -2,6 +2,7 @@
 //! window): the newest samples raw, the older ones folded into per-block extremes,
 //! so that the backlog stays bounded and no extreme of any trace is lost.
 
+use crate::control::Mode;
 use crate::sim::Sample;
 
 /// The extremes of every plotted quantity over some steps, as the traces keep them
@@ -57,6 +58,10 @@ pub struct Gap {
     pub stride: u64,
     /// Each block's extremes and its number of steps, oldest first.
     pub blocks: Vec<(Extremes, u64)>,
+    /// The supervisor's mode at the first step, then at each step where it changed:
+    /// (time, mode), oldest first, so that the switches shown are at the run's own
+    /// times (at most the newest [`GAP_BLOCKS`] changes).
+    pub modes: Vec<(f64, Mode)>,
 }
 
 /// Blocks a [`Gap`] holds at most; past that, pairs merge and the stride doubles.
@@ -71,6 +76,7 @@ impl Gap {
             t0,
             stride: 1,
             blocks: Vec::new(),
+            modes: Vec::new(),
         }
     }
 
@@ -80,6 +86,12 @@ impl Gap {
     }
 
     pub(crate) fn push(&mut self, s: &Sample) {
+        if self.modes.last().is_none_or(|&(_, m)| m != s.mode) {
+            self.modes.push((s.t, s.mode));
+            if self.modes.len() > GAP_BLOCKS {
+                self.modes.drain(..GAP_BLOCKS / 2);
+            }
+        }
         let e = Extremes::of(s);
         match self.blocks.last_mut() {
             Some((x, n)) if *n < self.stride => {

@@ -169,10 +169,10 @@ impl Batch {
     /// Bytes this batch holds (its allocations), for [`Worker::held`].
     pub fn bytes(&self) -> usize {
         self.samples.capacity() * std::mem::size_of::<Sample>()
-            + self
-                .gap
-                .as_ref()
-                .map_or(0, |g| g.blocks.capacity() * std::mem::size_of::<(Extremes, u64)>())
+            + self.gap.as_ref().map_or(0, |g| {
+                g.blocks.capacity() * std::mem::size_of::<(Extremes, u64)>()
+                    + g.modes.capacity() * std::mem::size_of::<(f64, crate::control::Mode)>()
+            })
             + self.compare.as_ref().map_or(0, |c| c.bytes())
     }
 }
@@ -189,11 +189,12 @@ pub struct Held {
 }
 
 /// The most a held batch can take: `2 HELD_RAW` samples plus one tick's worth (the
-/// allocation may round that up to a power of two) and a full gap; a comparison holds
-/// twice this.
+/// allocation may round that up to a power of two) and a full gap with its mode
+/// changes; a comparison holds twice this.
 pub const HELD_LIMIT_BYTES: usize = (2 * (2 * HELD_RAW + STEP_CAP as usize)).next_power_of_two()
     * std::mem::size_of::<Sample>()
-    + 2 * (GAP_BLOCKS + 1) * std::mem::size_of::<(Extremes, u64)>();
+    + 2 * (GAP_BLOCKS + 1) * std::mem::size_of::<(Extremes, u64)>()
+    + 2 * (GAP_BLOCKS + 1).next_power_of_two() * std::mem::size_of::<(f64, crate::control::Mode)>();
 
 #[derive(Default)]
 struct HeldCounters {

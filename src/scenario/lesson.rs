@@ -108,7 +108,7 @@ struct RawStep {
     from: Option<Spanned<f64>>,
     to: Option<Spanned<f64>>,
     time_scale: Option<Spanned<f64>>,
-    caption: Option<String>,
+    caption: Option<Spanned<String>>,
 }
 
 impl Lesson {
@@ -195,9 +195,18 @@ impl Lesson {
                     .set(assignment.get_ref())
                     .map_err(|e| fail(at(assignment.span()), set_message(assignment.get_ref(), e)))?;
             }
-            scenario
-                .setup()
-                .map_err(|e| fail(header, format!("the step's scenario is invalid: {e}")))?;
+            scenario.setup().map_err(|e| {
+                // The step's scenario was valid before its `set`s: the fault is on the
+                // line of the one naming the key the error names, else of the last.
+                let named = invalid_key(&e);
+                let line = step
+                    .set
+                    .iter()
+                    .find(|a| named.as_deref().is_some_and(|k| set_key(a.get_ref()) == k))
+                    .or(step.set.last())
+                    .map_or(header, |a| at(a.span()));
+                fail(line, format!("the step's scenario is invalid: {e}"))
+            })?;
             let (from, to) = time_range(&step, scenario.sim.dt).map_err(|(span, m)| fail(at(span), m))?;
             let time_scale = match &step.time_scale {
                 Some(s) => {
@@ -215,17 +224,23 @@ impl Lesson {
                 }
                 None => None,
             };
-            let caption = step.caption.as_deref().map(str::trim).unwrap_or_default().to_string();
+            let caption_line = step.caption.as_ref().map_or(header, |c| at(c.span()));
+            let caption = step
+                .caption
+                .as_ref()
+                .map(|c| c.get_ref().trim())
+                .unwrap_or_default()
+                .to_string();
             if caption.is_empty() {
                 return Err(fail(
-                    header,
+                    caption_line,
                     "no caption: give caption = \"...\" (a few lines, what the class should see)".into(),
                 ));
             }
             let lines = caption.lines().count();
             if lines > MAX_CAPTION_LINES {
                 return Err(fail(
-                    header,
+                    caption_line,
                     format!(
                         "the caption has {lines} lines; keep it to {MAX_CAPTION_LINES} at most, so the back row can read it"
                     ),
@@ -284,6 +299,20 @@ fn time_range(step: &RawStep, dt: f64) -> Result<(f64, Option<f64>), (std::ops::
         None => None,
     };
     Ok((from, to))
+}
+
+/// The key of a `set` entry, `KEY=VALUE`.
+fn set_key(assignment: &str) -> &str {
+    assignment.split_once('=').map_or(assignment, |(k, _)| k).trim()
+}
+
+/// The key an invalid scenario's error names, if it names one.
+fn invalid_key(e: &ScenarioError) -> Option<String> {
+    match e {
+        ScenarioError::Invalid { key, .. } => Some(key.clone()),
+        ScenarioError::Value { key, .. } => Some(key.name().to_string()),
+        _ => None,
+    }
 }
 
 /// A `set` entry's error in the lesson's words (not `--set`'s).

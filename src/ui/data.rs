@@ -185,6 +185,24 @@ impl ViewData {
             t.dq2.push_run(e.dq2[0], e.dq2[1], *n);
             self.real.push_unknown(*n);
         }
+        // The mode changes in the gap, at their own times: the first raw sample after
+        // it is no switch of its own.
+        for &(t, mode) in &gap.modes {
+            self.note_mode(t, mode);
+        }
+    }
+
+    /// The supervisor's mode at time `t`: a change to the balancer is a switch, a
+    /// change back a loss of the arm.
+    fn note_mode(&mut self, t: f64, mode: Mode) {
+        if self.last_mode != Some(mode) {
+            match mode {
+                Mode::Balance => self.note_switch(t),
+                Mode::Swing if self.last_mode.is_some() => self.lost.push(t),
+                Mode::Swing => {}
+            }
+            self.last_mode = Some(mode);
+        }
     }
 
     /// The time the next sample must have (a trace is uniform).
@@ -204,14 +222,7 @@ impl ViewData {
         self.traces.push(s);
         self.real.push(s, self.traces.q1.interval());
         self.latest = Some(*s);
-        if self.last_mode != Some(s.mode) {
-            match s.mode {
-                Mode::Balance => self.note_switch(s.t),
-                Mode::Swing if self.last_mode.is_some() => self.lost.push(s.t),
-                Mode::Swing => {}
-            }
-            self.last_mode = Some(s.mode);
-        }
+        self.note_mode(s.t, s.mode);
         if s.t >= self.last_kept + HISTORY_INTERVAL - 1e-12 {
             self.last_kept = s.t;
             let x = s.state;
