@@ -218,6 +218,72 @@ fn a_window_destroyed_from_outside_ends_the_app_cleanly() {
     );
 }
 
+/// What the app printed and its exit code when the connection to its X server is
+/// lost: the window killed from outside (`xdotool windowkill`, as `xkill` does), or
+/// the server itself ended. Exit 3 (the machine, not the input) and one line of its
+/// own, never Xlib's "XIO: fatal IO error" and its exit 1, which is `simulate`'s
+/// "diverged". Needs Xvfb and xdotool: `cargo test --test ui -- --ignored`.
+#[test]
+#[ignore = "needs Xvfb and xdotool"]
+fn a_lost_display_connection_ends_the_app_with_exit_3_and_one_line() {
+    use std::io::BufRead;
+    let app = env!("CARGO_BIN_EXE_pendubot");
+    for kill_server in [false, true] {
+        // A server of its own, on the first free display it finds.
+        let mut server = std::process::Command::new("Xvfb")
+            .args(["-displayfd", "1", "-screen", "0", "1280x800x24"])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("Xvfb (apt-get install xvfb)");
+        let mut number = String::new();
+        std::io::BufReader::new(server.stdout.take().expect("piped"))
+            .read_line(&mut number)
+            .expect("the display's number");
+        let display = format!(":{}", number.trim());
+        let child = std::process::Command::new(app)
+            .arg("app")
+            .env("DISPLAY", &display)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("the app");
+        let found = std::process::Command::new("timeout")
+            .args(["60", "xdotool", "search", "--sync", "--name", "Pendubot Lab"])
+            .env("DISPLAY", &display)
+            .output()
+            .expect("xdotool (apt-get install xdotool)");
+        assert!(found.status.success(), "the window never showed");
+        std::thread::sleep(Duration::from_secs(2));
+        if kill_server {
+            server.kill().expect("kill Xvfb");
+        } else {
+            let killed = std::process::Command::new("xdotool")
+                .args(["search", "--name", "Pendubot Lab", "windowkill"])
+                .env("DISPLAY", &display)
+                .status()
+                .expect("xdotool");
+            assert!(killed.success());
+        }
+        let o = child.wait_with_output().expect("the app ends");
+        let _ = server.kill();
+        let _ = server.wait();
+        let err = String::from_utf8_lossy(&o.stderr);
+        let what = if kill_server { "server ended" } else { "window killed" };
+        assert_eq!(o.status.code(), Some(3), "{what}: {err}");
+        let ours: Vec<&str> = err.lines().filter(|l| l.contains("the app ends")).collect();
+        assert_eq!(
+            ours,
+            [
+                "error: the connection to the display was closed (the X server ended, or the window was killed from outside); the app ends"
+            ],
+            "{what}: {err}"
+        );
+        assert!(!err.contains("XIO") && !err.contains("panicked"), "{what}: {err}");
+        assert!(o.stdout.is_empty(), "{what}: {}", String::from_utf8_lossy(&o.stdout));
+    }
+}
+
 #[test]
 fn the_plant_window_shows_the_error_in_percent_and_k_kicks() {
     let mut scenario = Scenario::preset("book-sim").expect("preset");
