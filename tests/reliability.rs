@@ -594,3 +594,43 @@ fn text_from_a_scenario_file_is_checked_as_set_checks_it() {
     );
     assert_eq!(err.lines().count(), 1, "{err}");
 }
+
+/// The README's Reliability section names, for each promise, tests that exist.
+#[test]
+fn the_readme_names_a_test_for_every_promise() {
+    let readme = std::fs::read_to_string("README.md").expect("README.md");
+    let start = readme
+        .find("**Each promise and the test that holds it.**")
+        .expect("the table");
+    let rows: Vec<&str> = readme[start..]
+        .lines()
+        .skip_while(|l| !l.starts_with("| promise |"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .collect();
+    assert!(rows.len() >= 30, "{} rows", rows.len());
+    for row in rows {
+        let cells: Vec<&str> = row.split(" | ").collect();
+        let tests = cells.last().expect("a test cell");
+        let names: Vec<&str> = tests
+            .split('`')
+            .skip(1)
+            .step_by(2)
+            .filter(|t| t.contains("::"))
+            .collect();
+        assert!(!names.is_empty(), "no test for: {row}");
+        for name in names {
+            let parts: Vec<&str> = name.split("::").collect();
+            let (file, test) = match parts[..] {
+                [module, "tests", test] => (format!("src/{module}.rs"), test),
+                [file, test] => (format!("tests/{file}.rs"), test),
+                _ => panic!("{name}: expected file::test"),
+            };
+            let source = std::fs::read_to_string(&file).unwrap_or_else(|e| panic!("{name}: {file}: {e}"));
+            assert!(
+                source.contains(&format!("fn {test}()")),
+                "{name}: no such test in {file}"
+            );
+        }
+    }
+}
