@@ -522,3 +522,14 @@ pub(crate) fn check_output(flag: &str, path: &Path) -> Result<()> {
     crate::export::destination(path).map_err(|e| anyhow::anyhow!("{flag} {e}"))?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_layers_below_keep_the_commands_limits_and_codes() {
+        assert_eq!(crate::robustness::MAX_STEPS, MAX_STEPS);
+        assert_eq!(crate::ui::window::EXIT_DISPLAY_LOST, EXIT_MACHINE);
+    }
+}

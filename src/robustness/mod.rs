@@ -16,8 +16,8 @@ mod tune;
 
 pub use engine::{Engine, RunRecord, RunSpec};
 pub use protocol::{
-    Criterion, MAX_RUNS, PROTOCOL_KEYS, PROTOCOLS, Perturbation, Physical, Protocol, PulseDraw, ScoreRule, Success,
-    SuccessKind, Sweep, Target, protocol_names, sweepable_keys,
+    Criterion, MAX_RUNS, MAX_STEPS, PROTOCOL_KEYS, PROTOCOLS, Perturbation, Physical, Protocol, PulseDraw, ScoreRule,
+    Success, SuccessKind, Sweep, Target, protocol_names, sweepable_keys,
 };
 pub use tune::{Trial, TuneKey, Tuned, tune};
 

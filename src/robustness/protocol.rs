@@ -23,6 +23,10 @@ pub fn protocol_names() -> Vec<&'static str> {
     PROTOCOLS.iter().map(|(n, _)| *n).collect()
 }
 
+/// The most steps a protocol's runs may take in all: 2^40, as many as one command's
+/// run or map may take (`cli::MAX_STEPS`).
+pub const MAX_STEPS: f64 = (1u64 << 40) as f64;
+
 /// The most runs a protocol may ask for (the built-in ones have 672 and 722): every
 /// run's record is kept for the scores, the CSV and the picture.
 pub const MAX_RUNS: u64 = 1_000_000;
@@ -459,12 +463,10 @@ impl Protocol {
         }
         let steps = self.steps() as f64;
         let total = runs as f64 * steps;
-        if total > crate::cli::MAX_STEPS {
+        if total > MAX_STEPS {
             return Err(format!(
                 "{runs} runs of {steps} steps (horizon {} s at dt = {} s) is {total:.3e} steps, more than the {:.3e} (2^40) a protocol may take; give fewer runs, a shorter horizon or a larger dt",
-                self.horizon,
-                self.dt,
-                crate::cli::MAX_STEPS
+                self.horizon, self.dt, MAX_STEPS
             ));
         }
         Ok(())

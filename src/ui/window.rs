@@ -34,18 +34,22 @@ fn resident_bytes() -> Option<u64> {
     Some(pages * 4096)
 }
 
+/// The exit code of a lost display connection: a failure of the machine, not of the
+/// input (`cli::EXIT_MACHINE`, the README's 3).
+pub const EXIT_DISPLAY_LOST: i32 = 3;
+
 /// The line and exit code when the connection to the X server is lost: the server
 /// ended, or the window was killed from outside (`xkill`, `xdotool windowkill`).
 const DISPLAY_LOST: &str = "error: the connection to the display was closed (the X server ended, or the window was killed from outside); the app ends\n";
 
 /// Xlib's handler of a lost connection, which must not return: one line and
-/// [`crate::cli::EXIT_MACHINE`], the files being written removed first. Xlib's own
+/// [`EXIT_DISPLAY_LOST`], the files being written removed first. Xlib's own
 /// prints several lines and exits with 1, which is `simulate`'s "diverged".
 unsafe extern "C" fn display_lost(_display: *mut std::ffi::c_void) -> std::ffi::c_int {
     let _held = crate::export::cancel::remove_all_and_hold();
     let _ = std::io::Write::write_all(&mut std::io::stderr(), DISPLAY_LOST.as_bytes());
     // SAFETY: `_exit` ends the process at once; no Rust state is used after it.
-    unsafe { libc::_exit(crate::cli::EXIT_MACHINE) }
+    unsafe { libc::_exit(EXIT_DISPLAY_LOST) }
 }
 
 /// Installs [`display_lost`] in the libX11 that winit loaded (none is loaded on
