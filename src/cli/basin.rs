@@ -172,7 +172,11 @@ fn run_shard(
     write_part(part, scenario, spec, backend_label(args.backend), shard, &outcomes)?;
     reports.print(format_args!(
         "wrote {} (shard {} of {}: rows {}..{})\n",
-        part.display(),
+        if reports.to_stderr {
+            "standard output".to_string()
+        } else {
+            part.display().to_string()
+        },
         shard.index,
         shard.count,
         shard.rows(spec.height).start,
