@@ -303,48 +303,64 @@ fn fmt_eigs(e: &[Complex<f64>]) -> String {
 
 /// The report `pendubot simulate` prints.
 pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
+    Report { scenario, setup, sim }.to_string()
+}
+
+/// The report as text (each line's error, none into a `String`, goes back to the caller).
+struct Report<'a> {
+    scenario: &'a Scenario,
+    setup: &'a Setup,
+    sim: &'a Simulation,
+}
+
+impl std::fmt::Display for Report<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write_report(f, self.scenario, self.setup, self.sim)
+    }
+}
+
+fn write_report(s: &mut impl Write, scenario: &Scenario, setup: &Setup, sim: &Simulation) -> std::fmt::Result {
     let c = Conditions::of(setup);
     // The controller's model; the plant is `setup.model`.
     let p = setup.control_params;
     let plant = &setup.model;
-    let mut s = String::new();
     let name = if scenario.name.is_empty() {
         "(unnamed)"
     } else {
         &scenario.name
     };
-    let _ = writeln!(s, "scenario        {name}");
+    writeln!(s, "scenario        {name}")?;
     if !scenario.description.is_empty() {
-        let _ = writeln!(s, "                {}", scenario.description);
+        writeln!(s, "                {}", scenario.description)?;
     }
     let t = p.theta;
-    let _ = writeln!(
+    writeln!(
         s,
         "parameters      theta = ({}, {}, {}, {}, {}), g = {}",
         t[0], t[1], t[2], t[3], t[4], p.g
-    );
+    )?;
     // The plant, where it is not the model the controller has.
     if plant.params != p {
         let t = plant.params.theta;
-        let _ = writeln!(
+        writeln!(
             s,
             "plant           theta = ({}, {}, {}, {}, {}), g = {} (the controller's model is the line above)",
             t[0], t[1], t[2], t[3], t[4], plant.params.g
-        );
+        )?;
     }
     if plant.rotor.inertia != 0.0 {
-        let _ = writeln!(
+        writeln!(
             s,
             "plant rotor     Ir = {:e} kg m^2, gear ratio {}",
             plant.rotor.inertia, plant.rotor.gear_ratio
-        );
+        )?;
     }
     if plant.friction != [0.0; 2] || plant.coulomb != [0.0; 2] {
-        let _ = writeln!(
+        writeln!(
             s,
             "plant friction  viscous {}, {} N m s/rad; Coulomb {}, {} N m (k = {} s/rad)",
             plant.friction[0], plant.friction[1], plant.coulomb[0], plant.coulomb[1], plant.coulomb_steepness
-        );
+        )?;
     }
     let g = setup.supervisor.energy.gains;
     let law = match setup.supervisor.swing {
@@ -362,7 +378,7 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
             g.kp, g.kd, g.ke
         ),
     };
-    let _ = writeln!(s, "swing-up        {law}");
+    writeln!(s, "swing-up        {law}")?;
     match (&c.balancer, scenario.balancer_choice()) {
         (Some((k, eig)), choice) => {
             let what = match choice {
@@ -371,8 +387,8 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
                 }
                 _ => "the book's gains, sign-corrected".to_string(),
             };
-            let _ = writeln!(s, "balancer        {what}");
-            let _ = writeln!(
+            writeln!(s, "balancer        {what}")?;
+            writeln!(
                 s,
                 "                tau = -K e, K = [{:.4}, {:.4}, {:.4}, {:.4}]; eigenvalues of A - BK: {}",
                 k[0],
@@ -380,31 +396,31 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
                 k[2],
                 k[3],
                 fmt_eigs(eig)
-            );
+            )?;
         }
         (None, _) if !c.energy_law => {
-            let _ = writeln!(s, "balancer        its own: the law's LQR catch (see swing-up)");
+            writeln!(s, "balancer        its own: the law's LQR catch (see swing-up)")?;
         }
         (None, _) => {
-            let _ = writeln!(s, "balancer        none: the swing-up runs for the whole duration");
+            writeln!(s, "balancer        none: the swing-up runs for the whole duration")?;
         }
     }
-    let _ = writeln!(s, "conditions");
+    writeln!(s, "conditions")?;
     if !c.energy_law {
-        let _ = writeln!(
+        writeln!(
             s,
             "  (the swing-up is not the energy law: (5.29) and (5.32) below are about (5.33) and its V, which the report still shows)"
-        );
+        )?;
     }
     let sf = c.singularity_free;
-    let _ = writeln!(
+    writeln!(
         s,
         "  (5.29) no singularity      {}: kD/kE = {:.4} {} 2 (theta4 + theta5) g theta1 = {:.4}",
         if sf.holds() { "holds" } else { "FAILS" },
         sf.lhs,
         if sf.holds() { ">" } else { "<=" },
         sf.rhs
-    );
+    )?;
     let r = c.region;
     let (verdict, note) = match &c.region_verdict {
         RegionVerdict::Guaranteed => ("guaranteed", String::new()),
@@ -414,75 +430,75 @@ pub fn report(scenario: &Scenario, setup: &Setup, sim: &Simulation) -> String {
             " (the region is conservative: the swing-up may still succeed)".to_string(),
         ),
     };
-    let _ = writeln!(
+    writeln!(
         s,
         "  (5.32) V(0) < kE c^2 / 2   {verdict}: V(0) = {:.4} {} {:.4}{note}",
         r.rhs,
         if r.holds() { "<" } else { ">=" },
         r.lhs,
-    );
-    let _ = writeln!(
+    )?;
+    writeln!(
         s,
         "  (A, B) controllable        {}",
         if c.controllable { "yes" } else { "NO" }
-    );
-    let _ = writeln!(s, "V(0)            {:.6}", c.lyapunov0);
-    let _ = writeln!(s, "E(0) - E_top    {:.6}", c.energy_error0);
+    )?;
+    writeln!(s, "V(0)            {:.6}", c.lyapunov0)?;
+    writeln!(s, "E(0) - E_top    {:.6}", c.energy_error0)?;
     match sim.switched() {
         Some((t, x)) => {
-            let _ = writeln!(s, "switched        at t = {t:.3} s, {}", fmt_state(&x));
+            writeln!(s, "switched        at t = {t:.3} s, {}", fmt_state(&x))?;
         }
         None => {
-            let _ = writeln!(s, "switched        never");
+            writeln!(s, "switched        never")?;
         }
     }
     if let Some(d) = sim.diverged() {
-        let _ = writeln!(s, "DIVERGED        {d}");
+        writeln!(s, "DIVERGED        {d}")?;
     }
     let x = sim.state();
     // V is the controller's function (its model); E is the plant's energy.
     let terms = p.terms(&x);
-    let _ = writeln!(
+    writeln!(
         s,
         "final           t = {:.3} s, mode {}, {}",
         sim.time(),
         sim.controller.mode().as_str(),
         fmt_state(&x)
-    );
+    )?;
     let energy = if plant.is_book_form() && plant.params == p {
         terms.energy
     } else {
         plant.energy(&x)
     };
-    let _ = writeln!(s, "final E - E_top {:.6e}", energy - plant.params.energy_top());
-    let _ = writeln!(s, "final V         {:.6e}", sim.controller.lyapunov(&x, &terms));
+    writeln!(s, "final E - E_top {:.6e}", energy - plant.params.energy_top())?;
+    writeln!(s, "final V         {:.6e}", sim.controller.lyapunov(&x, &terms))?;
     if setup.supervisor.rule.lost.is_some() {
-        let _ = writeln!(
+        writeln!(
             s,
             "reswings        {} (times the balancer lost the arm and the swing-up took over)",
             sim.reswings()
-        );
+        )?;
     }
     if !setup.hardware.pulses.is_empty() {
-        let _ = writeln!(s, "pulse work      {:.6} J", sim.disturbance_work());
+        writeln!(s, "pulse work      {:.6} J", sim.disturbance_work())?;
     }
     if plant.friction != [0.0; 2] || plant.coulomb != [0.0; 2] {
-        let _ = writeln!(s, "friction loss   {:.6} J", sim.friction_loss());
+        writeln!(s, "friction loss   {:.6} J", sim.friction_loss())?;
     }
-    let _ = writeln!(s, "peak |tau|      {:.4} N m", sim.peak_tau());
+    writeln!(s, "peak |tau|      {:.4} N m", sim.peak_tau())?;
     if sim.min_denominator().is_finite() {
         let note = if sim.min_denominator() > 0.0 {
             "it stayed positive"
         } else {
             "it crossed zero: the law was singular, as (5.29) warns"
         };
-        let _ = writeln!(
+        writeln!(
             s,
             "min denominator {:.6} (the smallest seen, of (5.33); {note})",
             sim.min_denominator()
-        );
+        )?;
     }
-    s
+    Ok(())
 }
 
 #[cfg(test)]
