@@ -301,8 +301,13 @@ impl Clip<'_> {
         drop(tx);
         if let Err(e) = rendered {
             drop(ffmpeg);
-            // The writer's own error, if any, follows from the one that stopped the clip.
-            let _ = writer.join();
+            // The writer's own error, if any, follows from the one that stopped the clip
+            // (ffmpeg killed under it): that one is the news. A crash is news of its own.
+            match writer.join() {
+                Ok(Ok(_)) => {}
+                Ok(Err(w)) => log::debug!("the frame writer stopped too: {w:#}"),
+                Err(_) => log::error!("the frame writer thread crashed"),
+            }
             return Err(e);
         }
         // The writer ends when the channel is drained, or at once if ffmpeg is gone;
@@ -374,7 +379,12 @@ fn spawn_writer(
             write(k, &rgba)?;
             busy += started.elapsed();
             bar.inc(1);
-            let _ = give_back.try_send(rgba);
+            // The buffer goes back for reuse; when the renderer has two spare already, or
+            // has stopped, it is dropped (the renderer allocates one when it has none).
+            use std::sync::mpsc::TrySendError::{Disconnected, Full};
+            match give_back.try_send(rgba) {
+                Ok(()) | Err(Full(_) | Disconnected(_)) => {}
+            }
         }
         Ok(busy)
     });
