@@ -12,7 +12,7 @@ fn frame_preparation(c: &mut Criterion) {
     let mut scenario = Scenario::preset("hanging").expect("preset");
     scenario.set("sim.duration=3600").expect("duration");
     let mut rec = Recording::new(scenario).expect("valid");
-    rec.advance_to(3600.0);
+    rec.advance_to(3600.0).expect("no divergence");
     assert_eq!(rec.app.data().traces.q1.len(), 3_600_001);
     let ctx = egui::Context::default();
     let input = || egui::RawInput {
@@ -48,7 +48,7 @@ const SPEC: FrameSpec = FrameSpec {
 fn export_frame() -> (FrameMaker, Recording) {
     let maker = FrameMaker::new(None).expect("a software adapter (install mesa-vulkan-drivers)");
     let mut rec = Recording::new(Scenario::preset("book-sim").expect("preset")).expect("valid");
-    rec.advance_to(2.0);
+    rec.advance_to(2.0).expect("no divergence");
     (maker, rec)
 }
 

@@ -42,7 +42,7 @@ fn a_compare_frame_matches_its_reference() {
         .expect("valid")
         .with_compare(pfl, names)
         .expect("one clock");
-    rec.advance_to(20.0);
+    rec.advance_to(20.0).expect("no divergence");
     let compared = rec.compare.as_ref().expect("the compared run");
     assert_eq!(compared.steps(), rec.sim.steps(), "both at the same step");
     // PFL balances within the first second; the energy law is still pumping.
@@ -186,7 +186,7 @@ fn presentation_mode_draws_the_compared_run_in_its_trace() {
         } else {
             rec
         };
-        rec.advance_to(20.0);
+        rec.advance_to(20.0).expect("no divergence");
         rec.app.settings_mut().presentation = true;
         frame_maker()
             .render(&mut rec.app, &spec([w, h], ViewMode::Full))

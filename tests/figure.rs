@@ -40,7 +40,7 @@ fn snapshots_of_the_books_figures() {
 #[test]
 fn snapshot_of_the_book_window() {
     let mut rec = Recording::new(Scenario::preset("book-sim").expect("preset")).expect("valid");
-    rec.advance_to(20.0);
+    rec.advance_to(20.0).expect("no divergence");
     rec.app.book_mut().open = true;
     rec.app.book_mut().figure = Figure::Energy;
     let mut maker = common::frame_maker();
@@ -157,8 +157,8 @@ fn a_figure_draws_a_compared_run_over_the_main_one() {
     other.set("gains.ke=10").expect("key");
     let mut main = Recording::new(scenario.clone()).expect("valid");
     let mut compared = Recording::new(other).expect("valid");
-    main.advance_to(20.0);
-    compared.advance_to(20.0);
+    main.advance_to(20.0).expect("no divergence");
+    compared.advance_to(20.0).expect("no divergence");
     let mut maker = common::frame_maker();
     let size = [960, 720];
     let mut data = FigureData::new(Figure::Energy, 20.0, main.app.data(), &scenario).expect("figure");

@@ -30,7 +30,7 @@ fn maker() -> &'static Mutex<FrameMaker> {
 
 fn render(scenario: Scenario, at: f64, spec: FrameSpec) -> Vec<u8> {
     let mut rec = Recording::new(scenario).expect("valid scenario");
-    rec.advance_to(at);
+    rec.advance_to(at).expect("no divergence");
     let mut m = maker().lock().unwrap_or_else(|p| p.into_inner());
     // A fresh renderer state per image, so each image stands alone.
     *m = FrameMaker::new(None).expect("software adapter");

@@ -14,7 +14,7 @@ use crate::ui::{LabApp, ViewMode};
 use pendubot_batch::Map;
 use pendubot_core::cancel::{self, Interrupted};
 use pendubot_core::scenario::Scenario;
-use pendubot_core::sim::Simulation;
+use pendubot_core::sim::{Divergence, Simulation};
 use pendubot_gpu::{self as gpu, GpuError};
 use pendubot_render::video::VideoFormat;
 use pendubot_render::{Offscreen, PendingFrame};
@@ -306,15 +306,18 @@ impl Recording {
         Ok(self)
     }
 
-    /// Runs to time `t` (a divergence stops the run where it happened).
-    pub fn advance_to(&mut self, t: f64) {
+    /// Runs to time `t`. A divergence stops its run where it happened (the frame
+    /// shows it there) and is returned: the main run's, else the compared run's.
+    pub fn advance_to(&mut self, t: f64) -> Result<(), Divergence> {
         let data = self.app.data_mut();
-        let _ = self.sim.run_until(t, |sim, _| data.push(&sim.sample()));
+        let main = self.sim.run_until(t, |sim, _| data.push(&sim.sample()));
         self.app.show_finished(&self.sim);
+        let mut compared = Ok(());
         if let (Some(sim), Some(data)) = (&mut self.compare, self.app.compare_data_mut()) {
-            let _ = sim.run_until(t, |sim, _| data.push(&sim.sample()));
+            compared = sim.run_until(t, |sim, _| data.push(&sim.sample()));
         }
         self.show_compare();
+        main.and(compared)
     }
 
     /// As [`Self::advance_to`], in chunks: stops when a signal asks, and moves
@@ -502,5 +505,29 @@ mod tests {
             frame_times(1.0, 0.0, 30.0, 1.0),
             Err(FrameError::NoFrames { .. })
         ));
+    }
+
+    #[test]
+    fn a_divergence_stops_its_run_and_is_returned() {
+        let book = Scenario::preset("book-sim").expect("preset");
+        let mut runaway = book.clone();
+        runaway.set("initial.dq2=2000").expect("dq2");
+        let mut rec = Recording::new(runaway.clone()).expect("valid");
+        let diverged = rec.advance_to(1.0).expect_err("a runaway");
+        assert!(matches!(diverged, Divergence::Runaway { .. }), "{diverged}");
+        assert_eq!(rec.sim.diverged(), Some(&diverged));
+        assert!(rec.sim.time() < 1.0, "stopped where it happened: {}", rec.sim.time());
+        // The compared run's divergence is returned when the main run's is not.
+        let names = ["book".to_string(), "runaway".to_string()];
+        let mut rec = Recording::new(book)
+            .expect("valid")
+            .with_compare(runaway, names)
+            .expect("one clock");
+        assert_eq!(rec.advance_to(1.0), Err(diverged));
+        assert!(
+            (rec.sim.time() - 1.0).abs() < 1e-9,
+            "the main run went on: {}",
+            rec.sim.time()
+        );
     }
 }

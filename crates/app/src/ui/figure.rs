@@ -635,7 +635,7 @@ mod tests {
         let mut scenario = Scenario::preset("book-sim").expect("preset");
         scenario.set("initial.q1=1.2").expect("q1");
         let mut rec = Recording::new(scenario.clone()).expect("valid");
-        rec.advance_to(5.0);
+        rec.advance_to(5.0).expect("no divergence");
         let (t, _) = rec.sim.switched().expect("it switches");
         let data = FigureData::new(Figure::Angles, 5.0, rec.app.data(), &scenario).expect("figure");
         assert!(t > 1.0, "not at the start: {t}");
