@@ -70,7 +70,15 @@ pub fn ensure_runtime_dir() {
     }
     let uid = std::fs::metadata("/proc/self").map(|m| m.uid()).unwrap_or(0);
     let dir = std::env::temp_dir().join(format!("pendubot-runtime-{uid}"));
-    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+    match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
+        // One there already may do: it is checked below.
+        Err(e) if e.kind() != std::io::ErrorKind::AlreadyExists => {
+            // The environment stays as it was: Mesa only complains.
+            log::debug!("no private runtime folder {}: {e}", dir.display());
+            return;
+        }
+        _ => {}
+    }
     // Only a folder of ours that nobody else can read will do, as the spec asks.
     let private = std::fs::symlink_metadata(&dir)
         .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o777 == 0o700);
