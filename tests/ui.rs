@@ -346,3 +346,18 @@ fn the_compare_window_runs_pfl_beside_the_energy_law_in_lockstep() {
     h.step();
     assert!(h.state().compare_run().is_none());
 }
+
+/// A scenario that does not build is said on the status line, not passed over.
+#[test]
+fn an_invalid_scenario_is_said_on_the_status_line() {
+    let mut bad = Scenario::preset("book-sim").expect("preset");
+    bad.plant.scale.theta1 = -1.0;
+    let error = bad.setup().expect_err("a negative theta1");
+    let app = LabApp::new(bad, None);
+    assert_eq!(app.status(), format!("The scenario is not valid: {error}"));
+    assert!(
+        LabApp::new(Scenario::preset("book-sim").expect("preset"), None)
+            .status()
+            .is_empty()
+    );
+}

@@ -177,7 +177,11 @@ pub struct LabApp {
 impl LabApp {
     /// An app driven by a worker thread.
     pub fn new(scenario: Scenario, worker: Option<Worker>) -> Self {
-        let setup = scenario.setup().ok();
+        let (setup, status) = match scenario.setup() {
+            Ok(setup) => (Some(setup), String::new()),
+            // Said until a valid scenario is loaded; the views draw the book's arm meanwhile.
+            Err(e) => (None, format!("The scenario is not valid: {e}")),
+        };
         let lengths = setup
             .as_ref()
             .map(|s| s.model.lengths)
@@ -194,7 +198,7 @@ impl LabApp {
             problem: None,
             setup,
             plant_open: false,
-            status: String::new(),
+            status,
             file_path: String::from("scenario.toml"),
             requests: WindowRequests::default(),
             drag: None,
