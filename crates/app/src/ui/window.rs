@@ -380,9 +380,12 @@ impl Running {
         for _ in 0..presses {
             let path = claim_screenshot_name(std::path::Path::new("."), stamp, &mut self.screenshots)?;
             if let Err(e) = pendubot_core::output::write_png(&path, size[0], size[1], &rgba) {
-                // Leave no empty file behind under the claimed name.
-                let _ = std::fs::remove_file(&path);
-                return Err(e);
+                // Leave no empty file behind under the claimed name, or say it is there.
+                return Err(match std::fs::remove_file(&path) {
+                    Ok(()) => e,
+                    Err(gone) if gone.kind() == std::io::ErrorKind::NotFound => e,
+                    Err(kept) => e.context(format!("the empty {} is left behind ({kept})", path.display())),
+                });
             }
             paths.push(path.display().to_string());
         }
