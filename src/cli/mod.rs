@@ -256,7 +256,9 @@ pub fn main() -> i32 {
     match run(cli) {
         Ok(code) => code,
         Err(e) => {
-            cancel::in_progress().remove_all();
+            for left in cancel::in_progress().remove_all() {
+                report(&left.to_string());
+            }
             let code = exit_code(&e);
             match e.chain().find_map(|c| c.downcast_ref::<Interrupted>()) {
                 // What it was doing when stopped is not the news.

@@ -35,13 +35,15 @@ pub fn install(polls: bool) -> Result<()> {
 }
 
 /// Removes what is being written and ends the process, without unwinding the other
-/// threads (which may be inside a GPU driver).
+/// threads (which may be inside a GPU driver). What could not be removed is named first.
 fn exit_now(signal: i32) -> ! {
-    let _held = cancel::remove_all_and_hold();
+    let held = cancel::remove_all_and_hold();
     let first = cancel::check().err().map_or(signal, |i| i.signal);
-    let _ = std::io::Write::write_all(
-        &mut std::io::stderr(),
-        format!("error: {}\n", cancel::Interrupted { signal: first }).as_bytes(),
-    );
+    let mut text = String::new();
+    for left in &held.left_behind {
+        text += &format!("error: {left}\n");
+    }
+    text += &format!("error: {}\n", cancel::Interrupted { signal: first });
+    let _ = std::io::Write::write_all(&mut std::io::stderr(), text.as_bytes());
     signal_hook::low_level::exit(128 + first)
 }

@@ -83,6 +83,16 @@ pub struct Registry(Mutex<Vec<Entry>>);
 /// The registry's lock, held: nothing is begun or renamed into place meanwhile.
 pub struct Held {
     _lock: MutexGuard<'static, Vec<Entry>>,
+    /// What the clean-up could not remove.
+    pub left_behind: Vec<LeftBehind>,
+}
+
+/// A path being written that the clean-up could not remove: the user has to.
+#[derive(Debug, Error)]
+#[error("could not remove the partial output {}: {error}; delete it by hand", path.display())]
+pub struct LeftBehind {
+    pub path: PathBuf,
+    pub error: std::io::Error,
 }
 
 impl Registry {
@@ -160,26 +170,38 @@ impl Registry {
     }
 
     /// Kills the processes still tracked, then removes every path being written,
-    /// newest first; each is best effort (a file may be gone already, a folder may hold
-    /// the user's own files and stays).
-    pub fn remove_all(&self) {
+    /// newest first. A file gone already is removed; a folder that holds the user's own
+    /// files stays, as it should; any other failure is returned, for the user to hear.
+    #[must_use = "a partial output left behind is the user's to delete: say so"]
+    pub fn remove_all(&self) -> Vec<LeftBehind> {
+        use std::io::ErrorKind::{DirectoryNotEmpty, NotFound};
         let mut list = self.list();
         for entry in list.iter() {
             if let Entry::Process(pid) = *entry {
                 kill_and_reap(pid);
             }
         }
+        let mut left_behind = Vec::new();
         for entry in list.drain(..).rev() {
-            match entry {
-                Entry::Process(_) => {}
+            let (path, removed) = match entry {
+                Entry::Process(_) => continue,
                 Entry::File(p) => {
-                    let _ = std::fs::remove_file(p);
+                    let removed = std::fs::remove_file(&p);
+                    (p, removed)
                 }
                 Entry::Folder(p) => {
-                    let _ = std::fs::remove_dir(p);
+                    let removed = std::fs::remove_dir(&p);
+                    (p, removed)
                 }
+            };
+            match removed {
+                Err(e) if !matches!(e.kind(), NotFound | DirectoryNotEmpty) => {
+                    left_behind.push(LeftBehind { path, error: e });
+                }
+                _ => {}
             }
         }
+        left_behind
     }
 }
 
@@ -200,9 +222,10 @@ fn kill_and_reap(pid: u32) {
 /// Removes everything this process was writing and keeps the lock, so that the caller
 /// can exit before anything new is begun or renamed into place.
 pub fn remove_all_and_hold() -> Held {
-    IN_PROGRESS.remove_all();
+    let left_behind = IN_PROGRESS.remove_all();
     Held {
         _lock: IN_PROGRESS.list(),
+        left_behind,
     }
 }
 
@@ -228,7 +251,7 @@ mod tests {
         registry.track_folder(&kept);
         registry.track(&done);
         registry.forget(&done);
-        registry.remove_all();
+        assert!(registry.remove_all().is_empty(), "nothing left behind");
         assert!(!made.exists() && !partial.exists());
         assert!(kept.join("user.txt").exists(), "a folder with other files stays");
         assert!(done.exists(), "a forgotten file is finished output");
@@ -244,7 +267,7 @@ mod tests {
         registry
             .commit(&tmp, &frame, true, || std::fs::rename(&tmp, &frame))
             .expect("rename");
-        registry.remove_all();
+        assert!(registry.remove_all().is_empty(), "nothing left behind");
         assert!(!frame.exists(), "a frame of an unfinished clip is removed");
     }
 
@@ -265,11 +288,32 @@ mod tests {
         };
         assert!(status.success());
         assert_eq!(*registry.list(), [Entry::Process(running.id())]);
-        registry.remove_all();
+        assert!(registry.remove_all().is_empty(), "a process leaves no path behind");
         assert!(registry.list().is_empty());
         // Killed and reaped by the clean-up: gone, long before its 60 s are up.
         assert!(!std::path::Path::new(&format!("/proc/{}", running.id())).exists());
         assert!(running.wait().is_err(), "already reaped: no child left to wait for");
+    }
+
+    #[test]
+    fn a_path_that_cannot_be_removed_is_left_behind_and_named() {
+        let registry = Registry::new();
+        let dir = tempfile::tempdir().expect("temp dir");
+        // A folder where a file was expected: remove_file refuses it, whoever runs this.
+        let folder = dir.path().join("frame_00000.png");
+        std::fs::create_dir(&folder).expect("mkdir");
+        registry.track(&folder);
+        registry.track(&dir.path().join("gone.png"));
+        let left = registry.remove_all();
+        assert_eq!(left.len(), 1, "{left:?}");
+        assert_eq!(left[0].path, folder);
+        let text = left[0].to_string();
+        assert!(
+            text.starts_with(&format!("could not remove the partial output {}: ", folder.display())),
+            "{text}"
+        );
+        assert!(text.ends_with("; delete it by hand"), "{text}");
+        assert!(registry.list().is_empty());
     }
 
     #[test]

@@ -269,8 +269,12 @@ fn replace_through(target: &Path, part_of_clip: bool, fill: impl FnOnce(&Path, F
         Ok(())
     })();
     if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-        registry.forget(&tmp);
+        match std::fs::remove_file(&tmp) {
+            Ok(()) => registry.forget(&tmp),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => registry.forget(&tmp),
+            // Still tracked: the clean-up on the way out tries again and names it.
+            Err(_) => {}
+        }
     }
     result
 }
