@@ -85,11 +85,12 @@ fn the_claims_lines_are_the_simulations() {
         .expect("valid")
         .simulation();
     let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-    let _ = sim.run_until(25.0, |sim, _| {
+    sim.run_until(25.0, |sim, _| {
         let dq1 = sim.state().dq1 as f32;
         lo = lo.min(dq1);
         hi = hi.max(dq1);
-    });
+    })
+    .expect("no divergence");
     let first = Scenario::preset("book-experiment").expect("preset").initial.dq1 as f32;
     let (lo, hi) = (lo.min(first), hi.max(first));
     let switch = match sim.switched() {

@@ -192,7 +192,8 @@ fn a_window_destroyed_from_outside_ends_the_app_cleanly() {
         "'{app}' app > \"$OUT\" 2>&1 & P=$!; xdotool search --sync --name 'Pendubot Lab' >/dev/null; sleep 2; \
          xdotool search --name 'Pendubot Lab' windowclose; wait $P; echo \"rc=$?\""
     );
-    let out_file = std::env::temp_dir().join(format!("pendubot-destroyed-{}.txt", std::process::id()));
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out_file = dir.path().join("app.txt");
     let o = std::process::Command::new("timeout")
         .args([
             "120",
@@ -209,7 +210,6 @@ fn a_window_destroyed_from_outside_ends_the_app_cleanly() {
         .expect("xvfb-run and xdotool (apt-get install xvfb xdotool)");
     let rc = String::from_utf8_lossy(&o.stdout);
     let log = std::fs::read_to_string(&out_file).unwrap_or_default();
-    let _ = std::fs::remove_file(&out_file);
     assert!(rc.contains("rc=0"), "{rc}\n{log}");
     assert!(!log.contains("panicked"), "{log}");
     assert!(

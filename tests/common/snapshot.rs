@@ -32,8 +32,8 @@ pub fn check_snapshot(name: &str, [w, h]: [u32; 2], rgba: &[u8]) {
     let update = std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v == "1" || v == "true");
     if update {
         write_png(&reference, w, h, rgba);
-        let _ = std::fs::remove_file(&new);
-        let _ = std::fs::remove_file(&diff);
+        remove_stale(&new);
+        remove_stale(&diff);
         return;
     }
     let Some((rw, rh, old)) = read_png(&reference) else {
@@ -67,6 +67,14 @@ pub fn check_snapshot(name: &str, [w, h]: [u32; 2], rgba: &[u8]) {
             diff.display()
         );
     }
-    let _ = std::fs::remove_file(&new);
-    let _ = std::fs::remove_file(&diff);
+    remove_stale(&new);
+    remove_stale(&diff);
+}
+
+/// Removes a `.new.png` or `.diff.png` of an earlier failure, if there is one.
+fn remove_stale(path: &Path) {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => panic!("cannot remove {}: {e}", path.display()),
+        _ => {}
+    }
 }

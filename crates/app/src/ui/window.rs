@@ -567,6 +567,6 @@ mod tests {
             std::fs::read(dir.join("pendubot-screenshot-5-2.png")).expect("kept"),
             b"keep"
         );
-        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::remove_dir_all(&dir).expect("cleaned up");
     }
 }
