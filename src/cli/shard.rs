@@ -4,7 +4,6 @@
 //! exactly once, and writes the map's CSV and picture byte for byte as one machine
 //! would have.
 
-use std::fmt::Write as _;
 use std::io::Write as _;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -294,10 +293,8 @@ pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
     }
     let map = Map { spec, cells };
     let c = map.counts();
-    let mut line = String::new();
-    let _ = writeln!(
-        line,
-        "{} cells from {} parts ({}): swung up and balanced {}, caught then lost {}, never {}, diverged {}",
+    Stdout::print(format_args!(
+        "{} cells from {} parts ({}): swung up and balanced {}, caught then lost {}, never {}, diverged {}\n",
         map.cells.len(),
         parts.len(),
         first.backend,
@@ -305,8 +302,7 @@ pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
         c.lost,
         c.never,
         c.diverged
-    );
-    Stdout::print(line)?;
+    ))?;
     if let Some(path) = &args.output.csv {
         write_atomic(path, |w| Ok(write_csv(w, &map)?)).with_context(|| format!("--csv {}", path.display()))?;
         Stdout::print(format_args!("wrote {}\n", path.display()))?;
