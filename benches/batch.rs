@@ -5,6 +5,12 @@
 //! The same map with every effect of a real plant on (issue 11: `benches/common/real_plant.rs`), on
 //! both. Also the cost of building the cells' setups of a 64 x 64 gain map (patched
 //! from one validated setup), to set against the run itself (64 x 64 x 20 s on the CPU).
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    reason = "benchmarks fail loudly"
+)]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pendubot_batch::{Axis, CellSetups, CpuLanes, MapSpec, run_cpu, run_cpu_cells_with, run_gpu};

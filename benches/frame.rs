@@ -2,6 +2,12 @@
 //! history at 1 kHz in every trace (issue: median under 4 ms); one full 1280x720
 //! frame drawn on the headless adapter and read back; and the PNG settings an export
 //! frame could be encoded with (the one the exports use was chosen here).
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    reason = "benchmarks fail loudly"
+)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use pendubot_app::headless::{FrameMaker, FrameSpec, Recording};

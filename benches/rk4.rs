@@ -1,4 +1,10 @@
 //! Closed-loop RK4 steps per second on one core (issue: at least 10 million).
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    reason = "benchmarks fail loudly"
+)]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pendubot_core::scenario::Scenario;

@@ -4,6 +4,12 @@
 //! 1 s on the 2-core CI machine. Under the `any` success test a run stops at its first
 //! success, so the time depends on the controller: a perfect one is faster. The same
 //! scores on the GPU batch (lavapipe on that machine) beside them.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    reason = "benchmarks fail loudly"
+)]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pendubot_batch::robustness::{Engine, Protocol, scores};

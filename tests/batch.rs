@@ -1,5 +1,6 @@
 //! The batch simulator: GPU (f32) against CPU (f64), the CPU against the core simulator,
 //! split batches, the map's picture, and `pendubot basin` through the real binary.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::collections::HashSet;
 mod common;

@@ -1,6 +1,7 @@
 //! The GPU batch simulates the real plant of issue 11 as the CPU does: the plant apart
 //! from the controller's model, Coulomb friction and a rotor, sensors with the core's
 //! noise, delay and speed estimation, the motor, pulses and the re-engaging swing-up.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::collections::HashSet;
 

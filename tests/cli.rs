@@ -1,4 +1,5 @@
 //! `pendubot simulate` and `pendubot scenarios` through the real binary.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::path::Path;
 use std::process::Output;

@@ -4,6 +4,7 @@
 //!
 //! References in tests/snapshots/ come from lavapipe (see tests/render.rs);
 //! `UPDATE_SNAPSHOTS=1 cargo test --test compare` rewrites them.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 mod common;
 use common::{assert_rejected_with, frame_maker, pendubot};

@@ -2,6 +2,7 @@
 //! lavapipe, checked by tests/common/snapshot.rs as the other images), their claims
 //! lines against an independent run of the same preset, and bad input.
 //! `UPDATE_SNAPSHOTS=1 cargo test --test figure` rewrites the references.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 mod common;
 #[path = "common/snapshot.rs"]

@@ -1,6 +1,7 @@
 //! Lessons: parsing and its errors, the built-in lesson (it loads, every step builds,
 //! and what its captions say happens), stepping through one in the app, the worker's
 //! pause at a step's end, presentation mode, and `app --lesson` refusing a bad file.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::time::{Duration, Instant};
 

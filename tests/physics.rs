@@ -1,4 +1,5 @@
 //! Physics invariants and the numbers of physics.md.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::f64::consts::FRAC_PI_2;
 

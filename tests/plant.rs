@@ -2,6 +2,7 @@
 //! the rotor, sensors, the motor, pulses, the seeded noise and re-engaging the
 //! swing-up. Each effect changes what it should and nothing else; with every effect
 //! at its neutral value the run is the ideal one, bit for bit.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::f64::consts::{FRAC_PI_2, TAU};
 

@@ -1,6 +1,7 @@
 //! What every command promises whatever it is given (the README's "Reliability"),
 //! through the real binary: special files, one file for two outputs, signals,
 //! re-exports, closed and full standard output, sizes and lengths, messages, exit codes.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::os::unix::fs::FileTypeExt;
 use std::path::Path;

@@ -4,6 +4,7 @@
 //! The references in tests/snapshots/ come from the software renderer CI uses (Mesa's
 //! lavapipe). On a mismatch the test writes NAME.new.png and NAME.diff.png beside the
 //! reference; `UPDATE_SNAPSHOTS=1 cargo test` rewrites the references.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 mod common;
 use common::{assert_rejected_with, pendubot};

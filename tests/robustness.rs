@@ -1,5 +1,6 @@
 //! The robustness protocol: each criterion's perturbation as specified (a hand-checked
 //! run setup each), the success test, the score arithmetic, seeds, and the command.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::f64::consts::FRAC_PI_2;
 

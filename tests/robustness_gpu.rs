@@ -1,5 +1,6 @@
 //! The robustness protocol on the GPU batch (lavapipe): every run's success as the CPU
 //! judges it, for the book's law and the peer's (Energy PFL), and the command's table.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use pendubot_batch::robustness::{Engine, Protocol, RunRecord, scores};
 use pendubot_batch::{GpuBatchOptions, JudgeBox, run_gpu_judged};

@@ -1,4 +1,5 @@
 //! The presets behave as physics.md says.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use pendubot_core::control::Mode;
 use pendubot_core::model::{Rotor, State, wrap_angle};

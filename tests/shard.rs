@@ -1,4 +1,5 @@
 //! Maps beyond one machine: `basin --shard I/N --part FILE` and `basin-merge`.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::path::Path;
 

@@ -5,6 +5,7 @@
 //! feedback, no limit, a switch for good), dfki-pendubot (a 500 Hz hold, a 6 N m limit,
 //! a lost rule that swings up again), PFL, no swing-up law and the DFKI entry's Energy
 //! PFL. The general path (a real plant): each effect alone and all of them at once.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use pendubot_batch::{
     Axis, CellRun, CellSetups, CpuLanes, LanePath, MapSpec, group_paths, run_cpu, run_cpu_cells_with,

@@ -1,4 +1,5 @@
 //! `pendubot tune`: CMA-ES over scenario keys for the highest robustness score.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 mod common;
 use common::{pendubot, stderr};

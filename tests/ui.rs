@@ -1,4 +1,5 @@
 //! The app's UI with egui_kittest, driving a real worker thread.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::time::{Duration, Instant};
 

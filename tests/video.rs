@@ -2,6 +2,7 @@
 //! (Debian's package `ffmpeg`, which CI installs): frame counts and durations read back
 //! with `ffprobe -count_frames`, the frames' pixels, and the failures: ffmpeg missing,
 //! ffmpeg failing or closing its pipe, odd sizes, Ctrl+C. Nothing is left on failure.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};

@@ -1,4 +1,5 @@
 //! The worker's pacing (with a mock clock), its commands, and trace decimation.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};

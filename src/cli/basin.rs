@@ -307,10 +307,9 @@ fn check_basin_steps(cells: usize, duration: f64, dt: f64) -> Result<()> {
         );
     }
     if total > LARGE_STEPS * 100.0 {
-        let _ = writeln!(
-            std::io::stderr(),
-            "basin: {cells} cells of {per_run} steps ({total:.1e} steps)"
-        );
+        super::say(format_args!(
+            "basin: {cells} cells of {per_run} steps ({total:.1e} steps)\n"
+        ));
     }
     Ok(())
 }

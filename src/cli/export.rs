@@ -1,7 +1,6 @@
 //! `pendubot export`: a clip, as numbered PNG frames, an animated GIF, or an MP4 or
 //! WebM video encoded by ffmpeg.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
@@ -217,17 +216,14 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
     cancel::in_progress().keep_all();
     progress.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
-    let mut err = std::io::stderr();
-    let _ = writeln!(
-        err,
-        "wrote {frame_count} frames to {} in {secs:.1} s ({:.1} frames/s, {})",
+    super::say(format_args!(
+        "wrote {frame_count} frames to {} in {secs:.1} s ({:.1} frames/s, {})\n",
         args.out.display(),
         frame_count as f64 / secs.max(1e-9),
         maker.adapter_name()
-    );
-    let _ = writeln!(
-        err,
-        "time: simulation {:.1} s, UI build {:.1} s, render and readback {:.1} s, encoding {:.1} s{}",
+    ));
+    super::say(format_args!(
+        "time: simulation {:.1} s, UI build {:.1} s, render and readback {:.1} s, encoding {:.1} s{}\n",
         sim_time.as_secs_f64(),
         maker.timings.ui.as_secs_f64(),
         maker.timings.gpu.as_secs_f64(),
@@ -240,7 +236,7 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
                 format.encoder()
             ),
         }
-    );
+    ));
     Ok(0)
 }
 

@@ -1,7 +1,6 @@
 //! `pendubot figure 5.2|5.3|5.4|all`: the book's figures redrawn from a run of the
 //! preset they show, offscreen, to PNG files, with the text's claims beside ours.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -161,14 +160,13 @@ pub(crate) fn run(args: FigureArgs) -> Result<i32> {
             report += &format!("  {}\n", c.line());
         }
     }
-    let _ = writeln!(
-        std::io::stderr(),
-        "wrote {} figure(s) ({}x{}, {})",
+    super::say(format_args!(
+        "wrote {} figure(s) ({}x{}, {})\n",
         written.len(),
         size[0],
         size[1],
         maker.adapter_name()
-    );
+    ));
     Stdout::print(report)?;
     Ok(0)
 }

@@ -271,10 +271,19 @@ pub fn main() -> i32 {
     }
 }
 
-/// One line on stderr; if stderr itself cannot be written there is nowhere left to
-/// say so, and the exit code still tells.
+/// One error line on stderr, through [`say`].
 fn report(line: &str) {
-    let _ = writeln!(std::io::stderr(), "error: {line}");
+    say(format_args!("error: {line}\n"));
+}
+
+/// A message on stderr (`eprint!` would panic on a closed stderr). If stderr itself
+/// cannot be written there is nowhere left to say so, and the exit code still tells.
+pub(crate) fn say(text: impl std::fmt::Display) {
+    #[expect(
+        clippy::let_underscore_must_use,
+        reason = "stderr is the last place left to report to"
+    )]
+    let _ = write!(std::io::stderr(), "{text}");
 }
 
 /// The error's chain as one message, each cause once: a cause whose text the message
@@ -446,11 +455,10 @@ pub(crate) fn step_progress(what: &str, total: u64) -> indicatif::ProgressBar {
     if (total as f64) < LARGE_STEPS {
         return indicatif::ProgressBar::hidden();
     }
-    let _ = writeln!(
-        std::io::stderr(),
-        "{what}: {total} steps ({:.1e}); Ctrl+C stops it",
+    say(format_args!(
+        "{what}: {total} steps ({:.1e}); Ctrl+C stops it\n",
         total as f64
-    );
+    ));
     let bar = indicatif::ProgressBar::new(total);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {percent}% of {len} steps, eta {eta}")

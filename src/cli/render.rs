@@ -1,6 +1,5 @@
 //! `pendubot render`: one frame of the app, offscreen, to a PNG.
 
-use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
@@ -47,14 +46,13 @@ pub(crate) fn run(args: RenderArgs) -> Result<i32> {
     progress.finish_and_clear();
     let rgba = maker.render(&mut recording.app, &spec)?;
     write_png(&args.out, spec.size[0], spec.size[1], &rgba).context("--out")?;
-    let _ = writeln!(
-        std::io::stderr(),
-        "wrote {} ({}x{}, t = {} s, {})",
+    super::say(format_args!(
+        "wrote {} ({}x{}, t = {} s, {})\n",
         args.out.display(),
         spec.size[0],
         spec.size[1],
         recording.sim.time(),
         maker.adapter_name()
-    );
+    ));
     Ok(0)
 }

@@ -150,10 +150,9 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     let runs = protocol.runs();
     let steps = protocol.steps();
     let bar = if runs as f64 * steps as f64 >= LARGE_STEPS {
-        let _ = writeln!(
-            std::io::stderr(),
-            "robustness: {runs} runs of up to {steps} steps; Ctrl+C stops it"
-        );
+        super::say(format_args!(
+            "robustness: {runs} runs of up to {steps} steps; Ctrl+C stops it\n"
+        ));
         let bar = indicatif::ProgressBar::new(runs as u64);
         bar.set_style(
             indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {per_sec}, eta {eta}")

@@ -44,6 +44,6 @@ fn exit_now(signal: i32) -> ! {
         text += &format!("error: {left}\n");
     }
     text += &format!("error: {}\n", cancel::Interrupted { signal: first });
-    let _ = std::io::Write::write_all(&mut std::io::stderr(), text.as_bytes());
+    super::say(text);
     signal_hook::low_level::exit(128 + first)
 }

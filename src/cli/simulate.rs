@@ -97,7 +97,7 @@ pub(crate) fn run(args: SimulateArgs) -> Result<i32> {
     let report = summary::report(&scenario, &setup, &sim);
     if to_stdout {
         // The trace holds standard output; the report goes where messages go.
-        let _ = write!(std::io::stderr(), "{report}");
+        super::say(report);
     } else {
         Stdout::print(report)?;
     }

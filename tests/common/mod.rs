@@ -1,6 +1,6 @@
 //! Helpers shared by the tests that run the real binary.
-// Each test file uses only some of these helpers.
-#![allow(dead_code)]
+#![allow(dead_code, reason = "each test file uses only some of these helpers")]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::process::{Command, Output};
 

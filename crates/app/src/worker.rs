@@ -339,7 +339,10 @@ impl Worker {
 
 impl Drop for Worker {
     fn drop(&mut self) {
-        // The worker may be gone already: nothing to stop then.
+        #[expect(
+            clippy::let_underscore_must_use,
+            reason = "a worker gone already needs no stopping; the join below says how it ended"
+        )]
         let _ = self.commands.send(Command::Shutdown);
         // Unblock a worker waiting to deliver a batch.
         while self.batches.try_recv().is_ok() {}

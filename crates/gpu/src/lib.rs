@@ -291,6 +291,10 @@ pub type MapRequest = std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncErro
 pub fn request_map(buffer: &wgpu::Buffer) -> MapRequest {
     let (tx, rx) = std::sync::mpsc::channel();
     buffer.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+        #[expect(
+            clippy::let_underscore_must_use,
+            reason = "the receiver is gone only once the read gave up waiting: nobody is left to hear the answer"
+        )]
         let _ = tx.send(r);
     });
     rx

@@ -407,7 +407,10 @@ impl Ffmpeg {
         if self.reaped {
             return;
         }
-        // Already ended if this fails; reaped below either way.
+        #[expect(
+            clippy::let_underscore_must_use,
+            reason = "a kill fails only for a child that has ended already, which the loop below reaps"
+        )]
         let _ = self.child.kill();
         while !self.reaped {
             match self.try_reap() {

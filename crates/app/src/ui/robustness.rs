@@ -186,7 +186,10 @@ impl RobustnessPanel {
                         // Superseded: nobody waits for this job any more.
                         Err(_) if stop.load(Ordering::Relaxed) => return,
                         Err(e) => {
-                            // The UI may be gone already; nothing else to tell.
+                            #[expect(
+                                clippy::let_underscore_must_use,
+                                reason = "the UI may be gone already; the job ends either way, and nobody else is waiting"
+                            )]
                             let _ = tx.send(Err(e.to_string()));
                             return;
                         }
