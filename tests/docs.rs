@@ -3,6 +3,7 @@
 //! a file (and a heading) that exists; every "docs/physics.md, fact N" cited anywhere
 //! is fact N of docs/physics.md; nothing cites a file outside the repository; and every
 //! test docs/reliability.md names for a promise exists.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};

@@ -2,6 +2,7 @@
 //! lavapipe, checked by tests/common/snapshot.rs as the other images), their claims
 //! lines against an independent run of the same preset, and bad input.
 //! `UPDATE_SNAPSHOTS=1 cargo test --test figure` rewrites the references.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 mod common;
 #[path = "common/snapshot.rs"]
@@ -40,7 +41,7 @@ fn snapshots_of_the_books_figures() {
 #[test]
 fn snapshot_of_the_book_window() {
     let mut rec = Recording::new(Scenario::preset("book-sim").expect("preset")).expect("valid");
-    rec.advance_to(20.0);
+    rec.advance_to(20.0).expect("no divergence");
     rec.app.book_mut().open = true;
     rec.app.book_mut().figure = Figure::Energy;
     let mut maker = common::frame_maker();
@@ -85,11 +86,12 @@ fn the_claims_lines_are_the_simulations() {
         .expect("valid")
         .simulation();
     let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-    let _ = sim.run_until(25.0, |sim, _| {
+    sim.run_until(25.0, |sim, _| {
         let dq1 = sim.state().dq1 as f32;
         lo = lo.min(dq1);
         hi = hi.max(dq1);
-    });
+    })
+    .expect("no divergence");
     let first = Scenario::preset("book-experiment").expect("preset").initial.dq1 as f32;
     let (lo, hi) = (lo.min(first), hi.max(first));
     let switch = match sim.switched() {
@@ -157,8 +159,8 @@ fn a_figure_draws_a_compared_run_over_the_main_one() {
     other.set("gains.ke=10").expect("key");
     let mut main = Recording::new(scenario.clone()).expect("valid");
     let mut compared = Recording::new(other).expect("valid");
-    main.advance_to(20.0);
-    compared.advance_to(20.0);
+    main.advance_to(20.0).expect("no divergence");
+    compared.advance_to(20.0).expect("no divergence");
     let mut maker = common::frame_maker();
     let size = [960, 720];
     let mut data = FigureData::new(Figure::Energy, 20.0, main.app.data(), &scenario).expect("figure");

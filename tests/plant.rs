@@ -2,6 +2,7 @@
 //! the rotor, sensors, the motor, pulses, the seeded noise and re-engaging the
 //! swing-up. Each effect changes what it should and nothing else; with every effect
 //! at its neutral value the run is the ideal one, bit for bit.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::f64::consts::{FRAC_PI_2, TAU};
 
@@ -431,12 +432,13 @@ fn the_dfki_energy_pfl_peer_swings_the_dfki_pendubot_up_within_the_protocols_10_
     // in (q1, q2, dq1, dq2), angles wrapped.
     let mut sim = simulation("dfki-energy-pfl", &[]);
     let mut reached = None;
-    let _ = sim.run_until(10.0, |sim, _| {
+    sim.run_until(10.0, |sim, _| {
         let e = sim.state().error_from_top();
         if reached.is_none() && e[0].abs() < 0.1 && e[2].abs() < 0.1 && e[1].abs() < 0.5 && e[3].abs() < 0.5 {
             reached = Some(sim.time());
         }
-    });
+    })
+    .expect("no divergence");
     let t = reached.expect("reaches the top within 10 s");
     assert!(t > 1.0 && t < 10.0, "{t}");
     // It never exceeds its 3 N m, and its own LQR has the arm at the end.

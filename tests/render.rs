@@ -4,6 +4,7 @@
 //! The references in tests/snapshots/ come from the software renderer CI uses (Mesa's
 //! lavapipe). On a mismatch the test writes NAME.new.png and NAME.diff.png beside the
 //! reference; `UPDATE_SNAPSHOTS=1 cargo test` rewrites the references.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 mod common;
 use common::{assert_rejected_with, pendubot};
@@ -30,7 +31,7 @@ fn maker() -> &'static Mutex<FrameMaker> {
 
 fn render(scenario: Scenario, at: f64, spec: FrameSpec) -> Vec<u8> {
     let mut rec = Recording::new(scenario).expect("valid scenario");
-    rec.advance_to(at);
+    rec.advance_to(at).expect("no divergence");
     let mut m = maker().lock().unwrap_or_else(|p| p.into_inner());
     // A fresh renderer state per image, so each image stands alone.
     *m = FrameMaker::new(None).expect("software adapter");

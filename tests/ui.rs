@@ -1,4 +1,5 @@
 //! The app's UI with egui_kittest, driving a real worker thread.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::time::{Duration, Instant};
 
@@ -192,7 +193,8 @@ fn a_window_destroyed_from_outside_ends_the_app_cleanly() {
         "'{app}' app > \"$OUT\" 2>&1 & P=$!; xdotool search --sync --name 'Pendubot Lab' >/dev/null; sleep 2; \
          xdotool search --name 'Pendubot Lab' windowclose; wait $P; echo \"rc=$?\""
     );
-    let out_file = std::env::temp_dir().join(format!("pendubot-destroyed-{}.txt", std::process::id()));
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out_file = dir.path().join("app.txt");
     let o = std::process::Command::new("timeout")
         .args([
             "120",
@@ -209,7 +211,6 @@ fn a_window_destroyed_from_outside_ends_the_app_cleanly() {
         .expect("xvfb-run and xdotool (apt-get install xvfb xdotool)");
     let rc = String::from_utf8_lossy(&o.stdout);
     let log = std::fs::read_to_string(&out_file).unwrap_or_default();
-    let _ = std::fs::remove_file(&out_file);
     assert!(rc.contains("rc=0"), "{rc}\n{log}");
     assert!(!log.contains("panicked"), "{log}");
     assert!(
@@ -411,4 +412,19 @@ fn the_compare_window_runs_pfl_beside_the_energy_law_in_lockstep() {
     h.get_by_label("off").click();
     h.step();
     assert!(h.state().compare_run().is_none());
+}
+
+/// A scenario that does not build is said on the status line, not passed over.
+#[test]
+fn an_invalid_scenario_is_said_on_the_status_line() {
+    let mut bad = Scenario::preset("book-sim").expect("preset");
+    bad.plant.scale.theta1 = -1.0;
+    let error = bad.setup().expect_err("a negative theta1");
+    let app = LabApp::new(bad, None);
+    assert_eq!(app.status(), format!("The scenario is not valid: {error}"));
+    assert!(
+        LabApp::new(Scenario::preset("book-sim").expect("preset"), None)
+            .status()
+            .is_empty()
+    );
 }

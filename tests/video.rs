@@ -4,6 +4,7 @@
 //! ffmpeg failing or closing its pipe, a disk that fills, an ffmpeg that exits with 0
 //! after an error or with a broken file, `/dev/full`, odd sizes and sizes the encoders
 //! refuse, Ctrl+C. Nothing is left on failure, and nothing is replaced.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -487,14 +488,21 @@ impl SmallDisk {
                 .expect("df")
         };
         let filler = vec![0u8; free.saturating_sub(left) as usize];
-        // A short write on the last block is fine: the disk is as full as it gets.
-        let _ = std::fs::write(self.path().join("filler"), filler);
+        // A short write on the last block is fine (the disk is as full as it gets);
+        // any other failure is not.
+        if let Err(e) = std::fs::write(self.path().join("filler"), filler) {
+            assert_eq!(e.kind(), std::io::ErrorKind::StorageFull, "filling the disk: {e}");
+        }
     }
 }
 
 impl Drop for SmallDisk {
     fn drop(&mut self) {
-        let _ = Command::new("umount").arg(self.dir.path()).status();
+        // A disk left mounted would hide the temporary folder's removal; say so.
+        match Command::new("umount").arg(self.dir.path()).status() {
+            Ok(s) if s.success() => {}
+            other => eprintln!("umount {}: {other:?}", self.dir.path().display()),
+        }
     }
 }
 

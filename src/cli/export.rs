@@ -1,7 +1,6 @@
 //! `pendubot export`: a clip, as numbered PNG frames, an animated GIF, or an MP4 or
 //! WebM video encoded by ffmpeg.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
@@ -241,17 +240,14 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
     cancel::in_progress().keep_all();
     progress.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
-    let mut err = std::io::stderr();
-    let _ = writeln!(
-        err,
-        "wrote {frame_count} frames to {} in {secs:.1} s ({:.1} frames/s, {})",
+    super::say(format_args!(
+        "wrote {frame_count} frames to {} in {secs:.1} s ({:.1} frames/s, {})\n",
         args.out.display(),
         frame_count as f64 / secs.max(1e-9),
         maker.adapter_name()
-    );
-    let _ = writeln!(
-        err,
-        "time: simulation {:.1} s, UI build {:.1} s, render and readback {:.1} s, encoding {:.1} s{}",
+    ));
+    super::say(format_args!(
+        "time: simulation {:.1} s, UI build {:.1} s, render and readback {:.1} s, encoding {:.1} s{}\n",
         sim_time.as_secs_f64(),
         maker.timings.ui.as_secs_f64(),
         maker.timings.gpu.as_secs_f64(),
@@ -264,7 +260,7 @@ pub(crate) fn run(args: ExportArgs) -> Result<i32> {
                 format.encoder()
             ),
         }
-    );
+    ));
     Ok(0)
 }
 
@@ -325,8 +321,13 @@ impl Clip<'_> {
         drop(tx);
         if let Err(e) = rendered {
             drop(ffmpeg);
-            // The writer's own error, if any, follows from the one that stopped the clip.
-            let _ = writer.join();
+            // The writer's own error, if any, follows from the one that stopped the clip
+            // (ffmpeg killed under it): that one is the news. A crash is news of its own.
+            match writer.join() {
+                Ok(Ok(_)) => {}
+                Ok(Err(w)) => log::debug!("the frame writer stopped too: {w:#}"),
+                Err(_) => log::error!("the frame writer thread crashed"),
+            }
             return Err(e);
         }
         // The writer ends when the channel is drained, or at once if ffmpeg is gone;
@@ -398,7 +399,12 @@ fn spawn_writer(
             write(k, &rgba)?;
             busy += started.elapsed();
             bar.inc(1);
-            let _ = give_back.try_send(rgba);
+            // The buffer goes back for reuse; when the renderer has two spare already, or
+            // has stopped, it is dropped (the renderer allocates one when it has none).
+            use std::sync::mpsc::TrySendError::{Disconnected, Full};
+            match give_back.try_send(rgba) {
+                Ok(()) | Err(Full(_) | Disconnected(_)) => {}
+            }
         }
         Ok(busy)
     });

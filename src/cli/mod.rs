@@ -299,7 +299,9 @@ pub fn main() -> i32 {
     match run(cli) {
         Ok(code) => code,
         Err(e) => {
-            cancel::in_progress().remove_all();
+            for left in cancel::in_progress().remove_all() {
+                report(&left.to_string());
+            }
             let code = exit_code(&e);
             match e.chain().find_map(|c| c.downcast_ref::<Interrupted>()) {
                 // What it was doing when stopped is not the news.
@@ -312,10 +314,19 @@ pub fn main() -> i32 {
     }
 }
 
-/// One line on stderr; if stderr itself cannot be written there is nowhere left to
-/// say so, and the exit code still tells.
+/// One error line on stderr, through [`say`].
 fn report(line: &str) {
-    let _ = writeln!(std::io::stderr(), "error: {line}");
+    say(format_args!("error: {line}\n"));
+}
+
+/// A message on stderr (`eprint!` would panic on a closed stderr). If stderr itself
+/// cannot be written there is nowhere left to say so, and the exit code still tells.
+pub(crate) fn say(text: impl std::fmt::Display) {
+    #[expect(
+        clippy::let_underscore_must_use,
+        reason = "stderr is the last place left to report to"
+    )]
+    let _ = write!(std::io::stderr(), "{text}");
 }
 
 /// The error's chain as one message, each cause once: a cause whose text the message
@@ -353,13 +364,12 @@ pub fn exit_code(e: &anyhow::Error) -> i32 {
         {
             return EXIT_MACHINE;
         }
-        if let Some(b) = cause.downcast_ref::<BatchError>() {
-            match b {
-                #[cfg(feature = "gpu")]
-                BatchError::Gpu(g) => return gpu_exit_code(g),
-                BatchError::Device(_) => return EXIT_MACHINE,
-                _ => {}
-            }
+        #[cfg(feature = "gpu")]
+        if let Some(BatchError::Gpu(g)) = cause.downcast_ref::<BatchError>() {
+            return gpu_exit_code(g);
+        }
+        if let Some(BatchError::Device(_)) = cause.downcast_ref::<BatchError>() {
+            return EXIT_MACHINE;
         }
     }
     EXIT_USAGE
@@ -387,7 +397,15 @@ fn ensure_runtime_dir() {
     }
     let uid = std::fs::metadata("/proc/self").map(|m| m.uid()).unwrap_or(0);
     let dir = std::env::temp_dir().join(format!("pendubot-runtime-{uid}"));
-    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+    match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
+        // One there already may do: it is checked below.
+        Err(e) if e.kind() != std::io::ErrorKind::AlreadyExists => {
+            // The environment stays as it was: Mesa only complains.
+            log::debug!("no private runtime folder {}: {e}", dir.display());
+            return;
+        }
+        _ => {}
+    }
     // Only a folder of ours that nobody else can read will do, as the spec asks.
     let private = std::fs::symlink_metadata(&dir)
         .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o777 == 0o700);
@@ -523,11 +541,10 @@ pub(crate) fn step_progress(what: &str, total: u64) -> indicatif::ProgressBar {
     if (total as f64) < LARGE_STEPS {
         return indicatif::ProgressBar::hidden();
     }
-    let _ = writeln!(
-        std::io::stderr(),
-        "{what}: {total} steps ({:.1e}); Ctrl+C stops it",
+    say(format_args!(
+        "{what}: {total} steps ({:.1e}); Ctrl+C stops it\n",
         total as f64
-    );
+    ));
     let bar = indicatif::ProgressBar::new(total);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {percent}% of {len} steps, eta {eta}")
@@ -566,7 +583,7 @@ impl Reports {
     /// Prints `text` where reports go; standard error cannot fail a command.
     pub(crate) fn print(self, text: impl std::fmt::Display) -> Result<(), StdoutError> {
         if self.to_stderr {
-            let _ = write!(std::io::stderr(), "{text}");
+            say(text);
             Ok(())
         } else {
             Stdout::print(text)

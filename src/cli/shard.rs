@@ -4,7 +4,6 @@
 //! exactly once, and writes the map's CSV and picture byte for byte as one machine
 //! would have.
 
-use std::fmt::Write as _;
 use std::io::Write as _;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -425,10 +424,8 @@ pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
     }
     let map = Map { spec, cells };
     let c = map.counts();
-    let mut line = String::new();
-    let _ = writeln!(
-        line,
-        "{} cells from {} parts ({}): swung up and balanced {}, caught then lost {}, never {}, diverged {}",
+    reports.print(format_args!(
+        "{} cells from {} parts ({}): swung up and balanced {}, caught then lost {}, never {}, diverged {}\n",
         map.cells.len(),
         parts.len(),
         backend,
@@ -436,8 +433,7 @@ pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
         c.lost,
         c.never,
         c.diverged
-    );
-    reports.print(line)?;
+    ))?;
     // Every output is made in full before any is put in place: a failure or a Ctrl+C
     // while the picture is drawn leaves the CSV as it was too.
     let mut staged = Vec::new();

@@ -248,10 +248,20 @@ fn replace_through(target: &Path, part_of_clip: bool, fill: impl FnOnce(&Path, F
     let registry = cancel::in_progress();
     let renamed = registry.commit(&tmp, target, part_of_clip, || std::fs::rename(&tmp, target));
     if renamed.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-        registry.forget(&tmp);
+        discard_temporary(registry, &tmp);
     }
     Ok(renamed?)
+}
+
+/// Removes a temporary that will not be put in place and stops tracking it; one that
+/// cannot be removed stays tracked, so the clean-up on the way out tries again and
+/// names it.
+fn discard_temporary(registry: &cancel::Registry, tmp: &Path) {
+    match std::fs::remove_file(tmp) {
+        Ok(()) => registry.forget(tmp),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => registry.forget(tmp),
+        Err(_) => {}
+    }
 }
 
 /// The temporary of `target`: hidden beside it, named for this process.
@@ -290,8 +300,7 @@ fn fill_temporary(target: &Path, fill: impl FnOnce(&Path, File) -> Result<File>)
     match result {
         Ok(()) => Ok(tmp),
         Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            registry.forget(&tmp);
+            discard_temporary(registry, &tmp);
             Err(e)
         }
     }
@@ -310,8 +319,7 @@ pub struct Staged {
 impl Drop for Staged {
     fn drop(&mut self) {
         if let Some((tmp, _)) = self.rename.take() {
-            let _ = std::fs::remove_file(&tmp);
-            cancel::in_progress().forget(&tmp);
+            discard_temporary(cancel::in_progress(), &tmp);
         }
     }
 }
@@ -347,10 +355,7 @@ pub fn commit(staged: Vec<Staged>) -> Result<()> {
     let result = registry.commit_all(&renames);
     if result.is_err() {
         for (tmp, _) in &renames {
-            if tmp.exists() {
-                let _ = std::fs::remove_file(tmp);
-            }
-            registry.forget(tmp);
+            discard_temporary(registry, tmp);
         }
     }
     result

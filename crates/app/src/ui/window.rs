@@ -47,6 +47,10 @@ const DISPLAY_LOST: &str = "error: the connection to the display was closed (the
 /// prints several lines and exits with 1, which is `simulate`'s "diverged".
 unsafe extern "C" fn display_lost(_display: *mut std::ffi::c_void) -> std::ffi::c_int {
     let _held = pendubot_core::cancel::remove_all_and_hold();
+    #[expect(
+        clippy::let_underscore_must_use,
+        reason = "stderr is the last place left to report to, and the process ends next"
+    )]
     let _ = std::io::Write::write_all(&mut std::io::stderr(), DISPLAY_LOST.as_bytes());
     // SAFETY: `_exit` ends the process at once; no Rust state is used after it.
     unsafe { libc::_exit(EXIT_DISPLAY_LOST) }
@@ -453,9 +457,12 @@ impl Running {
         for _ in 0..presses {
             let path = claim_screenshot_name(std::path::Path::new("."), stamp, &mut self.screenshots)?;
             if let Err(e) = pendubot_core::output::write_png(&path, size[0], size[1], &rgba) {
-                // Leave no empty file behind under the claimed name.
-                let _ = std::fs::remove_file(&path);
-                return Err(e);
+                // Leave no empty file behind under the claimed name, or say it is there.
+                return Err(match std::fs::remove_file(&path) {
+                    Ok(()) => e,
+                    Err(gone) if gone.kind() == std::io::ErrorKind::NotFound => e,
+                    Err(kept) => e.context(format!("the empty {} is left behind ({kept})", path.display())),
+                });
             }
             paths.push(path.display().to_string());
         }
@@ -484,7 +491,10 @@ impl WindowApp {
     /// first, and its loss ends the app as [`display_lost`] says.
     fn closed_from_outside(&mut self, event_loop: &ActiveEventLoop) {
         check_display(event_loop);
-        // Standard output may be closed: the exit code tells all the same.
+        #[expect(
+            clippy::let_underscore_must_use,
+            reason = "standard output may be closed: the exit code tells all the same"
+        )]
         let _ = std::io::Write::write_all(
             &mut std::io::stdout(),
             b"The window was closed from outside; the app ends.\n",
@@ -644,6 +654,6 @@ mod tests {
             std::fs::read(dir.join("pendubot-screenshot-5-2.png")).expect("kept"),
             b"keep"
         );
-        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::remove_dir_all(&dir).expect("cleaned up");
     }
 }
