@@ -267,8 +267,11 @@ fn a_lost_display_connection_ends_the_app_with_exit_3_and_one_line() {
             assert!(killed.success());
         }
         let o = child.wait_with_output().expect("the app ends");
-        let _ = server.kill();
-        let _ = server.wait();
+        // The server may have ended already (the case that kills it): reap it either way.
+        if let Err(e) = server.kill() {
+            assert_eq!(e.kind(), std::io::ErrorKind::InvalidInput, "kill Xvfb: {e}");
+        }
+        server.wait().expect("Xvfb reaped");
         let err = String::from_utf8_lossy(&o.stderr);
         let what = if kill_server { "server ended" } else { "window killed" };
         assert_eq!(o.status.code(), Some(3), "{what}: {err}");
