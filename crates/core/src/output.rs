@@ -179,7 +179,7 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> Res
 
 /// As [`write_atomic`]; with `part_of_clip`, the finished file stays registered as this
 /// run's output, removed if the run is interrupted before the clip is complete.
-pub fn write_output(
+pub(crate) fn write_output(
     path: &Path,
     part_of_clip: bool,
     write: impl FnOnce(&mut BufWriter<File>) -> Result<()>,
@@ -280,7 +280,7 @@ pub const CSV_HEADER: &str = "t,q1,dq1,q2,dq2,tau,E_minus_Etop,V,mode";
 
 /// The columns `simulate --csv` adds when the hardware is not ideal: what the
 /// controller read, the torque it asked for, and the disturbance torques.
-pub const CSV_HARDWARE_COLUMNS: &str =
+pub(crate) const CSV_HARDWARE_COLUMNS: &str =
     "q1_measured,dq1_measured,q2_measured,dq2_measured,tau_desired,tau_pulse1,tau_pulse2";
 
 /// The CSV header, with the hardware columns or without.

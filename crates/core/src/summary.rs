@@ -245,7 +245,7 @@ pub enum Tone {
 
 impl RegionVerdict {
     /// The failing assumptions, joined for a sentence (empty when there are none).
-    pub fn failing_text(&self) -> String {
+    pub(crate) fn failing_text(&self) -> String {
         match self {
             RegionVerdict::NotGuaranteed(failing) => {
                 failing.iter().map(ToString::to_string).collect::<Vec<_>>().join(", ")

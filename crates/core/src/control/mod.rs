@@ -13,7 +13,8 @@ pub use energy::{Condition, EnergySwingUp, Gains};
 pub use lqr::{LinearBalancer, LqrError, Riccati, lyapunov_matrix, solve_riccati};
 pub use pfl::PflSwingUp;
 pub use pfl_energy::PflEnergy;
-pub use supervisor::{BalancerChoice, LostRule, Mode, Supervisor, SwingUp, SwitchRule};
+pub(crate) use supervisor::BalancerChoice;
+pub use supervisor::{LostRule, Mode, Supervisor, SwingUp, SwitchRule};
 
 use crate::model::{State, Terms};
 

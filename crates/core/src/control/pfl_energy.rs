@@ -37,14 +37,14 @@ impl PflEnergy {
 
     /// The LQR's quadratic cost `y^T S y` at this state.
     #[inline]
-    pub fn cost(&self, x: &State) -> f64 {
+    pub(crate) fn cost(&self, x: &State) -> f64 {
         let y = Vector4::from(Self::error(x));
         (y.transpose() * self.s * y)[0]
     }
 
     /// The LQR takes over here.
     #[inline]
-    pub fn catches(&self, x: &State) -> bool {
+    pub(crate) fn catches(&self, x: &State) -> bool {
         self.cost(x) <= self.level
     }
 }

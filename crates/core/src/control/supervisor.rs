@@ -36,7 +36,7 @@ pub enum SwingUp {
 
 /// How the balancing gain is chosen (the scenario's `balance.law`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum BalancerChoice {
+pub(crate) enum BalancerChoice {
     /// LQR from the Riccati equation with `Q = diag(q)`, `R = r`.
     Riccati { q: [f64; 4], r: f64 },
     /// The book's printed gains, sign-corrected.
@@ -72,7 +72,7 @@ pub struct LostRule {
 
 impl LostRule {
     #[inline]
-    pub fn is_lost(&self, x: &State) -> bool {
+    pub(crate) fn is_lost(&self, x: &State) -> bool {
         let e = x.error_from_top();
         if e.iter().zip(&self.bounds).any(|(e, b)| e.abs() > *b) {
             return true;
@@ -89,7 +89,7 @@ impl LostRule {
 
 impl SwitchRule {
     /// The book's box: `|q1~| <= 0.2, |dq1| <= 0.2, |q2| <= 0.3, |dq2| <= 0.2`.
-    pub const BOOK_BOX: [f64; 4] = [0.2, 0.2, 0.3, 0.2];
+    pub(crate) const BOOK_BOX: [f64; 4] = [0.2, 0.2, 0.3, 0.2];
 
     /// The book's rule: its box, no Lyapunov level, no re-engaging.
     pub const BOOK: SwitchRule = SwitchRule {
@@ -99,7 +99,7 @@ impl SwitchRule {
     };
 
     #[inline]
-    pub fn inside_box(&self, x: &State) -> bool {
+    pub(crate) fn inside_box(&self, x: &State) -> bool {
         // The speeds first: they rule out most states without wrapping any angle.
         if x.dq1.abs() > self.bounds[1] || x.dq2.abs() > self.bounds[3] {
             return false;
@@ -108,7 +108,7 @@ impl SwitchRule {
     }
 
     #[inline]
-    pub fn admits(&self, x: &State) -> bool {
+    pub(crate) fn admits(&self, x: &State) -> bool {
         if !self.inside_box(x) {
             return false;
         }

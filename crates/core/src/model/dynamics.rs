@@ -41,7 +41,7 @@ pub struct Accelerations {
 /// The accelerations of one state as affine functions of the shoulder torque:
 /// `ddq = free + gain tau1` ((5.17)-(5.18) are linear in `tau1`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AffineAccelerations {
+pub(crate) struct AffineAccelerations {
     /// The accelerations under zero torque.
     pub free: [f64; 2],
     /// `d ddq / d tau1 = (theta2, -D12) / Delta`.
@@ -156,7 +156,7 @@ impl Model {
     /// parts without the torque while the controller's division is still running, so
     /// the torque enters the next stage's speeds through one multiply-add.
     #[inline(always)]
-    pub fn affine_accelerations(&self, x: &State, t: &Terms) -> AffineAccelerations {
+    pub(crate) fn affine_accelerations(&self, x: &State, t: &Terms) -> AffineAccelerations {
         let t2 = self.params.theta[1];
         let [b1, b2] = self.friction;
         let (d11, d12) = (t.d11, t.d12);
@@ -175,7 +175,7 @@ impl Model {
 /// The plant's mass matrix at one state in its general form, `D = [[d11, d12], [d12,
 /// d22]]` (with a rotor, D22 is no longer theta2), and its determinant.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MassMatrix {
+pub(crate) struct MassMatrix {
     pub d11: f64,
     pub d12: f64,
     pub d22: f64,
@@ -185,7 +185,7 @@ pub struct MassMatrix {
 impl Model {
     /// The mass matrix at a state whose terms are `t`, rotor included.
     #[inline]
-    pub fn mass_matrix(&self, t: &Terms) -> MassMatrix {
+    pub(crate) fn mass_matrix(&self, t: &Terms) -> MassMatrix {
         let [a11, a12, a22] = self.rotor.added_inertia();
         let (d11, d12, d22) = (t.d11 + a11, t.d12 + a12, self.params.theta[1] + a22);
         MassMatrix {
@@ -199,7 +199,7 @@ impl Model {
     /// The friction torques `(b1 dq1 + cf1 atan(k dq1), b2 dq2 + cf2 atan(k dq2))` that
     /// oppose the joints' motion.
     #[inline]
-    pub fn friction_torques(&self, x: &State) -> [f64; 2] {
+    pub(crate) fn friction_torques(&self, x: &State) -> [f64; 2] {
         let k = self.coulomb_steepness;
         let [b1, b2] = self.friction;
         // Most plants have no Coulomb friction: no arctangent for them.
@@ -222,7 +222,7 @@ impl Model {
     /// [`Self::accelerations_general`] given the friction torques (the integrator
     /// needs them for the energy balance too, and computes them once).
     #[inline]
-    pub fn accelerations_with_friction(&self, t: &Terms, tau: [f64; 2], [f1, f2]: [f64; 2]) -> Accelerations {
+    pub(crate) fn accelerations_with_friction(&self, t: &Terms, tau: [f64; 2], [f1, f2]: [f64; 2]) -> Accelerations {
         let m = self.mass_matrix(t);
         let u1 = tau[0] + t.bias[0] - f1;
         let u2 = tau[1] + t.bias[1] - f2;
@@ -244,7 +244,7 @@ impl Model {
 
     /// The smallest determinant of the mass matrix over every q2: the determinant is a
     /// concave quadratic in cos q2, so its minimum is at cos q2 = 1 or -1.
-    pub fn min_mass_determinant(&self) -> f64 {
+    pub(crate) fn min_mass_determinant(&self) -> f64 {
         let [t1, t2, t3, _, _] = self.params.theta;
         let [a11, a12, a22] = self.rotor.added_inertia();
         let det = |c: f64| (t1 + t2 + a11 + 2.0 * t3 * c) * (t2 + a22) - (t2 + a12 + t3 * c).powi(2);

@@ -5,7 +5,8 @@ mod dynamics;
 mod linear;
 mod params;
 
-pub use dynamics::{Accelerations, AffineAccelerations, MassMatrix, Terms};
+pub(crate) use dynamics::AffineAccelerations;
+pub use dynamics::{Accelerations, Terms};
 pub use dynamics::{ROTATE_SERIES_BOUND, rotate_pair};
 pub use linear::{Linearization, controllable};
 pub use params::{ParamError, Params, Physical};
@@ -41,7 +42,7 @@ impl State {
     }
 
     #[inline]
-    pub fn is_finite(&self) -> bool {
+    pub(crate) fn is_finite(&self) -> bool {
         // A sum is finite only if every term is (NaN and infinities propagate).
         (self.q1 + self.dq1 + self.q2 + self.dq2).is_finite()
     }
@@ -101,7 +102,7 @@ pub struct Rotor {
 }
 
 impl Rotor {
-    pub const NONE: Rotor = Rotor {
+    pub(crate) const NONE: Rotor = Rotor {
         inertia: 0.0,
         gear_ratio: 1.0,
     };
@@ -115,7 +116,7 @@ impl Rotor {
 
 /// The steepness of the Coulomb friction's `atan(k dq)` unless a scenario sets it: what
 /// the DFKI platform uses.
-pub const COULOMB_STEEPNESS: f64 = 100.0;
+pub(crate) const COULOMB_STEEPNESS: f64 = 100.0;
 
 impl Model {
     pub fn new(params: Params) -> Self {

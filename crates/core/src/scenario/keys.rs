@@ -12,7 +12,7 @@ use thiserror::Error;
 mod field;
 
 use field::Field;
-pub use field::Word;
+pub(crate) use field::Word;
 
 use super::{BalanceLaw, InertiaAbout, PulseSection, Scenario, SpeedWord, SwingLaw};
 
@@ -57,7 +57,7 @@ impl fmt::Display for Range {
 }
 
 /// A number as short text: the shorter of plain and exponent notation (plain on a tie).
-pub fn short(v: f64) -> String {
+pub(crate) fn short(v: f64) -> String {
     let (plain, exp) = (format!("{v}"), format!("{v:e}"));
     if exp.len() < plain.len() { exp } else { plain }
 }
@@ -301,7 +301,7 @@ impl Key {
     }
 
     /// The numeric keys (those a map can sweep).
-    pub fn numeric() -> impl Iterator<Item = Key> {
+    pub(crate) fn numeric() -> impl Iterator<Item = Key> {
         Key::ALL.iter().copied().filter(|k| k.range().is_some())
     }
 

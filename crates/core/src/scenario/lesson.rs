@@ -29,9 +29,9 @@ pub const LESSONS: [(&str, &str); 1] = [("chapter5", include_str!("../../../../a
 
 /// The most steps a step's `from` may ask the simulation to run at once (it is run
 /// in one go when the step starts, every sample kept for the traces).
-pub const MAX_FAST_FORWARD_STEPS: f64 = 1e6;
+pub(crate) const MAX_FAST_FORWARD_STEPS: f64 = 1e6;
 /// The most lines a caption may have: it is read from the back of a room.
-pub const MAX_CAPTION_LINES: usize = 8;
+pub(crate) const MAX_CAPTION_LINES: usize = 8;
 /// The time scales the app runs at: its slider, `app --time-scale` and a lesson step.
 pub const TIME_SCALES: (f64, f64) = (0.1, 100.0);
 

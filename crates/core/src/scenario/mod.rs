@@ -14,8 +14,9 @@ pub mod lesson;
 mod presets;
 mod setup;
 
-pub use keys::{Key, KeyError, Kind, Range, Value, Word};
-pub use presets::{DEFAULT_PRESET, PRESETS, preset_names};
+pub use keys::{Key, KeyError, Kind, Range, Value};
+pub(crate) use presets::preset_names;
+pub use presets::{DEFAULT_PRESET, PRESETS};
 pub use setup::Setup;
 
 #[derive(Debug, Error)]
@@ -202,7 +203,7 @@ impl Default for PlantSection {
 
 impl PlantSection {
     /// The plant's own parameters, in the form of `[params]`.
-    pub fn params(&self) -> ParamsSection {
+    pub(crate) fn params(&self) -> ParamsSection {
         ParamsSection {
             inertia_about: self.inertia_about,
             theta1: self.theta1,

@@ -30,6 +30,6 @@ pub const PRESETS: [(&str, &str); 8] = [
 /// The scenario the app and the commands use when none is named.
 pub const DEFAULT_PRESET: &str = "book-sim";
 
-pub fn preset_names() -> Vec<&'static str> {
+pub(crate) fn preset_names() -> Vec<&'static str> {
     PRESETS.iter().map(|(n, _)| *n).collect()
 }

@@ -246,7 +246,7 @@ fn invalid(key: &str, message: impl Into<String>) -> ScenarioError {
 impl Scenario {
     /// Every number of the scenario within its key's range (values from a file are
     /// checked as `--set` checks them).
-    pub fn check_ranges(&self) -> Result<(), ScenarioError> {
+    pub(crate) fn check_ranges(&self) -> Result<(), ScenarioError> {
         for key in Key::numeric() {
             if let Some(v) = key.number(self) {
                 key.check(v).map_err(|error| ScenarioError::Value {
@@ -410,7 +410,7 @@ impl Scenario {
         Ok(State::new(i.q1, i.dq1, i.q2, i.dq2))
     }
 
-    pub fn balancer_choice(&self) -> BalancerChoice {
+    pub(crate) fn balancer_choice(&self) -> BalancerChoice {
         let b = &self.balance;
         match b.law {
             BalanceLaw::Riccati => BalancerChoice::Riccati {

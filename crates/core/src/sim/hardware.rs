@@ -34,7 +34,7 @@ pub struct Sensor {
 }
 
 impl Sensor {
-    pub const EXACT: Sensor = Sensor {
+    pub(crate) const EXACT: Sensor = Sensor {
         encoder_counts: 0,
         speed: SpeedSource::Measured,
         speed_cutoff: 0.0,
@@ -61,7 +61,7 @@ pub struct Motor {
 }
 
 impl Motor {
-    pub const IDEAL: Motor = Motor {
+    pub(crate) const IDEAL: Motor = Motor {
         response: 1.0,
         torque_noise: 0.0,
     };
@@ -138,7 +138,7 @@ impl Default for Hardware {
 }
 
 impl Hardware {
-    pub const IDEAL: Hardware = Hardware {
+    pub(crate) const IDEAL: Hardware = Hardware {
         sensor: Sensor::EXACT,
         motor: Motor::IDEAL,
         pulses: Vec::new(),
@@ -254,7 +254,7 @@ impl Instruments {
 /// An angle read by an encoder of `counts` per revolution, to the nearest count
 /// (0: exact).
 #[inline]
-pub fn quantize(q: f64, counts: u32) -> f64 {
+pub(crate) fn quantize(q: f64, counts: u32) -> f64 {
     if counts == 0 {
         return q;
     }

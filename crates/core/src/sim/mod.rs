@@ -9,7 +9,7 @@ mod trace;
 
 use general::lowest;
 pub(crate) use hardware::Instruments;
-pub use hardware::{Hardware, Joint, Motor, Pulse, Sensor, SpeedSource, pulse_torques, quantize};
+pub use hardware::{Hardware, Joint, Motor, Pulse, Sensor, SpeedSource, pulse_torques};
 pub use noise::{Channel, gaussians, pcg4d, uniform};
 pub use trace::{Decimated, LEVEL_CAPACITY, Trace, TraceSet};
 
@@ -187,7 +187,7 @@ impl<C: Controller> Simulation<C> {
 
     /// A plant `model` that the controller knows as `control_params` and reads and
     /// drives through `hardware`.
-    pub fn with_hardware(
+    pub(crate) fn with_hardware(
         model: Model,
         control_params: Params,
         hardware: Hardware,

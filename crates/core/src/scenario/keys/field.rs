@@ -68,7 +68,7 @@ impl Field for String {
 }
 
 /// An enumerated word of a file (`swing.law`, `balance.law`).
-pub trait Word: Copy + Sized + 'static {
+pub(crate) trait Word: Copy + Sized + 'static {
     const ALL: &'static [Self];
     const NAMES: &'static [&'static str];
     fn name(self) -> &'static str;
