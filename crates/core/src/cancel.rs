@@ -27,6 +27,7 @@ static IN_PROGRESS: Registry = Registry::new();
 #[derive(Debug, Clone, Copy, Error, PartialEq, Eq)]
 #[error("interrupted by {}; no partial output left", signal_name(*signal))]
 pub struct Interrupted {
+    /// The signal's number ([`SIGINT`] or [`SIGTERM`]).
     pub signal: i32,
 }
 
@@ -86,6 +87,7 @@ pub struct Held {
 }
 
 impl Registry {
+    /// An empty registry.
     pub const fn new() -> Self {
         Self(Mutex::new(Vec::new()))
     }

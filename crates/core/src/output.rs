@@ -7,7 +7,7 @@
 //!   in place, never replaced by a file;
 //! - anything else (a folder, a socket, a block device): refused in words.
 //!
-//! Video goes through `ffmpeg` ([`video`]) by the same policy: ffmpeg writes the
+//! Video goes through `ffmpeg` (the render crate's `video`) by the same policy: ffmpeg writes the
 //! temporary file, or the device or FIFO this process opened ([`write_through`]).
 
 use std::fs::{File, OpenOptions};
@@ -24,18 +24,44 @@ use crate::sim::Sample;
 /// An output path the program cannot write: the user's to fix.
 #[derive(Debug, Error)]
 pub enum OutputError {
+    /// The path is a folder.
     #[error("{0} is a folder; give a file name")]
     Folder(PathBuf),
+    /// The path is a socket, a block device or another thing that is not a file.
     #[error("{path} is {what}; give a regular file, a new file name, a device or a FIFO")]
-    Unsupported { path: PathBuf, what: &'static str },
+    Unsupported {
+        /// The path, as given.
+        path: PathBuf,
+        /// What it is, in words.
+        what: &'static str,
+    },
+    /// The folder a new file would go into does not exist.
     #[error("{path}: the folder {folder} does not exist; create it first")]
-    NoFolder { path: PathBuf, folder: PathBuf },
+    NoFolder {
+        /// The path, as given.
+        path: PathBuf,
+        /// The folder that is missing.
+        folder: PathBuf,
+    },
+    /// The folder a new file would go into is a file.
     #[error("{path}: {folder} is a file, not a folder")]
-    NotAFolder { path: PathBuf, folder: PathBuf },
+    NotAFolder {
+        /// The path, as given.
+        path: PathBuf,
+        /// The file in the folder's place.
+        folder: PathBuf,
+    },
+    /// The path names no file: it is empty, ends in `/` or is `..`.
     #[error("{0} names a folder, not a file; give a file name")]
     NoFileName(PathBuf),
+    /// What is at the path cannot be looked at.
     #[error("cannot look at {path}: {error}")]
-    Inspect { path: PathBuf, error: std::io::Error },
+    Inspect {
+        /// The path, as given.
+        path: PathBuf,
+        /// Why not.
+        error: std::io::Error,
+    },
 }
 
 /// How an output is written, from what is at its path now.
@@ -292,8 +318,8 @@ pub fn csv_header(hardware: bool) -> String {
     }
 }
 
-/// One CSV row, every number as [`number`] prints it; with `hardware`, the columns of
-/// [`CSV_HARDWARE_COLUMNS`] too (the measurement is the true state where the sensors
+/// One CSV row, every number as [`number`] prints it; with `hardware`, the hardware
+/// columns of [`csv_header`] too (the measurement is the true state where the sensors
 /// are exact).
 pub fn csv_row(w: &mut (impl Write + ?Sized), s: &Sample, hardware: bool) -> std::io::Result<()> {
     let x = s.state;

@@ -18,9 +18,11 @@ pub struct Conditions {
     pub region: Condition,
     /// What (5.32) promises for this start, given every assumption behind it.
     pub region_verdict: RegionVerdict,
+    /// Whether `(A, B)` of the linearization is controllable (section 5.4).
     pub controllable: bool,
     /// V(0).
     pub lyapunov0: f64,
+    /// `E~(0) = E(0) - E_top`, J.
     pub energy_error0: f64,
     /// The balancing gain and the closed loop's eigenvalues (None: no balancer).
     pub balancer: Option<([f64; 4], Vec<Complex<f64>>)>,
@@ -238,8 +240,11 @@ pub enum RegionVerdict {
 /// How the UI colours an indicator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Tone {
+    /// The theory's promise holds.
     Good,
+    /// Nothing is promised: worth a look.
     Warning,
+    /// Something is wrong.
     Bad,
 }
 

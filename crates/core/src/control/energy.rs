@@ -6,8 +6,11 @@ use crate::model::{Params, State, Terms};
 /// The swing-up gains of (5.21).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gains {
+    /// `kP`, on the shoulder's angle from the top, `q1~ = q1 - pi/2`.
     pub kp: f64,
+    /// `kD`, on the shoulder's speed `dq1`.
     pub kd: f64,
+    /// `kE`, on the energy error `E~ = E - E_top`.
     pub ke: f64,
 }
 
@@ -23,11 +26,14 @@ impl Gains {
 /// A condition of the theory with its two sides: it holds when `lhs > rhs`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Condition {
+    /// The side that must be larger.
     pub lhs: f64,
+    /// The bound it must exceed.
     pub rhs: f64,
 }
 
 impl Condition {
+    /// Whether the condition holds: `lhs > rhs`.
     pub fn holds(&self) -> bool {
         self.lhs > self.rhs
     }
@@ -36,11 +42,14 @@ impl Condition {
 /// The energy-based swing-up of Fantoni and Lozano (5.33).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EnergySwingUp {
+    /// The controller's model of the plant: the thetas and g the law is computed with.
     pub params: Params,
+    /// kP, kD and kE of (5.21).
     pub gains: Gains,
 }
 
 impl EnergySwingUp {
+    /// The law for a model and gains.
     pub fn new(params: Params, gains: Gains) -> Self {
         Self { params, gains }
     }

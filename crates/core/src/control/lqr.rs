@@ -4,10 +4,13 @@ use thiserror::Error;
 use super::{Controller, Mode};
 use crate::model::{Linearization, State, Terms};
 
+/// Why the Riccati equation gave no balancer.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum LqrError {
+    /// A weight of Q or R is not a valid number (which one, in words).
     #[error("the LQR weights must be positive: {0}")]
     Weights(String),
+    /// The weights are valid but no stabilizing solution exists (why, in words).
     #[error("the Riccati equation has no stabilizing solution: {0}")]
     NoSolution(&'static str),
 }
@@ -16,7 +19,9 @@ pub enum LqrError {
 /// `A^T P + P A - P B R^-1 B^T P + Q = 0` and its optimal gain `K = R^-1 B^T P`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Riccati {
+    /// The stabilizing solution `P`, symmetric and positive definite.
     pub p: Matrix4<f64>,
+    /// The optimal gain `K = R^-1 B^T P`, for `tau1 = -K e`.
     pub k: [f64; 4],
     /// Eigenvalues of `A - B K`.
     pub eigenvalues: Vec<Complex<f64>>,
@@ -141,6 +146,7 @@ pub fn solve_riccati(lin: &Linearization, q: &[f64; 4], r: f64) -> Result<Riccat
 /// wrapped into (-pi, pi].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinearBalancer {
+    /// The gain `K` on `e = (q1 - pi/2, dq1, q2, dq2)`.
     pub k: [f64; 4],
 }
 

@@ -5,20 +5,25 @@ use crate::model::{Params, State, Terms};
 
 /// Spong and Block's swing-up by collocated partial feedback linearization:
 /// M. W. Spong and D. J. Block, "The Pendubot: a mechatronic system for control
-/// research and education", Proc. 34th IEEE CDC, 1995 (the book's reference [107]).
+/// research and education", Proc. 34th IEEE CDC, 1995 (the book's reference \[107\]).
 ///
 /// The torque linearizes link 1 exactly, `ddq1 = v`, and the outer loop
 /// `v = kp (q1_target - q1) - kd dq1` drives it to the vertical; link 2 then swings up
 /// through the coupling, and good gains bring it near the top for the balancer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PflSwingUp {
+    /// The controller's model of the plant, for the inversion of (5.17).
     pub params: Params,
+    /// The outer loop's stiffness `kp`, 1/s^2.
     pub kp: f64,
+    /// The outer loop's damping `kd`, 1/s.
     pub kd: f64,
+    /// The angle link 1 is driven to, rad (pi/2: upright).
     pub q1_target: f64,
 }
 
 impl PflSwingUp {
+    /// The law for a model and outer-loop gains, driving link 1 to the vertical.
     pub fn new(params: Params, kp: f64, kd: f64) -> Self {
         Self {
             params,

@@ -10,15 +10,20 @@ use nalgebra::{Matrix4, Vector4};
 use super::Controller;
 use crate::model::{Params, State, Terms};
 
+/// The DFKI platform's Energy PFL: a collocated inversion of (5.17) whose outer loop
+/// pumps the energy towards `E_top`, with its own LQR wherever `y^T S y <= level`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PflEnergy {
+    /// The controller's model of the plant, for the inversion of (5.17) and `E_top`.
     pub params: Params,
     /// `v = -k1 (q1 - pi) - k2 dq1 + k3 dq2 (E - E_top)` in the platform's coordinates.
     pub k: [f64; 3],
     /// The LQR's shoulder row `u = -K y` and its Riccati solution `S` (both in our
     /// order `(q1 - pi/2, dq1, q2, dq2)`), used while `y^T S y <= level`.
     pub lqr_k: [f64; 4],
+    /// The Riccati solution `S` of the LQR, whose cost `y^T S y` decides the catch.
     pub s: Matrix4<f64>,
+    /// The level of `y^T S y` at and below which the LQR acts.
     pub level: f64,
     /// The torque the published controller gives at rest hanging down (its torque
     /// limit), to leave the equilibrium where its law gives zero.

@@ -6,11 +6,14 @@ use crate::model::{State, Terms};
 /// Which law drives the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
+    /// A swing-up law drives the arm.
     Swing,
+    /// The balancer holds the arm at the top.
     Balance,
 }
 
 impl Mode {
+    /// The mode's word, as the CSV's `mode` column and the reports write it.
     pub fn as_str(self) -> &'static str {
         match self {
             Mode::Swing => "swing",
@@ -53,6 +56,8 @@ pub(crate) enum BalancerChoice {
 pub struct SwitchRule {
     /// Bounds on `|q1 - pi/2|, |dq1|, |q2|, |dq2|` (angles wrapped).
     pub bounds: [f64; 4],
+    /// The balancer's quadratic Lyapunov matrix `P` and the level that `e^T P e` must not
+    /// exceed (None: the box alone decides).
     pub lyapunov: Option<(Matrix4<f64>, f64)>,
     /// Re-engaging the swing-up when the balancer has lost the arm (None: never).
     pub lost: Option<LostRule>,
@@ -67,6 +72,7 @@ pub struct LostRule {
     /// Bounds on `|q1 - pi/2|, |dq1|, |q2|, |dq2|` (angles wrapped), each at least the
     /// switching box's.
     pub bounds: [f64; 4],
+    /// `P` and the level above which `e^T P e` counts as lost (None: the box alone decides).
     pub lyapunov: Option<(Matrix4<f64>, f64)>,
 }
 
@@ -128,13 +134,17 @@ impl SwitchRule {
 pub struct Supervisor {
     /// The energy law; always present, since its V (5.21) is reported for any law.
     pub energy: EnergySwingUp,
+    /// The swing-up law that drives the arm while swinging.
     pub swing: SwingUp,
+    /// The balancer that takes over at the top (None: the swing-up runs for ever).
     pub balancer: Option<LinearBalancer>,
+    /// When to hand over to the balancer, and when to give the arm up as lost.
     pub rule: SwitchRule,
     mode: Mode,
 }
 
 impl Supervisor {
+    /// A supervisor that starts swinging.
     pub fn new(energy: EnergySwingUp, swing: SwingUp, balancer: Option<LinearBalancer>, rule: SwitchRule) -> Self {
         Self {
             energy,

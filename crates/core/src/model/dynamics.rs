@@ -6,19 +6,25 @@ use super::{Model, Params, State};
 /// dynamics and the controllers (each RK stage evaluates them exactly once).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Terms {
+    /// sin q1.
     pub s1: f64,
+    /// cos q1.
     pub c1: f64,
+    /// sin q2.
     pub s2: f64,
+    /// cos q2.
     pub c2: f64,
-    /// sin(q1 + q2), cos(q1 + q2).
+    /// sin(q1 + q2).
     pub s12: f64,
+    /// cos(q1 + q2).
     pub c12: f64,
     /// `Delta = theta1 theta2 - theta3^2 cos^2 q2 > 0` (5.18).
     pub delta: f64,
     /// `1 / Delta`, computed once: both accelerations divide by it.
     pub inv_delta: f64,
-    /// `D11 = theta1 + theta2 + 2 theta3 cos q2` and `D12 = theta2 + theta3 cos q2` (5.5).
+    /// `D11 = theta1 + theta2 + 2 theta3 cos q2` (5.5).
     pub d11: f64,
+    /// `D12 = theta2 + theta3 cos q2` (5.5).
     pub d12: f64,
     /// The bias forces `-C(q, dq) dq - g(q)`: `D ddq = (tau1, 0) + bias` (5.4).
     pub bias: [f64; 2],
@@ -34,7 +40,9 @@ pub struct Terms {
 /// Joint accelerations.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Accelerations {
+    /// The shoulder's acceleration, rad/s^2.
     pub ddq1: f64,
+    /// The elbow's acceleration, rad/s^2.
     pub ddq2: f64,
 }
 
@@ -89,7 +97,7 @@ impl Params {
     }
 
     /// The terms of `x`, given `[sin q1, cos q1, sin q2, cos q2]` (the integrator gets
-    /// them cheaply for its inner stages, see [`rotate`]).
+    /// them cheaply for its inner stages, by rotation: see [`rotate_pair`]).
     #[inline(always)]
     pub fn terms_with_trig(&self, x: &State, [s1, c1, s2, c2]: [f64; 4]) -> Terms {
         let [t1, t2, t3, t4, t5] = self.theta;
@@ -213,7 +221,7 @@ impl Model {
     /// The accelerations of the plant in full: `D ddq = tau + bias - friction`, with
     /// `tau = (tau1, tau2)` the torques on the two joints (the motor's and any
     /// disturbance), Coulomb friction and the rotor's inertia. The ideal integrator
-    /// uses [`Model::affine_accelerations`], the book's form, instead.
+    /// uses the book's form, (5.17)-(5.18) affine in `tau1`, instead.
     #[inline]
     pub fn accelerations_general(&self, x: &State, t: &Terms, tau: [f64; 2]) -> Accelerations {
         self.accelerations_with_friction(t, tau, self.friction_torques(x))
@@ -265,9 +273,11 @@ pub(crate) fn rotate(sin_a: f64, cos_a: f64, d: f64) -> (f64, f64) {
     (sin_a * cd + cos_a * sd, cos_a * cd - sin_a * sd)
 }
 
-/// [`rotate`] for both joint angles at once, `[q1, q2]`, the two lanes side by side in
-/// one vector register: the same IEEE operations lane by lane, so the same bits as two
-/// calls of [`rotate`], for half the instructions.
+/// `(sin(a + d), cos(a + d))` from `(sin a, cos a)` and a small step `d`, by the
+/// addition formulas, for both joint angles at once, `[q1, q2]`: the two lanes side by
+/// side in one vector register, the same IEEE operations lane by lane, so the same bits
+/// as rotating each angle alone, for half the instructions. Below
+/// [`ROTATE_SERIES_BOUND`] `sin d` and `cos d` come from a short Taylor series.
 #[inline(always)]
 pub fn rotate_pair(sin_a: [f64; 2], cos_a: [f64; 2], d: [f64; 2]) -> ([f64; 2], [f64; 2]) {
     if d[0].abs() < ROTATE_SERIES_BOUND && d[1].abs() < ROTATE_SERIES_BOUND {
@@ -283,7 +293,8 @@ pub fn rotate_pair(sin_a: [f64; 2], cos_a: [f64; 2], d: [f64; 2]) -> ([f64; 2], 
     }
 }
 
-/// Below this the series of [`small_sin_cos`] is exact to the last bit or so.
+/// Below this step `d` the Taylor series of [`rotate_pair`] for `sin d` and `cos d` is
+/// exact to the last bit or so.
 pub const ROTATE_SERIES_BOUND: f64 = 0.015625;
 
 /// Taylor to d^5 and d^6: for |d| < 2^-6 the first omitted terms, d^7 / 7! and

@@ -6,11 +6,14 @@ use super::Params;
 /// `e = (q1 - pi/2, dq1, q2, dq2)` (section 5.4), in closed form.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Linearization {
+    /// `A`, the Jacobian of the dynamics at the top.
     pub a: Matrix4<f64>,
+    /// `B`, the input column of `tau1`.
     pub b: Vector4<f64>,
 }
 
 impl Params {
+    /// The linearization about the top (section 5.4).
     pub fn linearization(&self) -> Linearization {
         let [t1, t2, t3, t4, t5] = self.theta;
         let g = self.g;

@@ -17,13 +17,18 @@ use std::f64::consts::{FRAC_PI_2, PI};
 /// `q2` is kept unwrapped by the simulator; [`wrap_angle`] gives the value in (-pi, pi].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct State {
+    /// Link 1's angle from the horizontal, rad.
     pub q1: f64,
+    /// Link 1's speed, rad/s.
     pub dq1: f64,
+    /// Link 2's angle relative to link 1, rad.
     pub q2: f64,
+    /// Link 2's speed relative to link 1, rad/s.
     pub dq2: f64,
 }
 
 impl State {
+    /// The state `(q1, dq1, q2, dq2)`.
     pub const fn new(q1: f64, dq1: f64, q2: f64, dq2: f64) -> Self {
         Self { q1, dq1, q2, dq2 }
     }
@@ -33,10 +38,12 @@ impl State {
     /// Both links hanging down, at rest (the stable equilibrium).
     pub const HANGING: State = State::new(-FRAC_PI_2, 0.0, 0.0, 0.0);
 
+    /// `[q1, dq1, q2, dq2]`.
     pub fn to_array(self) -> [f64; 4] {
         [self.q1, self.dq1, self.q2, self.dq2]
     }
 
+    /// The state of `[q1, dq1, q2, dq2]`.
     pub fn from_array(a: [f64; 4]) -> Self {
         Self::new(a[0], a[1], a[2], a[3])
     }
@@ -79,6 +86,7 @@ pub fn joints(lengths: [f64; 2], q1: f64, q2: f64) -> ([f64; 2], [f64; 2]) {
 /// drawing. With every extra at zero this is the book's model (5.4)-(5.7).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Model {
+    /// The five thetas (5.1) and g.
     pub params: Params,
     /// Viscous friction at the shoulder and elbow, N m s / rad.
     pub friction: [f64; 2],
@@ -97,7 +105,9 @@ pub struct Model {
 /// pendubot's model, docs/physics.md), so that `D(q)` leaves the five-theta form.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rotor {
+    /// The rotor inertia `Ir`, kg m^2, on the motor's side of the gear.
     pub inertia: f64,
+    /// The gear ratio `gr`.
     pub gear_ratio: f64,
 }
 
@@ -119,6 +129,7 @@ impl Rotor {
 pub(crate) const COULOMB_STEEPNESS: f64 = 100.0;
 
 impl Model {
+    /// The book's model (5.4)-(5.7) of these parameters: no friction, no rotor, the default drawing lengths.
     pub fn new(params: Params) -> Self {
         Self {
             params,

@@ -3,21 +3,50 @@ use thiserror::Error;
 /// A parameter set that fails validation, with the field that is wrong.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ParamError {
+    /// A parameter is NaN or infinite.
     #[error("{field} must be a finite number, got {value}")]
-    NotFinite { field: &'static str, value: f64 },
+    NotFinite {
+        /// The parameter's name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A parameter that must be positive is not.
     #[error("{field} must be positive, got {value}")]
-    NotPositive { field: &'static str, value: f64 },
+    NotPositive {
+        /// The parameter's name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A parameter that may be zero is negative.
     #[error("{field} must be zero or positive, got {value}")]
-    Negative { field: &'static str, value: f64 },
+    Negative {
+        /// The parameter's name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// `theta1 theta2 <= theta3^2`: `D(q)` (5.5) is not positive definite at `q2 = 0`.
     #[error(
         "theta1 * theta2 = {product} must exceed theta3^2 = {theta3_sq}, or the inertia matrix D(q) is not positive definite"
     )]
-    NotPositiveDefinite { product: f64, theta3_sq: f64 },
+    NotPositiveDefinite {
+        /// `theta1 theta2`.
+        product: f64,
+        /// `theta3^2`.
+        theta3_sq: f64,
+    },
+    /// A centre of mass lies beyond the end of its link.
     #[error("{lc} = {lc_value} is beyond the link length {l} = {l_value}: the centre of mass must lie on the link")]
     CentreBeyondLink {
+        /// `lc1` or `lc2`.
         lc: &'static str,
+        /// Its value, m.
         lc_value: f64,
+        /// `l1` or `l2`.
         l: &'static str,
+        /// Its value, m.
         l_value: f64,
     },
 }
@@ -25,21 +54,32 @@ pub enum ParamError {
 /// The five parameters (5.1) and gravity: all that the dynamics and the controller need.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Params {
+    /// `theta1..theta5` of (5.1): kg m^2 for the first three, kg m for the last two.
     pub theta: [f64; 5],
+    /// Gravity, m/s^2.
     pub g: f64,
 }
 
 /// A pendubot described physically: masses, lengths, centres of mass and inertias.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Physical {
+    /// Mass of link 1, kg.
     pub m1: f64,
+    /// Mass of link 2, kg.
     pub m2: f64,
+    /// Length of link 1, m.
     pub l1: f64,
+    /// Length of link 2, m.
     pub l2: f64,
+    /// Shoulder to link 1's centre of mass, m.
     pub lc1: f64,
+    /// Elbow to link 2's centre of mass, m.
     pub lc2: f64,
+    /// Inertia of link 1 about its centre of mass, kg m^2.
     pub i1: f64,
+    /// Inertia of link 2 about its centre of mass, kg m^2.
     pub i2: f64,
+    /// Gravity, m/s^2.
     pub g: f64,
 }
 

@@ -19,7 +19,9 @@ use super::{BalanceLaw, InertiaAbout, PulseSection, Scenario, SpeedWord, SwingLa
 /// A closed or half-open interval of valid values.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Range {
+    /// The smallest valid value (itself excluded when `min_open`).
     pub min: f64,
+    /// The largest valid value.
     pub max: f64,
     /// `min` itself is not valid (`(0, max]`).
     pub min_open: bool,
@@ -43,6 +45,7 @@ impl Range {
         }
     }
 
+    /// Whether `v` lies in the range.
     pub fn contains(&self, v: f64) -> bool {
         let above = if self.min_open { v > self.min } else { v >= self.min };
         above && v <= self.max
@@ -80,32 +83,45 @@ pub enum Kind {
 /// A key's value.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Value {
+    /// A number.
     Number(f64),
     /// An optional number that is not given (the `[params]` keys).
     Unset,
+    /// One of the key's words.
     Word(&'static str),
+    /// Free text.
     Text(String),
+    /// `true` or `false`.
     Flag(bool),
+    /// Torque pulses, `[[disturbance.pulse]]`.
     Pulses(Vec<PulseSection>),
 }
 
 /// A bad key or value. The messages leave out the value: the caller shows it once.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum KeyError {
+    /// No key has this name.
     #[error("unknown key '{}'; the keys are: {}", .0, names(Key::ALL.iter().copied()))]
     Unknown(String),
+    /// No numeric key has this name (a map axis, a swept key).
     #[error("unknown key '{}'; the numeric keys are: {}", .0, names(Key::numeric()))]
     UnknownNumber(String),
+    /// The key is not a number, so it cannot be swept.
     #[error("{} is {} and cannot be swept; the numeric keys are: {}", .0, .0.kind_text(), names(Key::numeric()))]
     NotNumeric(Key),
+    /// The value is not a number.
     #[error("not a number; {} is a number in {}", .0, .0.range_text())]
     NotANumber(Key),
+    /// The value is NaN or infinite.
     #[error("not a finite number; {} must be in {}", .0, .0.range_text())]
     NotFinite(Key),
+    /// The value lies outside the key's range.
     #[error("out of range; {} must be in {}", .0, .0.range_text())]
     OutOfRange(Key),
+    /// The value is not one of the key's words (or not a flag, not a list of pulses).
     #[error("{} is {}", .0, .0.kind_text())]
     UnknownWord(Key),
+    /// The text is more than one TOML value.
     #[error("a value is one TOML value on one line (a number, a quoted string, or a word); {} is {}", .0, .0.kind_text())]
     NotOneValue(Key),
 }
@@ -142,7 +158,7 @@ macro_rules! keys {
     ($( $variant:ident => $name:literal, [$($path:ident).+], $unit:literal, $kind:expr, $meaning:literal; )*) => {
         /// Every dotted key of a scenario file.
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-        pub enum Key { $($variant),* }
+        pub enum Key { $(#[doc = concat!("`", $name, "`: ", $meaning, ".")] $variant),* }
 
         impl Key {
             /// Every key, in the order of a file.
@@ -288,6 +304,7 @@ impl Key {
         (!u.is_empty()).then_some(u)
     }
 
+    /// What the key holds: a number in its range, a word, text, a flag or pulses.
     pub fn kind(self) -> Kind {
         self.spec().kind
     }

@@ -35,6 +35,7 @@ pub(crate) const MAX_CAPTION_LINES: usize = 8;
 /// The time scales the app runs at: its slider, `app --time-scale` and a lesson step.
 pub const TIME_SCALES: (f64, f64) = (0.1, 100.0);
 
+/// The names of the built-in lessons.
 pub fn lesson_names() -> Vec<&'static str> {
     LESSONS.iter().map(|(n, _)| *n).collect()
 }
@@ -42,15 +43,18 @@ pub fn lesson_names() -> Vec<&'static str> {
 /// A lesson, every step's scenario built and checked.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lesson {
+    /// The lesson's title.
     pub title: String,
     /// Where it came from (`built-in lesson chapter5` or the file), for messages.
     pub origin: String,
+    /// The steps, in order.
     pub steps: Vec<LessonStep>,
 }
 
 /// One step: what runs, from when to when, how fast, and what the caption says.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LessonStep {
+    /// The scenario the step runs, validated.
     pub scenario: Scenario,
     /// Where the step starts: the simulation runs there at once (s).
     pub from: f64,
@@ -58,34 +62,50 @@ pub struct LessonStep {
     pub to: Option<f64>,
     /// The time scale it plays at; None: the one in use.
     pub time_scale: Option<f64>,
+    /// What the step says, a few lines at most.
     pub caption: String,
     /// The line of its `[[step]]` header in the file.
     pub line: usize,
 }
 
+/// A lesson that cannot be loaded, with where it is wrong.
 #[derive(Debug, Error)]
 pub enum LessonError {
+    /// The name is neither a built-in lesson nor a file.
     #[error("unknown lesson '{name}': not a built-in lesson ({}) and no such file", lesson_names().join(", "))]
-    Unknown { name: String },
+    Unknown {
+        /// The name, as given.
+        name: String,
+    },
+    /// The file exists but cannot be read.
     #[error("cannot read lesson file {path}: {source}")]
     Io {
+        /// The file, as given.
         path: String,
+        /// Why it cannot be read.
         #[source]
         source: std::io::Error,
     },
     /// Something wrong with the lesson as a whole (no title, no steps, not TOML).
     #[error("lesson {origin}{}: {message}", line.map(|l| format!(" (line {l})")).unwrap_or_default())]
     Lesson {
+        /// The lesson, for the message.
         origin: String,
+        /// The line in the file, where one is known.
         line: Option<usize>,
+        /// What is wrong.
         message: String,
     },
     /// Something wrong in one step: its number (from 1) and the line in the file.
     #[error("lesson {origin}, step {step} (line {line}): {message}")]
     Step {
+        /// The lesson, for the message.
         origin: String,
+        /// The step's number, from 1.
         step: usize,
+        /// The line in the file.
         line: usize,
+        /// What is wrong.
         message: String,
     },
 }

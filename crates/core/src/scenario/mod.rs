@@ -19,36 +19,72 @@ pub(crate) use presets::preset_names;
 pub use presets::{DEFAULT_PRESET, PRESETS};
 pub use setup::Setup;
 
+/// A scenario that cannot be loaded or run, with the key or file that is wrong.
 #[derive(Debug, Error)]
 pub enum ScenarioError {
+    /// The name is neither a preset nor a file.
     #[error("unknown scenario '{name}': not a preset ({}) and no such file", preset_names().join(", "))]
-    UnknownPreset { name: String },
+    UnknownPreset {
+        /// The name, as given.
+        name: String,
+    },
+    /// The file exists but cannot be read.
     #[error("cannot read scenario file {path}: {source}")]
     Io {
+        /// The file, as given.
         path: String,
+        /// Why it cannot be read.
         #[source]
         source: std::io::Error,
     },
+    /// The text is not a scenario: not TOML, an unknown key, a value of the wrong type.
     #[error("malformed scenario {origin}: {message}")]
-    Parse { origin: String, message: String },
+    Parse {
+        /// The preset or file.
+        origin: String,
+        /// The TOML reader's message.
+        message: String,
+    },
+    /// A key whose value does not fit the rest of the scenario.
     #[error("{key}: {message}")]
-    Invalid { key: String, message: String },
+    Invalid {
+        /// The dotted key (or section).
+        key: String,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
     // Not `#[from]`: that would make the inner error a source as well, and the
     // command line would print its text twice.
+    /// The controller's model `[params]` is not a pendubot.
     #[error("invalid parameters: params.{0}")]
     Params(ParamError),
+    /// The plant `[plant]` is not a pendubot.
     #[error("invalid plant: plant.{0}")]
     PlantParams(ParamError),
+    /// The balancer's Riccati equation has no solution.
     #[error("balance: {0}")]
     Lqr(LqrError),
+    /// A `--set` without `=`.
     #[error("--set {0}: expected KEY=VALUE, for example --set gains.ke=32")]
     SetSyntax(String),
     /// A bad `--set` (the value shown once, in the assignment).
     #[error("--set {}: {error}", one_line(assignment))]
-    Set { assignment: String, error: KeyError },
+    Set {
+        /// The `KEY=VALUE` as given.
+        assignment: String,
+        /// What is wrong with it.
+        error: KeyError,
+    },
     /// A value from a file outside its key's range.
     #[error("{key} = {value}: {error}")]
-    Value { key: Key, value: String, error: KeyError },
+    Value {
+        /// The key.
+        key: Key,
+        /// The value, as short text.
+        value: String,
+        /// What is wrong with it.
+        error: KeyError,
+    },
 }
 
 impl From<ParamError> for ScenarioError {
@@ -86,32 +122,46 @@ pub struct ParamsSection {
     /// joint axes (as robot datasheets give them).
     #[serde(default, skip_serializing_if = "InertiaAbout::is_default")]
     pub inertia_about: InertiaAbout,
+    /// theta1 (5.1), kg m^2 (None: the book's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub theta1: Option<f64>,
+    /// theta2, kg m^2 (None: the book's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub theta2: Option<f64>,
+    /// theta3, kg m^2 (None: the book's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub theta3: Option<f64>,
+    /// theta4, kg m (None: the book's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub theta4: Option<f64>,
+    /// theta5, kg m (None: the book's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub theta5: Option<f64>,
+    /// Gravity, m/s^2 (None: the book's 9.81).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub g: Option<f64>,
+    /// Physical form: mass of link 1, kg.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub m1: Option<f64>,
+    /// Physical form: mass of link 2, kg.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub m2: Option<f64>,
+    /// Length of link 1, m (with thetas: for drawing only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub l1: Option<f64>,
+    /// Length of link 2, m (with thetas: for drawing only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub l2: Option<f64>,
+    /// Physical form: shoulder to link 1's centre of mass, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lc1: Option<f64>,
+    /// Physical form: elbow to link 2's centre of mass, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lc2: Option<f64>,
+    /// Physical form: inertia of link 1, kg m^2.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub i1: Option<f64>,
+    /// Physical form: inertia of link 2, kg m^2.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub i2: Option<f64>,
 }
@@ -139,39 +189,58 @@ impl InertiaAbout {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantSection {
+    /// Whether the plant's `i1`, `i2` are about the centres of mass or the joint axes.
     #[serde(skip_serializing_if = "InertiaAbout::is_default")]
     pub inertia_about: InertiaAbout,
+    /// The plant's theta1, kg m^2 (None: the model's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub theta1: Option<f64>,
+    /// The plant's theta2, kg m^2 (None: the model's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub theta2: Option<f64>,
+    /// The plant's theta3, kg m^2 (None: the model's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub theta3: Option<f64>,
+    /// The plant's theta4, kg m (None: the model's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub theta4: Option<f64>,
+    /// The plant's theta5, kg m (None: the model's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub theta5: Option<f64>,
+    /// The plant's gravity, m/s^2 (None: the model's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub g: Option<f64>,
+    /// The plant in physical form: mass of link 1, kg.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub m1: Option<f64>,
+    /// The plant's mass of link 2, kg.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub m2: Option<f64>,
+    /// The plant's length of link 1, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub l1: Option<f64>,
+    /// The plant's length of link 2, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub l2: Option<f64>,
+    /// The plant's shoulder to link 1's centre of mass, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lc1: Option<f64>,
+    /// The plant's elbow to link 2's centre of mass, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lc2: Option<f64>,
+    /// The plant's inertia of link 1, kg m^2.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub i1: Option<f64>,
+    /// The plant's inertia of link 2, kg m^2.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub i2: Option<f64>,
+    /// The motor's rotor inertia `Ir`, kg m^2 (0: none).
     pub rotor_inertia: f64,
+    /// The motor's gear ratio `gr`.
     pub gear_ratio: f64,
+    /// The seed of every noise (its integer part).
     pub seed: f64,
+    /// Factors on the plant's thetas.
     pub scale: ScaleSection,
 }
 
@@ -228,10 +297,15 @@ impl PlantSection {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ScaleSection {
+    /// The factor on the plant's theta1.
     pub theta1: f64,
+    /// The factor on the plant's theta2.
     pub theta2: f64,
+    /// The factor on the plant's theta3.
     pub theta3: f64,
+    /// The factor on the plant's theta4.
     pub theta4: f64,
+    /// The factor on the plant's theta5.
     pub theta5: f64,
 }
 
@@ -252,10 +326,15 @@ impl Default for ScaleSection {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FrictionSection {
+    /// Viscous friction at the shoulder, N m s/rad.
     pub shoulder: f64,
+    /// Viscous friction at the elbow, N m s/rad.
     pub elbow: f64,
+    /// Coulomb friction `cf atan(k dq1)` at the shoulder, N m.
     pub coulomb_shoulder: f64,
+    /// Coulomb friction `cf atan(k dq2)` at the elbow, N m.
     pub coulomb_elbow: f64,
+    /// The steepness `k` of the Coulomb friction's `atan(k dq)`, s/rad.
     pub coulomb_steepness: f64,
 }
 
@@ -275,8 +354,10 @@ impl Default for FrictionSection {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SpeedWord {
+    /// `measured`: the true speeds plus their noise.
     #[default]
     Measured,
+    /// `difference`: a backward difference of the measured angles.
     Difference,
 }
 
@@ -284,13 +365,21 @@ pub enum SpeedWord {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorSection {
+    /// Encoder counts per revolution on each angle (0: exact angles).
     pub encoder_counts: f64,
+    /// How the speeds are got.
     pub speed: SpeedWord,
+    /// Cut-off of the low-pass on the difference speeds, Hz (0: none).
     pub speed_cutoff: f64,
+    /// Standard deviation of the noise on the measured q1, rad.
     pub noise_q1: f64,
+    /// Standard deviation of the noise on the measured q2, rad.
     pub noise_q2: f64,
+    /// Standard deviation of the noise on the measured dq1, rad/s.
     pub noise_dq1: f64,
+    /// Standard deviation of the noise on the measured dq2, rad/s.
     pub noise_dq2: f64,
+    /// Transport delay of the measurement, s: a whole number of control periods.
     pub delay: f64,
 }
 
@@ -298,8 +387,10 @@ pub struct SensorSection {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum JointWord {
+    /// `shoulder`: joint 1, driven by the motor.
     #[default]
     Shoulder,
+    /// `elbow`: joint 2, free.
     Elbow,
 }
 
@@ -307,6 +398,7 @@ pub enum JointWord {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PulseSection {
+    /// The joint the pulse acts on.
     pub joint: JointWord,
     /// Centre, s.
     pub t: f64,
@@ -320,6 +412,7 @@ pub struct PulseSection {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DisturbanceSection {
+    /// The pulses, in any order.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub pulse: Vec<PulseSection>,
 }
@@ -328,8 +421,11 @@ pub struct DisturbanceSection {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GainsSection {
+    /// kP of (5.21).
     pub kp: f64,
+    /// kD of (5.21).
     pub kd: f64,
+    /// kE of (5.21).
     pub ke: f64,
 }
 
@@ -348,17 +444,24 @@ impl Default for GainsSection {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct InitialSection {
+    /// Link 1's angle from the horizontal, rad.
     pub q1: f64,
+    /// Link 1's speed, rad/s.
     pub dq1: f64,
+    /// Link 2's angle relative to link 1, rad.
     pub q2: f64,
+    /// Link 2's speed, rad/s.
     pub dq2: f64,
 }
 
+/// The swing-up law (`swing.law`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SwingLaw {
+    /// Fantoni and Lozano's energy law (5.33).
     #[default]
     Energy,
+    /// Spong and Block's partial feedback linearization.
     Pfl,
     /// The DFKI platform's "Energy PFL" with its LQR catch.
     #[serde(rename = "pfl-energy")]
@@ -371,13 +474,22 @@ pub enum SwingLaw {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SwingSection {
+    /// The swing-up law.
     pub law: SwingLaw,
+    /// The PFL outer loop's stiffness, 1/s^2.
     pub pfl_kp: f64,
+    /// The PFL outer loop's damping, 1/s.
     pub pfl_kd: f64,
+    /// Energy PFL: `k1` of `ddq1 = -k1 (q1 - pi) - k2 dq1 + k3 dq2 (E - E_top)`, `q1` the
+    /// platform's (from hanging), 1/s^2.
     pub pfl_energy_kpos: f64,
+    /// Energy PFL: `k2`, 1/s.
     pub pfl_energy_kvel: f64,
+    /// Energy PFL: `k3`, on the energy, 1/(J s).
     pub pfl_energy_ken: f64,
+    /// Energy PFL: the torque at rest hanging down, N m.
     pub pfl_energy_kick: f64,
+    /// Energy PFL: the level of `y^T S y` at and below which its LQR acts.
     pub pfl_energy_catch: f64,
 }
 
@@ -405,16 +517,27 @@ impl Default for SwingSection {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SwitchSection {
+    /// Half-width of the switching box around q1 = pi/2, rad.
     pub q1: f64,
+    /// Half-width of the switching box around dq1 = 0, rad/s.
     pub dq1: f64,
+    /// Half-width of the switching box around q2 = 0 (wrapped), rad.
     pub q2: f64,
+    /// Half-width of the switching box around dq2 = 0, rad/s.
     pub dq2: f64,
+    /// The level that `e^T P e` must not exceed to switch (0: not required).
     pub lyapunov_level: f64,
+    /// Whether the swing-up takes over again when the balancer has lost the arm.
     pub reswing: bool,
+    /// Half-width of the lost box around q1 = pi/2, rad.
     pub lost_q1: f64,
+    /// Half-width of the lost box around dq1 = 0, rad/s.
     pub lost_dq1: f64,
+    /// Half-width of the lost box around q2 = 0 (wrapped), rad.
     pub lost_q2: f64,
+    /// Half-width of the lost box around dq2 = 0, rad/s.
     pub lost_dq2: f64,
+    /// The level of `e^T P e` above which the arm is lost (0: off).
     pub lost_level: f64,
 }
 
@@ -437,12 +560,16 @@ impl Default for SwitchSection {
     }
 }
 
+/// The balancer (`balance.law`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BalanceLaw {
+    /// `riccati`: the LQR from the Riccati equation with the weights of `[balance]`.
     #[default]
     Riccati,
+    /// `book`: the book's printed gains, sign-corrected.
     Book,
+    /// `none`: no balancer; the swing-up runs for the whole run.
     None,
 }
 
@@ -450,11 +577,17 @@ pub enum BalanceLaw {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BalanceSection {
+    /// The balancer.
     pub law: BalanceLaw,
+    /// The LQR weight Q11 on q1 - pi/2.
     pub q1: f64,
+    /// The LQR weight Q22 on dq1.
     pub dq1: f64,
+    /// The LQR weight Q33 on q2.
     pub q2: f64,
+    /// The LQR weight Q44 on dq2.
     pub dq2: f64,
+    /// The LQR weight R on the torque.
     pub r: f64,
 }
 
@@ -476,9 +609,13 @@ impl Default for BalanceSection {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ActuatorSection {
+    /// Torque saturation, N m (0: none).
     pub torque_limit: f64,
+    /// The motor's response per control step, `u = u_prev + k (u_desired - u_prev)` (1: at once).
     pub response: f64,
+    /// The response as a time constant instead, s (0: none).
     pub time_constant: f64,
+    /// Standard deviation of the noise on the applied torque, N m.
     pub torque_noise: f64,
 }
 
@@ -497,8 +634,11 @@ impl Default for ActuatorSection {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimSection {
+    /// The RK4 step, s.
     pub dt: f64,
+    /// The simulated time, s.
     pub duration: f64,
+    /// The zero-order hold of the control, s (0: continuous feedback).
     pub control_period: f64,
 }
 
@@ -517,19 +657,33 @@ impl Default for SimSection {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {
+    /// The scenario's name.
     pub name: String,
+    /// One line saying what it shows.
     pub description: String,
+    /// The controller's model `[params]`.
     pub params: ParamsSection,
+    /// The plant where it differs from the model `[plant]`.
     pub plant: PlantSection,
+    /// The plant's joint friction `[friction]`.
     pub friction: FrictionSection,
+    /// The swing-up gains `[gains]`.
     pub gains: GainsSection,
+    /// The initial state `[initial]`.
     pub initial: InitialSection,
+    /// The swing-up law `[swing]`.
     pub swing: SwingSection,
+    /// When to switch to the balancer `[switch]`.
     pub switch: SwitchSection,
+    /// The balancer `[balance]`.
     pub balance: BalanceSection,
+    /// The motor `[actuator]`.
     pub actuator: ActuatorSection,
+    /// What the controller reads `[sensor]`.
     pub sensor: SensorSection,
+    /// Torque pulses `[disturbance]`.
     pub disturbance: DisturbanceSection,
+    /// The step, the duration and the hold `[sim]`.
     pub sim: SimSection,
 }
 
@@ -552,6 +706,7 @@ impl Scenario {
         Scenario::from_toml(&text, name_or_path)
     }
 
+    /// A built-in preset by name.
     pub fn preset(name: &str) -> Result<Scenario, ScenarioError> {
         match PRESETS.iter().find(|(n, _)| *n == name) {
             Some((_, text)) => Scenario::from_toml(text, &format!("preset {name}")),

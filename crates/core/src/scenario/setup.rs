@@ -17,13 +17,18 @@ pub struct Setup {
     pub control_params: Params,
     /// The sensors, the motor and the disturbances between them.
     pub hardware: Hardware,
+    /// The supervisor: the swing-up law, the balancer and the switching rule.
     pub supervisor: Supervisor,
+    /// The step, the hold and the torque limit.
     pub config: SimConfig,
+    /// The initial state.
     pub initial: State,
+    /// The simulated time, s.
     pub duration: f64,
 }
 
 impl Setup {
+    /// A simulation of this setup, at t = 0 in the initial state.
     pub fn simulation(&self) -> Simulation {
         Simulation::with_hardware(
             self.model,
@@ -395,6 +400,7 @@ impl Scenario {
         })
     }
 
+    /// kP, kD and kE of (5.21).
     pub fn gains(&self) -> Result<Gains, ScenarioError> {
         self.check_ranges()?;
         Ok(Gains {
@@ -404,6 +410,7 @@ impl Scenario {
         })
     }
 
+    /// The initial state `[initial]`.
     pub fn initial_state(&self) -> Result<State, ScenarioError> {
         self.check_ranges()?;
         let i = &self.initial;

@@ -24,6 +24,7 @@ pub enum SpeedSource {
 pub struct Sensor {
     /// Encoder counts per revolution (0: exact angles). Angles read to the nearest count.
     pub encoder_counts: u32,
+    /// How the speeds are got: measured or by a backward difference.
     pub speed: SpeedSource,
     /// Cut-off of a first-order low-pass on the estimated speeds, Hz (0: none).
     pub speed_cutoff: f64,
@@ -66,6 +67,7 @@ impl Motor {
         torque_noise: 0.0,
     };
 
+    /// The motor makes the torque asked for: at once, without noise.
     pub fn is_ideal(&self) -> bool {
         self.response == 1.0 && self.torque_noise == 0.0
     }
@@ -74,7 +76,9 @@ impl Motor {
 /// A joint of the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Joint {
+    /// Joint 1, driven by the motor.
     Shoulder,
+    /// Joint 2, free.
     Elbow,
 }
 
@@ -82,6 +86,7 @@ pub enum Joint {
 /// (2 width^2))`, added after the motor's saturation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pulse {
+    /// The joint the pulse acts on.
     pub joint: Joint,
     /// The centre, s.
     pub t: f64,
@@ -96,6 +101,7 @@ impl Pulse {
     /// below 1e-14 of the peak), so a run pays only for the pulses near it.
     const REACH: f64 = 8.0;
 
+    /// The pulse's torque at time `t`, N m (zero where its tail is below 1e-14 of the peak).
     #[inline]
     pub fn torque(&self, t: f64) -> f64 {
         let s = (t - self.t) / self.width;
@@ -124,8 +130,11 @@ pub fn pulse_torques(pulses: &[Pulse], t: f64) -> [f64; 2] {
 /// Everything between the controller and the plant.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Hardware {
+    /// What the controller reads.
     pub sensor: Sensor,
+    /// What makes the torque.
     pub motor: Motor,
+    /// The disturbance pulses, added after the saturation.
     pub pulses: Vec<Pulse>,
     /// The noise generator's seed.
     pub seed: u32,

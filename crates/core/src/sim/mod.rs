@@ -47,25 +47,40 @@ impl Default for SimConfig {
 /// Why a run stopped early.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum Divergence {
+    /// The state became NaN or infinite.
     #[error("the state became non-finite at t = {t:.3} s (the controller's denominator may have crossed zero)")]
-    NonFinite { t: f64 },
+    NonFinite {
+        /// When, s.
+        t: f64,
+    },
+    /// A joint speed passed [`RUNAWAY_SPEED`].
     #[error("runaway at t = {t:.3} s: |dq| = {speed:.3e} rad/s exceeds {RUNAWAY_SPEED} rad/s")]
-    Runaway { t: f64, speed: f64 },
+    Runaway {
+        /// When, s.
+        t: f64,
+        /// The larger of `|dq1|` and `|dq2|`, rad/s.
+        speed: f64,
+    },
 }
 
 /// What one step did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum StepEvent {
+    /// Nothing happened but the step.
     Continue,
     /// The controller handed over to the balancer at the end of this step (at its
     /// start, at a control instant, when it reads a sensor that is not exact).
     Switched {
+        /// When, s.
         t: f64,
+        /// The state then.
         state: State,
     },
     /// The balancer lost the arm and the swing-up took over again (`switch.reswing`).
     Lost {
+        /// When, s.
         t: f64,
+        /// The state then.
         state: State,
     },
 }
@@ -73,11 +88,17 @@ pub enum StepEvent {
 /// One sample of a run, as the traces, the CSV and the UI show it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
+    /// Time, s.
     pub t: f64,
+    /// The true state.
     pub state: State,
+    /// The torque the motor applies, N m.
     pub tau: f64,
+    /// `E~ = E - E_top` (5.13), J, of the controller's model.
     pub energy_error: f64,
+    /// The swing-up's V (5.21).
     pub lyapunov: f64,
+    /// Swinging or balancing.
     pub mode: Mode,
     /// What the controller read at its last control instant, when its sensors are not
     /// exact (None: it reads the true state).
@@ -106,8 +127,11 @@ pub fn is_book_loop(model: &Model, control_params: &Params, hardware: &Hardware)
 /// sampled on measurements, the motor, the pulses.
 #[derive(Debug, Clone)]
 pub struct Simulation<C = Supervisor> {
+    /// The simulated plant.
     pub model: Model,
+    /// The controller: the supervisor, or any [`Controller`].
     pub controller: C,
+    /// The step, the hold and the torque limit.
     pub config: SimConfig,
     control_params: Params,
     hardware: Hardware,
@@ -238,6 +262,7 @@ impl<C: Controller> Simulation<C> {
         self.hardware = hardware;
     }
 
+    /// The sensors, the motor and the pulses between controller and plant.
     pub fn hardware(&self) -> &Hardware {
         &self.hardware
     }
@@ -259,21 +284,28 @@ impl<C: Controller> Simulation<C> {
         self.ideal
     }
 
+    /// The simulated time, s: exactly `steps * dt`.
     pub fn time(&self) -> f64 {
         self.t
     }
+    /// The steps taken.
     pub fn steps(&self) -> u64 {
         self.steps
     }
+    /// The true state now.
     pub fn state(&self) -> State {
         self.state
     }
+    /// `integral of dq1 tau1 dt`, the work the motor did, J: in the book's loop, the change
+    /// of `E` (5.15).
     pub fn work(&self) -> f64 {
         self.work
     }
+    /// `integral of dq1^2 dt`, what V has lost by (5.26).
     pub fn dissipation(&self) -> f64 {
         self.dissipation
     }
+    /// The largest `|tau1|` applied so far, N m.
     pub fn peak_tau(&self) -> f64 {
         self.peak_tau
     }
@@ -283,9 +315,11 @@ impl<C: Controller> Simulation<C> {
     pub fn min_denominator(&self) -> f64 {
         self.min_denominator
     }
+    /// When and where the supervisor first handed over to the balancer.
     pub fn switched(&self) -> Option<(f64, State)> {
         self.switched
     }
+    /// Why the run stopped, if it diverged.
     pub fn diverged(&self) -> Option<&Divergence> {
         self.diverged.as_ref()
     }
@@ -406,7 +440,7 @@ impl<C: Controller> Simulation<C> {
     /// On x86-64 CPUs with AVX2 and FMA the step runs as code compiled for them: the
     /// same IEEE operations in the same order (Rust never fuses or reorders them on its
     /// own; the fused multiply-adds are written out as `mul_add`, rounded once
-    /// wherever they run), so the result is bit-identical to [`Self::step_portable`].
+    /// wherever they run), so the result is bit-identical to the step compiled for the baseline CPU.
     /// The three-operand encoding cut a step's instructions by a fifth (counted with
     /// callgrind) and the fused ones by a few percent more; on baseline SSE2 each
     /// `mul_add` is a call into the C library.
@@ -599,8 +633,8 @@ const POLL_STEPS: u64 = 20_000;
 
 impl Simulation {
     /// Runs to `t_end` as [`Simulation::run_until`] does, polling the stop flag
-    /// ([`crate::cancel::check`]) every [`POLL_STEPS`] steps and telling `progress` of
-    /// the steps taken; a divergence ends the run where it happened.
+    /// ([`crate::cancel::check`]) between chunks of steps (well under a millisecond of
+    /// work each) and telling `progress` of the steps taken; a divergence ends the run where it happened.
     pub fn run_polling(
         &mut self,
         t_end: f64,

@@ -51,6 +51,7 @@ impl Level {
 /// max, in that order), ready for a line plot.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Decimated {
+    /// `[t, value]` pairs in time order.
     pub points: Vec<[f64; 2]>,
     /// The level read: each point stands for 2^level raw samples.
     pub level: usize,
@@ -66,6 +67,7 @@ pub struct Trace {
 }
 
 impl Trace {
+    /// An empty trace whose first sample is at `t0`, one every `interval` seconds.
     pub fn new(t0: f64, interval: f64) -> Self {
         Self {
             t0,
@@ -75,10 +77,12 @@ impl Trace {
         }
     }
 
+    /// The samples pushed.
     pub fn len(&self) -> u64 {
         self.levels[0].count
     }
 
+    /// No sample pushed yet.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -88,6 +92,7 @@ impl Trace {
         self.levels.len()
     }
 
+    /// Seconds between samples.
     pub fn interval(&self) -> f64 {
         self.interval
     }
@@ -97,10 +102,12 @@ impl Trace {
         self.t0 + self.len().saturating_sub(1) as f64 * self.interval
     }
 
+    /// The newest value (after [`Self::push_run`], the run's largest; NaN if none).
     pub fn last(&self) -> f32 {
         self.last
     }
 
+    /// Appends a sample (stored as f32).
     pub fn push(&mut self, value: f64) {
         let v = value as f32;
         self.last = v;
@@ -257,18 +264,26 @@ fn nan_max(a: f32, b: f32) -> f32 {
 /// The traces the app plots, all on one time axis.
 #[derive(Debug, Clone)]
 pub struct TraceSet {
+    /// `E~ = E - E_top`, J.
     pub energy_error: Trace,
+    /// The swing-up's V (5.21).
     pub lyapunov: Trace,
+    /// The applied torque `tau1`, N m.
     pub tau: Trace,
+    /// `q1`, rad.
     pub q1: Trace,
+    /// `q2`, rad (unwrapped).
     pub q2: Trace,
+    /// `dq1`, rad/s.
     pub dq1: Trace,
+    /// `dq2`, rad/s.
     pub dq2: Trace,
     /// Times at which the supervisor switched to balancing.
     pub switches: Vec<f64>,
 }
 
 impl TraceSet {
+    /// Empty traces, one sample every `interval` seconds from t = 0.
     pub fn new(interval: f64) -> Self {
         Self {
             energy_error: Trace::new(0.0, interval),
@@ -282,6 +297,7 @@ impl TraceSet {
         }
     }
 
+    /// Appends a sample to every trace.
     pub fn push(&mut self, s: &super::Sample) {
         self.energy_error.push(s.energy_error);
         self.lyapunov.push(s.lyapunov);
@@ -292,6 +308,7 @@ impl TraceSet {
         self.dq2.push(s.state.dq2);
     }
 
+    /// Time of the newest sample, s.
     pub fn last_time(&self) -> f64 {
         self.q1.last_time()
     }
