@@ -7,9 +7,10 @@
 use std::cell::RefCell;
 
 use cmaes::{CMAESOptions, DVector};
+use thiserror::Error;
 
 use super::{Engine, Protocol, RobustnessError, scores};
-use pendubot_core::scenario::{Key, Scenario};
+use pendubot_core::scenario::{Key, KeyError, Range, Scenario};
 
 /// A key to tune and its search interval; `log` searches it on a logarithmic scale.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,14 +21,61 @@ pub struct TuneKey {
     pub log: bool,
 }
 
+/// A key to tune that names no interval to search; `text` is the entry as given.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum TuneKeyError {
+    /// Not a numeric key.
+    #[error("{0}")]
+    Key(KeyError),
+    /// The key holds no number.
+    #[error("{0} is not a number")]
+    NotANumber(Key),
+    /// Neither `KEY` nor `KEY:MIN:MAX`.
+    #[error("{text}: expected KEY or KEY:MIN:MAX, for example gains.ke:1:40")]
+    Syntax {
+        /// The entry.
+        text: String,
+    },
+    /// A bound that is not a finite number.
+    #[error("{text}: '{bound}' is not a finite number")]
+    NotFinite {
+        /// The entry.
+        text: String,
+        /// The bound, as given.
+        bound: String,
+    },
+    /// `MIN` is not below `MAX`.
+    #[error("{text}: the interval {min}..{max} is empty; MIN must be below MAX")]
+    Empty {
+        /// The entry.
+        text: String,
+        /// The lower bound.
+        min: f64,
+        /// The upper bound.
+        max: f64,
+    },
+    /// A bound outside the key's range.
+    #[error("{text}: {value} is outside {key}'s range {range}")]
+    OutOfRange {
+        /// The entry.
+        text: String,
+        /// The bound.
+        value: f64,
+        /// The key.
+        key: Key,
+        /// The key's range.
+        range: Range,
+    },
+}
+
 impl TuneKey {
     /// `KEY` or `KEY:MIN:MAX`. Without bounds: the key's range, or where that spans more
     /// than two decades from a positive minimum (the gains' (0, 1e6]), a decade either
     /// side of the scenario's value, on a log scale.
-    pub fn parse(text: &str, scenario: &Scenario) -> Result<TuneKey, String> {
+    pub fn parse(text: &str, scenario: &Scenario) -> Result<TuneKey, TuneKeyError> {
         let parts: Vec<&str> = text.split(':').map(str::trim).collect();
-        let key = Key::number_from_name(parts[0]).map_err(|e| e.to_string())?;
-        let range = key.range().ok_or_else(|| format!("{key} is not a number"))?;
+        let key = Key::number_from_name(parts[0]).map_err(TuneKeyError::Key)?;
+        let range = key.range().ok_or(TuneKeyError::NotANumber(key))?;
         let (min, max) = match parts[..] {
             [_] => {
                 let value = key.number(scenario).unwrap_or(range.max);
@@ -42,24 +90,30 @@ impl TuneKey {
                     s.parse::<f64>()
                         .ok()
                         .filter(|v| v.is_finite())
-                        .ok_or_else(|| format!("{text}: '{s}' is not a finite number"))
+                        .ok_or_else(|| TuneKeyError::NotFinite {
+                            text: text.to_string(),
+                            bound: s.to_string(),
+                        })
                 };
                 (number(min)?, number(max)?)
             }
-            _ => {
-                return Err(format!(
-                    "{text}: expected KEY or KEY:MIN:MAX, for example gains.ke:1:40"
-                ));
-            }
+            _ => return Err(TuneKeyError::Syntax { text: text.to_string() }),
         };
         if min >= max {
-            return Err(format!(
-                "{text}: the interval {min}..{max} is empty; MIN must be below MAX"
-            ));
+            return Err(TuneKeyError::Empty {
+                text: text.to_string(),
+                min,
+                max,
+            });
         }
-        for v in [min, max] {
-            if !range.contains(v) {
-                return Err(format!("{text}: {v} is outside {key}'s range {range}"));
+        for value in [min, max] {
+            if !range.contains(value) {
+                return Err(TuneKeyError::OutOfRange {
+                    text: text.to_string(),
+                    value,
+                    key,
+                    range,
+                });
             }
         }
         // A positive interval over two decades or more: search it in logarithms.
