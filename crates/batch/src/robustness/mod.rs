@@ -16,10 +16,10 @@ mod tune;
 
 pub use engine::{Engine, RunRecord, RunSpec};
 pub use protocol::{
-    Criterion, PROTOCOLS, Perturbation, Physical, Protocol, PulseDraw, ScoreRule, Success, SuccessKind, Sweep, Target,
-    protocol_names,
+    Criterion, CriterionError, PROTOCOLS, Perturbation, Physical, Protocol, PulseDraw, ScoreRule, Success, SuccessKind,
+    Sweep, Target, protocol_names,
 };
-pub use tune::{Trial, TuneKey, Tuned, tune};
+pub use tune::{Trial, TuneKey, TuneKeyError, Tuned, tune};
 
 #[derive(Debug, Error)]
 pub enum RobustnessError {
@@ -41,6 +41,18 @@ pub enum RobustnessError {
         origin: String,
         line: Option<usize>,
         message: String,
+    },
+    /// A criterion of a protocol file that cannot be run as written.
+    #[error("malformed protocol {origin}{}: criterion {criterion}: {error}", line.map(|l| format!(", line {l}")).unwrap_or_default())]
+    Criterion {
+        /// The protocol file (or built-in protocol).
+        origin: String,
+        /// The line of the criterion, or of its sweep.
+        line: Option<usize>,
+        /// The criterion's name.
+        criterion: String,
+        /// What is wrong with it.
+        error: Box<CriterionError>,
     },
     /// The user's scenario with the protocol's nominal keys is not a valid one.
     #[error("the scenario under protocol {protocol}: {error}")]

@@ -8,10 +8,11 @@ use std::ops::Range;
 use std::path::Path;
 
 use serde::Deserialize;
+use thiserror::Error;
 use toml::Spanned;
 
 use super::RobustnessError;
-use pendubot_core::scenario::{Key, Kind, Scenario, ScenarioError, Value};
+use pendubot_core::scenario::{Key, KeyError, Kind, Scenario, ScenarioError, Value};
 
 /// The built-in protocols: (name, TOML text), the files under `assets/protocols/`.
 pub const PROTOCOLS: [(&str, &str); 2] = [
@@ -325,31 +326,29 @@ impl Protocol {
         for c in file.criterion {
             let span = c.span();
             let c = c.into_inner();
-            let at = |message: String| malformed(Some(span.clone()), format!("criterion {}: {message}", c.name));
+            let at = |span: &Range<usize>, error: CriterionError| RobustnessError::Criterion {
+                origin: origin.to_string(),
+                line: Some(line_of(text, span.start)),
+                criterion: c.name.clone(),
+                error: Box::new(error),
+            };
             if criteria.iter().any(|k: &Criterion| k.name == c.name) || c.name == "overall" {
-                return Err(at("the name is taken".to_string()));
+                return Err(at(&span, CriterionError::NameTaken));
             }
             if !(1..=100_000).contains(&c.repetitions) {
-                return Err(at(format!("repetitions = {}: must be 1 to 100000", c.repetitions)));
+                return Err(at(&span, CriterionError::Repetitions(c.repetitions)));
             }
             let perturbation = match (c.pulses, c.sweep.is_empty()) {
-                (Some(p), true) => Perturbation::Pulses(check_pulses(p, file.horizon).map_err(at)?),
+                (Some(p), true) => Perturbation::Pulses(check_pulses(p, file.horizon).map_err(|e| at(&span, e))?),
                 (None, false) => {
                     let mut sweeps = Vec::with_capacity(c.sweep.len());
                     for s in c.sweep {
                         let span = s.span();
-                        sweeps.push(
-                            sweep_of(s.into_inner())
-                                .map_err(|m| malformed(Some(span), format!("criterion {}: {m}", c.name)))?,
-                        );
+                        sweeps.push(sweep_of(s.into_inner()).map_err(|e| at(&span, e))?);
                     }
                     Perturbation::Sweeps(sweeps)
                 }
-                _ => {
-                    return Err(at(
-                        "give either [[criterion.sweep]] tables or one [criterion.pulses]".to_string()
-                    ));
-                }
+                _ => return Err(at(&span, CriterionError::Perturbation)),
             };
             criteria.push(Criterion {
                 name: c.name,
@@ -382,69 +381,151 @@ impl Protocol {
     }
 }
 
-fn check_pulses(p: PulseDraw, horizon: f64) -> Result<PulseDraw, String> {
+/// A criterion of a protocol file that cannot be run as written.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum CriterionError {
+    /// Another criterion has the name, or it is `overall`.
+    #[error("the name is taken")]
+    NameTaken,
+    /// Repetitions outside 1 to 100000.
+    #[error("repetitions = {0}: must be 1 to 100000")]
+    Repetitions(u32),
+    /// Both sweeps and pulses, or neither.
+    #[error("give either [[criterion.sweep]] tables or one [criterion.pulses]")]
+    Perturbation,
+    /// Pulses per joint outside 1 to 1000.
+    #[error("pulses.per_joint = {0}: must be 1 to 1000")]
+    PerJoint(u32),
+    /// A spacing, slack, width or amplitude that is negative or not a number.
+    #[error("pulses: spacing, slack, widths and amplitudes must be non-negative numbers, widths positive")]
+    PulseNumbers,
+    /// A width or amplitude range whose minimum exceeds its maximum.
+    #[error("pulses: width and amplitude are [min, max] ranges")]
+    PulseRanges,
+    /// The pulses' centres do not fit in the horizon.
+    #[error(
+        "pulses: {centres} centres {spacing} s apart (plus slack) need {need} s, more than the horizon of {horizon} s"
+    )]
+    PulsesPastHorizon {
+        /// The pulses of a run, on both joints.
+        centres: u32,
+        /// The spacing of their centres, s.
+        spacing: f64,
+        /// The time they need, slack included, s.
+        need: f64,
+        /// The protocol's horizon, s.
+        horizon: f64,
+    },
+    /// Levels outside 1 to 100000.
+    #[error("levels = {0}: must be 1 to 100000")]
+    Levels(u32),
+    /// A sweep's `from` or `to` is not a finite number.
+    #[error("from and to must be numbers")]
+    FromTo,
+    /// A physical parameter's factor that is not positive.
+    #[error("a physical parameter's levels are positive factors on its nominal value")]
+    PhysicalFactors,
+    /// A key the sweep names is not a (numeric) key.
+    #[error("{0}")]
+    Key(KeyError),
+    /// A level outside a swept key's range.
+    #[error("{name} = {value}: {error}")]
+    Level {
+        /// The key, as the file names it.
+        name: String,
+        /// The level, `from` or `to`.
+        value: f64,
+        /// What is wrong with it.
+        error: KeyError,
+    },
+    /// Both keys and a physical parameter, or neither.
+    #[error("give either keys = [..] or physical = \"..\"")]
+    Target,
+    /// A `set` of the pulses, which a level cannot hold.
+    #[error("set: {0} cannot be set with a level")]
+    SetPulses(String),
+    /// A `set` value that is not a number, a word or a flag.
+    #[error("set {0}: expected a number, a word or true/false")]
+    SetValue(String),
+    /// A `set` value its key refuses.
+    #[error("set {name}: {error}")]
+    Set {
+        /// The key, as the file names it.
+        name: String,
+        /// What is wrong with the value.
+        error: KeyError,
+    },
+}
+
+fn check_pulses(p: PulseDraw, horizon: f64) -> Result<PulseDraw, CriterionError> {
     let ok = |v: f64| v.is_finite() && v >= 0.0;
     if !(1..=1000).contains(&p.per_joint) {
-        return Err(format!("pulses.per_joint = {}: must be 1 to 1000", p.per_joint));
+        return Err(CriterionError::PerJoint(p.per_joint));
     }
     if !(ok(p.spacing)
         && ok(p.slack)
         && p.width.iter().all(|&w| ok(w) && w > 0.0)
         && p.amplitude.iter().all(|&a| ok(a)))
     {
-        return Err(
-            "pulses: spacing, slack, widths and amplitudes must be non-negative numbers, widths positive".into(),
-        );
+        return Err(CriterionError::PulseNumbers);
     }
     if p.width[0] > p.width[1] || p.amplitude[0] > p.amplitude[1] {
-        return Err("pulses: width and amplitude are [min, max] ranges".into());
+        return Err(CriterionError::PulseRanges);
     }
     let last = f64::from(2 * p.per_joint) * (p.spacing + p.slack);
     if last > horizon {
-        return Err(format!(
-            "pulses: {} centres {} s apart (plus slack) need {last} s, more than the horizon of {horizon} s",
-            2 * p.per_joint,
-            p.spacing
-        ));
+        return Err(CriterionError::PulsesPastHorizon {
+            centres: 2 * p.per_joint,
+            spacing: p.spacing,
+            need: last,
+            horizon,
+        });
     }
     Ok(p)
 }
 
-fn sweep_of(s: SweepFile) -> Result<Sweep, String> {
+fn sweep_of(s: SweepFile) -> Result<Sweep, CriterionError> {
     if !(1..=100_000).contains(&s.levels) {
-        return Err(format!("levels = {}: must be 1 to 100000", s.levels));
+        return Err(CriterionError::Levels(s.levels));
     }
     if !(s.from.is_finite() && s.to.is_finite()) {
-        return Err("from and to must be numbers".into());
+        return Err(CriterionError::FromTo);
     }
     let (target, label) = match (s.physical, s.keys.is_empty()) {
         (Some(p), true) => {
             if !(s.from > 0.0 && s.to > 0.0) {
-                return Err("a physical parameter's levels are positive factors on its nominal value".into());
+                return Err(CriterionError::PhysicalFactors);
             }
             (Target::Physical(p), format!("{p:?}").to_lowercase())
         }
         (None, false) => {
             let mut keys = Vec::with_capacity(s.keys.len());
             for name in &s.keys {
-                let key = Key::number_from_name(name).map_err(|e| e.to_string())?;
-                for v in [s.from, s.to] {
-                    key.check(v).map_err(|e| format!("{name} = {v}: {e}"))?;
+                let key = Key::number_from_name(name).map_err(CriterionError::Key)?;
+                for value in [s.from, s.to] {
+                    key.check(value).map_err(|error| CriterionError::Level {
+                        name: name.clone(),
+                        value,
+                        error,
+                    })?;
                 }
                 keys.push(key);
             }
             (Target::Keys(keys), s.keys.join(", "))
         }
-        _ => return Err("give either keys = [..] or physical = \"..\"".into()),
+        _ => return Err(CriterionError::Target),
     };
     let mut set = Vec::with_capacity(s.set.len());
     for (name, v) in &s.set {
-        let key = Key::from_name(name).map_err(|e| e.to_string())?;
+        let key = Key::from_name(name).map_err(CriterionError::Key)?;
         if matches!(key.kind(), Kind::Pulses) {
-            return Err(format!("set: {name} cannot be set with a level"));
+            return Err(CriterionError::SetPulses(name.clone()));
         }
-        let text = value_text(v).ok_or_else(|| format!("set {name}: expected a number, a word or true/false"))?;
-        let value = key.parse(&text).map_err(|e| format!("set {name}: {e}"))?;
+        let text = value_text(v).ok_or_else(|| CriterionError::SetValue(name.clone()))?;
+        let value = key.parse(&text).map_err(|error| CriterionError::Set {
+            name: name.clone(),
+            error,
+        })?;
         set.push((key, value));
     }
     Ok(Sweep {
@@ -498,7 +579,12 @@ mod tests {
         let bad_sweep = text.replace("\"gains.kp\"]", "\"gains.kz\"]");
         let bad_sweep = bad_sweep.replace("\"gains.kq\"", "\"gains.kp\"");
         match Protocol::from_toml(&bad_sweep, "t.toml") {
-            Err(RobustnessError::Malformed { line, .. }) => assert_eq!(line, Some(13)),
+            Err(RobustnessError::Criterion {
+                line, criterion, error, ..
+            }) => {
+                assert_eq!((line, criterion.as_str()), (Some(13), "a"));
+                assert_eq!(*error, CriterionError::Key(KeyError::UnknownNumber("gains.kz".into())));
+            }
             other => panic!("{other:?}"),
         }
     }
