@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::{Deserialize, Serialize};
+use thiserror::Error;
 
 use crate::cli::Stdout;
 use crate::cli::basin::{MapOutputs, image_size, parse_grid, write_csv, write_csv_rows};
@@ -172,36 +173,61 @@ fn same_map(a: &Part, b: &Part) -> Option<&'static str> {
     }
 }
 
+/// A cell's row of a part that does not read back into its outcome.
+#[derive(Debug, Clone, PartialEq, Error)]
+enum RowError {
+    #[error("expected 7 fields, got {0}")]
+    Fields(usize),
+    /// The row's place is not the cell's on the map's grid.
+    #[error("cell ({ix}, {iy}) should be at ({want_x}, {want_y}), the row says ({x}, {y})")]
+    Place {
+        ix: usize,
+        iy: usize,
+        want_x: String,
+        want_y: String,
+        x: String,
+        y: String,
+    },
+    #[error("'{0}' is not a number")]
+    NotANumber(String),
+    #[error("balanced is '{0}', not true or false")]
+    Balanced(String),
+    #[error("diverged_in is '{0}', not swing, balance or empty")]
+    DivergedIn(String),
+}
+
 /// One CSV row of a cell back into its outcome, checking its place on the grid.
-fn parse_row(line: &str, spec: &MapSpec, i: usize) -> Result<Outcome, String> {
+fn parse_row(line: &str, spec: &MapSpec, i: usize) -> Result<Outcome, RowError> {
     let fields: Vec<&str> = line.split(',').collect();
     let [x, y, switch, balanced, diverged, peak, denominator] = fields[..] else {
-        return Err(format!("expected 7 fields, got {}", fields.len()));
+        return Err(RowError::Fields(fields.len()));
     };
     let (ix, iy) = spec.cell_xy(i);
-    let want = (
-        number(spec.x.value(ix, spec.width)).to_string(),
-        number(spec.y.value(iy, spec.height)).to_string(),
-    );
-    if (x, y) != (want.0.as_str(), want.1.as_str()) {
-        return Err(format!(
-            "cell ({ix}, {iy}) should be at ({}, {}), the row says ({x}, {y})",
-            want.0, want.1
-        ));
+    let want_x = number(spec.x.value(ix, spec.width)).to_string();
+    let want_y = number(spec.y.value(iy, spec.height)).to_string();
+    if (x, y) != (want_x.as_str(), want_y.as_str()) {
+        return Err(RowError::Place {
+            ix,
+            iy,
+            want_x,
+            want_y,
+            x: x.to_string(),
+            y: y.to_string(),
+        });
     }
-    let float = |s: &str| s.parse::<f64>().map_err(|_| format!("'{s}' is not a number"));
+    let float = |s: &str| s.parse::<f64>().map_err(|_| RowError::NotANumber(s.to_string()));
     Ok(Outcome {
         switch_time: if switch.is_empty() { None } else { Some(float(switch)?) },
         balanced: match balanced {
             "true" => true,
             "false" => false,
-            other => return Err(format!("balanced is '{other}', not true or false")),
+            other => return Err(RowError::Balanced(other.to_string())),
         },
         diverged_in: match diverged {
             "" => None,
             "swing" => Some(Mode::Swing),
             "balance" => Some(Mode::Balance),
-            other => return Err(format!("diverged_in is '{other}', not swing, balance or empty")),
+            other => return Err(RowError::DivergedIn(other.to_string())),
         },
         peak_tau: float(peak)?,
         min_denominator: float(denominator)?,
@@ -289,7 +315,7 @@ pub(crate) fn run_merge(args: MergeArgs) -> Result<i32> {
             );
         }
         for (line, i) in lines.iter().zip(range) {
-            cells.push(parse_row(line, &spec, i).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?);
+            cells.push(parse_row(line, &spec, i).with_context(|| path.display().to_string())?);
         }
     }
     let map = Map { spec, cells };
