@@ -58,7 +58,7 @@ pub fn run_cpu_streaming(scenario: &Scenario, spec: &MapSpec, sink: Sink) -> Res
 /// [`run_cpu_streaming`] runs them all: a shard of a map computes exactly what the
 /// whole map computes for those cells. The cells run in the widest vector lanes the
 /// CPU has ([`CpuLanes::best`]; the same outcomes bit for bit as the scalar step).
-pub fn run_cpu_cells(
+pub(crate) fn run_cpu_cells(
     scenario: &Scenario,
     spec: &MapSpec,
     cells: std::ops::Range<usize>,
@@ -67,7 +67,8 @@ pub fn run_cpu_cells(
     run_cpu_cells_with(CpuLanes::best(), scenario, spec, cells, sink, &|_| {})
 }
 
-/// [`run_cpu_cells`] with the cells stepped as `lanes` says (a kind the CPU lacks runs
+/// The cells `cells` of the map (row-major indices) on the CPU, as
+/// [`run_cpu_streaming`] runs them all, stepped as `lanes` says (a kind the CPU lacks runs
 /// scalar), and `done` told of every few cells as they finish (from any thread), long
 /// before their batch is handed to `sink`: a progress bar moves with it. A stop request
 /// (Ctrl+C) skips the groups of cells not yet started, so the run ends within one

@@ -315,7 +315,7 @@ pub fn run_gpu_streaming(
 
 /// The cells `cells` of the map (row-major indices) on the GPU, as
 /// [`run_gpu_streaming`] runs them all (a shard of a map).
-pub fn run_gpu_cells(
+pub(crate) fn run_gpu_cells(
     gpu: &Gpu,
     scenario: &Scenario,
     spec: &MapSpec,
@@ -326,7 +326,8 @@ pub fn run_gpu_cells(
     run_gpu_cells_told(gpu, scenario, spec, options, cells, sink, &mut |_| {})
 }
 
-/// [`run_gpu_cells`], with `done` told of the cells' progress after each dispatch, in
+/// The cells `cells` of the map (row-major indices) on the GPU, as
+/// [`run_gpu_streaming`] runs them all, with `done` told of the cells' progress after each dispatch, in
 /// cells (a batch's cells times the share of its steps done), long before the batch is
 /// handed to `sink`: a progress bar moves with it.
 pub fn run_gpu_cells_told(

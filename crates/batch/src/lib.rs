@@ -17,11 +17,11 @@ pub mod robustness;
 
 pub use boundary::{Boundary, Theory};
 pub use cells::CellSetups;
-pub use cpu::{outcome_of, run_cpu, run_cpu_cells, run_cpu_cells_with, run_cpu_streaming, simulate_cell};
+pub use cpu::{outcome_of, run_cpu, run_cpu_cells_with, run_cpu_streaming, simulate_cell};
 #[cfg(feature = "gpu")]
 pub use gpu::{
-    GpuBatchOptions, JudgeBox, JudgedRun, NoiseDraw, noise_on_gpu, run_gpu, run_gpu_cells, run_gpu_cells_told,
-    run_gpu_judged, run_gpu_streaming, run_gpu_with,
+    GpuBatchOptions, JudgeBox, JudgedRun, NoiseDraw, noise_on_gpu, run_gpu, run_gpu_cells_told, run_gpu_judged,
+    run_gpu_streaming, run_gpu_with,
 };
 pub use simd::{CellRun, CpuLanes, LanePath, group_paths, simulate_cells_with};
 
@@ -45,7 +45,7 @@ pub const MAX_GPU_DELAY_PERIODS: u32 = 64;
 
 /// The most cells a map may have (4096 x 4096): beyond that the outcomes alone fill
 /// gigabytes. Grids below it that exceed a device's limits are split into batches.
-pub const MAX_CELLS: usize = 1 << 24;
+pub(crate) const MAX_CELLS: usize = 1 << 24;
 
 /// "Balanced at the end": in balance mode with every wrapped error component from the
 /// top below this.
@@ -172,7 +172,7 @@ impl Axis {
     }
 
     /// The key's unit, for labels (None for the dimensionless gains).
-    pub fn unit(&self) -> Option<&'static str> {
+    pub(crate) fn unit(&self) -> Option<&'static str> {
         self.key.unit()
     }
 

@@ -40,7 +40,7 @@ pub enum GpuError {
 
 /// Refuses a `WGPU_BACKEND` naming no backend wgpu knows (wgpu itself drops such a
 /// name in silence, then finds no adapter on no backends).
-pub fn check_backend_variable() -> Result<(), GpuError> {
+pub(crate) fn check_backend_variable() -> Result<(), GpuError> {
     let Ok(value) = std::env::var("WGPU_BACKEND") else {
         return Ok(());
     };
@@ -202,7 +202,7 @@ pub fn headless(adapter_name: Option<&str>) -> Result<Gpu, GpuError> {
 }
 
 /// Software rasterizers are slow: wait generously.
-pub const POLL_TIMEOUT: Duration = Duration::from_secs(30);
+pub(crate) const POLL_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// Waits for `submission` to finish.
 pub fn wait(device: &wgpu::Device, submission: wgpu::SubmissionIndex) -> Result<(), GpuError> {

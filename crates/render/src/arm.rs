@@ -22,7 +22,7 @@ const ARC: u32 = 1;
 const ROUNDED_BOX: u32 = 2;
 
 impl ShapeInstance {
-    pub fn capsule(a: Vec2, b: Vec2, r: f32, color: [f32; 4]) -> Self {
+    pub(crate) fn capsule(a: Vec2, b: Vec2, r: f32, color: [f32; 4]) -> Self {
         Self {
             kind: CAPSULE,
             a: a.into(),
@@ -33,12 +33,12 @@ impl ShapeInstance {
         }
     }
 
-    pub fn disc(c: Vec2, r: f32, color: [f32; 4]) -> Self {
+    pub(crate) fn disc(c: Vec2, r: f32, color: [f32; 4]) -> Self {
         Self::capsule(c, c, r, color)
     }
 
     /// An arc about `c`, `start` and `sweep` in radians, counter-clockwise on screen.
-    pub fn arc(c: Vec2, radius: f32, thickness: f32, start: f32, sweep: f32, color: [f32; 4]) -> Self {
+    pub(crate) fn arc(c: Vec2, radius: f32, thickness: f32, start: f32, sweep: f32, color: [f32; 4]) -> Self {
         Self {
             kind: ARC,
             a: c.into(),
@@ -49,7 +49,7 @@ impl ShapeInstance {
         }
     }
 
-    pub fn rounded_box(c: Vec2, half: Vec2, corner: f32, color: [f32; 4]) -> Self {
+    pub(crate) fn rounded_box(c: Vec2, half: Vec2, corner: f32, color: [f32; 4]) -> Self {
         Self {
             kind: ROUNDED_BOX,
             a: c.into(),

@@ -13,7 +13,7 @@ pub struct FrameRenderer {
 }
 
 /// The target format of the headless path (egui wants a non-sRGB target).
-pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+pub(crate) const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
 impl FrameRenderer {
     pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat, options: egui_wgpu::RendererOptions) -> Self {
@@ -40,7 +40,7 @@ impl FrameRenderer {
 
     /// As [`Self::render`], with `then` recording more commands after the frame's pass
     /// into the same submission (the headless path's copy to its readback buffer).
-    pub fn render_then(
+    pub(crate) fn render_then(
         &mut self,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
@@ -132,7 +132,7 @@ impl Drop for Offscreen {
 }
 
 /// Frames that may be pending at once (one drawn while the other is read).
-pub const MAX_FRAMES_IN_FLIGHT: usize = 2;
+pub(crate) const MAX_FRAMES_IN_FLIGHT: usize = 2;
 
 struct Slot {
     texture: wgpu::Texture,
@@ -297,7 +297,7 @@ impl Offscreen {
 }
 
 /// Bytes of the readback buffer for a frame of `size_px` (rows padded to 256 bytes).
-pub fn readback_bytes(size_px: [u32; 2]) -> u64 {
+pub(crate) fn readback_bytes(size_px: [u32; 2]) -> u64 {
     u64::from(padded_row(size_px[0])) * u64::from(size_px[1])
 }
 

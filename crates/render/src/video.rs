@@ -39,7 +39,7 @@ impl VideoFormat {
         }
     }
 
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             Self::Mp4 => "MP4",
             Self::WebM => "WebM",
@@ -289,7 +289,7 @@ impl VideoSettings {
     }
 
     /// Bytes in one frame: RGBA8, rows packed.
-    pub fn frame_bytes(&self) -> usize {
+    pub(crate) fn frame_bytes(&self) -> usize {
         self.size[0] as usize * self.size[1] as usize * 4
     }
 }

@@ -242,13 +242,13 @@ impl Engine {
     }
 
     /// The seed of a run's noise and pulses, from the protocol's seed and the run.
-    pub fn run_seed(&self, spec: &RunSpec) -> u32 {
+    pub(crate) fn run_seed(&self, spec: &RunSpec) -> u32 {
         let which = ((spec.criterion as u32) << 16) | (spec.sweep as u32 & 0xffff);
         pcg4d([self.seed, which, spec.level, spec.repetition])[0]
     }
 
     /// A run's scenario: the nominal one with the run's perturbation and seed.
-    pub fn scenario(&self, spec: &RunSpec) -> Result<Scenario, RobustnessError> {
+    pub(crate) fn scenario(&self, spec: &RunSpec) -> Result<Scenario, RobustnessError> {
         let criterion = &self.protocol.criteria[spec.criterion];
         let mut s = self.nominal.clone();
         let seed = self.run_seed(spec);
@@ -318,7 +318,7 @@ impl Engine {
     }
 
     /// Runs one setup to the horizon (or its verdict), judged by the success test.
-    pub fn judge(&self, spec: RunSpec, setup: &Setup) -> RunRecord {
+    pub(crate) fn judge(&self, spec: RunSpec, setup: &Setup) -> RunRecord {
         self.judge_in_turn(&[spec], &[setup])[0]
     }
 

@@ -16,8 +16,8 @@ mod tune;
 
 pub use engine::{Engine, RunRecord, RunSpec};
 pub use protocol::{
-    Criterion, CriterionError, PROTOCOLS, Perturbation, Physical, Protocol, PulseDraw, ScoreRule, Success, SuccessKind,
-    Sweep, Target, protocol_names,
+    Criterion, CriterionError, Perturbation, Physical, Protocol, PulseDraw, ScoreRule, Success, SuccessKind, Sweep,
+    Target, protocol_names,
 };
 pub use tune::{Trial, TuneKey, TuneKeyError, Tuned, tune};
 
@@ -97,7 +97,7 @@ impl Judge {
     }
 
     /// Whether `x` is within the tolerances of the top (angles wrapped).
-    pub fn inside(&self, x: &State) -> bool {
+    pub(crate) fn inside(&self, x: &State) -> bool {
         // error_from_top is (q1, dq1, q2, dq2); the tolerances are (q1, q2, dq1, dq2).
         let [e_q1, e_dq1, e_q2, e_dq2] = x.error_from_top();
         let [t_q1, t_q2, t_dq1, t_dq2] = self.success.tolerance;

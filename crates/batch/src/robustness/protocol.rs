@@ -15,7 +15,7 @@ use super::RobustnessError;
 use pendubot_core::scenario::{Key, KeyError, Kind, Scenario, ScenarioError, Value};
 
 /// The built-in protocols: (name, TOML text), the files under `assets/protocols/`.
-pub const PROTOCOLS: [(&str, &str); 2] = [
+pub(crate) const PROTOCOLS: [(&str, &str); 2] = [
     ("dfki-v1", include_str!("../../../../assets/protocols/dfki-v1.toml")),
     ("dfki-v2", include_str!("../../../../assets/protocols/dfki-v2.toml")),
 ];
@@ -147,7 +147,7 @@ impl Criterion {
     }
 
     /// The levels of the criterion: one per sweep level, or one for pulses.
-    pub fn levels(&self) -> usize {
+    pub(crate) fn levels(&self) -> usize {
         match &self.perturbation {
             Perturbation::Sweeps(s) => s.iter().map(|s| s.levels as usize).sum(),
             Perturbation::Pulses(_) => 1,

@@ -132,7 +132,7 @@ impl TuneKey {
     }
 
     /// Where `value` lies in the interval, in [0, 1].
-    pub fn position(&self, value: f64) -> f64 {
+    pub(crate) fn position(&self, value: f64) -> f64 {
         let z = if self.log {
             (value.ln() - self.min.ln()) / (self.max.ln() - self.min.ln())
         } else {
