@@ -27,6 +27,7 @@ static IN_PROGRESS: Registry = Registry::new();
 #[derive(Debug, Clone, Copy, Error, PartialEq, Eq)]
 #[error("interrupted by {}; no partial output left", signal_name(*signal))]
 pub struct Interrupted {
+    /// The signal's number ([`SIGINT`] or [`SIGTERM`]).
     pub signal: i32,
 }
 
@@ -91,11 +92,14 @@ pub struct Held {
 #[derive(Debug, Error)]
 #[error("could not remove the partial output {}: {error}; delete it by hand", path.display())]
 pub struct LeftBehind {
+    /// The file or folder left behind.
     pub path: PathBuf,
+    /// Why it could not be removed.
     pub error: std::io::Error,
 }
 
 impl Registry {
+    /// An empty registry.
     pub const fn new() -> Self {
         Self(Mutex::new(Vec::new()))
     }

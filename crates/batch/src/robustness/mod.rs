@@ -16,10 +16,10 @@ mod tune;
 
 pub use engine::{Engine, RunRecord, RunSpec};
 pub use protocol::{
-    Criterion, MAX_RUNS, MAX_STEPS, PROTOCOL_KEYS, PROTOCOLS, Perturbation, Physical, Protocol, PulseDraw, ScoreRule,
-    Success, SuccessKind, Sweep, Target, protocol_names, sweepable_keys,
+    Criterion, CriterionError, MAX_RUNS, MAX_STEPS, PROTOCOL_KEYS, Perturbation, Physical, Protocol, PulseDraw,
+    ScoreRule, Success, SuccessKind, Sweep, Target, protocol_names, sweepable_keys,
 };
-pub use tune::{Trial, TuneKey, Tuned, tune};
+pub use tune::{Trial, TuneKey, TuneKeyError, Tuned, tune};
 
 #[derive(Debug, Error)]
 pub enum RobustnessError {
@@ -41,6 +41,18 @@ pub enum RobustnessError {
         origin: String,
         line: Option<usize>,
         message: String,
+    },
+    /// A criterion of a protocol file that cannot be run as written.
+    #[error("malformed protocol {origin}{}: criterion {}: {error}", line.map(|l| format!(", line {l}")).unwrap_or_default(), criterion.escape_debug())]
+    Criterion {
+        /// The protocol file (or built-in protocol).
+        origin: String,
+        /// The line of the criterion, or of its sweep.
+        line: Option<usize>,
+        /// The criterion's name.
+        criterion: String,
+        /// What is wrong with it.
+        error: Box<CriterionError>,
     },
     /// The user's scenario with the protocol's nominal keys is not a valid one.
     #[error("the scenario under protocol {protocol}: {error}")]
@@ -85,7 +97,7 @@ impl Judge {
     }
 
     /// Whether `x` is within the tolerances of the top (angles wrapped).
-    pub fn inside(&self, x: &State) -> bool {
+    pub(crate) fn inside(&self, x: &State) -> bool {
         // error_from_top is (q1, dq1, q2, dq2); the tolerances are (q1, q2, dq1, dq2).
         let [e_q1, e_dq1, e_q2, e_dq2] = x.error_from_top();
         let [t_q1, t_q2, t_dq1, t_dq2] = self.success.tolerance;

@@ -6,11 +6,14 @@ use crate::model::{State, Terms};
 /// Which law drives the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
+    /// A swing-up law drives the arm.
     Swing,
+    /// The balancer holds the arm at the top.
     Balance,
 }
 
 impl Mode {
+    /// The mode's word, as the CSV's `mode` column and the reports write it.
     pub fn as_str(self) -> &'static str {
         match self {
             Mode::Swing => "swing",
@@ -36,7 +39,7 @@ pub enum SwingUp {
 
 /// How the balancing gain is chosen (the scenario's `balance.law`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum BalancerChoice {
+pub(crate) enum BalancerChoice {
     /// LQR from the Riccati equation with `Q = diag(q)`, `R = r`.
     Riccati { q: [f64; 4], r: f64 },
     /// The book's printed gains, sign-corrected.
@@ -53,6 +56,8 @@ pub enum BalancerChoice {
 pub struct SwitchRule {
     /// Bounds on `|q1 - pi/2|, |dq1|, |q2|, |dq2|` (angles wrapped).
     pub bounds: [f64; 4],
+    /// The balancer's quadratic Lyapunov matrix `P` and the level that `e^T P e` must not
+    /// exceed (None: the box alone decides).
     pub lyapunov: Option<(Matrix4<f64>, f64)>,
     /// Re-engaging the swing-up when the balancer has lost the arm (None: never).
     pub lost: Option<LostRule>,
@@ -67,12 +72,13 @@ pub struct LostRule {
     /// Bounds on `|q1 - pi/2|, |dq1|, |q2|, |dq2|` (angles wrapped), each at least the
     /// switching box's.
     pub bounds: [f64; 4],
+    /// `P` and the level above which `e^T P e` counts as lost (None: the box alone decides).
     pub lyapunov: Option<(Matrix4<f64>, f64)>,
 }
 
 impl LostRule {
     #[inline]
-    pub fn is_lost(&self, x: &State) -> bool {
+    pub(crate) fn is_lost(&self, x: &State) -> bool {
         let e = x.error_from_top();
         if e.iter().zip(&self.bounds).any(|(e, b)| e.abs() > *b) {
             return true;
@@ -89,7 +95,7 @@ impl LostRule {
 
 impl SwitchRule {
     /// The book's box: `|q1~| <= 0.2, |dq1| <= 0.2, |q2| <= 0.3, |dq2| <= 0.2`.
-    pub const BOOK_BOX: [f64; 4] = [0.2, 0.2, 0.3, 0.2];
+    pub(crate) const BOOK_BOX: [f64; 4] = [0.2, 0.2, 0.3, 0.2];
 
     /// The book's rule: its box, no Lyapunov level, no re-engaging.
     pub const BOOK: SwitchRule = SwitchRule {
@@ -99,7 +105,7 @@ impl SwitchRule {
     };
 
     #[inline]
-    pub fn inside_box(&self, x: &State) -> bool {
+    pub(crate) fn inside_box(&self, x: &State) -> bool {
         // The speeds first: they rule out most states without wrapping any angle.
         if x.dq1.abs() > self.bounds[1] || x.dq2.abs() > self.bounds[3] {
             return false;
@@ -108,7 +114,7 @@ impl SwitchRule {
     }
 
     #[inline]
-    pub fn admits(&self, x: &State) -> bool {
+    pub(crate) fn admits(&self, x: &State) -> bool {
         if !self.inside_box(x) {
             return false;
         }
@@ -128,13 +134,17 @@ impl SwitchRule {
 pub struct Supervisor {
     /// The energy law; always present, since its V (5.21) is reported for any law.
     pub energy: EnergySwingUp,
+    /// The swing-up law that drives the arm while swinging.
     pub swing: SwingUp,
+    /// The balancer that takes over at the top (None: the swing-up runs for ever).
     pub balancer: Option<LinearBalancer>,
+    /// When to hand over to the balancer, and when to give the arm up as lost.
     pub rule: SwitchRule,
     mode: Mode,
 }
 
 impl Supervisor {
+    /// A supervisor that starts swinging.
     pub fn new(energy: EnergySwingUp, swing: SwingUp, balancer: Option<LinearBalancer>, rule: SwitchRule) -> Self {
         Self {
             energy,

@@ -6,19 +6,25 @@ use super::{Model, Params, State};
 /// dynamics and the controllers (each RK stage evaluates them exactly once).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Terms {
+    /// sin q1.
     pub s1: f64,
+    /// cos q1.
     pub c1: f64,
+    /// sin q2.
     pub s2: f64,
+    /// cos q2.
     pub c2: f64,
-    /// sin(q1 + q2), cos(q1 + q2).
+    /// sin(q1 + q2).
     pub s12: f64,
+    /// cos(q1 + q2).
     pub c12: f64,
     /// `Delta = theta1 theta2 - theta3^2 cos^2 q2 > 0` (5.18).
     pub delta: f64,
     /// `1 / Delta`, computed once: both accelerations divide by it.
     pub inv_delta: f64,
-    /// `D11 = theta1 + theta2 + 2 theta3 cos q2` and `D12 = theta2 + theta3 cos q2` (5.5).
+    /// `D11 = theta1 + theta2 + 2 theta3 cos q2` (5.5).
     pub d11: f64,
+    /// `D12 = theta2 + theta3 cos q2` (5.5).
     pub d12: f64,
     /// The bias forces `-C(q, dq) dq - g(q)`: `D ddq = (tau1, 0) + bias` (5.4).
     pub bias: [f64; 2],
@@ -34,14 +40,16 @@ pub struct Terms {
 /// Joint accelerations.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Accelerations {
+    /// The shoulder's acceleration, rad/s^2.
     pub ddq1: f64,
+    /// The elbow's acceleration, rad/s^2.
     pub ddq2: f64,
 }
 
 /// The accelerations of one state as affine functions of the shoulder torque:
 /// `ddq = free + gain tau1` ((5.17)-(5.18) are linear in `tau1`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AffineAccelerations {
+pub(crate) struct AffineAccelerations {
     /// The accelerations under zero torque.
     pub free: [f64; 2],
     /// `d ddq / d tau1 = (theta2, -D12) / Delta`.
@@ -89,7 +97,7 @@ impl Params {
     }
 
     /// The terms of `x`, given `[sin q1, cos q1, sin q2, cos q2]` (the integrator gets
-    /// them cheaply for its inner stages, see [`rotate`]).
+    /// them cheaply for its inner stages, by rotation: see [`rotate_pair`]).
     #[inline(always)]
     pub fn terms_with_trig(&self, x: &State, [s1, c1, s2, c2]: [f64; 4]) -> Terms {
         let [t1, t2, t3, t4, t5] = self.theta;
@@ -156,7 +164,7 @@ impl Model {
     /// parts without the torque while the controller's division is still running, so
     /// the torque enters the next stage's speeds through one multiply-add.
     #[inline(always)]
-    pub fn affine_accelerations(&self, x: &State, t: &Terms) -> AffineAccelerations {
+    pub(crate) fn affine_accelerations(&self, x: &State, t: &Terms) -> AffineAccelerations {
         let t2 = self.params.theta[1];
         let [b1, b2] = self.friction;
         let (d11, d12) = (t.d11, t.d12);
@@ -175,7 +183,7 @@ impl Model {
 /// The plant's mass matrix at one state in its general form, `D = [[d11, d12], [d12,
 /// d22]]` (with a rotor, D22 is no longer theta2), and its determinant.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MassMatrix {
+pub(crate) struct MassMatrix {
     pub d11: f64,
     pub d12: f64,
     pub d22: f64,
@@ -185,7 +193,7 @@ pub struct MassMatrix {
 impl Model {
     /// The mass matrix at a state whose terms are `t`, rotor included.
     #[inline]
-    pub fn mass_matrix(&self, t: &Terms) -> MassMatrix {
+    pub(crate) fn mass_matrix(&self, t: &Terms) -> MassMatrix {
         let [a11, a12, a22] = self.rotor.added_inertia();
         let (d11, d12, d22) = (t.d11 + a11, t.d12 + a12, self.params.theta[1] + a22);
         MassMatrix {
@@ -199,7 +207,7 @@ impl Model {
     /// The friction torques `(b1 dq1 + cf1 atan(k dq1), b2 dq2 + cf2 atan(k dq2))` that
     /// oppose the joints' motion.
     #[inline]
-    pub fn friction_torques(&self, x: &State) -> [f64; 2] {
+    pub(crate) fn friction_torques(&self, x: &State) -> [f64; 2] {
         let k = self.coulomb_steepness;
         let [b1, b2] = self.friction;
         // Most plants have no Coulomb friction: no arctangent for them.
@@ -213,7 +221,7 @@ impl Model {
     /// The accelerations of the plant in full: `D ddq = tau + bias - friction`, with
     /// `tau = (tau1, tau2)` the torques on the two joints (the motor's and any
     /// disturbance), Coulomb friction and the rotor's inertia. The ideal integrator
-    /// uses [`Model::affine_accelerations`], the book's form, instead.
+    /// uses the book's form, (5.17)-(5.18) affine in `tau1`, instead.
     #[inline]
     pub fn accelerations_general(&self, x: &State, t: &Terms, tau: [f64; 2]) -> Accelerations {
         self.accelerations_with_friction(t, tau, self.friction_torques(x))
@@ -222,7 +230,7 @@ impl Model {
     /// [`Self::accelerations_general`] given the friction torques (the integrator
     /// needs them for the energy balance too, and computes them once).
     #[inline]
-    pub fn accelerations_with_friction(&self, t: &Terms, tau: [f64; 2], [f1, f2]: [f64; 2]) -> Accelerations {
+    pub(crate) fn accelerations_with_friction(&self, t: &Terms, tau: [f64; 2], [f1, f2]: [f64; 2]) -> Accelerations {
         let m = self.mass_matrix(t);
         let u1 = tau[0] + t.bias[0] - f1;
         let u2 = tau[1] + t.bias[1] - f2;
@@ -244,7 +252,7 @@ impl Model {
 
     /// The smallest determinant of the mass matrix over every q2: the determinant is a
     /// concave quadratic in cos q2, so its minimum is at cos q2 = 1 or -1.
-    pub fn min_mass_determinant(&self) -> f64 {
+    pub(crate) fn min_mass_determinant(&self) -> f64 {
         let [t1, t2, t3, _, _] = self.params.theta;
         let [a11, a12, a22] = self.rotor.added_inertia();
         let det = |c: f64| (t1 + t2 + a11 + 2.0 * t3 * c) * (t2 + a22) - (t2 + a12 + t3 * c).powi(2);
@@ -265,9 +273,11 @@ pub(crate) fn rotate(sin_a: f64, cos_a: f64, d: f64) -> (f64, f64) {
     (sin_a * cd + cos_a * sd, cos_a * cd - sin_a * sd)
 }
 
-/// [`rotate`] for both joint angles at once, `[q1, q2]`, the two lanes side by side in
-/// one vector register: the same IEEE operations lane by lane, so the same bits as two
-/// calls of [`rotate`], for half the instructions.
+/// `(sin(a + d), cos(a + d))` from `(sin a, cos a)` and a small step `d`, by the
+/// addition formulas, for both joint angles at once, `[q1, q2]`: the two lanes side by
+/// side in one vector register, the same IEEE operations lane by lane, so the same bits
+/// as rotating each angle alone, for half the instructions. Below
+/// [`ROTATE_SERIES_BOUND`] `sin d` and `cos d` come from a short Taylor series.
 #[inline(always)]
 pub fn rotate_pair(sin_a: [f64; 2], cos_a: [f64; 2], d: [f64; 2]) -> ([f64; 2], [f64; 2]) {
     if d[0].abs() < ROTATE_SERIES_BOUND && d[1].abs() < ROTATE_SERIES_BOUND {
@@ -283,7 +293,8 @@ pub fn rotate_pair(sin_a: [f64; 2], cos_a: [f64; 2], d: [f64; 2]) -> ([f64; 2], 
     }
 }
 
-/// Below this the series of [`small_sin_cos`] is exact to the last bit or so.
+/// Below this step `d` the Taylor series of [`rotate_pair`] for `sin d` and `cos d` is
+/// exact to the last bit or so.
 pub const ROTATE_SERIES_BOUND: f64 = 0.015625;
 
 /// Taylor to d^5 and d^6: for |d| < 2^-6 the first omitted terms, d^7 / 7! and

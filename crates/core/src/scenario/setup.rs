@@ -17,13 +17,18 @@ pub struct Setup {
     pub control_params: Params,
     /// The sensors, the motor and the disturbances between them.
     pub hardware: Hardware,
+    /// The supervisor: the swing-up law, the balancer and the switching rule.
     pub supervisor: Supervisor,
+    /// The step, the hold and the torque limit.
     pub config: SimConfig,
+    /// The initial state.
     pub initial: State,
+    /// The simulated time, s.
     pub duration: f64,
 }
 
 impl Setup {
+    /// A simulation of this setup, at t = 0 in the initial state.
     pub fn simulation(&self) -> Simulation {
         Simulation::with_hardware(
             self.model,
@@ -246,7 +251,7 @@ fn invalid(key: &str, message: impl Into<String>) -> ScenarioError {
 impl Scenario {
     /// Every number of the scenario within its key's range (values from a file are
     /// checked as `--set` checks them).
-    pub fn check_ranges(&self) -> Result<(), ScenarioError> {
+    pub(crate) fn check_ranges(&self) -> Result<(), ScenarioError> {
         for key in Key::numeric() {
             if let Some(v) = key.number(self) {
                 key.check(v).map_err(|error| ScenarioError::Value {
@@ -408,6 +413,7 @@ impl Scenario {
         })
     }
 
+    /// kP, kD and kE of (5.21).
     pub fn gains(&self) -> Result<Gains, ScenarioError> {
         self.check_ranges()?;
         Ok(Gains {
@@ -417,13 +423,14 @@ impl Scenario {
         })
     }
 
+    /// The initial state `[initial]`.
     pub fn initial_state(&self) -> Result<State, ScenarioError> {
         self.check_ranges()?;
         let i = &self.initial;
         Ok(State::new(i.q1, i.dq1, i.q2, i.dq2))
     }
 
-    pub fn balancer_choice(&self) -> BalancerChoice {
+    pub(crate) fn balancer_choice(&self) -> BalancerChoice {
         let b = &self.balance;
         match b.law {
             BalanceLaw::Riccati => BalancerChoice::Riccati {
