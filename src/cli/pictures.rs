@@ -59,7 +59,7 @@ mod drawn {
                 .0
                 .render_ui(size, map_frame_scale(size), |ui| picture_frame_ui(ui, &picture));
             ctx.set_theme(theme);
-            Ok(rgba?)
+            rgba
         }
     }
 }
