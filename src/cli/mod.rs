@@ -335,8 +335,8 @@ pub fn message(e: &anyhow::Error) -> String {
 /// expects of a writer), 128 + n for signal n, 3 for the machine's failures, else 2.
 pub fn exit_code(e: &anyhow::Error) -> i32 {
     for cause in e.chain() {
-        if let Some(i) = cause.downcast_ref::<Interrupted>() {
-            return i.exit_code();
+        if let Some(code) = cause.downcast_ref::<Interrupted>().and_then(Interrupted::exit_code) {
+            return code;
         }
         if let Some(io) = cause.downcast_ref::<std::io::Error>()
             && io.kind() == std::io::ErrorKind::BrokenPipe

@@ -1,14 +1,22 @@
-//! Interruption: a flag that the long loops poll, and the registry of what this run is
-//! writing (temporary files, the frames of a clip, folders it made, the encoder
+//! Interruption: the stop tokens that the long loops poll, and the registry of what this
+//! run is writing (temporary files, the frames of a clip, folders it made, the encoder
 //! processes writing them), all removed (or killed) when the run is interrupted or
 //! fails, so nothing half-written is left behind.
+//!
+//! One mechanism stops every long computation. A [`Stop`] token is handed to the work
+//! (a map, a protocol's runs, a clip), which polls it between chunks and ends through
+//! its normal error path with [`Interrupted`]. The process has one token of its own,
+//! [`Stop::process`], which the signal handlers set; work given no token polls that
+//! one. A background job makes a fresh token ([`Stop::new`]), stopped when its owner
+//! cancels it and also when the process's token is set, so that Ctrl+C reaches every
+//! job.
 //!
 //! The signal handlers themselves live at the edge (`cli`); this module only keeps the
 //! state, so the library's loops can stop without knowing about signals.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicI32, Ordering};
-use std::sync::{Mutex, MutexGuard};
+use std::sync::{Arc, LazyLock, Mutex, MutexGuard};
 
 use thiserror::Error;
 
@@ -17,23 +25,46 @@ pub const SIGINT: i32 = 2;
 /// SIGTERM's number: `kill`'s default.
 pub const SIGTERM: i32 = 15;
 
-/// The signal that asked this run to stop; 0 while none has.
-static SIGNAL: AtomicI32 = AtomicI32::new(0);
+/// A token's reason while nothing asked it to stop.
+const RUNNING: i32 = 0;
+/// A token's reason once its owner cancelled it (signals are positive).
+const CANCELLED: i32 = -1;
+
+/// The process's own token: the signal handlers set it.
+static PROCESS: LazyLock<Stop> = LazyLock::new(|| Stop(Arc::new(Flag::new(None))));
 
 /// What this process is writing.
 static IN_PROGRESS: Registry = Registry::new();
 
-/// The run was stopped by a signal; its exit code is 128 + the signal's number.
+/// Why a piece of work stopped before its end.
 #[derive(Debug, Clone, Copy, Error, PartialEq, Eq)]
-#[error("interrupted by {}; no partial output left", signal_name(*signal))]
-pub struct Interrupted {
-    pub signal: i32,
+pub enum Interrupted {
+    /// A signal asked the process to stop: its number.
+    #[error("interrupted by {}; no partial output left", signal_name(*.0))]
+    Signal(i32),
+    /// The token's owner stopped the work: a newer job replaces it, or nobody waits
+    /// for its result any more.
+    #[error("stopped before the end")]
+    Cancelled,
 }
 
 impl Interrupted {
-    /// The shell's convention: 130 for SIGINT, 143 for SIGTERM.
-    pub fn exit_code(&self) -> i32 {
-        128 + self.signal
+    /// The exit code of a process stopped by a signal, by the shell's convention: 128 +
+    /// the signal's number (130 for SIGINT, 143 for SIGTERM). A cancelled job ends no
+    /// process: none.
+    pub fn exit_code(&self) -> Option<i32> {
+        match self {
+            Interrupted::Signal(signal) => Some(128 + signal),
+            Interrupted::Cancelled => None,
+        }
+    }
+
+    fn of(reason: i32) -> Option<Interrupted> {
+        match reason {
+            RUNNING => None,
+            CANCELLED => Some(Interrupted::Cancelled),
+            signal => Some(Interrupted::Signal(signal)),
+        }
     }
 }
 
@@ -45,20 +76,86 @@ fn signal_name(signal: i32) -> String {
     }
 }
 
-/// Records that `signal` asked the run to stop; the first signal is the one kept.
-/// Returns true if this was the first.
-pub fn request(signal: i32) -> bool {
-    SIGNAL
-        .compare_exchange(0, signal, Ordering::SeqCst, Ordering::SeqCst)
-        .is_ok()
+/// A stop request that long loops poll; cloning it gives another handle on the same
+/// request. The first reason given is the one kept.
+#[derive(Debug, Clone)]
+pub struct Stop(Arc<Flag>);
+
+#[derive(Debug)]
+struct Flag {
+    /// [`RUNNING`], [`CANCELLED`] or the number of the signal that asked.
+    reason: AtomicI32,
+    /// A token whose stop stops this one too (the process's, for a job's token).
+    parent: Option<Stop>,
 }
 
-/// `Err` once a stop was requested: the long loops call this between chunks of work.
-pub fn check() -> Result<(), Interrupted> {
-    match SIGNAL.load(Ordering::SeqCst) {
-        0 => Ok(()),
-        signal => Err(Interrupted { signal }),
+impl Flag {
+    fn new(parent: Option<Stop>) -> Self {
+        Self {
+            reason: AtomicI32::new(RUNNING),
+            parent,
+        }
     }
+}
+
+impl Stop {
+    /// The process's token: set by the signal handlers, polled by work given no token
+    /// of its own.
+    pub fn process() -> &'static Stop {
+        &PROCESS
+    }
+
+    /// A fresh token for one piece of work: stopped by [`Self::cancel`], or when the
+    /// process's token is.
+    pub fn new() -> Stop {
+        Stop(Arc::new(Flag::new(Some(Stop::process().clone()))))
+    }
+
+    /// Records that `signal` asked the work to stop. Returns true if this was the first
+    /// request.
+    pub fn request(&self, signal: i32) -> bool {
+        self.set(signal)
+    }
+
+    /// Stops the work without a signal (a job replaced or dropped). Returns true if this
+    /// was the first request.
+    pub fn cancel(&self) -> bool {
+        self.set(CANCELLED)
+    }
+
+    fn set(&self, reason: i32) -> bool {
+        self.0
+            .reason
+            .compare_exchange(RUNNING, reason, Ordering::SeqCst, Ordering::SeqCst)
+            .is_ok()
+    }
+
+    /// `Err` once a stop was requested, of this token or of its parent: the long loops
+    /// call this between chunks of work.
+    pub fn check(&self) -> Result<(), Interrupted> {
+        match Interrupted::of(self.0.reason.load(Ordering::SeqCst)) {
+            Some(stopped) => Err(stopped),
+            None => self.0.parent.as_ref().map_or(Ok(()), Stop::check),
+        }
+    }
+
+    /// Whether a stop was requested (see [`Self::check`]).
+    pub fn is_stopped(&self) -> bool {
+        self.check().is_err()
+    }
+}
+
+impl Default for Stop {
+    /// A fresh token, as [`Stop::new`].
+    fn default() -> Self {
+        Stop::new()
+    }
+}
+
+/// The process's token checked ([`Stop::process`]): for the loops that are given no
+/// token of their own.
+pub fn check() -> Result<(), Interrupted> {
+    Stop::process().check()
 }
 
 /// The process's registry of paths being written.
@@ -274,7 +371,38 @@ mod tests {
 
     #[test]
     fn interrupted_exit_codes_follow_the_shell() {
-        assert_eq!(Interrupted { signal: SIGINT }.exit_code(), 130);
-        assert_eq!(Interrupted { signal: SIGTERM }.exit_code(), 143);
+        assert_eq!(Interrupted::Signal(SIGINT).exit_code(), Some(130));
+        assert_eq!(Interrupted::Signal(SIGTERM).exit_code(), Some(143));
+        assert_eq!(Interrupted::Cancelled.exit_code(), None);
+        assert_eq!(
+            Interrupted::Signal(SIGINT).to_string(),
+            "interrupted by SIGINT (Ctrl+C); no partial output left"
+        );
+    }
+
+    #[test]
+    fn a_token_keeps_its_first_reason_and_its_clones_share_it() {
+        let stop = Stop::new();
+        let clone = stop.clone();
+        assert_eq!(clone.check(), Ok(()));
+        assert!(stop.cancel());
+        assert!(!clone.request(SIGTERM), "the first reason is kept");
+        assert_eq!(clone.check(), Err(Interrupted::Cancelled));
+        assert!(clone.is_stopped());
+        // Another fresh token is not stopped, nor is the process.
+        assert!(!Stop::new().is_stopped());
+        assert_eq!(check(), Ok(()));
+    }
+
+    #[test]
+    fn a_fresh_token_sees_its_parents_stop() {
+        let parent = Stop(Arc::new(Flag::new(None)));
+        let child = Stop(Arc::new(Flag::new(Some(parent.clone()))));
+        assert!(parent.request(SIGINT));
+        assert_eq!(child.check(), Err(Interrupted::Signal(SIGINT)));
+        // A child's own stop does not reach its parent.
+        let other = Stop(Arc::new(Flag::new(Some(Stop(Arc::new(Flag::new(None)))))));
+        other.cancel();
+        assert_eq!(other.0.parent.as_ref().map(Stop::is_stopped), Some(false));
     }
 }
