@@ -8,6 +8,7 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pendubot_batch::{Axis, CellSetups, CpuLanes, MapSpec, run_cpu, run_cpu_cells_with, run_gpu};
+use pendubot_core::cancel::Stop;
 use pendubot_core::scenario::Scenario;
 
 #[path = "common/real_plant.rs"]
@@ -102,6 +103,7 @@ fn cpu_lanes(c: &mut Criterion) {
                             Ok(())
                         },
                         &|_| {},
+                        Stop::process(),
                     )
                     .expect("CPU map");
                     std::hint::black_box(balanced)

@@ -13,6 +13,7 @@ use pendubot_batch::{
     self as batch, Axis, BatchError, Boundary, CellSetups, GpuBatchOptions, Map, MapSpec, Outcome, OutcomeClass,
     cell_scenario, run_cpu, run_cpu_streaming, run_gpu, run_gpu_streaming, run_gpu_with, simulate_cell,
 };
+use pendubot_core::cancel::Stop;
 use pendubot_core::control::Mode;
 use pendubot_core::scenario::Scenario;
 
@@ -654,6 +655,7 @@ fn the_gpu_batch_tells_of_its_cells_after_each_dispatch() {
             Ok(())
         },
         &mut |n| told.borrow_mut().push(n),
+        Stop::process(),
     )
     .expect("map");
     let told = told.into_inner();

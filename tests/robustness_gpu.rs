@@ -3,6 +3,7 @@
 
 use pendubot_batch::robustness::{Engine, Protocol, RunRecord, scores};
 use pendubot_batch::{GpuBatchOptions, JudgeBox, run_gpu_judged};
+use pendubot_core::cancel::Stop;
 use pendubot_core::scenario::Scenario;
 
 mod common;
@@ -179,6 +180,7 @@ fn the_energy_pfl_swing_up_follows_the_cpus_trajectory() {
                 judge,
                 GpuBatchOptions::default(),
                 &mut |_| Ok(()),
+                Stop::process(),
             )
             .expect("gpu")[0];
             let mut sim = setup.simulation();

@@ -10,6 +10,7 @@ use pendubot_batch::{
     Axis, CellRun, CellSetups, CpuLanes, LanePath, MapSpec, group_paths, run_cpu, run_cpu_cells_with,
     simulate_cells_with,
 };
+use pendubot_core::cancel::Stop;
 use pendubot_core::control::Mode;
 use pendubot_core::scenario::Scenario;
 
@@ -481,6 +482,7 @@ fn the_cpu_batch_tells_of_its_cells_as_each_group_finishes() {
                 calls.fetch_add(1, Ordering::SeqCst);
                 largest.fetch_max(n, Ordering::SeqCst);
             },
+            Stop::process(),
         )
         .expect("map");
         // One batch of 49 cells, told of group by group (2 cells in turn, or a group

@@ -18,6 +18,7 @@ use pendubot_batch::{
 };
 #[cfg(feature = "gpu")]
 use pendubot_batch::{GpuBatchOptions, run_gpu_cells_told};
+use pendubot_core::cancel::Stop;
 use pendubot_core::output::{number, write_atomic};
 use pendubot_core::scenario::{Key, Scenario};
 
@@ -218,12 +219,20 @@ fn compute(
     // the GPU's by dispatch), long before a batch reaches the sink.
     let sink: Sink = &mut |first, outcomes| {
         sink(first, outcomes)?;
-        pendubot_core::cancel::check().map_err(BatchError::Interrupted)
+        Stop::process().check().map_err(BatchError::Interrupted)
     };
     let label = match backend {
         Backend::Cpu => {
             let lanes = args.lanes.unwrap_or_else(CpuLanes::best);
-            run_cpu_cells_with(lanes, scenario, spec, cells, sink, &|n| bar.inc(n as u64))?;
+            run_cpu_cells_with(
+                lanes,
+                scenario,
+                spec,
+                cells,
+                sink,
+                &|n| bar.inc(n as u64),
+                Stop::process(),
+            )?;
             let kind = match lanes {
                 CpuLanes::Scalar => "the scalar step".to_string(),
                 _ => format!("{} lanes", lanes.as_str()),
@@ -235,7 +244,8 @@ fn compute(
             let gpu = pendubot_gpu::headless(args.adapter.as_deref())?;
             let name = pendubot_gpu::describe(&gpu.adapter.get_info());
             let options = GpuBatchOptions::default();
-            run_gpu_cells_told(&gpu, scenario, spec, options, cells, sink, &mut |n| bar.inc(n as u64))?;
+            let done = &mut |n: usize| bar.inc(n as u64);
+            run_gpu_cells_told(&gpu, scenario, spec, options, cells, sink, done, Stop::process())?;
             format!("GPU f32, {name}")
         }
         #[cfg(not(feature = "gpu"))]

@@ -14,6 +14,7 @@ use super::basin::Backend;
 use super::pictures::{Painter, parse_size};
 use super::{LARGE_STEPS, ScenarioArgs, Stdout, check_distinct, check_output};
 use pendubot_batch::robustness::{Engine, Protocol, RobustnessError, RunRecord, Scores, scores};
+use pendubot_core::cancel::Stop;
 use pendubot_core::output::{number, write_atomic, write_png};
 
 #[derive(Debug, Args)]
@@ -173,7 +174,7 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     let start = Instant::now();
     let mut progress = |batch: &[RunRecord]| {
         bar.inc(batch.len() as u64);
-        pendubot_core::cancel::check().map_err(RobustnessError::Interrupted)
+        Stop::process().check().map_err(RobustnessError::Interrupted)
     };
     #[cfg(not(feature = "gpu"))]
     let gpu: Option<std::convert::Infallible> = gpu;

@@ -4,6 +4,7 @@ use rayon::prelude::*;
 
 use super::simd::{CellRun, CpuLanes, simulate_cells_with};
 use super::{BatchError, CellSetups, Map, MapSpec, Outcome, Sink, collect};
+use pendubot_core::cancel::{Interrupted, Stop};
 use pendubot_core::scenario::{Scenario, Setup};
 use pendubot_core::sim::Simulation;
 
@@ -43,9 +44,18 @@ pub(super) fn run_in_turn(sims: &mut [Simulation], duration: f64) {
 /// do not matter).
 const CPU_BATCH: usize = 1 << 14;
 
-/// The map on the CPU, f64, every cell in parallel (rayon).
+/// The map on the CPU, f64, every cell in parallel (rayon); a stop of the process
+/// ([`Stop::process`]) ends it.
 pub fn run_cpu(scenario: &Scenario, spec: &MapSpec) -> Result<Map, BatchError> {
-    collect(spec, |sink| run_cpu_streaming(scenario, spec, sink))
+    run_cpu_polling(scenario, spec, Stop::process())
+}
+
+/// [`run_cpu`], ended by `stop` instead (a background job's token): within one group of
+/// cells' time, with [`BatchError::Interrupted`].
+pub fn run_cpu_polling(scenario: &Scenario, spec: &MapSpec, stop: &Stop) -> Result<Map, BatchError> {
+    collect(spec, |sink| {
+        run_cpu_cells_with(CpuLanes::best(), scenario, spec, 0..spec.cells(), sink, &|_| {}, stop)
+    })
 }
 
 /// The map on the CPU, batch by batch: each batch's outcomes go to `sink` as the batch
@@ -64,14 +74,14 @@ pub fn run_cpu_cells(
     cells: std::ops::Range<usize>,
     sink: Sink,
 ) -> Result<(), BatchError> {
-    run_cpu_cells_with(CpuLanes::best(), scenario, spec, cells, sink, &|_| {})
+    run_cpu_cells_with(CpuLanes::best(), scenario, spec, cells, sink, &|_| {}, Stop::process())
 }
 
 /// [`run_cpu_cells`] with the cells stepped as `lanes` says (a kind the CPU lacks runs
 /// scalar), and `done` told of every few cells as they finish (from any thread), long
-/// before their batch is handed to `sink`: a progress bar moves with it. A stop request
-/// (Ctrl+C) skips the groups of cells not yet started, so the run ends within one
-/// group's time.
+/// before their batch is handed to `sink`: a progress bar moves with it. A stop of
+/// `stop` (Ctrl+C on the process's token, or a job's own) skips the groups of cells not
+/// yet started, so the run ends within one group's time.
 pub fn run_cpu_cells_with(
     lanes: CpuLanes,
     scenario: &Scenario,
@@ -79,11 +89,12 @@ pub fn run_cpu_cells_with(
     cells: std::ops::Range<usize>,
     sink: Sink,
     done: &(dyn Fn(usize) + Sync),
+    stop: &Stop,
 ) -> Result<(), BatchError> {
     let mut setups = CellSetups::new(scenario, spec)?;
     let n = cells.end.min(spec.cells());
-    let run_group = |group: &[Setup]| -> Result<Vec<Outcome>, pendubot_core::cancel::Interrupted> {
-        pendubot_core::cancel::check()?;
+    let run_group = |group: &[Setup]| -> Result<Vec<Outcome>, Interrupted> {
+        stop.check()?;
         let outcomes: Vec<Outcome> = simulate_cells_with(lanes, group, spec.duration)
             .iter()
             .map(CellRun::outcome)

@@ -9,6 +9,7 @@ use wgpu::util::DeviceExt;
 
 use super::real::{PlantGpu, columns, is_real, pack_plant};
 use super::{BALANCE_TOLERANCE, BatchError, CellSetups, Map, MapSpec, Outcome, Sink, collect};
+use pendubot_core::cancel::Stop;
 use pendubot_core::control::{Mode, SwingUp};
 use pendubot_core::model::State;
 use pendubot_core::scenario::{Scenario, Setup};
@@ -323,12 +324,17 @@ pub fn run_gpu_cells(
     cells: std::ops::Range<usize>,
     sink: Sink,
 ) -> Result<(), BatchError> {
-    run_gpu_cells_told(gpu, scenario, spec, options, cells, sink, &mut |_| {})
+    run_gpu_cells_told(gpu, scenario, spec, options, cells, sink, &mut |_| {}, Stop::process())
 }
 
 /// [`run_gpu_cells`], with `done` told of the cells' progress after each dispatch, in
 /// cells (a batch's cells times the share of its steps done), long before the batch is
-/// handed to `sink`: a progress bar moves with it.
+/// handed to `sink`: a progress bar moves with it. A stop of `stop` ends the batch
+/// between two dispatches.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the map, its cells, where they go, the progress and the stop"
+)]
 pub fn run_gpu_cells_told(
     gpu: &Gpu,
     scenario: &Scenario,
@@ -337,6 +343,7 @@ pub fn run_gpu_cells_told(
     cells: std::ops::Range<usize>,
     sink: Sink,
     done: &mut dyn FnMut(usize),
+    stop: &Stop,
 ) -> Result<(), BatchError> {
     let mut setups = CellSetups::new(scenario, spec)?;
     let device = &gpu.device;
@@ -352,7 +359,7 @@ pub fn run_gpu_cells_told(
                 packed.push(&s, spec.duration)?;
             }
         }
-        let runs = run_packed(gpu, &pipeline, &limits, &options, &packed, done)?;
+        let runs = run_packed(gpu, &pipeline, &limits, &options, &packed, done, stop)?;
         let outcomes: Vec<Outcome> = runs.iter().zip(&packed.dts).map(|(r, &dt)| outcome(r, dt)).collect();
         sink(first, &outcomes)?;
     }
@@ -368,6 +375,7 @@ fn run_packed(
     options: &GpuBatchOptions,
     packed: &Packed,
     done: &mut dyn FnMut(usize),
+    stop: &Stop,
 ) -> Result<Vec<RunGpu>, BatchError> {
     let total_steps = packed.cells.iter().map(|c| c.flags[0]).max().unwrap_or(0);
     // A real plant's step costs several of a book cell's (about 7 on lavapipe).
@@ -414,6 +422,7 @@ fn run_packed(
             total_steps,
             steps_per_dispatch,
             &mut steps_done,
+            stop,
         )?);
     }
     Ok(out)
@@ -445,13 +454,15 @@ pub struct JudgedRun {
 
 /// Runs `setups` on the GPU, each to its own duration (`setup.duration`), judged by
 /// `judge` in the shader at every step; `progress` gets the runs done after each
-/// batch, and may stop them by returning an error. The results come in order.
+/// batch, and may stop them by returning an error, as `stop` does between two
+/// dispatches. The results come in order.
 pub fn run_gpu_judged(
     gpu: &Gpu,
     setups: &[Setup],
     judge: JudgeBox,
     options: GpuBatchOptions,
     progress: &mut dyn FnMut(usize) -> Result<(), BatchError>,
+    stop: &Stop,
 ) -> Result<Vec<JudgedRun>, BatchError> {
     let pipeline = pipeline(&gpu.device, "main")?;
     let limits = gpu.device.limits();
@@ -470,7 +481,7 @@ pub fn run_gpu_judged(
                 cell.judge_flags = [kind, 0, 0, 0];
             }
         }
-        let runs = run_packed(gpu, &pipeline, &limits, &options, &packed, &mut |_| {})?;
+        let runs = run_packed(gpu, &pipeline, &limits, &options, &packed, &mut |_| {}, stop)?;
         out.extend(runs.iter().zip(&packed.dts).map(|(r, &dt)| JudgedRun {
             first_inside: (r.verdict[0] != 0).then(|| f64::from(r.verdict[1]) * dt),
             last_inside: r.verdict[2] != 0,
@@ -613,6 +624,7 @@ fn run_batch(
     total_steps: u32,
     steps_per_dispatch: u32,
     steps_done: &mut dyn FnMut(u32),
+    stop: &Stop,
 ) -> Result<Vec<RunGpu>, BatchError> {
     let (device, queue) = (&gpu.device, &gpu.queue);
     let bound = bind(gpu, pipeline, work)?;
@@ -642,8 +654,8 @@ fn run_batch(
         let submission = queue.submit([encoder.finish()]);
         wait(device, submission)?;
         steps_done(end);
-        // A stop request (Ctrl+C) ends the batch between two dispatches.
-        pendubot_core::cancel::check().map_err(BatchError::Interrupted)?;
+        // A stop request (Ctrl+C, or a job's own) ends the batch between two dispatches.
+        stop.check().map_err(BatchError::Interrupted)?;
         begin = end;
     }
 }

@@ -17,7 +17,9 @@ pub mod robustness;
 
 pub use boundary::{Boundary, Theory};
 pub use cells::CellSetups;
-pub use cpu::{outcome_of, run_cpu, run_cpu_cells, run_cpu_cells_with, run_cpu_streaming, simulate_cell};
+pub use cpu::{
+    outcome_of, run_cpu, run_cpu_cells, run_cpu_cells_with, run_cpu_polling, run_cpu_streaming, simulate_cell,
+};
 #[cfg(feature = "gpu")]
 pub use gpu::{
     GpuBatchOptions, JudgeBox, JudgedRun, NoiseDraw, noise_on_gpu, run_gpu, run_gpu_cells, run_gpu_cells_told,
@@ -96,7 +98,7 @@ pub enum BatchError {
     /// Writing the outcomes as they come failed.
     #[error("{context}: {error}")]
     Output { context: String, error: std::io::Error },
-    /// A signal asked the map to stop (between two batches).
+    /// The map's stop token asked it to stop (Ctrl+C, or a job replaced).
     #[error("{0}")]
     Interrupted(#[source] pendubot_core::cancel::Interrupted),
 }

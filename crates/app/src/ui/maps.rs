@@ -2,12 +2,9 @@
 //! background thread, coarse first and refined step by step; hover a cell to read it,
 //! click it to load its start or gains into the main simulation.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, channel};
-
 use super::map_view::{MapPicture, map_plot_ui};
-use pendubot_batch::{Axis, Map, MapSpec, OutcomeClass, cell_scenario, run_cpu};
+use crate::jobs::{Job, JobState, Outbox};
+use pendubot_batch::{Axis, BatchError, Map, MapSpec, OutcomeClass, cell_scenario, run_cpu_polling};
 use pendubot_core::scenario::{Key, Scenario};
 
 /// The grids a map goes through, coarse to fine.
@@ -35,18 +32,6 @@ impl MapKind {
     }
 }
 
-/// A map being computed: each finished refinement arrives on `maps`.
-struct Job {
-    maps: Receiver<Result<Map, String>>,
-    cancel: Arc<AtomicBool>,
-}
-
-impl Drop for Job {
-    fn drop(&mut self) {
-        self.cancel.store(true, Ordering::Relaxed);
-    }
-}
-
 pub struct MapsPanel {
     pub open: bool,
     /// The grids, coarse to fine (default [`REFINEMENT`]).
@@ -60,7 +45,8 @@ pub struct MapsPanel {
     pub map: Option<Map>,
     /// The map's picture, drawn as `basin --out` draws it.
     picture: Option<MapPicture>,
-    job: Option<Job>,
+    /// The map being computed: each finished refinement arrives in turn.
+    job: Option<Job<Map, BatchError>>,
     pub message: String,
 }
 
@@ -88,19 +74,15 @@ impl MapsPanel {
         let duration = self.duration;
         let grids = self.grids.clone();
         self.received.clear();
-        let (tx, rx) = channel();
-        let cancel = Arc::new(AtomicBool::new(false));
-        let stop = cancel.clone();
         let base = scenario.clone();
         self.scenario = Some(scenario.clone());
         self.map = None;
         self.picture = None;
         self.message = "computing...".into();
-        let spawned = std::thread::Builder::new().name("pendubot-map".into()).spawn(move || {
+        // A job replaced is dropped here, which cancels it.
+        self.job = None;
+        let spawned = Job::spawn("map", move |stop, out: &Outbox<Map, BatchError>| {
             for n in grids {
-                if stop.load(Ordering::Relaxed) {
-                    return;
-                }
                 let spec = MapSpec {
                     x: x.clone(),
                     y: y.clone(),
@@ -108,18 +90,15 @@ impl MapsPanel {
                     height: n,
                     duration,
                 };
-                let result = run_cpu(&base, &spec).map_err(|e| e.to_string());
-                let failed = result.is_err();
-                if tx.send(result).is_err() || failed {
-                    return;
+                if !out.send(run_cpu_polling(&base, &spec, stop)?) {
+                    break;
                 }
             }
+            Ok(())
         });
         match spawned {
-            Ok(_) => {
-                self.job = Some(Job { maps: rx, cancel });
-            }
-            Err(e) => self.message = format!("cannot start the map thread: {e}"),
+            Ok(job) => self.job = Some(job),
+            Err(e) => self.message = e.to_string(),
         }
     }
 
@@ -129,41 +108,35 @@ impl MapsPanel {
 
     /// Takes in finished refinements.
     pub fn poll(&mut self, ctx: &egui::Context) {
-        let Some(job) = &self.job else {
-            return;
+        let delivered = match &self.job {
+            Some(job) => job.poll(),
+            None => return,
         };
         let mut done = false;
-        loop {
-            match job.maps.try_recv() {
-                Ok(Ok(map)) => {
-                    let n = map.spec.width;
-                    self.received.push(n);
-                    self.message = if n == self.grids.last().copied().unwrap_or(0) {
-                        done = true;
-                        format!("{n}x{n} cells, {} s each", map.spec.duration)
-                    } else {
-                        format!("{n}x{n} cells so far, refining...")
-                    };
-                    let picture = match &self.scenario {
-                        Some(scenario) => MapPicture::new(ctx, &map, scenario, "CPU f64").map_err(|e| e.to_string()),
-                        None => Err("the map's scenario is gone".to_string()),
-                    };
-                    match picture {
-                        Ok(p) => self.picture = Some(p),
-                        Err(e) => self.message = format!("cannot draw the map: {e}"),
-                    }
-                    self.map = Some(map);
-                }
-                Ok(Err(e)) => {
-                    self.message = format!("the map failed: {e}");
-                    done = true;
-                    break;
-                }
-                Err(std::sync::mpsc::TryRecvError::Empty) => break,
-                Err(std::sync::mpsc::TryRecvError::Disconnected) => {
-                    done = true;
-                    break;
-                }
+        for map in delivered.results {
+            let n = map.spec.width;
+            self.received.push(n);
+            self.message = if n == self.grids.last().copied().unwrap_or(0) {
+                done = true;
+                format!("{n}x{n} cells, {} s each", map.spec.duration)
+            } else {
+                format!("{n}x{n} cells so far, refining...")
+            };
+            match &self.scenario {
+                Some(scenario) => match MapPicture::new(ctx, &map, scenario, "CPU f64") {
+                    Ok(p) => self.picture = Some(p),
+                    Err(e) => self.message = format!("cannot draw the map: {e}"),
+                },
+                None => self.message = "cannot draw the map: the map's scenario is gone".into(),
+            }
+            self.map = Some(map);
+        }
+        match delivered.state {
+            JobState::Running => {}
+            JobState::Finished => done = true,
+            JobState::Failed(e) => {
+                self.message = format!("the map failed: {e}");
+                done = true;
             }
         }
         if done {

@@ -4,11 +4,9 @@
 //! first (one run per level), then the repeated noisy ones; a newer change cancels
 //! the job in flight. The UI only reads the latest finished pass.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, TryRecvError, channel};
 use std::time::{Duration, Instant};
 
+use crate::jobs::{Job, JobState, Outbox};
 use crate::ui::robustness_picture::{Picture, picture_ui};
 use pendubot_batch::robustness::{
     Engine, Protocol, RobustnessError, RunRecord, RunSpec, Scores, protocol_names, scores,
@@ -23,18 +21,6 @@ struct Pass {
     records: Vec<RunRecord>,
     /// Every criterion is in (the noisy ones too).
     full: bool,
-}
-
-/// A job in flight: its passes arrive on `passes`; dropping it cancels it.
-struct Job {
-    passes: Receiver<Result<Pass, String>>,
-    cancel: Arc<AtomicBool>,
-}
-
-impl Drop for Job {
-    fn drop(&mut self) {
-        self.cancel.store(true, Ordering::Relaxed);
-    }
 }
 
 /// The latest finished pass, as shown.
@@ -60,7 +46,8 @@ pub struct RobustnessPanel {
     changed_at: Option<Instant>,
     /// The protocol, scenario name and nominal scenario of the job or result shown.
     target: Option<(Protocol, String, Scenario)>,
-    job: Option<Job>,
+    /// The job in flight: its passes arrive in turn; dropping it cancels it.
+    job: Option<Job<Pass, RobustnessError>>,
     /// The latest finished pass for `target`.
     pub outcome: Option<Outcome>,
     pub message: String,
@@ -158,54 +145,35 @@ impl RobustnessPanel {
     }
 
     fn start(&mut self, engine: Engine) {
-        let (tx, rx) = channel();
-        let cancel = Arc::new(AtomicBool::new(false));
-        let stop = cancel.clone();
         // A job replaced is dropped here, which cancels it.
         self.job = None;
-        let spawned = std::thread::Builder::new()
-            .name("pendubot-robustness".into())
-            .spawn(move || {
-                let repeated = |s: &RunSpec| engine.protocol().criteria[s.criterion].repetitions > 1;
-                let (noisy, deterministic): (Vec<RunSpec>, Vec<RunSpec>) =
-                    engine.specs().into_iter().partition(repeated);
-                let mut records = Vec::with_capacity(noisy.len() + deterministic.len());
-                for (specs, full) in [(deterministic, false), (noisy, true)] {
-                    if specs.is_empty() && !full {
-                        continue;
-                    }
-                    let mut stopped = |_: &[RunRecord]| {
-                        if stop.load(Ordering::Relaxed) {
-                            Err(RobustnessError::Cancelled)
-                        } else {
-                            Ok(())
-                        }
-                    };
-                    match engine.run_cpu_specs(&specs, &mut stopped) {
-                        Ok(batch) => records.extend(batch),
-                        // Superseded: nobody waits for this job any more.
-                        Err(_) if stop.load(Ordering::Relaxed) => return,
-                        Err(e) => {
-                            // The UI may be gone already; nothing else to tell.
-                            let _ = tx.send(Err(e.to_string()));
-                            return;
-                        }
-                    }
-                    let pass = Pass {
-                        records: records.clone(),
-                        full,
-                    };
-                    if tx.send(Ok(pass)).is_err() {
-                        return;
-                    }
+        let spawned = Job::spawn("robustness", move |stop, out: &Outbox<Pass, RobustnessError>| {
+            // The job's token ends the runs, within a few thousand steps of a run.
+            let engine = engine.stopped_by(stop.clone());
+            let repeated = |s: &RunSpec| engine.protocol().criteria[s.criterion].repetitions > 1;
+            let (noisy, deterministic): (Vec<RunSpec>, Vec<RunSpec>) = engine.specs().into_iter().partition(repeated);
+            let mut records = Vec::with_capacity(noisy.len() + deterministic.len());
+            for (specs, full) in [(deterministic, false), (noisy, true)] {
+                if specs.is_empty() && !full {
+                    continue;
                 }
-            });
-        match spawned {
-            Ok(_) => {
-                self.message = String::new();
-                self.job = Some(Job { passes: rx, cancel });
+                records.extend(engine.run_cpu_specs(&specs, &mut |_: &[RunRecord]| Ok(()))?);
+                let pass = Pass {
+                    records: records.clone(),
+                    full,
+                };
+                if !out.send(pass) {
+                    break;
+                }
             }
-            Err(e) => self.message = format!("cannot start the robustness thread: {e}"),
+            Ok(())
+        });
+        match spawned {
+            Ok(job) => {
+                self.message = String::new();
+                self.job = Some(job);
+            }
+            Err(e) => self.message = e.to_string(),
         }
     }
 
@@ -214,48 +182,42 @@ impl RobustnessPanel {
         let (Some(job), Some((protocol, name, _))) = (&self.job, &self.target) else {
             return;
         };
+        let delivered = job.poll();
         let mut done = false;
-        loop {
-            match job.passes.try_recv() {
-                Ok(Ok(pass)) => {
-                    let scores = scores(protocol, &pass.records);
-                    let done_criteria: Vec<bool> = (0..protocol.criteria.len())
-                        .map(|c| pass.full || pass.records.iter().any(|r| r.spec.criterion == c))
-                        .collect();
-                    let mut picture = Picture::new(protocol, name, &pass.records, &scores);
-                    for (panel, (criterion, &in_)) in picture
-                        .panels
-                        .iter_mut()
-                        .zip(protocol.criteria.iter().zip(&done_criteria))
-                    {
-                        if !in_ {
-                            panel.title = format!("{}: computing ...", criterion.title);
-                            // No runs yet: no curve rather than a row of zeros.
-                            panel.curves.clear();
-                        }
-                    }
-                    if !pass.full {
-                        picture.caption =
-                            format!("{} on {name}: the repeated criteria are computing ...", protocol.name);
-                    }
-                    done = pass.full;
-                    self.outcome = Some(Outcome {
-                        scores,
-                        done: done_criteria,
-                        full: pass.full,
-                        picture,
-                    });
+        for pass in delivered.results {
+            let scores = scores(protocol, &pass.records);
+            let done_criteria: Vec<bool> = (0..protocol.criteria.len())
+                .map(|c| pass.full || pass.records.iter().any(|r| r.spec.criterion == c))
+                .collect();
+            let mut picture = Picture::new(protocol, name, &pass.records, &scores);
+            for (panel, (criterion, &in_)) in picture
+                .panels
+                .iter_mut()
+                .zip(protocol.criteria.iter().zip(&done_criteria))
+            {
+                if !in_ {
+                    panel.title = format!("{}: computing ...", criterion.title);
+                    // No runs yet: no curve rather than a row of zeros.
+                    panel.curves.clear();
                 }
-                Ok(Err(e)) => {
-                    self.message = format!("the protocol failed: {e}");
-                    done = true;
-                    break;
-                }
-                Err(TryRecvError::Empty) => break,
-                Err(TryRecvError::Disconnected) => {
-                    done = true;
-                    break;
-                }
+            }
+            if !pass.full {
+                picture.caption = format!("{} on {name}: the repeated criteria are computing ...", protocol.name);
+            }
+            done = pass.full;
+            self.outcome = Some(Outcome {
+                scores,
+                done: done_criteria,
+                full: pass.full,
+                picture,
+            });
+        }
+        match delivered.state {
+            JobState::Running => {}
+            JobState::Finished => done = true,
+            JobState::Failed(e) => {
+                self.message = format!("the protocol failed: {e}");
+                done = true;
             }
         }
         if done {
@@ -357,8 +319,8 @@ impl RobustnessPanel {
 mod tests {
     use super::*;
 
-    fn cancel_flag(panel: &RobustnessPanel) -> Arc<AtomicBool> {
-        panel.job.as_ref().map(|j| j.cancel.clone()).expect("a job in flight")
+    fn stop_of(panel: &RobustnessPanel) -> pendubot_core::cancel::Stop {
+        panel.job.as_ref().map(|j| j.stop().clone()).expect("a job in flight")
     }
 
     #[test]
@@ -366,21 +328,21 @@ mod tests {
         let mut panel = RobustnessPanel::default();
         let mut scenario = Scenario::preset("dfki-energy-pfl").expect("preset");
         panel.request(&scenario);
-        let first = cancel_flag(&panel);
-        // The protocol owns the start: the same nominal scenario, the same job.
+        let first = stop_of(&panel);
+        // The protocol owns the start: the same nominal scenario, the same job (a job
+        // replaced would be dropped, which stops its token).
         scenario.set("initial.q1=0.3").expect("q1");
         panel.request(&scenario);
-        assert!(Arc::ptr_eq(&first, &cancel_flag(&panel)), "no new job");
-        assert!(!first.load(Ordering::Relaxed));
+        assert!(!first.is_stopped(), "no new job");
+        assert!(!stop_of(&panel).is_stopped());
         // A gain is the controller's: a new job, the old one cancelled.
         scenario.set("gains.ke=7").expect("kE");
         panel.request(&scenario);
-        let second = cancel_flag(&panel);
-        assert!(!Arc::ptr_eq(&first, &second), "a new job");
-        assert!(first.load(Ordering::Relaxed), "the old job is cancelled");
-        assert!(!second.load(Ordering::Relaxed));
+        let second = stop_of(&panel);
+        assert!(first.is_stopped(), "the old job is cancelled");
+        assert!(!second.is_stopped(), "a new job");
         drop(panel);
-        assert!(second.load(Ordering::Relaxed), "closing the app cancels it too");
+        assert!(second.is_stopped(), "closing the app cancels it too");
     }
 
     #[test]

@@ -9,6 +9,7 @@ use super::SuccessKind;
 use super::{Judge, Perturbation, Physical, Protocol, PulseDraw, RobustnessError, Target};
 #[cfg(feature = "gpu")]
 use crate::{GpuBatchOptions, JudgeBox, run_gpu_judged};
+use pendubot_core::cancel::Stop;
 use pendubot_core::scenario::{
     ActuatorSection, InertiaAbout, JointWord, Key, PulseSection, Scenario, ScenarioError, Setup,
 };
@@ -112,12 +113,14 @@ pub struct Engine {
     nominal: Scenario,
     seed: u32,
     joints: Option<JointModel>,
+    /// The token the runs poll: the process's unless [`Engine::stopped_by`] gave one.
+    stop: Stop,
 }
 
 /// Runs stepped in turn on one thread.
 const RUNS_IN_TURN: usize = 2;
 
-/// Steps between two looks at the stop flag within a run.
+/// Steps between two looks at the stop token within a run.
 const CANCEL_POLL: u64 = 1 << 13;
 
 const PLANT_THETAS: [Key; 5] = [
@@ -196,7 +199,14 @@ impl Engine {
             nominal,
             seed,
             joints,
+            stop: Stop::process().clone(),
         })
+    }
+
+    /// The engine with its runs ended by `stop` (a background job's token) instead of
+    /// the process's: within a few thousand steps, with [`RobustnessError::Interrupted`].
+    pub fn stopped_by(self, stop: Stop) -> Engine {
+        Engine { stop, ..self }
     }
 
     pub fn protocol(&self) -> &Protocol {
@@ -348,7 +358,7 @@ impl Engine {
             .collect();
         for step in 0..self.protocol.steps() {
             // A stop request ends long runs early; the batch then reports it.
-            if step % CANCEL_POLL == 0 && pendubot_core::cancel::check().is_err() {
+            if step % CANCEL_POLL == 0 && self.stop.is_stopped() {
                 break;
             }
             let mut stepping = false;
@@ -416,7 +426,7 @@ impl Engine {
                     self.judge_in_turn(specs, &setups)
                 })
                 .collect();
-            pendubot_core::cancel::check().map_err(RobustnessError::Interrupted)?;
+            self.stop.check().map_err(RobustnessError::Interrupted)?;
             progress(&batch)?;
             records.extend(batch);
         }
@@ -445,8 +455,15 @@ impl Engine {
         let mut records = Vec::with_capacity(specs.len());
         // Pieces of the runs, so that the bar moves and a signal is seen between them.
         for (specs, setups) in specs.chunks(GPU_PIECE).zip(setups.chunks(GPU_PIECE)) {
-            pendubot_core::cancel::check().map_err(RobustnessError::Interrupted)?;
-            let runs = run_gpu_judged(gpu, setups, judge, GpuBatchOptions::default(), &mut |_| Ok(()))?;
+            self.stop.check().map_err(RobustnessError::Interrupted)?;
+            let runs = run_gpu_judged(
+                gpu,
+                setups,
+                judge,
+                GpuBatchOptions::default(),
+                &mut |_| Ok(()),
+                &self.stop,
+            )?;
             let batch: Vec<RunRecord> = specs
                 .iter()
                 .zip(&runs)

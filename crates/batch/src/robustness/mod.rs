@@ -27,9 +27,6 @@ pub enum RobustnessError {
     Unknown { name: String },
     #[error("tune: {0}")]
     Tune(String),
-    /// The caller stopped the runs (a newer computation supersedes them).
-    #[error("stopped before the end")]
-    Cancelled,
     #[error("cannot read protocol file {path}: {source}")]
     Io {
         path: String,
@@ -58,6 +55,8 @@ pub enum RobustnessError {
         value: f64,
         error: Box<ScenarioError>,
     },
+    /// The engine's stop token asked the runs to stop (Ctrl+C, or a newer computation
+    /// superseding them).
     #[error("{0}")]
     Interrupted(#[source] pendubot_core::cancel::Interrupted),
     /// The GPU batch could not run the protocol's runs.
