@@ -3,13 +3,15 @@
 
 use egui::Vec2;
 
-use super::{Action, KICK_AMPLITUDE, KICK_PER_LINK, LabApp};
+use super::lesson::{LessonPlayer, caption_ui};
+use super::presentation::{high_contrast_arm, time_and_mode_ui};
+use super::{Action, KICK_AMPLITUDE, KICK_PER_LINK, Shared};
 use pendubot_core::sim::Joint;
 use pendubot_render::{ArmCallback, ArmLayout, ArmPalette, ArmScene};
 
 /// What the user is dragging in the arm view.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) enum Drag {
+enum Drag {
     /// Posing the initial state by link 1 or link 2.
     Link1,
     Link2,
@@ -52,19 +54,37 @@ fn distance_to_segment(p: glam::Vec2, a: glam::Vec2, b: glam::Vec2) -> f32 {
     p.distance(a + along * ab)
 }
 
-impl LabApp {
-    pub(super) fn arm_ui(&mut self, ui: &mut egui::Ui) {
+/// The arm view's own state: what is being dragged.
+#[derive(Debug, Clone, Default)]
+pub(super) struct ArmView {
+    drag: Option<Drag>,
+}
+
+impl ArmView {
+    /// The arm, with `compared` (the compared run's q1, q2) over it and the caption of
+    /// `lesson`'s step under it.
+    pub(super) fn ui(
+        &mut self,
+        ui: &mut egui::Ui,
+        shared: &mut Shared,
+        compared: Option<[f64; 2]>,
+        lesson: Option<&LessonPlayer>,
+    ) {
+        let running = shared.running();
+        let scenario = &mut shared.edited.scenario;
+        let (data, settings) = (&shared.data, &shared.settings);
+        // Asked of the app once the view is drawn, in order.
+        let mut asked = Vec::new();
         let size = ui.available_size().max(Vec2::splat(32.0));
         let (rect, response) = ui.allocate_exact_size(size, egui::Sense::drag());
-        let lengths = self
-            .scenario
+        let lengths = scenario
             .model()
             .map(|m| m.lengths)
             .unwrap_or(pendubot_core::model::Params::BOOK.default_lengths());
         let layout = ArmLayout::new(glam::Vec2::new(rect.width(), rect.height()), lengths);
-        let (mut q1, mut q2, tau) = match self.data.latest {
+        let (mut q1, mut q2, tau) = match data.latest {
             Some(s) => (s.state.q1, s.state.q2, s.tau),
-            None => (self.scenario.initial.q1, self.scenario.initial.q2, 0.0),
+            None => (scenario.initial.q1, scenario.initial.q2, 0.0),
         };
         if let Some(pos) = response.interact_pointer_pos() {
             let p = glam::Vec2::new(pos.x - rect.left(), pos.y - rect.top());
@@ -76,7 +96,7 @@ impl LabApp {
                 // Grab the link nearer the pointer, in the pose on screen.
                 let (elbow, tip) = layout.joints(lengths, q1, q2);
                 let link2 = grabs_link2(p, layout.shoulder, elbow, tip);
-                self.drag = Some(if link2 && self.running() {
+                self.drag = Some(if link2 && running {
                     // The arm runs on: a drag on link 2 kicks it.
                     Drag::Kick {
                         from: p,
@@ -85,22 +105,22 @@ impl LabApp {
                     }
                 } else {
                     // Posing the initial state: from the pose on screen, paused.
-                    self.scenario.initial.q1 = pendubot_core::model::wrap_angle(q1);
-                    self.scenario.initial.q2 = pendubot_core::model::wrap_angle(q2);
-                    self.act(Action::Pause);
+                    scenario.initial.q1 = pendubot_core::model::wrap_angle(q1);
+                    scenario.initial.q2 = pendubot_core::model::wrap_angle(q2);
+                    asked.push(Action::Pause);
                     if link2 { Drag::Link2 } else { Drag::Link1 }
                 });
             }
             match self.drag {
                 Some(Drag::Link1) => {
                     let w = world(p);
-                    self.scenario.initial.q1 = w.y.atan2(w.x);
+                    scenario.initial.q1 = w.y.atan2(w.x);
                 }
                 Some(Drag::Link2) => {
-                    let q1 = self.scenario.initial.q1;
+                    let q1 = scenario.initial.q1;
                     let e = glam::DVec2::from(pendubot_core::model::joints(lengths, q1, 0.0).0);
                     let rel = world(p) - e;
-                    self.scenario.initial.q2 = pendubot_core::model::wrap_angle(rel.y.atan2(rel.x) - q1);
+                    scenario.initial.q2 = pendubot_core::model::wrap_angle(rel.y.atan2(rel.x) - q1);
                 }
                 Some(Drag::Kick { from, .. }) => {
                     let amplitude = kick_of_drag(world(p) - world(from), q1 + q2, lengths[1]);
@@ -109,24 +129,24 @@ impl LabApp {
                 None => {}
             }
             if matches!(self.drag, Some(Drag::Link1 | Drag::Link2)) {
-                self.scenario.initial.dq1 = 0.0;
-                self.scenario.initial.dq2 = 0.0;
+                scenario.initial.dq1 = 0.0;
+                scenario.initial.dq2 = 0.0;
             }
         }
         match self.drag {
             Some(Drag::Link1 | Drag::Link2) => {
-                q1 = self.scenario.initial.q1;
-                q2 = self.scenario.initial.q2;
+                q1 = scenario.initial.q1;
+                q2 = scenario.initial.q2;
                 if response.drag_stopped() {
                     self.drag = None;
-                    self.act(Action::Edited);
-                    self.act(Action::Play);
+                    asked.push(Action::Edited);
+                    asked.push(Action::Play);
                 }
             }
             Some(Drag::Kick { amplitude, .. }) if response.drag_stopped() => {
                 self.drag = None;
                 if amplitude != 0.0 {
-                    self.act(Action::Kick {
+                    asked.push(Action::Kick {
                         joint: Joint::Elbow,
                         amplitude,
                     });
@@ -140,7 +160,7 @@ impl LabApp {
         let trail: Vec<[f64; 2]> = if posing {
             Vec::new()
         } else {
-            self.data.trail.iter().map(|p| [p[1], p[2]]).collect()
+            data.trail.iter().map(|p| [p[1], p[2]]).collect()
         };
         let scene = ArmScene {
             lengths,
@@ -149,20 +169,14 @@ impl LabApp {
             tau,
             tau_full_scale: 5.0,
             trail,
-            palette: if self.settings.presentation {
-                super::presentation::high_contrast_arm()
+            palette: if settings.presentation {
+                high_contrast_arm()
             } else {
                 ArmPalette::new(visuals.dark_mode)
             },
             show_ghost: true,
             // The compared run's arm, unless the first is being posed.
-            compare: self
-                .compare
-                .run
-                .as_ref()
-                .and_then(|r| r.data.latest)
-                .filter(|_| !posing)
-                .map(|s| [s.state.q1, s.state.q2]),
+            compare: compared.filter(|_| !posing),
         };
         let shapes = scene.shapes(layout.size);
         ui.painter().add(egui_wgpu::Callback::new_paint_callback(
@@ -172,8 +186,8 @@ impl LabApp {
                 size_points: layout.size,
             },
         ));
-        if self.settings.presentation {
-            self.time_and_mode_ui(ui, rect);
+        if settings.presentation {
+            time_and_mode_ui(ui, rect, data, settings);
         } else {
             ui.painter().text(
                 rect.left_top() + Vec2::new(8.0, 6.0),
@@ -183,7 +197,9 @@ impl LabApp {
                 visuals.text_color(),
             );
         }
-        self.caption_ui(ui, rect);
+        if let Some(player) = lesson {
+            caption_ui(ui, rect, player);
+        }
         // The kick being dragged: an arrow from the grab, and its size.
         if let Some(Drag::Kick { from, to, amplitude }) = self.drag {
             let (a, b) = (
@@ -199,6 +215,9 @@ impl LabApp {
                 egui::FontId::proportional(14.0),
                 colour,
             );
+        }
+        for action in asked {
+            shared.act(action);
         }
     }
 }

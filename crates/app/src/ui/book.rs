@@ -1,8 +1,9 @@
 //! The app's Book window: the book's figures 5.2-5.4 for the current run (drawn by
 //! [`figure_ui`], as `pendubot figure` draws them), with a compared run over it.
 
+use super::compare::ComparePanel;
 use super::figure::{Figure, FigureData, figure_ui};
-use super::{Action, LabApp};
+use super::{Action, Shared};
 
 /// The app's Book window: which figure it shows.
 #[derive(Debug, Clone, PartialEq)]
@@ -20,10 +21,11 @@ impl Default for BookPanel {
     }
 }
 
-impl LabApp {
-    /// The Book window: the chosen figure of the book for the current run.
-    pub(super) fn book_ui(&mut self, ui: &mut egui::Ui) {
-        let mut open = self.book.open;
+impl BookPanel {
+    /// The Book window: the chosen figure of the book for the current run, `compare`'s
+    /// run over it.
+    pub(super) fn window_ui(&mut self, ui: &mut egui::Ui, shared: &mut Shared, compare: &ComparePanel) {
+        let mut open = self.open;
         let mut load = None;
         egui::Window::new("Book")
             .open(&mut open)
@@ -32,12 +34,12 @@ impl LabApp {
                 ui.horizontal(|ui| {
                     for f in Figure::ALL {
                         let text = format!("Figure {}", f.number());
-                        if ui.selectable_label(self.book.figure == f, text).clicked() {
-                            self.book.figure = f;
+                        if ui.selectable_label(self.figure == f, text).clicked() {
+                            self.figure = f;
                         }
                     }
                     ui.separator();
-                    let preset = self.book.figure.preset();
+                    let preset = self.figure.preset();
                     if ui
                         .button(format!("Run {preset}"))
                         .on_hover_text("load the preset the book's figure shows")
@@ -46,10 +48,10 @@ impl LabApp {
                         load = Some(preset);
                     }
                 });
-                let figure = self.book.figure;
-                match FigureData::new(figure, figure.span(), &self.data, &self.scenario) {
+                let figure = self.figure;
+                match FigureData::new(figure, figure.span(), &shared.data, &shared.edited.scenario) {
                     Ok(mut data) => {
-                        data.compared = self.overlay();
+                        data.compared = compare.overlay();
                         figure_ui(ui, &data);
                     }
                     Err(e) => {
@@ -57,9 +59,9 @@ impl LabApp {
                     }
                 }
             });
-        self.book.open = open;
+        self.open = open;
         if let Some(preset) = load {
-            self.act(Action::LoadPreset(preset));
+            shared.act(Action::LoadPreset(preset));
         }
     }
 }

@@ -7,11 +7,10 @@ use egui::RichText;
 
 use super::data::ViewData;
 use super::plots::Overlay;
-use super::{Action, LabApp};
-use crate::worker::{Batch, Command};
+use super::{Action, Shared};
+use crate::worker::Batch;
 use pendubot_core::control::Mode;
 use pendubot_core::scenario::{BalanceLaw, Scenario, ScenarioError, SwingLaw};
-use pendubot_core::sim::Simulation;
 
 /// What the Compare menu compares the current scenario with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -145,56 +144,29 @@ pub struct ComparePanel {
     pub problem: Option<String>,
 }
 
-impl LabApp {
-    /// Compares the main run with `scenario` from now on (both restart): the names go
-    /// into every legend. The headless path feeds the compared samples itself.
-    pub fn set_compare(&mut self, scenario: Scenario, names: [String; 2]) {
-        let lengths = scenario
-            .model()
-            .map(|m| m.lengths)
-            .unwrap_or(pendubot_core::model::Params::BOOK.default_lengths());
-        self.compare.run = Some(CompareRun {
+impl CompareRun {
+    /// A comparison named `names`, nothing of it received yet.
+    pub(super) fn new(names: [String; 2], data: ViewData) -> Self {
+        Self {
             names,
-            data: ViewData::new(scenario.sim.dt, lengths),
+            data,
             received: false,
-        });
-        if self.compare.choice == CompareChoice::Off {
-            self.compare.choice = CompareChoice::Given;
-        }
-        self.send(Command::Compare(Some(Box::new(scenario))));
-    }
-
-    /// The compared run, its names and data (None when nothing is compared).
-    pub fn compare_run(&self) -> Option<&CompareRun> {
-        self.compare.run.as_ref()
-    }
-
-    /// The compared run's data (None when nothing is compared).
-    pub fn compare_data_mut(&mut self) -> Option<&mut ViewData> {
-        self.compare.run.as_mut().map(|r| &mut r.data)
-    }
-
-    /// Shows the compared `sim` as it stands now (the headless path).
-    pub fn show_compare_finished(&mut self, sim: &Simulation) {
-        if let Some(run) = &mut self.compare.run {
-            if let Some((t, _)) = sim.switched() {
-                run.data.note_switch(t);
-            }
-            run.data.snapshot = Some(crate::worker::Snapshot::of(sim));
         }
     }
+}
 
+impl ComparePanel {
     /// Takes the compared run's part of a batch from the worker.
-    pub(super) fn ingest_compare(&mut self, batch: &mut Batch) {
-        match (batch.compare.take(), &mut self.compare.run) {
+    pub(super) fn ingest(&mut self, batch: &mut Batch) {
+        match (batch.compare.take(), &mut self.run) {
             (Some(lane), Some(run)) => {
                 run.received = true;
                 run.data.ingest(*lane);
             }
             // The worker ended it (a new main run on another clock): so does the UI.
             (None, Some(run)) if run.received => {
-                self.compare.run = None;
-                self.compare.choice = CompareChoice::Off;
+                self.run = None;
+                self.choice = CompareChoice::Off;
             }
             _ => {}
         }
@@ -202,97 +174,62 @@ impl LabApp {
 
     /// What the plots draw over the main run.
     pub(super) fn overlay(&self) -> Option<Overlay<'_>> {
-        self.compare.run.as_ref().map(|r| Overlay {
+        self.run.as_ref().map(|r| Overlay {
             data: &r.data,
             names: [&r.names[0], &r.names[1]],
         })
     }
 
-    /// Starts the comparison `choice` of the current scenario, or ends it.
-    pub(super) fn start_compare(&mut self, choice: CompareChoice) {
-        self.compare.problem = None;
-        match choice.compared(&self.scenario) {
-            Ok(Some((scenario, names))) => {
-                self.compare.choice = choice;
-                self.set_compare(scenario, names);
-                self.send(Command::Play);
-            }
-            Ok(None) => {
-                self.compare.choice = CompareChoice::Off;
-                self.compare.run = None;
-                self.send(Command::Compare(None));
-            }
-            Err(e) => self.compare.problem = Some(format!("{}: {e}", choice.label())),
-        }
-    }
-
-    /// After a new scenario is loaded: the menu's comparison follows it; one from the
-    /// command line goes on beside the new scenario (the worker restarts both).
-    pub(super) fn follow_compare(&mut self) {
-        match self.compare.choice {
-            CompareChoice::Off => {}
-            CompareChoice::Given => {
-                if let Some(run) = &mut self.compare.run {
-                    run.names[0] = scenario_name(&self.scenario);
-                }
-            }
-            choice => self.start_compare(choice),
-        }
-    }
-
-    /// The C key opens and closes the Compare window.
-    pub(super) fn compare_shortcut_ui(&mut self, ui: &mut egui::Ui) {
-        if ui.ctx().egui_wants_keyboard_input() {
-            return;
-        }
-        if ui.input_mut(|i| i.consume_key(egui::Modifiers::NONE, egui::Key::C)) {
-            self.compare.open = !self.compare.open;
-        }
+    /// The compared run's arm now, (q1, q2), for the arm view.
+    pub(super) fn pose(&self) -> Option<[f64; 2]> {
+        self.run
+            .as_ref()
+            .and_then(|r| r.data.latest)
+            .map(|s| [s.state.q1, s.state.q2])
     }
 
     /// The choices, as the Compare window and the scenario menu list them.
-    pub(super) fn compare_menu_ui(&mut self, ui: &mut egui::Ui) {
+    pub(super) fn menu_ui(&self, ui: &mut egui::Ui, shared: &mut Shared) {
         for choice in CompareChoice::MENU {
-            if ui
-                .selectable_label(self.compare.choice == choice, choice.label())
-                .clicked()
-            {
-                self.act(Action::Compare(choice));
+            if ui.selectable_label(self.choice == choice, choice.label()).clicked() {
+                shared.act(Action::Compare(choice));
             }
         }
     }
 
-    pub(super) fn compare_window_ui(&mut self, ui: &mut egui::Ui) {
-        let mut open = self.compare.open;
+    /// The Compare window (C).
+    pub(super) fn window_ui(&mut self, ui: &mut egui::Ui, shared: &mut Shared) {
+        let mut open = self.open;
         egui::Window::new("Compare")
             .open(&mut open)
             .default_width(320.0)
             .show(ui.ctx(), |ui| {
                 ui.label("Run a second controller beside this one, from the same start, in lockstep:");
-                self.compare_menu_ui(ui);
-                if self.compare.choice == CompareChoice::Given {
+                self.menu_ui(ui, shared);
+                if self.choice == CompareChoice::Given {
                     ui.label(RichText::new(CompareChoice::Given.label()).strong());
                 }
-                if let Some(p) = &self.compare.problem {
+                if let Some(p) = &self.problem {
                     ui.colored_label(egui::Color32::from_rgb(240, 90, 80), p);
                 }
-                if let Some(run) = &self.compare.run {
+                if let Some(run) = &self.run {
                     ui.separator();
                     ui.label(format!("first: {}", run.names[0]));
                     ui.colored_label(compare_colour(), format!("second: {}", run.names[1]));
                 }
             });
-        self.compare.open = open;
+        self.open = open;
     }
 
-    /// Both runs' modes, switch times and peak torques, for the indicators.
-    pub(super) fn compare_indicators_ui(&self, ui: &mut egui::Ui) {
-        let Some(run) = &self.compare.run else {
+    /// Both runs' modes, switch times and peak torques, for the indicators (`data`:
+    /// the main run's).
+    pub(super) fn indicators_ui(&self, ui: &mut egui::Ui, data: &ViewData) {
+        let Some(run) = &self.run else {
             return;
         };
         ui.heading("Compare");
         let rows = [
-            (&run.names[0], &self.data, ui.visuals().text_color()),
+            (&run.names[0], data, ui.visuals().text_color()),
             (&run.names[1], &run.data, compare_colour()),
         ];
         for (name, data, colour) in rows {
@@ -332,6 +269,7 @@ pub fn compare_colour() -> egui::Color32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ui::LabApp;
 
     #[test]
     fn each_menu_choice_compares_the_current_scenario_with_one_change() {

@@ -5,7 +5,7 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::ops::RangeInclusive;
 
-use super::{Action, LabApp};
+use super::{Action, Shared, Window};
 use pendubot_core::scenario::{BalanceLaw, Key, Scenario, SwingLaw, Value};
 
 /// One slider-plus-number row for a numeric scenario key. The unit, the hover text
@@ -119,10 +119,23 @@ const SWITCH: [SliderRow; 5] = [
     SliderRow::new(Key::SwitchLyapunovLevel, "e'Pe <= (0: off)", 0.0, 50.0, false),
 ];
 const RICCATI_R: [SliderRow; 1] = [SliderRow::new(Key::BalanceR, "R", 0.01, 100.0, true)];
-impl LabApp {
-    pub(super) fn controls_ui(&mut self, ui: &mut egui::Ui) {
+/// The controls panel's own state: the scenario file's path as typed.
+pub(super) struct ControlsPanel {
+    file_path: String,
+}
+
+impl Default for ControlsPanel {
+    fn default() -> Self {
+        Self {
+            file_path: String::from("scenario.toml"),
+        }
+    }
+}
+
+impl ControlsPanel {
+    pub(super) fn ui(&mut self, ui: &mut egui::Ui, shared: &mut Shared) {
         let mut edited = false;
-        let s = &mut self.scenario;
+        let s = &mut shared.edited.scenario;
         let mut row = |ui: &mut egui::Ui, s: &mut Scenario, row: SliderRow| {
             edited |= slider_row_ui(ui, row, s);
         };
@@ -225,7 +238,7 @@ impl LabApp {
             ));
         }
         if ui.button("Plant (T): model error, friction, sensors, motor").clicked() {
-            self.plant_open = !self.plant_open;
+            shared.act(Action::Toggle(Window::Plant));
         }
         ui.separator();
         ui.heading("Scenario file");
@@ -239,14 +252,14 @@ impl LabApp {
                 file = Some(Action::Save(self.file_path.clone()));
             }
         });
-        if !self.status.is_empty() {
-            ui.label(&self.status);
+        if !shared.status.is_empty() {
+            ui.label(&shared.status);
         }
         if edited || law_edited {
-            self.act(Action::Edited);
+            shared.act(Action::Edited);
         }
         if let Some(action) = file {
-            self.act(action);
+            shared.act(action);
         }
     }
 }

@@ -2,7 +2,7 @@
 
 use egui::{Key, Modifiers, RichText};
 
-use super::{Action, KICK_AMPLITUDE, LabApp, next_scale};
+use super::{Action, KICK_AMPLITUDE, Settings, Shared, Window};
 use pendubot_core::sim::Joint;
 
 /// The keys the help window lists, in its order.
@@ -32,112 +32,116 @@ const KEYS: [(&str, &str); 17] = [
     ),
 ];
 
-impl LabApp {
-    /// Acts on the keys pressed this frame.
-    pub(super) fn shortcuts_ui(&mut self, ui: &mut egui::Ui) {
-        // No shortcuts while typing into a field.
-        if ui.ctx().egui_wants_keyboard_input() {
-            return;
-        }
-        let (space, r, s, plus, minus, f, shot, help, esc, m, b, t, k, u, p, next, back) = ui.input_mut(|i| {
-            (
-                i.consume_key(Modifiers::NONE, Key::Space),
-                i.consume_key(Modifiers::NONE, Key::R),
-                i.consume_key(Modifiers::NONE, Key::S),
-                i.consume_key(Modifiers::NONE, Key::Plus)
-                    || i.consume_key(Modifiers::NONE, Key::Equals)
-                    || i.consume_key(Modifiers::SHIFT, Key::Equals),
-                i.consume_key(Modifiers::NONE, Key::Minus),
-                i.consume_key(Modifiers::NONE, Key::F),
-                // Every press counts: two in one frame are two screenshots.
-                i.count_and_consume_key(Modifiers::COMMAND, Key::S),
-                i.consume_key(Modifiers::NONE, Key::H) || i.consume_key(Modifiers::NONE, Key::F1),
-                i.consume_key(Modifiers::NONE, Key::Escape),
-                i.consume_key(Modifiers::NONE, Key::M),
-                i.consume_key(Modifiers::NONE, Key::B),
-                i.consume_key(Modifiers::NONE, Key::T),
-                i.consume_key(Modifiers::NONE, Key::K),
-                i.consume_key(Modifiers::NONE, Key::U),
-                i.consume_key(Modifiers::NONE, Key::P),
-                i.consume_key(Modifiers::NONE, Key::PageDown),
-                i.consume_key(Modifiers::NONE, Key::PageUp),
-            )
+/// Acts on the keys pressed this frame: what the app does is asked of it, the settings
+/// and the window's requests are set here.
+pub(super) fn shortcuts_ui(ui: &mut egui::Ui, shared: &mut Shared) {
+    // No shortcuts while typing into a field.
+    if ui.ctx().egui_wants_keyboard_input() {
+        return;
+    }
+    let (space, r, s, plus, minus, f, shot, help, esc, m, b, t, k, u, p, next, back, c) = ui.input_mut(|i| {
+        (
+            i.consume_key(Modifiers::NONE, Key::Space),
+            i.consume_key(Modifiers::NONE, Key::R),
+            i.consume_key(Modifiers::NONE, Key::S),
+            i.consume_key(Modifiers::NONE, Key::Plus)
+                || i.consume_key(Modifiers::NONE, Key::Equals)
+                || i.consume_key(Modifiers::SHIFT, Key::Equals),
+            i.consume_key(Modifiers::NONE, Key::Minus),
+            i.consume_key(Modifiers::NONE, Key::F),
+            // Every press counts: two in one frame are two screenshots.
+            i.count_and_consume_key(Modifiers::COMMAND, Key::S),
+            i.consume_key(Modifiers::NONE, Key::H) || i.consume_key(Modifiers::NONE, Key::F1),
+            i.consume_key(Modifiers::NONE, Key::Escape),
+            i.consume_key(Modifiers::NONE, Key::M),
+            i.consume_key(Modifiers::NONE, Key::B),
+            i.consume_key(Modifiers::NONE, Key::T),
+            i.consume_key(Modifiers::NONE, Key::K),
+            i.consume_key(Modifiers::NONE, Key::U),
+            i.consume_key(Modifiers::NONE, Key::P),
+            i.consume_key(Modifiers::NONE, Key::PageDown),
+            i.consume_key(Modifiers::NONE, Key::PageUp),
+            i.consume_key(Modifiers::NONE, Key::C),
+        )
+    });
+    if t {
+        shared.act(Action::Toggle(Window::Plant));
+    }
+    if p {
+        shared.settings.presentation = !shared.settings.presentation;
+    }
+    if next {
+        shared.act(Action::LessonStep { forward: true });
+    }
+    if back {
+        shared.act(Action::LessonStep { forward: false });
+    }
+    if k {
+        shared.act(Action::Kick {
+            joint: Joint::Elbow,
+            amplitude: KICK_AMPLITUDE,
         });
-        if t {
-            self.plant_open = !self.plant_open;
-        }
-        if p {
-            self.settings.presentation = !self.settings.presentation;
-        }
-        if next {
-            self.lesson_step(true);
-        }
-        if back {
-            self.lesson_step(false);
-        }
-        if k {
-            self.act(Action::Kick {
-                joint: Joint::Elbow,
-                amplitude: KICK_AMPLITUDE,
-            });
-        }
-        if m {
-            self.maps.open = !self.maps.open;
-        }
-        if u {
-            self.robustness.open = !self.robustness.open;
-        }
-        if b {
-            self.book.open = !self.book.open;
-        }
-        if space {
-            self.act(Action::TogglePlay);
-        }
-        if r {
-            self.act(Action::Reset);
-        }
-        if s {
-            self.act(Action::Step);
-        }
-        if plus {
-            self.act(Action::SetTimeScale(next_scale(self.settings.time_scale, true)));
-        }
-        if minus {
-            self.act(Action::SetTimeScale(next_scale(self.settings.time_scale, false)));
-        }
-        if f {
-            self.requests.toggle_fullscreen = true;
-        }
-        self.requests.screenshots = self
-            .requests
-            .screenshots
-            .saturating_add(u32::try_from(shot).unwrap_or(u32::MAX));
-        if help {
-            self.settings.show_help = !self.settings.show_help;
-        }
-        if esc {
-            self.settings.show_help = false;
-        }
     }
+    if m {
+        shared.act(Action::Toggle(Window::Maps));
+    }
+    if u {
+        shared.act(Action::Toggle(Window::Robustness));
+    }
+    if b {
+        shared.act(Action::Toggle(Window::Book));
+    }
+    if space {
+        shared.act(Action::TogglePlay);
+    }
+    if r {
+        shared.act(Action::Reset);
+    }
+    if s {
+        shared.act(Action::Step);
+    }
+    if plus {
+        shared.act(Action::NextTimeScale { up: true });
+    }
+    if minus {
+        shared.act(Action::NextTimeScale { up: false });
+    }
+    if f {
+        shared.requests.toggle_fullscreen = true;
+    }
+    shared.requests.screenshots = shared
+        .requests
+        .screenshots
+        .saturating_add(u32::try_from(shot).unwrap_or(u32::MAX));
+    if help {
+        shared.settings.show_help = !shared.settings.show_help;
+    }
+    if esc {
+        shared.settings.show_help = false;
+    }
+    if c {
+        shared.act(Action::Toggle(Window::Compare));
+    }
+}
 
-    pub(super) fn help_ui(&mut self, ui: &mut egui::Ui) {
-        let mut open = self.settings.show_help;
-        egui::Window::new("Keys")
-            .open(&mut open)
-            .collapsible(false)
-            .resizable(false)
-            .anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0])
-            .show(ui.ctx(), |ui| {
-                egui::Grid::new("keys").num_columns(2).show(ui, |ui| {
-                    for (k, what) in KEYS {
-                        ui.label(RichText::new(k).strong());
-                        ui.label(what);
-                        ui.end_row();
-                    }
-                });
+/// The Keys window (H).
+pub(super) fn help_ui(ui: &mut egui::Ui, settings: &mut Settings) {
+    let mut open = settings.show_help;
+    egui::Window::new("Keys")
+        .open(&mut open)
+        .collapsible(false)
+        .resizable(false)
+        .anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0])
+        .show(ui.ctx(), |ui| {
+            egui::Grid::new("keys").num_columns(2).show(ui, |ui| {
+                for (k, what) in KEYS {
+                    ui.label(RichText::new(k).strong());
+                    ui.label(what);
+                    ui.end_row();
+                }
             });
-        self.settings.show_help = open;
-    }
+        });
+    settings.show_help = open;
 }
 
 #[cfg(test)]

@@ -3,6 +3,7 @@
 //! click it to load its start or gains into the main simulation.
 
 use super::map_view::{MapPicture, map_plot_ui};
+use super::{Action, Shared};
 use crate::jobs::{Job, JobState, Outbox};
 use pendubot_batch::{Axis, BatchError, Map, MapSpec, OutcomeClass, cell_scenario, run_cpu_polling};
 use pendubot_core::scenario::{Key, Scenario};
@@ -143,6 +144,24 @@ impl MapsPanel {
             self.job = None;
         } else {
             ctx.request_repaint_after(std::time::Duration::from_millis(100));
+        }
+    }
+
+    /// The Maps window: which starts or gains swing up, computed in the background; a
+    /// cell clicked is loaded.
+    pub(super) fn window_ui(&mut self, ui: &mut egui::Ui, shared: &mut Shared) {
+        let mut open = self.open;
+        let mut load = None;
+        egui::Window::new("Maps")
+            .open(&mut open)
+            .default_width(420.0)
+            .default_height(520.0)
+            .show(ui.ctx(), |ui| {
+                load = self.ui(ui, &shared.edited.scenario);
+            });
+        self.open = open;
+        if let Some(s) = load {
+            shared.act(Action::Load(Box::new(s), "the run of a map cell".into()));
         }
     }
 

@@ -6,7 +6,7 @@
 use egui::RichText;
 
 use super::controls::{SliderRow, slider_row_ui};
-use super::{Action, LabApp};
+use super::{Action, Shared};
 use pendubot_core::scenario::{Key, Kind, PlantSection, ScaleSection, Scenario, Setup, Value};
 
 /// The plant's own thetas as scale factors on the model's, one per theta.
@@ -154,106 +154,113 @@ fn parameters_ui(ui: &mut egui::Ui, setup: Option<&Setup>, scenario: &mut Scenar
     edited
 }
 
-impl LabApp {
+/// The Plant window's own state.
+#[derive(Debug, Clone, Default)]
+pub struct PlantPanel {
+    pub open: bool,
+}
+
+impl PlantPanel {
     /// The Plant window (T).
-    pub(super) fn plant_window_ui(&mut self, ui: &mut egui::Ui) {
-        let mut open = self.plant_open;
+    pub(super) fn window_ui(&mut self, ui: &mut egui::Ui, shared: &mut Shared) {
+        let mut open = self.open;
         egui::Window::new("Plant")
             .open(&mut open)
             .default_width(350.0)
             .default_height((ui.ctx().content_rect().height() - 80.0).max(200.0))
             .default_pos(ui.ctx().content_rect().right_top() + egui::vec2(-370.0, 40.0))
             .vscroll(true)
-            .show(ui.ctx(), |ui| self.plant_ui(ui));
-        self.plant_open = open;
+            .show(ui.ctx(), |ui| plant_ui(ui, shared));
+        self.open = open;
     }
+}
 
-    fn plant_ui(&mut self, ui: &mut egui::Ui) {
-        if let Some(p) = &self.problem {
-            ui.colored_label(egui::Color32::from_rgb(240, 90, 80), format!("Not applied: {p}"));
-        }
-        let s = &mut self.scenario;
-        let mut edited = false;
-        let mut row = |ui: &mut egui::Ui, s: &mut Scenario, r: SliderRow| edited |= slider_row_ui(ui, r, s);
-        ui.heading("The controller's model and the plant");
-        ui.label("model: params.*; plant: plant.* (hover a scale for its key)");
-        let mut table_edited = parameters_ui(ui, self.setup.as_ref(), s);
-        if ui
-            .button("plant = model")
-            .on_hover_text("drop the plant's own parameters, scales and rotor")
-            .clicked()
-        {
-            s.plant = PlantSection {
-                seed: s.plant.seed,
-                scale: ScaleSection::default(),
-                ..PlantSection::default()
-            };
-            table_edited = true;
-        }
-        for r in ROTOR {
-            row(ui, s, r);
-        }
-        ui.separator();
-        ui.heading("Friction");
-        for r in FRICTION {
-            row(ui, s, r);
-        }
-        ui.separator();
-        ui.heading("Sensors");
-        // The delay is a whole number of control periods (the step, when continuous).
-        let period = if s.sim.control_period > 0.0 {
-            s.sim.control_period
-        } else {
-            s.sim.dt
+fn plant_ui(ui: &mut egui::Ui, shared: &mut Shared) {
+    let edited_scenario = &mut shared.edited;
+    if let Some(p) = &edited_scenario.problem {
+        ui.colored_label(egui::Color32::from_rgb(240, 90, 80), format!("Not applied: {p}"));
+    }
+    let s = &mut edited_scenario.scenario;
+    let mut edited = false;
+    let mut row = |ui: &mut egui::Ui, s: &mut Scenario, r: SliderRow| edited |= slider_row_ui(ui, r, s);
+    ui.heading("The controller's model and the plant");
+    ui.label("model: params.*; plant: plant.* (hover a scale for its key)");
+    let mut table_edited = parameters_ui(ui, edited_scenario.setup.as_ref(), s);
+    if ui
+        .button("plant = model")
+        .on_hover_text("drop the plant's own parameters, scales and rotor")
+        .clicked()
+    {
+        s.plant = PlantSection {
+            seed: s.plant.seed,
+            scale: ScaleSection::default(),
+            ..PlantSection::default()
         };
-        let mut words = whole_row_ui(
-            ui,
-            Key::SensorEncoderCounts,
-            "encoder counts per rev, 0: exact".into(),
-            16384.0,
-            1.0,
-            s,
-        );
-        words |= word_row_ui(ui, Key::SensorSpeed, "speeds", s);
-        for r in SENSOR {
+        table_edited = true;
+    }
+    for r in ROTOR {
+        row(ui, s, r);
+    }
+    ui.separator();
+    ui.heading("Friction");
+    for r in FRICTION {
+        row(ui, s, r);
+    }
+    ui.separator();
+    ui.heading("Sensors");
+    // The delay is a whole number of control periods (the step, when continuous).
+    let period = if s.sim.control_period > 0.0 {
+        s.sim.control_period
+    } else {
+        s.sim.dt
+    };
+    let mut words = whole_row_ui(
+        ui,
+        Key::SensorEncoderCounts,
+        "encoder counts per rev, 0: exact".into(),
+        16384.0,
+        1.0,
+        s,
+    );
+    words |= word_row_ui(ui, Key::SensorSpeed, "speeds", s);
+    for r in SENSOR {
+        row(ui, s, r);
+    }
+    words |= whole_row_ui(
+        ui,
+        Key::SensorDelay,
+        format!("delay: x {} ms", super::plots::compact(period * 1000.0)),
+        50.0,
+        period,
+        s,
+    );
+    ui.separator();
+    ui.heading("Motor");
+    for r in MOTOR {
+        row(ui, s, r);
+    }
+    ui.separator();
+    ui.heading("Noise and switching");
+    for r in SEED {
+        row(ui, s, r);
+    }
+    words |= flag_row_ui(ui, Key::SwitchReswing, "re-engage the swing-up when the arm is lost", s);
+    if s.switch.reswing {
+        for r in LOST {
             row(ui, s, r);
         }
-        words |= whole_row_ui(
-            ui,
-            Key::SensorDelay,
-            format!("delay: x {} ms", super::plots::compact(period * 1000.0)),
-            50.0,
-            period,
-            s,
-        );
-        ui.separator();
-        ui.heading("Motor");
-        for r in MOTOR {
-            row(ui, s, r);
-        }
-        ui.separator();
-        ui.heading("Noise and switching");
-        for r in SEED {
-            row(ui, s, r);
-        }
-        words |= flag_row_ui(ui, Key::SwitchReswing, "re-engage the swing-up when the arm is lost", s);
-        if s.switch.reswing {
-            for r in LOST {
-                row(ui, s, r);
-            }
-        }
-        if let Some(setup) = &self.setup
-            && setup.hardware.is_sampled()
-        {
-            let period = setup.config.hold_steps.map_or(1, u64::from) as f64 * setup.config.dt;
-            ui.label(format!(
-                "The controller runs sampled every {} ms, on what it measures.",
-                super::plots::compact(period * 1000.0)
-            ));
-        }
-        if edited || table_edited || words {
-            self.act(Action::Edited);
-        }
+    }
+    if let Some(setup) = &edited_scenario.setup
+        && setup.hardware.is_sampled()
+    {
+        let period = setup.config.hold_steps.map_or(1, u64::from) as f64 * setup.config.dt;
+        ui.label(format!(
+            "The controller runs sampled every {} ms, on what it measures.",
+            super::plots::compact(period * 1000.0)
+        ));
+    }
+    if edited || table_edited || words {
+        shared.act(Action::Edited);
     }
 }
 

@@ -2,6 +2,8 @@
 
 use egui_plot::{Legend, Line, Plot, PlotPoints, Points, VLine};
 
+use super::Shared;
+use super::compare::ComparePanel;
 use super::data::ViewData;
 use pendubot_core::model::Params;
 use pendubot_core::sim::Trace;
@@ -121,28 +123,28 @@ pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: Hi
         });
 }
 
-impl super::LabApp {
-    /// The phase plot of the run, the compared run over it.
-    pub(super) fn phase_plot_ui(&self, ui: &mut egui::Ui) {
-        phase_ui(
-            ui,
-            &self.data,
-            &self.params(),
-            self.settings.history,
-            self.overlay().as_ref(),
-        );
-    }
+/// The phase plot of the run, `compare`'s run over it.
+pub(super) fn phase_plot_ui(ui: &mut egui::Ui, shared: &Shared, compare: &ComparePanel) {
+    let overlay = compare.overlay();
+    phase_ui(
+        ui,
+        &shared.data,
+        &shared.edited.params(),
+        shared.settings.history,
+        overlay.as_ref(),
+    );
+}
 
-    /// The traces of the run, the compared run's over them.
-    pub(super) fn traces_plot_ui(&self, ui: &mut egui::Ui) {
-        traces_ui(
-            ui,
-            &self.data,
-            self.settings.history,
-            self.settings.log_v,
-            self.overlay().as_ref(),
-        );
-    }
+/// The traces of the run, `compare`'s run's over them.
+pub(super) fn traces_plot_ui(ui: &mut egui::Ui, shared: &Shared, compare: &ComparePanel) {
+    let overlay = compare.overlay();
+    traces_ui(
+        ui,
+        &shared.data,
+        shared.settings.history,
+        shared.settings.log_v,
+        overlay.as_ref(),
+    );
 }
 
 /// A phase path of wrapped angles, split where the angle jumps across +-pi.

@@ -6,6 +6,7 @@
 
 use std::time::{Duration, Instant};
 
+use super::Shared;
 use crate::jobs::{Job, JobState, Outbox};
 use crate::ui::robustness_picture::{Picture, picture_ui};
 use pendubot_batch::robustness::{
@@ -225,6 +226,19 @@ impl RobustnessPanel {
         } else {
             ctx.request_repaint_after(Duration::from_millis(100));
         }
+    }
+
+    /// The Robustness window: the scenario's score under a protocol, in the background.
+    pub(super) fn window_ui(&mut self, ui: &mut egui::Ui, shared: &Shared) {
+        let mut open = self.open;
+        egui::Window::new("Robustness")
+            .open(&mut open)
+            .default_width(860.0)
+            .default_height(740.0)
+            .show(ui.ctx(), |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.ui(ui, &shared.edited.scenario));
+            });
+        self.open = open;
     }
 
     /// The window's contents for the edited scenario `current`.

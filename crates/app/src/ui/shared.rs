@@ -1,0 +1,225 @@
+//! What the panels share: the scenario as edited and what it gives, the settings, what
+//! the UI has of the run, the status line, the window's requests and the actions the
+//! panels ask for; and the UI's end of the worker thread, which only the app itself
+//! talks to (panels ask, the app sends).
+
+use super::Action;
+use super::data::ViewData;
+use super::plots::History;
+use super::presentation::Presented;
+use crate::worker::{Batch, Command, TimeScale, Worker};
+use pendubot_core::model::Params;
+use pendubot_core::scenario::{Scenario, ScenarioError, Setup};
+use pendubot_core::summary::Conditions;
+
+/// UI settings that are not part of a scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    pub ui_scale: f32,
+    pub dark: bool,
+    pub history: History,
+    pub log_v: bool,
+    pub show_help: bool,
+    /// Simulated seconds per wall second.
+    pub time_scale: f64,
+    pub as_fast_as_possible: bool,
+    /// Presentation mode (P): the arm large beside one trace, for a projector.
+    pub presentation: bool,
+    /// The trace presentation mode shows.
+    pub presented: Presented,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            ui_scale: 1.0,
+            dark: true,
+            history: History::LastSeconds(30.0),
+            log_v: true,
+            show_help: false,
+            time_scale: 10.0,
+            as_fast_as_possible: false,
+            presentation: false,
+            presented: Presented::default(),
+        }
+    }
+}
+
+impl Settings {
+    pub fn time_scale(&self) -> TimeScale {
+        if self.as_fast_as_possible {
+            TimeScale::AsFastAsPossible
+        } else {
+            TimeScale::Factor(self.time_scale)
+        }
+    }
+}
+
+/// Requests the window acts on (the UI cannot reach the window itself).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct WindowRequests {
+    /// Screenshots asked for (Ctrl+S presses) since the last frame.
+    pub screenshots: u32,
+    pub toggle_fullscreen: bool,
+}
+
+/// The scenario as edited, and what its last valid version gives. The worker runs the
+/// last valid version; an invalid edit is kept here, with its problem, until fixed.
+pub(crate) struct EditedScenario {
+    pub scenario: Scenario,
+    /// The last valid setup (the Plant window shows it).
+    pub setup: Option<Setup>,
+    /// The book's conditions for the last valid setup (the indicators show them).
+    pub conditions: Option<Conditions>,
+    /// What is wrong with the edited scenario (it is not sent until fixed).
+    pub problem: Option<ScenarioError>,
+}
+
+impl EditedScenario {
+    pub fn new(scenario: Scenario) -> Self {
+        let setup = scenario.setup().ok();
+        Self {
+            conditions: setup.as_ref().map(Conditions::of),
+            scenario,
+            setup,
+            problem: None,
+        }
+    }
+
+    /// The link lengths of the last valid setup (the book's, while there is none).
+    pub fn setup_lengths(&self) -> [f64; 2] {
+        self.setup
+            .as_ref()
+            .map(|s| s.model.lengths)
+            .unwrap_or(Params::BOOK.default_lengths())
+    }
+
+    /// The controller's parameters as edited (the book's, while they are not valid).
+    pub fn params(&self) -> Params {
+        self.scenario.model().map(|m| m.params).unwrap_or(Params::BOOK)
+    }
+
+    /// After an edit: true when the scenario is valid (its setup and conditions taken),
+    /// else its problem is noted and the last valid setup stays.
+    pub fn validate(&mut self) -> bool {
+        match self.scenario.setup() {
+            Ok(setup) => {
+                self.problem = None;
+                self.conditions = Some(Conditions::of(&setup));
+                self.setup = Some(setup);
+                true
+            }
+            Err(e) => {
+                self.problem = Some(e);
+                false
+            }
+        }
+    }
+
+    /// Makes `scenario` the edited one, if it is valid; otherwise nothing changes.
+    pub fn replace(&mut self, scenario: Scenario) -> Result<(), ScenarioError> {
+        let setup = scenario.setup()?;
+        self.conditions = Some(Conditions::of(&setup));
+        self.setup = Some(setup);
+        self.scenario = scenario;
+        self.problem = None;
+        Ok(())
+    }
+}
+
+/// What the panels share: each reads it, edits the scenario or the settings, and asks
+/// the app for the rest through [`Shared::act`].
+pub(crate) struct Shared {
+    pub edited: EditedScenario,
+    pub settings: Settings,
+    /// What the UI has of the simulation.
+    pub data: ViewData,
+    /// The status line (loads, saves, screenshots, lessons).
+    pub status: String,
+    pub requests: WindowRequests,
+    /// What the panels asked for this frame, in order.
+    actions: Vec<Action>,
+}
+
+impl Shared {
+    pub fn new(scenario: Scenario) -> Self {
+        let edited = EditedScenario::new(scenario);
+        let data = ViewData::new(edited.scenario.sim.dt, edited.setup_lengths());
+        Self {
+            edited,
+            settings: Settings::default(),
+            data,
+            status: String::new(),
+            requests: WindowRequests::default(),
+            actions: Vec::new(),
+        }
+    }
+
+    /// Asks the app to do something after the panel being drawn.
+    pub fn act(&mut self, action: Action) {
+        self.actions.push(action);
+    }
+
+    /// What was asked for since the last time, in order.
+    pub fn take_actions(&mut self) -> Vec<Action> {
+        std::mem::take(&mut self.actions)
+    }
+
+    /// Whether the simulation runs, as the last snapshot says.
+    pub fn running(&self) -> bool {
+        self.data.snapshot.as_ref().is_some_and(|s| s.running)
+    }
+}
+
+/// The UI's end of the worker thread: commands out, batches in, and why the thread is
+/// gone if it is (the UI says so instead of freezing). No worker: the headless path,
+/// which feeds the samples itself.
+pub(crate) struct WorkerLink {
+    worker: Option<Worker>,
+    gone: Option<String>,
+}
+
+impl WorkerLink {
+    pub fn new(worker: Option<Worker>) -> Self {
+        Self { worker, gone: None }
+    }
+
+    /// Whether a worker runs the simulation live.
+    pub fn is_live(&self) -> bool {
+        self.worker.is_some()
+    }
+
+    /// Why the worker thread is gone, in words, if it is.
+    pub fn gone(&self) -> Option<&str> {
+        self.gone.as_deref()
+    }
+
+    pub fn send(&mut self, command: Command) {
+        if let Some(w) = &self.worker
+            && !w.send(command)
+        {
+            self.check();
+        }
+    }
+
+    /// Notes (once) that the worker thread is gone, and why.
+    pub fn check(&mut self) {
+        if self.gone.is_none()
+            && let Some(w) = &mut self.worker
+            && let Err(e) = w.check()
+        {
+            log::error!("{e}");
+            self.gone = Some(e.to_string());
+        }
+    }
+
+    /// Whatever the worker has sent, without waiting.
+    pub fn drain(&self) -> Vec<Batch> {
+        self.worker.as_ref().map(Worker::drain).unwrap_or_default()
+    }
+
+    /// The next batch, waiting up to `timeout`.
+    pub fn recv_timeout(&self, timeout: std::time::Duration) -> Option<Batch> {
+        self.worker.as_ref().and_then(|w| w.recv_timeout(timeout))
+    }
+}
