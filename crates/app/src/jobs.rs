@@ -81,10 +81,11 @@ impl<T: Send + 'static, E: Send + 'static> Job<T, E> {
             .name(format!("pendubot-{name}"))
             .spawn(move || {
                 let outbox = Outbox { sender };
-                if let Err(e) = work(&token, &outbox) {
-                    // A closed channel: the job was dropped, and its stop is why the
-                    // work failed; nobody is left to tell.
-                    let _ = outbox.sender.send(Message::Failed(e));
+                if let Err(e) = work(&token, &outbox)
+                    && outbox.sender.send(Message::Failed(e)).is_err()
+                {
+                    // The job was dropped, and its stop is why the work failed.
+                    log::debug!("the {name} job ended with nobody waiting for it");
                 }
             })
             .map_err(|source| SpawnError { name, source })?;
@@ -188,7 +189,7 @@ mod tests {
             let start = Instant::now();
             while start.elapsed() < Duration::from_secs(10) {
                 if let Err(e) = stop.check() {
-                    let _ = seen.send(e);
+                    seen.send(e).expect("the test waits for it");
                     return Err(e);
                 }
                 std::thread::sleep(Duration::from_millis(1));
