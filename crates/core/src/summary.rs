@@ -237,17 +237,6 @@ pub enum RegionVerdict {
     Outside,
 }
 
-/// How the UI colours an indicator.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Tone {
-    /// The theory's promise holds.
-    Good,
-    /// Nothing is promised: worth a look.
-    Warning,
-    /// Something is wrong.
-    Bad,
-}
-
 impl RegionVerdict {
     /// The failing assumptions, joined for a sentence (empty when there are none).
     pub(crate) fn failing_text(&self) -> String {
@@ -259,25 +248,18 @@ impl RegionVerdict {
         }
     }
 
-    /// The region indicator's words and colour, for the app.
-    pub fn indicator(&self) -> (String, Tone) {
+    /// What the verdict means, in a sentence: the promise of (5.32) for this start.
+    pub fn sentence(&self) -> String {
         match self {
-            RegionVerdict::Guaranteed => (
-                "V(0) < kE c^2/2: the energy stays in the safe band for all time.".to_string(),
-                Tone::Good,
+            RegionVerdict::Guaranteed => "V(0) < kE c^2/2: the energy stays in the safe band for all time.".to_string(),
+            RegionVerdict::NotGuaranteed(_) => format!(
+                "V(0) < kE c^2/2 but not guaranteed: {} (5.32 assumes none of these).",
+                self.failing_text()
             ),
-            RegionVerdict::NotGuaranteed(_) => (
-                format!(
-                    "V(0) < kE c^2/2 but not guaranteed: {} (5.32 assumes none of these).",
-                    self.failing_text()
-                ),
-                Tone::Warning,
-            ),
-            RegionVerdict::Outside => (
+            RegionVerdict::Outside => {
                 "V(0) >= kE c^2/2: the start is outside the guaranteed region (it is conservative; the swing-up may still work)."
-                    .to_string(),
-                Tone::Warning,
-            ),
+                    .to_string()
+            }
         }
     }
 }
@@ -536,8 +518,7 @@ mod tests {
             c.region_verdict,
             RegionVerdict::NotGuaranteed(vec![Assumption::SingularityFree])
         );
-        let (words, tone) = c.region_verdict.indicator();
-        assert_eq!(tone, Tone::Warning);
+        let words = c.region_verdict.sentence();
         assert!(words.contains("not guaranteed: (5.29) broken"), "{words}");
         // The preset's guessed real plant breaks more of them.
         let c = conditions("book-experiment", &start);
@@ -565,7 +546,7 @@ mod tests {
         let c = conditions("book-sim", &["initial.q1=1.4707963267948966", "initial.q2=1.0"]);
         assert!(c.region.holds(), "{:?}", c.region);
         assert_eq!(c.region_verdict, RegionVerdict::Guaranteed);
-        assert_eq!(c.region_verdict.indicator().1, Tone::Good);
+        assert!(c.region_verdict.sentence().contains("for all time"));
     }
 
     #[test]
@@ -579,7 +560,7 @@ mod tests {
             with(&["actuator.torque_limit=2", "sim.control_period=0.005"]),
             RegionVerdict::NotGuaranteed(vec![Assumption::TorqueLimit(2.0), Assumption::SampledControl(0.005)])
         );
-        let (words, _) = with(&["actuator.torque_limit=2", "sim.control_period=0.005"]).indicator();
+        let words = with(&["actuator.torque_limit=2", "sim.control_period=0.005"]).sentence();
         assert!(
             words.contains("torque limit of 2 N m, sampled control every 0.005 s"),
             "{words}"
