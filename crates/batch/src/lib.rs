@@ -331,11 +331,6 @@ impl Map {
     pub fn counts(&self) -> Counts {
         Counts::of(self.cells.iter().map(Outcome::class))
     }
-
-    /// Whether a neighbour of `(ix, iy)` (8-neighbourhood) has another class.
-    pub fn next_to_boundary(&self, ix: usize, iy: usize) -> bool {
-        next_to_boundary(&self.spec, |i| self.cells[i].class(), ix, iy)
-    }
 }
 
 /// Whether a neighbour of `(ix, iy)` (8-neighbourhood) has another class than the

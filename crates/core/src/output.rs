@@ -73,15 +73,6 @@ pub enum Destination {
     InPlace(PathBuf),
 }
 
-impl Destination {
-    /// Where the bytes end up.
-    pub fn path(&self) -> &Path {
-        match self {
-            Destination::Replace(p) | Destination::InPlace(p) => p,
-        }
-    }
-}
-
 fn what_is(ft: std::fs::FileType) -> &'static str {
     if ft.is_socket() {
         "a socket"

@@ -147,11 +147,6 @@ impl LabApp {
         &mut self.robustness
     }
 
-    /// Whether the Plant window is open.
-    pub fn plant_open_mut(&mut self) -> &mut bool {
-        &mut self.plant.open
-    }
-
     /// The Book window: open or not, and which figure.
     pub fn book_mut(&mut self) -> &mut book::BookPanel {
         &mut self.book

@@ -155,11 +155,6 @@ impl Supervisor {
         }
     }
 
-    /// Back to swinging, as at the start of a run.
-    pub fn reset(&mut self) {
-        self.mode = Mode::Swing;
-    }
-
     /// Enters the given mode: balancing without a balancer stays swinging.
     pub fn set_mode(&mut self, mode: Mode) {
         self.mode = if self.balancer.is_some() { mode } else { Mode::Swing };

@@ -33,8 +33,6 @@ impl State {
         Self { q1, dq1, q2, dq2 }
     }
 
-    /// The goal: both links upright, at rest.
-    pub const TOP: State = State::new(FRAC_PI_2, 0.0, 0.0, 0.0);
     /// Both links hanging down, at rest (the stable equilibrium).
     pub const HANGING: State = State::new(-FRAC_PI_2, 0.0, 0.0, 0.0);
 

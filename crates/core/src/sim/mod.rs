@@ -612,22 +612,6 @@ impl<C: Controller> Simulation<C> {
     }
 }
 
-impl Simulation<Supervisor> {
-    /// Starts again from `initial` at t = 0, keeping the model, controller, hardware
-    /// and config (pulses added by the app's kicks go).
-    pub fn reset(&mut self, initial: State, hardware: Hardware) {
-        self.controller.reset();
-        *self = Simulation::with_hardware(
-            self.model,
-            self.control_params,
-            hardware,
-            self.controller,
-            self.config,
-            initial,
-        );
-    }
-}
-
 /// Steps between two polls of the stop flag (well under a millisecond of work).
 const POLL_STEPS: u64 = 20_000;
 
