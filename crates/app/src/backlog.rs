@@ -8,18 +8,18 @@ use pendubot_core::sim::Sample;
 /// The extremes of every plotted quantity over some steps, as the traces keep them
 /// (`f32`, see `sim::Trace`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Extremes {
-    pub energy_error: [f32; 2],
-    pub lyapunov: [f32; 2],
-    pub tau: [f32; 2],
-    pub q1: [f32; 2],
-    pub q2: [f32; 2],
-    pub dq1: [f32; 2],
-    pub dq2: [f32; 2],
+pub(crate) struct Extremes {
+    pub(crate) energy_error: [f32; 2],
+    pub(crate) lyapunov: [f32; 2],
+    pub(crate) tau: [f32; 2],
+    pub(crate) q1: [f32; 2],
+    pub(crate) q2: [f32; 2],
+    pub(crate) dq1: [f32; 2],
+    pub(crate) dq2: [f32; 2],
 }
 
 impl Extremes {
-    pub fn of(s: &Sample) -> Extremes {
+    pub(crate) fn of(s: &Sample) -> Extremes {
         let one = |v: f64| [v as f32, v as f32];
         Extremes {
             energy_error: one(s.energy_error),
@@ -53,19 +53,19 @@ impl Extremes {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Gap {
     /// Time of the first step summarised.
-    pub t0: f64,
+    pub(crate) t0: f64,
     /// Steps per block (a power of two); only the last block may hold fewer.
-    pub stride: u64,
+    pub(crate) stride: u64,
     /// Each block's extremes and its number of steps, oldest first.
-    pub blocks: Vec<(Extremes, u64)>,
+    pub(crate) blocks: Vec<(Extremes, u64)>,
     /// The supervisor's mode at the first step, then at each step where it changed:
     /// (time, mode), oldest first, so that the switches shown are at the run's own
     /// times (at most the newest [`GAP_BLOCKS`] changes).
-    pub modes: Vec<(f64, Mode)>,
+    pub(crate) modes: Vec<(f64, Mode)>,
 }
 
 /// Blocks a [`Gap`] holds at most; past that, pairs merge and the stride doubles.
-pub const GAP_BLOCKS: usize = 4096;
+pub(crate) const GAP_BLOCKS: usize = 4096;
 /// Raw samples a held batch keeps at the least (about 33 s at 1 kHz, for the phase
 /// plot and the trail); it holds up to twice this before folding into its gap.
 pub const HELD_RAW: usize = 1 << 15;

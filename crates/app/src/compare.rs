@@ -10,11 +10,11 @@ use pendubot_core::sim::{Pulse, Sample, Simulation};
 
 /// The second run: its scenario, and the samples it made since the last batch.
 pub(crate) struct Companion {
-    pub scenario: Scenario,
+    pub(crate) scenario: Scenario,
     setup: Setup,
-    pub sim: Simulation,
-    pub pending: Vec<Sample>,
-    pub stopped: Option<Stopped>,
+    pub(crate) sim: Simulation,
+    pub(crate) pending: Vec<Sample>,
+    pub(crate) stopped: Option<Stopped>,
 }
 
 /// Why a scenario cannot run beside another.
@@ -41,7 +41,7 @@ pub fn check_pair(main_dt: f64, compare: &Scenario) -> Result<Setup, CompareErro
 }
 
 impl Companion {
-    pub fn new(scenario: Scenario, setup: Setup) -> Self {
+    pub(crate) fn new(scenario: Scenario, setup: Setup) -> Self {
         let sim = setup.simulation();
         let first = sim.sample();
         Self {
@@ -54,7 +54,7 @@ impl Companion {
     }
 
     /// From its initial state again, with the scenario's own pulses only.
-    pub fn reset(&mut self) {
+    pub(crate) fn reset(&mut self) {
         self.sim = self.setup.simulation();
         self.stopped = None;
         self.pending.clear();
@@ -62,13 +62,13 @@ impl Companion {
     }
 
     /// The main run's kick, given to this one at the same moment.
-    pub fn add_pulse(&mut self, pulse: Pulse) {
+    pub(crate) fn add_pulse(&mut self, pulse: Pulse) {
         self.sim.add_pulse(pulse);
     }
 
     /// The `n` steps the main run just took; a divergence or a panic stops this run
     /// only (the main one goes on).
-    pub fn advance(&mut self, n: u64) {
+    pub(crate) fn advance(&mut self, n: u64) {
         if self.stopped.is_none() {
             self.stopped = run_steps(&mut self.sim, &mut self.pending, n);
         }

@@ -41,7 +41,7 @@ pub enum FrameError {
 }
 
 /// The most frames one clip may have (at 30 frames/s, about four days of clip).
-pub const MAX_FRAMES: u64 = 10_000_000;
+pub(crate) const MAX_FRAMES: u64 = 10_000_000;
 
 /// Parses `WxH`.
 pub fn parse_size(text: &str) -> Result<[u32; 2], FrameError> {
@@ -167,7 +167,7 @@ impl FrameMaker {
     }
 
     /// As [`Self::begin`], for the UI `build` makes (it runs once per layout pass).
-    pub fn begin_ui(
+    pub(crate) fn begin_ui(
         &mut self,
         size: [u32; 2],
         scale: f32,
@@ -389,7 +389,7 @@ impl ExactSizeIterator for FrameTimes {}
 
 /// The simulated time of every frame: frame k shows `from + k * speed / fps`. The
 /// count is checked before anything is made: at least one frame, at most
-/// [`MAX_FRAMES`].
+/// `MAX_FRAMES`.
 pub fn frame_times(from: f64, to: f64, fps: f64, speed: f64) -> Result<FrameTimes, FrameError> {
     let step = speed / fps;
     let count = ((to - from) / step + 1e-9).floor() + 1.0;

@@ -15,10 +15,10 @@ use thiserror::Error;
 /// A job's thread could not be started.
 #[derive(Debug, Error)]
 #[error("cannot start the {name} thread: {source}")]
-pub struct SpawnError {
-    pub name: &'static str,
+pub(crate) struct SpawnError {
+    pub(crate) name: &'static str,
     #[source]
-    pub source: std::io::Error,
+    pub(crate) source: std::io::Error,
 }
 
 /// What a job's thread sends.
@@ -28,29 +28,29 @@ enum Message<T, E> {
 }
 
 /// Where a job's thread hands its results.
-pub struct Outbox<T, E> {
+pub(crate) struct Outbox<T, E> {
     sender: Sender<Message<T, E>>,
 }
 
 impl<T, E> Outbox<T, E> {
     /// Hands on one result; false when nobody waits for the job any more (it was
     /// dropped), so the work may end.
-    pub fn send(&self, result: T) -> bool {
+    pub(crate) fn send(&self, result: T) -> bool {
         self.sender.send(Message::Result(result)).is_ok()
     }
 }
 
 /// What a job has delivered since it was last polled.
-pub struct Delivered<T, E> {
+pub(crate) struct Delivered<T, E> {
     /// The results, in the order sent.
-    pub results: Vec<T>,
+    pub(crate) results: Vec<T>,
     /// How the job stands after them.
-    pub state: JobState<E>,
+    pub(crate) state: JobState<E>,
 }
 
 /// Whether a job is still working.
 #[derive(Debug)]
-pub enum JobState<E> {
+pub(crate) enum JobState<E> {
     Running,
     /// The work returned: every result is in.
     Finished,
@@ -60,7 +60,7 @@ pub enum JobState<E> {
 
 /// A computation on a background thread: its results of type `T` arrive in order, its
 /// error `E` at the end. Dropping it cancels it.
-pub struct Job<T, E> {
+pub(crate) struct Job<T, E> {
     received: Receiver<Message<T, E>>,
     stop: Stop,
 }
@@ -70,7 +70,7 @@ impl<T: Send + 'static, E: Send + 'static> Job<T, E> {
     /// when the job is dropped, or when the process is asked to stop). The work sends
     /// its results through the outbox and returns; an error it returns is delivered
     /// after them.
-    pub fn spawn(
+    pub(crate) fn spawn(
         name: &'static str,
         work: impl FnOnce(&Stop, &Outbox<T, E>) -> Result<(), E> + Send + 'static,
     ) -> Result<Job<T, E>, SpawnError> {
@@ -95,7 +95,7 @@ impl<T: Send + 'static, E: Send + 'static> Job<T, E> {
 
 impl<T, E> Job<T, E> {
     /// Takes what has arrived, without waiting.
-    pub fn poll(&self) -> Delivered<T, E> {
+    pub(crate) fn poll(&self) -> Delivered<T, E> {
         let mut results = Vec::new();
         loop {
             match self.received.try_recv() {
@@ -123,7 +123,8 @@ impl<T, E> Job<T, E> {
     }
 
     /// The job's stop token.
-    pub fn stop(&self) -> &Stop {
+    #[cfg(test)]
+    pub(crate) fn stop(&self) -> &Stop {
         &self.stop
     }
 }

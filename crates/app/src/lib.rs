@@ -6,7 +6,7 @@
 pub mod backlog;
 pub mod compare;
 pub mod headless;
-pub mod jobs;
+pub(crate) mod jobs;
 mod pacer;
 pub mod ui;
 pub mod worker;

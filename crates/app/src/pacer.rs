@@ -8,14 +8,14 @@ use super::worker::TimeScale;
 /// steps a tick; when that is not enough, it drops the debt and says it is behind.
 #[derive(Debug, Clone)]
 pub(crate) struct Pacer {
-    pub scale: TimeScale,
-    pub cap: u64,
+    pub(crate) scale: TimeScale,
+    pub(crate) cap: u64,
     anchor_wall: Duration,
     anchor_steps: u64,
 }
 
 impl Pacer {
-    pub fn new(scale: TimeScale, cap: u64, now: Duration, steps: u64) -> Self {
+    pub(crate) fn new(scale: TimeScale, cap: u64, now: Duration, steps: u64) -> Self {
         Self {
             scale,
             cap,
@@ -25,14 +25,14 @@ impl Pacer {
     }
 
     /// Re-anchors at `now` (after a pause, a reset or a change of scale).
-    pub fn restart(&mut self, now: Duration, steps: u64) {
+    pub(crate) fn restart(&mut self, now: Duration, steps: u64) {
         self.anchor_wall = now;
         self.anchor_steps = steps;
     }
 
     /// The steps due at `now`, given the steps done so far; and whether the pace had
     /// to be capped.
-    pub fn due(&mut self, now: Duration, steps_done: u64, dt: f64) -> (u64, bool) {
+    pub(crate) fn due(&mut self, now: Duration, steps_done: u64, dt: f64) -> (u64, bool) {
         match self.scale {
             TimeScale::AsFastAsPossible => (self.cap, false),
             TimeScale::Factor(f) => {

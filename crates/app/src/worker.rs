@@ -66,16 +66,16 @@ pub struct Snapshot {
     pub generation: u64,
     pub sample: Sample,
     pub running: bool,
-    pub time_scale: TimeScale,
+    pub(crate) time_scale: TimeScale,
     /// Simulated seconds per wall second over the last half second.
-    pub real_time_factor: f64,
+    pub(crate) real_time_factor: f64,
     /// The worker could not keep the requested pace (capped steps per tick).
-    pub behind: bool,
-    pub switched: Option<(f64, State)>,
-    pub peak_tau: f64,
-    pub min_denominator: f64,
+    pub(crate) behind: bool,
+    pub(crate) switched: Option<(f64, State)>,
+    pub(crate) peak_tau: f64,
+    pub(crate) min_denominator: f64,
     /// The denominator of (5.33) now (None when the energy law is not active).
-    pub denominator_now: Option<f64>,
+    pub(crate) denominator_now: Option<f64>,
     /// The gains the running controller uses.
     pub gains: Gains,
     pub dt: f64,
@@ -87,13 +87,13 @@ pub struct Snapshot {
     /// The disturbance pulses of the run: the scenario's and the kicks given.
     pub pulses: Vec<Pulse>,
     /// How often the balancer lost the arm and the swing-up took over again.
-    pub reswings: u32,
+    pub(crate) reswings: u32,
 }
 
 impl Snapshot {
     /// `sim` as it stands, not running: what the headless path shows. The worker
     /// fills in its own run state over this.
-    pub fn of(sim: &Simulation) -> Snapshot {
+    pub(crate) fn of(sim: &Simulation) -> Snapshot {
         let state = sim.state();
         let terms = sim.model.params.terms(&state);
         Snapshot {
@@ -167,7 +167,7 @@ impl Batch {
     }
 
     /// Bytes this batch holds (its allocations), for [`Worker::held`].
-    pub fn bytes(&self) -> usize {
+    pub(crate) fn bytes(&self) -> usize {
         self.samples.capacity() * std::mem::size_of::<Sample>()
             + self.gap.as_ref().map_or(0, |g| {
                 g.blocks.capacity() * std::mem::size_of::<(Extremes, u64)>()
@@ -221,10 +221,10 @@ pub trait Clock: Send + 'static {
 }
 
 /// The real clock.
-pub struct SystemClock(Instant);
+pub(crate) struct SystemClock(Instant);
 
 impl SystemClock {
-    pub fn new() -> Self {
+    pub(crate) fn new() -> Self {
         Self(Instant::now())
     }
 }
@@ -252,7 +252,7 @@ pub struct Worker {
 /// The worker thread is gone: it panicked outside a step, or could not go on.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("the simulation thread has stopped ({0}); restart the app to simulate again")]
-pub struct WorkerGone(pub String);
+pub(crate) struct WorkerGone(pub String);
 
 /// Steps per tick at most; at the app's ~4 ms ticks this allows far beyond 100x.
 pub const STEP_CAP: u64 = 20_000;
@@ -323,7 +323,7 @@ impl Worker {
 
     /// Whether the thread is still there; when it is gone, why (its panic, if any).
     /// Batches it sent before it went can still be drained.
-    pub fn check(&mut self) -> Result<(), WorkerGone> {
+    pub(crate) fn check(&mut self) -> Result<(), WorkerGone> {
         match &self.thread {
             Some(t) if !t.is_finished() => Ok(()),
             Some(_) => {

@@ -14,7 +14,7 @@ use pendubot_core::sim::{Joint, Simulation};
 
 /// What a panel asks the app to do.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Action {
+pub(crate) enum Action {
     TogglePlay,
     Play,
     Pause,
@@ -55,7 +55,7 @@ pub enum Action {
 
 /// The windows a key or a button opens and closes (Help is a setting).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Window {
+pub(crate) enum Window {
     Maps,
     Robustness,
     Book,
@@ -71,10 +71,10 @@ pub const KICK_AMPLITUDE: f64 = 0.2;
 /// Every kick's width (the pulse's standard deviation in time), s.
 pub const KICK_WIDTH: f64 = 0.05;
 /// A drag on link 2 across it by its own length gives this many K kicks (at most 5).
-pub const KICK_PER_LINK: f64 = 3.0;
+pub(crate) const KICK_PER_LINK: f64 = 3.0;
 
 /// The next time scale on the 1-2-5 ladder from 0.1x to 100x.
-pub fn next_scale(current: f64, up: bool) -> f64 {
+pub(crate) fn next_scale(current: f64, up: bool) -> f64 {
     const LADDER: [f64; 10] = [0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0];
     if up {
         LADDER.iter().copied().find(|&s| s > current * 1.0001).unwrap_or(100.0)
@@ -204,7 +204,7 @@ impl LabApp {
 
     /// Compares the main run with `scenario` from now on (both restart): the names go
     /// into every legend. The headless path feeds the compared samples itself.
-    pub fn set_compare(&mut self, scenario: Scenario, names: [String; 2]) {
+    pub(crate) fn set_compare(&mut self, scenario: Scenario, names: [String; 2]) {
         let lengths = scenario
             .model()
             .map(|m| m.lengths)
@@ -304,22 +304,11 @@ impl LabApp {
 
     /// Takes in whatever the worker has sent (the window calls this between frames
     /// too, so a hidden window does not leave the worker holding its output).
-    pub fn poll_worker(&mut self) {
+    pub(crate) fn poll_worker(&mut self) {
         for batch in self.link.drain() {
             self.ingest(batch);
         }
         self.link.check();
-    }
-
-    /// Waits (up to `timeout`) for the next batch; for tests.
-    pub fn wait_for_worker(&mut self, timeout: std::time::Duration) -> bool {
-        match self.link.recv_timeout(timeout) {
-            Some(batch) => {
-                self.ingest(batch);
-                true
-            }
-            None => false,
-        }
     }
 
     fn ingest(&mut self, mut batch: Batch) {
@@ -328,12 +317,12 @@ impl LabApp {
     }
 
     /// Shows `sim` as it stands now: its switch and a snapshot of it.
-    pub fn show_finished(&mut self, sim: &Simulation) {
+    pub(crate) fn show_finished(&mut self, sim: &Simulation) {
         show(&mut self.shared.data, sim);
     }
 
     /// Shows the compared `sim` as it stands now (the headless path).
-    pub fn show_compare_finished(&mut self, sim: &Simulation) {
+    pub(crate) fn show_compare_finished(&mut self, sim: &Simulation) {
         if let Some(run) = &mut self.compare.run {
             show(&mut run.data, sim);
         }

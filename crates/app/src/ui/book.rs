@@ -1,5 +1,5 @@
 //! The app's Book window: the book's figures 5.2-5.4 for the current run (drawn by
-//! [`figure_ui`], as `pendubot figure` draws them), with a compared run over it.
+//! `figure_ui`, as `pendubot figure` draws them), with a compared run over it.
 
 use super::compare::ComparePanel;
 use super::figure::{Figure, FigureData, figure_ui};

@@ -14,7 +14,7 @@ use pendubot_core::scenario::{BalanceLaw, Scenario, ScenarioError, SwingLaw};
 
 /// What the Compare menu compares the current scenario with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum CompareChoice {
+pub(crate) enum CompareChoice {
     #[default]
     Off,
     /// The same start under the other swing-up law (`swing.law`: energy or pfl).
@@ -30,7 +30,7 @@ pub enum CompareChoice {
 /// The real plant the Compare menu sets on an ideal scenario: link 2 10 % heavier
 /// than the controller's model, 4096-count encoders and noisy speeds (docs/classroom.md's
 /// Plant window example, without its delay, which needs a control period).
-pub const REAL_PLANT: [&str; 4] = [
+pub(crate) const REAL_PLANT: [&str; 4] = [
     "plant.scale.theta5=1.1",
     "sensor.encoder_counts=4096",
     "sensor.noise_dq1=0.05",
@@ -39,14 +39,14 @@ pub const REAL_PLANT: [&str; 4] = [
 
 impl CompareChoice {
     /// The choices of the menu, in its order.
-    pub const MENU: [CompareChoice; 4] = [
+    pub(crate) const MENU: [CompareChoice; 4] = [
         CompareChoice::Off,
         CompareChoice::EnergyVsPfl,
         CompareChoice::BookKVsRiccati,
         CompareChoice::IdealVsReal,
     ];
 
-    pub fn label(self) -> &'static str {
+    pub(crate) fn label(self) -> &'static str {
         match self {
             CompareChoice::Off => "off",
             CompareChoice::EnergyVsPfl => "energy law vs Spong's PFL",
@@ -57,7 +57,7 @@ impl CompareChoice {
     }
 
     /// The scenario compared with `current` and the legend's two names (None when off).
-    pub fn compared(self, current: &Scenario) -> Result<Option<(Scenario, [String; 2])>, ScenarioError> {
+    pub(crate) fn compared(self, current: &Scenario) -> Result<Option<(Scenario, [String; 2])>, ScenarioError> {
         let name = scenario_name(current);
         let sets: Vec<String> = match self {
             CompareChoice::Off | CompareChoice::Given => return Ok(None),
@@ -107,7 +107,7 @@ fn ideal_plant(current: &Scenario) -> Scenario {
 }
 
 /// A scenario's name for a legend: its `name`, or "scenario" when it has none.
-pub fn scenario_name(s: &Scenario) -> String {
+pub(crate) fn scenario_name(s: &Scenario) -> String {
     if s.name.is_empty() {
         "scenario".into()
     } else {
@@ -136,12 +136,12 @@ pub struct CompareRun {
 
 /// The Compare window's state and the compared run.
 #[derive(Default)]
-pub struct ComparePanel {
-    pub open: bool,
-    pub choice: CompareChoice,
-    pub run: Option<CompareRun>,
+pub(crate) struct ComparePanel {
+    pub(crate) open: bool,
+    pub(crate) choice: CompareChoice,
+    pub(crate) run: Option<CompareRun>,
     /// Why the last choice could not start, in words.
-    pub problem: Option<String>,
+    pub(crate) problem: Option<String>,
 }
 
 impl CompareRun {
@@ -261,7 +261,7 @@ fn run_summary(data: &ViewData) -> String {
 }
 
 /// The compared run's colour in the UI.
-pub fn compare_colour() -> egui::Color32 {
+pub(crate) fn compare_colour() -> egui::Color32 {
     let [r, g, b] = pendubot_render::arm::COMPARE_RGB;
     egui::Color32::from_rgb(r, g, b)
 }

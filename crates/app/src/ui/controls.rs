@@ -13,18 +13,18 @@ use pendubot_core::scenario::{BalanceLaw, Key, Scenario, SwingLaw, Value};
 /// kept within come from the key's table; the label and the slider's span are the
 /// panel's choice, inside the key's valid range.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SliderRow {
-    pub key: Key,
-    pub label: &'static str,
+pub(crate) struct SliderRow {
+    pub(crate) key: Key,
+    pub(crate) label: &'static str,
     /// The span the slider covers; a number typed in may go beyond it, within the key's
     /// valid range.
-    pub span: RangeInclusive<f64>,
+    pub(crate) span: RangeInclusive<f64>,
     /// A logarithmic slider (for gains spanning decades).
-    pub logarithmic: bool,
+    pub(crate) logarithmic: bool,
 }
 
 impl SliderRow {
-    pub const fn new(key: Key, label: &'static str, low: f64, high: f64, logarithmic: bool) -> Self {
+    pub(crate) const fn new(key: Key, label: &'static str, low: f64, high: f64, logarithmic: bool) -> Self {
         Self {
             key,
             label,
@@ -34,7 +34,7 @@ impl SliderRow {
     }
 
     /// The text beside the slider: the label and the key's unit.
-    pub fn text(&self) -> String {
+    pub(crate) fn text(&self) -> String {
         match self.key.unit() {
             Some(unit) => format!("{} ({unit})", self.label),
             None => self.label.to_string(),
@@ -54,7 +54,7 @@ impl SliderRow {
 /// A slider with its number field for `row.key` of `scenario`; true when the user
 /// changed it. The value goes through the key's typed setter, so it is range-checked
 /// like a `--set`.
-pub fn slider_row_ui(ui: &mut egui::Ui, row: SliderRow, scenario: &mut Scenario) -> bool {
+pub(crate) fn slider_row_ui(ui: &mut egui::Ui, row: SliderRow, scenario: &mut Scenario) -> bool {
     let Some(mut value) = row.key.number(scenario) else {
         return false;
     };

@@ -11,21 +11,21 @@ use pendubot_core::sim::{Sample, Trace, TraceSet};
 /// Phase-plot and trail histories are kept at this interval (seconds).
 const HISTORY_INTERVAL: f64 = 0.01;
 /// The phase plot keeps this much history at most (seconds).
-pub const PHASE_SPAN: f64 = 120.0;
+pub(crate) const PHASE_SPAN: f64 = 120.0;
 /// The book's phase plots (figures 5.3 and 5.4) keep the first this many seconds of a
 /// run, q2 unwrapped: the longest span of the book's figures.
-pub const BOOK_PHASE_SPAN: f64 = 200.0;
+pub(crate) const BOOK_PHASE_SPAN: f64 = 200.0;
 /// The arm's trail shows link 2's tip over this long (seconds).
-pub const TRAIL_SPAN: f64 = 1.5;
+pub(crate) const TRAIL_SPAN: f64 = 1.5;
 
 /// A trace that starts when its signal first appears: a run that never has the
 /// signal (an ideal one) pays nothing for it. After the start every sample pushes a
 /// value, NaN where the signal is absent (plots skip NaN), so the trace stays uniform.
 #[derive(Debug, Clone, Default)]
-pub struct LateTrace(Option<Trace>);
+pub(crate) struct LateTrace(Option<Trace>);
 
 impl LateTrace {
-    pub fn trace(&self) -> Option<&Trace> {
+    pub(crate) fn trace(&self) -> Option<&Trace> {
         self.0.as_ref()
     }
 
@@ -53,12 +53,12 @@ impl LateTrace {
 /// What the controller read (where it was not the true state) and the disturbance
 /// torques, beside the true traces.
 #[derive(Debug, Clone, Default)]
-pub struct RealTraces {
+pub(crate) struct RealTraces {
     /// The measured q1, q2.
-    pub q1: LateTrace,
-    pub q2: LateTrace,
+    pub(crate) q1: LateTrace,
+    pub(crate) q2: LateTrace,
     /// The disturbance torques on the shoulder and the elbow.
-    pub disturbance: [LateTrace; 2],
+    pub(crate) disturbance: [LateTrace; 2],
 }
 
 impl RealTraces {
@@ -86,22 +86,22 @@ impl RealTraces {
 pub struct ViewData {
     pub traces: TraceSet,
     /// The measured signals and the disturbances, where there are any.
-    pub real: RealTraces,
+    pub(crate) real: RealTraces,
     /// (t, q2 wrapped, dq2).
-    pub phase: VecDeque<[f64; 3]>,
+    pub(crate) phase: VecDeque<[f64; 3]>,
     /// (t, q2 wrapped, dq2) as the controller read them, at the times of `phase`
     /// (empty while it reads the true state).
-    pub measured_phase: VecDeque<[f64; 3]>,
+    pub(crate) measured_phase: VecDeque<[f64; 3]>,
     /// (t, q2 unwrapped, dq2) over the first [`BOOK_PHASE_SPAN`] seconds, as the book
     /// plots link 2's phase (bounded: at most 20 001 points).
-    pub book_phase: Vec<[f64; 3]>,
+    pub(crate) book_phase: Vec<[f64; 3]>,
     /// (t, x, y) of link 2's tip.
-    pub trail: VecDeque<[f64; 3]>,
+    pub(crate) trail: VecDeque<[f64; 3]>,
     pub snapshot: Option<Snapshot>,
     pub latest: Option<Sample>,
     /// The times the balancer lost the arm and the swing-up took over again
     /// (`switch.reswing`); the switches to the balancer are in `traces.switches`.
-    pub lost: Vec<f64>,
+    pub(crate) lost: Vec<f64>,
     last_mode: Option<Mode>,
     generation: u64,
     last_kept: f64,
@@ -128,14 +128,14 @@ impl ViewData {
     }
 
     /// Starts again (a reset): empty traces at the new step.
-    pub fn clear(&mut self, dt: f64, lengths: [f64; 2]) {
+    pub(crate) fn clear(&mut self, dt: f64, lengths: [f64; 2]) {
         *self = ViewData {
             generation: self.generation,
             ..ViewData::new(dt, lengths)
         };
     }
 
-    pub fn set_lengths(&mut self, lengths: [f64; 2]) {
+    pub(crate) fn set_lengths(&mut self, lengths: [f64; 2]) {
         self.lengths = lengths;
     }
 
@@ -159,7 +159,7 @@ impl ViewData {
 
     /// A switch to the balancer at `t`, once (the samples and the snapshots both tell
     /// of it, a step apart through a sensor that is not exact), in time order.
-    pub fn note_switch(&mut self, t: f64) {
+    pub(crate) fn note_switch(&mut self, t: f64) {
         let near = 1.5 * self.traces.q1.interval();
         let switches = &mut self.traces.switches;
         if !switches.iter().any(|&s| (s - t).abs() <= near) {
@@ -170,7 +170,7 @@ impl ViewData {
 
     /// Steps the worker kept only as extremes (the UI was away): into the traces,
     /// not the phase plot or the trail (which show the recent samples that follow).
-    pub fn push_gap(&mut self, gap: &Gap) {
+    pub(crate) fn push_gap(&mut self, gap: &Gap) {
         if (gap.t0 - self.next_time()).abs() > 0.5 * self.traces.q1.interval() {
             return;
         }
@@ -214,7 +214,7 @@ impl ViewData {
         }
     }
 
-    pub fn push(&mut self, s: &Sample) {
+    pub(crate) fn push(&mut self, s: &Sample) {
         // The traces take every sample; times must follow on (a trace is uniform).
         if (s.t - self.next_time()).abs() > 0.5 * self.traces.q1.interval() {
             return;

@@ -42,7 +42,7 @@ impl Figure {
     }
 
     /// The book's caption.
-    pub fn caption(self) -> &'static str {
+    pub(crate) fn caption(self) -> &'static str {
         match self {
             Figure::Angles | Figure::Energy => "Simulation results",
             Figure::Experiment => "Experimental results",
@@ -139,9 +139,9 @@ enum Panel {
 /// One claim of the text: its words, the book's value, and ours from the run shown.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Claim {
-    pub claim: String,
-    pub book: String,
-    pub ours: String,
+    pub(crate) claim: String,
+    pub(crate) book: String,
+    pub(crate) ours: String,
 }
 
 impl Claim {
@@ -161,16 +161,16 @@ impl Claim {
 
 /// What a figure draws: a run's traces over the book's span, and the claims.
 pub struct FigureData<'a> {
-    pub figure: Figure,
+    pub(crate) figure: Figure,
     /// The time axis shown, seconds (the book's, unless a test asks for less).
-    pub span: f64,
-    pub traces: &'a TraceSet,
+    pub(crate) span: f64,
+    pub(crate) traces: &'a TraceSet,
     /// (t, q2 unwrapped, dq2), see [`ViewData::book_phase`].
-    pub phase: &'a [[f64; 3]],
-    pub params: Params,
+    pub(crate) phase: &'a [[f64; 3]],
+    pub(crate) params: Params,
     pub claims: Vec<Claim>,
     /// What the run shown is, and how it differs from the book's.
-    pub note: String,
+    pub(crate) note: String,
     /// A compared run drawn over this one (the app's Book window under `--compare`).
     pub compared: Option<Overlay<'a>>,
 }
@@ -414,7 +414,7 @@ impl Run<'_> {
 
 /// The extremes of `trace` over `[0, span]`, from its pyramid (every extreme survives
 /// decimation); fine columns so that at most a few samples at the end are unread.
-pub fn extremes(trace: &Trace, span: f64) -> Option<[f64; 2]> {
+pub(crate) fn extremes(trace: &Trace, span: f64) -> Option<[f64; 2]> {
     let d = trace.decimate(0.0, span, pendubot_core::sim::LEVEL_CAPACITY / 4);
     d.points.iter().fold(None, |acc, p| {
         let [lo, hi] = acc.unwrap_or([p[1], p[1]]);
@@ -423,7 +423,7 @@ pub fn extremes(trace: &Trace, span: f64) -> Option<[f64; 2]> {
 }
 
 /// The figure filling `ui`: the caption, the four panels, the claims and the note.
-pub fn figure_ui(ui: &mut egui::Ui, data: &FigureData) {
+pub(crate) fn figure_ui(ui: &mut egui::Ui, data: &FigureData) {
     let size = ui.available_size();
     let spacing = ui.spacing().item_spacing;
     let row = ui.text_style_height(&egui::TextStyle::Body) + spacing.y + 2.0;

@@ -11,7 +11,7 @@ use pendubot_core::scenario::lesson::{Lesson, LessonStep};
 /// A lesson being given: which step is showing.
 #[derive(Debug, Clone)]
 pub struct LessonPlayer {
-    pub lesson: Lesson,
+    pub(crate) lesson: Lesson,
     /// The step showing (from 0).
     pub index: usize,
     /// The worker's run generation the step started (its `Load` makes a new one), so
@@ -30,7 +30,7 @@ impl LessonPlayer {
     }
 
     /// "step 3/8".
-    pub fn position(&self) -> String {
+    pub(crate) fn position(&self) -> String {
         format!("step {}/{}", self.index + 1, self.lesson.steps.len())
     }
 

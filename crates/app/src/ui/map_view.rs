@@ -2,7 +2,7 @@
 //! whose axes carry the swept keys and their units, the theory's boundary as a line
 //! over a hatched side, a colour bar of swing-up time and a legend beside it, and a
 //! title naming the scenario, grid, duration and backend. One routine
-//! ([`map_plot_ui`]) draws it in the app's Maps window and, through the headless frame
+//! (`map_plot_ui`) draws it in the app's Maps window and, through the headless frame
 //! maker, in `basin --out`, so both show the same picture.
 
 use egui::{Color32, ColorImage, Rect, RichText, Sense, Stroke, TextureHandle, TextureOptions, Vec2, vec2};
@@ -47,7 +47,7 @@ pub fn time_colour(s: f64) -> Color32 {
 }
 
 /// The colour of cell `(ix, iy)` (transparent outside the grid).
-pub fn cell_colour(map: &Map, ix: usize, iy: usize) -> Color32 {
+pub(crate) fn cell_colour(map: &Map, ix: usize, iy: usize) -> Color32 {
     let Some(o) = map.get(ix, iy) else {
         return Color32::TRANSPARENT;
     };
@@ -64,11 +64,11 @@ pub fn cell_colour(map: &Map, ix: usize, iy: usize) -> Color32 {
 /// renderer filters every texture bilinearly (egui-wgpu's predictable filtering), so
 /// one texel per cell would blur each cell into its neighbours; blocks keep the blur
 /// to their edges.
-pub const IMAGE_SIDE: usize = 2048;
+pub(crate) const IMAGE_SIDE: usize = 2048;
 
 /// The cells as an image, top row first (y up on the map), about [`IMAGE_SIDE`] a
 /// side: each cell a block of texels.
-pub fn cells_image(map: &Map) -> ColorImage {
+pub(crate) fn cells_image(map: &Map) -> ColorImage {
     let (w, h) = (map.spec.width, map.spec.height);
     let side = |n: usize| {
         if n >= IMAGE_SIDE {
@@ -89,12 +89,12 @@ pub fn cells_image(map: &Map) -> ColorImage {
 }
 
 /// The axis label: the key and its unit.
-pub fn axis_label(axis: &Axis) -> String {
+pub(crate) fn axis_label(axis: &Axis) -> String {
     axis.label()
 }
 
 /// The cell under the map point `(x, y)`, if it is on the map.
-pub fn cell_at(spec: &MapSpec, x: f64, y: f64) -> Option<(usize, usize)> {
+pub(crate) fn cell_at(spec: &MapSpec, x: f64, y: f64) -> Option<(usize, usize)> {
     let u = (x - spec.x.min) / (spec.x.max - spec.x.min);
     let v = (y - spec.y.min) / (spec.y.max - spec.y.min);
     if !((0.0..=1.0).contains(&u) && (0.0..=1.0).contains(&v)) {
@@ -130,7 +130,7 @@ impl BoundaryLines {
 }
 
 /// A map ready to draw: its textures made once in the egui context that draws it.
-pub struct MapPicture {
+pub(crate) struct MapPicture {
     spec: MapSpec,
     counts: Counts,
     title: String,
@@ -141,7 +141,12 @@ pub struct MapPicture {
 
 impl MapPicture {
     /// The picture of `map`, made from `scenario`; `backend` names what computed it.
-    pub fn new(ctx: &egui::Context, map: &Map, scenario: &Scenario, backend: &str) -> Result<Self, ScenarioError> {
+    pub(crate) fn new(
+        ctx: &egui::Context,
+        map: &Map,
+        scenario: &Scenario,
+        backend: &str,
+    ) -> Result<Self, ScenarioError> {
         let spec = map.spec.clone();
         let kind = if spec.is_start_map() {
             "start map"
@@ -176,29 +181,21 @@ impl MapPicture {
             boundary,
         })
     }
-
-    pub fn spec(&self) -> &MapSpec {
-        &self.spec
-    }
-
-    pub fn title(&self) -> &str {
-        &self.title
-    }
 }
 
 /// What the pointer did on the map's cells.
-pub struct MapResponse {
+pub(crate) struct MapResponse {
     /// The cells' plot (its `rect` is where the cells lie).
-    pub response: egui::Response,
-    pub hovered: Option<(usize, usize)>,
-    pub clicked: Option<(usize, usize)>,
+    pub(crate) response: egui::Response,
+    pub(crate) hovered: Option<(usize, usize)>,
+    pub(crate) clicked: Option<(usize, usize)>,
 }
 
 /// The width of the legend column, points.
 const LEGEND_WIDTH: f32 = 210.0;
 
 /// The whole picture in `size` points: the title, the cells' plot and the legend.
-pub fn map_plot_ui(ui: &mut egui::Ui, picture: &MapPicture, size: Vec2) -> MapResponse {
+pub(crate) fn map_plot_ui(ui: &mut egui::Ui, picture: &MapPicture, size: Vec2) -> MapResponse {
     ui.vertical(|ui| {
         ui.set_width(size.x);
         let title = ui.label(RichText::new(&picture.title).size(15.0).strong());
@@ -217,7 +214,7 @@ pub fn map_plot_ui(ui: &mut egui::Ui, picture: &MapPicture, size: Vec2) -> MapRe
 
 /// The map as a whole frame (the headless path's `basin --out`): the picture filling
 /// the screen.
-pub fn map_frame_ui(ui: &mut egui::Ui, picture: &MapPicture) -> MapResponse {
+pub(crate) fn map_frame_ui(ui: &mut egui::Ui, picture: &MapPicture) -> MapResponse {
     let frame = egui::Frame::central_panel(ui.style()).fill(Color32::WHITE);
     egui::CentralPanel::default()
         .frame(frame)

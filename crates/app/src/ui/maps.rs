@@ -9,11 +9,11 @@ use pendubot_batch::{Axis, BatchError, Map, MapSpec, OutcomeClass, cell_scenario
 use pendubot_core::scenario::{Key, Scenario};
 
 /// The grids a map goes through, coarse to fine.
-pub const REFINEMENT: [usize; 4] = [8, 16, 32, 64];
+pub(crate) const REFINEMENT: [usize; 4] = [8, 16, 32, 64];
 
 /// What kind of map.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum MapKind {
+pub(crate) enum MapKind {
     /// Initial q1 against initial q2.
     Start,
     /// kE against kD.
@@ -21,7 +21,7 @@ pub enum MapKind {
 }
 
 impl MapKind {
-    pub fn axes(self) -> (Axis, Axis) {
+    pub(crate) fn axes(self) -> (Axis, Axis) {
         let axis = |key: Key, min: f64, max: f64| Axis { key, min, max };
         match self {
             MapKind::Start => (
@@ -34,21 +34,21 @@ impl MapKind {
 }
 
 pub struct MapsPanel {
-    pub open: bool,
-    /// The grids, coarse to fine (default [`REFINEMENT`]).
+    pub(crate) open: bool,
+    /// The grids, coarse to fine (default `REFINEMENT`).
     pub grids: Vec<usize>,
     /// Grids received so far for the current map.
     pub received: Vec<usize>,
-    pub kind: MapKind,
+    pub(crate) kind: MapKind,
     pub duration: f64,
     /// The scenario the map was made from (cells load from it).
     scenario: Option<Scenario>,
-    pub map: Option<Map>,
+    pub(crate) map: Option<Map>,
     /// The map's picture, drawn as `basin --out` draws it.
     picture: Option<MapPicture>,
     /// The map being computed: each finished refinement arrives in turn.
     job: Option<Job<Map, BatchError>>,
-    pub message: String,
+    pub(crate) message: String,
 }
 
 impl Default for MapsPanel {
@@ -70,7 +70,7 @@ impl Default for MapsPanel {
 
 impl MapsPanel {
     /// Starts computing a map of `scenario` in the background (cancelling any other).
-    pub fn start(&mut self, scenario: &Scenario) {
+    pub(crate) fn start(&mut self, scenario: &Scenario) {
         let (x, y) = self.kind.axes();
         let duration = self.duration;
         let grids = self.grids.clone();
@@ -103,12 +103,12 @@ impl MapsPanel {
         }
     }
 
-    pub fn busy(&self) -> bool {
+    pub(crate) fn busy(&self) -> bool {
         self.job.is_some()
     }
 
     /// Takes in finished refinements.
-    pub fn poll(&mut self, ctx: &egui::Context) {
+    pub(crate) fn poll(&mut self, ctx: &egui::Context) {
         let delivered = match &self.job {
             Some(job) => job.poll(),
             None => return,
@@ -166,7 +166,7 @@ impl MapsPanel {
     }
 
     /// The panel; returns a scenario to load when a cell is clicked.
-    pub fn ui(&mut self, ui: &mut egui::Ui, current: &Scenario) -> Option<Scenario> {
+    pub(crate) fn ui(&mut self, ui: &mut egui::Ui, current: &Scenario) -> Option<Scenario> {
         self.poll(ui.ctx());
         let mut load = None;
         ui.horizontal(|ui| {

@@ -6,15 +6,15 @@
 //! robustness, book, compare, lesson, help, presentation), each owning the state it
 //! alone uses. What they share is in `shared`: the scenario as edited, the settings,
 //! the view data, and the UI's end of the worker. Panels draw and ask for
-//! [`Action`]s, which `actions` carries out; `layout` places the panels in the frame;
+//! `Action`s, which `actions` carries out; `layout` places the panels in the frame;
 //! this file only puts them together.
 
 mod actions;
 mod arm_view;
 pub mod book;
 pub mod compare;
-pub mod controls;
-pub mod data;
+pub(crate) mod controls;
+pub(crate) mod data;
 pub mod figure;
 mod help;
 mod indicators;
@@ -23,7 +23,7 @@ pub mod lesson;
 mod look;
 pub mod map_view;
 pub mod maps;
-pub mod plant;
+pub(crate) mod plant;
 pub mod plots;
 pub mod presentation;
 pub mod robustness;
@@ -33,13 +33,14 @@ mod toolbar;
 #[cfg(feature = "window")]
 pub mod window;
 
-pub use actions::{Action, KICK_AMPLITUDE, KICK_PER_LINK, KICK_WIDTH, Window, next_scale};
-pub use controls::{SliderRow, slider_row_ui};
+pub(crate) use actions::{Action, KICK_PER_LINK, Window};
+pub use actions::{KICK_AMPLITUDE, KICK_WIDTH};
+
 pub use data::ViewData;
-pub use lesson::LessonPlayer;
+pub(crate) use lesson::LessonPlayer;
 pub use plots::History;
 pub use presentation::Presented;
-pub use shared::{Settings, WindowRequests};
+pub use shared::Settings;
 
 use crate::worker::Worker;
 use look::{Look, bare};
@@ -95,7 +96,7 @@ impl LabApp {
 
     /// An app with no worker, showing a simulation run elsewhere (the headless
     /// path): `samples` are fed as the worker would feed them.
-    pub fn offline(scenario: Scenario, samples: impl IntoIterator<Item = Sample>, sim: &Simulation) -> Self {
+    pub(crate) fn offline(scenario: Scenario, samples: impl IntoIterator<Item = Sample>, sim: &Simulation) -> Self {
         let mut app = LabApp::new(scenario, None);
         for s in samples {
             app.shared.data.push(&s);
@@ -127,7 +128,7 @@ impl LabApp {
     }
 
     /// For the headless path, which feeds samples as the worker would.
-    pub fn data_mut(&mut self) -> &mut ViewData {
+    pub(crate) fn data_mut(&mut self) -> &mut ViewData {
         &mut self.shared.data
     }
 
@@ -143,10 +144,6 @@ impl LabApp {
         &self.robustness
     }
 
-    pub fn robustness_mut(&mut self) -> &mut robustness::RobustnessPanel {
-        &mut self.robustness
-    }
-
     /// The Book window: open or not, and which figure.
     pub fn book_mut(&mut self) -> &mut book::BookPanel {
         &mut self.book
@@ -158,7 +155,7 @@ impl LabApp {
     }
 
     /// The compared run's data (None when nothing is compared).
-    pub fn compare_data_mut(&mut self) -> Option<&mut ViewData> {
+    pub(crate) fn compare_data_mut(&mut self) -> Option<&mut ViewData> {
         self.compare.run.as_mut().map(|r| &mut r.data)
     }
 
@@ -172,7 +169,8 @@ impl LabApp {
         &self.shared.status
     }
 
-    pub fn set_status(&mut self, status: String) {
+    #[cfg(feature = "window")]
+    pub(crate) fn set_status(&mut self, status: String) {
         self.shared.status = status;
     }
 
@@ -182,11 +180,13 @@ impl LabApp {
     }
 
     /// What the window should do after this frame (taken: each request once).
-    pub fn take_requests(&mut self) -> WindowRequests {
+    #[cfg(feature = "window")]
+    pub(crate) fn take_requests(&mut self) -> shared::WindowRequests {
         std::mem::take(&mut self.shared.requests)
     }
 
-    pub fn running(&self) -> bool {
+    #[cfg(feature = "window")]
+    pub(crate) fn running(&self) -> bool {
         self.shared.running()
     }
 

@@ -50,7 +50,7 @@ const LOST: [SliderRow; 5] = [
 ];
 
 /// The plant's error against the controller's model, in percent, as the panel shows it.
-pub fn error_text(model: f64, plant: f64) -> String {
+pub(crate) fn error_text(model: f64, plant: f64) -> String {
     if model == plant {
         "0 %".to_string()
     } else {
@@ -156,8 +156,8 @@ fn parameters_ui(ui: &mut egui::Ui, setup: Option<&Setup>, scenario: &mut Scenar
 
 /// The Plant window's own state.
 #[derive(Debug, Clone, Default)]
-pub struct PlantPanel {
-    pub open: bool,
+pub(crate) struct PlantPanel {
+    pub(crate) open: bool,
 }
 
 impl PlantPanel {

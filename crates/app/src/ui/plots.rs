@@ -33,7 +33,7 @@ pub enum History {
 
 /// The homoclinic orbit (5.20): `dq2 = +-sqrt(2 theta5 g (1 - cos q2) / theta2)`,
 /// on which link 2 swings towards the top when link 1 is up and at rest.
-pub fn homoclinic(params: &Params, n: usize) -> [Vec<[f64; 2]>; 2] {
+pub(crate) fn homoclinic(params: &Params, n: usize) -> [Vec<[f64; 2]>; 2] {
     let [_, t2, _, _, t5] = params.theta;
     let k = 2.0 * t5 * params.g / t2;
     let pts = |sign: f64| {
@@ -47,7 +47,13 @@ pub fn homoclinic(params: &Params, n: usize) -> [Vec<[f64; 2]>; 2] {
     [pts(1.0), pts(-1.0)]
 }
 
-pub fn phase_ui(ui: &mut egui::Ui, data: &ViewData, params: &Params, history: History, overlay: Option<&Overlay>) {
+pub(crate) fn phase_ui(
+    ui: &mut egui::Ui,
+    data: &ViewData,
+    params: &Params,
+    history: History,
+    overlay: Option<&Overlay>,
+) {
     let now = data.latest.map(|s| s.t).unwrap_or(0.0);
     let from = match history {
         History::LastSeconds(s) => now - s,
@@ -274,7 +280,7 @@ pub(crate) fn units_per_pixel(points: &[[f64; 2]], x_range: Option<[f64; 2]>, si
 
 /// A trace over `[from, to]` as a line for a plot `size_px` pixels big: decimated
 /// (min/max per pixel column) and simplified.
-pub fn series(trace: &Trace, from: f64, to: f64, size_px: [f64; 2], map: impl Fn(f64) -> f64) -> Vec<[f64; 2]> {
+pub(crate) fn series(trace: &Trace, from: f64, to: f64, size_px: [f64; 2], map: impl Fn(f64) -> f64) -> Vec<[f64; 2]> {
     let points: Vec<[f64; 2]> = trace
         .decimate(from, to, size_px[0] as usize)
         .points
@@ -301,7 +307,7 @@ pub(super) fn time_window(data: &ViewData, history: History) -> (f64, f64) {
 
 /// The traces: E - E_top, V (optionally log10), tau, and q1, q2 against time, their
 /// time axes linked, each with the moments of switching marked.
-pub fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bool, overlay: Option<&Overlay>) {
+pub(crate) fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, log_v: bool, overlay: Option<&Overlay>) {
     let (from, to) = time_window(data, history);
     let ppp = f64::from(ui.ctx().pixels_per_point());
     let columns = (f64::from(ui.available_width()) * ppp).max(16.0);
@@ -470,7 +476,7 @@ fn compared_ui(
 }
 
 /// Axis numbers short enough to read: scientific notation for the very small and large.
-pub fn compact(v: f64) -> String {
+pub(crate) fn compact(v: f64) -> String {
     let a = v.abs();
     if v == 0.0 {
         "0".to_string()

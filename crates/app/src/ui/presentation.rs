@@ -15,7 +15,7 @@ use pendubot_core::sim::{Trace, TraceSet};
 use pendubot_render::ArmPalette;
 
 /// How much larger everything is drawn in presentation mode (on top of the UI scale).
-pub const PRESENTATION_ZOOM: f32 = 1.6;
+pub(crate) const PRESENTATION_ZOOM: f32 = 1.6;
 
 /// The trace shown beside the arm in presentation mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -29,7 +29,7 @@ pub enum Presented {
 }
 
 impl Presented {
-    pub const ALL: [Presented; 5] = [
+    pub(crate) const ALL: [Presented; 5] = [
         Presented::Energy,
         Presented::Lyapunov,
         Presented::Torque,
@@ -38,7 +38,7 @@ impl Presented {
     ];
 
     /// The selector's label.
-    pub fn label(self) -> &'static str {
+    pub(crate) fn label(self) -> &'static str {
         match self {
             Presented::Energy => "E - E_top",
             Presented::Lyapunov => "V",

@@ -15,7 +15,7 @@ use pendubot_batch::robustness::{
 use pendubot_core::scenario::Scenario;
 
 /// How long the scenario must stay unchanged before a job starts.
-pub const DEBOUNCE: Duration = Duration::from_millis(400);
+pub(crate) const DEBOUNCE: Duration = Duration::from_millis(400);
 
 /// A finished pass of a job: every record so far.
 struct Pass {
@@ -28,19 +28,19 @@ struct Pass {
 pub struct Outcome {
     pub scores: Scores,
     /// Which criteria are in (the coarse pass leaves out the repeated ones).
-    pub done: Vec<bool>,
+    pub(crate) done: Vec<bool>,
     /// Every criterion is in.
     pub full: bool,
     picture: Picture,
 }
 
 pub struct RobustnessPanel {
-    pub open: bool,
+    pub(crate) open: bool,
     /// The protocol's name (a built-in one).
-    pub protocol: String,
+    pub(crate) protocol: String,
     /// The seed of the noise and pulse draws (the CLI's default).
-    pub seed: u32,
-    pub debounce: Duration,
+    pub(crate) seed: u32,
+    pub(crate) debounce: Duration,
     /// The scenario and protocol last seen, and when they last changed (None: no
     /// request pending).
     seen: Option<(Scenario, String)>,
@@ -51,7 +51,7 @@ pub struct RobustnessPanel {
     job: Option<Job<Pass, RobustnessError>>,
     /// The latest finished pass for `target`.
     pub outcome: Option<Outcome>,
-    pub message: String,
+    pub(crate) message: String,
 }
 
 impl Default for RobustnessPanel {
@@ -72,12 +72,14 @@ impl Default for RobustnessPanel {
 }
 
 impl RobustnessPanel {
-    pub fn busy(&self) -> bool {
+    #[cfg(test)]
+    pub(crate) fn busy(&self) -> bool {
         self.job.is_some()
     }
 
     /// The protocol of the job or result shown.
-    pub fn shown_protocol(&self) -> Option<&Protocol> {
+    #[cfg(test)]
+    pub(crate) fn shown_protocol(&self) -> Option<&Protocol> {
         self.target.as_ref().map(|(p, _, _)| p)
     }
 
@@ -179,7 +181,7 @@ impl RobustnessPanel {
     }
 
     /// Takes in finished passes.
-    pub fn poll(&mut self, ctx: &egui::Context) {
+    pub(crate) fn poll(&mut self, ctx: &egui::Context) {
         let (Some(job), Some((protocol, name, _))) = (&self.job, &self.target) else {
             return;
         };
@@ -242,7 +244,7 @@ impl RobustnessPanel {
     }
 
     /// The window's contents for the edited scenario `current`.
-    pub fn ui(&mut self, ui: &mut egui::Ui, current: &Scenario) {
+    pub(crate) fn ui(&mut self, ui: &mut egui::Ui, current: &Scenario) {
         self.poll(ui.ctx());
         self.watch(ui.ctx(), current);
         ui.horizontal(|ui| {

@@ -9,26 +9,26 @@ use pendubot_batch::robustness::{Perturbation, Protocol, RunRecord, ScoreRule, S
 
 /// One curve of a panel: a sweep's label and its (x, fraction) points.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Curve {
-    pub label: String,
-    pub points: Vec<[f64; 2]>,
+pub(crate) struct Curve {
+    pub(crate) label: String,
+    pub(crate) points: Vec<[f64; 2]>,
 }
 
 /// One criterion's panel.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Panel {
-    pub title: String,
-    pub x_label: String,
-    pub curves: Vec<Curve>,
+pub(crate) struct Panel {
+    pub(crate) title: String,
+    pub(crate) x_label: String,
+    pub(crate) curves: Vec<Curve>,
     /// The more-than-half line of a majority rule.
-    pub majority: bool,
+    pub(crate) majority: bool,
 }
 
 /// What the picture shows, made from a run's records.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Picture {
-    pub caption: String,
-    pub panels: Vec<Panel>,
+    pub(crate) caption: String,
+    pub(crate) panels: Vec<Panel>,
 }
 
 impl Picture {
@@ -124,7 +124,7 @@ const COLOURS: [Color32; 10] = [
 ];
 
 /// The picture filling `ui`: the caption, then the panels three to a row.
-pub fn picture_ui(ui: &mut egui::Ui, picture: &Picture) {
+pub(crate) fn picture_ui(ui: &mut egui::Ui, picture: &Picture) {
     let size = ui.available_size();
     let spacing = ui.spacing().item_spacing;
     ui.vertical(|ui| {

@@ -15,14 +15,14 @@ use pendubot_core::summary::Conditions;
 /// UI settings that are not part of a scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Settings {
-    pub ui_scale: f32,
-    pub dark: bool,
+    pub(crate) ui_scale: f32,
+    pub(crate) dark: bool,
     pub history: History,
-    pub log_v: bool,
-    pub show_help: bool,
+    pub(crate) log_v: bool,
+    pub(crate) show_help: bool,
     /// Simulated seconds per wall second.
     pub time_scale: f64,
-    pub as_fast_as_possible: bool,
+    pub(crate) as_fast_as_possible: bool,
     /// Presentation mode (P): the arm large beside one trace, for a projector.
     pub presentation: bool,
     /// The trace presentation mode shows.
@@ -46,7 +46,7 @@ impl Default for Settings {
 }
 
 impl Settings {
-    pub fn time_scale(&self) -> TimeScale {
+    pub(crate) fn time_scale(&self) -> TimeScale {
         if self.as_fast_as_possible {
             TimeScale::AsFastAsPossible
         } else {
@@ -57,26 +57,26 @@ impl Settings {
 
 /// Requests the window acts on (the UI cannot reach the window itself).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct WindowRequests {
+pub(crate) struct WindowRequests {
     /// Screenshots asked for (Ctrl+S presses) since the last frame.
-    pub screenshots: u32,
-    pub toggle_fullscreen: bool,
+    pub(crate) screenshots: u32,
+    pub(crate) toggle_fullscreen: bool,
 }
 
 /// The scenario as edited, and what its last valid version gives. The worker runs the
 /// last valid version; an invalid edit is kept here, with its problem, until fixed.
 pub(crate) struct EditedScenario {
-    pub scenario: Scenario,
+    pub(crate) scenario: Scenario,
     /// The last valid setup (the Plant window shows it).
-    pub setup: Option<Setup>,
+    pub(crate) setup: Option<Setup>,
     /// The book's conditions for the last valid setup (the indicators show them).
-    pub conditions: Option<Conditions>,
+    pub(crate) conditions: Option<Conditions>,
     /// What is wrong with the edited scenario (it is not sent until fixed).
-    pub problem: Option<ScenarioError>,
+    pub(crate) problem: Option<ScenarioError>,
 }
 
 impl EditedScenario {
-    pub fn new(scenario: Scenario) -> Self {
+    pub(crate) fn new(scenario: Scenario) -> Self {
         let (setup, problem) = match scenario.setup() {
             Ok(setup) => (Some(setup), None),
             // Kept, and said, until a valid scenario is loaded; the views draw the
@@ -92,7 +92,7 @@ impl EditedScenario {
     }
 
     /// The link lengths of the last valid setup (the book's, while there is none).
-    pub fn setup_lengths(&self) -> [f64; 2] {
+    pub(crate) fn setup_lengths(&self) -> [f64; 2] {
         self.setup
             .as_ref()
             .map(|s| s.model.lengths)
@@ -100,13 +100,13 @@ impl EditedScenario {
     }
 
     /// The controller's parameters as edited (the book's, while they are not valid).
-    pub fn params(&self) -> Params {
+    pub(crate) fn params(&self) -> Params {
         self.scenario.model().map(|m| m.params).unwrap_or(Params::BOOK)
     }
 
     /// After an edit: true when the scenario is valid (its setup and conditions taken),
     /// else its problem is noted and the last valid setup stays.
-    pub fn validate(&mut self) -> bool {
+    pub(crate) fn validate(&mut self) -> bool {
         match self.scenario.setup() {
             Ok(setup) => {
                 self.problem = None;
@@ -122,7 +122,7 @@ impl EditedScenario {
     }
 
     /// Makes `scenario` the edited one, if it is valid; otherwise nothing changes.
-    pub fn replace(&mut self, scenario: Scenario) -> Result<(), ScenarioError> {
+    pub(crate) fn replace(&mut self, scenario: Scenario) -> Result<(), ScenarioError> {
         let setup = scenario.setup()?;
         self.conditions = Some(Conditions::of(&setup));
         self.setup = Some(setup);
@@ -135,19 +135,19 @@ impl EditedScenario {
 /// What the panels share: each reads it, edits the scenario or the settings, and asks
 /// the app for the rest through [`Shared::act`].
 pub(crate) struct Shared {
-    pub edited: EditedScenario,
-    pub settings: Settings,
+    pub(crate) edited: EditedScenario,
+    pub(crate) settings: Settings,
     /// What the UI has of the simulation.
-    pub data: ViewData,
+    pub(crate) data: ViewData,
     /// The status line (loads, saves, screenshots, lessons).
-    pub status: String,
-    pub requests: WindowRequests,
+    pub(crate) status: String,
+    pub(crate) requests: WindowRequests,
     /// What the panels asked for this frame, in order.
     actions: Vec<Action>,
 }
 
 impl Shared {
-    pub fn new(scenario: Scenario) -> Self {
+    pub(crate) fn new(scenario: Scenario) -> Self {
         let edited = EditedScenario::new(scenario);
         let data = ViewData::new(edited.scenario.sim.dt, edited.setup_lengths());
         let status = match &edited.problem {
@@ -165,17 +165,17 @@ impl Shared {
     }
 
     /// Asks the app to do something after the panel being drawn.
-    pub fn act(&mut self, action: Action) {
+    pub(crate) fn act(&mut self, action: Action) {
         self.actions.push(action);
     }
 
     /// What was asked for since the last time, in order.
-    pub fn take_actions(&mut self) -> Vec<Action> {
+    pub(crate) fn take_actions(&mut self) -> Vec<Action> {
         std::mem::take(&mut self.actions)
     }
 
     /// Whether the simulation runs, as the last snapshot says.
-    pub fn running(&self) -> bool {
+    pub(crate) fn running(&self) -> bool {
         self.data.snapshot.as_ref().is_some_and(|s| s.running)
     }
 }
@@ -189,21 +189,21 @@ pub(crate) struct WorkerLink {
 }
 
 impl WorkerLink {
-    pub fn new(worker: Option<Worker>) -> Self {
+    pub(crate) fn new(worker: Option<Worker>) -> Self {
         Self { worker, gone: None }
     }
 
     /// Whether a worker runs the simulation live.
-    pub fn is_live(&self) -> bool {
+    pub(crate) fn is_live(&self) -> bool {
         self.worker.is_some()
     }
 
     /// Why the worker thread is gone, in words, if it is.
-    pub fn gone(&self) -> Option<&str> {
+    pub(crate) fn gone(&self) -> Option<&str> {
         self.gone.as_deref()
     }
 
-    pub fn send(&mut self, command: Command) {
+    pub(crate) fn send(&mut self, command: Command) {
         if let Some(w) = &self.worker
             && !w.send(command)
         {
@@ -212,7 +212,7 @@ impl WorkerLink {
     }
 
     /// Notes (once) that the worker thread is gone, and why.
-    pub fn check(&mut self) {
+    pub(crate) fn check(&mut self) {
         if self.gone.is_none()
             && let Some(w) = &mut self.worker
             && let Err(e) = w.check()
@@ -223,12 +223,7 @@ impl WorkerLink {
     }
 
     /// Whatever the worker has sent, without waiting.
-    pub fn drain(&self) -> Vec<Batch> {
+    pub(crate) fn drain(&self) -> Vec<Batch> {
         self.worker.as_ref().map(Worker::drain).unwrap_or_default()
-    }
-
-    /// The next batch, waiting up to `timeout`.
-    pub fn recv_timeout(&self, timeout: std::time::Duration) -> Option<Batch> {
-        self.worker.as_ref().and_then(|w| w.recv_timeout(timeout))
     }
 }
