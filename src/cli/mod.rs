@@ -257,6 +257,10 @@ pub fn main() -> i32 {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
+            if let Some(message) = left_out_command() {
+                report(&message);
+                return EXIT_USAGE;
+            }
             // `--help` and `--version` print to standard output and exit 0, unless
             // that output cannot be written; usage errors print to stderr, exit 2.
             let code = e.exit_code();
@@ -340,6 +344,24 @@ pub fn message(e: &anyhow::Error) -> String {
         }
     }
     parts.join(": ")
+}
+
+/// The commands a build without a feature leaves out, with the feature that brings
+/// each back: asked for one, the binary says so instead of "unrecognized subcommand".
+const LEFT_OUT: [(&str, &str, bool); 4] = [
+    ("app", "window", cfg!(feature = "window")),
+    ("render", "render", cfg!(feature = "render")),
+    ("export", "render", cfg!(feature = "render")),
+    ("figure", "render", cfg!(feature = "render")),
+];
+
+/// Why the command line's command is not in this binary, if it is one it left out.
+fn left_out_command() -> Option<String> {
+    let name = std::env::args_os().nth(1)?.into_string().ok()?;
+    let (_, feature, _) = LEFT_OUT.iter().find(|(command, _, built)| *command == name && !built)?;
+    Some(format!(
+        "`pendubot {name}` is not in this pendubot: it was built without the feature `{feature}`; build it with the default features (`cargo build --release`) for it"
+    ))
 }
 
 /// The exit code of an error, by its type: 0 for a closed standard output (as `head`
