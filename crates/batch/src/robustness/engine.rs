@@ -137,8 +137,9 @@ pub struct Engine {
     stop: Stop,
 }
 
-/// Runs stepped in turn on one thread.
-const RUNS_IN_TURN: usize = 2;
+/// Runs per task of the thread pool: a queue for one group of lanes, long enough that
+/// its lanes are rarely idle while the last runs end.
+const RUNS_PER_TASK: usize = 48;
 
 /// Steps between two looks at the stop token within a run.
 const CANCEL_POLL: u64 = 1 << 13;
@@ -227,6 +228,11 @@ impl Engine {
     /// the process's: within a few thousand steps, with [`RobustnessError::Interrupted`].
     pub fn stopped_by(self, stop: Stop) -> Engine {
         Engine { stop, ..self }
+    }
+
+    /// Whether a stop was asked for.
+    pub(crate) fn stopped(&self) -> bool {
+        self.stop.is_stopped()
     }
 
     pub fn protocol(&self) -> &Protocol {
@@ -352,20 +358,29 @@ impl Engine {
         self.judge_in_turn(&[spec], &[setup])[0]
     }
 
+    /// One run's simulation, judged (as [`Self::judge`]).
+    pub(crate) fn judge_alone(&self, spec: RunSpec, sim: &pendubot_core::sim::Simulation) -> RunRecord {
+        self.judge_sims(&[spec], vec![sim.clone()])[0]
+    }
+
     /// Runs several setups on this thread, a step of each in turn (one run's RK stages
     /// are a single chain of dependent operations, and the core overlaps two chains
     /// better, as the CPU maps do); each run is the same as alone.
     fn judge_in_turn(&self, specs: &[RunSpec], setups: &[&Setup]) -> Vec<RunRecord> {
+        self.judge_sims(specs, setups.iter().map(|s| s.simulation()).collect())
+    }
+
+    /// [`Self::judge_in_turn`] on the runs' simulations.
+    fn judge_sims(&self, specs: &[RunSpec], sims: Vec<pendubot_core::sim::Simulation>) -> Vec<RunRecord> {
         struct Run {
             sim: pendubot_core::sim::Simulation,
             judge: Judge,
             diverged: bool,
             done: bool,
         }
-        let mut runs: Vec<Run> = setups
-            .iter()
-            .map(|setup| {
-                let sim = setup.simulation();
+        let mut runs: Vec<Run> = sims
+            .into_iter()
+            .map(|sim| {
                 let mut judge = Judge::new(self.protocol.success);
                 let done = judge.observe(sim.time(), &sim.state());
                 Run {
@@ -445,16 +460,18 @@ impl Engine {
     ) -> Result<Vec<RunRecord>, RobustnessError> {
         self.check_levels(specs)?;
         let mut records = Vec::with_capacity(specs.len());
-        // Batches of a few runs per thread, so that the bar moves and a signal is seen.
-        let per_batch = (rayon::current_num_threads() * 16).max(1);
+        // Batches of a few runs per thread, so that the bar moves and a signal is seen;
+        // each thread's runs go through its lanes, refilled as runs end.
+        let lanes = crate::simd::CpuLanes::best();
+        let per_batch = (rayon::current_num_threads() * RUNS_PER_TASK).max(1);
         for specs in specs.chunks(per_batch) {
             let setups = self.setups(specs)?;
             let batch: Vec<RunRecord> = specs
-                .par_chunks(RUNS_IN_TURN)
-                .zip(setups.par_chunks(RUNS_IN_TURN))
+                .par_chunks(RUNS_PER_TASK)
+                .zip(setups.par_chunks(RUNS_PER_TASK))
                 .flat_map_iter(|(specs, setups)| {
                     let setups: Vec<&Setup> = setups.iter().collect();
-                    self.judge_in_turn(specs, &setups)
+                    self.judge_in_lanes(lanes, specs, &setups)
                 })
                 .collect();
             self.stop.check().map_err(RobustnessError::Interrupted)?;

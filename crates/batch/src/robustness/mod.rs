@@ -10,6 +10,7 @@ use pendubot_core::model::State;
 use pendubot_core::scenario::ScenarioError;
 
 mod engine;
+mod lanes;
 
 mod protocol;
 mod tune;
@@ -106,7 +107,13 @@ impl Judge {
     /// Takes the state at time `t`; true when the verdict is known already (a state
     /// inside under `any`), so the run may stop.
     pub fn observe(&mut self, t: f64, x: &State) -> bool {
-        self.last_inside = self.inside(x);
+        let inside = self.inside(x);
+        self.observe_inside(t, inside)
+    }
+
+    /// [`Self::observe`], given whether the state at `t` is within the tolerances.
+    pub(crate) fn observe_inside(&mut self, t: f64, inside: bool) -> bool {
+        self.last_inside = inside;
         if self.last_inside && self.first_inside.is_none() {
             self.first_inside = Some(t);
         }

@@ -1,42 +1,23 @@
-//! The CPU batch with several cells in the lanes of the vector registers: the book's
-//! ideal loop ([`Simulation::step`] on its ideal path) for the energy law (5.33),
-//! Spong's PFL, the DFKI platform's Energy PFL or no swing-up law, and the LQR catch,
-//! lane by lane with the same IEEE operations in the same order as the scalar step
-//! (the fused multiply-adds fused in the lanes too, `sin_cos` from the C library per
-//! lane at the same rare instants), so every lane's state is bit-identical to the
-//! scalar step's, and so are the outcomes. Energy PFL's law (its catch, its kick) is
-//! its scalar code, called lane by lane where a lane swings.
+//! The CPU batch with several cells in the lanes of the vector registers: the core's
+//! one closed-loop step ([`pendubot_core::sim::step`]) over 4 lanes (AVX2 with FMA) or
+//! 8 (AVX-512), the same IEEE operations in the same order in every lane as the scalar
+//! step, so every lane's run is bit-identical to the scalar step's, and so are the
+//! outcomes.
 //!
 //! The lanes are plain `[f64; N]` arrays worked on element by element inside functions
 //! compiled for AVX2 + FMA or AVX-512, which LLVM vectorizes (ymm / zmm `vfmadd...pd`
-//! in the release build). The cells of one group of lanes run in lockstep (the same
-//! step, the same number of steps): the exact-trig instants and the hold's control
-//! instants are the same for every lane. A lane that diverges is recorded and then
-//! runs a cheap state (hanging at rest, no torque) unobserved until its group ends.
+//! in the release build). A lane that diverges stops (its state frozen) while the
+//! others go on.
 //!
-//! Cells off the ideal path (a real plant: Coulomb friction, a rotor, sensors, a motor,
-//! pulses, a model error) run the general path's RK4 in lanes ([`general`]): its stages
-//! element by element, with the C library's `sin_cos` and `atan` per lane, and what is
-//! stateful or rare (the control instants: sensors, supervisor, law, motor; the law at
-//! each stage under continuous control; the supervisor after a step) as the scalar
-//! step's own code on each lane's own simulation. Bit-identical too, for the same reasons.
-//!
-//! Not covered, so run by the scalar step instead: a group that mixes the two paths,
-//! and a group whose cells differ in the step, the hold, the control period or (on the
-//! ideal path) the swing-up law.
-
-mod general;
-mod lanes;
-mod ops;
-
-use general::GeneralLanes;
-use lanes::{Lanes, SwingKind};
+//! Not covered, so run by the scalar step instead: a group that mixes the ideal loop
+//! and a real plant, and a group whose cells differ in the step or the control period.
 
 use super::{BALANCE_TOLERANCE, Outcome};
-use pendubot_core::control::{Controller, Mode, SwingUp};
+use pendubot_core::control::{Controller, Mode, SupervisorLaw};
+use pendubot_core::lane::{F64s, Lane};
 use pendubot_core::model::State;
 use pendubot_core::scenario::Setup;
-use pendubot_core::sim::Simulation;
+use pendubot_core::sim::{ClosedLoop, Simulation, step};
 
 /// How the CPU batch steps its cells (`basin --lanes`; every kind gives the same runs,
 /// bit for bit).
@@ -156,27 +137,9 @@ impl CellRun {
     }
 }
 
-/// Whether the lanes run this simulation exactly as its own step would: the ideal path
-/// with the energy law (whose model is the plant's), PFL, Energy PFL or no swing-up
-/// law, not yet stepped.
+/// Whether the lanes run this simulation as its own step would: not yet stepped.
 fn lanes_can_run(sim: &Simulation) -> bool {
-    sim.is_ideal()
-        && match &sim.controller.swing {
-            SwingUp::Energy | SwingUp::None => true,
-            // Its torque on its own model, which must be the plant's for the lanes.
-            SwingUp::Pfl(p) => p.params == sim.model.params,
-            // The lanes call its scalar law, on the plant's terms as the scalar step does.
-            SwingUp::PflEnergy(_) => true,
-        }
-        && sim.controller.energy.params == sim.model.params
-        && sim.steps() == 0
-        && sim.diverged().is_none()
-}
-
-/// Whether the general lanes run this simulation exactly as its own step would: off
-/// the ideal path, not yet stepped.
-fn general_can_run(sim: &Simulation) -> bool {
-    !sim.is_ideal() && sim.steps() == 0 && sim.diverged().is_none()
+    sim.steps() == 0 && sim.diverged().is_none()
 }
 
 /// Which path a group of cells takes through the CPU lanes.
@@ -195,24 +158,16 @@ fn path_of(sims: &[Simulation]) -> LanePath {
     let Some(first) = sims.first() else {
         return LanePath::Scalar;
     };
-    let same_step = sims
-        .iter()
-        .all(|s| s.config.dt == first.config.dt && s.config.hold_steps == first.config.hold_steps);
-    let law = SwingKind::of(&first.controller.swing);
-    if !same_step {
-        LanePath::Scalar
-    } else if sims
-        .iter()
-        .all(|s| lanes_can_run(s) && SwingKind::of(&s.controller.swing) == law)
-    {
-        LanePath::Ideal
-    } else if sims
-        .iter()
-        .all(|s| general_can_run(s) && s.control_period() == first.control_period())
-    {
-        LanePath::General
-    } else {
-        LanePath::Scalar
+    let same = sims.iter().all(|s| {
+        lanes_can_run(s)
+            && s.config.dt == first.config.dt
+            && s.control_period() == first.control_period()
+            && s.is_ideal() == first.is_ideal()
+    });
+    match (same, first.is_ideal()) {
+        (false, _) => LanePath::Scalar,
+        (true, true) => LanePath::Ideal,
+        (true, false) => LanePath::General,
     }
 }
 
@@ -254,77 +209,98 @@ fn run_scalar(mut sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
     sims.iter().map(CellRun::of).collect()
 }
 
-/// One group of at most `N` cells: in the ideal lanes if every one can run there and
-/// they share the step, the hold and the swing-up law; in the general lanes if every
-/// one is on the general path and they share the step, the hold and the control
-/// period; else with the scalar step. A short group is padded with copies of its first
-/// cell, whose runs are dropped.
+/// A group of lanes and their supervisors.
+pub(crate) struct Group<const N: usize> {
+    pub(crate) run: ClosedLoop<F64s<N>>,
+    pub(crate) law: SupervisorLaw<F64s<N>>,
+    /// The book's ideal loop in every lane.
+    pub(crate) ideal: bool,
+}
+
+impl<const N: usize> Group<N> {
+    /// The group of `sims` (exactly `N`, of one step, control period and path).
+    pub(crate) fn of(sims: &[Simulation]) -> Option<Self> {
+        let loops: Vec<&ClosedLoop<f64>> = sims.iter().map(Simulation::closed_loop).collect();
+        Some(Group {
+            run: ClosedLoop::gather(&loops)?,
+            law: SupervisorLaw::new(sims.iter().map(|s| s.controller).collect())?,
+            ideal: sims.first()?.is_ideal(),
+        })
+    }
+
+    /// Lane `i`'s run as it stands.
+    pub(crate) fn cell_run(&self, i: usize) -> CellRun {
+        let lane = &self.run.lanes[i];
+        CellRun {
+            state: self.run.x.state(i),
+            steps: lane.steps,
+            switch_time: lane.switched.map(|(t, _)| t),
+            mode: self.law.supervisors[i].mode(),
+            diverged: lane.diverged.is_some(),
+            peak_tau: self.run.peak_tau.lane(i),
+            min_denominator: self.run.min_denominator.lane(i),
+        }
+    }
+
+    /// `steps` steps of every running lane, compiled for the CPU's lanes.
+    pub(crate) fn run(&mut self, lanes: CpuLanes, steps: u64) {
+        match lanes {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the callers run a kind only where the CPU has its features.
+            CpuLanes::Avx2 => unsafe { run_avx2(self, steps) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            CpuLanes::Avx512 => unsafe { run_avx512(self, steps) },
+            _ => run_lanes(self, steps),
+        }
+    }
+}
+
+/// One group of at most `N` cells: in the lanes if they share the step, the control
+/// period and the path (ideal or real); else with the scalar step. A short group is
+/// padded with copies of its first cell, whose runs are dropped.
 fn run_group<const N: usize>(lanes: CpuLanes, sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
     let Some(first) = sims.first() else {
         return Vec::new();
     };
-    let path = path_of(&sims);
-    if path == LanePath::Scalar {
+    if path_of(&sims) == LanePath::Scalar {
         return run_scalar(sims, duration);
     }
     let steps = first.steps_until(duration);
-    let (dt, hold) = (first.config.dt, first.config.hold_steps);
     let count = sims.len();
-    let padded: [Simulation; N] = std::array::from_fn(|i| sims.get(i).unwrap_or(first).clone());
-    let runs = match (path, lanes) {
-        (LanePath::Ideal, CpuLanes::Avx2 | CpuLanes::Avx512) => {
-            let mut group = Lanes::new(&padded);
-            match lanes {
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: `simulate_cells_with` runs a kind only where the CPU has its features.
-                CpuLanes::Avx2 => unsafe { run_avx2(&mut group, steps, dt, hold) },
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: as above.
-                CpuLanes::Avx512 => unsafe { run_avx512(&mut group, steps, dt, hold) },
-                _ => return run_scalar(sims, duration),
-            }
-            group.finish(steps)
-        }
-        (LanePath::General, CpuLanes::Avx2 | CpuLanes::Avx512) => {
-            let mut group = GeneralLanes::new(padded);
-            match lanes {
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: as above.
-                CpuLanes::Avx2 => unsafe { run_general_avx2(&mut group, steps, dt) },
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: as above.
-                CpuLanes::Avx512 => unsafe { run_general_avx512(&mut group, steps, dt) },
-                _ => return run_scalar(sims, duration),
-            }
-            group.finish(steps)
-        }
-        _ => return run_scalar(sims, duration),
+    let padded: Vec<Simulation> = (0..N).map(|i| sims.get(i).unwrap_or(first).clone()).collect();
+    let Some(mut group) = Group::<N>::of(&padded) else {
+        return run_scalar(sims, duration);
     };
-    runs.into_iter().take(count).collect()
+    group.run(lanes, steps);
+    (0..count).map(|i| group.cell_run(i)).collect()
+}
+
+/// The steps, the path chosen once (the ideal loop compiled without the effects it
+/// lacks).
+#[inline(always)]
+fn run_lanes<const N: usize>(group: &mut Group<N>, steps: u64) {
+    if group.ideal {
+        for _ in 0..steps {
+            step::<_, _, false>(&mut group.run, &mut group.law);
+        }
+    } else {
+        for _ in 0..steps {
+            step::<_, _, true>(&mut group.run, &mut group.law);
+        }
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn run_avx2<const N: usize>(group: &mut Lanes<N>, steps: u64, dt: f64, hold: Option<u32>) {
-    group.run(steps, dt, hold);
+fn run_avx2<const N: usize>(group: &mut Group<N>, steps: u64) {
+    run_lanes(group, steps);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-fn run_avx512<const N: usize>(group: &mut Lanes<N>, steps: u64, dt: f64, hold: Option<u32>) {
-    group.run(steps, dt, hold);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn run_general_avx2<const N: usize>(group: &mut GeneralLanes<N>, steps: u64, dt: f64) {
-    group.run(steps, dt);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-fn run_general_avx512<const N: usize>(group: &mut GeneralLanes<N>, steps: u64, dt: f64) {
-    group.run(steps, dt);
+fn run_avx512<const N: usize>(group: &mut Group<N>, steps: u64) {
+    run_lanes(group, steps);
 }
 
 #[cfg(test)]
@@ -341,22 +317,6 @@ mod tests {
     }
 
     #[test]
-    fn the_lanes_take_the_ideal_loop_with_each_law_they_cover_and_nothing_else() {
-        assert!(lanes_can_run(&simulation("book-sim", &[])));
-        assert!(lanes_can_run(&simulation("pfl", &[])));
-        assert!(lanes_can_run(&simulation("book-sim", &["swing.law=none"])));
-        assert!(lanes_can_run(&simulation("dfki-pendubot", &[])));
-        assert!(lanes_can_run(&simulation("dfki-energy-pfl", &[])));
-        assert!(!lanes_can_run(&simulation(
-            "dfki-energy-pfl",
-            &["sensor.noise_dq1=0.01"]
-        )));
-        assert!(!lanes_can_run(&simulation("dfki-pendubot-friction", &[])));
-        // PFL on a plant other than its model is off the ideal path.
-        assert!(!lanes_can_run(&simulation("pfl", &["plant.scale.theta5=1.1"])));
-    }
-
-    #[test]
     fn the_general_lanes_take_every_cell_off_the_ideal_path() {
         for (preset, sets) in [
             ("dfki-pendubot-friction", &[][..]),
@@ -366,11 +326,10 @@ mod tests {
             ("dfki-energy-pfl", &["sensor.noise_q1=0.001"][..]),
         ] {
             let sim = simulation(preset, sets);
-            assert!(general_can_run(&sim) && !lanes_can_run(&sim), "{preset} {sets:?}");
+            assert!(!sim.is_ideal(), "{preset} {sets:?}");
             assert_eq!(path_of(&[sim.clone(), sim]), LanePath::General, "{preset} {sets:?}");
         }
         let ideal = simulation("book-sim", &[]);
-        assert!(!general_can_run(&ideal));
         assert_eq!(path_of(&[ideal.clone(), ideal.clone()]), LanePath::Ideal);
         // Mixed paths, or general cells with different control periods: scalar.
         let real = simulation("dfki-pendubot-friction", &[]);
@@ -380,6 +339,6 @@ mod tests {
         // A stepped simulation is not started afresh by the lanes.
         let mut stepped = simulation("dfki-pendubot-friction", &[]);
         stepped.step().expect("a step");
-        assert!(!general_can_run(&stepped));
+        assert!(!lanes_can_run(&stepped));
     }
 }

@@ -1,7 +1,8 @@
 use std::f64::consts::FRAC_PI_2;
 
 use super::{Controller, Mode};
-use crate::model::{Params, State, Terms};
+use super::lanes::EnergyLaw;
+use crate::model::{Params, State, States, Terms};
 
 /// The swing-up gains of (5.21).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -72,21 +73,13 @@ impl EnergySwingUp {
     /// of `E`, then `E~`, then the products).
     #[inline(always)]
     pub fn denominator(&self, x: &State, terms: &Terms) -> f64 {
-        let k = terms.delta * self.gains.ke;
-        let t2 = self.params.theta[1];
-        // kE Delta E~ = k (1/2 D11 dq1^2 + D12 dq1 dq2 + 1/2 theta2 dq2^2 + P - E_top)
-        let constant = k.mul_add(terms.potential - self.params.energy_top(), self.gains.kd * t2);
-        x.dq1.mul_add(
-            (0.5 * k * terms.d11).mul_add(x.dq1, (k * terms.d12) * x.dq2),
-            ((0.5 * k * t2) * x.dq2).mul_add(x.dq2, constant),
-        )
+        EnergyLaw::of(self).denominator(&States::from(*x), terms)
     }
 
     /// The numerator of (5.33), `kD F + Delta (dq1 + kP q1~)`.
     #[inline(always)]
     pub fn numerator(&self, x: &State, terms: &Terms) -> f64 {
-        let Gains { kp, kd, .. } = self.gains;
-        kd.mul_add(terms.f, terms.delta * kp.mul_add(x.q1 - FRAC_PI_2, x.dq1))
+        EnergyLaw::of(self).numerator(&States::from(*x), terms)
     }
 
     /// (5.29): the denominator cannot vanish if `kD / kE > 2 (theta4 + theta5) g theta1`.
@@ -126,8 +119,8 @@ impl Controller for EnergySwingUp {
 
     #[inline(always)]
     fn torque_and_denominator(&self, _t: f64, x: &State, terms: &Terms) -> (f64, Option<f64>) {
-        let d = EnergySwingUp::denominator(self, x, terms);
-        (-self.numerator(x, terms) / d, Some(d))
+        let (tau, d) = EnergyLaw::of(self).torque_and_denominator(&States::from(*x), terms);
+        (tau, Some(d))
     }
 
     fn lyapunov(&self, x: &State, terms: &Terms) -> f64 {

@@ -167,8 +167,7 @@ impl LinearBalancer {
 impl Controller for LinearBalancer {
     #[inline(always)]
     fn torque(&self, _t: f64, x: &State, _terms: &Terms) -> f64 {
-        let e = x.error_from_top();
-        -(self.k[0] * e[0] + self.k[1] * e[1] + self.k[2] * e[2] + self.k[3] * e[3])
+        super::lanes::BalancerLaw::of(self).torque(&crate::model::States::from(*x))
     }
 
     fn mode(&self) -> Mode {

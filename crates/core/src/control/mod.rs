@@ -4,12 +4,14 @@
 //! between them.
 
 mod energy;
+mod lanes;
 mod lqr;
 mod pfl;
 mod pfl_energy;
 mod supervisor;
 
 pub use energy::{Condition, EnergySwingUp, Gains};
+pub use lanes::{BalancerLaw, EnergyLaw, Law, PflLaw, Single, SupervisorLaw, saturate};
 pub use lqr::{LinearBalancer, LqrError, Riccati, lyapunov_matrix, solve_riccati};
 pub use pfl::PflSwingUp;
 pub use pfl_energy::PflEnergy;

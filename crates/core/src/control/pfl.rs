@@ -1,7 +1,8 @@
 use std::f64::consts::FRAC_PI_2;
 
 use super::Controller;
-use crate::model::{Params, State, Terms};
+use super::lanes::PflLaw;
+use crate::model::{Params, State, States, Terms};
 
 /// Spong and Block's swing-up by collocated partial feedback linearization:
 /// M. W. Spong and D. J. Block, "The Pendubot: a mechatronic system for control
@@ -37,8 +38,7 @@ impl PflSwingUp {
 impl Controller for PflSwingUp {
     #[inline(always)]
     fn torque(&self, _t: f64, x: &State, terms: &Terms) -> f64 {
-        let v = self.kp * (self.q1_target - x.q1) - self.kd * x.dq1;
         // ddq1 = (theta2 tau1 + F) / Delta (5.17), solved for the tau1 that makes it v.
-        (terms.delta * v - terms.f) / self.params.theta[1]
+        PflLaw::of(self).torque(&States::from(*x), terms)
     }
 }

@@ -2,16 +2,16 @@
 //! no GPU, UI or threads.
 
 mod dynamics;
+mod lanes;
 mod linear;
 mod params;
 
-pub(crate) use dynamics::AffineAccelerations;
 pub use dynamics::{Accelerations, Terms};
-pub use dynamics::{ROTATE_SERIES_BOUND, rotate_pair};
+pub use lanes::{Affine, Extras, Plant, ROTATE_SERIES_BOUND, States, Thetas, error_from_top, rotate, wrap};
 pub use linear::{Linearization, controllable};
 pub use params::{ParamError, Params, Physical};
 
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::f64::consts::FRAC_PI_2;
 
 /// The state `x = (q1, dq1, q2, dq2)`: `q1` from the horizontal, `q2` relative to link 1.
 /// `q2` is kept unwrapped by the simulator; [`wrap_angle`] gives the value in (-pi, pi].
@@ -63,9 +63,7 @@ impl State {
 /// An angle wrapped into (-pi, pi].
 #[inline]
 pub fn wrap_angle(a: f64) -> f64 {
-    let w = a - 2.0 * PI * ((a + PI) / (2.0 * PI)).floor();
-    // floor puts exactly -pi at -pi; the interval is closed at +pi.
-    if w <= -PI { w + 2.0 * PI } else { w }
+    wrap(a)
 }
 
 /// Forward kinematics: the elbow and the tip, `[x, y]` in metres from the shoulder

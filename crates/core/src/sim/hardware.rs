@@ -108,7 +108,7 @@ impl Pulse {
         if s.abs() > Self::REACH {
             0.0
         } else {
-            self.amplitude * (-0.5 * s * s).exp()
+            self.amplitude * crate::math::exp(-0.5 * s * s)
         }
     }
 }
@@ -225,7 +225,7 @@ impl Instruments {
                 self.last_angles = Some([q1, q2]);
                 if s.speed_cutoff > 0.0 && self.measured.is_some() {
                     // First-order low-pass, discretized exactly for a sample-and-hold.
-                    let a = 1.0 - (-std::f64::consts::TAU * s.speed_cutoff * period).exp();
+                    let a = 1.0 - crate::math::exp(-std::f64::consts::TAU * s.speed_cutoff * period);
                     self.filtered = [0, 1].map(|i| self.filtered[i] + a * (raw[i] - self.filtered[i]));
                 } else {
                     self.filtered = raw;

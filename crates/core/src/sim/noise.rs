@@ -56,8 +56,8 @@ pub fn gaussians(seed: u32, instant: u64, channel: Channel) -> [f64; 4] {
         0x9e37_79b9,
     ]);
     let pair = |a: u32, b: u32| {
-        let r = (-2.0 * uniform(a).ln()).sqrt();
-        let (s, c) = (TAU * uniform(b)).sin_cos();
+        let r = (-2.0 * crate::math::ln(uniform(a))).sqrt();
+        let (s, c) = crate::math::sin_cos(TAU * uniform(b));
         [r * c, r * s]
     };
     let [a, b] = pair(w[0], w[1]);

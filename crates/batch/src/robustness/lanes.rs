@@ -1,0 +1,192 @@
+//! A protocol's runs in the CPU's vector lanes: each lane runs one run, and a lane
+//! whose run has ended (its success under `any`, a divergence, the horizon) takes the
+//! next run from the queue, so a group never waits for its longest run. Every run is
+//! the one closed-loop step's, as alone (the same bits), and is judged after every
+//! step as [`Engine::judge`] judges it.
+
+use std::collections::VecDeque;
+
+use super::engine::{Engine, RunRecord, RunSpec};
+use super::Judge;
+use crate::simd::{CpuLanes, Group};
+use pendubot_core::lane::Lane;
+use pendubot_core::scenario::Setup;
+use pendubot_core::sim::Simulation;
+
+/// Steps between two looks at the stop token.
+const POLL: u64 = 1 << 12;
+
+/// A lane's run in progress.
+struct Slot {
+    index: usize,
+    judge: Judge,
+}
+
+impl Engine {
+    /// The runs `specs` (with their setups), in lanes where the CPU has them: grouped
+    /// by what a group of lanes must share (the step, the control period, the ideal
+    /// loop or a real plant), each group refilled from its queue. The records come in
+    /// the order of `specs`.
+    pub(crate) fn judge_in_lanes(&self, lanes: CpuLanes, specs: &[RunSpec], setups: &[&Setup]) -> Vec<RunRecord> {
+        let sims: Vec<Simulation> = setups.iter().map(|s| s.simulation()).collect();
+        // The queues, each in the order of its runs.
+        let mut queues: Vec<(Key, Vec<usize>)> = Vec::new();
+        for (i, sim) in sims.iter().enumerate() {
+            let key = Key::of(sim);
+            match queues.iter_mut().find(|(k, _)| *k == key) {
+                Some((_, q)) => q.push(i),
+                None => queues.push((key, vec![i])),
+            }
+        }
+        let mut records: Vec<Option<RunRecord>> = vec![None; specs.len()];
+        for (_, queue) in queues {
+            let done = match lanes {
+                CpuLanes::Avx2 => self.run_queue::<4>(lanes, &sims, specs, queue),
+                CpuLanes::Avx512 => self.run_queue::<8>(lanes, &sims, specs, queue),
+                CpuLanes::Scalar => queue
+                    .into_iter()
+                    .map(|i| (i, self.judge_alone(specs[i], &sims[i])))
+                    .collect(),
+            };
+            for (i, r) in done {
+                records[i] = Some(r);
+            }
+        }
+        // A run the stop left unjudged counts as a failure (the batch then reports the
+        // stop, and its records are not used).
+        records
+            .into_iter()
+            .zip(specs)
+            .map(|(r, &spec)| {
+                r.unwrap_or(RunRecord {
+                    spec,
+                    success: false,
+                    swing_up_time: None,
+                    peak_torque: 0.0,
+                })
+            })
+            .collect()
+    }
+
+    /// One queue of runs that share a group's keys, `N` lanes at a time.
+    fn run_queue<const N: usize>(
+        &self,
+        lanes: CpuLanes,
+        sims: &[Simulation],
+        specs: &[RunSpec],
+        queue: Vec<usize>,
+    ) -> Vec<(usize, RunRecord)> {
+        let mut records = Vec::with_capacity(queue.len());
+        let mut queue: VecDeque<usize> = queue.into();
+        let horizon = self.protocol().steps();
+        let Some(&first) = queue.front() else {
+            return records;
+        };
+        let padded: Vec<Simulation> = (0..N).map(|_| sims[first].clone()).collect();
+        let Some(mut group) = Group::<N>::of(&padded) else {
+            // Not a group the lanes run: each alone.
+            return queue
+                .into_iter()
+                .map(|i| (i, self.judge_alone(specs[i], &sims[i])))
+                .collect();
+        };
+        let mut slots: Vec<Option<Slot>> = (0..N).map(|_| None).collect();
+        for lane in 0..N {
+            self.refill(&mut group, &mut slots, lane, &mut queue, sims, specs, &mut records);
+        }
+        let mut steps = 0u64;
+        while slots.iter().any(Option::is_some) {
+            if steps.is_multiple_of(POLL) && self.stopped() {
+                break;
+            }
+            group.run(lanes, 1);
+            steps += 1;
+            let inside = self.inside(&group);
+            for lane in 0..N {
+                let Some(slot) = &mut slots[lane] else { continue };
+                let run = &group.run.lanes[lane];
+                let (diverged, ended) = if !run.running {
+                    (true, true)
+                } else {
+                    let t = run.steps as f64 * group.run.dt;
+                    let verdict = slot.judge.observe_inside(t, inside[lane]);
+                    (false, verdict || run.steps >= horizon)
+                };
+                if ended {
+                    let peak = group.run.peak_tau.lane(lane);
+                    records.push((slot.index, self.record(specs[slot.index], &slot.judge, diverged, peak)));
+                    slots[lane] = None;
+                    self.refill(&mut group, &mut slots, lane, &mut queue, sims, specs, &mut records);
+                }
+            }
+        }
+        records
+    }
+
+    /// The lanes whose state is within the success test's tolerances of the top.
+    fn inside<const N: usize>(&self, group: &Group<N>) -> [bool; N] {
+        let judge = Judge::new(self.protocol().success);
+        std::array::from_fn(|i| judge.inside(&group.run.x.state(i)))
+    }
+
+    /// Lane `lane` takes the next run of the queue that has not ended at its start (a
+    /// run judged at t = 0, or one the lanes' law cannot take, is judged here); with
+    /// none left, the lane stops.
+    #[allow(clippy::too_many_arguments, reason = "the queue's parts, borrowed apart")]
+    fn refill<const N: usize>(
+        &self,
+        group: &mut Group<N>,
+        slots: &mut [Option<Slot>],
+        lane: usize,
+        queue: &mut VecDeque<usize>,
+        sims: &[Simulation],
+        specs: &[RunSpec],
+        records: &mut Vec<(usize, RunRecord)>,
+    ) {
+        while let Some(index) = queue.pop_front() {
+            let sim = &sims[index];
+            let mut judge = Judge::new(self.protocol().success);
+            if judge.observe(sim.time(), &sim.state()) {
+                records.push((index, self.record(specs[index], &judge, false, sim.peak_tau())));
+                continue;
+            }
+            if !group.law.fits(&sim.controller) {
+                records.push((index, self.judge_alone(specs[index], sim)));
+                continue;
+            }
+            group.run.put(lane, sim.closed_loop());
+            group.law.put(lane, sim.controller);
+            slots[lane] = Some(Slot { index, judge });
+            return;
+        }
+        group.run.lanes[lane].running = false;
+    }
+
+    /// A run's record from its judge.
+    fn record(&self, spec: RunSpec, judge: &Judge, diverged: bool, peak_torque: f64) -> RunRecord {
+        RunRecord {
+            spec,
+            success: judge.success(diverged),
+            swing_up_time: judge.first_inside,
+            peak_torque,
+        }
+    }
+}
+
+/// What the runs of one group of lanes share.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Key {
+    dt: f64,
+    period: Option<u64>,
+    ideal: bool,
+}
+
+impl Key {
+    fn of(sim: &Simulation) -> Key {
+        Key {
+            dt: sim.config.dt,
+            period: sim.control_period(),
+            ideal: sim.is_ideal(),
+        }
+    }
+}

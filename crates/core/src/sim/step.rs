@@ -1,0 +1,575 @@
+//! The closed loop's RK4 step, written once over a lane type: one run (`f64`) or
+//! several side by side (4 or 8 lanes), the same IEEE operations in the same order in
+//! every lane, so a lane gives the bits its run gives alone, on every machine (the
+//! elementary functions are [`crate::math`]'s, not the C library's).
+//!
+//! One step: the control instants (sensors, supervisor, law, motor) where the loop is
+//! sampled, else the law at every RK stage; the plant's dynamics (5.17)-(5.18) with its
+//! friction, rotor and pulses; the energy balance; divergence; the supervisor after the
+//! step. `REAL` false compiles out what the book's ideal loop lacks (Coulomb friction,
+//! the rotor, pulses, a controller's model apart from the plant, sensors and motor).
+//! What is stateful or rare (a sensor's history, the motor, a supervisor's decision)
+//! runs lane by lane as plain scalar code.
+
+use super::hardware::{Hardware, Instruments, pulse_torques};
+use super::{Divergence, EXACT_TRIG_EVERY, RUNAWAY_SPEED, StepEvent};
+use crate::control::{Law, Mode, saturate};
+use crate::lane::Lane;
+use crate::model::{Affine, Plant, State, States, Terms, Thetas, rotate};
+
+/// What one lane of a [`ClosedLoop`] keeps apart from its values in the lanes: its
+/// hardware and instruments, its step count, its records.
+#[derive(Debug, Clone)]
+pub struct LaneRun {
+    /// The sensors, motor and pulses.
+    pub hardware: Hardware,
+    pub(crate) instruments: Instruments,
+    /// The sensors read the exact state.
+    exact: bool,
+    /// The torque limit, N m.
+    limit: Option<f64>,
+    /// Steps taken.
+    pub steps: u64,
+    /// Still running: not diverged (nor parked by its owner).
+    pub running: bool,
+    /// When and where the supervisor first handed over to the balancer.
+    pub switched: Option<(f64, State)>,
+    /// How often the balancer lost the arm and the swing-up took over again.
+    pub reswings: u32,
+    /// What the last step did.
+    pub event: StepEvent,
+    /// Why the run stopped, if it diverged.
+    pub diverged: Option<Divergence>,
+}
+
+/// The closed loops of a group of lanes: per lane the plant, the controller's model,
+/// the torque limit, the state and what the run records.
+#[derive(Debug, Clone)]
+pub struct ClosedLoop<L: Lane> {
+    /// The plant.
+    pub plant: Plant<L>,
+    /// The controller's model, as the terms use it, where some lane's differs from its
+    /// plant (None: the plant's in every lane).
+    pub control: Option<Thetas<L>>,
+    /// The torque limit (infinite: none), and whether any lane has one.
+    pub limit: L,
+    limited: bool,
+    /// Some lane has Coulomb friction at the shoulder, at the elbow.
+    coulomb: [bool; 2],
+    /// Some lane has disturbance pulses.
+    pulsed: bool,
+    /// The integration step, s.
+    pub dt: f64,
+    /// Control instants every this many steps (None: the law at every RK stage).
+    pub period: Option<u64>,
+    /// The state.
+    pub x: States<L>,
+    /// `[sin q1, cos q1, sin q2, cos q2]` of the state, carried from step to step by
+    /// rotation and recomputed every [`EXACT_TRIG_EVERY`] steps of the lane.
+    trig: [L; 4],
+    /// The torque held since the last control instant.
+    pub held: L,
+    /// `integral of dq1 tau dt`, the work the motor did.
+    pub work: L,
+    /// `integral of dq1^2 dt`, which (5.26) says V loses.
+    pub dissipation: L,
+    /// `integral of (dq1 d1 + dq2 d2) dt`, the work of the disturbance pulses.
+    pub disturbance_work: L,
+    /// `integral of dq . friction dt`, the energy friction took out.
+    pub friction_loss: L,
+    /// The largest `|tau1|` applied.
+    pub peak_tau: L,
+    /// The smallest denominator of (5.33) where the energy law ran.
+    pub min_denominator: L,
+    /// The lanes' own parts.
+    pub lanes: Vec<LaneRun>,
+}
+
+/// The parts of one run, for [`ClosedLoop::new`].
+pub struct RunParts {
+    /// The plant.
+    pub plant: Plant,
+    /// The controller's model where it differs from the plant's.
+    pub control: Option<Thetas>,
+    /// The sensors, motor and pulses.
+    pub hardware: Hardware,
+    /// The torque limit, N m.
+    pub limit: Option<f64>,
+    /// The step, s.
+    pub dt: f64,
+    /// Control instants every this many steps.
+    pub period: Option<u64>,
+    /// The initial state.
+    pub initial: State,
+    /// A switch at t = 0, decided on the initial state.
+    pub switched: Option<(f64, State)>,
+}
+
+impl ClosedLoop<f64> {
+    /// One run's closed loop.
+    pub fn new(parts: RunParts) -> Self {
+        let x = States::from(parts.initial);
+        let coulomb = [parts.plant.extras.cf1 != 0.0, parts.plant.extras.cf2 != 0.0];
+        ClosedLoop {
+            plant: parts.plant,
+            control: parts.control,
+            limit: parts.limit.unwrap_or(f64::INFINITY),
+            limited: parts.limit.is_some(),
+            coulomb,
+            pulsed: !parts.hardware.pulses.is_empty(),
+            dt: parts.dt,
+            period: parts.period,
+            x,
+            trig: x.trig(),
+            held: 0.0,
+            work: 0.0,
+            dissipation: 0.0,
+            disturbance_work: 0.0,
+            friction_loss: 0.0,
+            peak_tau: 0.0,
+            min_denominator: f64::INFINITY,
+            lanes: vec![LaneRun {
+                exact: parts.hardware.sensor.is_exact(),
+                hardware: parts.hardware,
+                instruments: Instruments::new(),
+                limit: parts.limit,
+                steps: 0,
+                running: true,
+                switched: parts.switched,
+                reswings: 0,
+                event: StepEvent::Continue,
+                diverged: None,
+            }],
+        }
+    }
+
+    /// Adds a disturbance pulse.
+    pub fn add_pulse(&mut self, pulse: super::Pulse) {
+        if let Some(lane) = self.lanes.first_mut() {
+            lane.hardware.pulses.push(pulse);
+            self.pulsed = true;
+        }
+    }
+
+    /// A new plant, controller's model and hardware for a running loop.
+    pub fn set_plant(&mut self, plant: Plant, control: Option<Thetas>, hardware: Hardware, period: Option<u64>) {
+        self.coulomb = [plant.extras.cf1 != 0.0, plant.extras.cf2 != 0.0];
+        self.plant = plant;
+        self.control = control;
+        self.pulsed = !hardware.pulses.is_empty();
+        self.period = period;
+        if let Some(lane) = self.lanes.first_mut() {
+            lane.exact = hardware.sensor.is_exact();
+            if lane.exact {
+                // The controller reads the true state from now on, not the last measurement.
+                lane.instruments.measured = None;
+            }
+            lane.hardware = hardware;
+        }
+    }
+}
+
+impl<L: Lane> ClosedLoop<L> {
+    /// The group of `runs`, one per lane (None unless there are [`Lane::WIDTH`], all
+    /// with the same step and control period).
+    pub fn gather(runs: &[&ClosedLoop<f64>]) -> Option<Self> {
+        let first = *runs.first()?;
+        if runs.len() != L::WIDTH || runs.iter().any(|r| r.dt != first.dt || r.period != first.period) {
+            return None;
+        }
+        let s = L::splat;
+        let mut group = ClosedLoop {
+            plant: Plant::splat(&first.plant),
+            control: None,
+            limit: s(first.limit),
+            limited: false,
+            coulomb: [false; 2],
+            pulsed: false,
+            dt: first.dt,
+            period: first.period,
+            x: States::splat(&first.x),
+            trig: first.trig.map(s),
+            held: s(0.0),
+            work: s(0.0),
+            dissipation: s(0.0),
+            disturbance_work: s(0.0),
+            friction_loss: s(0.0),
+            peak_tau: s(0.0),
+            min_denominator: s(0.0),
+            lanes: Vec::with_capacity(L::WIDTH),
+        };
+        for (i, run) in runs.iter().enumerate() {
+            group.lanes.push(run.lanes[0].clone());
+            group.put(i, run);
+        }
+        Some(group)
+    }
+
+    /// Lane `i` takes `run` (of this group's step and period): the refill of a lane
+    /// whose run has ended.
+    pub fn put(&mut self, i: usize, run: &ClosedLoop<f64>) {
+        self.plant.put(i, &run.plant);
+        match (&mut self.control, &run.control) {
+            (Some(c), own) => c.put(i, own.as_ref().unwrap_or(&run.plant.thetas)),
+            (None, Some(own)) => {
+                // From now on every lane takes its law's terms from its own model (the
+                // plant's where they agree: the same bits).
+                let mut c = self.plant.thetas;
+                c.put(i, own);
+                self.control = Some(c);
+            }
+            (None, None) => {}
+        }
+        self.limit.set_lane(i, run.limit);
+        self.limited |= run.limited;
+        self.coulomb = [self.coulomb[0] | run.coulomb[0], self.coulomb[1] | run.coulomb[1]];
+        self.pulsed |= run.pulsed;
+        self.x.put(i, &run.x);
+        for (t, r) in self.trig.iter_mut().zip(run.trig) {
+            t.set_lane(i, r);
+        }
+        self.held.set_lane(i, run.held);
+        self.work.set_lane(i, run.work);
+        self.dissipation.set_lane(i, run.dissipation);
+        self.disturbance_work.set_lane(i, run.disturbance_work);
+        self.friction_loss.set_lane(i, run.friction_loss);
+        self.peak_tau.set_lane(i, run.peak_tau);
+        self.min_denominator.set_lane(i, run.min_denominator);
+        if let (Some(lane), Some(own)) = (self.lanes.get_mut(i), run.lanes.first()) {
+            *lane = own.clone();
+        }
+    }
+
+    /// The controller's model as the terms use it.
+    #[inline(always)]
+    fn control_thetas(&self) -> &Thetas<L> {
+        self.control.as_ref().unwrap_or(&self.plant.thetas)
+    }
+
+    /// A mask of the lanes for which `f` holds.
+    #[inline(always)]
+    fn mask(f: impl Fn(usize) -> bool) -> L::Mask {
+        L::from_fn(|i| f64::from(u8::from(f(i)))).eq(L::splat(1.0))
+    }
+
+    /// The torque of each lane's law at a stage (`terms` of the plant; the law's own
+    /// model's where it differs), saturated, and its denominator of (5.33).
+    #[inline(always)]
+    fn control<W: Law<L>>(&self, law: &W, t: L, y: &States<L>, trig: [L; 4], terms: &Terms<L>) -> (L, L) {
+        let (tau, d) = match &self.control {
+            Some(c) => law.torque(t, y, &c.terms(y, trig)),
+            None => law.torque(t, y, terms),
+        };
+        (if self.limited { saturate(tau, self.limit) } else { tau }, d)
+    }
+
+    /// The disturbance pulses on (shoulder, elbow) at each lane's time `t`.
+    #[inline(always)]
+    fn pulses(&self, t: L) -> [L; 2] {
+        let (mut p1, mut p2) = (L::splat(0.0), L::splat(0.0));
+        if self.pulsed {
+            for (i, lane) in self.lanes.iter().enumerate() {
+                let [a, b] = pulse_torques(&lane.hardware.pulses, t.lane(i));
+                p1.set_lane(i, a);
+                p2.set_lane(i, b);
+            }
+        }
+        [p1, p2]
+    }
+
+    /// The derivative at `y` (terms `terms` of the plant) under torque `tau`.
+    #[inline(always)]
+    fn derivative<const REAL: bool>(&self, t: L, y: &States<L>, terms: &Terms<L>, tau: L) -> Derivative<L> {
+        let friction = self.plant.friction::<REAL>(y, self.coulomb);
+        let zero = L::splat(0.0);
+        if !REAL {
+            return Derivative {
+                dq1: y.dq1,
+                dq2: y.dq2,
+                acc: self.plant.accelerations::<false>(terms, friction),
+                tau,
+                disturbance_power: zero,
+                friction_power: zero,
+            };
+        }
+        let [p1, p2] = self.pulses(t);
+        let acc = self.plant.accelerations::<true>(terms, [friction[0] - p1, friction[1] - p2]);
+        Derivative {
+            dq1: y.dq1,
+            dq2: y.dq2,
+            acc,
+            tau,
+            disturbance_power: y.dq1.mul_add(p1, y.dq2 * p2),
+            friction_power: y.dq1.mul_add(friction[0], y.dq2 * friction[1]),
+        }
+    }
+
+    /// The derivative at a stage state whose trig values are `trig`: under the held
+    /// torques, or the law's here; and the law's denominator where it ran.
+    #[inline(always)]
+    fn stage_derivative<W: Law<L>, const REAL: bool>(
+        &self,
+        law: &W,
+        t: L,
+        y: &States<L>,
+        trig: [L; 4],
+        held: Option<L>,
+    ) -> (Derivative<L>, Option<L>) {
+        let terms = self.plant.thetas.terms(y, trig);
+        let (tau, d) = match held {
+            Some(tau) => (tau, None),
+            None => {
+                let (tau, d) = self.control(law, t, y, trig, &terms);
+                (tau, Some(d))
+            }
+        };
+        (self.derivative::<REAL>(t, y, &terms, tau), d)
+    }
+
+    /// The control instants of the lanes due at this step (every `period` steps of
+    /// each): measure, let the supervisor decide on what it reads, compute the law on
+    /// the controller's model, drive the motor; the torque is held until the next.
+    #[inline(always)]
+    fn instants<W: Law<L>, const REAL: bool>(&mut self, law: &mut W, period: u64, t: L, x: &States<L>, trig0: [L; 4], terms0: &Terms<L>) {
+        let due = |lane: &LaneRun| lane.running && lane.steps.is_multiple_of(period);
+        if !self.lanes.iter().any(due) {
+            return;
+        }
+        let mut seen = *x;
+        let mut measured = 0u32;
+        if REAL {
+            let span = period as f64 * self.dt;
+            for i in 0..L::WIDTH {
+                let lane = &mut self.lanes[i];
+                if !due(lane) || lane.exact {
+                    continue;
+                }
+                let now = x.state(i);
+                let m = lane.instruments.measure(&lane.hardware, lane.steps / period, span, now);
+                seen.set_state(i, m);
+                measured |= 1 << i;
+                let ti = t.lane(i);
+                if law.decide(i, ti, &m) {
+                    record_change(lane, law.mode(i), ti, now);
+                }
+            }
+        }
+        let (desired, d) = if measured != 0 {
+            let is_measured = Self::mask(|i| measured & (1 << i) != 0);
+            let exact = seen.trig();
+            let trig = std::array::from_fn(|k| L::select(is_measured, exact[k], trig0[k]));
+            law.torque(t, &seen, &self.control_thetas().terms(&seen, trig))
+        } else {
+            match &self.control {
+                Some(c) => law.torque(t, x, &c.terms(x, trig0)),
+                None => law.torque(t, x, terms0),
+            }
+        };
+        for i in 0..L::WIDTH {
+            let lane = &mut self.lanes[i];
+            if !due(lane) {
+                continue;
+            }
+            let tau = if REAL {
+                lane.instruments
+                    .actuate(&lane.hardware, lane.steps / period, desired.lane(i), lane.limit)
+            } else {
+                saturate(desired.lane(i), self.limit.lane(i))
+            };
+            self.held.set_lane(i, tau);
+            let m = self.min_denominator.lane(i);
+            if d.lane(i) < m {
+                self.min_denominator.set_lane(i, d.lane(i));
+            }
+        }
+    }
+}
+
+/// The derivative at one RK stage: the speeds, and the accelerations kept as
+/// `free + gain tau` so that the stage after can take the torque in late.
+#[derive(Clone, Copy)]
+struct Derivative<L> {
+    dq1: L,
+    dq2: L,
+    acc: Affine<L>,
+    tau: L,
+    disturbance_power: L,
+    friction_power: L,
+}
+
+impl<L: Lane> Derivative<L> {
+    /// `dq + h ddq`, summed so that the torque, the last value ready, enters through one
+    /// multiply-add (the rest is ready while the controller divides).
+    #[inline(always)]
+    fn speeds_after(&self, dq1: L, dq2: L, h: L) -> (L, L) {
+        (
+            (h * self.acc.gain1).mul_add(self.tau, h.mul_add(self.acc.free1, dq1)),
+            (h * self.acc.gain2).mul_add(self.tau, h.mul_add(self.acc.free2, dq2)),
+        )
+    }
+}
+
+/// A stage state `x + h k`, with its trig values from the step's own by rotation.
+#[inline(always)]
+fn stage<L: Lane>(x: &States<L>, [s1, c1, s2, c2]: [L; 4], k: &Derivative<L>, h: L) -> (States<L>, [L; 4]) {
+    let (d1, d2) = (h * k.dq1, h * k.dq2);
+    let (s1, c1) = rotate(s1, c1, d1);
+    let (s2, c2) = rotate(s2, c2, d2);
+    let (dq1, dq2) = k.speeds_after(x.dq1, x.dq2, h);
+    let y = States {
+        q1: x.q1 + d1,
+        dq1,
+        q2: x.q2 + d2,
+        dq2,
+    };
+    (y, [s1, c1, s2, c2])
+}
+
+/// `m` lowered to `d` where `d` is smaller (a NaN never replaces a number).
+#[inline(always)]
+fn lowest<L: Lane>(m: L, d: Option<L>) -> L {
+    match d {
+        Some(d) => L::select(d.lt(m), d, m),
+        None => m,
+    }
+}
+
+/// A change of lane's mode at time `t`, state `x`: the first switch is recorded, a
+/// fall-back counted.
+#[inline]
+fn record_change(lane: &mut LaneRun, mode: Mode, t: f64, x: State) {
+    lane.event = if mode == Mode::Balance {
+        lane.switched.get_or_insert((t, x));
+        StepEvent::Switched { t, state: x }
+    } else {
+        lane.reswings += 1;
+        StepEvent::Lost { t, state: x }
+    };
+}
+
+/// One RK4 step of `dt` of every running lane of `cl`, under `law`. A lane whose new
+/// state is not finite or runs away keeps the state before the step and stops
+/// running, with its divergence recorded.
+#[inline(always)]
+pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &mut W) {
+    let dt = cl.dt;
+    let x = cl.x;
+    // t = steps * dt, not a running sum, so times stay exact multiples of dt.
+    let t = L::from_fn(|i| cl.lanes[i].steps as f64 * dt);
+    let fresh = ClosedLoop::<L>::mask(|i| cl.lanes[i].steps.is_multiple_of(EXACT_TRIG_EVERY));
+    let trig0 = if L::any(fresh) {
+        let exact = x.trig();
+        std::array::from_fn(|k| L::select(fresh, exact[k], cl.trig[k]))
+    } else {
+        cl.trig
+    };
+    let terms0 = cl.plant.thetas.terms(&x, trig0);
+    let held = cl.period.map(|period| {
+        cl.instants::<W, REAL>(law, period, t, &x, trig0, &terms0);
+        cl.held
+    });
+    // The law at the step's start: the first stage reuses the terms just computed.
+    let (tau0, d1) = match held {
+        Some(tau) => (tau, None),
+        None => {
+            let (tau, d) = cl.control(law, t, &x, trig0, &terms0);
+            (tau, Some(d))
+        }
+    };
+    let k1 = cl.derivative::<REAL>(t, &x, &terms0, tau0);
+    let half = L::splat(0.5 * dt);
+    let full = L::splat(dt);
+    let (t_half, t_full) = (t + half, t + full);
+    let (y2, trig2) = stage(&x, trig0, &k1, half);
+    let (k2, d2) = cl.stage_derivative::<W, REAL>(law, t_half, &y2, trig2, held);
+    let (y3, trig3) = stage(&x, trig0, &k2, half);
+    let (k3, d3) = cl.stage_derivative::<W, REAL>(law, t_half, &y3, trig3, held);
+    let (y4, trig4) = stage(&x, trig0, &k3, full);
+    let (k4, d4) = cl.stage_derivative::<W, REAL>(law, t_full, &y4, trig4, held);
+    let w = L::splat(dt / 6.0);
+    let two = L::splat(2.0);
+    let sum = |f: fn(&Derivative<L>) -> L| two.mul_add(f(&k2) + f(&k3), f(&k1) + f(&k4));
+    // The speeds as x + w (k1 + 2 k2 + 2 k3 + free4) + w gain4 tau4: the last torque
+    // enters through one multiply-add, as in the stages.
+    let sum3 = |f: fn(&Derivative<L>) -> L| two.mul_add(f(&k2) + f(&k3), f(&k1));
+    let ddq1 = |k: &Derivative<L>| k.acc.ddq1(k.tau);
+    let ddq2 = |k: &Derivative<L>| k.acc.ddq2(k.tau);
+    let (dq1, dq2) = k4.speeds_after(w.mul_add(sum3(ddq1), x.dq1), w.mul_add(sum3(ddq2), x.dq2), w);
+    let next = States {
+        q1: w.mul_add(sum(|k| k.dq1), x.q1),
+        dq1,
+        q2: w.mul_add(sum(|k| k.dq2), x.q2),
+        dq2,
+    };
+    let running = ClosedLoop::<L>::mask(|i| cl.lanes[i].running);
+    let all = L::all(running);
+    let keep = |new: L, old: L| if all { new } else { L::select(running, new, old) };
+    // The smallest denominator over every stage where the law ran, not only the first.
+    let m = lowest(lowest(lowest(lowest(cl.min_denominator, d1), d2), d3), d4);
+    cl.min_denominator = keep(m, cl.min_denominator);
+    cl.peak_tau = keep(cl.peak_tau.max(tau0.abs()), cl.peak_tau);
+    cl.work = keep(w.mul_add(sum(|k| k.dq1 * k.tau), cl.work), cl.work);
+    cl.dissipation = keep(w.mul_add(sum(|k| k.dq1 * k.dq1), cl.dissipation), cl.dissipation);
+    if REAL {
+        cl.disturbance_work = keep(w.mul_add(sum(|k| k.disturbance_power), cl.disturbance_work), cl.disturbance_work);
+        cl.friction_loss = keep(w.mul_add(sum(|k| k.friction_power), cl.friction_loss), cl.friction_loss);
+    }
+    let sound = next.sound(RUNAWAY_SPEED);
+    let ok = running & sound;
+    for lane in cl.lanes.iter_mut().filter(|l| l.running) {
+        lane.steps += 1;
+    }
+    if !L::all(sound | !running) {
+        diverge(cl, &next, running & !sound);
+    }
+    let (s1, c1) = rotate(trig0[0], trig0[1], next.q1 - x.q1);
+    let (s2, c2) = rotate(trig0[2], trig0[3], next.q2 - x.q2);
+    let trig = [s1, c1, s2, c2];
+    if L::all(ok) {
+        cl.x = next;
+        cl.trig = trig;
+    } else {
+        cl.x = States {
+            q1: L::select(ok, next.q1, x.q1),
+            dq1: L::select(ok, next.dq1, x.dq1),
+            q2: L::select(ok, next.q2, x.q2),
+            dq2: L::select(ok, next.dq2, x.dq2),
+        };
+        cl.trig = std::array::from_fn(|k| L::select(ok, trig[k], trig0[k]));
+    }
+    // With exact sensors the supervisor decides on the true state after every step.
+    let may = ok & law.may_change(&next);
+    if L::any(may) {
+        for i in 0..L::WIDTH {
+            let lane = &mut cl.lanes[i];
+            if L::mask_lane(may, i) && lane.exact {
+                let (ti, xi) = (lane.steps as f64 * dt, next.state(i));
+                if law.decide(i, ti, &xi) {
+                    record_change(lane, law.mode(i), ti, xi);
+                }
+            }
+        }
+    }
+}
+
+/// Stops the lanes `bad` for good, their divergence recorded (the state before the step
+/// stays).
+#[cold]
+fn diverge<L: Lane>(cl: &mut ClosedLoop<L>, next: &States<L>, bad: L::Mask) {
+    for (i, lane) in cl.lanes.iter_mut().enumerate() {
+        if !L::mask_lane(bad, i) {
+            continue;
+        }
+        let t = lane.steps as f64 * cl.dt;
+        let y = next.state(i);
+        lane.diverged = Some(if !y.is_finite() {
+            Divergence::NonFinite { t }
+        } else {
+            Divergence::Runaway {
+                t,
+                speed: y.dq1.abs().max(y.dq2.abs()),
+            }
+        });
+        lane.running = false;
+    }
+}
