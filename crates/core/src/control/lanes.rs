@@ -223,6 +223,8 @@ pub struct SupervisorLaw<L: Lane> {
     /// The lanes the balancer drives (else the swing-up law), and how many.
     balance: Vec<bool>,
     balancing: usize,
+    /// 1 in the lanes the balancer drives, else 0 (the mask of `balance` in lanes).
+    balance_lanes: L,
     /// The switching box's speed bounds: a swinging lane beyond either cannot switch.
     box_dq1: L,
     box_dq2: L,
@@ -245,6 +247,7 @@ impl<L: Lane> SupervisorLaw<L> {
             balancer: BalancerLaw::splat(&BalancerLaw { k1: 0.0, k2: 0.0, k3: 0.0, k4: 0.0 }),
             balance: vec![false; L::WIDTH],
             balancing: 0,
+            balance_lanes: L::splat(0.0),
             box_dq1: L::splat(0.0),
             box_dq2: L::splat(0.0),
         };
@@ -279,6 +282,7 @@ impl<L: Lane> SupervisorLaw<L> {
         let balance = s.mode() == Mode::Balance && s.balancer.is_some();
         if self.balance[i] != balance {
             self.balance[i] = balance;
+            self.balance_lanes.set_lane(i, f64::from(u8::from(balance)));
             self.balancing = if balance { self.balancing + 1 } else { self.balancing - 1 };
         }
     }
@@ -315,7 +319,7 @@ impl<L: Lane> Law<L> for SupervisorLaw<L> {
         if self.balancing == L::WIDTH {
             return (balancer, infinite);
         }
-        let balance = L::from_fn(|i| f64::from(u8::from(self.balance[i]))).eq(L::splat(1.0));
+        let balance = self.balance_lanes.eq(L::splat(1.0));
         (L::select(balance, balancer, swing), L::select(balance, infinite, den))
     }
 

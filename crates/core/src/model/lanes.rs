@@ -206,26 +206,38 @@ impl<L: Lane> Thetas<L> {
 /// `(sin(a + d), cos(a + d))` from `(sin a, cos a)` and a small step `d`, by the
 /// addition formulas: the RK stages move each angle by `h dq`, far less than a radian,
 /// and a short series for `d` costs much less than a full `sin_cos`. Below
-/// [`ROTATE_SERIES_BOUND`] `sin d` and `cos d` come from the series; elsewhere (and for
-/// a NaN) from [`math::sin_cos`].
+/// [`ROTATE_SERIES_BOUND`] `sin d` and `cos d` come from their Taylor series; elsewhere
+/// (and for a NaN) from [`math::sin_cos`].
 #[inline(always)]
 pub fn rotate<L: Lane>(sin_a: L, cos_a: L, d: L) -> (L, L) {
+    let c = L::splat;
     let d2 = d * d;
-    let mut sd = d - (d * d2) * (L::splat(1.0 / 6.0) - d2 * L::splat(1.0 / 120.0));
-    let mut cd = L::splat(1.0) - d2 * (L::splat(0.5) - d2 * (L::splat(1.0 / 24.0) - d2 * L::splat(1.0 / 720.0)));
-    let series = d.abs().lt(L::splat(ROTATE_SERIES_BOUND));
+    // sin d = d + d^3 (-1/3! + d^2 (1/5! + d^2 (-1/7! + d^2 / 9!))), Horner in d^2.
+    let ps = c(1.0 / 362_880.0)
+        .mul_add(d2, c(-1.0 / 5040.0))
+        .mul_add(d2, c(1.0 / 120.0))
+        .mul_add(d2, c(-1.0 / 6.0));
+    let mut sd = (d * d2).mul_add(ps, d);
+    // cos d = 1 + d^2 (-1/2! + d^2 (1/4! + d^2 (-1/6! + d^2 (1/8! - d^2 / 10!)))).
+    let pc = c(-1.0 / 3_628_800.0)
+        .mul_add(d2, c(1.0 / 40_320.0))
+        .mul_add(d2, c(-1.0 / 720.0))
+        .mul_add(d2, c(1.0 / 24.0))
+        .mul_add(d2, c(-0.5));
+    let mut cd = d2.mul_add(pc, c(1.0));
+    let series = d.abs().lt(c(ROTATE_SERIES_BOUND));
     if !L::all(series) {
-        let (s, c) = math::sin_cos(d);
+        let (s, co) = math::sin_cos(d);
         sd = L::select(series, sd, s);
-        cd = L::select(series, cd, c);
+        cd = L::select(series, cd, co);
     }
     (sin_a * cd + cos_a * sd, cos_a * cd - sin_a * sd)
 }
 
-/// Below this step `d` the Taylor series of [`rotate`] for `sin d` (to d^5) and
-/// `cos d` (to d^6) is exact to the last bit or so: the first omitted terms, d^7 / 7!
-/// and d^8 / 8!, are below 2^-54, half an ulp of a sine near 1.
-pub const ROTATE_SERIES_BOUND: f64 = 0.015625;
+/// Below this step `d` the series of [`rotate`] for `sin d` (to d^9) and `cos d` (to
+/// d^10) is exact to a tenth of an ulp: the first omitted terms, d^11 / 11! and
+/// d^12 / 12!, are below 1.2e-17 at d = 1/8 (a joint at 125 rad/s over a 1 ms step).
+pub const ROTATE_SERIES_BOUND: f64 = 0.125;
 
 /// Below this size an angle is its own wrap into (-pi, pi], to the bit
 /// (`floor((a + pi) / 2 pi)` is 0, and `a - 0 = a`).

@@ -409,12 +409,14 @@ impl<L: Lane> Derivative<L> {
     }
 }
 
-/// A stage state `x + h k`, with its trig values from the step's own by rotation.
+/// A stage state `x + h k`, with its trig values from the step's own by rotation (by
+/// nothing in the lanes that are not `running`: their values are not used, and a NaN
+/// there would take the rotation's slow path).
 #[inline(always)]
-fn stage<L: Lane>(x: &States<L>, [s1, c1, s2, c2]: [L; 4], k: &Derivative<L>, h: L) -> (States<L>, [L; 4]) {
+fn stage<L: Lane>(x: &States<L>, [s1, c1, s2, c2]: [L; 4], k: &Derivative<L>, h: L, running: Option<L::Mask>) -> (States<L>, [L; 4]) {
     let (d1, d2) = (h * k.dq1, h * k.dq2);
-    let (s1, c1) = rotate(s1, c1, d1);
-    let (s2, c2) = rotate(s2, c2, d2);
+    let (s1, c1) = rotate(s1, c1, only(running, d1));
+    let (s2, c2) = rotate(s2, c2, only(running, d2));
     let (dq1, dq2) = k.speeds_after(x.dq1, x.dq2, h);
     let y = States {
         q1: x.q1 + d1,
@@ -423,6 +425,15 @@ fn stage<L: Lane>(x: &States<L>, [s1, c1, s2, c2]: [L; 4], k: &Derivative<L>, h:
         dq2,
     };
     (y, [s1, c1, s2, c2])
+}
+
+/// `d` in the lanes `running` says (all where it is None), 0 elsewhere.
+#[inline(always)]
+fn only<L: Lane>(running: Option<L::Mask>, d: L) -> L {
+    match running {
+        Some(m) => L::select(m, d, L::splat(0.0)),
+        None => d,
+    }
 }
 
 /// `m` lowered to `d` where `d` is smaller (a NaN never replaces a number).
@@ -456,7 +467,11 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
     let x = cl.x;
     // t = steps * dt, not a running sum, so times stay exact multiples of dt.
     let t = L::from_fn(|i| cl.lanes[i].steps as f64 * dt);
-    let fresh = ClosedLoop::<L>::mask(|i| cl.lanes[i].steps.is_multiple_of(EXACT_TRIG_EVERY));
+    let running = ClosedLoop::<L>::mask(|i| cl.lanes[i].running);
+    let all = L::all(running);
+    // Only the running lanes' values are used: the others are kept out of the slow paths.
+    let partly = (!all).then_some(running);
+    let fresh = ClosedLoop::<L>::mask(|i| cl.lanes[i].running && cl.lanes[i].steps.is_multiple_of(EXACT_TRIG_EVERY));
     let trig0 = if L::any(fresh) {
         let exact = x.trig();
         std::array::from_fn(|k| L::select(fresh, exact[k], cl.trig[k]))
@@ -480,11 +495,11 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
     let half = L::splat(0.5 * dt);
     let full = L::splat(dt);
     let (t_half, t_full) = (t + half, t + full);
-    let (y2, trig2) = stage(&x, trig0, &k1, half);
+    let (y2, trig2) = stage(&x, trig0, &k1, half, partly);
     let (k2, d2) = cl.stage_derivative::<W, REAL>(law, t_half, &y2, trig2, held);
-    let (y3, trig3) = stage(&x, trig0, &k2, half);
+    let (y3, trig3) = stage(&x, trig0, &k2, half, partly);
     let (k3, d3) = cl.stage_derivative::<W, REAL>(law, t_half, &y3, trig3, held);
-    let (y4, trig4) = stage(&x, trig0, &k3, full);
+    let (y4, trig4) = stage(&x, trig0, &k3, full, partly);
     let (k4, d4) = cl.stage_derivative::<W, REAL>(law, t_full, &y4, trig4, held);
     let w = L::splat(dt / 6.0);
     let two = L::splat(2.0);
@@ -501,8 +516,6 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
         q2: w.mul_add(sum(|k| k.dq2), x.q2),
         dq2,
     };
-    let running = ClosedLoop::<L>::mask(|i| cl.lanes[i].running);
-    let all = L::all(running);
     let keep = |new: L, old: L| if all { new } else { L::select(running, new, old) };
     // The smallest denominator over every stage where the law ran, not only the first.
     let m = lowest(lowest(lowest(lowest(cl.min_denominator, d1), d2), d3), d4);
@@ -516,16 +529,17 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
     }
     let sound = next.sound(RUNAWAY_SPEED);
     let ok = running & sound;
+    let ok_partly = (!L::all(ok)).then_some(ok);
     for lane in cl.lanes.iter_mut().filter(|l| l.running) {
         lane.steps += 1;
     }
     if !L::all(sound | !running) {
         diverge(cl, &next, running & !sound);
     }
-    let (s1, c1) = rotate(trig0[0], trig0[1], next.q1 - x.q1);
-    let (s2, c2) = rotate(trig0[2], trig0[3], next.q2 - x.q2);
+    let (s1, c1) = rotate(trig0[0], trig0[1], only(ok_partly, next.q1 - x.q1));
+    let (s2, c2) = rotate(trig0[2], trig0[3], only(ok_partly, next.q2 - x.q2));
     let trig = [s1, c1, s2, c2];
-    if L::all(ok) {
+    if ok_partly.is_none() {
         cl.x = next;
         cl.trig = trig;
     } else {
