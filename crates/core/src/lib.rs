@@ -43,6 +43,8 @@
 
 pub mod cancel;
 pub mod control;
+pub mod lane;
+pub mod math;
 pub mod model;
 pub mod output;
 pub mod scenario;
