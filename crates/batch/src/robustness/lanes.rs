@@ -104,13 +104,13 @@ impl Engine {
             let inside = self.inside(&group);
             for lane in 0..N {
                 let Some(slot) = &mut slots[lane] else { continue };
-                let run = &group.run.lanes[lane];
-                let (diverged, ended) = if !run.running {
+                let run = &group.run;
+                let (diverged, ended) = if !run.is_running(lane) {
                     (true, true)
                 } else {
-                    let t = run.steps as f64 * group.run.dt;
-                    let verdict = slot.judge.observe_inside(t, inside[lane]);
-                    (false, verdict || run.steps >= horizon)
+                    let steps = run.steps(lane);
+                    let verdict = slot.judge.observe_inside(steps as f64 * run.dt, inside[lane]);
+                    (false, verdict || steps >= horizon)
                 };
                 if ended {
                     let peak = group.run.peak_tau.lane(lane);
@@ -159,7 +159,7 @@ impl Engine {
             slots[lane] = Some(Slot { index, judge });
             return;
         }
-        group.run.lanes[lane].running = false;
+        group.run.stop(lane);
     }
 
     /// A run's record from its judge.

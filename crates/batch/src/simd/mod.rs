@@ -233,7 +233,7 @@ impl<const N: usize> Group<N> {
         let lane = &self.run.lanes[i];
         CellRun {
             state: self.run.x.state(i),
-            steps: lane.steps,
+            steps: self.run.steps(i),
             switch_time: lane.switched.map(|(t, _)| t),
             mode: self.law.supervisors[i].mode(),
             diverged: lane.diverged.is_some(),

@@ -234,11 +234,11 @@ impl<C: Controller> Simulation<C> {
 
     /// The simulated time, s: exactly `steps * dt`.
     pub fn time(&self) -> f64 {
-        self.lane().steps as f64 * self.config.dt
+        self.steps() as f64 * self.config.dt
     }
     /// The steps taken.
     pub fn steps(&self) -> u64 {
-        self.lane().steps
+        self.run.steps(0)
     }
     /// The true state now.
     pub fn state(&self) -> State {

@@ -28,10 +28,6 @@ pub struct LaneRun {
     exact: bool,
     /// The torque limit, N m.
     limit: Option<f64>,
-    /// Steps taken.
-    pub steps: u64,
-    /// Still running: not diverged (nor parked by its owner).
-    pub running: bool,
     /// When and where the supervisor first handed over to the balancer.
     pub switched: Option<(f64, State)>,
     /// How often the balancer lost the arm and the swing-up took over again.
@@ -62,6 +58,10 @@ pub struct ClosedLoop<L: Lane> {
     pub dt: f64,
     /// Control instants every this many steps (None: the law at every RK stage).
     pub period: Option<u64>,
+    /// Steps taken, per lane (exact in f64 below 2^53).
+    steps: L,
+    /// 1 where the lane runs, 0 where it stopped (diverged, or parked by its owner).
+    running: L,
     /// The state.
     pub x: States<L>,
     /// `[sin q1, cos q1, sin q2, cos q2]` of the state, carried from step to step by
@@ -119,6 +119,8 @@ impl ClosedLoop<f64> {
             pulsed: !parts.hardware.pulses.is_empty(),
             dt: parts.dt,
             period: parts.period,
+            steps: 0.0,
+            running: 1.0,
             x,
             trig: x.trig(),
             held: 0.0,
@@ -133,8 +135,6 @@ impl ClosedLoop<f64> {
                 hardware: parts.hardware,
                 instruments: Instruments::new(),
                 limit: parts.limit,
-                steps: 0,
-                running: true,
                 switched: parts.switched,
                 reswings: 0,
                 event: StepEvent::Continue,
@@ -187,6 +187,8 @@ impl<L: Lane> ClosedLoop<L> {
             pulsed: false,
             dt: first.dt,
             period: first.period,
+            steps: s(0.0),
+            running: s(0.0),
             x: States::splat(&first.x),
             trig: first.trig.map(s),
             held: s(0.0),
@@ -224,6 +226,8 @@ impl<L: Lane> ClosedLoop<L> {
         self.limited |= run.limited;
         self.coulomb = [self.coulomb[0] | run.coulomb[0], self.coulomb[1] | run.coulomb[1]];
         self.pulsed |= run.pulsed;
+        self.steps.set_lane(i, run.steps);
+        self.running.set_lane(i, run.running);
         self.x.put(i, &run.x);
         for (t, r) in self.trig.iter_mut().zip(run.trig) {
             t.set_lane(i, r);
@@ -238,6 +242,30 @@ impl<L: Lane> ClosedLoop<L> {
         if let (Some(lane), Some(own)) = (self.lanes.get_mut(i), run.lanes.first()) {
             *lane = own.clone();
         }
+    }
+
+    /// Lane `i`'s steps taken.
+    #[inline(always)]
+    pub fn steps(&self, i: usize) -> u64 {
+        self.steps.lane(i) as u64
+    }
+
+    /// Whether lane `i` still runs.
+    #[inline(always)]
+    pub fn is_running(&self, i: usize) -> bool {
+        self.running.lane(i) == 1.0
+    }
+
+    /// Stops lane `i` (its state stays as it is, its values unused: a lane whose queue of
+    /// runs is empty).
+    pub fn stop(&mut self, i: usize) {
+        self.running.set_lane(i, 0.0);
+    }
+
+    /// The lanes that run.
+    #[inline(always)]
+    fn running_mask(&self) -> L::Mask {
+        self.running.eq(L::splat(1.0))
     }
 
     /// The controller's model as the terms use it.
@@ -331,8 +359,9 @@ impl<L: Lane> ClosedLoop<L> {
     /// the controller's model, drive the motor; the torque is held until the next.
     #[inline(always)]
     fn instants<W: Law<L>, const REAL: bool>(&mut self, law: &mut W, period: u64, t: L, x: &States<L>, trig0: [L; 4], terms0: &Terms<L>) {
-        let due = |lane: &LaneRun| lane.running && lane.steps.is_multiple_of(period);
-        if !self.lanes.iter().any(due) {
+        let steps: [u64; 8] = std::array::from_fn(|i| if i < L::WIDTH { self.steps(i) } else { 0 });
+        let due: [bool; 8] = std::array::from_fn(|i| i < L::WIDTH && self.is_running(i) && steps[i].is_multiple_of(period));
+        if !due.iter().any(|d| *d) {
             return;
         }
         let mut seen = *x;
@@ -341,11 +370,11 @@ impl<L: Lane> ClosedLoop<L> {
             let span = period as f64 * self.dt;
             for i in 0..L::WIDTH {
                 let lane = &mut self.lanes[i];
-                if !due(lane) || lane.exact {
+                if !due[i] || lane.exact {
                     continue;
                 }
                 let now = x.state(i);
-                let m = lane.instruments.measure(&lane.hardware, lane.steps / period, span, now);
+                let m = lane.instruments.measure(&lane.hardware, steps[i] / period, span, now);
                 seen.set_state(i, m);
                 measured |= 1 << i;
                 let ti = t.lane(i);
@@ -367,12 +396,12 @@ impl<L: Lane> ClosedLoop<L> {
         };
         for i in 0..L::WIDTH {
             let lane = &mut self.lanes[i];
-            if !due(lane) {
+            if !due[i] {
                 continue;
             }
             let tau = if REAL {
                 lane.instruments
-                    .actuate(&lane.hardware, lane.steps / period, desired.lane(i), lane.limit)
+                    .actuate(&lane.hardware, steps[i] / period, desired.lane(i), lane.limit)
             } else {
                 saturate(desired.lane(i), self.limit.lane(i))
             };
@@ -466,12 +495,14 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
     let dt = cl.dt;
     let x = cl.x;
     // t = steps * dt, not a running sum, so times stay exact multiples of dt.
-    let t = L::from_fn(|i| cl.lanes[i].steps as f64 * dt);
-    let running = ClosedLoop::<L>::mask(|i| cl.lanes[i].running);
+    let t = cl.steps * L::splat(dt);
+    let running = cl.running_mask();
     let all = L::all(running);
     // Only the running lanes' values are used: the others are kept out of the slow paths.
     let partly = (!all).then_some(running);
-    let fresh = ClosedLoop::<L>::mask(|i| cl.lanes[i].running && cl.lanes[i].steps.is_multiple_of(EXACT_TRIG_EVERY));
+    // steps mod EXACT_TRIG_EVERY (a power of two: the scaling and the floor are exact).
+    let every = EXACT_TRIG_EVERY as f64;
+    let fresh = running & (cl.steps - L::splat(every) * (cl.steps * L::splat(1.0 / every)).floor()).eq(L::splat(0.0));
     let trig0 = if L::any(fresh) {
         let exact = x.trig();
         std::array::from_fn(|k| L::select(fresh, exact[k], cl.trig[k]))
@@ -503,17 +534,25 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
     let (k4, d4) = cl.stage_derivative::<W, REAL>(law, t_full, &y4, trig4, held);
     let w = L::splat(dt / 6.0);
     let two = L::splat(2.0);
-    let sum = |f: fn(&Derivative<L>) -> L| two.mul_add(f(&k2) + f(&k3), f(&k1) + f(&k4));
+    // k1 + 2 (k2 + k3) + k4 of one component: written out, not through a function
+    // pointer, so that it compiles inline with the lanes' instructions.
+    macro_rules! rk_sum {
+        ($k:ident => $e:expr) => {{
+            let f = |$k: &Derivative<L>| $e;
+            two.mul_add(f(&k2) + f(&k3), f(&k1) + f(&k4))
+        }};
+    }
     // The speeds as x + w (k1 + 2 k2 + 2 k3 + free4) + w gain4 tau4: the last torque
     // enters through one multiply-add, as in the stages.
-    let sum3 = |f: fn(&Derivative<L>) -> L| two.mul_add(f(&k2) + f(&k3), f(&k1));
     let ddq1 = |k: &Derivative<L>| k.acc.ddq1(k.tau);
     let ddq2 = |k: &Derivative<L>| k.acc.ddq2(k.tau);
-    let (dq1, dq2) = k4.speeds_after(w.mul_add(sum3(ddq1), x.dq1), w.mul_add(sum3(ddq2), x.dq2), w);
+    let sum3_1 = two.mul_add(ddq1(&k2) + ddq1(&k3), ddq1(&k1));
+    let sum3_2 = two.mul_add(ddq2(&k2) + ddq2(&k3), ddq2(&k1));
+    let (dq1, dq2) = k4.speeds_after(w.mul_add(sum3_1, x.dq1), w.mul_add(sum3_2, x.dq2), w);
     let next = States {
-        q1: w.mul_add(sum(|k| k.dq1), x.q1),
+        q1: w.mul_add(rk_sum!(k => k.dq1), x.q1),
         dq1,
-        q2: w.mul_add(sum(|k| k.dq2), x.q2),
+        q2: w.mul_add(rk_sum!(k => k.dq2), x.q2),
         dq2,
     };
     let keep = |new: L, old: L| if all { new } else { L::select(running, new, old) };
@@ -521,18 +560,17 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
     let m = lowest(lowest(lowest(lowest(cl.min_denominator, d1), d2), d3), d4);
     cl.min_denominator = keep(m, cl.min_denominator);
     cl.peak_tau = keep(cl.peak_tau.max(tau0.abs()), cl.peak_tau);
-    cl.work = keep(w.mul_add(sum(|k| k.dq1 * k.tau), cl.work), cl.work);
-    cl.dissipation = keep(w.mul_add(sum(|k| k.dq1 * k.dq1), cl.dissipation), cl.dissipation);
+    cl.work = keep(w.mul_add(rk_sum!(k => k.dq1 * k.tau), cl.work), cl.work);
+    cl.dissipation = keep(w.mul_add(rk_sum!(k => k.dq1 * k.dq1), cl.dissipation), cl.dissipation);
     if REAL {
-        cl.disturbance_work = keep(w.mul_add(sum(|k| k.disturbance_power), cl.disturbance_work), cl.disturbance_work);
-        cl.friction_loss = keep(w.mul_add(sum(|k| k.friction_power), cl.friction_loss), cl.friction_loss);
+        let disturbance = w.mul_add(rk_sum!(k => k.disturbance_power), cl.disturbance_work);
+        cl.disturbance_work = keep(disturbance, cl.disturbance_work);
+        cl.friction_loss = keep(w.mul_add(rk_sum!(k => k.friction_power), cl.friction_loss), cl.friction_loss);
     }
     let sound = next.sound(RUNAWAY_SPEED);
     let ok = running & sound;
     let ok_partly = (!L::all(ok)).then_some(ok);
-    for lane in cl.lanes.iter_mut().filter(|l| l.running) {
-        lane.steps += 1;
-    }
+    cl.steps = cl.steps + cl.running;
     if !L::all(sound | !running) {
         diverge(cl, &next, running & !sound);
     }
@@ -557,7 +595,7 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
         for i in 0..L::WIDTH {
             let lane = &mut cl.lanes[i];
             if L::mask_lane(may, i) && lane.exact {
-                let (ti, xi) = (lane.steps as f64 * dt, next.state(i));
+                let (ti, xi) = (cl.steps.lane(i) * dt, next.state(i));
                 if law.decide(i, ti, &xi) {
                     record_change(lane, law.mode(i), ti, xi);
                 }
@@ -574,7 +612,7 @@ fn diverge<L: Lane>(cl: &mut ClosedLoop<L>, next: &States<L>, bad: L::Mask) {
         if !L::mask_lane(bad, i) {
             continue;
         }
-        let t = lane.steps as f64 * cl.dt;
+        let t = cl.steps.lane(i) * cl.dt;
         let y = next.state(i);
         lane.diverged = Some(if !y.is_finite() {
             Divergence::NonFinite { t }
@@ -584,6 +622,6 @@ fn diverge<L: Lane>(cl: &mut ClosedLoop<L>, next: &States<L>, bad: L::Mask) {
                 speed: y.dq1.abs().max(y.dq2.abs()),
             }
         });
-        lane.running = false;
+        cl.running.set_lane(i, 0.0);
     }
 }
