@@ -38,11 +38,14 @@ macro_rules! wide_kernel {
     };
 }
 
+#[inline(always)]
 fn sum_sin_cos<L: Lane>(x: L) -> L {
     let (s, c) = math::sin_cos(x);
     s + c
 }
 
+wide_kernel!(sin_cos_x1, f64, sum_sin_cos::<f64>);
+wide_kernel!(atan_x1, f64, math::atan::<f64>);
 wide_kernel!(sin_cos_x4, F64x4, sum_sin_cos::<F64x4>);
 wide_kernel!(sin_cos_x8, F64x8, sum_sin_cos::<F64x8>);
 wide_kernel!(atan_x4, F64x4, math::atan::<F64x4>);
@@ -83,7 +86,9 @@ fn bench(c: &mut Criterion) {
     }
     #[cfg(target_arch = "x86_64")]
     if avx2 {
-        let wide: [(&str, Kernel); 6] = [
+        let wide: [(&str, Kernel); 8] = [
+            ("sin_cos, math::<f64> avx2+fma", |x, o| unsafe { sin_cos_x1(x, o) }),
+            ("atan, math::<f64> avx2+fma", |x, o| unsafe { atan_x1(x, o) }),
             ("sin_cos, math::<F64x4> avx2+fma", |x, o| unsafe { sin_cos_x4(x, o) }),
             ("sin_cos, math::<F64x8> avx2+fma", |x, o| unsafe { sin_cos_x8(x, o) }),
             ("atan, math::<F64x4> avx2+fma", |x, o| unsafe { atan_x4(x, o) }),
