@@ -95,10 +95,11 @@ fn kernel_cos<L: Lane>(x: L, y: L) -> L {
 ///
 /// `|x| <= 2^30` ([`SIN_COS_REDUCTION_LIMIT`]): `n = round(x * 2/pi)` and
 /// `r = x - n*P1 - n*P2 - n*P3` in double-double (the first product by one exact fused
-/// multiply-add, the second with its exact rounding error, the third rounded), absolute
-/// error below `2^-130`, while no double this side of the limit lies closer than
-/// `2^-61` to a multiple of pi/2 (Muller, Elementary Functions, table 11.1); then the
-/// fdlibm kernels on `r` and the quadrant `n mod 4`. Larger lanes go through
+/// multiply-add, the second with its exact rounding error, the third rounded): below
+/// the limit its absolute error stays under `2^-128`, and no double at all lies closer
+/// than about `2^-61` to a multiple of pi/2 (the worst case of Kahan and McDonald's
+/// search, in Muller's Elementary Functions), so `r` is good to `2^-67` relative. Then
+/// the fdlibm kernels on `r` and the quadrant `n mod 4`. Larger lanes go through
 /// `libm::sincos`. NaN and infinities give NaN; `sin(-0) = -0`.
 #[inline(always)]
 pub fn sin_cos<L: Lane>(x: L) -> (L, L) {
