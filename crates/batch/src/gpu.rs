@@ -51,39 +51,39 @@ impl Default for GpuBatchOptions {
 /// Everything that may vary between cells (the shader's `Cell`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
-struct CellGpu {
-    theta: [f32; 4],
-    theta5_g_b: [f32; 4],
-    gains: [f32; 4],
-    k: [f32; 4],
-    bounds: [f32; 4],
-    p: [[f32; 4]; 4],
-    misc: [f32; 4],
-    flags: [u32; 4],
-    judge: [f32; 4],
-    pfl: [f32; 4],
-    judge_flags: [u32; 4],
+pub(crate) struct CellGpu {
+    pub(crate) theta: [f32; 4],
+    pub(crate) theta5_g_b: [f32; 4],
+    pub(crate) gains: [f32; 4],
+    pub(crate) k: [f32; 4],
+    pub(crate) bounds: [f32; 4],
+    pub(crate) p: [[f32; 4]; 4],
+    pub(crate) misc: [f32; 4],
+    pub(crate) flags: [u32; 4],
+    pub(crate) judge: [f32; 4],
+    pub(crate) pfl: [f32; 4],
+    pub(crate) judge_flags: [u32; 4],
 }
 
 /// A run's state between dispatches (the shader's `Run`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
-struct RunGpu {
-    x: [f32; 4],
-    comp: [f32; 4],
-    stats: [f32; 4],
-    flags: [u32; 4],
-    verdict: [u32; 4],
+pub(crate) struct RunGpu {
+    pub(crate) x: [f32; 4],
+    pub(crate) comp: [f32; 4],
+    pub(crate) stats: [f32; 4],
+    pub(crate) flags: [u32; 4],
+    pub(crate) verdict: [u32; 4],
 }
 
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
-struct DispatchGpu {
-    cell_count: u32,
-    step_begin: u32,
-    step_end: u32,
+pub(crate) struct DispatchGpu {
+    pub(crate) cell_count: u32,
+    pub(crate) step_begin: u32,
+    pub(crate) step_end: u32,
     /// vec4s of the memory buffer per cell (0: no real plant in the batch).
-    memory_stride: u32,
+    pub(crate) memory_stride: u32,
 }
 
 const NO_DENOMINATOR: f32 = 3.0e38;

@@ -11,6 +11,8 @@ mod cpu;
 mod gpu;
 #[cfg(feature = "gpu")]
 mod real;
+#[cfg(all(test, feature = "gpu"))]
+mod shader_layout;
 mod simd;
 
 pub mod robustness;

@@ -23,18 +23,18 @@ const LOST_RULE: u32 = 32;
 /// A cell's real plant (the shader's `Plant`); all zeros for a book cell.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
-pub(super) struct PlantGpu {
-    theta: [f32; 4],
-    theta5_g_k: [f32; 4],
-    friction: [f32; 4],
-    mass: [f32; 4],
-    sensor: [f32; 4],
-    noise: [f32; 4],
-    motor: [f32; 4],
-    lost: [f32; 4],
-    lost_p: [[f32; 4]; 4],
-    flags: [u32; 4],
-    pulses: [[f32; 4]; MAX_GPU_PULSES],
+pub(crate) struct PlantGpu {
+    pub(crate) theta: [f32; 4],
+    pub(crate) theta5_g_k: [f32; 4],
+    pub(crate) friction: [f32; 4],
+    pub(crate) mass: [f32; 4],
+    pub(crate) sensor: [f32; 4],
+    pub(crate) noise: [f32; 4],
+    pub(crate) motor: [f32; 4],
+    pub(crate) lost: [f32; 4],
+    pub(crate) lost_p: [[f32; 4]; 4],
+    pub(crate) flags: [u32; 4],
+    pub(crate) pulses: [[f32; 4]; MAX_GPU_PULSES],
 }
 
 impl PlantGpu {
