@@ -616,3 +616,26 @@ fn dash_is_standard_output_for_the_csv_and_the_json_and_only_one_of_them() {
         stderr(&o)
     );
 }
+
+#[test]
+fn hold_true_is_the_default_and_hold_false_feeds_back_at_every_stage() {
+    let text = include_str!("../assets/protocols/dfki-v1.toml");
+    assert_eq!(text.matches("dt = 0.002\n").count(), 1);
+    let mut held = Protocol::from_toml(&text.replace("dt = 0.002\n", "dt = 0.002\nhold = true\n"), "t.toml").unwrap();
+    // The same protocol but for the nominal keys' lines, one further down.
+    for (_, line) in &mut held.nominal {
+        *line -= 1;
+    }
+    assert_eq!(held, Protocol::load("dfki-v1").unwrap());
+    assert_eq!(engine("dfki-v1").nominal().sim.control_period, 0.002);
+    let free = Protocol::from_toml(&text.replace("dt = 0.002\n", "dt = 0.002\nhold = false\n"), "t.toml").unwrap();
+    let e = Engine::new(free, &controller(), 7).unwrap();
+    assert_eq!(e.nominal().sim.control_period, 0.0);
+    // The book's protocol feeds back continuously, on the book's plant, from figure 5.2's start.
+    let book = engine("book");
+    assert!(!book.protocol().hold);
+    assert_eq!(book.nominal().sim.control_period, 0.0);
+    assert_eq!(book.nominal().params.theta1, Some(0.034));
+    assert_eq!(book.nominal().initial.q1, 0.0);
+    assert_eq!(book.protocol().runs(), 7 * 11 + 11 * 5 + 11 * 5 + 11 + 11);
+}

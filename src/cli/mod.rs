@@ -1,5 +1,5 @@
 //! The command line: `pendubot [app] | simulate | render | export | basin | basin-merge | figure |
-//! robustness | scenarios`.
+//! robustness | tune | leaderboard | scenarios`.
 //! One file per subcommand; this one holds what they share: the scenario and frame
 //! arguments, the exit codes and the dispatch.
 
@@ -10,6 +10,8 @@ pub mod basin;
 mod export;
 #[cfg(feature = "render")]
 pub mod figure;
+mod leaderboard;
+mod performance;
 mod pictures;
 #[cfg(feature = "render")]
 mod render;
@@ -90,6 +92,8 @@ pub enum Command {
     Robustness(RobustnessArgs),
     /// Search scenario keys for the highest robustness score (CMA-ES) and write the best scenario.
     Tune(tune::TuneArgs),
+    /// The DFKI pendubot boards: their published rows with ours computed now, ranked, as Markdown.
+    Leaderboard(leaderboard::LeaderboardArgs),
     /// Print the completions of a shell (bash, zsh, fish, elvish, powershell) for this command line.
     Completions(shell::CompletionsArgs),
     /// Print the man page (roff): `pendubot man > pendubot.1`.
@@ -479,6 +483,7 @@ pub fn run(cli: Cli) -> Result<i32> {
         Some(Command::Figure(args)) => figure::run(args),
         Some(Command::Robustness(args)) => robustness::run(args),
         Some(Command::Tune(args)) => tune::run(args),
+        Some(Command::Leaderboard(args)) => leaderboard::run(args),
         Some(Command::Completions(args)) => shell::completions(args),
         Some(Command::Man) => shell::man(),
     }

@@ -3,6 +3,7 @@
 //! feature `render`), refused in words where it has not, before any run starts.
 
 use pendubot_batch::Map;
+use pendubot_batch::robustness::leaderboard::{Board, Row};
 use pendubot_batch::robustness::{Protocol, RunRecord, Scores};
 use pendubot_core::scenario::Scenario;
 
@@ -16,6 +17,7 @@ mod drawn {
     use anyhow::{Context, Result};
 
     use pendubot_app::headless::{FrameMaker, map_frame_scale};
+    use pendubot_app::ui::leaderboard_picture::{BoardPicture, board_frame_ui};
     use pendubot_app::ui::robustness_picture::{Picture, picture_frame_ui};
 
     use super::*;
@@ -61,6 +63,25 @@ mod drawn {
             ctx.set_theme(theme);
             rgba
         }
+
+        /// A board's ranked rows, a panel per column, in the light theme, RGBA.
+        pub(crate) fn leaderboard(
+            &mut self,
+            size: [u32; 2],
+            board: &Board,
+            rows: &[Row],
+            titles: &[String],
+        ) -> Result<Vec<u8>> {
+            let picture = BoardPicture::new(board, rows, titles);
+            let ctx = self.0.context().clone();
+            let theme = ctx.options(|o| o.theme_preference);
+            ctx.set_theme(egui::Theme::Light);
+            let rgba = self
+                .0
+                .render_ui(size, map_frame_scale(size), |ui| board_frame_ui(ui, &picture));
+            ctx.set_theme(theme);
+            rgba
+        }
     }
 }
 
@@ -102,6 +123,10 @@ mod refused {
             _: &[RunRecord],
             _: &Scores,
         ) -> Result<Vec<u8>> {
+            match *self {}
+        }
+
+        pub(crate) fn leaderboard(&mut self, _: [u32; 2], _: &Board, _: &[Row], _: &[String]) -> Result<Vec<u8>> {
             match *self {}
         }
     }

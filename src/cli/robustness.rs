@@ -21,7 +21,8 @@ use pendubot_core::output::{Staged, commit, number, stage_png, write_staged};
 pub struct RobustnessArgs {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
-    /// The protocol: dfki-v1, dfki-v2, or a protocol TOML file.
+    /// The protocol: dfki-v1, dfki-v2 (robustness), dfki-perf-v1, dfki-perf-v2
+    /// (performance), book, or a protocol TOML file.
     #[arg(long, value_name = "NAME|FILE", default_value = "dfki-v1")]
     pub protocol: String,
     #[arg(long, value_enum, default_value_t = Backend::Cpu)]
@@ -148,6 +149,14 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     let size = parse_size(&args.size)?;
     check_outputs(&args)?;
     let engine = Engine::new(protocol, &scenario, args.seed)?;
+    if let Some(rule) = engine.protocol().performance() {
+        let name = if scenario.name.is_empty() {
+            args.scenario.scenario.clone()
+        } else {
+            scenario.name.clone()
+        };
+        return super::performance::run(&args, &engine, rule, &name);
+    }
     // The picture's adapter before the runs, so that a missing one costs no time.
     let mut maker = match &args.out {
         Some(_) => {

@@ -1,5 +1,6 @@
-//! `pendubot tune`: the keys of a scenario that give the highest robustness score on a
-//! protocol, searched by CMA-ES, written as a scenario file.
+//! `pendubot tune`: the keys of a scenario that give the highest score on a protocol
+//! (robustness, or a performance protocol's score), searched by CMA-ES, written as a
+//! scenario file.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -15,7 +16,8 @@ use pendubot_core::output::write_atomic;
 pub struct TuneArgs {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
-    /// The protocol scored: dfki-v1, dfki-v2, or a protocol TOML file.
+    /// The protocol scored: dfki-v1, dfki-v2 (robustness), dfki-perf-v1, dfki-perf-v2
+    /// (performance), book, or a protocol TOML file.
     #[arg(long, value_name = "NAME|FILE", default_value = "dfki-v1")]
     pub protocol: String,
     /// The keys searched, comma-separated, each KEY or KEY:MIN:MAX, e.g.
@@ -92,6 +94,16 @@ pub(crate) fn run(args: TuneArgs) -> Result<i32> {
         args.seed,
         names.join(", ")
     ))?;
+    // A robustness score in percent, as the leaderboards give it; a performance score
+    // as the fraction its board prints.
+    let performance = protocol.performance().is_some();
+    let shown = |s: f64| {
+        if performance {
+            format!("{s:.4}")
+        } else {
+            format!("{:.1} %", 100.0 * s)
+        }
+    };
     let start = Instant::now();
     let mut report = Ok(());
     let tuned = tune(
@@ -109,9 +121,7 @@ pub(crate) fn run(args: TuneArgs) -> Result<i32> {
                 .zip(&best.values)
                 .map(|(k, v)| format!("{} = {v:.6}", k.key))
                 .collect();
-            let score = best
-                .score
-                .map_or("refused".to_string(), |s| format!("{:.1} %", 100.0 * s));
+            let score = best.score.map_or("refused".to_string(), shown);
             report = reports.print(format_args!(
                 "generation {generation:3}, {evals:4} runs, {:6.1} s: best {score} at {}\n",
                 start.elapsed().as_secs_f64(),
@@ -128,8 +138,9 @@ pub(crate) fn run(args: TuneArgs) -> Result<i32> {
         );
     };
     reports.print(format_args!(
-        "best overall {:.1} % after {} runs in {} generations\n",
-        100.0 * score,
+        "best {} {} after {} runs in {} generations\n",
+        if performance { "score" } else { "overall" },
+        shown(score),
         tuned.evaluations,
         tuned.generations
     ))?;

@@ -14,7 +14,7 @@ const KEYS: [(&str, &str); 17] = [
     ("F", "fullscreen"),
     ("Ctrl+S", "screenshot of the window (PNG)"),
     ("M", "maps: which starts or gains swing up"),
-    ("U", "robustness: the score under a protocol (dfki-v1, dfki-v2)"),
+    ("U", "robustness: the score under a protocol (dfki-v1, dfki-v2, book)"),
     ("B", "book: the book's figures 5.2-5.4 for this run"),
     (
         "C",

@@ -19,6 +19,7 @@ pub mod figure;
 mod help;
 mod indicators;
 mod layout;
+pub mod leaderboard_picture;
 pub mod lesson;
 mod look;
 pub mod map_view;

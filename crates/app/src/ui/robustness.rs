@@ -10,7 +10,7 @@ use super::Shared;
 use crate::jobs::{Job, JobState, Outbox};
 use crate::ui::robustness_picture::{Picture, picture_ui};
 use pendubot_batch::robustness::{
-    Engine, Protocol, RobustnessError, RunRecord, RunSpec, Scores, protocol_names, scores,
+    Engine, Protocol, RobustnessError, RunRecord, RunSpec, Scores, protocol_names, scores, why_overall_zero, why_zero,
 };
 use pendubot_core::scenario::Scenario;
 
@@ -27,6 +27,10 @@ struct Pass {
 /// The latest finished pass, as shown.
 pub struct Outcome {
     pub scores: Scores,
+    /// Why each criterion that is in scored 0 (None: it did not, or is not in yet), and
+    /// why the overall score is 0: the report's sentences.
+    pub(crate) why_zero: Vec<Option<String>>,
+    pub(crate) why_overall_zero: Option<String>,
     /// Which criteria are in (the coarse pass leaves out the repeated ones).
     pub(crate) done: Vec<bool>,
     /// Every criterion is in.
@@ -208,7 +212,13 @@ impl RobustnessPanel {
                 picture.caption = format!("{} on {name}: the repeated criteria are computing ...", protocol.name);
             }
             done = pass.full;
+            let why: Vec<Option<String>> = (0..protocol.criteria.len())
+                .map(|c| why_zero(protocol, &pass.records, &scores, c).filter(|_| done_criteria[c]))
+                .collect();
+            let overall_why = why_overall_zero(protocol, &pass.records, &scores).filter(|_| pass.full);
             self.outcome = Some(Outcome {
+                why_zero: why,
+                why_overall_zero: overall_why,
                 scores,
                 done: done_criteria,
                 full: pass.full,
@@ -252,7 +262,7 @@ impl RobustnessPanel {
             egui::ComboBox::from_id_salt("robustness protocol")
                 .selected_text(self.protocol.clone())
                 .show_ui(ui, |ui| {
-                    for name in protocol_names() {
+                    for name in robustness_protocols() {
                         ui.selectable_value(&mut self.protocol, name.to_string(), name);
                     }
                 });
@@ -320,6 +330,23 @@ impl RobustnessPanel {
             }
             ui.end_row();
         });
+        // Where a score is 0, the report's sentence says why.
+        if let Some(o) = &self.outcome {
+            let reasons = protocol
+                .criteria
+                .iter()
+                .zip(&o.why_zero)
+                .filter_map(|(c, why)| why.as_ref().map(|w| (c.title.as_str(), w)));
+            let overall = o.why_overall_zero.as_ref().map(|w| ("Overall", w));
+            let shown: Vec<(&str, &String)> = match overall {
+                // One shared reason is said once.
+                Some(o) => vec![o],
+                None => reasons.collect(),
+            };
+            for (title, why) in shown {
+                ui.label(format!("{title} is 0: {why}."));
+            }
+        }
         if let Some(o) = &self.outcome {
             ui.separator();
             // The picture as `pendubot robustness --out` draws it.
@@ -329,6 +356,15 @@ impl RobustnessPanel {
             });
         }
     }
+}
+
+/// The protocols the window scores: the robustness ones (a performance protocol scores
+/// one run, which `pendubot leaderboard` ranks).
+pub(crate) fn robustness_protocols() -> Vec<&'static str> {
+    protocol_names()
+        .into_iter()
+        .filter(|name| Protocol::load(name).is_ok_and(|p| p.performance().is_none()))
+        .collect()
 }
 
 #[cfg(test)]
@@ -364,7 +400,7 @@ mod tests {
     #[test]
     fn each_built_in_protocol_starts_a_job_on_the_preset() {
         let scenario = Scenario::preset("dfki-energy-pfl").expect("preset");
-        for name in protocol_names() {
+        for name in robustness_protocols() {
             let mut panel = RobustnessPanel {
                 protocol: name.to_string(),
                 ..RobustnessPanel::default()

@@ -85,7 +85,7 @@ pub(super) fn toolbar_ui(ui: &mut egui::Ui, shared: &mut Shared, compare: &Compa
         }
         if ui
             .button("Robustness (U)")
-            .on_hover_text("the score under a robustness protocol (dfki-v1, dfki-v2)")
+            .on_hover_text("the score under a robustness protocol (dfki-v1, dfki-v2, book)")
             .clicked()
         {
             shared.act(Action::Toggle(Window::Robustness));

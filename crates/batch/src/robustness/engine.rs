@@ -197,7 +197,8 @@ impl Engine {
             number(&mut nominal, Key::ActuatorTorqueLimit, cap).map_err(nominal_error)?;
         }
         number(&mut nominal, Key::SimDt, protocol.dt).map_err(nominal_error)?;
-        number(&mut nominal, Key::SimControlPeriod, protocol.dt).map_err(nominal_error)?;
+        let period = if protocol.hold { protocol.dt } else { 0.0 };
+        number(&mut nominal, Key::SimControlPeriod, period).map_err(nominal_error)?;
         number(&mut nominal, Key::SimDuration, protocol.horizon).map_err(nominal_error)?;
         nominal.setup().map_err(nominal_error)?;
         let joints = JointModel::of(&nominal);

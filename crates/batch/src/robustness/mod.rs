@@ -11,20 +11,26 @@ use pendubot_core::scenario::ScenarioError;
 
 mod engine;
 
+pub mod leaderboard;
+pub mod performance;
 mod protocol;
+mod score;
 mod tune;
 
 pub use engine::{Engine, RunRecord, RunSpec};
 pub use protocol::{
-    Criterion, CriterionError, MAX_RUNS, MAX_STEPS, PROTOCOL_KEYS, Perturbation, Physical, Protocol, PulseDraw,
+    Criterion, CriterionError, MAX_RUNS, MAX_STEPS, PROTOCOL_KEYS, Perturbation, Physical, Protocol, PulseDraw, Score,
     ScoreRule, Success, SuccessKind, Sweep, Target, protocol_names, sweepable_keys,
 };
+pub use score::{why_overall_zero, why_zero};
 pub use tune::{Trial, TuneKey, TuneKeyError, Tuned, tune};
 
 #[derive(Debug, Error)]
 pub enum RobustnessError {
     #[error("unknown protocol '{name}': not a built-in one ({}) and no such file", protocol_names().join(", "))]
     Unknown { name: String },
+    #[error("unknown leaderboard '{name}': the boards are {}", leaderboard::board_names().join(", "))]
+    Board { name: String },
     #[error("tune: {0}")]
     Tune(String),
     #[error("cannot read protocol file {path}: {source}")]

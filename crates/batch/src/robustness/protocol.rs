@@ -12,12 +12,22 @@ use thiserror::Error;
 use toml::Spanned;
 
 use super::RobustnessError;
+use super::performance::{Formula, Measure, PerformanceRule, Term};
 use pendubot_core::scenario::{Key, KeyError, Kind, Scenario, ScenarioError, Value};
 
 /// The built-in protocols: (name, TOML text), the files under `assets/protocols/`.
-pub(crate) const PROTOCOLS: [(&str, &str); 2] = [
+pub(crate) const PROTOCOLS: [(&str, &str); 5] = [
     ("dfki-v1", include_str!("../../../../assets/protocols/dfki-v1.toml")),
     ("dfki-v2", include_str!("../../../../assets/protocols/dfki-v2.toml")),
+    (
+        "dfki-perf-v1",
+        include_str!("../../../../assets/protocols/dfki-perf-v1.toml"),
+    ),
+    (
+        "dfki-perf-v2",
+        include_str!("../../../../assets/protocols/dfki-perf-v2.toml"),
+    ),
+    ("book", include_str!("../../../../assets/protocols/book.toml")),
 ];
 
 pub fn protocol_names() -> Vec<&'static str> {
@@ -239,10 +249,106 @@ pub struct Protocol {
     pub dt: f64,
     /// The motor's limit, unless the controller's scenario sets a lower one.
     pub torque_limit: Option<f64>,
+    /// The torque is computed once per step and held over it (true, the DFKI
+    /// platform's simulator), or at every RK stage from the state (false: continuous
+    /// feedback, as the book simulates; sensors and a motor that are not ideal still
+    /// sample it every step).
+    pub hold: bool,
     /// `KEY=VALUE` assignments applied to the user's scenario, with their lines.
     pub nominal: Vec<(String, usize)>,
     pub success: Success,
     pub criteria: Vec<Criterion>,
+    /// What the protocol scores: the criteria's runs, or one nominal run's performance.
+    pub score: Score,
+}
+
+/// What a protocol scores.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Score {
+    /// Each criterion's share of successes, and their mean.
+    Robustness,
+    /// The nominal run's measures, combined by the rule (no criteria: `success` and
+    /// `criteria` are not used).
+    Performance(PerformanceRule),
+}
+
+impl Protocol {
+    /// The performance rule, when the protocol scores one.
+    pub fn performance(&self) -> Option<&PerformanceRule> {
+        match &self.score {
+            Score::Performance(rule) => Some(rule),
+            Score::Robustness => None,
+        }
+    }
+}
+
+/// The kind of `[score]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum ScoreKind {
+    Robustness,
+    Performance,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScoreFile {
+    kind: ScoreKind,
+    formula: Option<Formula>,
+    height: Option<f64>,
+    #[serde(default)]
+    weights: BTreeMap<String, f64>,
+    #[serde(default)]
+    normalizers: BTreeMap<String, f64>,
+}
+
+/// A performance `[score]` checked: every measure named, weights finite and
+/// non-negative, normalizers positive, the line within the arm's reach.
+fn performance_rule(s: ScoreFile) -> Result<PerformanceRule, String> {
+    let names: Vec<&str> = Measure::ALL.iter().map(|m| m.name()).collect();
+    for name in s.weights.keys().chain(s.normalizers.keys()) {
+        if !names.contains(&name.as_str()) {
+            return Err(format!(
+                "score: unknown measure {name:?}; the measures are {}",
+                names.join(", ")
+            ));
+        }
+    }
+    let formula = s
+        .formula
+        .ok_or_else(|| "score: give formula = \"linear\" (version 1) or \"tanh\" (version 2)".to_string())?;
+    let height = s.height.unwrap_or(0.9);
+    if !(height.is_finite() && height > -1.0 && height < 1.0) {
+        return Err(format!(
+            "score.height = {height}: the line is a fraction of l1 + l2 above the shoulder, in (-1, 1)"
+        ));
+    }
+    let mut terms = Vec::new();
+    for measure in Measure::ALL {
+        let weight = s.weights.get(measure.name()).copied().unwrap_or(0.0);
+        if !(weight.is_finite() && weight >= 0.0) {
+            return Err(format!(
+                "score.weights.{} = {weight}: a weight is a non-negative number",
+                measure.name()
+            ));
+        }
+        let normalizer = s.normalizers.get(measure.name()).copied().unwrap_or(1.0);
+        if !(normalizer.is_finite() && normalizer > 0.0) {
+            return Err(format!(
+                "score.normalizers.{} = {normalizer}: a normalizer is a positive number",
+                measure.name()
+            ));
+        }
+        terms.push(Term {
+            measure,
+            weight,
+            normalizer,
+        });
+    }
+    if terms.iter().all(|t| t.weight == 0.0) {
+        return Err("score.weights: give at least one measure a positive weight".to_string());
+    }
+    Ok(PerformanceRule { height, formula, terms })
 }
 
 #[derive(Deserialize)]
@@ -255,10 +361,14 @@ struct ProtocolFile {
     dt: f64,
     #[serde(default)]
     torque_limit: f64,
+    #[serde(default = "held")]
+    hold: bool,
     #[serde(default)]
     nominal: BTreeMap<String, Spanned<toml::Value>>,
-    success: Spanned<Success>,
+    success: Option<Spanned<Success>>,
+    #[serde(default)]
     criterion: Vec<Spanned<CriterionFile>>,
+    score: Option<Spanned<ScoreFile>>,
 }
 
 #[derive(Deserialize)]
@@ -276,6 +386,10 @@ struct CriterionFile {
 
 fn one() -> u32 {
     1
+}
+
+fn held() -> bool {
+    true
 }
 
 #[derive(Deserialize)]
@@ -394,15 +508,54 @@ impl Protocol {
             })?;
             nominal.push((assignment, span.map_or(0, |s| line_of(text, s.start))));
         }
-        let success_span = Some(file.success.span());
-        let success = file.success.into_inner();
-        if !success.tolerance.iter().all(|t| t.is_finite() && *t > 0.0) {
-            return Err(malformed(
-                success_span,
-                "success.tolerance: four positive numbers".to_string(),
-            ));
-        }
-        if file.criterion.is_empty() {
+        let score = match file.score {
+            Some(s) if s.get_ref().kind == ScoreKind::Performance => {
+                let span = Some(s.span());
+                if let Some(c) = file.criterion.first() {
+                    return Err(malformed(
+                        Some(c.span()),
+                        "a performance protocol scores its nominal run only; remove the [[criterion]] tables, or give [score] kind = \"robustness\"".to_string(),
+                    ));
+                }
+                Score::Performance(performance_rule(s.into_inner()).map_err(|m| malformed(span, m))?)
+            }
+            Some(s) => {
+                let s = s.into_inner();
+                if s.formula.is_some() || s.height.is_some() || !s.weights.is_empty() || !s.normalizers.is_empty() {
+                    return Err(malformed(
+                        whole.clone(),
+                        "score: formula, height, weights and normalizers belong to kind = \"performance\"".to_string(),
+                    ));
+                }
+                Score::Robustness
+            }
+            None => Score::Robustness,
+        };
+        let success = match (file.success, &score) {
+            (Some(success), _) => {
+                let success_span = Some(success.span());
+                let success = success.into_inner();
+                if !success.tolerance.iter().all(|t| t.is_finite() && *t > 0.0) {
+                    return Err(malformed(
+                        success_span,
+                        "success.tolerance: four positive numbers".to_string(),
+                    ));
+                }
+                success
+            }
+            // Not used by a performance score, which has its own line.
+            (None, Score::Performance(_)) => Success {
+                kind: SuccessKind::Final,
+                tolerance: [0.1, 0.1, 0.5, 0.5],
+            },
+            (None, Score::Robustness) => {
+                return Err(malformed(
+                    whole,
+                    "missing [success]: give kind and tolerance".to_string(),
+                ));
+            }
+        };
+        if file.criterion.is_empty() && score == Score::Robustness {
             return Err(malformed(whole, "no [[criterion]]".to_string()));
         }
         let mut criteria = Vec::with_capacity(file.criterion.len());
@@ -449,9 +602,11 @@ impl Protocol {
             horizon: file.horizon,
             dt: file.dt,
             torque_limit: (file.torque_limit > 0.0).then_some(file.torque_limit),
+            hold: file.hold,
             nominal,
             success,
             criteria,
+            score,
         };
         protocol.check_totals().map_err(|m| malformed(whole, m))?;
         Ok(protocol)

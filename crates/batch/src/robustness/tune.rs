@@ -9,6 +9,7 @@ use std::cell::RefCell;
 use cmaes::{CMAESOptions, DVector};
 use thiserror::Error;
 
+use super::performance::performance;
 use super::{Engine, Protocol, RobustnessError, scores};
 use pendubot_core::scenario::{Key, KeyError, Range, Scenario};
 
@@ -181,8 +182,8 @@ fn with_values(scenario: &Scenario, keys: &[TuneKey], values: &[f64]) -> Result<
     Ok(s)
 }
 
-/// The protocol's overall score of `scenario` with `values`, or why it is refused
-/// there.
+/// The protocol's score of `scenario` with `values` (the overall robustness score, or
+/// the nominal run's performance score), or why it is refused there.
 fn score_of(
     protocol: &Protocol,
     scenario: &Scenario,
@@ -199,6 +200,13 @@ fn score_of(
         Err(RobustnessError::Interrupted(e)) => return Err(RobustnessError::Interrupted(e)),
         Err(e) => return Ok(Err(e.to_string())),
     };
+    if let Some(rule) = protocol.performance() {
+        return match performance(&engine, rule) {
+            Ok(p) => Ok(Ok(p.score)),
+            Err(RobustnessError::Interrupted(e)) => Err(RobustnessError::Interrupted(e)),
+            Err(e) => Ok(Err(e.to_string())),
+        };
+    }
     match engine.run_cpu(&mut |_| Ok(())) {
         Ok(records) => Ok(Ok(scores(protocol, &records).overall)),
         Err(RobustnessError::Interrupted(e)) => Err(RobustnessError::Interrupted(e)),
