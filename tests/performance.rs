@@ -6,6 +6,9 @@ use pendubot_batch::robustness::performance::{Measure, performance};
 use pendubot_batch::robustness::{Engine, Protocol};
 use pendubot_core::scenario::Scenario;
 
+mod common;
+use common::{assert_rejected_with, pendubot};
+
 /// The published measures of Energy PFL (pflcol_lqr) on the pendubot simulation
 /// performance leaderboard v1, in full: real_ai_gym_leaderboard,
 /// data/pendubot/simulation/pflcol_lqr/scores.csv (the board's row rounds them: 4.8,
@@ -104,5 +107,77 @@ fn the_v2_board_scores_by_tanh_over_its_five_measures() {
         (rule.combine(&values) - 0.682).abs() < 0.002,
         "{}",
         rule.combine(&values)
+    );
+}
+
+#[test]
+fn the_command_prints_the_boards_row_and_writes_the_measures_as_json() {
+    let o = pendubot(&[
+        "robustness",
+        "--protocol",
+        "dfki-perf-v2",
+        "--scenario",
+        "dfki-energy-pfl",
+        "--json",
+        "-",
+    ]);
+    assert_eq!(o.status.code(), Some(0));
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // The v2 board's columns, in its order: no peak nor integrated torque.
+    let text = String::from_utf8(o.stdout.clone()).unwrap();
+    let at: Vec<usize> = [
+        "success",
+        "swing_up_time",
+        "energy",
+        "torque_cost",
+        "torque_smoothness",
+        "velocity_cost",
+        "score",
+    ]
+    .iter()
+    .map(|k| text.find(&format!("\"{k}\": ")).unwrap())
+    .collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "{text}");
+    assert_eq!(json.as_object().unwrap().len(), 7, "{text}");
+    // On design C.1 the Energy PFL entry of design A.0 does not stay up: no swing-up, score 0.
+    assert_eq!(json["success"], false);
+    assert_eq!(json["score"], 0.0);
+    assert_rejected_with(
+        &[
+            "robustness",
+            "--protocol",
+            "dfki-perf-v1",
+            "--scenario",
+            "dfki-energy-pfl",
+        ],
+        &[("--out", "p.png")],
+        "scores one run: write it with --csv",
+    );
+}
+
+#[test]
+fn the_leaderboard_names_its_source_and_marks_our_rows() {
+    let o = pendubot(&[
+        "leaderboard",
+        "--board",
+        "dfki-perf-v1",
+        "--scenario",
+        "dfki-energy-pfl",
+    ]);
+    assert_eq!(o.status.code(), Some(0));
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.contains("real_ai_gym_leaderboard archived_leaderboards/pendubot_simulation_performance_leaderboard_v1.csv at 81ea5bc877d4"), "{text}");
+    assert!(
+        text.contains("| Energy PFL | published (fwiebe) | 4.800 | 53.750 |"),
+        "{text}"
+    );
+    assert!(
+        text.contains("| **dfki-energy-pfl** | **ours, computed here** | 4.804 | 53.751 |"),
+        "{text}"
+    );
+    assert_rejected_with(
+        &["leaderboard", "--board", "dfki-v3"],
+        &[],
+        "--board dfki-v3: not a board; give one of dfki-v1, dfki-v2, dfki-perf-v1, dfki-perf-v2, or all",
     );
 }
