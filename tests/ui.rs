@@ -356,6 +356,27 @@ fn the_robustness_window_scores_the_scenario_in_the_background() {
     }
 }
 
+#[test]
+fn the_robustness_window_says_why_a_score_is_zero() {
+    // book-sim's law on the DFKI arm: no run of dfki-v1 reaches the top in 10 s.
+    let mut h = harness("book-sim", false);
+    h.key_press(egui::Key::U);
+    h.step();
+    let start = Instant::now();
+    while h.state().robustness().outcome.is_none() && start.elapsed() < Duration::from_secs(300) {
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    h.step();
+    assert!(
+        h.query_by_label_contains(
+            "Model is 0: no run reached the top (the success box) within the 10 s horizon on dfki-v1's plant."
+        )
+        .is_some(),
+        "the reason under the model's 0"
+    );
+}
+
 /// The whole protocol in the window, as `pendubot robustness` scores it: 2 x 672 runs,
 /// about 70 s in a debug build on 2 cores, so not by default:
 /// `cargo test --release --test ui -- --ignored robustness`.

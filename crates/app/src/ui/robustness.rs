@@ -337,14 +337,18 @@ impl RobustnessPanel {
                 .iter()
                 .zip(&o.why_zero)
                 .filter_map(|(c, why)| why.as_ref().map(|w| (c.title.as_str(), w)));
-            let overall = o.why_overall_zero.as_ref().map(|w| ("Overall", w));
-            let shown: Vec<(&str, &String)> = match overall {
-                // One shared reason is said once.
-                Some(o) => vec![o],
-                None => reasons.collect(),
-            };
-            for (title, why) in shown {
-                ui.label(format!("{title} is 0: {why}."));
+            match &o.why_overall_zero {
+                // One shared reason is said once: "every criterion is 0: ...".
+                Some(why) => {
+                    let mut chars = why.chars();
+                    let first: String = chars.next().map(|c| c.to_uppercase().collect()).unwrap_or_default();
+                    ui.label(format!("{first}{}.", chars.as_str()));
+                }
+                None => {
+                    for (title, why) in reasons {
+                        ui.label(format!("{title} is 0: {why}."));
+                    }
+                }
             }
         }
         if let Some(o) = &self.outcome {
