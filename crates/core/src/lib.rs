@@ -45,6 +45,7 @@ pub mod cancel;
 pub mod control;
 pub mod model;
 pub mod output;
+pub mod record;
 pub mod scenario;
 pub mod sim;
 pub mod summary;
