@@ -1,5 +1,5 @@
 //! The command line: `pendubot [app] | simulate | render | export | basin | basin-merge | figure |
-//! robustness | scenarios`.
+//! robustness | replay | identify | scenarios`.
 //! One file per subcommand; this one holds what they share: the scenario and frame
 //! arguments, the exit codes and the dispatch.
 
@@ -10,9 +10,11 @@ pub mod basin;
 mod export;
 #[cfg(feature = "render")]
 pub mod figure;
+mod identify;
 mod pictures;
 #[cfg(feature = "render")]
 mod render;
+mod replay;
 pub mod robustness;
 mod shard;
 mod shell;
@@ -88,6 +90,10 @@ pub enum Command {
     Figure(FigureArgs),
     /// Score the scenario's controller on a robustness protocol (the DFKI pendubot benchmark).
     Robustness(RobustnessArgs),
+    /// Replay the scenario's plant from every measured state of a robot's record, against what the robot did.
+    Replay(replay::ReplayArgs),
+    /// Identify the plant's parameters from records by least squares, and write them as a scenario.
+    Identify(identify::IdentifyArgs),
     /// Search scenario keys for the highest robustness score (CMA-ES) and write the best scenario.
     Tune(tune::TuneArgs),
     /// Print the completions of a shell (bash, zsh, fish, elvish, powershell) for this command line.
@@ -478,6 +484,8 @@ pub fn run(cli: Cli) -> Result<i32> {
         #[cfg(feature = "render")]
         Some(Command::Figure(args)) => figure::run(args),
         Some(Command::Robustness(args)) => robustness::run(args),
+        Some(Command::Replay(args)) => replay::run(args),
+        Some(Command::Identify(args)) => identify::run(args),
         Some(Command::Tune(args)) => tune::run(args),
         Some(Command::Completions(args)) => shell::completions(args),
         Some(Command::Man) => shell::man(),
