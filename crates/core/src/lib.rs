@@ -47,6 +47,7 @@ pub mod lane;
 pub mod math;
 pub mod model;
 pub mod output;
+pub mod record;
 pub mod scenario;
 pub mod sim;
 pub mod summary;
