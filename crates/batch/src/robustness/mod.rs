@@ -12,6 +12,7 @@ use pendubot_core::scenario::ScenarioError;
 mod engine;
 
 mod protocol;
+mod serial;
 mod tune;
 
 pub use engine::{Engine, RunRecord, RunSpec};

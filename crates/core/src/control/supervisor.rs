@@ -113,8 +113,10 @@ impl SwitchRule {
         x.error_from_top().iter().zip(&self.bounds).all(|(e, b)| e.abs() <= *b)
     }
 
+    /// Whether the rule hands this state to the balancer: inside the box and, where
+    /// there is one, below the Lyapunov level.
     #[inline]
-    pub(crate) fn admits(&self, x: &State) -> bool {
+    pub fn admits(&self, x: &State) -> bool {
         if !self.inside_box(x) {
             return false;
         }

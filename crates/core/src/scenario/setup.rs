@@ -2,8 +2,8 @@
 
 use super::{BalanceLaw, InertiaAbout, JointWord, Key, ParamsSection, Scenario, ScenarioError, SpeedWord, SwingLaw};
 use crate::control::{
-    BalancerChoice, EnergySwingUp, Gains, LinearBalancer, LostRule, PflEnergy, PflSwingUp, Supervisor, SwingUp,
-    SwitchRule, lyapunov_matrix, solve_riccati,
+    BalancerChoice, Controller, EnergySwingUp, Gains, LinearBalancer, LostRule, PflEnergy, PflSwingUp, Supervisor,
+    SwingUp, SwitchRule, lyapunov_matrix, solve_riccati,
 };
 use crate::model::{Model, ParamError, Params, Physical, Rotor, State};
 use crate::sim::{Hardware, Joint, Motor, Pulse, Sensor, SimConfig, Simulation, SpeedSource};
@@ -30,11 +30,19 @@ pub struct Setup {
 impl Setup {
     /// A simulation of this setup, at t = 0 in the initial state.
     pub fn simulation(&self) -> Simulation {
+        self.simulation_with(self.supervisor)
+    }
+
+    /// A simulation of this setup driven by another controller (the supervisor left
+    /// out): the same plant, sensors, motor, step and start. A law given from outside
+    /// (Python) comes in here, sampled at the control instants where the setup's
+    /// `sim.control_period` has them.
+    pub fn simulation_with<C: Controller>(&self, controller: C) -> Simulation<C> {
         Simulation::with_hardware(
             self.model,
             self.control_params,
             self.hardware.clone(),
-            self.supervisor,
+            controller,
             self.config,
             self.initial,
         )
