@@ -122,3 +122,20 @@ def test_a_dict_of_keys_is_a_scenario_on_top_of_book_sim():
     b = pl.simulate("book-sim", set={"initial.q1": 0.3, "gains.ke": 6.0}, duration=0.5)
     assert np.array_equal(a["x"], b["x"])
     assert a["x"][0, 0] == 0.3
+
+
+def test_a_scenario_file_is_read_as_its_preset():
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[2] / "assets" / "scenarios" / "dfki-pendubot.toml"
+    a = pl.simulate(path, duration=0.5)
+    b = pl.simulate("dfki-pendubot", duration=0.5)
+    assert np.array_equal(a["x"], b["x"])
+    assert a["report"] == b["report"]
+
+
+def test_a_key_of_another_type_is_refused_in_words():
+    with pytest.raises(pl.PendubotError, match=r"set gains.ke: the value \[1\] is a list; give a number, a bool or a string"):
+        pl.simulate(set={"gains.ke": [1]})
+    with pytest.raises(pl.PendubotError, match="give a preset name, a TOML file or a dict of keys"):
+        pl.simulate(3.5)
