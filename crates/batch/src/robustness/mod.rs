@@ -16,6 +16,7 @@ pub mod leaderboard;
 pub mod performance;
 mod protocol;
 mod score;
+mod serial;
 mod tune;
 
 pub use engine::{Engine, RunRecord, RunSpec};
