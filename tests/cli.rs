@@ -33,7 +33,8 @@ fn scenarios_lists_every_preset_one_line_each() {
             "pfl",
             "dfki-pendubot",
             "dfki-pendubot-friction",
-            "dfki-energy-pfl"
+            "dfki-energy-pfl",
+            "dfki-tvlqr"
         ]
     );
     // The descriptions start in one column, past the longest name.

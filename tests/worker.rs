@@ -389,7 +389,7 @@ fn an_update_of_the_plant_acts_at_once_without_a_reset() {
     steps(&mut sim, 300);
     let mut ideal = sim.clone();
     let new = changed.setup().expect("setup");
-    let mut supervisor = new.supervisor;
+    let mut supervisor = new.supervisor.clone();
     supervisor.set_mode(sim.controller.mode());
     sim.set_plant(new.model, new.control_params, new.hardware);
     sim.controller = supervisor;

@@ -522,7 +522,7 @@ impl<C: Clock> WorkerState<C> {
     /// controller and config, keeping the state, the time and the controller's mode.
     fn update_live(&mut self) {
         let mode = self.sim.controller.mode();
-        let mut supervisor = self.setup.supervisor;
+        let mut supervisor = self.setup.supervisor.clone();
         supervisor.set_mode(mode);
         let mut hardware = self.setup.hardware.clone();
         hardware.pulses.extend_from_slice(&self.kicks);

@@ -105,11 +105,12 @@ fn pack(setup: &Setup, steps: u32) -> CellGpu {
     let g = setup.control_params.g;
     let [b1, b2] = setup.model.friction;
     let gains = sup.energy.gains;
-    let (law, pfl_kp, pfl_kd) = match sup.swing {
+    let (law, pfl_kp, pfl_kd) = match &sup.swing {
         SwingUp::Energy => (0, 0.0, 0.0),
         SwingUp::Pfl(p) => (1, p.kp, p.kd),
         SwingUp::PflEnergy(_) => (2, 0.0, 0.0),
-        SwingUp::None => (3, 0.0, 0.0),
+        // Refused before packing (`Packed::push`).
+        SwingUp::Trajectory(_) | SwingUp::None => (3, 0.0, 0.0),
     };
     let mut k = sup.balancer.map_or([0.0; 4], |b| b.k);
     let (mut p, mut level) = match &sup.rule.lyapunov {
@@ -278,6 +279,9 @@ struct Packed {
 
 impl Packed {
     fn push(&mut self, setup: &Setup, duration: f64) -> Result<(), BatchError> {
+        if matches!(setup.supervisor.swing, SwingUp::Trajectory(_)) {
+            return Err(BatchError::LawNotOnGpu("trajectory"));
+        }
         if is_real(setup) {
             if self.plants.is_empty() {
                 self.plants.resize(self.cells.len(), PlantGpu::zeroed());

@@ -65,9 +65,9 @@ impl Conditions {
             energy_error0: params.energy(&x0) - params.energy_top(),
             balancer,
             energy_law: setup.supervisor.swing == SwingUp::Energy,
-            own_catch: match setup.supervisor.swing {
+            own_catch: match &setup.supervisor.swing {
                 SwingUp::PflEnergy(p) => Some((p.lqr_k, p.level)),
-                SwingUp::Energy | SwingUp::Pfl(_) | SwingUp::None => None,
+                SwingUp::Energy | SwingUp::Pfl(_) | SwingUp::Trajectory(_) | SwingUp::None => None,
             },
         }
     }
@@ -350,7 +350,7 @@ fn write_report(s: &mut impl Write, scenario: &Scenario, setup: &Setup, sim: &Si
         )?;
     }
     let g = setup.supervisor.energy.gains;
-    let law = match setup.supervisor.swing {
+    let law = match &setup.supervisor.swing {
         SwingUp::Energy => format!("energy (5.33), kP = {}, kD = {}, kE = {}", g.kp, g.kd, g.ke),
         SwingUp::Pfl(pfl) => format!(
             "Spong's PFL, kp = {}, kd = {} (V uses kP = {}, kD = {}, kE = {})",
@@ -364,6 +364,30 @@ fn write_report(s: &mut impl Write, scenario: &Scenario, setup: &Setup, sim: &Si
             "none: no torque while swinging, the passive pendubot (V uses kP = {}, kD = {}, kE = {})",
             g.kp, g.kd, g.ke
         ),
+        SwingUp::Trajectory(law) => {
+            let tr = &scenario.tracking;
+            let gains = match tr.gains {
+                crate::scenario::TrackingGains::File => "the file's gains".to_string(),
+                crate::scenario::TrackingGains::Tvlqr => {
+                    let qf = [tr.qf_q1, tr.qf_dq1, tr.qf_q2, tr.qf_dq2];
+                    let qf = if qf.iter().all(|v| *v == 0.0) {
+                        "the balancer's Riccati P".to_string()
+                    } else {
+                        format!("diag({}, {}, {}, {})", qf[0], qf[1], qf[2], qf[3])
+                    };
+                    format!(
+                        "TVLQR, Q = diag({}, {}, {}, {}), R = {}, Qf = {qf}",
+                        tr.q1, tr.dq1, tr.q2, tr.dq2, tr.r
+                    )
+                }
+            };
+            format!(
+                "trajectory {}, {} s, tracked with {gains}; its final point after {} s",
+                scenario.swing.trajectory,
+                law.end(),
+                law.end()
+            )
+        }
     };
     writeln!(s, "swing-up        {law}")?;
     match (&c.balancer, scenario.balancer_choice()) {

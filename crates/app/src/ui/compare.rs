@@ -63,7 +63,9 @@ impl CompareChoice {
             CompareChoice::Off | CompareChoice::Given => return Ok(None),
             CompareChoice::EnergyVsPfl => vec![match current.swing.law {
                 SwingLaw::Pfl => "swing.law=energy".into(),
-                SwingLaw::Energy | SwingLaw::PflEnergy | SwingLaw::None => "swing.law=pfl".into(),
+                SwingLaw::Energy | SwingLaw::PflEnergy | SwingLaw::Trajectory | SwingLaw::None => {
+                    "swing.law=pfl".into()
+                }
             }],
             CompareChoice::BookKVsRiccati => vec![match current.balance.law {
                 BalanceLaw::Book => "balance.law=riccati".into(),
@@ -282,7 +284,7 @@ mod tests {
         assert_eq!(names, ["book-sim".to_string(), "book-sim + swing.law=pfl".to_string()]);
         assert_eq!(
             Scenario {
-                swing: book.swing,
+                swing: book.swing.clone(),
                 ..pfl.clone()
             },
             book,

@@ -172,7 +172,8 @@ impl ControlsPanel {
                     row(ui, s, r);
                 }
             }
-            SwingLaw::Energy | SwingLaw::None => {}
+            // A trajectory law is set in the scenario file (swing.trajectory, [tracking]).
+            SwingLaw::Energy | SwingLaw::Trajectory | SwingLaw::None => {}
         }
         ui.separator();
         ui.heading("Initial state (resets)");

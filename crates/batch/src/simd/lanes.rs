@@ -168,7 +168,7 @@ impl<const N: usize> Lanes<N> {
             held_tau: [0.0; N],
             peak_tau: per(&|s| s.peak_tau()),
             min_denominator: per(&|s| s.min_denominator()),
-            supervisors: std::array::from_fn(|i| sims[i].controller),
+            supervisors: std::array::from_fn(|i| sims[i].controller.clone()),
             switch_time: std::array::from_fn(|i| sims[i].switched().map(|(t, _)| t)),
             diverged: [None; N],
         }
@@ -554,7 +554,8 @@ impl SwingKind {
             SwingUp::Energy => SwingKind::Energy,
             SwingUp::Pfl(_) => SwingKind::Pfl,
             SwingUp::PflEnergy(_) => SwingKind::PflEnergy,
-            SwingUp::None => SwingKind::None,
+            // Never in lanes (`lanes_can_run` refuses it): any kind will do here.
+            SwingUp::Trajectory(_) | SwingUp::None => SwingKind::None,
         }
     }
 }

@@ -158,7 +158,7 @@ impl CellRun {
 
 /// Whether the lanes run this simulation exactly as its own step would: the ideal path
 /// with the energy law (whose model is the plant's), PFL, Energy PFL or no swing-up
-/// law, not yet stepped.
+/// law, not yet stepped. A trajectory law runs on the scalar step only.
 fn lanes_can_run(sim: &Simulation) -> bool {
     sim.is_ideal()
         && match &sim.controller.swing {
@@ -167,6 +167,7 @@ fn lanes_can_run(sim: &Simulation) -> bool {
             SwingUp::Pfl(p) => p.params == sim.model.params,
             // The lanes call its scalar law, on the plant's terms as the scalar step does.
             SwingUp::PflEnergy(_) => true,
+            SwingUp::Trajectory(_) => false,
         }
         && sim.controller.energy.params == sim.model.params
         && sim.steps() == 0
@@ -174,9 +175,13 @@ fn lanes_can_run(sim: &Simulation) -> bool {
 }
 
 /// Whether the general lanes run this simulation exactly as its own step would: off
-/// the ideal path, not yet stepped.
+/// the ideal path, not yet stepped, with a law other than a trajectory's (which runs on
+/// the scalar step only).
 fn general_can_run(sim: &Simulation) -> bool {
-    !sim.is_ideal() && sim.steps() == 0 && sim.diverged().is_none()
+    !sim.is_ideal()
+        && !matches!(sim.controller.swing, SwingUp::Trajectory(_))
+        && sim.steps() == 0
+        && sim.diverged().is_none()
 }
 
 /// Which path a group of cells takes through the CPU lanes.

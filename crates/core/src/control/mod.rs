@@ -1,13 +1,15 @@
 //! Controllers for the pendubot, behind one trait: the energy-based swing-up (5.33),
 //! Spong and Block's partial-feedback-linearization swing-up, linear balancers (LQR
 //! from the Riccati equation, or the book's gains) and the supervisor that switches
-//! between them.
+//! between them, and trajectory tracking with the file's gains or a TVLQR.
 
 mod energy;
 mod lqr;
 mod pfl;
 mod pfl_energy;
 mod supervisor;
+mod trajectory;
+mod tvlqr;
 
 pub use energy::{Condition, EnergySwingUp, Gains};
 pub use lqr::{LinearBalancer, LqrError, Riccati, lyapunov_matrix, solve_riccati};
@@ -15,6 +17,11 @@ pub use pfl::PflSwingUp;
 pub use pfl_energy::PflEnergy;
 pub(crate) use supervisor::BalancerChoice;
 pub use supervisor::{LostRule, Mode, Supervisor, SwingUp, SwitchRule};
+pub use trajectory::{
+    COLUMNS, FileGain, GAIN_COLUMNS, Piecewise, PiecewiseError, Trajectory, TrajectoryError, from_platform,
+    gain_from_platform,
+};
+pub use tvlqr::{Reference, TrajectoryLaw, TvlqrWeights, tvlqr_gains};
 
 use crate::model::{State, Terms};
 

@@ -1,6 +1,8 @@
+use std::sync::Arc;
+
 use nalgebra::{Matrix4, Vector4};
 
-use super::{Controller, EnergySwingUp, LinearBalancer, PflEnergy, PflSwingUp};
+use super::{Controller, EnergySwingUp, LinearBalancer, PflEnergy, PflSwingUp, TrajectoryLaw};
 use crate::model::{State, Terms};
 
 /// Which law drives the arm.
@@ -23,7 +25,7 @@ impl Mode {
 }
 
 /// The swing-up law in use.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum SwingUp {
     /// Fantoni and Lozano's energy law (5.33).
     Energy,
@@ -32,6 +34,9 @@ pub enum SwingUp {
     /// The DFKI platform's Energy PFL with its own LQR catch: it decides the mode
     /// itself at every evaluation (the supervisor's box and balancer are not used).
     PflEnergy(PflEnergy),
+    /// A reference trajectory tracked from t = 0 (its final point after it ends),
+    /// shared between runs.
+    Trajectory(Arc<TrajectoryLaw>),
     /// No swing-up torque: the passive pendubot of section 5.3, whose energy is
     /// constant; a balancer, if there is one, still catches the arm.
     None,
@@ -130,7 +135,7 @@ impl SwitchRule {
 
 /// Swing up until the switching rule admits the state, then balance: for good, as the
 /// book does, unless the rule says when the arm is lost (then swing up again).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Supervisor {
     /// The energy law; always present, since its V (5.21) is reported for any law.
     pub energy: EnergySwingUp,
@@ -178,6 +183,7 @@ impl Controller for Supervisor {
             SwingUp::Energy => self.energy.torque_and_denominator(t, x, terms),
             SwingUp::Pfl(p) => (p.torque(t, x, terms), None),
             SwingUp::PflEnergy(p) => (p.torque(t, x, terms), None),
+            SwingUp::Trajectory(p) => (p.torque(t, x, terms), None),
             SwingUp::None => (0.0, None),
         }
     }
@@ -210,7 +216,7 @@ impl Controller for Supervisor {
 
     #[inline(always)]
     fn denominator(&self, x: &State, terms: &Terms) -> Option<f64> {
-        match (self.mode, self.swing) {
+        match (self.mode, &self.swing) {
             (Mode::Swing, SwingUp::Energy) => Some(self.energy.denominator(x, terms)),
             _ => None,
         }

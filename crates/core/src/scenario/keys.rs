@@ -14,7 +14,7 @@ mod field;
 use field::Field;
 pub(crate) use field::Word;
 
-use super::{BalanceLaw, InertiaAbout, PulseSection, Scenario, SpeedWord, SwingLaw};
+use super::{BalanceLaw, InertiaAbout, PulseSection, Scenario, SpeedWord, SwingLaw, TrackingGains};
 
 /// A closed or half-open interval of valid values.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -238,7 +238,7 @@ keys! {
     InitialDq1 => "initial.dq1", [initial.dq1], "rad/s", Kind::Number(SPEED), "initial speed of link 1";
     InitialQ2 => "initial.q2", [initial.q2], "rad", Kind::Number(ANGLE), "initial angle of link 2 relative to link 1";
     InitialDq2 => "initial.dq2", [initial.dq2], "rad/s", Kind::Number(SPEED), "initial speed of link 2";
-    SwingLaw => "swing.law", [swing.law], "", Kind::Word(SwingLaw::NAMES), "the swing-up law: energy (5.33), pfl (Spong and Block), pfl-energy (the DFKI platform's Energy PFL with its own LQR catch from balance.*; the switch box is not used), or none (no torque while swinging: the passive pendubot of section 5.3; with balance.law = none the arm is never driven)";
+    SwingLaw => "swing.law", [swing.law], "", Kind::Word(SwingLaw::NAMES), "the swing-up law: energy (5.33), pfl (Spong and Block), pfl-energy (the DFKI platform's Energy PFL with its own LQR catch from balance.*; the switch box is not used), trajectory (tracks swing.trajectory as [tracking] says, then the balancer by the switch box), or none (no torque while swinging: the passive pendubot of section 5.3; with balance.law = none the arm is never driven)";
     SwingPflKp => "swing.pfl_kp", [swing.pfl_kp], "1/s^2", Kind::Number(GAIN), "PFL outer-loop stiffness (default 75)";
     SwingPflKd => "swing.pfl_kd", [swing.pfl_kd], "1/s", Kind::Number(WEIGHT), "PFL outer-loop damping (default 10)";
     SwingPflEnergyKpos => "swing.pfl_energy_kpos", [swing.pfl_energy_kpos], "1/s^2", Kind::Number(WEIGHT), "pfl-energy: k1 of ddq1 = -k1 (q1 - pi) - k2 dq1 + k3 dq2 (E - E_top), q1 from hanging (default 1)";
@@ -246,6 +246,18 @@ keys! {
     SwingPflEnergyKen => "swing.pfl_energy_ken", [swing.pfl_energy_ken], "1/(J s)", Kind::Number(WEIGHT), "pfl-energy: k3, on the energy (default 0.5)";
     SwingPflEnergyKick => "swing.pfl_energy_kick", [swing.pfl_energy_kick], "N m", Kind::Number(Range::closed(-1e3, 1e3)), "pfl-energy: the torque at rest hanging down, where the law gives none (default 3, the published torque limit)";
     SwingPflEnergyCatch => "swing.pfl_energy_catch", [swing.pfl_energy_catch], "", Kind::Number(Range::positive(1e12)), "pfl-energy: its LQR acts wherever y'Sy <= this, S the Riccati solution (default 15, as published)";
+    SwingTrajectory => "swing.trajectory", [swing.trajectory], "", Kind::Text, "trajectory: a built-in trajectory (dfki-ilqr-pendubot) or a CSV file (a path from the working directory) in the DFKI platform's layout, time,pos1,pos2,vel1,vel2,tau1,tau2 and optionally K11..K14,K21..K24,k1,k2, pos1 from hanging";
+    TrackingGains => "tracking.gains", [tracking.gains], "", Kind::Word(TrackingGains::NAMES), "trajectory: tvlqr (a time-varying LQR computed along the trajectory from tracking.q1..r and the final cost tracking.qf_*; the default) or file (the file's own K and k as the platform applies them: tau1 = tau1_ref + K (x - x_ref) + k)";
+    TrackingSections => "tracking.sections", [tracking.sections], "", Kind::Number(Range::closed(0.0, 1e5)), "trajectory: the reference, torque and gains are cubics fitted by least squares to this many sections of the samples, as the DFKI platform interpolates (default 40; 0: linear between samples)";
+    TrackingQ1 => "tracking.q1", [tracking.q1], "", Kind::Number(WEIGHT), "TVLQR weight Q11 on q1 - q1_ref, per trajectory step (default 1)";
+    TrackingDq1 => "tracking.dq1", [tracking.dq1], "", Kind::Number(WEIGHT), "TVLQR weight Q22 on dq1 - dq1_ref (default 1)";
+    TrackingQ2 => "tracking.q2", [tracking.q2], "", Kind::Number(WEIGHT), "TVLQR weight Q33 on q2 - q2_ref (default 1)";
+    TrackingDq2 => "tracking.dq2", [tracking.dq2], "", Kind::Number(WEIGHT), "TVLQR weight Q44 on dq2 - dq2_ref (default 1)";
+    TrackingR => "tracking.r", [tracking.r], "", Kind::Number(Range::closed(1e-6, 1e6)), "TVLQR weight R on the torque, per step (default 1)";
+    TrackingQfQ1 => "tracking.qf_q1", [tracking.qf_q1], "", Kind::Number(WEIGHT), "TVLQR final cost Qf11 at the last sample (all four 0, the default: the balancer's Riccati solution P)";
+    TrackingQfDq1 => "tracking.qf_dq1", [tracking.qf_dq1], "", Kind::Number(WEIGHT), "TVLQR final cost Qf22 (default 0)";
+    TrackingQfQ2 => "tracking.qf_q2", [tracking.qf_q2], "", Kind::Number(WEIGHT), "TVLQR final cost Qf33 (default 0)";
+    TrackingQfDq2 => "tracking.qf_dq2", [tracking.qf_dq2], "", Kind::Number(WEIGHT), "TVLQR final cost Qf44 (default 0)";
     SwitchQ1 => "switch.q1", [switch.q1], "rad", Kind::Number(Range::positive(1e3)), "switching box: half-width around q1 = pi/2 (default 0.2)";
     SwitchDq1 => "switch.dq1", [switch.dq1], "rad/s", Kind::Number(Range::positive(1e4)), "switching box: half-width around dq1 = 0 (default 0.2)";
     SwitchQ2 => "switch.q2", [switch.q2], "rad", Kind::Number(Range::positive(1e3)), "switching box: half-width around q2 = 0, q2 wrapped into (-pi, pi] (default 0.3)";

@@ -6,7 +6,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::control::{Gains, LqrError, SwitchRule};
+use crate::control::{Gains, LqrError, SwitchRule, TrajectoryError};
 use crate::model::ParamError;
 
 mod keys;
@@ -16,7 +16,7 @@ mod setup;
 
 pub use keys::{Key, KeyError, Kind, Range, Value};
 pub(crate) use presets::preset_names;
-pub use presets::{DEFAULT_PRESET, PRESETS};
+pub use presets::{DEFAULT_PRESET, PRESETS, TRAJECTORIES};
 pub use setup::Setup;
 
 /// A scenario that cannot be loaded or run, with the key or file that is wrong.
@@ -64,6 +64,22 @@ pub enum ScenarioError {
     /// The balancer's Riccati equation has no solution.
     #[error("balance: {0}")]
     Lqr(LqrError),
+    /// The trajectory file cannot be read.
+    #[error("swing.trajectory: cannot read {file}: {message} (give a built-in trajectory, {}, or a CSV file's path)", presets::TRAJECTORIES.map(|(n, _)| n).join(", "))]
+    TrajectoryIo {
+        /// The file, as given.
+        file: String,
+        /// Why it cannot be read.
+        message: String,
+    },
+    /// The trajectory file is not a pendubot trajectory.
+    #[error("swing.trajectory {file}: {error}")]
+    Trajectory {
+        /// The file, as given.
+        file: String,
+        /// What is wrong, and on which row.
+        error: TrajectoryError,
+    },
     /// A `--set` without `=`.
     #[error("--set {0}: expected KEY=VALUE, for example --set gains.ke=32")]
     SetSyntax(String),
@@ -466,12 +482,14 @@ pub enum SwingLaw {
     /// The DFKI platform's "Energy PFL" with its LQR catch.
     #[serde(rename = "pfl-energy")]
     PflEnergy,
+    /// A reference trajectory from `swing.trajectory`, tracked as `[tracking]` says.
+    Trajectory,
     /// No swing-up torque: the passive pendubot.
     None,
 }
 
 /// `[swing]`: the swing-up law, and the PFL outer-loop gains.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SwingSection {
     /// The swing-up law.
@@ -491,6 +509,10 @@ pub struct SwingSection {
     pub pfl_energy_kick: f64,
     /// Energy PFL: the level of `y^T S y` at and below which its LQR acts.
     pub pfl_energy_catch: f64,
+    /// The trajectory file (a built-in trajectory's name, or a path) for
+    /// `law = "trajectory"` (written only where given).
+    #[serde(skip_serializing_if = "String::is_empty")]
+    pub trajectory: String,
 }
 
 impl Default for SwingSection {
@@ -504,6 +526,7 @@ impl Default for SwingSection {
             pfl_energy_ken: 0.5,
             pfl_energy_kick: 3.0,
             pfl_energy_catch: 15.0,
+            trajectory: String::new(),
         }
     }
 }
@@ -557,6 +580,70 @@ impl Default for SwitchSection {
             lost_dq2: 10.0,
             lost_level: 0.0,
         }
+    }
+}
+
+/// Where a trajectory law's gains come from (`tracking.gains`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrackingGains {
+    /// A TVLQR computed along the trajectory from `[tracking]`'s weights.
+    #[default]
+    Tvlqr,
+    /// The file's own gains `K11..K14, k1`.
+    File,
+}
+
+/// `[tracking]`: how a trajectory law (`swing.law = "trajectory"`) tracks its
+/// reference: the gains, their weights, and the interpolation between samples.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackingSection {
+    /// Where the gains come from.
+    pub gains: TrackingGains,
+    /// Cubic least-squares sections of the interpolation (0: linear between samples).
+    pub sections: f64,
+    /// The TVLQR's Q11 on q1, per trajectory step.
+    pub q1: f64,
+    /// Q22 on dq1.
+    pub dq1: f64,
+    /// Q33 on q2.
+    pub q2: f64,
+    /// Q44 on dq2.
+    pub dq2: f64,
+    /// R on the torque, per step.
+    pub r: f64,
+    /// The final cost's diagonal (all 0: the balancer's Riccati solution).
+    pub qf_q1: f64,
+    /// Qf22 on dq1.
+    pub qf_dq1: f64,
+    /// Qf33 on q2.
+    pub qf_q2: f64,
+    /// Qf44 on dq2.
+    pub qf_dq2: f64,
+}
+
+impl Default for TrackingSection {
+    fn default() -> Self {
+        Self {
+            gains: TrackingGains::Tvlqr,
+            sections: 40.0,
+            q1: 1.0,
+            dq1: 1.0,
+            q2: 1.0,
+            dq2: 1.0,
+            r: 1.0,
+            qf_q1: 0.0,
+            qf_dq1: 0.0,
+            qf_q2: 0.0,
+            qf_dq2: 0.0,
+        }
+    }
+}
+
+impl TrackingSection {
+    fn is_default(&self) -> bool {
+        *self == Self::default()
     }
 }
 
@@ -673,6 +760,10 @@ pub struct Scenario {
     pub initial: InitialSection,
     /// The swing-up law `[swing]`.
     pub swing: SwingSection,
+    /// How a trajectory law tracks its reference `[tracking]` (written only where it
+    /// differs from the defaults).
+    #[serde(skip_serializing_if = "TrackingSection::is_default")]
+    pub tracking: TrackingSection,
     /// When to switch to the balancer `[switch]`.
     pub switch: SwitchSection,
     /// The balancer `[balance]`.

@@ -1,7 +1,7 @@
 //! The built-in presets: the files under `assets/scenarios/`, compiled in.
 
 /// The built-in presets: (name, TOML text).
-pub const PRESETS: [(&str, &str); 8] = [
+pub const PRESETS: [(&str, &str); 9] = [
     ("book-sim", include_str!("../../../../assets/scenarios/book-sim.toml")),
     (
         "book-sim-book-k",
@@ -25,7 +25,17 @@ pub const PRESETS: [(&str, &str); 8] = [
         "dfki-energy-pfl",
         include_str!("../../../../assets/scenarios/dfki-energy-pfl.toml"),
     ),
+    (
+        "dfki-tvlqr",
+        include_str!("../../../../assets/scenarios/dfki-tvlqr.toml"),
+    ),
 ];
+
+/// The built-in trajectories: (name, CSV text), as `swing.trajectory` names them.
+pub const TRAJECTORIES: [(&str, &str); 1] = [(
+    "dfki-ilqr-pendubot",
+    include_str!("../../../../assets/trajectories/dfki-ilqr-pendubot/trajectory.csv"),
+)];
 
 /// The scenario the app and the commands use when none is named.
 pub const DEFAULT_PRESET: &str = "book-sim";

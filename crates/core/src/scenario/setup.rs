@@ -1,9 +1,16 @@
 //! Validating a scenario and building the pieces of a run from it.
 
-use super::{BalanceLaw, InertiaAbout, JointWord, Key, ParamsSection, Scenario, ScenarioError, SpeedWord, SwingLaw};
+use std::sync::Arc;
+
+use nalgebra::{Matrix4, Vector4};
+
+use super::{
+    BalanceLaw, InertiaAbout, JointWord, Key, ParamsSection, Scenario, ScenarioError, SpeedWord, SwingLaw,
+    TRAJECTORIES, TrackingGains,
+};
 use crate::control::{
     BalancerChoice, EnergySwingUp, Gains, LinearBalancer, LostRule, PflEnergy, PflSwingUp, Supervisor, SwingUp,
-    SwitchRule, lyapunov_matrix, solve_riccati,
+    SwitchRule, Trajectory, TrajectoryLaw, TvlqrWeights, lyapunov_matrix, solve_riccati,
 };
 use crate::model::{Model, ParamError, Params, Physical, Rotor, State};
 use crate::sim::{Hardware, Joint, Motor, Pulse, Sensor, SimConfig, Simulation, SpeedSource};
@@ -34,7 +41,7 @@ impl Setup {
             self.model,
             self.control_params,
             self.hardware.clone(),
-            self.supervisor,
+            self.supervisor.clone(),
             self.config,
             self.initial,
         )
@@ -105,6 +112,18 @@ impl Setup {
             | Key::SwingPflEnergyKen
             | Key::SwingPflEnergyKick
             | Key::SwingPflEnergyCatch
+            | Key::SwingTrajectory
+            | Key::TrackingGains
+            | Key::TrackingSections
+            | Key::TrackingQ1
+            | Key::TrackingDq1
+            | Key::TrackingQ2
+            | Key::TrackingDq2
+            | Key::TrackingR
+            | Key::TrackingQfQ1
+            | Key::TrackingQfDq1
+            | Key::TrackingQfQ2
+            | Key::TrackingQfDq2
             | Key::SwitchLyapunovLevel
             | Key::BalanceLaw
             | Key::BalanceQ1
@@ -442,6 +461,94 @@ impl Scenario {
         }
     }
 
+    /// The trajectory `swing.trajectory` names: a built-in one, or a file.
+    pub fn trajectory(&self) -> Result<Trajectory, ScenarioError> {
+        let file = &self.swing.trajectory;
+        if file.is_empty() {
+            return Err(invalid(
+                Key::SwingTrajectory.name(),
+                format!(
+                    "swing.law = \"trajectory\" needs a trajectory: a built-in one ({}) or a CSV file's path",
+                    TRAJECTORIES.map(|(n, _)| n).join(", ")
+                ),
+            ));
+        }
+        let owned;
+        let text = match TRAJECTORIES.iter().find(|(n, _)| n == file) {
+            Some((_, text)) => *text,
+            None => {
+                owned = std::fs::read_to_string(file).map_err(|e| ScenarioError::TrajectoryIo {
+                    file: file.clone(),
+                    message: e.to_string(),
+                })?;
+                owned.as_str()
+            }
+        };
+        Trajectory::from_csv(text).map_err(|error| ScenarioError::Trajectory {
+            file: file.clone(),
+            error,
+        })
+    }
+
+    /// The trajectory law of `swing.trajectory` and `[tracking]` on the controller's
+    /// model `params`.
+    fn trajectory_law(&self, params: &crate::model::Params) -> Result<TrajectoryLaw, ScenarioError> {
+        let traj = self.trajectory()?;
+        let tr = &self.tracking;
+        if tr.sections.fract() != 0.0 {
+            return Err(invalid(
+                Key::TrackingSections.name(),
+                format!(
+                    "{} must be a whole number of sections (0: linear interpolation)",
+                    tr.sections
+                ),
+            ));
+        }
+        let sections = tr.sections as usize;
+        let fit = |e: crate::control::PiecewiseError| {
+            invalid(
+                Key::TrackingSections.name(),
+                format!("{e}: give fewer sections, or 0 for linear interpolation"),
+            )
+        };
+        match tr.gains {
+            TrackingGains::File => TrajectoryLaw::with_file_gains(&traj, sections)
+                .ok_or_else(|| {
+                    invalid(
+                        Key::TrackingGains.name(),
+                        format!(
+                            "{} has no gain columns K11..K14,K21..K24,k1,k2; use tracking.gains = \"tvlqr\"",
+                            self.swing.trajectory
+                        ),
+                    )
+                })?
+                .map_err(fit),
+            TrackingGains::Tvlqr => {
+                let diag = [tr.qf_q1, tr.qf_dq1, tr.qf_q2, tr.qf_dq2];
+                let qf = if diag.iter().all(|v| *v == 0.0) {
+                    // By default the final cost is the top balancer's cost to go.
+                    match self.balancer_choice() {
+                        BalancerChoice::Riccati { q, r } => solve_riccati(&params.linearization(), &q, r)?.p,
+                        BalancerChoice::Book | BalancerChoice::None => {
+                            return Err(invalid(
+                                Key::TrackingQfQ1.name(),
+                                "the final cost defaults to the balancer's Riccati solution, and balance.law is not riccati: give tracking.qf_q1..qf_dq2",
+                            ));
+                        }
+                    }
+                } else {
+                    Matrix4::from_diagonal(&Vector4::from(diag))
+                };
+                let weights = TvlqrWeights {
+                    q: [tr.q1, tr.dq1, tr.q2, tr.dq2],
+                    r: tr.r,
+                    qf,
+                };
+                TrajectoryLaw::tvlqr(params, &traj, &weights, sections).map_err(fit)
+            }
+        }
+    }
+
     /// Validates everything and builds the pieces of a run.
     pub fn setup(&self) -> Result<Setup, ScenarioError> {
         let model = self.model()?;
@@ -465,12 +572,13 @@ impl Scenario {
                     kick: w.pfl_energy_kick,
                 })
             }
+            SwingLaw::Trajectory => SwingUp::Trajectory(Arc::new(self.trajectory_law(&params)?)),
         };
         let lin = params.linearization();
         // Energy PFL brings its own catch: no supervisor's balancer.
         let choice = match self.swing.law {
             SwingLaw::PflEnergy => BalancerChoice::None,
-            SwingLaw::Energy | SwingLaw::Pfl | SwingLaw::None => self.balancer_choice(),
+            SwingLaw::Energy | SwingLaw::Pfl | SwingLaw::Trajectory | SwingLaw::None => self.balancer_choice(),
         };
         let (balancer, q, r) = match choice {
             BalancerChoice::Riccati { q, r } => {

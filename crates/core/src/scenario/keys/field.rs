@@ -1,7 +1,7 @@
 //! How the keys read and write the fields of a scenario, and the words of a file.
 
 use super::Value;
-use crate::scenario::{BalanceLaw, InertiaAbout, JointWord, PulseSection, SpeedWord, SwingLaw};
+use crate::scenario::{BalanceLaw, InertiaAbout, JointWord, PulseSection, SpeedWord, SwingLaw, TrackingGains};
 
 /// How a key's field on [`Scenario`] reads and writes a [`Value`].
 pub(super) trait Field {
@@ -88,14 +88,32 @@ impl<W: Word> Field for W {
 }
 
 impl Word for SwingLaw {
-    const ALL: &'static [Self] = &[SwingLaw::Energy, SwingLaw::Pfl, SwingLaw::PflEnergy, SwingLaw::None];
-    const NAMES: &'static [&'static str] = &["energy", "pfl", "pfl-energy", "none"];
+    const ALL: &'static [Self] = &[
+        SwingLaw::Energy,
+        SwingLaw::Pfl,
+        SwingLaw::PflEnergy,
+        SwingLaw::Trajectory,
+        SwingLaw::None,
+    ];
+    const NAMES: &'static [&'static str] = &["energy", "pfl", "pfl-energy", "trajectory", "none"];
     fn name(self) -> &'static str {
         match self {
             SwingLaw::Energy => "energy",
             SwingLaw::Pfl => "pfl",
             SwingLaw::PflEnergy => "pfl-energy",
+            SwingLaw::Trajectory => "trajectory",
             SwingLaw::None => "none",
+        }
+    }
+}
+
+impl Word for TrackingGains {
+    const ALL: &'static [Self] = &[TrackingGains::Tvlqr, TrackingGains::File];
+    const NAMES: &'static [&'static str] = &["tvlqr", "file"];
+    fn name(self) -> &'static str {
+        match self {
+            TrackingGains::Tvlqr => "tvlqr",
+            TrackingGains::File => "file",
         }
     }
 }
