@@ -396,7 +396,7 @@ mod tests {
             assert!((v[0] - cubic(x)).abs() < 1e-9, "{x}: {} vs {}", v[0], cubic(x));
         }
         assert!(matches!(
-            Piecewise::new(&t, &[t.clone()], 11),
+            Piecewise::new(&t, std::slice::from_ref(&t), 11),
             Err(PiecewiseError::TooFewSamples {
                 sections: 11,
                 samples: 43

@@ -85,17 +85,16 @@ mod tests {
 
     #[test]
     fn the_linearization_about_the_top_at_rest_is_the_closed_form() {
-        for params in [Params::BOOK] {
-            let top = State::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0);
-            let (num, exact) = (params.linearization_at(&top, 0.0), params.linearization());
-            assert!(
-                (num.a - exact.a).abs().max() < 1e-6 * exact.a.abs().max(),
-                "{} vs {}",
-                num.a,
-                exact.a
-            );
-            assert!((num.b - exact.b).abs().max() < 1e-12 * exact.b.abs().max());
-        }
+        let params = Params::BOOK;
+        let top = State::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0);
+        let (num, exact) = (params.linearization_at(&top, 0.0), params.linearization());
+        assert!(
+            (num.a - exact.a).abs().max() < 1e-6 * exact.a.abs().max(),
+            "{} vs {}",
+            num.a,
+            exact.a
+        );
+        assert!((num.b - exact.b).abs().max() < 1e-12 * exact.b.abs().max());
     }
 
     #[test]
