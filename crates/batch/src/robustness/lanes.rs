@@ -155,7 +155,7 @@ impl Engine {
                 continue;
             }
             group.run.put(lane, sim.closed_loop());
-            group.law.put(lane, sim.controller);
+            group.law.put(lane, sim.controller.clone());
             slots[lane] = Some(Slot { index, judge });
             return;
         }

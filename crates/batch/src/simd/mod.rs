@@ -223,7 +223,7 @@ impl<const N: usize> Group<N> {
         let loops: Vec<&ClosedLoop<f64>> = sims.iter().map(Simulation::closed_loop).collect();
         Some(Group {
             run: ClosedLoop::gather(&loops)?,
-            law: SupervisorLaw::new(sims.iter().map(|s| s.controller).collect())?,
+            law: SupervisorLaw::new(sims.iter().map(|s| s.controller.clone()).collect())?,
             ideal: sims.first()?.is_ideal(),
         })
     }

@@ -197,7 +197,8 @@ enum SwingKind {
     Pfl,
     /// No swing-up torque.
     None,
-    /// Each lane's own scalar law (Energy PFL, or a group of mixed laws).
+    /// Each lane's own scalar law (Energy PFL, a trajectory's, or a group of mixed
+    /// laws).
     Own,
 }
 
@@ -207,7 +208,7 @@ impl SwingKind {
             SwingUp::Energy => SwingKind::Energy,
             SwingUp::Pfl(_) => SwingKind::Pfl,
             SwingUp::None => SwingKind::None,
-            SwingUp::PflEnergy(_) => SwingKind::Own,
+            SwingUp::PflEnergy(_) | SwingUp::Trajectory(_) => SwingKind::Own,
         }
     }
 }
@@ -233,7 +234,7 @@ pub struct SupervisorLaw<L: Lane> {
 impl<L: Lane> SupervisorLaw<L> {
     /// The group of `supervisors`, one per lane (None unless there are [`Lane::WIDTH`]).
     pub fn new(supervisors: Vec<Supervisor>) -> Option<Self> {
-        let first = *supervisors.first()?;
+        let first = supervisors.first()?.clone();
         if supervisors.len() != L::WIDTH {
             return None;
         }
