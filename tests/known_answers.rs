@@ -10,7 +10,9 @@ use common::{pendubot, stderr};
 
 /// FNV-1a, 64 bits: a fixed, documented hash (the standard library's may change).
 fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3))
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 /// The standard output of `args`, which must succeed.
@@ -24,7 +26,8 @@ fn output(args: &[&str]) -> Vec<u8> {
 fn pinned(what: &str, bytes: &[u8], hash: u64) {
     let got = fnv1a(bytes);
     assert_eq!(
-        got, hash,
+        got,
+        hash,
         "{what}: the bytes changed (FNV-1a {got:#018x}, pinned {hash:#018x}, {} bytes); if the change is meant, pin the new hash and say in the commit which outputs changed",
         bytes.len()
     );
@@ -68,7 +71,15 @@ fn a_start_map_of_a_real_plant() {
 
 #[test]
 fn a_robustness_score() {
-    let json = output(&["robustness", "--protocol", "dfki-v1", "--scenario", "dfki-pendubot", "--json", "-"]);
+    let json = output(&[
+        "robustness",
+        "--protocol",
+        "dfki-v1",
+        "--scenario",
+        "dfki-pendubot",
+        "--json",
+        "-",
+    ]);
     pinned("robustness dfki-v1 of dfki-pendubot", &json, ROBUSTNESS);
 }
 

@@ -5,7 +5,7 @@
 
 use std::process::Output;
 
-use pendubot_batch::{CpuLanes, LanePath, group_paths};
+use pendubot_batch::{Axis, CellRun, CellSetups, CpuLanes, LanePath, MapSpec, group_paths, simulate_cells_with};
 use pendubot_core::control::{Controller, Mode, SwingUp};
 use pendubot_core::scenario::Scenario;
 
@@ -143,14 +143,46 @@ fn tvlqr_on_the_shipped_trajectory_swings_dfki_pendubot_up_within_the_trajectory
     assert!(switched.contains(&format!("at t = {t:.3}")), "{switched} vs {t}");
 }
 
-/// The trajectory law runs on the scalar step: the CPU lanes refuse its cells.
+/// The trajectory law runs in the CPU lanes as its own scalar code, lane by lane: every
+/// run of a small start map is the scalar step's to the bit.
 #[test]
-fn a_trajectory_cell_takes_the_scalar_path() {
-    let setup = Scenario::preset("dfki-tvlqr").expect("preset").setup().expect("valid");
-    let setups = vec![setup; 8];
+fn a_trajectory_map_in_lanes_is_the_scalar_steps_to_the_bit() {
+    let scenario = Scenario::preset("dfki-tvlqr").expect("preset");
+    let spec = MapSpec {
+        x: Axis::parse("initial.q1:-1.7:-1.4").expect("axis"),
+        y: Axis::parse("initial.q2:-0.2:0.2").expect("axis"),
+        width: 4,
+        height: 4,
+        duration: 6.0,
+    };
+    let mut cells = CellSetups::new(&scenario, &spec).expect("valid map");
+    let setups = cells.setups(0..spec.cells()).expect("setups");
+    let bits = |r: &CellRun| {
+        (
+            r.state.to_array().map(f64::to_bits),
+            r.steps,
+            r.switch_time.map(f64::to_bits),
+            r.peak_tau.to_bits(),
+        )
+    };
+    let scalar: Vec<_> = simulate_cells_with(CpuLanes::Scalar, &setups, spec.duration)
+        .iter()
+        .map(bits)
+        .collect();
+    assert!(
+        simulate_cells_with(CpuLanes::Scalar, &setups, spec.duration)
+            .iter()
+            .any(|r| r.switch_time.is_some()),
+        "some cell is caught"
+    );
     for lanes in [CpuLanes::Avx2, CpuLanes::Avx512] {
         if lanes.is_available() {
-            assert!(group_paths(lanes, &setups).iter().all(|p| *p == LanePath::Scalar));
+            assert!(group_paths(lanes, &setups).iter().all(|p| *p != LanePath::Scalar));
+            let got: Vec<_> = simulate_cells_with(lanes, &setups, spec.duration)
+                .iter()
+                .map(bits)
+                .collect();
+            assert_eq!(got, scalar, "{lanes:?}");
         }
     }
 }

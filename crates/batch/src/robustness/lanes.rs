@@ -6,8 +6,8 @@
 
 use std::collections::VecDeque;
 
-use super::engine::{Engine, RunRecord, RunSpec};
 use super::Judge;
+use super::engine::{Engine, RunRecord, RunSpec};
 use crate::simd::{CpuLanes, Group};
 use pendubot_core::lane::Lane;
 use pendubot_core::scenario::Setup;

@@ -74,7 +74,7 @@ mod tests {
         let serial = engine
             .run_serial_with::<_, RobustnessError>(
                 &specs,
-                &mut |_, setup| Ok(setup.supervisor),
+                &mut |_, setup| Ok(setup.supervisor.clone()),
                 &mut |_| Ok(()),
                 &mut |_| {
                     seen += 1;

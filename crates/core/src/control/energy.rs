@@ -1,7 +1,7 @@
 use std::f64::consts::FRAC_PI_2;
 
-use super::{Controller, Mode};
 use super::lanes::EnergyLaw;
+use super::{Controller, Mode};
 use crate::model::{Params, State, States, Terms};
 
 /// The swing-up gains of (5.21).

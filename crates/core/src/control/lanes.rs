@@ -65,8 +65,10 @@ impl<L: Lane> EnergyLaw<L> {
     /// The numerator of (5.33), `kD F + Delta (dq1 + kP q1~)`.
     #[inline(always)]
     pub fn numerator(&self, x: &States<L>, terms: &Terms<L>) -> L {
-        self.kd
-            .mul_add(terms.f, terms.delta * self.kp.mul_add(x.q1 - L::splat(FRAC_PI_2), x.dq1))
+        self.kd.mul_add(
+            terms.f,
+            terms.delta * self.kp.mul_add(x.q1 - L::splat(FRAC_PI_2), x.dq1),
+        )
     }
 
     /// The torque (5.33) and its denominator.
@@ -239,13 +241,27 @@ impl<L: Lane> SupervisorLaw<L> {
             return None;
         }
         let k = SwingKind::of(&first.swing);
-        let kind = if supervisors.iter().all(|s| SwingKind::of(&s.swing) == k) { k } else { SwingKind::Own };
+        let kind = if supervisors.iter().all(|s| SwingKind::of(&s.swing) == k) {
+            k
+        } else {
+            SwingKind::Own
+        };
         let mut law = SupervisorLaw {
             supervisors: supervisors.clone(),
             kind,
             energy: EnergyLaw::splat(&EnergyLaw::of(&first.energy)),
-            pfl: PflLaw::splat(&PflLaw { kp: 0.0, kd: 0.0, q1_target: 0.0, t2: 1.0 }),
-            balancer: BalancerLaw::splat(&BalancerLaw { k1: 0.0, k2: 0.0, k3: 0.0, k4: 0.0 }),
+            pfl: PflLaw::splat(&PflLaw {
+                kp: 0.0,
+                kd: 0.0,
+                q1_target: 0.0,
+                t2: 1.0,
+            }),
+            balancer: BalancerLaw::splat(&BalancerLaw {
+                k1: 0.0,
+                k2: 0.0,
+                k3: 0.0,
+                k4: 0.0,
+            }),
             balance: vec![false; L::WIDTH],
             balancing: 0,
             balance_lanes: L::splat(0.0),
@@ -266,7 +282,8 @@ impl<L: Lane> SupervisorLaw<L> {
             self.pfl.put(i, &PflLaw::of(p));
         }
         let none = LinearBalancer { k: [0.0; 4] };
-        self.balancer.put(i, &BalancerLaw::of(s.balancer.as_ref().unwrap_or(&none)));
+        self.balancer
+            .put(i, &BalancerLaw::of(s.balancer.as_ref().unwrap_or(&none)));
         self.box_dq1.set_lane(i, s.rule.bounds[1]);
         self.box_dq2.set_lane(i, s.rule.bounds[3]);
         self.supervisors[i] = s;
@@ -284,7 +301,11 @@ impl<L: Lane> SupervisorLaw<L> {
         if self.balance[i] != balance {
             self.balance[i] = balance;
             self.balance_lanes.set_lane(i, f64::from(u8::from(balance)));
-            self.balancing = if balance { self.balancing + 1 } else { self.balancing - 1 };
+            self.balancing = if balance {
+                self.balancing + 1
+            } else {
+                self.balancing - 1
+            };
         }
     }
 }

@@ -1,6 +1,6 @@
+pub use super::lanes::Terms;
 use super::lanes::{Extras, Plant, States, Thetas};
 use super::{Model, Params, State};
-pub use super::lanes::Terms;
 
 /// Joint accelerations.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -377,7 +377,13 @@ impl<L: Lane> Plant<L> {
             let (m11, m12, m22) = (t.d11 + e.a11, t.d12 + e.a12, t2 + e.a22);
             // det = (D11 + a11)(theta2 + a22) - (D12 + a12)^2.
             let det = t.delta + t.d11 * e.a22 + e.a11 * m22 - e.a12 * (L::splat(2.0) * t.d12 + e.a12);
-            (m11, m12, m22, L::splat(1.0) / det, m22.mul_add(t.bias1, -(m12 * t.bias2)))
+            (
+                m11,
+                m12,
+                m22,
+                L::splat(1.0) / det,
+                m22.mul_add(t.bias1, -(m12 * t.bias2)),
+            )
         } else {
             (t.d11, t.d12, t2, t.inv_delta, t.f)
         };

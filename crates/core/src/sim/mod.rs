@@ -7,9 +7,9 @@ mod noise;
 mod step;
 mod trace;
 
-pub use step::{ClosedLoop, LaneRun, RunParts, step};
 pub use hardware::{Hardware, Joint, Motor, Pulse, Sensor, SpeedSource, pulse_torques};
 pub use noise::{Channel, gaussians, pcg4d, uniform};
+pub use step::{ClosedLoop, LaneRun, RunParts, step};
 pub use trace::{Decimated, LEVEL_CAPACITY, Trace, TraceSet};
 
 use thiserror::Error;
@@ -193,8 +193,12 @@ impl<C: Controller> Simulation<C> {
     pub fn set_plant(&mut self, model: Model, control_params: Params, hardware: Hardware) {
         self.ideal = is_book_loop(&model, &control_params, &hardware);
         let period = period_of(&self.config, &hardware);
-        self.run
-            .set_plant(model.plant(), Self::own_model(&model, &control_params), hardware, period);
+        self.run.set_plant(
+            model.plant(),
+            Self::own_model(&model, &control_params),
+            hardware,
+            period,
+        );
         self.model = model;
         self.control_params = control_params;
     }
@@ -300,7 +304,10 @@ impl<C: Controller> Simulation<C> {
         if self.is_sampled() {
             self.run.held
         } else {
-            let tau = self.controller.torque_and_denominator(self.time(), &self.state(), terms).0;
+            let tau = self
+                .controller
+                .torque_and_denominator(self.time(), &self.state(), terms)
+                .0;
             match self.config.torque_limit {
                 Some(limit) => saturate(tau, limit),
                 None => tau,

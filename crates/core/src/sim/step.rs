@@ -321,7 +321,9 @@ impl<L: Lane> ClosedLoop<L> {
             };
         }
         let [p1, p2] = self.pulses(t);
-        let acc = self.plant.accelerations::<true>(terms, [friction[0] - p1, friction[1] - p2]);
+        let acc = self
+            .plant
+            .accelerations::<true>(terms, [friction[0] - p1, friction[1] - p2]);
         Derivative {
             dq1: y.dq1,
             dq2: y.dq2,
@@ -358,9 +360,18 @@ impl<L: Lane> ClosedLoop<L> {
     /// each): measure, let the supervisor decide on what it reads, compute the law on
     /// the controller's model, drive the motor; the torque is held until the next.
     #[inline(always)]
-    fn instants<W: Law<L>, const REAL: bool>(&mut self, law: &mut W, period: u64, t: L, x: &States<L>, trig0: [L; 4], terms0: &Terms<L>) {
+    fn instants<W: Law<L>, const REAL: bool>(
+        &mut self,
+        law: &mut W,
+        period: u64,
+        t: L,
+        x: &States<L>,
+        trig0: [L; 4],
+        terms0: &Terms<L>,
+    ) {
         let steps: [u64; 8] = std::array::from_fn(|i| if i < L::WIDTH { self.steps(i) } else { 0 });
-        let due: [bool; 8] = std::array::from_fn(|i| i < L::WIDTH && self.is_running(i) && steps[i].is_multiple_of(period));
+        let due: [bool; 8] =
+            std::array::from_fn(|i| i < L::WIDTH && self.is_running(i) && steps[i].is_multiple_of(period));
         if !due.iter().any(|d| *d) {
             return;
         }
@@ -442,7 +453,13 @@ impl<L: Lane> Derivative<L> {
 /// nothing in the lanes that are not `running`: their values are not used, and a NaN
 /// there would take the rotation's slow path).
 #[inline(always)]
-fn stage<L: Lane>(x: &States<L>, [s1, c1, s2, c2]: [L; 4], k: &Derivative<L>, h: L, running: Option<L::Mask>) -> (States<L>, [L; 4]) {
+fn stage<L: Lane>(
+    x: &States<L>,
+    [s1, c1, s2, c2]: [L; 4],
+    k: &Derivative<L>,
+    h: L,
+    running: Option<L::Mask>,
+) -> (States<L>, [L; 4]) {
     let (d1, d2) = (h * k.dq1, h * k.dq2);
     let (s1, c1) = rotate(s1, c1, only(running, d1));
     let (s2, c2) = rotate(s2, c2, only(running, d2));
@@ -565,7 +582,10 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
     if REAL {
         let disturbance = w.mul_add(rk_sum!(k => k.disturbance_power), cl.disturbance_work);
         cl.disturbance_work = keep(disturbance, cl.disturbance_work);
-        cl.friction_loss = keep(w.mul_add(rk_sum!(k => k.friction_power), cl.friction_loss), cl.friction_loss);
+        cl.friction_loss = keep(
+            w.mul_add(rk_sum!(k => k.friction_power), cl.friction_loss),
+            cl.friction_loss,
+        );
     }
     let sound = next.sound(RUNAWAY_SPEED);
     let ok = running & sound;
