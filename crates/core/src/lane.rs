@@ -408,6 +408,29 @@ impl<const N: usize> Lane for F64s<N> {
     }
 }
 
+/// A struct of one lane value per field, with its three moves between a group of lanes
+/// and one lane: `splat` (every lane the given one), `put` (lane `i` set to the given
+/// one) and `get` (lane `i` out).
+macro_rules! per_lane {
+    ($(#[$m:meta])* $vis:vis struct $name:ident { $($(#[$fm:meta])* $field:ident),* $(,)? }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        $vis struct $name<L = f64> { $($(#[$fm])* pub $field: L),* }
+        impl<L: $crate::lane::Lane> $name<L> {
+            /// Every lane the given one's.
+            #[inline(always)]
+            pub fn splat(one: &$name<f64>) -> Self { Self { $($field: L::splat(one.$field)),* } }
+            /// Lane `i` set to the given one's.
+            #[inline(always)]
+            pub fn put(&mut self, i: usize, one: &$name<f64>) { $(self.$field.set_lane(i, one.$field);)* }
+            /// Lane `i`'s.
+            #[inline(always)]
+            pub fn get(&self, i: usize) -> $name<f64> { $name { $($field: self.$field.lane(i)),* } }
+        }
+    };
+}
+pub(crate) use per_lane;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -444,25 +467,3 @@ mod tests {
         assert_eq!(<F64x4 as Lane>::WIDTH, 4);
     }
 }
-/// A struct of one lane value per field, with its three moves between a group of lanes
-/// and one lane: `splat` (every lane the given one), `put` (lane `i` set to the given
-/// one) and `get` (lane `i` out).
-macro_rules! per_lane {
-    ($(#[$m:meta])* $vis:vis struct $name:ident { $($(#[$fm:meta])* $field:ident),* $(,)? }) => {
-        $(#[$m])*
-        #[derive(Debug, Clone, Copy, PartialEq)]
-        $vis struct $name<L = f64> { $($(#[$fm])* pub $field: L),* }
-        impl<L: $crate::lane::Lane> $name<L> {
-            /// Every lane the given one's.
-            #[inline(always)]
-            pub fn splat(one: &$name<f64>) -> Self { Self { $($field: L::splat(one.$field)),* } }
-            /// Lane `i` set to the given one's.
-            #[inline(always)]
-            pub fn put(&mut self, i: usize, one: &$name<f64>) { $(self.$field.set_lane(i, one.$field);)* }
-            /// Lane `i`'s.
-            #[inline(always)]
-            pub fn get(&self, i: usize) -> $name<f64> { $name { $($field: self.$field.lane(i)),* } }
-        }
-    };
-}
-pub(crate) use per_lane;
