@@ -1,4 +1,5 @@
-// Many closed-loop pendubots at once, one invocation per run, in f32: the same RK4 as
+// Many closed-loop pendubots at once, one invocation per run, in F (f32, or f64 where
+// the adapter has it: src/batch/shader.rs writes that module from this one): the same RK4 as
 // the core simulator (src/sim/mod.rs), the control evaluated at every stage (or held),
 // the energy swing-up (5.33) or Spong's PFL, the supervisor's switching box and the
 // linear balancer. Fantoni and Lozano 2002, ch. 5; formulas in docs/physics.md.
@@ -6,11 +7,13 @@
 // pulses, re-engaging) takes `general` instead, the core's general path
 // (src/sim/general.rs, src/sim/hardware.rs); the book's cells take the ideal path.
 
-const PI: f32 = 3.14159265358979;
-const TAU: f32 = 6.28318530717959;
-const HALF_PI: f32 = 1.57079632679490;
-const RUNAWAY_SPEED: f32 = 1000.0;
-const NO_DENOMINATOR: f32 = 3.0e38;
+alias F = f32;
+
+const PI: F = 3.14159265358979;
+const TAU: F = 6.28318530717959;
+const HALF_PI: F = 1.57079632679490;
+const RUNAWAY_SPEED: F = 1000.0;
+const NO_DENOMINATOR: F = 3.0e38;
 
 struct Dispatch {
     cell_count: u32,
@@ -23,27 +26,27 @@ struct Dispatch {
 
 // Everything that may vary from cell to cell (src/batch/gpu.rs: CellGpu).
 struct Cell {
-    theta: vec4<f32>,     // theta1..theta4 (5.1)
-    theta5_g_b: vec4<f32>, // theta5, g, friction b1, b2
-    gains: vec4<f32>,     // kP, kD, kE (5.21), torque limit (0: none)
-    k: vec4<f32>,         // balancer: tau1 = -K e
-    bounds: vec4<f32>,    // switching box on |e| (angles wrapped)
-    p0: vec4<f32>,        // the balancer's Lyapunov matrix P, by columns
-    p1: vec4<f32>,
-    p2: vec4<f32>,
-    p3: vec4<f32>,
-    misc: vec4<f32>,      // sublevel e^T P e <= level (0: off), dt, PFL kp, PFL kd
+    theta: vec4<F>,     // theta1..theta4 (5.1)
+    theta5_g_b: vec4<F>, // theta5, g, friction b1, b2
+    gains: vec4<F>,     // kP, kD, kE (5.21), torque limit (0: none)
+    k: vec4<F>,         // balancer: tau1 = -K e
+    bounds: vec4<F>,    // switching box on |e| (angles wrapped)
+    p0: vec4<F>,        // the balancer's Lyapunov matrix P, by columns
+    p1: vec4<F>,
+    p2: vec4<F>,
+    p3: vec4<F>,
+    misc: vec4<F>,      // sublevel e^T P e <= level (0: off), dt, PFL kp, PFL kd
     flags: vec4<u32>,     // steps in all, hold steps (0: continuous), law (0 energy, 1 PFL, 2 pfl-energy, 3 none), has balancer
-    judge: vec4<f32>,     // a success box on |e| (angles wrapped), for a judged run
-    pfl: vec4<f32>,       // pfl-energy: k1, k2, k3, kick (its LQR row in k, its S in p, its level in misc.x)
+    judge: vec4<F>,     // a success box on |e| (angles wrapped), for a judged run
+    pfl: vec4<F>,       // pfl-energy: k1, k2, k3, kick (its LQR row in k, its S in p, its level in misc.x)
     judge_flags: vec4<u32>, // the success test: 0 none, 1 any (the run stops at its first state inside), 2 final
 }
 
 // The run's state between dispatches (src/batch/gpu.rs: RunGpu).
 struct Run {
-    x: vec4<f32>,      // q1, dq1, q2 (wrapped), dq2
-    comp: vec4<f32>,   // Kahan compensation of x
-    stats: vec4<f32>,  // peak |tau|, smallest denominator of (5.33), held tau, unused
+    x: vec4<F>,      // q1, dq1, q2 (wrapped), dq2
+    comp: vec4<F>,   // Kahan compensation of x
+    stats: vec4<F>,  // peak |tau|, smallest denominator of (5.33), held tau, unused
     flags: vec4<u32>,  // mode (0 swing, 1 balance), diverged (0 no, 1 non-finite, 2 runaway), switch step, switched (0 no, 1 yes)
     verdict: vec4<u32>, // judged: was inside (0 no, 1 yes), its first step, the last state inside, stopped (0 no, 1 yes)
 }
@@ -52,7 +55,7 @@ struct Run {
 @group(0) @binding(1) var<storage, read> cells: array<Cell>;
 @group(0) @binding(2) var<storage, read_write> runs: array<Run>;
 @group(0) @binding(3) var<storage, read> plants: array<Plant>;
-@group(0) @binding(4) var<storage, read_write> memory: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read_write> memory: array<vec4<F>>;
 
 const MAX_PULSES: u32 = 8u;
 
@@ -60,24 +63,24 @@ const MAX_PULSES: u32 = 8u;
 // PlantGpu). The cell's own thetas are then the controller's model.
 struct Plant {
     head: PlantHead,
-    pulses: array<vec4<f32>, MAX_PULSES>, // centre, width, amplitude, joint (0 shoulder, 1 elbow)
+    pulses: array<vec4<F>, MAX_PULSES>, // centre, width, amplitude, joint (0 shoulder, 1 elbow)
 }
 
 // All of the plant but its pulses: what the general path copies and passes around (the
 // pulses are read where they are, in storage).
 struct PlantHead {
-    theta: vec4<f32>,       // the plant's theta1..theta4
-    theta5_g_k: vec4<f32>,  // theta5, g, Coulomb steepness k, D22 - D12 at cos q2 = 0
-    friction: vec4<f32>,    // viscous b1, b2, Coulomb cf1, cf2
-    mass: vec4<f32>,        // D11, D12, D22 at cos q2 = 0 (rotor included), their determinant
-    sensor: vec4<f32>,      // an encoder count in rad (0: exact), low-pass a (0: none), control period, unused
-    noise: vec4<f32>,       // standard deviations on the measured q1, q2, dq1, dq2
-    motor: vec4<f32>,       // response k, torque noise, lost level (0: none), unused
-    lost: vec4<f32>,        // the lost box on |e|
-    lost_p0: vec4<f32>,     // the lost level's Lyapunov matrix, by columns
-    lost_p1: vec4<f32>,
-    lost_p2: vec4<f32>,
-    lost_p3: vec4<f32>,
+    theta: vec4<F>,       // the plant's theta1..theta4
+    theta5_g_k: vec4<F>,  // theta5, g, Coulomb steepness k, D22 - D12 at cos q2 = 0
+    friction: vec4<F>,    // viscous b1, b2, Coulomb cf1, cf2
+    mass: vec4<F>,        // D11, D12, D22 at cos q2 = 0 (rotor included), their determinant
+    sensor: vec4<F>,      // an encoder count in rad (0: exact), low-pass a (0: none), control period, unused
+    noise: vec4<F>,       // standard deviations on the measured q1, q2, dq1, dq2
+    motor: vec4<F>,       // response k, torque noise, lost level (0: none), unused
+    lost: vec4<F>,        // the lost box on |e|
+    lost_p0: vec4<F>,     // the lost level's Lyapunov matrix, by columns
+    lost_p1: vec4<F>,
+    lost_p2: vec4<F>,
+    lost_p3: vec4<F>,
     flags: vec4<u32>,       // seed, delay in control periods, options (below), pulses
 }
 
@@ -90,18 +93,18 @@ const SENSOR_NOISE: u32 = 16u; // some sensor noise is not zero
 const LOST_RULE: u32 = 32u;    // the supervisor may give the arm up
 
 struct Terms {
-    s1: f32, c1: f32, s2: f32, c2: f32, s12: f32, c12: f32,
-    delta: f32,   // theta1 theta2 - theta3^2 cos^2 q2 (5.18)
-    f: f32,       // F of (5.17)
-    energy: f32,  // E (5.13)
+    s1: F, c1: F, s2: F, c2: F, s12: F, c12: F,
+    delta: F,   // theta1 theta2 - theta3^2 cos^2 q2 (5.18)
+    f: F,       // F of (5.17)
+    energy: F,  // E (5.13)
 }
 
-fn wrap(a: f32) -> f32 {
+fn wrap(a: F) -> F {
     let w = a - TAU * floor((a + PI) / TAU);
     return select(w, w + TAU, w <= -PI);
 }
 
-fn terms(c: Cell, x: vec4<f32>) -> Terms {
+fn terms(c: Cell, x: vec4<F>) -> Terms {
     let t1 = c.theta.x; let t2 = c.theta.y; let t3 = c.theta.z; let t4 = c.theta.w;
     let t5 = c.theta5_g_b.x; let g = c.theta5_g_b.y;
     var t: Terms;
@@ -120,19 +123,19 @@ fn terms(c: Cell, x: vec4<f32>) -> Terms {
     return t;
 }
 
-fn error_from_top(x: vec4<f32>) -> vec4<f32> {
-    return vec4<f32>(wrap(x.x - HALF_PI), x.y, wrap(x.z), x.w);
+fn error_from_top(x: vec4<F>) -> vec4<F> {
+    return vec4<F>(wrap(x.x - HALF_PI), x.y, wrap(x.z), x.w);
 }
 
 // The denominator of (5.33): Delta kE E~ + kD theta2.
-fn denominator(c: Cell, t: Terms) -> f32 {
+fn denominator(c: Cell, t: Terms) -> F {
     let e_top = (c.theta.w + c.theta5_g_b.x) * c.theta5_g_b.y;
     return t.delta * c.gains.z * (t.energy - e_top) + c.gains.y * c.theta.y;
 }
 
 // The swing-up torque; `lowest` takes the denominator of (5.33) where the energy law
 // runs, so that the smallest is taken at every stage where the law is evaluated.
-fn swing_torque(c: Cell, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> f32 {
+fn swing_torque(c: Cell, x: vec4<F>, t: Terms, lowest: ptr<function, F>) -> F {
     if c.flags.z == 3u {
         // No swing-up law: the passive pendubot.
         return 0.0;
@@ -152,16 +155,16 @@ fn swing_torque(c: Cell, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> 
 
 // Energy PFL's error from the top in its coordinates (src/control/pfl_energy.rs):
 // q1 - pi with its q1 (ours + pi/2) in [0, 2 pi), q2 in [-pi, pi).
-fn pfl_error(x: vec4<f32>) -> vec4<f32> {
+fn pfl_error(x: vec4<F>) -> vec4<F> {
     let a = x.x + HALF_PI;
     let q1 = a - TAU * floor(a / TAU);
     let b = x.z + PI;
     let q2 = b - TAU * floor(b / TAU) - PI;
-    return vec4<f32>(q1 - PI, x.y, q2, x.w);
+    return vec4<F>(q1 - PI, x.y, q2, x.w);
 }
 
 // Its LQR takes over where y^T S y <= level (no latch).
-fn pfl_catches(c: Cell, y: vec4<f32>) -> bool {
+fn pfl_catches(c: Cell, y: vec4<F>) -> bool {
     let sy = c.p0 * y.x + c.p1 * y.y + c.p2 * y.z + c.p3 * y.w;
     return dot(y, sy) <= c.misc.x;
 }
@@ -169,7 +172,7 @@ fn pfl_catches(c: Cell, y: vec4<f32>) -> bool {
 // PflEnergy::torque: the LQR where it catches; the kick at rest hanging (the test as
 // published, only q1 in absolute value); else the collocated PFL with energy shaping,
 // ddq1 = v = -k1 (q1 - pi) - k2 dq1 + k3 dq2 (E - E_top) on the controller's model.
-fn pfl_energy_torque(c: Cell, x: vec4<f32>, t: Terms) -> f32 {
+fn pfl_energy_torque(c: Cell, x: vec4<F>, t: Terms) -> F {
     let y = pfl_error(x);
     if pfl_catches(c, y) {
         return -dot(c.k, y);
@@ -184,7 +187,7 @@ fn pfl_energy_torque(c: Cell, x: vec4<f32>, t: Terms) -> f32 {
 
 // The success test on the true state x after `step` steps: whether it is inside the
 // box, the first step it was; under `any` the run stops there (robustness Judge).
-fn judge(c: Cell, run: Run, x: vec4<f32>, step: u32) -> Run {
+fn judge(c: Cell, run: Run, x: vec4<F>, step: u32) -> Run {
     var r = run;
     if c.judge_flags.x == 0u {
         return r;
@@ -202,7 +205,7 @@ fn judge(c: Cell, run: Run, x: vec4<f32>, step: u32) -> Run {
 }
 
 // The supervisor's torque in `mode`, as its law asks for it.
-fn law(c: Cell, mode: u32, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> f32 {
+fn law(c: Cell, mode: u32, x: vec4<F>, t: Terms, lowest: ptr<function, F>) -> F {
     if c.flags.z == 2u {
         // Energy PFL brings its own catch and has no balancer.
         return pfl_energy_torque(c, x, t);
@@ -214,7 +217,7 @@ fn law(c: Cell, mode: u32, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -
 }
 
 // The supervisor's torque in `mode`, saturated.
-fn control(c: Cell, mode: u32, x: vec4<f32>, t: Terms, lowest: ptr<function, f32>) -> f32 {
+fn control(c: Cell, mode: u32, x: vec4<F>, t: Terms, lowest: ptr<function, F>) -> F {
     var tau = law(c, mode, x, t, lowest);
     let limit = c.gains.w;
     if limit > 0.0 {
@@ -224,7 +227,7 @@ fn control(c: Cell, mode: u32, x: vec4<f32>, t: Terms, lowest: ptr<function, f32
 }
 
 // (ddq1, ddq2) of (5.17)-(5.18), plus viscous friction.
-fn accelerations(c: Cell, x: vec4<f32>, t: Terms, tau: f32) -> vec2<f32> {
+fn accelerations(c: Cell, x: vec4<F>, t: Terms, tau: F) -> vec2<F> {
     let t1 = c.theta.x; let t2 = c.theta.y; let t3 = c.theta.z; let t4 = c.theta.w;
     let t5 = c.theta5_g_b.x; let g = c.theta5_g_b.y;
     let b1 = c.theta5_g_b.z; let b2 = c.theta5_g_b.w;
@@ -237,24 +240,24 @@ fn accelerations(c: Cell, x: vec4<f32>, t: Terms, tau: f32) -> vec2<f32> {
     let ddq1 = (t2 * u1 + t.f - d12 * u2) * inv;
     let ddq2 = (-t3 * d12 * t.s2 * w12 * w12 - t3 * (t1 + t3 * t.c2) * t.s2 * x.y * x.y
         + d12 * (t4 * g * t.c1 - u1) - (t1 + t3 * t.c2) * t5 * g * t.c12 + d11 * u2) * inv;
-    return vec2<f32>(ddq1, ddq2);
+    return vec2<F>(ddq1, ddq2);
 }
 
-fn derivative(c: Cell, mode: u32, x: vec4<f32>, held: bool, held_tau: f32, lowest: ptr<function, f32>) -> vec4<f32> {
+fn derivative(c: Cell, mode: u32, x: vec4<F>, held: bool, held_tau: F, lowest: ptr<function, F>) -> vec4<F> {
     let t = terms(c, x);
     var tau = held_tau;
     if !held {
         tau = control(c, mode, x, t, lowest);
     }
     let a = accelerations(c, x, t, tau);
-    return vec4<f32>(x.y, a.x, x.w, a.y);
+    return vec4<F>(x.y, a.x, x.w, a.y);
 }
 
-fn not_finite(v: f32) -> bool {
+fn not_finite(v: F) -> bool {
     return (bitcast<u32>(v) & 0x7f800000u) == 0x7f800000u;
 }
 
-fn admits(c: Cell, x: vec4<f32>) -> bool {
+fn admits(c: Cell, x: vec4<F>) -> bool {
     let e = error_from_top(x);
     if any(abs(e) > c.bounds) {
         return false;
@@ -271,7 +274,7 @@ fn admits(c: Cell, x: vec4<f32>) -> bool {
 // against f32 round-off; a non-finite state or a runaway speed ends the run (false).
 // Only sin and cos of q2 enter the dynamics, and the box and balancer wrap it: keeping
 // it in (-pi, pi] keeps f32 precise while link 2 spins.
-fn advance(r: ptr<function, Run>, x: vec4<f32>, step: vec4<f32>) -> bool {
+fn advance(r: ptr<function, Run>, x: vec4<F>, step: vec4<F>) -> bool {
     let inc = step - (*r).comp;
     let next = x + inc;
     (*r).comp = (next - x) - inc;
@@ -334,7 +337,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
             tau0 = control(c, mode, x, t0, &lowest);
         }
         let a1 = accelerations(c, x, t0, tau0);
-        let k1 = vec4<f32>(x.y, a1.x, x.w, a1.y);
+        let k1 = vec4<F>(x.y, a1.x, x.w, a1.y);
         r.stats.x = max(r.stats.x, abs(tau0));
         let k2 = derivative(c, mode, x + 0.5 * dt * k1, held, r.stats.z, &lowest);
         let k3 = derivative(c, mode, x + 0.5 * dt * k2, held, r.stats.z, &lowest);
@@ -372,17 +375,17 @@ fn noise_words(seed: u32, instant: u32, channel: u32) -> vec4<u32> {
 }
 
 // A uniform number in (0, 1) from a word's top 24 bits.
-fn to_uniform(word: u32) -> f32 {
-    return f32(word >> 8u) * (1.0 / 16777216.0) + (0.5 / 16777216.0);
+fn to_uniform(word: u32) -> F {
+    return F(word >> 8u) * (1.0 / 16777216.0) + (0.5 / 16777216.0);
 }
 
 // Four standard normal numbers by Box-Muller on (w0, w1) and (w2, w3).
-fn gaussians(w: vec4<u32>) -> vec4<f32> {
+fn gaussians(w: vec4<u32>) -> vec4<F> {
     let r0 = sqrt(-2.0 * log(to_uniform(w.x)));
     let a0 = TAU * to_uniform(w.y);
     let r1 = sqrt(-2.0 * log(to_uniform(w.z)));
     let a1 = TAU * to_uniform(w.w);
-    return vec4<f32>(r0 * cos(a0), r0 * sin(a0), r1 * cos(a1), r1 * sin(a1));
+    return vec4<F>(r0 * cos(a0), r0 * sin(a0), r1 * cos(a1), r1 * sin(a1));
 }
 
 // A readback of the generator for the tests: invocation i draws for the seed
@@ -404,7 +407,7 @@ fn noise(@builtin(global_invocation_id) id: vec3<u32>) {
 
 // The plant's accelerations in full: D ddq = tau + bias - friction, D with the rotor's
 // inertia, Coulomb friction cf atan(k dq) beside the viscous one.
-fn plant_accelerations(p: PlantHead, x: vec4<f32>, tau: vec2<f32>) -> vec2<f32> {
+fn plant_accelerations(p: PlantHead, x: vec4<F>, tau: vec2<F>) -> vec2<F> {
     let t3 = p.theta.z; let t4 = p.theta.w;
     let t5 = p.theta5_g_k.x; let g = p.theta5_g_k.y; let steep = p.theta5_g_k.z;
     let s1 = sin(x.x); let c1 = cos(x.x);
@@ -425,12 +428,12 @@ fn plant_accelerations(p: PlantHead, x: vec4<f32>, tau: vec2<f32>) -> vec2<f32> 
     let u1 = tau.x + bias1 - f1;
     let u2 = tau.y + bias2 - f2;
     let inv = 1.0 / det;
-    return vec2<f32>((d22 * u1 - d12 * u2) * inv, (d11 * u2 - d12 * u1) * inv);
+    return vec2<F>((d22 * u1 - d12 * u2) * inv, (d11 * u2 - d12 * u1) * inv);
 }
 
 // The torques of cell i's pulses at time t on (shoulder, elbow); zero beyond 8 widths.
-fn pulse_torques(i: u32, t: f32) -> vec2<f32> {
-    var tau = vec2<f32>(0.0);
+fn pulse_torques(i: u32, t: F) -> vec2<F> {
+    var tau = vec2<F>(0.0);
     let n = min(plants[i].head.flags.w, MAX_PULSES);
     for (var j = 0u; j < n; j = j + 1u) {
         let q = plants[i].pulses[j];
@@ -447,15 +450,15 @@ fn pulse_torques(i: u32, t: f32) -> vec2<f32> {
     return tau;
 }
 
-fn general_derivative(i: u32, p: PlantHead, x: vec4<f32>, t: f32, tau: f32) -> vec4<f32> {
+fn general_derivative(i: u32, p: PlantHead, x: vec4<F>, t: F, tau: F) -> vec4<F> {
     let d = pulse_torques(i, t);
-    let a = plant_accelerations(p, x, vec2<f32>(tau + d.x, d.y));
-    return vec4<f32>(x.y, a.x, x.w, a.y);
+    let a = plant_accelerations(p, x, vec2<F>(tau + d.x, d.y));
+    return vec4<F>(x.y, a.x, x.w, a.y);
 }
 
 // The motor's torque at a stage: held under sampled control, else the law at the stage
 // on the true state (in the controller's model), saturated.
-fn stage_torque(c: Cell, mode: u32, y: vec4<f32>, sampled: bool, held: f32, lowest: ptr<function, f32>) -> f32 {
+fn stage_torque(c: Cell, mode: u32, y: vec4<F>, sampled: bool, held: F, lowest: ptr<function, F>) -> F {
     if sampled {
         return held;
     }
@@ -463,7 +466,7 @@ fn stage_torque(c: Cell, mode: u32, y: vec4<f32>, sampled: bool, held: f32, lowe
 }
 
 // The core's rounding to the nearest count, halves away from zero.
-fn quantize(q: f32, count: f32) -> f32 {
+fn quantize(q: F, count: F) -> F {
     if count == 0.0 {
         return q;
     }
@@ -475,42 +478,42 @@ fn quantize(q: f32, count: f32) -> f32 {
 // Instruments::measure): delayed, quantized, noisy, speeds measured or differenced.
 // `base` is the cell's first vec4 of `memory`: the difference's last angles and the
 // filter's output, then the ring of the last delay + 1 true states.
-fn measure(p: PlantHead, base: u32, j: u32, x: vec4<f32>) -> vec4<f32> {
+fn measure(p: PlantHead, base: u32, j: u32, x: vec4<F>) -> vec4<F> {
     let delay = p.flags.y;
     let ring = delay + 1u;
     memory[base + 1u + j % ring] = x;
     // Before the run has `delay` instants of history the sensor reads the first.
     let oldest = select(0u, j - delay, j >= delay);
     let seen = memory[base + 1u + oldest % ring];
-    var z = vec4<f32>(0.0);
+    var z = vec4<F>(0.0);
     if (p.flags.z & SENSOR_NOISE) != 0u {
         z = gaussians(noise_words(p.flags.x, j, 0u));
     }
     let q1 = quantize(seen.x, p.sensor.x) + p.noise.x * z.x;
     let q2 = quantize(seen.z, p.sensor.x) + p.noise.y * z.y;
-    var speeds = vec2<f32>(seen.y, seen.w);
+    var speeds = vec2<F>(seen.y, seen.w);
     if (p.flags.z & DIFFERENCE) != 0u {
         var m = memory[base];
-        var raw = vec2<f32>(0.0);
+        var raw = vec2<F>(0.0);
         if j > 0u {
             // q2 is kept wrapped here: its difference is wrapped too.
-            raw = vec2<f32>(q1 - m.x, wrap(q2 - m.y)) / p.sensor.z;
+            raw = vec2<F>(q1 - m.x, wrap(q2 - m.y)) / p.sensor.z;
         }
         let a = p.sensor.y;
         var filtered = raw;
         if a > 0.0 && j > 0u {
             filtered = m.zw + a * (raw - m.zw);
         }
-        m = vec4<f32>(q1, q2, filtered);
+        m = vec4<F>(q1, q2, filtered);
         memory[base] = m;
         speeds = filtered;
     }
-    return vec4<f32>(q1, speeds.x + p.noise.z * z.z, q2, speeds.y + p.noise.w * z.w);
+    return vec4<F>(q1, speeds.x + p.noise.z * z.z, q2, speeds.y + p.noise.w * z.w);
 }
 
 // The motor at control instant j asked for `desired` after applying `applied`: its
 // response, its noise, the saturation, in that order (Instruments::actuate).
-fn actuate(c: Cell, p: PlantHead, j: u32, desired: f32, applied: f32) -> f32 {
+fn actuate(c: Cell, p: PlantHead, j: u32, desired: F, applied: F) -> F {
     var u = desired;
     if p.motor.x != 1.0 {
         u = applied + p.motor.x * (desired - applied);
@@ -526,7 +529,7 @@ fn actuate(c: Cell, p: PlantHead, j: u32, desired: f32, applied: f32) -> f32 {
 }
 
 // LostRule::is_lost: outside the lost box, or above the lost level.
-fn is_lost(p: PlantHead, x: vec4<f32>) -> bool {
+fn is_lost(p: PlantHead, x: vec4<F>) -> bool {
     let e = error_from_top(x);
     if any(abs(e) > p.lost) {
         return true;
@@ -541,7 +544,7 @@ fn is_lost(p: PlantHead, x: vec4<f32>) -> bool {
 
 // The supervisor's after_step on x at step `step`: switch (the first switch is the
 // one recorded), or give the arm up.
-fn decide(c: Cell, p: PlantHead, run: Run, x: vec4<f32>, step: u32) -> Run {
+fn decide(c: Cell, p: PlantHead, run: Run, x: vec4<F>, step: u32) -> Run {
     var r = run;
     if c.flags.z == 2u {
         // Energy PFL's mode: whether its LQR has the arm (no latch).
@@ -591,7 +594,7 @@ fn general(i: u32) {
             break;
         }
         let x = r.x;
-        let t = f32(k) * dt;
+        let t = F(k) * dt;
         if sampled && k % period == 0u {
             // A control instant: measure, decide on what is read, ask the law, drive
             // the motor (stats.z is the torque it applied last).

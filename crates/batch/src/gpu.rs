@@ -199,7 +199,10 @@ struct Pipeline {
 /// The batch's pipeline (entry point `main`) or the noise readback's (`noise`).
 fn pipeline(device: &wgpu::Device, entry_point: &str) -> Result<Pipeline, BatchError> {
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let module = device.create_shader_module(wgpu::include_wgsl!("../../../shaders/batch.wgsl"));
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("shaders/batch.wgsl"),
+        source: wgpu::ShaderSource::Wgsl(crate::shader::source(crate::Precision::F32).into()),
+    });
     let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,

@@ -11,6 +11,7 @@ mod cpu;
 mod gpu;
 #[cfg(feature = "gpu")]
 mod real;
+mod shader;
 #[cfg(all(test, feature = "gpu"))]
 mod shader_layout;
 mod simd;
@@ -25,6 +26,7 @@ pub use gpu::{
     GpuBatchOptions, JudgeBox, JudgedRun, NoiseDraw, noise_on_gpu, run_gpu, run_gpu_cells_told, run_gpu_judged,
     run_gpu_streaming, run_gpu_with,
 };
+pub use shader::{Precision, source as shader_source};
 pub use simd::{CellRun, CpuLanes, LanePath, group_paths, simulate_cells_with};
 
 use thiserror::Error;

@@ -39,26 +39,58 @@ fn canonical_nan<L: Lane>(v: L) -> L {
 
 // Cody-Waite reduction by pi/2: 2/pi and pi/2 = P1 + P2 + P3 + (5.6e-50), each part the
 // nearest double to what the parts before it leave (checked to 400 bits with mpmath).
-const TWO_OVER_PI: f64 = f64::from_bits(0x3FE4_5F30_6DC9_C883); // 6.366197723675814e-1
-const PIO2_1: f64 = f64::from_bits(0x3FF9_21FB_5444_2D18); // 1.5707963267948966
-const PIO2_2: f64 = f64::from_bits(0x3C91_A626_3314_5C07); // 6.123233995736766e-17
-const PIO2_3: f64 = f64::from_bits(0xB91F_1976_B7ED_8FBC); // -1.4973849048591698e-33
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const TWO_OVER_PI: f64 = f64::from_bits(0x3FE4_5F30_6DC9_C883); // 6.366197723675814e-1
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const PIO2_1: f64 = f64::from_bits(0x3FF9_21FB_5444_2D18); // 1.5707963267948966
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const PIO2_2: f64 = f64::from_bits(0x3C91_A626_3314_5C07); // 6.123233995736766e-17
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const PIO2_3: f64 = f64::from_bits(0xB91F_1976_B7ED_8FBC); // -1.4973849048591698e-33
 
 // fdlibm k_sin.c: sin(x) ~ x + S1*x^3 + ... + S6*x^13 on [-pi/4, pi/4], error < 2^-58.
-const S1: f64 = f64::from_bits(0xBFC5_5555_5555_5549); // -1.66666666666666324348e-01
-const S2: f64 = f64::from_bits(0x3F81_1111_1110_F8A6); // 8.33333333332248946124e-03
-const S3: f64 = f64::from_bits(0xBF2A_01A0_19C1_61D5); // -1.98412698298579493134e-04
-const S4: f64 = f64::from_bits(0x3EC7_1DE3_57B1_FE7D); // 2.75573137070700676789e-06
-const S5: f64 = f64::from_bits(0xBE5A_E5E6_8A2B_9CEB); // -2.50507602534068634195e-08
-const S6: f64 = f64::from_bits(0x3DE5_D93A_5ACF_D57C); // 1.58969099521155010221e-10
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const S1: f64 = f64::from_bits(0xBFC5_5555_5555_5549); // -1.66666666666666324348e-01
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const S2: f64 = f64::from_bits(0x3F81_1111_1110_F8A6); // 8.33333333332248946124e-03
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const S3: f64 = f64::from_bits(0xBF2A_01A0_19C1_61D5); // -1.98412698298579493134e-04
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const S4: f64 = f64::from_bits(0x3EC7_1DE3_57B1_FE7D); // 2.75573137070700676789e-06
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const S5: f64 = f64::from_bits(0xBE5A_E5E6_8A2B_9CEB); // -2.50507602534068634195e-08
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const S6: f64 = f64::from_bits(0x3DE5_D93A_5ACF_D57C); // 1.58969099521155010221e-10
 
 // fdlibm k_cos.c: cos(x) ~ 1 - x^2/2 + C1*x^4 + ... + C6*x^14, error < 2^-58.
-const C1: f64 = f64::from_bits(0x3FA5_5555_5555_554C); // 4.16666666666666019037e-02
-const C2: f64 = f64::from_bits(0xBF56_C16C_16C1_5177); // -1.38888888888741095749e-03
-const C3: f64 = f64::from_bits(0x3EFA_01A0_19CB_1590); // 2.48015872894767294178e-05
-const C4: f64 = f64::from_bits(0xBE92_7E4F_809C_52AD); // -2.75573143513906633035e-07
-const C5: f64 = f64::from_bits(0x3E21_EE9E_BDB4_B1C4); // 2.08757232129817482790e-09
-const C6: f64 = f64::from_bits(0xBDA8_FAE9_BE88_38D4); // -1.13596475577881948265e-11
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const C1: f64 = f64::from_bits(0x3FA5_5555_5555_554C); // 4.16666666666666019037e-02
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const C2: f64 = f64::from_bits(0xBF56_C16C_16C1_5177); // -1.38888888888741095749e-03
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const C3: f64 = f64::from_bits(0x3EFA_01A0_19CB_1590); // 2.48015872894767294178e-05
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const C4: f64 = f64::from_bits(0xBE92_7E4F_809C_52AD); // -2.75573143513906633035e-07
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const C5: f64 = f64::from_bits(0x3E21_EE9E_BDB4_B1C4); // 2.08757232129817482790e-09
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const C6: f64 = f64::from_bits(0xBDA8_FAE9_BE88_38D4); // -1.13596475577881948265e-11
 
 /// sin(x + y) for `|x| <= pi/4` and `|y| <= ulp(x)/2` (fdlibm `__kernel_sin`, iy = 1).
 #[inline(always)]
@@ -158,20 +190,26 @@ pub fn cos<L: Lane>(x: L) -> L {
 }
 
 // fdlibm s_atan.c: atan(0.5), atan(1), atan(1.5), atan(inf) as hi + lo.
-const ATAN_HI: [f64; 4] = [
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const ATAN_HI: [f64; 4] = [
     f64::from_bits(0x3FDD_AC67_0561_BB4F), // 4.63647609000806093515e-01
     f64::from_bits(0x3FE9_21FB_5444_2D18), // 7.85398163397448278999e-01
     f64::from_bits(0x3FEF_730B_D281_F69B), // 9.82793723247329054082e-01
     f64::from_bits(0x3FF9_21FB_5444_2D18), // 1.57079632679489655800e+00
 ];
-const ATAN_LO: [f64; 4] = [
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const ATAN_LO: [f64; 4] = [
     f64::from_bits(0x3C7A_2B7F_222F_65E2), // 2.26987774529616870924e-17
     f64::from_bits(0x3C81_A626_3314_5C07), // 3.06161699786838301793e-17
     f64::from_bits(0x3C70_0788_7AF0_CBBD), // 1.39033110312309984516e-17
     f64::from_bits(0x3C91_A626_3314_5C07), // 6.12323399573676603587e-17
 ];
 // atan(t) ~ t - t*(AT0*t^2 + AT1*t^4 + ... + AT10*t^22) on |t| <= 7/16.
-const AT: [f64; 11] = [
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const AT: [f64; 11] = [
     f64::from_bits(0x3FD5_5555_5555_550D), // 3.33333333333329318027e-01
     f64::from_bits(0xBFC9_9999_9998_EBC4), // -1.99999999998764832476e-01
     f64::from_bits(0x3FC2_4924_9200_83FF), // 1.42857142725034663711e-01
@@ -234,14 +272,30 @@ pub fn atan<L: Lane>(x: L) -> L {
 }
 
 // fdlibm e_exp.c.
-const LN2_HI: f64 = f64::from_bits(0x3FE6_2E42_FEE0_0000); // 6.93147180369123816490e-01
-const LN2_LO: f64 = f64::from_bits(0x3DEA_39EF_3579_3C76); // 1.90821492927058770002e-10
-const INV_LN2: f64 = f64::from_bits(0x3FF7_1547_652B_82FE); // 1.44269504088896338700e+00
-const P1: f64 = f64::from_bits(0x3FC5_5555_5555_553E); // 1.66666666666666019037e-01
-const P2: f64 = f64::from_bits(0xBF66_C16C_16BE_BD93); // -2.77777777770155933842e-03
-const P3: f64 = f64::from_bits(0x3F11_566A_AF25_DE2C); // 6.61375632143793436117e-05
-const P4: f64 = f64::from_bits(0xBEBB_BD41_C5D2_6BF1); // -1.65339022054652515390e-06
-const P5: f64 = f64::from_bits(0x3E66_3769_72BE_A4D0); // 4.13813679705723846039e-08
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const LN2_HI: f64 = f64::from_bits(0x3FE6_2E42_FEE0_0000); // 6.93147180369123816490e-01
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const LN2_LO: f64 = f64::from_bits(0x3DEA_39EF_3579_3C76); // 1.90821492927058770002e-10
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const INV_LN2: f64 = f64::from_bits(0x3FF7_1547_652B_82FE); // 1.44269504088896338700e+00
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const P1: f64 = f64::from_bits(0x3FC5_5555_5555_553E); // 1.66666666666666019037e-01
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const P2: f64 = f64::from_bits(0xBF66_C16C_16BE_BD93); // -2.77777777770155933842e-03
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const P3: f64 = f64::from_bits(0x3F11_566A_AF25_DE2C); // 6.61375632143793436117e-05
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const P4: f64 = f64::from_bits(0xBEBB_BD41_C5D2_6BF1); // -1.65339022054652515390e-06
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const P5: f64 = f64::from_bits(0x3E66_3769_72BE_A4D0); // 4.13813679705723846039e-08
 /// Above this exp(x) overflows (fdlibm's `o_threshold`).
 const EXP_OVERFLOW: f64 = 709.782712893384;
 /// Below this exp(x) rounds to 0 (fdlibm's `u_threshold`).
@@ -281,16 +335,30 @@ pub fn exp<L: Lane>(x: L) -> L {
 }
 
 // fdlibm e_log.c: log(1+f) = 2s + s*R(s^2), s = f/(2+f), |s| <= 0.1716.
-const LG1: f64 = f64::from_bits(0x3FE5_5555_5555_5593); // 6.666666666666735130e-01
-const LG2: f64 = f64::from_bits(0x3FD9_9999_9997_FA04); // 3.999999999940941908e-01
-const LG3: f64 = f64::from_bits(0x3FD2_4924_9422_9359); // 2.857142874366239149e-01
-const LG4: f64 = f64::from_bits(0x3FCC_71C5_1D8E_78AF); // 2.222219843214978396e-01
-const LG5: f64 = f64::from_bits(0x3FC7_4664_96CB_03DE); // 1.818357216161805012e-01
-const LG6: f64 = f64::from_bits(0x3FC3_9A09_D078_C69F); // 1.531383769920937332e-01
-const LG7: f64 = f64::from_bits(0x3FC2_F112_DF3E_5244); // 1.479819860511658591e-01
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const LG1: f64 = f64::from_bits(0x3FE5_5555_5555_5593); // 6.666666666666735130e-01
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const LG2: f64 = f64::from_bits(0x3FD9_9999_9997_FA04); // 3.999999999940941908e-01
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const LG3: f64 = f64::from_bits(0x3FD2_4924_9422_9359); // 2.857142874366239149e-01
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const LG4: f64 = f64::from_bits(0x3FCC_71C5_1D8E_78AF); // 2.222219843214978396e-01
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const LG5: f64 = f64::from_bits(0x3FC7_4664_96CB_03DE); // 1.818357216161805012e-01
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const LG6: f64 = f64::from_bits(0x3FC3_9A09_D078_C69F); // 1.531383769920937332e-01
+/// A constant of the fdlibm kernels (the comment above says which); the GPU batch's
+/// f64 shader takes it from here.
+pub const LG7: f64 = f64::from_bits(0x3FC2_F112_DF3E_5244); // 1.479819860511658591e-01
 /// fdlibm's split point for the significand: at and above it, `m/2` (high word
 /// `0x3ff6a09c`, just under sqrt 2).
-const LN_SPLIT: f64 = f64::from_bits(0x3FF6_A09C_0000_0000); // 1.41420745849609375
+pub const LN_SPLIT: f64 = f64::from_bits(0x3FF6_A09C_0000_0000); // 1.41420745849609375
 const TWO_54: f64 = 18_014_398_509_481_984.0;
 
 /// ln(x) within 1 ulp: `ln(0) = -inf`, `ln(x < 0) = NaN`, `ln(inf) = inf`, subnormals
