@@ -10,6 +10,9 @@ mod cpu;
 #[cfg(feature = "gpu")]
 mod gpu;
 #[cfg(feature = "gpu")]
+#[allow(dead_code, reason = "the f64 batch's buffers, laid out ahead of its packing")]
+mod gpu64;
+#[cfg(feature = "gpu")]
 mod real;
 mod shader;
 #[cfg(all(test, feature = "gpu"))]

@@ -11,15 +11,17 @@ use naga::{Module, TypeInner};
 
 use super::MAX_GPU_PULSES;
 use super::gpu::{CellGpu, DispatchGpu, RunGpu};
+use super::gpu64::{CellGpu64, PlantGpu64, RunGpu64};
 use super::real::PlantGpu;
+use super::shader::{self, Precision};
 
 /// A field: its WGSL name (nested members as `outer.inner`), offset and size in bytes.
 type Field = (String, usize, usize);
 
-fn shader() -> Module {
-    match naga::front::wgsl::parse_str(include_str!("../../../shaders/batch.wgsl")) {
+fn shader(precision: Precision) -> Module {
+    match naga::front::wgsl::parse_str(&shader::source(precision)) {
         Ok(module) => module,
-        Err(e) => panic!("shaders/batch.wgsl: {e}"),
+        Err(e) => panic!("shaders/batch.wgsl in {}: {e}", precision.name()),
     }
 }
 
@@ -70,13 +72,24 @@ fn one(name: &str, offset: usize, size: usize) -> Vec<Field> {
 }
 
 fn check(name: &str, rust_size: usize, rust: Vec<Vec<Field>>) {
-    let (size, wgsl) = wgsl_layout(&shader(), name);
+    check_in(Precision::F32, name, rust_size, rust);
+}
+
+fn check_in(precision: Precision, name: &str, rust_size: usize, rust: Vec<Vec<Field>>) {
+    let (size, wgsl) = wgsl_layout(&shader(precision), name);
     let rust: Vec<Field> = rust.into_iter().flatten().collect();
     assert_eq!(
-        rust, wgsl,
-        "{name}: the Rust fields (left) against the shader's (right)"
+        rust,
+        wgsl,
+        "{name} in {}: the Rust fields (left) against the shader's (right)",
+        precision.name()
     );
-    assert_eq!(rust_size, size, "{name}: size in Rust against the shader");
+    assert_eq!(
+        rust_size,
+        size,
+        "{name} in {}: size in Rust against the shader",
+        precision.name()
+    );
 }
 
 #[test]
@@ -134,6 +147,76 @@ fn the_buffer_structs_have_the_shaders_layout() {
             vec4s("head.lost_p", offset_of!(PlantGpu, lost_p), 4),
             one("head.flags", offset_of!(PlantGpu, flags), 16),
             one("pulses", offset_of!(PlantGpu, pulses), 16 * MAX_GPU_PULSES),
+        ],
+    );
+}
+
+fn vec4s64(name: &str, offset: usize, count: usize) -> Vec<Field> {
+    (0..count)
+        .map(|i| (format!("{name}{i}"), offset + 32 * i, 32))
+        .collect()
+}
+
+#[test]
+fn the_f64_buffer_structs_have_the_f64_shaders_layout() {
+    let f64s = Precision::F64;
+    check_in(
+        f64s,
+        "Dispatch",
+        size_of::<DispatchGpu>(),
+        vec![
+            one("cell_count", offset_of!(DispatchGpu, cell_count), 4),
+            one("step_begin", offset_of!(DispatchGpu, step_begin), 4),
+            one("step_end", offset_of!(DispatchGpu, step_end), 4),
+            one("memory_stride", offset_of!(DispatchGpu, memory_stride), 4),
+        ],
+    );
+    check_in(
+        f64s,
+        "Cell",
+        size_of::<CellGpu64>(),
+        vec![
+            one("theta", offset_of!(CellGpu64, theta), 32),
+            one("theta5_g_b", offset_of!(CellGpu64, theta5_g_b), 32),
+            one("gains", offset_of!(CellGpu64, gains), 32),
+            one("k", offset_of!(CellGpu64, k), 32),
+            one("bounds", offset_of!(CellGpu64, bounds), 32),
+            vec4s64("p", offset_of!(CellGpu64, p), 4),
+            one("misc", offset_of!(CellGpu64, misc), 32),
+            one("flags", offset_of!(CellGpu64, flags), 16),
+            one("judge", offset_of!(CellGpu64, judge), 32),
+            one("pfl", offset_of!(CellGpu64, pfl), 32),
+            one("judge_flags", offset_of!(CellGpu64, judge_flags), 16),
+        ],
+    );
+    check_in(
+        f64s,
+        "Run",
+        size_of::<RunGpu64>(),
+        vec![
+            one("x", offset_of!(RunGpu64, x), 32),
+            one("comp", offset_of!(RunGpu64, comp), 32),
+            one("stats", offset_of!(RunGpu64, stats), 32),
+            one("flags", offset_of!(RunGpu64, flags), 16),
+            one("verdict", offset_of!(RunGpu64, verdict), 16),
+        ],
+    );
+    check_in(
+        f64s,
+        "Plant",
+        size_of::<PlantGpu64>(),
+        vec![
+            one("head.theta", offset_of!(PlantGpu64, theta), 32),
+            one("head.theta5_g_k", offset_of!(PlantGpu64, theta5_g_k), 32),
+            one("head.friction", offset_of!(PlantGpu64, friction), 32),
+            one("head.mass", offset_of!(PlantGpu64, mass), 32),
+            one("head.sensor", offset_of!(PlantGpu64, sensor), 32),
+            one("head.noise", offset_of!(PlantGpu64, noise), 32),
+            one("head.motor", offset_of!(PlantGpu64, motor), 32),
+            one("head.lost", offset_of!(PlantGpu64, lost), 32),
+            vec4s64("head.lost_p", offset_of!(PlantGpu64, lost_p), 4),
+            one("head.flags", offset_of!(PlantGpu64, flags), 16),
+            one("pulses", offset_of!(PlantGpu64, pulses), 32 * MAX_GPU_PULSES),
         ],
     );
 }
