@@ -345,3 +345,55 @@ mod tests {
         );
     }
 }
+
+#[cfg(all(test, feature = "gpu"))]
+mod on_the_adapter {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
+
+    use super::{Precision, source};
+
+    /// The software adapter the tests run on (lavapipe) has SHADER_F64, and its driver
+    /// compiles both entry points of the f64 module.
+    #[test]
+    fn the_software_adapter_compiles_the_f64_module() {
+        let gpu = pendubot_gpu::headless(None)
+            .unwrap_or_else(|e| panic!("the GPU tests need a software adapter (lavapipe or llvmpipe): {e}"));
+        let info = gpu.adapter.get_info();
+        assert_eq!(
+            info.device_type,
+            wgpu::DeviceType::Cpu,
+            "{}",
+            pendubot_gpu::describe(&info)
+        );
+        assert!(
+            gpu.adapter.features().contains(wgpu::Features::SHADER_F64),
+            "{} lacks SHADER_F64",
+            pendubot_gpu::describe(&info)
+        );
+        let (device, _queue) = pollster::block_on(gpu.adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("f64"),
+            required_features: wgpu::Features::SHADER_F64,
+            required_limits: gpu.adapter.limits(),
+            ..Default::default()
+        }))
+        .unwrap();
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("batch f64"),
+            source: wgpu::ShaderSource::Wgsl(source(Precision::F64).into()),
+        });
+        for entry_point in ["main", "noise"] {
+            let _pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry_point),
+                layout: None,
+                module: &module,
+                entry_point: Some(entry_point),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+        }
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            panic!("the f64 module on {}: {e}", pendubot_gpu::describe(&info));
+        }
+    }
+}
