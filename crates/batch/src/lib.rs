@@ -10,7 +10,11 @@ mod cpu;
 #[cfg(feature = "gpu")]
 mod gpu;
 #[cfg(feature = "gpu")]
+#[allow(dead_code, reason = "the f64 batch's buffers, laid out ahead of its packing")]
+mod gpu64;
+#[cfg(feature = "gpu")]
 mod real;
+mod shader;
 #[cfg(all(test, feature = "gpu"))]
 mod shader_layout;
 mod simd;
@@ -25,6 +29,7 @@ pub use gpu::{
     GpuBatchOptions, JudgeBox, JudgedRun, NoiseDraw, noise_on_gpu, run_gpu, run_gpu_cells_told, run_gpu_judged,
     run_gpu_streaming, run_gpu_with,
 };
+pub use shader::{Precision, source as shader_source};
 pub use simd::{CellRun, CpuLanes, LanePath, group_paths, simulate_cells_with};
 
 use thiserror::Error;
