@@ -544,7 +544,7 @@ fn basin_rejects_bad_input_with_exit_code_2() {
     assert_rejected(&["--x", Q1, "--y", "gains.kd"], "expected KEY:MIN:MAX");
     assert_rejected(
         &["--x", "swing.law:0:1", "--y", Q2],
-        "swing.law is one of energy, pfl, pfl-energy, none and cannot be swept; the numeric keys are: params.theta1",
+        "swing.law is one of energy, pfl, pfl-energy, trajectory, none and cannot be swept; the numeric keys are: params.theta1",
     );
     assert_rejected(&["--x", Q1, "--y", "gains.kd:a:2"], "'a' is not a finite number");
     assert_rejected(&["--x", "gains.ke:40:1", "--y", Q2], "empty or inverted range");

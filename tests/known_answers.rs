@@ -83,6 +83,6 @@ fn a_robustness_score() {
     pinned("robustness dfki-v1 of dfki-pendubot", &json, ROBUSTNESS);
 }
 
-const SIMULATE: u64 = 0;
-const START_MAP: u64 = 0;
-const ROBUSTNESS: u64 = 0;
+const SIMULATE: u64 = 0x33c5_7b06_2ed4_4c0a;
+const START_MAP: u64 = 0x8e12_5116_0744_539e;
+const ROBUSTNESS: u64 = 0x1ae2_b582_45d7_a6f1;

@@ -115,7 +115,7 @@ fn bad_tune_input_is_refused_with_what_to_do() {
         ("gains.kx", "--keys unknown key 'gains.kx'"),
         (
             "swing.law",
-            "--keys swing.law is one of energy, pfl, pfl-energy, none and cannot be swept",
+            "--keys swing.law is one of energy, pfl, pfl-energy, trajectory, none and cannot be swept",
         ),
         ("gains.ke:5:1", "--keys gains.ke:5:1: the interval 5..1 is empty"),
         (
