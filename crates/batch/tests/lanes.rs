@@ -265,7 +265,7 @@ fn a_model_error_alone_under_continuous_control_is_bit_identical_in_lanes() {
     let start = general("model error", &s, &spec(NEAR_TOP.0, NEAR_TOP.1, 6, 3.0));
     assert!(start.switched > 0 && start.denominators > 0, "{start:?}");
     // Gains that break (5.29): the denominator crosses zero and some runs diverge.
-    let gains = general("model error", &s, &spec("gains.ke:20:40", "gains.kd:0.1:0.5", 6, 3.0));
+    let gains = general("model error", &s, &spec("gains.ke:5:80", "gains.kd:0.01:1", 8, 5.0));
     assert!(gains.diverged > 0, "{gains:?}");
 }
 
