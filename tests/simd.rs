@@ -72,4 +72,3 @@ fn basin_lanes_give_the_same_csv_as_the_scalar_step() {
         }
     }
 }
-

@@ -18,7 +18,6 @@ use pendubot_core::scenario::Scenario;
 #[path = "../../../benches/common/real_plant.rs"]
 mod real_plant;
 
-
 fn spec(x: &str, y: &str, n: usize, duration: f64) -> MapSpec {
     MapSpec {
         x: Axis::parse(x).expect("x axis"),
