@@ -102,7 +102,7 @@ impl Pulse {
     const REACH: f64 = 8.0;
 
     /// The pulse's torque at time `t`, N m (zero where its tail is below 1e-14 of the peak).
-    #[inline]
+    #[inline(always)]
     pub fn torque(&self, t: f64) -> f64 {
         let s = (t - self.t) / self.width;
         if s.abs() > Self::REACH {
@@ -113,8 +113,10 @@ impl Pulse {
     }
 }
 
-/// The torques of all pulses at time `t` on (shoulder, elbow).
-#[inline]
+/// The torques of all pulses at time `t` on (shoulder, elbow). Inlined where it is
+/// called, as the sensors' and the motor's code is: the step compiled for FMA then runs
+/// their fused multiply-adds as instructions, not calls.
+#[inline(always)]
 pub fn pulse_torques(pulses: &[Pulse], t: f64) -> [f64; 2] {
     let mut tau = [0.0; 2];
     for p in pulses {
@@ -197,7 +199,7 @@ impl Instruments {
 
     /// The measurement at control instant `k` (period `period` seconds) of true
     /// state `x`: delayed, quantized, noisy, speeds measured or estimated.
-    #[inline]
+    #[inline(always)]
     pub fn measure(&mut self, hw: &Hardware, k: u64, period: f64, x: State) -> State {
         let s = &hw.sensor;
         // Transport delay: the state of `delay_periods` instants ago; before the run
@@ -240,7 +242,7 @@ impl Instruments {
 
     /// The torque the motor applies at control instant `k` when asked for `desired`:
     /// its response, then its noise, then the saturation at `limit`, in that order.
-    #[inline]
+    #[inline(always)]
     pub fn actuate(&mut self, hw: &Hardware, k: u64, desired: f64, limit: Option<f64>) -> f64 {
         let m = &hw.motor;
         let mut u = if m.response == 1.0 {
@@ -262,7 +264,7 @@ impl Instruments {
 
 /// An angle read by an encoder of `counts` per revolution, to the nearest count
 /// (0: exact).
-#[inline]
+#[inline(always)]
 pub(crate) fn quantize(q: f64, counts: u32) -> f64 {
     if counts == 0 {
         return q;

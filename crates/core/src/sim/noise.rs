@@ -10,7 +10,7 @@
 use std::f64::consts::TAU;
 
 /// `pcg4d`: four 32-bit words from four.
-#[inline]
+#[inline(always)]
 pub fn pcg4d(v: [u32; 4]) -> [u32; 4] {
     let mut v = v.map(|x| x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223));
     mix(&mut v);
@@ -19,7 +19,7 @@ pub fn pcg4d(v: [u32; 4]) -> [u32; 4] {
     v
 }
 
-#[inline]
+#[inline(always)]
 fn mix(v: &mut [u32; 4]) {
     v[0] = v[0].wrapping_add(v[1].wrapping_mul(v[3]));
     v[1] = v[1].wrapping_add(v[2].wrapping_mul(v[0]));
@@ -39,14 +39,14 @@ pub enum Channel {
 
 /// A uniform number in (0, 1) from the top 24 bits of a word: exact in f32 as in f64,
 /// so the GPU's uniforms are the CPU's.
-#[inline]
+#[inline(always)]
 pub fn uniform(word: u32) -> f64 {
     (f64::from(word >> 8) + 0.5) * (1.0 / 16_777_216.0)
 }
 
 /// Four standard normal numbers for `seed`, the `instant` (a control instant's index)
 /// and the channel: Box-Muller on the hash's four words.
-#[inline]
+#[inline(always)]
 pub fn gaussians(seed: u32, instant: u64, channel: Channel) -> [f64; 4] {
     // The instant's high bits (below 2^40 steps) share the last word with the channel.
     let w = pcg4d([

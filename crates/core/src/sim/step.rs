@@ -54,6 +54,8 @@ pub struct ClosedLoop<L: Lane> {
     coulomb: [bool; 2],
     /// Some lane has disturbance pulses.
     pulsed: bool,
+    /// Times at and beyond which every lane's pulses are surely 0 (see [`reach`]).
+    pulse_reach: (f64, f64),
     /// The integration step, s.
     pub dt: f64,
     /// Control instants every this many steps (None: the law at every RK stage).
@@ -117,6 +119,7 @@ impl ClosedLoop<f64> {
             limited: parts.limit.is_some(),
             coulomb,
             pulsed: !parts.hardware.pulses.is_empty(),
+            pulse_reach: reach(&parts.hardware.pulses),
             dt: parts.dt,
             period: parts.period,
             steps: 0.0,
@@ -148,6 +151,7 @@ impl ClosedLoop<f64> {
         if let Some(lane) = self.lanes.first_mut() {
             lane.hardware.pulses.push(pulse);
             self.pulsed = true;
+            self.pulse_reach = reach(&lane.hardware.pulses);
         }
     }
 
@@ -157,6 +161,7 @@ impl ClosedLoop<f64> {
         self.plant = plant;
         self.control = control;
         self.pulsed = !hardware.pulses.is_empty();
+        self.pulse_reach = reach(&hardware.pulses);
         self.period = period;
         if let Some(lane) = self.lanes.first_mut() {
             lane.exact = hardware.sensor.is_exact();
@@ -185,6 +190,7 @@ impl<L: Lane> ClosedLoop<L> {
             limited: false,
             coulomb: [false; 2],
             pulsed: false,
+            pulse_reach: (f64::INFINITY, f64::NEG_INFINITY),
             dt: first.dt,
             period: first.period,
             steps: s(0.0),
@@ -226,6 +232,10 @@ impl<L: Lane> ClosedLoop<L> {
         self.limited |= run.limited;
         self.coulomb = [self.coulomb[0] | run.coulomb[0], self.coulomb[1] | run.coulomb[1]];
         self.pulsed |= run.pulsed;
+        if run.pulsed {
+            let (a, b) = run.pulse_reach;
+            self.pulse_reach = (self.pulse_reach.0.min(a), self.pulse_reach.1.max(b));
+        }
         self.steps.set_lane(i, run.steps);
         self.running.set_lane(i, run.running);
         self.x.put(i, &run.x);
@@ -295,7 +305,10 @@ impl<L: Lane> ClosedLoop<L> {
     #[inline(always)]
     fn pulses(&self, t: L) -> [L; 2] {
         let (mut p1, mut p2) = (L::splat(0.0), L::splat(0.0));
-        if self.pulsed {
+        let (a, b) = self.pulse_reach;
+        // Far from every pulse each torque is exactly 0, and so is their sum.
+        let far = t.le(L::splat(a)) | t.ge(L::splat(b));
+        if self.pulsed && !L::all(far) {
             for (i, lane) in self.lanes.iter().enumerate() {
                 let [a, b] = pulse_torques(&lane.hardware.pulses, t.lane(i));
                 p1.set_lane(i, a);
@@ -423,6 +436,26 @@ impl<L: Lane> ClosedLoop<L> {
             }
         }
     }
+}
+
+/// Times `(a, b)` at and outside which every pulse's torque is surely 0: there
+/// `fl(t - centre)` is beyond 16 widths (rounding is monotone, and the bounds are checked
+/// so), so `fl(fl(t - centre) / width)` is beyond 16, past the 8 widths where
+/// [`super::Pulse::torque`] stops. A pulse whose check fails (a width that is not a
+/// positive number) is never skipped; no pulses: nothing to skip.
+fn reach(pulses: &[super::Pulse]) -> (f64, f64) {
+    let mut span = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in pulses {
+        let (c, w) = (p.t, p.width);
+        let (a, b) = (c - 32.0 * w, c + 32.0 * w);
+        let (a, b) = if w > 0.0 && (a - c) < -16.0 * w && (b - c) > 16.0 * w {
+            (a, b)
+        } else {
+            (f64::NEG_INFINITY, f64::INFINITY)
+        };
+        span = (span.0.min(a), span.1.max(b));
+    }
+    span
 }
 
 /// The derivative at one RK stage: the speeds, and the accelerations kept as
@@ -643,5 +676,47 @@ fn diverge<L: Lane>(cl: &mut ClosedLoop<L>, next: &States<L>, bad: L::Mask) {
             }
         });
         cl.running.set_lane(i, 0.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::reach;
+    use crate::sim::{Joint, Pulse};
+
+    #[test]
+    fn a_pulse_is_zero_at_and_beyond_its_reach() {
+        for (t, width) in [
+            (2.0, 0.05),
+            (3.0, 0.02),
+            (0.1, 1e-3),
+            (1e3, 1e-9),
+            (7.3, 2.5),
+            (0.0, 1e-300),
+        ] {
+            let p = Pulse {
+                joint: Joint::Elbow,
+                t,
+                width,
+                amplitude: 1.0,
+            };
+            let (a, b) = reach(&[p]);
+            assert!(a.is_finite() && b.is_finite() && a < t && t < b, "{p:?}: {a} {b}");
+            for s in [a, a - width, a - 1.0, b, b + width, b + 1.0] {
+                assert_eq!(p.torque(s).to_bits(), 0.0f64.to_bits(), "{p:?} at {s}");
+            }
+            assert!(p.torque(t + 7.0 * width) > 0.0, "{p:?}");
+        }
+        // No width to go by: never skipped; no pulses: nothing to compute.
+        for width in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let p = Pulse {
+                joint: Joint::Shoulder,
+                t: 1.0,
+                width,
+                amplitude: 1.0,
+            };
+            assert_eq!(reach(&[p]), (f64::NEG_INFINITY, f64::INFINITY), "{width}");
+        }
+        assert_eq!(reach(&[]), (f64::INFINITY, f64::NEG_INFINITY));
     }
 }
