@@ -589,6 +589,35 @@ pub(crate) fn step_progress(what: &str, total: u64) -> indicatif::ProgressBar {
 }
 
 /// Whether a file option names standard output: `-`.
+/// `text` for the output `flag` (e.g. `--json`): printed at once where `path` is
+/// standard output, else written in full to a staged file, put in place by the
+/// command's `commit` with the others.
+pub(crate) fn stage_text(
+    flag: &str,
+    path: &Path,
+    text: &str,
+    staged: &mut Vec<pendubot_core::output::Staged>,
+) -> Result<()> {
+    use std::io::Write;
+    if is_stdout(path) {
+        Stdout::print(text).with_context(|| format!("{flag} -"))?;
+    } else {
+        let file = pendubot_core::output::write_staged(path, |w| Ok(w.write_all(text.as_bytes())?));
+        staged.push(file.with_context(|| flag.to_string())?);
+    }
+    Ok(())
+}
+
+/// Says which of `paths` were written to files (standard output says nothing).
+pub(crate) fn report_written(reports: Reports, paths: &[Option<&std::path::PathBuf>]) -> Result<()> {
+    for path in paths.iter().flatten() {
+        if !is_stdout(path) {
+            reports.print(format_args!("wrote {}\n", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
 pub(crate) fn is_stdout(path: &Path) -> bool {
     path.as_os_str() == "-"
 }

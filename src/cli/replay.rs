@@ -182,18 +182,9 @@ pub(crate) fn run(args: ReplayArgs) -> Result<i32> {
         }
     }
     if let Some(path) = &args.json {
-        let text = json(&report, args.threshold);
-        if is_stdout(path) {
-            Stdout::print(text).context("--json -")?;
-        } else {
-            staged.push(write_staged(path, |w| Ok(w.write_all(text.as_bytes())?)).context("--json")?);
-        }
+        super::stage_text("--json", path, &json(&report, args.threshold), &mut staged)?;
     }
     commit(staged)?;
-    for path in [&args.csv, &args.json].into_iter().flatten() {
-        if !is_stdout(path) {
-            reports.print(format_args!("wrote {}\n", path.display()))?;
-        }
-    }
+    super::report_written(reports, &[args.csv.as_ref(), args.json.as_ref()])?;
     Ok(0)
 }
