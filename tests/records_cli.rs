@@ -87,3 +87,68 @@ fn our_own_trace_replays_to_round_off_and_the_identified_plant_reads_back() {
         stderr(&o)
     );
 }
+
+#[test]
+fn a_cutoff_that_the_record_cannot_carry_or_that_is_not_a_frequency_exits_2() {
+    let record = "assets/records/dfki-a0-174435.csv.gz";
+    let cases = [
+        (
+            "300",
+            format!("error: --cutoff 300: {record} is sampled at 400 Hz; give a cut-off under half that, 200 Hz\n"),
+        ),
+        (
+            "-1",
+            "error: --cutoff -1: give a positive frequency in Hz\n".to_string(),
+        ),
+        (
+            "nan",
+            "error: --cutoff NaN: give a positive frequency in Hz\n".to_string(),
+        ),
+    ];
+    for (cutoff, message) in cases {
+        let o = pendubot(&["identify", record, "--cutoff", cutoff]);
+        assert_eq!(o.status.code(), Some(2), "{cutoff}");
+        assert_eq!(stderr(&o), message);
+    }
+    // Sample by sample the DFKI records make no plant, and the error says what does.
+    let o = pendubot(&["identify", record]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).ends_with("fit below it with a low-pass: --cutoff HZ (4 for the DFKI pendubot's records)\n"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn replay_draws_its_picture_and_refuses_a_picture_that_is_no_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("replay.png");
+    let png = png.to_str().unwrap();
+    let record = "assets/records/dfki-a0-174435.csv.gz";
+    let o = pendubot(&[
+        "replay",
+        record,
+        "--every",
+        "40",
+        "--horizon",
+        "0.2",
+        "--out",
+        png,
+        "--size",
+        "720x450",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("wrote {png}")));
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(png).unwrap()));
+    let info = decoder.read_info().unwrap().info().clone();
+    assert_eq!((info.width, info.height), (720, 450));
+    let bad = dir.path().join("replay.jpg");
+    let o = pendubot(&["replay", record, "--out", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(
+        stderr(&o),
+        format!("error: --out {}: give a file name ending in .png\n", bad.display())
+    );
+    assert!(!bad.exists());
+}

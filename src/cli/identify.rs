@@ -12,7 +12,8 @@ use clap::Args;
 use super::{ScenarioArgs, Stdout, check_distinct, check_output};
 use pendubot_core::output::write_atomic;
 use pendubot_core::record::{
-    IDENTIFIABLE, Identified, IdentifyOptions, Record, Speeds, TorqueSource, identify, scenario_with_plant,
+    IDENTIFIABLE, Identified, IdentifyError, IdentifyOptions, Record, Smoother, Speeds, TorqueSource, identify,
+    scenario_with_plant,
 };
 use pendubot_core::scenario::{Key, Scenario};
 
@@ -37,9 +38,14 @@ pub struct IdentifyArgs {
     /// the measured angles.
     #[arg(long, value_name = "FROM", default_value = "measured", value_parser = Speeds::NAMES)]
     pub speeds: String,
-    /// The half-width of the derivative filter's window, s.
-    #[arg(long, value_name = "S", default_value_t = 0.003)]
+    /// The half-width of the local quadratic filter's window, s.
+    #[arg(long, value_name = "S", default_value_t = 0.003, conflicts_with = "cutoff")]
     pub window: f64,
+    /// Filter with a fourth-order Butterworth low-pass at this frequency instead,
+    /// forward and backward (for a robot whose torque chatters faster than its arm
+    /// follows: 4 Hz for the DFKI pendubot's records).
+    #[arg(long, value_name = "HZ", allow_negative_numbers = true)]
+    pub cutoff: Option<f64>,
     /// The largest condition number of the scaled regressor that counts as excited.
     #[arg(long, value_name = "N", default_value_t = 1e3)]
     pub condition_limit: f64,
@@ -93,6 +99,11 @@ pub(crate) fn run(args: IdentifyArgs) -> Result<i32> {
             super::figure(args.window)
         );
     }
+    if let Some(hz) = args.cutoff
+        && !(hz.is_finite() && hz > 0.0)
+    {
+        bail!("--cutoff {}: give a positive frequency in Hz", super::figure(hz));
+    }
     if !(args.condition_limit.is_finite() && args.condition_limit >= 1.0) {
         bail!(
             "--condition-limit {}: give a number of at least 1",
@@ -111,21 +122,48 @@ pub(crate) fn run(args: IdentifyArgs) -> Result<i32> {
         .iter()
         .map(|p| Record::load(p))
         .collect::<Result<Vec<_>, _>>()?;
+    let smoother = match args.cutoff {
+        Some(cutoff) => {
+            for (path, r) in args.records.iter().zip(&records) {
+                let nyquist = 0.5 * r.rate();
+                if cutoff >= nyquist {
+                    bail!(
+                        "--cutoff {}: {} is sampled at {:.0} Hz; give a cut-off under half that, {nyquist:.0} Hz",
+                        super::figure(cutoff),
+                        path.display(),
+                        r.rate()
+                    );
+                }
+            }
+            Smoother::Butterworth { cutoff }
+        }
+        None => Smoother::Quadratic {
+            half_width: args.window,
+        },
+    };
     let options = IdentifyOptions {
         keys,
-        half_width: args.window,
+        smoother,
         torque: TorqueSource::from_name(&args.torque).unwrap_or_default(),
         condition_limit: args.condition_limit,
         speeds: Speeds::from_name(&args.speeds).unwrap_or_default(),
     };
-    let found = identify(&records, &base, &options).context("identify")?;
+    let found = match identify(&records, &base, &options) {
+        Ok(found) => found,
+        // Sample by sample, a torque that chatters faster than the arm follows as a
+        // rigid body (a bang-bang balancer) makes no plant: say what does.
+        Err(e @ IdentifyError::Invalid(_)) if args.cutoff.is_none() => bail!(
+            "identify: {e}; if the robot's torque chatters faster than its arm follows, fit below it with a low-pass: --cutoff HZ (4 for the DFKI pendubot's records)"
+        ),
+        Err(e) => return Err(anyhow::Error::new(e).context("identify")),
+    };
     let seconds = start.elapsed().as_secs_f64();
     let mut text = format!(
-        "{} records, {} torque, {} speeds, filter: local quadratic over +-{} s; {seconds:.2} s\n",
+        "{} records, {} torque, {} speeds, filter: {}; {seconds:.2} s\n",
         records.len(),
         args.torque,
         args.speeds,
-        args.window
+        smoother.describe()
     );
     text += &table(&found);
     Stdout::print(text)?;

@@ -57,6 +57,18 @@ fn replaying_our_own_run_on_its_plant_is_exact_to_round_off() {
         for (c, w) in last.worst.iter().enumerate() {
             assert!(*w < 1e-9, "{preset}: worst error of component {c} after 1 s: {w:e}");
         }
+        // In steps shorter than the run's (three to a sample instead of two) the
+        // replay keeps to the record's clock: only RK4's truncation differs (the
+        // larger with the Coulomb friction's steep arctangent).
+        let mut finer = options.clone();
+        finer.max_dt = 0.0007;
+        let fine = replay(&setup.model, &record, &finer).unwrap();
+        for (c, w) in fine.horizons.last().unwrap().worst.iter().enumerate() {
+            assert!(
+                *w < 1e-3,
+                "{preset}: in finer steps, worst error of component {c} after 1 s: {w:e}"
+            );
+        }
         // The same record on the other plant is far off: the test can fail.
         let other = setup_of(
             if preset == "dfki-pendubot" {
@@ -181,6 +193,7 @@ fn a_parameter_the_record_does_not_excite_is_refused_by_name() {
                 state: State::new(t.sin(), t.cos(), 0.0, 0.0),
                 tau_measured: (1.7 * t).sin(),
                 tau_commanded: 0.0,
+                tau_elbow: 0.0,
             }
         })
         .collect();
@@ -202,4 +215,52 @@ fn a_parameter_the_record_does_not_excite_is_refused_by_name() {
         "{e}"
     );
     assert!(e.contains("condition number"), "{e}");
+}
+
+#[test]
+fn the_dfki_records_low_passed_at_4_hz_give_the_labs_inertias() {
+    use pendubot_core::record::Smoother;
+    let records: Vec<Record> = ["174435", "174932", "175617"]
+        .map(|r| {
+            let path = format!("{}/../../assets/records/dfki-a0-{r}.csv.gz", env!("CARGO_MANIFEST_DIR"));
+            Record::load(std::path::Path::new(&path)).unwrap()
+        })
+        .to_vec();
+    // The elbow's motor cancels the elbow's friction: its torque is read.
+    assert!(records[0].samples.iter().any(|s| s.tau_elbow.abs() > 0.05));
+    let lab = setup_of("dfki-pendubot-friction", &[]).model;
+    let options = IdentifyOptions {
+        smoother: Smoother::Butterworth { cutoff: 4.0 },
+        torque: pendubot_core::record::TorqueSource::Commanded,
+        ..IdentifyOptions::default()
+    };
+    let found = identify(&records, &lab, &options).unwrap();
+    // The five thetas within 6% of the lab's identified model (whose own fit is
+    // another method on other runs), each well determined.
+    for (e, lab) in found.estimates.iter().zip(lab.params.theta) {
+        assert!(
+            (e.value / lab - 1.0).abs() < 0.06,
+            "{}: {} against the lab's {lab}",
+            e.key.name(),
+            e.value
+        );
+        assert!(
+            e.std_error < 0.05 * e.value,
+            "{}: {} +- {}",
+            e.key.name(),
+            e.value,
+            e.std_error
+        );
+    }
+    // The fit explains the torque: the residual under 15% of it.
+    assert!(
+        found.residual[0] < 0.15 * found.torque_rms,
+        "{:?} of {}",
+        found.residual,
+        found.torque_rms
+    );
+    // Sample by sample (the local quadratic of a few milliseconds) the balancer's
+    // chatter dominates and no plant fits.
+    let sample_level = identify(&records, &lab, &IdentifyOptions::default());
+    assert!(sample_level.is_err(), "{sample_level:?}");
 }

@@ -1,5 +1,6 @@
 //! Identification: the plant's parameters by least squares on its dynamics, which are
-//! linear in them. With `D ddq = (tau1, 0) - C dq - g - friction` (5.4), a row per
+//! linear in them. With `D ddq = (tau1, tau2) - C dq - g - friction` (5.4; tau2 is the
+//! elbow's torque where a robot has one there, 0 on a pendubot), a row per
 //! joint and sample, whose columns are what multiplies each parameter:
 //!
 //! ```text
@@ -9,7 +10,7 @@
 //!         + Ir ((gr^2 + 1) ddq1 - gr ddq2) + b1 dq1 + cf1 atan(k dq1)   = tau1
 //! elbow:    theta2 (ddq1 + ddq2) + theta3 (cos q2 ddq1 + sin q2 dq1^2)
 //!         + theta5 g cos(q1 + q2) + Ir (gr^2 ddq2 - gr ddq1)
-//!         + b2 dq2 + cf2 atan(k dq2)                                     = 0
+//!         + b2 dq2 + cf2 atan(k dq2)                                     = tau2
 //! ```
 //!
 //! for known g, gear ratio gr and Coulomb steepness k, from the measured angles and
@@ -23,7 +24,7 @@
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use thiserror::Error;
 
-use super::smooth::filter;
+use super::smooth::Smoother;
 use super::{Record, TorqueSource};
 use crate::model::{Model, Params};
 use crate::scenario::Key;
@@ -48,8 +49,8 @@ pub const IDENTIFIABLE: [Key; 10] = [
 pub struct IdentifyOptions {
     /// The parameters to estimate (the others keep the base plant's values).
     pub keys: Vec<Key>,
-    /// The half-width of the derivative filter's window, s.
-    pub half_width: f64,
+    /// The zero-phase filter every column and the torques go through.
+    pub smoother: Smoother,
     /// The torque the robot applied.
     pub torque: TorqueSource,
     /// The largest condition number of the regressor (columns scaled to unit length)
@@ -90,7 +91,7 @@ impl Default for IdentifyOptions {
     fn default() -> Self {
         Self {
             keys: IDENTIFIABLE.to_vec(),
-            half_width: 0.003,
+            smoother: Smoother::Quadratic { half_width: 0.003 },
             torque: TorqueSource::Measured,
             condition_limit: 1e3,
             speeds: Speeds::Measured,
@@ -225,21 +226,26 @@ fn columns(f: &super::smooth::Filtered<12>, gr: f64) -> [[f64; 10]; 2] {
     ]
 }
 
-/// `record` with each speed replaced by the filtered derivative of its angle (the
-/// samples the filter's window does not fit in are left out).
-fn with_speeds_of_angles(record: &Record, half_width: f64) -> Record {
-    let slopes = filter(record, half_width, TorqueSource::Measured, |w| [w.state.q1, w.state.q2]);
-    let mut samples = Vec::with_capacity(slopes.len());
-    let mut j = 0;
-    for f in &slopes {
-        while record.samples[j].t < f.t {
-            j += 1;
+/// `record` with each speed replaced by the filtered derivative of its angle, taken
+/// at the filter's output nearest after each sample (the samples the filter leaves
+/// out at the ends are left out).
+fn with_speeds_of_angles(record: &Record, smoother: Smoother) -> Record {
+    let slopes = smoother.apply(record, TorqueSource::Measured, |w| [w.state.q1, w.state.q2]);
+    let mut samples: Vec<super::RecordSample> = Vec::with_capacity(slopes.len());
+    let mut next = slopes.iter().peekable();
+    for s in &record.samples {
+        while next.next_if(|f| f.t < s.t).is_some() {}
+        if let Some(f) = next.peek() {
+            let mut s = *s;
+            s.state.dq1 = f.slope[0];
+            s.state.dq2 = f.slope[1];
+            samples.push(s);
         }
-        let mut s = record.samples[j];
-        s.state.dq1 = f.slope[0];
-        s.state.dq2 = f.slope[1];
-        samples.push(s);
     }
+    // Before the filter's first output the sample has no speed of its own.
+    let start = slopes.first().map_or(f64::INFINITY, |f| f.t);
+    let end = slopes.last().map_or(f64::NEG_INFINITY, |f| f.t);
+    samples.retain(|s| s.t >= start - 1e-9 && s.t <= end);
     Record {
         origin: record.origin.clone(),
         format: record.format,
@@ -297,15 +303,15 @@ pub fn identify(records: &[Record], base: &Model, options: &IdentifyOptions) -> 
         let r = match options.speeds {
             Speeds::Measured => r,
             Speeds::Angles => {
-                derived = with_speeds_of_angles(r, options.half_width);
+                derived = with_speeds_of_angles(r, options.smoother);
                 &derived
             }
         };
-        let filtered = filter(r, options.half_width, options.torque, |w| signals(w, g, k));
+        let filtered = options.smoother.apply(r, options.torque, |w| signals(w, g, k));
         for s in &filtered {
             let rows = columns(s, gr);
             for (j, row) in rows.iter().enumerate() {
-                let rhs = if j == 0 { s.tau } else { 0.0 };
+                let rhs = if j == 0 { s.tau } else { s.tau_elbow };
                 // The parameters not estimated go to the right-hand side.
                 let known: f64 = (0..10).filter(|i| !free.contains(i)).map(|i| row[i] * fixed[i]).sum();
                 a.push(*row);
@@ -316,7 +322,7 @@ pub fn identify(records: &[Record], base: &Model, options: &IdentifyOptions) -> 
         segments.push(a.len() / 2);
         // The filter correlates the residuals over its window: the lags the standard
         // errors take in (Newey and West's weights) span twice its samples.
-        lag = lag.max((4.0 * options.half_width * r.rate()).ceil() as usize);
+        lag = lag.max((2.0 * options.smoother.correlation_span() * r.rate()).ceil() as usize);
     }
     let n = a.len() / 2;
     if n < 4 * p.max(1) {

@@ -42,6 +42,9 @@ const PLATFORM_COLUMNS: [&str; 7] = [
     "tau_meas1",
 ];
 
+/// The platform's elbow torque, where a record has it.
+const PLATFORM_ELBOW: &str = "tau_con2";
+
 /// Our own trace's columns a record must have.
 const SIMULATION_COLUMNS: [&str; 6] = ["t", "q1", "dq1", "q2", "dq2", "tau"];
 
@@ -160,7 +163,11 @@ impl Record {
             let platform = missing(&PLATFORM_COLUMNS);
             let simulation = missing(&SIMULATION_COLUMNS);
             if platform.is_empty() {
-                (Format::Platform, PLATFORM_COLUMNS.to_vec())
+                let mut c = PLATFORM_COLUMNS.to_vec();
+                if find(PLATFORM_ELBOW).is_some() {
+                    c.push(PLATFORM_ELBOW);
+                }
+                (Format::Platform, c)
             } else if simulation.is_empty() {
                 let mut c = SIMULATION_COLUMNS.to_vec();
                 if missing(&SIMULATION_MEASURED).is_empty() {
@@ -226,6 +233,7 @@ impl Record {
                     state: State::new(v[1] - FRAC_PI_2, v[3], v[2], v[4]),
                     tau_commanded: v[5],
                     tau_measured: v[6],
+                    tau_elbow: v.get(7).copied().unwrap_or(0.0),
                 })
                 .collect(),
             Format::Simulation => rows
@@ -242,6 +250,7 @@ impl Record {
                         state,
                         tau_measured: next[5],
                         tau_commanded: commanded,
+                        tau_elbow: 0.0,
                     }
                 })
                 .collect(),

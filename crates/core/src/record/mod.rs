@@ -13,7 +13,7 @@ pub use identify::{
 };
 pub use load::{Format, RecordError};
 pub use replay::{HorizonError, OverlayPoint, ReplayError, ReplayOptions, ReplayReport, replay};
-pub use smooth::{Filtered, Smoothed, filter, smooth};
+pub use smooth::{Filtered, Smoothed, Smoother, filter, lowpass, smooth};
 
 use crate::model::State;
 
@@ -28,6 +28,10 @@ pub struct RecordSample {
     pub tau_measured: f64,
     /// The torque the controller commanded, held from this sample to the next, N m.
     pub tau_commanded: f64,
+    /// The torque commanded at the elbow, held to the next sample, N m: the DFKI
+    /// robot has a motor there that its controller uses to cancel the elbow's
+    /// friction (its `tau_con2`); 0 where a record has none, as on a pendubot proper.
+    pub tau_elbow: f64,
 }
 
 /// Which of a record's torques drives a replay or an identification.

@@ -155,7 +155,7 @@ fn replay_from(
         // The fewest equal steps no longer than max_dt (a hair of slack: a step that
         // is max_dt in decimal is not cut in two by its rounding).
         let n = ((h / options.max_dt) * (1.0 - 1e-9)).ceil().max(1.0);
-        sim.config.dt = h / n;
+        sim.set_dt(h / n);
         sim.controller.0 = options.torque.of(&s[k]);
         for _ in 0..n as u64 {
             if sim.step().is_err() {

@@ -203,6 +203,14 @@ impl<C: Controller> Simulation<C> {
         self.control_params = control_params;
     }
 
+    /// Changes the integration step from the next step on (a replay follows a
+    /// record's irregular clock). The simulation's clock, steps times the step, then
+    /// no longer tells the time elapsed: for a run whose states alone count.
+    pub fn set_dt(&mut self, dt: f64) {
+        self.config.dt = dt;
+        self.run.dt = dt;
+    }
+
     /// The one run's own parts.
     fn lane(&self) -> &LaneRun {
         // A simulation's loop has its one lane from the start.
