@@ -1,10 +1,11 @@
 //! The pictures of the compute commands (`basin --out`, `basin-merge --out`,
-//! `robustness --out`): drawn by the app's frame routine where this binary has it (the
+//! `robustness --out`, `leaderboard --out`, `replay --out`): drawn by the app's frame routine where this binary has it (the
 //! feature `render`), refused in words where it has not, before any run starts.
 
 use pendubot_batch::Map;
 use pendubot_batch::robustness::leaderboard::{Board, Row};
 use pendubot_batch::robustness::{Protocol, RunRecord, Scores};
+use pendubot_core::record::ReplayReport;
 use pendubot_core::scenario::Scenario;
 
 #[cfg(feature = "render")]
@@ -18,6 +19,7 @@ mod drawn {
 
     use pendubot_app::headless::{FrameMaker, map_frame_scale};
     use pendubot_app::ui::leaderboard_picture::{BoardPicture, board_frame_ui};
+    use pendubot_app::ui::replay_picture::{ReplayPicture, replay_frame_ui};
     use pendubot_app::ui::robustness_picture::{Picture, picture_frame_ui};
 
     use super::*;
@@ -54,14 +56,7 @@ mod drawn {
             scores: &Scores,
         ) -> Result<Vec<u8>> {
             let picture = Picture::new(protocol, name, records, scores);
-            let ctx = self.0.context().clone();
-            let theme = ctx.options(|o| o.theme_preference);
-            ctx.set_theme(egui::Theme::Light);
-            let rgba = self
-                .0
-                .render_ui(size, map_frame_scale(size), |ui| picture_frame_ui(ui, &picture));
-            ctx.set_theme(theme);
-            rgba
+            self.light(size, |ui| picture_frame_ui(ui, &picture))
         }
 
         /// A board's ranked rows, a panel per column, in the light theme, RGBA.
@@ -73,12 +68,29 @@ mod drawn {
             titles: &[String],
         ) -> Result<Vec<u8>> {
             let picture = BoardPicture::new(board, rows, titles);
+            self.light(size, |ui| board_frame_ui(ui, &picture))
+        }
+
+        /// A replay's errors against the horizon and its whole run overlaid, in the
+        /// light theme, RGBA.
+        pub(crate) fn replay(
+            &mut self,
+            size: [u32; 2],
+            report: &ReplayReport,
+            caption: String,
+            threshold: f64,
+        ) -> Result<Vec<u8>> {
+            let picture = ReplayPicture::new(report, caption, threshold);
+            self.light(size, |ui| replay_frame_ui(ui, &picture))
+        }
+
+        /// `draw` as a frame of `size` in the light theme (for print), RGBA; the
+        /// context's theme is left as it was.
+        fn light(&mut self, size: [u32; 2], draw: impl FnMut(&mut egui::Ui)) -> Result<Vec<u8>> {
             let ctx = self.0.context().clone();
             let theme = ctx.options(|o| o.theme_preference);
             ctx.set_theme(egui::Theme::Light);
-            let rgba = self
-                .0
-                .render_ui(size, map_frame_scale(size), |ui| board_frame_ui(ui, &picture));
+            let rgba = self.0.render_ui(size, map_frame_scale(size), draw);
             ctx.set_theme(theme);
             rgba
         }
@@ -127,6 +139,10 @@ mod refused {
         }
 
         pub(crate) fn leaderboard(&mut self, _: [u32; 2], _: &Board, _: &[Row], _: &[String]) -> Result<Vec<u8>> {
+            match *self {}
+        }
+
+        pub(crate) fn replay(&mut self, _: [u32; 2], _: &ReplayReport, _: String, _: f64) -> Result<Vec<u8>> {
             match *self {}
         }
     }

@@ -9,8 +9,9 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 
+use super::pictures::{Painter, parse_size};
 use super::{Reports, ScenarioArgs, Stdout, check_distinct, check_output, is_stdout, stdout_output};
-use pendubot_core::output::{Staged, commit, number, write_staged};
+use pendubot_core::output::{Staged, commit, number, stage_png, write_staged};
 use pendubot_core::record::{Record, ReplayOptions, ReplayReport, TorqueSource, replay};
 
 #[derive(Debug, Args)]
@@ -33,6 +34,15 @@ pub struct ReplayArgs {
     /// The angle error, rad, whose crossing the report quotes.
     #[arg(long, value_name = "RAD", default_value_t = 0.1)]
     pub threshold: f64,
+    /// Write the picture (the errors against the horizon, the whole run overlaid) here.
+    #[arg(long, value_name = "FILE.png")]
+    pub out: Option<PathBuf>,
+    /// The picture's size in pixels.
+    #[arg(long, value_name = "WxH", default_value = "1440x900")]
+    pub size: String,
+    /// The adapter the picture is drawn on, by (part of) its name.
+    #[arg(long, value_name = "NAME")]
+    pub adapter: Option<String>,
     /// Write the errors at each horizon as CSV here, or to standard output with -.
     #[arg(long, value_name = "FILE|-")]
     pub csv: Option<PathBuf>,
@@ -95,9 +105,18 @@ fn quote(report: &ReplayReport, threshold: f64, horizon: f64) -> String {
     }
 }
 
-/// The outputs can be written and are different files.
+/// The outputs can be written and are different files, and the picture is a PNG.
 fn check_outputs(args: &ReplayArgs) -> Result<()> {
-    let outputs = [("--csv", args.csv.as_deref()), ("--json", args.json.as_deref())];
+    if let Some(out) = &args.out
+        && !out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"))
+    {
+        bail!("--out {}: give a file name ending in .png", out.display());
+    }
+    let outputs = [
+        ("--out", args.out.as_deref()),
+        ("--csv", args.csv.as_deref()),
+        ("--json", args.json.as_deref()),
+    ];
     stdout_output(&outputs)?;
     let named: Vec<(&str, &Path)> = outputs.iter().filter_map(|(f, p)| p.map(|p| (*f, p))).collect();
     for (i, a) in named.iter().enumerate() {
@@ -126,6 +145,16 @@ pub(crate) fn run(args: ReplayArgs) -> Result<i32> {
         );
     }
     check_outputs(&args)?;
+    let size = parse_size(&args.size)?;
+    // The adapter is found, and the size checked, before any replay runs.
+    let mut painter = match &args.out {
+        Some(_) => {
+            let painter = Painter::new(args.adapter.as_deref(), "replay's picture")?;
+            painter.check_size(size)?;
+            Some(painter)
+        }
+        None => None,
+    };
     let record = Record::load(&args.record)?;
     let mut options = ReplayOptions::new(args.horizon);
     options.every = usize::try_from(args.every).unwrap_or(usize::MAX);
@@ -168,9 +197,25 @@ pub(crate) fn run(args: ReplayArgs) -> Result<i32> {
             h.horizon, h.rms[0], h.rms[2], h.worst[0], h.worst[2], h.rms[1], h.rms[3]
         );
     }
-    text += &quote(&report, args.threshold, args.horizon);
+    let quoted = quote(&report, args.threshold, args.horizon);
+    text += &quoted;
     text += "\n";
     reports.print(text)?;
+    let picture = match &mut painter {
+        Some(painter) => {
+            let file = args.record.file_name().map_or_else(
+                || args.record.display().to_string(),
+                |f| f.to_string_lossy().into_owned(),
+            );
+            let caption = format!("{name} replayed against {file} (the {} torque): {quoted}", args.torque);
+            Some(
+                painter
+                    .replay(size, &report, caption, args.threshold)
+                    .context("--out")?,
+            )
+        }
+        None => None,
+    };
     let mut staged: Vec<Staged> = Vec::new();
     if let Some(path) = &args.csv {
         if is_stdout(path) {
@@ -184,7 +229,10 @@ pub(crate) fn run(args: ReplayArgs) -> Result<i32> {
     if let Some(path) = &args.json {
         super::stage_text("--json", path, &json(&report, args.threshold), &mut staged)?;
     }
+    if let (Some(path), Some(rgba)) = (&args.out, &picture) {
+        staged.push(stage_png(path, size[0], size[1], rgba).context("--out")?);
+    }
     commit(staged)?;
-    super::report_written(reports, &[args.csv.as_ref(), args.json.as_ref()])?;
+    super::report_written(reports, &[args.csv.as_ref(), args.json.as_ref(), args.out.as_ref()])?;
     Ok(0)
 }

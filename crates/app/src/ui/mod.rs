@@ -27,6 +27,8 @@ pub mod maps;
 pub(crate) mod plant;
 pub mod plots;
 pub mod presentation;
+pub mod reference;
+pub mod replay_picture;
 pub mod robustness;
 pub mod robustness_picture;
 mod shared;
