@@ -93,6 +93,44 @@ fn close(a: [u8; 3], c: [f32; 4]) -> bool {
 }
 
 #[test]
+fn the_trajectory_laws_reference_shows_as_a_ghost_arm_where_the_reference_is() {
+    use pendubot_app::ui::reference::{Reference, ReferenceKind};
+    // The TVLQR preset started 1.2 rad off its trajectory: at t = 0 the reference
+    // hangs straight down while the arm points out to the side.
+    let mut tracked = Scenario::preset("dfki-tvlqr").expect("preset");
+    tracked.set("initial.q1=-0.37").expect("q1");
+    let mut untracked = tracked.clone();
+    untracked.set("swing.law=energy").expect("law");
+    let (w, h) = (480u32, 480u32);
+    let lengths = tracked.model().expect("model").lengths;
+    let margin = 8.0;
+    let layout = ArmLayout::new(Vec2::new(w as f32 - 2.0 * margin, h as f32 - 2.0 * margin), lengths);
+    let at = |p: Vec2| p + Vec2::splat(margin);
+    let reference = Reference::of_scenario(&tracked)
+        .expect("a trajectory")
+        .at(0.0)
+        .expect("from t = 0");
+    let (elbow, tip) = layout.joints(lengths, reference.q1, reference.q2);
+    let ghost = at(elbow.lerp(tip, 0.6));
+    let [r, g, b] = ReferenceKind::Trajectory.rgb().map(i32::from);
+    let tint = |c: [u8; 3]| {
+        let [cr, cg, cb] = c.map(i32::from);
+        // The ghost's hue: green well above red and blue, as in its colour.
+        (cg - cr, cg - cb)
+    };
+    assert!(g - r > 60 && g - b > 60, "the colour is green");
+    let with = pixel(&render(tracked, 0.0, spec(w, h, ViewMode::Arm)), w, ghost);
+    let without = pixel(&render(untracked, 0.0, spec(w, h, ViewMode::Arm)), w, ghost);
+    let (over_red, over_blue) = tint(with);
+    assert!(over_red > 25 && over_blue > 25, "no ghost at {ghost}: {with:?}");
+    let (over_red, over_blue) = tint(without);
+    assert!(
+        over_red < 10 && over_blue < 10,
+        "a ghost with no trajectory law at {ghost}: {without:?}"
+    );
+}
+
+#[test]
 fn links_and_joints_lie_where_the_kinematics_put_them() {
     // Known angles, no history (t = 0): link 1 at 0.4 rad, link 2 at 1.9 rad from it.
     let (q1, q2) = (0.4, 1.9);

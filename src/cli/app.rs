@@ -1,7 +1,12 @@
 //! `pendubot app` (and `pendubot` alone): the window.
 
-use anyhow::Result;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
 use clap::Args;
+use pendubot_app::ui::reference::Reference;
+use pendubot_core::model::State;
+use pendubot_core::record::Record;
 
 use super::{CompareArgs, ScenarioArgs};
 use pendubot_core::scenario::lesson::{Lesson, lesson_names};
@@ -21,6 +26,12 @@ pub struct AppArgs {
     pub bench_seconds: Option<f64>,
     #[arg(long, value_name = "NAME|FILE", help = lesson_help(), conflicts_with_all = ["scenario", "set", "compare", "compare_set"])]
     pub lesson: Option<String>,
+    /// Play a robot's record beside the run (the DFKI platform's measured-data CSV or a
+    /// `pendubot simulate --csv` trace, plain or gzip-compressed): a ghost arm at the
+    /// measured angles and a trace of the error to them. The run starts from the
+    /// record's first measured state.
+    #[arg(long, value_name = "RECORD", conflicts_with = "lesson")]
+    pub record: Option<PathBuf>,
 }
 
 /// `--lesson`'s help, naming the built-in lessons.
@@ -34,10 +45,18 @@ fn lesson_help() -> String {
 pub(crate) fn run(args: AppArgs) -> Result<i32> {
     // A lesson is checked whole (every step's scenario built) before the window opens.
     let lesson = args.lesson.as_deref().map(Lesson::load).transpose()?;
-    let scenario = match lesson.as_ref().and_then(|l| l.steps.first()) {
+    let mut scenario = match lesson.as_ref().and_then(|l| l.steps.first()) {
         Some(step) => step.scenario.clone(),
         None => args.scenario.load()?,
     };
+    let record = args.record.as_deref().map(load_record).transpose()?;
+    if let Some((start, _)) = &record {
+        let initial = &mut scenario.initial;
+        (initial.q1, initial.dq1, initial.q2, initial.dq2) = (start.q1, start.dq1, start.q2, start.dq2);
+        scenario
+            .setup()
+            .context("--record: the scenario from the record's first state")?;
+    }
     let compare = args.compare.load(&args.scenario, &scenario)?;
     let (low, high) = pendubot_core::scenario::lesson::TIME_SCALES;
     if !(args.time_scale.is_finite() && (low..=high).contains(&args.time_scale)) {
@@ -54,6 +73,21 @@ pub(crate) fn run(args: AppArgs) -> Result<i32> {
         time_scale: args.time_scale,
         bench_seconds: args.bench_seconds,
         lesson,
+        record: record.map(|(_, reference)| reference),
     })?;
     Ok(0)
+}
+
+/// `--record`'s run: its first measured state and the run to show beside the arm.
+fn load_record(path: &Path) -> Result<(State, Reference)> {
+    let record = Record::load(path)?;
+    let first = record
+        .samples
+        .first()
+        .map(|s| s.state)
+        .context("--record: the record has no samples")?;
+    let name = path
+        .file_name()
+        .map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+    Ok((first, Reference::of_record(&record, format!("record {name}"))))
 }

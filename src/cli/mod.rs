@@ -460,6 +460,7 @@ pub fn run(cli: Cli) -> Result<i32> {
             time_scale: 10.0,
             bench_seconds: None,
             lesson: None,
+            record: None,
         }),
         #[cfg(not(feature = "window"))]
         None => anyhow::bail!(

@@ -169,6 +169,18 @@ pub struct ArmScene {
     pub show_ghost: bool,
     /// The compared run's (q1, q2), drawn over this arm in its own colour.
     pub compare: Option<[f64; 2]>,
+    /// Arms drawn translucent over this one (a trajectory law's reference, a robot's
+    /// record), each at its own angles in its own colour.
+    pub ghosts: Vec<GhostArm>,
+}
+
+/// An arm drawn translucent at given angles beside the simulated one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GhostArm {
+    /// (q1, q2), rad: link 1 from the horizontal, link 2 relative to link 1.
+    pub q: [f64; 2],
+    /// Its colour, the alpha its translucency.
+    pub colour: [f32; 4],
 }
 
 fn with_alpha(c: [f32; 4], a: f32) -> [f32; 4] {
@@ -244,6 +256,14 @@ impl ArmScene {
             out.push(ShapeInstance::capsule(e, t, 0.45 * r, pal.compare));
             out.push(ShapeInstance::disc(e, 0.5 * r, pal.compare));
             out.push(ShapeInstance::disc(t, 0.4 * r, pal.compare));
+        }
+        for ghost in &self.ghosts {
+            // As wide as the simulated arm but translucent: where the two agree the
+            // ghost only tints it, where they part both show whole.
+            let (e, t) = layout.joints(self.lengths, ghost.q[0], ghost.q[1]);
+            out.push(ShapeInstance::capsule(o, e, 0.9 * r, ghost.colour));
+            out.push(ShapeInstance::capsule(e, t, 0.7 * r, ghost.colour));
+            out.push(ShapeInstance::disc(t, 0.45 * r, ghost.colour));
         }
         out
     }
@@ -409,5 +429,44 @@ impl egui_wgpu::CallbackTrait for ArmCallback {
         pass.set_bind_group(0, &res.bind_group, &[]);
         pass.set_vertex_buffer(0, res.instances.slice(..));
         pass.draw(0..6, 0..res.count);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene(ghosts: Vec<GhostArm>) -> ArmScene {
+        ArmScene {
+            lengths: [0.3, 0.2],
+            q1: 0.3,
+            q2: -0.2,
+            tau: 1.0,
+            tau_full_scale: 5.0,
+            trail: Vec::new(),
+            palette: ArmPalette::new(false),
+            show_ghost: true,
+            compare: None,
+            ghosts,
+        }
+    }
+
+    #[test]
+    fn a_ghost_arm_is_drawn_over_the_arm_at_its_own_angles_and_nothing_else_moves() {
+        let size = Vec2::new(400.0, 300.0);
+        let plain = scene(Vec::new()).shapes(size);
+        let colour = [0.9, 0.1, 0.6, 0.45];
+        let q = [std::f64::consts::FRAC_PI_2, 0.4];
+        let with = scene(vec![GhostArm { q, colour }]);
+        let shapes = with.shapes(size);
+        // The arm's own shapes are the same, bit for bit, with three more on top.
+        assert_eq!(shapes[..plain.len()], plain[..]);
+        assert_eq!(shapes.len(), plain.len() + 3);
+        let layout = ArmLayout::new(size, with.lengths);
+        let (elbow, tip) = layout.joints(with.lengths, q[0], q[1]);
+        let added = &shapes[plain.len()..];
+        assert!(added.iter().all(|s| s.color == colour));
+        assert_eq!(added[0].b, <[f32; 2]>::from(elbow));
+        assert_eq!(added[1].b, <[f32; 2]>::from(tip));
     }
 }

@@ -6,5 +6,5 @@ pub mod arm;
 pub mod frame;
 pub mod video;
 
-pub use arm::{ArmCallback, ArmLayout, ArmPalette, ArmResources, ArmScene, ShapeInstance};
+pub use arm::{ArmCallback, ArmLayout, ArmPalette, ArmResources, ArmScene, GhostArm, ShapeInstance};
 pub use frame::{FrameRenderer, Offscreen, PendingFrame};

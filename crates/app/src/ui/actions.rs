@@ -176,6 +176,7 @@ impl LabApp {
         let shared = &mut self.shared;
         if shared.edited.validate() {
             shared.data.set_lengths(shared.edited.setup_lengths());
+            shared.data.follow_trajectory(&shared.edited.scenario);
             self.link
                 .send(Command::Update(Box::new(shared.edited.scenario.clone())));
         }
@@ -197,6 +198,7 @@ impl LabApp {
         let shared = &mut self.shared;
         shared.edited.replace(scenario)?;
         shared.data.set_lengths(shared.edited.setup_lengths());
+        shared.data.follow_trajectory(&shared.edited.scenario);
         self.link.send(Command::Load(Box::new(shared.edited.scenario.clone())));
         self.follow_compare();
         Ok(())

@@ -5,9 +5,10 @@ use egui::Vec2;
 
 use super::lesson::{LessonPlayer, caption_ui};
 use super::presentation::{high_contrast_arm, time_and_mode_ui};
+use super::reference::Reference;
 use super::{Action, KICK_AMPLITUDE, KICK_PER_LINK, Shared};
 use pendubot_core::sim::Joint;
-use pendubot_render::{ArmCallback, ArmLayout, ArmPalette, ArmScene};
+use pendubot_render::{ArmCallback, ArmLayout, ArmPalette, ArmScene, GhostArm};
 
 /// What the user is dragging in the arm view.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -162,6 +163,22 @@ impl ArmView {
         } else {
             data.trail.iter().map(|p| [p[1], p[2]]).collect()
         };
+        // The reference and the record at the run's time, while they last.
+        let now = data.latest.map_or(0.0, |s| s.t);
+        let ghosts: Vec<(&Reference, GhostArm)> = data
+            .references
+            .iter()
+            .filter_map(|r| {
+                let x = r.at(now)?;
+                Some((
+                    r,
+                    GhostArm {
+                        q: [x.q1, x.q2],
+                        colour: r.kind.ghost_colour(),
+                    },
+                ))
+            })
+            .collect();
         let scene = ArmScene {
             lengths,
             q1,
@@ -177,6 +194,11 @@ impl ArmView {
             show_ghost: true,
             // The compared run's arm, unless the first is being posed.
             compare: compared.filter(|_| !posing),
+            ghosts: if posing {
+                Vec::new()
+            } else {
+                ghosts.iter().map(|(_, g)| *g).collect()
+            },
         };
         let shapes = scene.shapes(layout.size);
         ui.painter().add(egui_wgpu::Callback::new_paint_callback(
@@ -186,6 +208,16 @@ impl ArmView {
                 size_points: layout.size,
             },
         ));
+        // The ghosts' names, in their colours, at the view's top right.
+        for (i, (reference, _)) in ghosts.iter().enumerate() {
+            ui.painter().text(
+                rect.right_top() + Vec2::new(-8.0, 6.0 + 16.0 * i as f32),
+                egui::Align2::RIGHT_TOP,
+                format!("ghost arm: {}", reference.name),
+                egui::FontId::proportional(13.0),
+                reference.kind.colour(),
+            );
+        }
         if settings.presentation {
             time_and_mode_ui(ui, rect, data, settings);
         } else {

@@ -1,7 +1,9 @@
 //! What the UI keeps of the simulation: traces and short histories, fed by batches.
 
 use std::collections::VecDeque;
+use std::sync::Arc;
 
+use super::reference::Reference;
 use crate::backlog::Gap;
 use crate::worker::{Batch, Snapshot};
 use pendubot_core::control::Mode;
@@ -82,6 +84,23 @@ impl RealTraces {
     }
 }
 
+/// The runs drawn beside the simulated one.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct References {
+    /// The trajectory law's reference, with the `swing.trajectory` it was read from.
+    pub(crate) trajectory: Option<(String, Arc<Reference>)>,
+    /// A robot's record (`pendubot app --record`).
+    pub(crate) record: Option<Arc<Reference>>,
+}
+
+impl References {
+    /// Both, the trajectory's first.
+    pub(crate) fn iter(&self) -> impl Iterator<Item = &Reference> {
+        let trajectory = self.trajectory.as_ref().map(|(_, r)| r.as_ref());
+        trajectory.into_iter().chain(self.record.as_deref())
+    }
+}
+
 /// The simulation as the UI sees it: built only from samples and snapshots.
 pub struct ViewData {
     pub traces: TraceSet,
@@ -102,6 +121,11 @@ pub struct ViewData {
     /// The times the balancer lost the arm and the swing-up took over again
     /// (`switch.reswing`); the switches to the balancer are in `traces.switches`.
     pub(crate) lost: Vec<f64>,
+    /// The runs drawn beside this one; they belong to the scenario and the window, so a
+    /// reset keeps them.
+    pub(crate) references: References,
+    /// The simulated (q1, q2) minus the record's, while the record lasts.
+    pub(crate) record_error: [LateTrace; 2],
     last_mode: Option<Mode>,
     generation: u64,
     last_kept: f64,
@@ -120,6 +144,8 @@ impl ViewData {
             snapshot: None,
             latest: None,
             lost: Vec::new(),
+            references: References::default(),
+            record_error: Default::default(),
             last_mode: None,
             generation: 0,
             last_kept: f64::NEG_INFINITY,
@@ -131,12 +157,32 @@ impl ViewData {
     pub(crate) fn clear(&mut self, dt: f64, lengths: [f64; 2]) {
         *self = ViewData {
             generation: self.generation,
+            references: std::mem::take(&mut self.references),
             ..ViewData::new(dt, lengths)
         };
     }
 
     pub(crate) fn set_lengths(&mut self, lengths: [f64; 2]) {
         self.lengths = lengths;
+    }
+
+    /// The reference of `scenario`'s trajectory law, read again only when the
+    /// trajectory it names changes (sliders send the scenario many times a second).
+    pub(crate) fn follow_trajectory(&mut self, scenario: &pendubot_core::scenario::Scenario) {
+        let named = (scenario.swing.law == pendubot_core::scenario::SwingLaw::Trajectory)
+            .then(|| scenario.swing.trajectory.clone());
+        let now = self.references.trajectory.as_ref().map(|(n, _)| n.clone());
+        if named != now {
+            self.references.trajectory = Reference::of_scenario(scenario)
+                .zip(named)
+                .map(|(r, n)| (n, Arc::new(r)));
+        }
+    }
+
+    /// Shows `record` beside the run from now on (the error trace starts with the
+    /// next reset).
+    pub fn set_record(&mut self, record: Option<Reference>) {
+        self.references.record = record.map(Arc::new);
     }
 
     pub fn ingest(&mut self, batch: Batch) {
@@ -221,6 +267,13 @@ impl ViewData {
         }
         self.traces.push(s);
         self.real.push(s, self.traces.q1.interval());
+        if let Some(record) = &self.references.record {
+            let recorded = record.at(s.t);
+            let interval = self.traces.q1.interval();
+            let [e1, e2] = &mut self.record_error;
+            e1.push(s.t, interval, recorded.map(|x| s.state.q1 - x.q1));
+            e2.push(s.t, interval, recorded.map(|x| s.state.q2 - x.q2));
+        }
         self.latest = Some(*s);
         self.note_mode(s.t, s.mode);
         if s.t >= self.last_kept + HISTORY_INTERVAL - 1e-12 {
@@ -306,5 +359,45 @@ mod tests {
         s.disturbance = [0.0; 2];
         ideal.push(&s);
         assert!(ideal.real.q1.trace().is_none() && ideal.real.disturbance[1].trace().is_none());
+    }
+
+    #[test]
+    fn a_record_gives_the_error_trace_while_it_lasts_and_a_reset_keeps_it() {
+        use pendubot_core::record::{Format, Record, RecordSample};
+        let recorded = State::new(1.0, 0.0, -1.0, 0.0);
+        let record = Record {
+            origin: "test".to_string(),
+            format: Format::Platform,
+            samples: [5.0, 5.003, 5.0045]
+                .map(|t| RecordSample {
+                    t,
+                    state: recorded,
+                    tau_measured: 0.0,
+                    tau_commanded: 0.0,
+                    tau_elbow: 0.0,
+                })
+                .to_vec(),
+        };
+        let mut data = ViewData::new(1e-3, [0.1, 0.2]);
+        data.set_record(Some(Reference::of_record(&record, "r".to_string())));
+        let run = samples(&[Mode::Swing; 7], |_| None);
+        for s in &run[..5] {
+            data.push(s);
+        }
+        let [e1, e2] = data
+            .record_error
+            .each_ref()
+            .map(|e| e.trace().expect("started with the run"));
+        let x = run[4].state;
+        assert_eq!((e1.len(), e1.last()), (5, (x.q1 - 1.0) as f32));
+        assert_eq!(e2.last(), (x.q2 + 1.0) as f32);
+        // Past the record's end the trace goes on with gaps.
+        for s in &run[5..] {
+            data.push(s);
+        }
+        let e1 = data.record_error[0].trace().expect("started");
+        assert!(e1.len() == 7 && e1.last().is_nan());
+        data.clear(1e-3, [0.1, 0.2]);
+        assert!(data.references.record.is_some() && data.record_error[0].trace().is_none());
     }
 }

@@ -5,7 +5,7 @@ use egui_plot::{Legend, Line, Plot, PlotPoints, Points, VLine};
 use super::Shared;
 use super::compare::ComparePanel;
 use super::data::ViewData;
-use pendubot_core::model::Params;
+use pendubot_core::model::{Params, State};
 use pendubot_core::sim::Trace;
 
 /// A compared run drawn over the main one (`--compare`), and the legend's names of
@@ -100,6 +100,15 @@ pub(crate) fn phase_ui(
                 .collect();
             wrapped_path_ui(plot, "link 2 measured", &measured, units, faint(colour));
             wrapped_path_ui(plot, overlay.map_or("link 2", |o| o.names[0]), &path, units, colour);
+            // The reference and the record: their whole paths, and where they are now.
+            for reference in data.references.iter() {
+                let colour = reference.kind.colour();
+                wrapped_path_ui(plot, &reference.name, &reference.phase_path(), units, faint(colour));
+                if let Some(x) = reference.at(now) {
+                    let q2 = pendubot_core::model::wrap_angle(x.q2);
+                    plot.points(Points::new("", vec![[q2, x.dq2]]).radius(3.5).color(colour));
+                }
+            }
             if let Some(o) = overlay {
                 let path: Vec<[f64; 2]> = o
                     .data
@@ -311,11 +320,13 @@ pub(crate) fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, lo
     let (from, to) = time_window(data, history);
     let ppp = f64::from(ui.ctx().pixels_per_point());
     let columns = (f64::from(ui.available_width()) * ppp).max(16.0);
-    let height = ((ui.available_height() - 12.0) / 4.0).max(40.0);
+    let record_error = data.record_error[0].trace();
+    let count = if record_error.is_some() { 5.0 } else { 4.0 };
+    let height = ((ui.available_height() - 12.0) / count).max(40.0);
     let size_px = [columns, f64::from(height) * ppp];
     let switches = &data.traces.switches;
     let pulses = data.snapshot.as_ref().map_or(&[][..], |s| &s.pulses[..]);
-    let rows: [(&str, &str, &Trace, bool); 4] = [
+    let mut rows: Vec<(&str, &str, &Trace, bool)> = vec![
         ("energy", "E - E_top (J)", &data.traces.energy_error, false),
         (
             "lyapunov",
@@ -326,15 +337,19 @@ pub(crate) fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, lo
         ("torque", "tau (N m)", &data.traces.tau, false),
         ("angles", "q1, q2 (rad)", &data.traces.q1, false),
     ];
+    if let Some(trace) = record_error {
+        rows.push(("record", "error to the record (rad)", trace, false));
+    }
     // The compared run's trace of the same row.
     let compared = |id: &str| {
-        overlay.map(|o| {
+        overlay.and_then(|o| {
             let t = &o.data.traces;
             match id {
-                "energy" => &t.energy_error,
-                "lyapunov" => &t.lyapunov,
-                "torque" => &t.tau,
-                _ => &t.q1,
+                "energy" => Some(&t.energy_error),
+                "lyapunov" => Some(&t.lyapunov),
+                "torque" => Some(&t.tau),
+                "angles" => Some(&t.q1),
+                _ => None,
             }
         })
     };
@@ -364,6 +379,7 @@ pub(crate) fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, lo
                 let map = |v: f64| if log { v.max(1e-300).log10() } else { v };
                 let name = match (overlay, id) {
                     (Some(o), "angles") => format!("q1 {}", o.names[0]),
+                    (_, "record") => "q1 error".to_string(),
                     (Some(o), _) => o.names[0].to_string(),
                     (None, "angles") => "q1".to_string(),
                     (None, _) => label.to_string(),
@@ -395,6 +411,30 @@ pub(crate) fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, lo
                             PlotPoints::from(series(&data.traces.q2, from, to, size_px, |v| v)),
                         )
                         .width(1.2),
+                    );
+                    // The reference's and the record's angles, dashed in their colour.
+                    for reference in data.references.iter() {
+                        for (q, pick) in [
+                            ("q1", (|x: &State| x.q1) as fn(&State) -> f64),
+                            ("q2", |x: &State| x.q2),
+                        ] {
+                            plot.line(
+                                Line::new(
+                                    format!("{q} {}", reference.name),
+                                    PlotPoints::from(reference.series(from, to, pick)),
+                                )
+                                .color(reference.kind.colour())
+                                .style(egui_plot::LineStyle::dashed_dense())
+                                .width(1.2),
+                            );
+                        }
+                    }
+                }
+                if id == "record"
+                    && let Some(trace) = data.record_error[1].trace()
+                {
+                    plot.line(
+                        Line::new("q2 error", PlotPoints::from(series(trace, from, to, size_px, |v| v))).width(1.2),
                     );
                 }
                 if let (Some(o), Some(other)) = (overlay, compared(id)) {

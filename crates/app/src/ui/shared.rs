@@ -149,7 +149,8 @@ pub(crate) struct Shared {
 impl Shared {
     pub(crate) fn new(scenario: Scenario) -> Self {
         let edited = EditedScenario::new(scenario);
-        let data = ViewData::new(edited.scenario.sim.dt, edited.setup_lengths());
+        let mut data = ViewData::new(edited.scenario.sim.dt, edited.setup_lengths());
+        data.follow_trajectory(&edited.scenario);
         let status = match &edited.problem {
             Some(e) => format!("The scenario is not valid: {e}"),
             None => String::new(),

@@ -25,6 +25,8 @@ pub struct Options {
     pub bench_seconds: Option<f64>,
     /// A lesson to give from its first step (`--lesson`); it replaces `scenario`.
     pub lesson: Option<pendubot_core::scenario::lesson::Lesson>,
+    /// A robot's record played beside the run (`--record`): a ghost arm and the error.
+    pub record: Option<super::reference::Reference>,
 }
 
 /// Resident memory of this process in bytes (Linux), for the benchmark log.
@@ -264,6 +266,7 @@ impl Running {
         if let Some(lesson) = options.lesson {
             lab.start_lesson(lesson);
         }
+        lab.data_mut().set_record(options.record);
         let bench = options.bench_seconds.map(|until| Bench {
             started: std::time::Instant::now(),
             until,
