@@ -168,7 +168,15 @@ pub(crate) fn run(args: IdentifyArgs) -> Result<i32> {
     text += &table(&found);
     Stdout::print(text)?;
     if let Some(path) = &args.out {
-        let written = scenario_with_plant(&scenario, &found.model);
+        let mut written = scenario_with_plant(&scenario, &found.model);
+        // Named for what it is, so that reports on it do not pass for the base's.
+        let base_name = if scenario.name.is_empty() {
+            args.scenario.scenario.clone()
+        } else {
+            scenario.name.clone()
+        };
+        written.name = format!("{base_name}-identified");
+        written.description = format!("{base_name}'s controller on the plant identified from records");
         let toml = written.to_toml().context("--out: cannot write the scenario as TOML")?;
         // What the loader reads back is what was identified, or nothing is written.
         let back = Scenario::from_toml(&toml, &path.display().to_string())?;

@@ -208,12 +208,12 @@ impl ArmView {
                 size_points: layout.size,
             },
         ));
-        // The ghosts' names, in their colours, at the view's top right.
+        // The ghosts' names, short, in their colours, at the view's top right.
         for (i, (reference, _)) in ghosts.iter().enumerate() {
             ui.painter().text(
                 rect.right_top() + Vec2::new(-8.0, 6.0 + 16.0 * i as f32),
                 egui::Align2::RIGHT_TOP,
-                format!("ghost arm: {}", reference.name),
+                format!("ghost: {}", reference.kind.word()),
                 egui::FontId::proportional(13.0),
                 reference.kind.colour(),
             );

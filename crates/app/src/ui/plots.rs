@@ -338,7 +338,7 @@ pub(crate) fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, lo
         ("angles", "q1, q2 (rad)", &data.traces.q1, false),
     ];
     if let Some(trace) = record_error {
-        rows.push(("record", "error to the record (rad)", trace, false));
+        rows.push(("record", "error (rad)", trace, false));
     }
     // The compared run's trace of the same row.
     let compared = |id: &str| {
@@ -379,7 +379,7 @@ pub(crate) fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, lo
                 let map = |v: f64| if log { v.max(1e-300).log10() } else { v };
                 let name = match (overlay, id) {
                     (Some(o), "angles") => format!("q1 {}", o.names[0]),
-                    (_, "record") => "q1 error".to_string(),
+                    (_, "record") => "q1 - record".to_string(),
                     (Some(o), _) => o.names[0].to_string(),
                     (None, "angles") => "q1".to_string(),
                     (None, _) => label.to_string(),
@@ -420,7 +420,7 @@ pub(crate) fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, lo
                         ] {
                             plot.line(
                                 Line::new(
-                                    format!("{q} {}", reference.name),
+                                    format!("{q} {}", reference.kind.word()),
                                     PlotPoints::from(reference.series(from, to, pick)),
                                 )
                                 .color(reference.kind.colour())
@@ -434,7 +434,7 @@ pub(crate) fn traces_ui(ui: &mut egui::Ui, data: &ViewData, history: History, lo
                     && let Some(trace) = data.record_error[1].trace()
                 {
                     plot.line(
-                        Line::new("q2 error", PlotPoints::from(series(trace, from, to, size_px, |v| v))).width(1.2),
+                        Line::new("q2 - record", PlotPoints::from(series(trace, from, to, size_px, |v| v))).width(1.2),
                     );
                 }
                 if let (Some(o), Some(other)) = (overlay, compared(id)) {

@@ -26,6 +26,14 @@ impl ReferenceKind {
         }
     }
 
+    /// Its short name, in the traces' legends.
+    pub fn word(self) -> &'static str {
+        match self {
+            ReferenceKind::Trajectory => "reference",
+            ReferenceKind::Record => "record",
+        }
+    }
+
     pub fn colour(self) -> egui::Color32 {
         let [r, g, b] = self.rgb();
         egui::Color32::from_rgb(r, g, b)
