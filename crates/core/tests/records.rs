@@ -180,6 +180,51 @@ fn identify_recovers_a_noisy_plant_within_its_standard_errors() {
 }
 
 #[test]
+fn the_standard_errors_of_noisy_records_are_what_the_errors_are() {
+    // Over eight noisy records (other noise each), the estimates' errors against the
+    // truth, in their own standard errors, spread as a standard normal's: about 68%
+    // within one, about 95% within two.
+    let mut within = [0usize; 2];
+    let mut count = 0usize;
+    for seed in 1..=8 {
+        let mut sets = PLANT.to_vec();
+        let seed = format!("plant.seed={seed}");
+        sets.extend([
+            "sensor.encoder_counts=65536",
+            "sensor.noise_q1=0.0002",
+            "sensor.noise_q2=0.0002",
+            seed.as_str(),
+        ]);
+        let setup = setup_of("dfki-pendubot-friction", &sets);
+        let record = Record::parse(&trace(&setup, 20.0, 2), "own.csv").unwrap();
+        let found = identify(std::slice::from_ref(&record), &setup.model, &IdentifyOptions::default()).unwrap();
+        let truth = setup.model;
+        let want = [
+            truth.params.theta[0],
+            truth.params.theta[1],
+            truth.params.theta[2],
+            truth.params.theta[3],
+            truth.params.theta[4],
+            truth.rotor.inertia,
+            truth.friction[0],
+            truth.friction[1],
+            truth.coulomb[0],
+            truth.coulomb[1],
+        ];
+        for (e, w) in found.estimates.iter().zip(want) {
+            let z = ((e.value - w) / e.std_error).abs();
+            within[0] += usize::from(z <= 1.0);
+            within[1] += usize::from(z <= 2.0);
+            count += 1;
+        }
+    }
+    let share = within.map(|n| n as f64 / count as f64);
+    eprintln!("within one standard error: {:.2}, within two: {:.2}", share[0], share[1]);
+    assert!((0.5..=0.85).contains(&share[0]), "{share:?}");
+    assert!(share[1] >= 0.85, "{share:?}");
+}
+
+#[test]
 fn a_parameter_the_record_does_not_excite_is_refused_by_name() {
     use pendubot_core::model::State;
     use pendubot_core::record::{Format, RecordSample};
