@@ -250,3 +250,135 @@ fn dash_is_standard_output_for_the_best_scenario_and_other_extensions_are_refuse
         stderr(&o)
     );
 }
+
+#[test]
+fn two_protocols_weighted_restarts_trials_and_their_pareto_front() {
+    let (dir, protocol) = small_protocol();
+    // A second protocol: the same runs, counted only where the motor is slow.
+    let slow = dir.path().join("slow.toml");
+    std::fs::write(
+        &slow,
+        SMALL
+            .replace("from = 0.6", "from = 0.3")
+            .replace("to = 1.4", "to = 0.7"),
+    )
+    .unwrap();
+    let slow = slow.to_str().unwrap();
+    let trials = dir.path().join("trials.csv");
+    let pareto = dir.path().join("front.png");
+    let (code, stdout, err) = run(&[
+        "tune",
+        "--protocol",
+        &protocol,
+        "--protocol",
+        slow,
+        "--weights",
+        "0.75,0.25",
+        "--keys",
+        "gains.kp:0.3:30,gains.ke:0.005:5",
+        "--budget",
+        "14",
+        "--restarts",
+        "1",
+        "--trials",
+        trials.to_str().unwrap(),
+        "--pareto",
+        pareto.to_str().unwrap(),
+        "--size",
+        "600x450",
+    ]);
+    assert_eq!(code, 0, "{stdout}{err}");
+    assert!(
+        stdout.contains("tune on 0.75 x small + 0.25 x small by CMA-ES, at most 14 protocol runs in 2 searches"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("search 2, generation   1"), "{stdout}");
+    // Every trial is a row: its search, the keys, both scores and the weighted sum.
+    let csv = std::fs::read_to_string(&trials).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("search,gains.kp,gains.ke,small,small,objective"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|f| f.parse::<f64>().unwrap()).collect())
+        .collect();
+    // Two searches of seven (the start and one generation of six) each.
+    assert_eq!(rows.len(), 14, "{csv}");
+    assert_eq!(rows.iter().filter(|r| r[0] == 2.0).count(), 7);
+    for r in &rows {
+        assert!((r[5] - (0.75 * r[3] + 0.25 * r[4])).abs() < 1e-12, "{r:?}");
+    }
+    // The best is the row with the highest objective, and it is on the front.
+    let best = rows.iter().map(|r| r[5]).fold(f64::NEG_INFINITY, f64::max);
+    assert!(stdout.contains(&format!("best objective {best:.4}")), "{stdout}");
+    let front_line = stdout
+        .lines()
+        .find(|l| l.starts_with("Pareto front ("))
+        .expect("the front");
+    let dominated = |a: &[f64]| {
+        rows.iter()
+            .any(|b| b[3] >= a[3] && b[4] >= a[4] && (b[3] > a[3] || b[4] > a[4]))
+    };
+    let on_front: Vec<&Vec<f64>> = rows.iter().filter(|r| !dominated(r)).collect();
+    for r in &on_front {
+        assert!(
+            front_line.contains(&format!("({:.4}, {:.4})", r[3], r[4])),
+            "{front_line} lacks {r:?}"
+        );
+    }
+    let png = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&pareto).unwrap()));
+    let info = png.read_info().unwrap().info().clone();
+    assert_eq!((info.width, info.height), (600, 450));
+}
+
+#[test]
+fn weights_restarts_and_a_pareto_front_that_do_not_fit_are_refused_in_words() {
+    let (_dir, protocol) = small_protocol();
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &["--protocol", &protocol, "--protocol", &protocol, "--weights", "1"],
+            "error: --weights: 1 weight(s) for 2 protocol(s); give one for each --protocol, in their order\n",
+        ),
+        (
+            &["--protocol", &protocol, "--weights", "-1"],
+            "error: --weights: -1: give positive weights\n",
+        ),
+        (
+            &["--protocol", &protocol, "--restarts", "2"],
+            "error: --budget 12: give at least 15 runs for 1 key(s) and 3 searches: each its start and one generation of 4\n",
+        ),
+        (
+            &["--protocol", &protocol, "--pareto", "front.png"],
+            "error: --pareto draws two protocols' scores against each other; give --protocol twice (here 1)\n",
+        ),
+    ];
+    for (extra, message) in cases {
+        let args = [&["tune", "--keys", "gains.ke", "--budget", "12"][..], extra].concat();
+        let (code, _, err) = run(&args);
+        assert_eq!((code, err.as_str()), (2, message), "{extra:?}");
+    }
+    assert!(!std::path::Path::new("front.png").exists());
+}
+
+#[test]
+fn a_best_at_a_bound_is_named_with_how_to_widen_it() {
+    let (_dir, protocol) = small_protocol();
+    // The energy gain pinned to a sliver of its range: the best lies on an end of it.
+    let (code, stdout, err) = run(&[
+        "tune",
+        "--protocol",
+        &protocol,
+        "--keys",
+        "gains.kp:0.3:30,gains.ke:0.001:0.0011",
+        "--budget",
+        "8",
+    ]);
+    assert_eq!(code, 0, "{stdout}{err}");
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("gains.ke = "))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    assert!(line.contains("lies at its bound 0.00"), "{line}");
+    assert!(
+        line.ends_with("widen it (--keys gains.ke:MIN:MAX) where the key's range allows"),
+        "{line}"
+    );
+}

@@ -4,7 +4,7 @@
 
 use pendubot_batch::Map;
 use pendubot_batch::robustness::leaderboard::{Board, Row};
-use pendubot_batch::robustness::{Protocol, RunRecord, Scores};
+use pendubot_batch::robustness::{Protocol, RunRecord, Scores, Tuned};
 use pendubot_core::record::ReplayReport;
 use pendubot_core::scenario::Scenario;
 
@@ -21,6 +21,7 @@ mod drawn {
     use pendubot_app::ui::leaderboard_picture::{BoardPicture, board_frame_ui};
     use pendubot_app::ui::replay_picture::{ReplayPicture, replay_frame_ui};
     use pendubot_app::ui::robustness_picture::{Picture, picture_frame_ui};
+    use pendubot_app::ui::tune_picture::{ParetoPicture, pareto_frame_ui};
 
     use super::*;
 
@@ -84,6 +85,24 @@ mod drawn {
             self.light(size, |ui| replay_frame_ui(ui, &picture))
         }
 
+        /// A tune's trials on two protocols against each other, its Pareto front
+        /// marked, in the light theme, RGBA.
+        pub(crate) fn pareto(&mut self, size: [u32; 2], protocols: &[Protocol], tuned: &Tuned) -> Result<Vec<u8>> {
+            let pair = |s: &Option<Vec<f64>>| s.as_ref().and_then(|s| Some([*s.first()?, *s.get(1)?]));
+            let trials: Vec<[f64; 2]> = tuned.trials.iter().filter_map(|t| pair(&t.scores)).collect();
+            let front: Vec<[f64; 2]> = tuned.pareto().iter().filter_map(|t| pair(&t.scores)).collect();
+            let name = |i: usize| protocols.get(i).map_or_else(String::new, |p| p.name.clone());
+            let caption = format!(
+                "tune: {} trials on {} and {}; the Pareto front has {}",
+                trials.len(),
+                name(0),
+                name(1),
+                front.len()
+            );
+            let picture = ParetoPicture::new(caption, [name(0), name(1)], trials, front, pair(&tuned.best.scores));
+            self.light(size, |ui| pareto_frame_ui(ui, &picture))
+        }
+
         /// `draw` as a frame of `size` in the light theme (for print), RGBA; the
         /// context's theme is left as it was.
         fn light(&mut self, size: [u32; 2], draw: impl FnMut(&mut egui::Ui)) -> Result<Vec<u8>> {
@@ -143,6 +162,10 @@ mod refused {
         }
 
         pub(crate) fn replay(&mut self, _: [u32; 2], _: &ReplayReport, _: String, _: f64) -> Result<Vec<u8>> {
+            match *self {}
+        }
+
+        pub(crate) fn pareto(&mut self, _: [u32; 2], _: &[Protocol], _: &Tuned) -> Result<Vec<u8>> {
             match *self {}
         }
     }

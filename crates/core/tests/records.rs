@@ -219,7 +219,10 @@ fn the_standard_errors_of_noisy_records_are_what_the_errors_are() {
         }
     }
     let share = within.map(|n| n as f64 / count as f64);
-    eprintln!("within one standard error: {:.2}, within two: {:.2}", share[0], share[1]);
+    eprintln!(
+        "within one standard error: {:.2}, within two: {:.2}",
+        share[0], share[1]
+    );
     assert!((0.5..=0.85).contains(&share[0]), "{share:?}");
     assert!(share[1] >= 0.85, "{share:?}");
 }

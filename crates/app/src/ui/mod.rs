@@ -33,6 +33,7 @@ pub mod robustness;
 pub mod robustness_picture;
 mod shared;
 mod toolbar;
+pub mod tune_picture;
 #[cfg(feature = "window")]
 pub mod window;
 

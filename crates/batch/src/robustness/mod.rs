@@ -25,7 +25,7 @@ pub use protocol::{
     ScoreRule, Success, SuccessKind, Sweep, Target, protocol_names, sweepable_keys,
 };
 pub use score::{why_overall_zero, why_zero};
-pub use tune::{Trial, TuneKey, TuneKeyError, Tuned, tune};
+pub use tune::{Objective, Search, Trial, TuneKey, TuneKeyError, Tuned, population, tune};
 
 #[derive(Debug, Error)]
 pub enum RobustnessError {

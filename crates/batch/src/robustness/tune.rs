@@ -153,12 +153,59 @@ impl TuneKey {
     }
 }
 
-/// One evaluation: the keys' values and the overall score (None: the scenario was
-/// refused there, e.g. no stabilizing LQR).
+/// One evaluation: the keys' values, the objective's score and each protocol's
+/// (None: the scenario was refused there, e.g. no stabilizing LQR).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trial {
     pub values: Vec<f64>,
+    /// The weighted sum of `scores`.
     pub score: Option<f64>,
+    /// Each protocol's score, in the order of the objective.
+    pub scores: Option<Vec<f64>>,
+    /// The search it belongs to (0 for the first; each restart counts one up).
+    pub search: usize,
+}
+
+/// What a tune searches for: the weighted sum of protocols' scores (each the overall
+/// robustness score, or a performance protocol's score).
+#[derive(Debug, Clone)]
+pub struct Objective {
+    /// The protocols and their weights.
+    pub terms: Vec<(Protocol, f64)>,
+}
+
+impl Objective {
+    /// One protocol's score, weight 1.
+    pub fn single(protocol: Protocol) -> Objective {
+        Objective {
+            terms: vec![(protocol, 1.0)],
+        }
+    }
+}
+
+/// How a tune searches.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Search {
+    /// Protocol runs (evaluations of the objective) at most, over every search.
+    pub budget: usize,
+    /// The seed of the searches and of every noise draw.
+    pub seed: u32,
+    /// Searches, each with its share of the budget: the first from the scenario's
+    /// values, each further one from a point drawn in the keys' box from its own
+    /// seed (seed + 1, seed + 2, ...).
+    pub searches: usize,
+}
+
+impl Search {
+    /// The evaluations one search gets: its share of the budget.
+    pub fn share(&self) -> usize {
+        self.budget / self.searches.max(1)
+    }
+}
+
+/// CMA-ES's default population for `keys` keys, 4 + 3 ln n.
+pub fn population(keys: usize) -> usize {
+    4 + (3.0 * (keys.max(1) as f64).ln()).floor() as usize
 }
 
 /// What a tune found.
@@ -168,8 +215,56 @@ pub struct Tuned {
     pub scenario: Scenario,
     pub evaluations: usize,
     pub generations: usize,
+    /// Every trial, in the order they were made.
+    pub trials: Vec<Trial>,
     /// Why the first refused scenario was refused (None: none was).
     pub first_refusal: Option<String>,
+}
+
+impl Tuned {
+    /// The keys whose best value lies within 1% of its interval from a bound: the
+    /// search would have gone further there. Each with the bound it touches.
+    pub fn binding(&self, keys: &[TuneKey]) -> Vec<(TuneKey, f64)> {
+        keys.iter()
+            .zip(&self.best.values)
+            .filter_map(|(k, &v)| {
+                let z = k.position(v);
+                if z <= 0.01 {
+                    Some((*k, k.min))
+                } else if z >= 0.99 {
+                    Some((*k, k.max))
+                } else {
+                    None
+                }
+            })
+            .collect()
+    }
+
+    /// The trials no other trial beats on every protocol of the objective (each
+    /// scored on all), in the order of the first protocol's score, best first.
+    pub fn pareto(&self) -> Vec<&Trial> {
+        let scored: Vec<(&Trial, &Vec<f64>)> = self
+            .trials
+            .iter()
+            .filter_map(|t| Some((t, t.scores.as_ref()?)))
+            .collect();
+        let dominated = |a: &[f64]| {
+            scored
+                .iter()
+                .any(|(_, b)| b.iter().zip(a).all(|(x, y)| x >= y) && b.iter().zip(a).any(|(x, y)| x > y))
+        };
+        let mut front: Vec<&Trial> = scored.iter().filter(|(_, s)| !dominated(s)).map(|(t, _)| *t).collect();
+        let first = |t: &Trial| {
+            t.scores
+                .as_ref()
+                .and_then(|s| s.first().copied())
+                .unwrap_or(f64::NEG_INFINITY)
+        };
+        front.sort_by(|a, b| first(b).total_cmp(&first(a)));
+        // One trial for each point of the front.
+        front.dedup_by(|a, b| a.scores == b.scores);
+        front
+    }
 }
 
 /// The scenario with `keys` set to `values`.
@@ -184,18 +279,11 @@ fn with_values(scenario: &Scenario, keys: &[TuneKey], values: &[f64]) -> Result<
 
 /// The protocol's score of `scenario` with `values` (the overall robustness score, or
 /// the nominal run's performance score), or why it is refused there.
-fn score_of(
-    protocol: &Protocol,
-    scenario: &Scenario,
-    keys: &[TuneKey],
-    values: &[f64],
-    seed: u32,
-) -> Result<Result<f64, String>, RobustnessError> {
-    let s = with_values(scenario, keys, values)?;
-    if let Err(e) = s.setup() {
+fn score_of(protocol: &Protocol, scenario: &Scenario, seed: u32) -> Result<Result<f64, String>, RobustnessError> {
+    if let Err(e) = scenario.setup() {
         return Ok(Err(e.to_string()));
     }
-    let engine = match Engine::new(protocol.clone(), &s, seed) {
+    let engine = match Engine::new(protocol.clone(), scenario, seed) {
         Ok(engine) => engine,
         Err(RobustnessError::Interrupted(e)) => return Err(RobustnessError::Interrupted(e)),
         Err(e) => return Ok(Err(e.to_string())),
@@ -214,96 +302,168 @@ fn score_of(
     }
 }
 
-/// Searches `keys` for the highest overall score of `protocol` within `budget`
-/// evaluations (each one whole protocol run; whole generations of CMA-ES's default
-/// population only), from the scenario's own values;
-/// `progress` hears of every generation (its number, evaluations so far, the best
-/// trial so far). The same seed gives the same search and the same result.
-pub fn tune(
-    protocol: &Protocol,
+/// Every protocol's score of `scenario` with `values`, or why it is refused.
+fn scores_of(
+    objective: &Objective,
     scenario: &Scenario,
     keys: &[TuneKey],
-    budget: usize,
+    values: &[f64],
     seed: u32,
-    progress: &mut dyn FnMut(usize, usize, &Trial),
+) -> Result<Result<Vec<f64>, String>, RobustnessError> {
+    let s = with_values(scenario, keys, values)?;
+    let mut out = Vec::with_capacity(objective.terms.len());
+    for (protocol, _) in &objective.terms {
+        match score_of(protocol, &s, seed)? {
+            Ok(score) => out.push(score),
+            Err(why) => return Ok(Err(why)),
+        }
+    }
+    Ok(Ok(out))
+}
+
+/// A point in the unit box drawn from `seed` (SplitMix64: small, and the same on
+/// every machine).
+fn drawn_start(n: usize, seed: u64) -> Vec<f64> {
+    let mut state = seed;
+    (0..n)
+        .map(|_| {
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            (z >> 11) as f64 / (1u64 << 53) as f64
+        })
+        .collect()
+}
+
+/// Searches `keys` for the highest score of `objective` within `search.budget`
+/// evaluations (each one run of every protocol of the objective; whole generations of
+/// CMA-ES's default population only), in `search.searches` searches;
+/// `progress` hears of every generation (the search, its generation, evaluations so
+/// far in all, the best trial so far). The same seed gives the same search and the
+/// same result.
+pub fn tune(
+    objective: &Objective,
+    scenario: &Scenario,
+    keys: &[TuneKey],
+    search: Search,
+    progress: &mut dyn FnMut(usize, usize, usize, &Trial),
 ) -> Result<Tuned, RobustnessError> {
     if keys.is_empty() {
         return Err(RobustnessError::Tune("give at least one key to tune".to_string()));
     }
+    if objective.terms.is_empty() {
+        return Err(RobustnessError::Tune("give at least one protocol to score".to_string()));
+    }
     let first_refusal: RefCell<Option<String>> = RefCell::new(None);
-    let scored = |result: Result<f64, String>| -> Option<f64> {
+    let seed = search.seed;
+    let weighted = |scores: &[f64]| -> f64 { objective.terms.iter().zip(scores).map(|((_, w), s)| w * s).sum() };
+    let values_at = |z: &[f64]| -> Vec<f64> { keys.iter().zip(z).map(|(k, z)| k.value(*z)).collect() };
+    let trial = |values: Vec<f64>, result: Result<Vec<f64>, String>, search: usize| -> Trial {
         match result {
-            Ok(score) => Some(score),
+            Ok(scores) => Trial {
+                values,
+                score: Some(weighted(&scores)),
+                scores: Some(scores),
+                search,
+            },
             Err(why) => {
                 first_refusal.borrow_mut().get_or_insert(why);
-                None
+                Trial {
+                    values,
+                    score: None,
+                    scores: None,
+                    search,
+                }
             }
         }
     };
-    let start: Vec<f64> = keys
+    let own: Vec<f64> = keys
         .iter()
         .map(|k| k.position(k.key.number(scenario).unwrap_or(k.value(0.5))))
         .collect();
-    let values_at = |z: &[f64]| -> Vec<f64> { keys.iter().zip(z).map(|(k, z)| k.value(*z)).collect() };
-    let first = values_at(&start);
-    let mut best = Trial {
-        score: scored(score_of(protocol, scenario, keys, &first, seed)?),
-        values: first,
-    };
-    progress(0, 1, &best);
-    // The objective records its trials here, for the progress between generations.
-    let trials: RefCell<Vec<Trial>> = RefCell::new(Vec::new());
-    let failure: RefCell<Option<RobustnessError>> = RefCell::new(None);
-    let objective = |z: &DVector<f64>| -> f64 {
-        if failure.borrow().is_some() {
-            return 0.0;
-        }
-        let values = values_at(z.as_slice());
-        match score_of(protocol, scenario, keys, &values, seed) {
-            Ok(result) => {
-                let score = scored(result);
-                trials.borrow_mut().push(Trial { values, score });
-                // CMA-ES minimizes; a refused point is worse than any score.
-                score.map_or(1.0, |s| -s)
-            }
-            Err(e) => {
-                *failure.borrow_mut() = Some(e);
-                0.0
-            }
-        }
-    };
-    // CMA-ES's default population, 4 + 3 ln n, set so that the budget is kept whole:
-    // a generation starts only if all of it fits.
-    let population = 4 + (3.0 * (keys.len() as f64).ln()).floor() as usize;
-    let mut cmaes = CMAESOptions::new(start.clone(), 0.2)
-        .seed(u64::from(seed))
-        .population_size(population)
-        .build(objective)
-        .map_err(|e| RobustnessError::Tune(format!("CMA-ES: {e:?}")))?;
+    let population = population(keys.len());
+    let share = search.share();
+    let mut all: Vec<Trial> = Vec::new();
+    let mut best: Option<Trial> = None;
     let mut generations = 0;
-    while 1 + cmaes.function_evals() + population <= budget {
-        let done = cmaes.next();
-        generations += 1;
-        if let Some(e) = failure.borrow_mut().take() {
-            return Err(e);
+    for index in 0..search.searches.max(1) {
+        let start = if index == 0 {
+            own.clone()
+        } else {
+            drawn_start(keys.len(), u64::from(seed) + index as u64)
+        };
+        let first = values_at(&start);
+        let result = scores_of(objective, scenario, keys, &first, seed)?;
+        let made = trial(first, result, index);
+        if best
+            .as_ref()
+            .is_none_or(|b| made.score.unwrap_or(-1.0) > b.score.unwrap_or(-1.0))
+        {
+            best = Some(made.clone());
         }
-        for trial in trials.borrow_mut().drain(..) {
-            if trial.score.unwrap_or(-1.0) > best.score.unwrap_or(-1.0) {
-                best = trial;
+        all.push(made);
+        if let Some(b) = &best {
+            progress(index, 0, all.len(), b);
+        }
+        // The objective records its trials here, for the progress between generations.
+        let trials: RefCell<Vec<Trial>> = RefCell::new(Vec::new());
+        let failure: RefCell<Option<RobustnessError>> = RefCell::new(None);
+        let evaluate = |z: &DVector<f64>| -> f64 {
+            if failure.borrow().is_some() {
+                return 0.0;
             }
-        }
-        progress(generations, 1 + cmaes.function_evals(), &best);
-        if done.is_some() {
-            break;
+            let values = values_at(z.as_slice());
+            match scores_of(objective, scenario, keys, &values, seed) {
+                Ok(result) => {
+                    let made = trial(values, result, index);
+                    let score = made.score;
+                    trials.borrow_mut().push(made);
+                    // CMA-ES minimizes; a refused point is worse than any score.
+                    score.map_or(1.0, |s| -s)
+                }
+                Err(e) => {
+                    *failure.borrow_mut() = Some(e);
+                    0.0
+                }
+            }
+        };
+        let mut cmaes = CMAESOptions::new(start.clone(), 0.2)
+            .seed(u64::from(seed) + index as u64)
+            .population_size(population)
+            .build(evaluate)
+            .map_err(|e| RobustnessError::Tune(format!("CMA-ES: {e:?}")))?;
+        let mut generation = 0;
+        // A generation starts only if all of it fits in this search's share.
+        while 1 + cmaes.function_evals() + population <= share {
+            let done = cmaes.next();
+            generation += 1;
+            generations += 1;
+            if let Some(e) = failure.borrow_mut().take() {
+                return Err(e);
+            }
+            for made in trials.borrow_mut().drain(..) {
+                if made.score.unwrap_or(-1.0) > best.as_ref().and_then(|b| b.score).unwrap_or(-1.0) {
+                    best = Some(made.clone());
+                }
+                all.push(made);
+            }
+            if let Some(b) = &best {
+                progress(index, generation, all.len(), b);
+            }
+            if done.is_some() {
+                break;
+            }
         }
     }
-    let evaluations = 1 + cmaes.function_evals();
-    drop(cmaes);
+    let best = best.ok_or_else(|| RobustnessError::Tune("no trial was made".to_string()))?;
     Ok(Tuned {
         scenario: with_values(scenario, keys, &best.values)?,
         best,
-        evaluations,
+        evaluations: all.len(),
         generations,
+        trials: all,
         first_refusal: first_refusal.into_inner(),
     })
 }
