@@ -27,7 +27,7 @@ mod tune;
 use std::io::Write;
 use std::path::Path;
 
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use clap::{Args, Parser, Subcommand};
 use thiserror::Error;
 
@@ -151,9 +151,6 @@ pub struct CompareArgs {
     #[arg(long = "compare-set", value_name = "KEY=VALUE")]
     pub compare_set: Vec<String>,
 }
-
-#[cfg(feature = "render")]
-use anyhow::Context as _;
 
 #[cfg(feature = "render")]
 impl CompareArgs {
