@@ -181,3 +181,36 @@ fn the_leaderboard_names_its_source_and_marks_our_rows() {
         "--board dfki-v3: not a board; give one of dfki-v1, dfki-v2, dfki-perf-v1, dfki-perf-v2, or all",
     );
 }
+
+/// The book's law tuned for each board: each preset scores on its own board what
+/// docs/robustness.md's table says (its bold entry, as `pendubot leaderboard` rounds it).
+#[test]
+fn each_book_law_preset_scores_on_its_board_what_the_docs_say() {
+    use pendubot_batch::robustness::scores;
+    let docs = std::fs::read_to_string("docs/robustness.md").unwrap();
+    for (column, board) in ["dfki-v1", "dfki-v2", "dfki-perf-v1", "dfki-perf-v2"]
+        .into_iter()
+        .enumerate()
+    {
+        let preset = format!("dfki-book-law-{}", board.trim_start_matches("dfki-"));
+        let row = docs
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{preset}` |")))
+            .unwrap_or_else(|| panic!("no row for {preset}"));
+        let cell = row.split('|').nth(2 + column).unwrap().trim();
+        let protocol = Protocol::load(board).unwrap();
+        let scenario = Scenario::preset(&preset).unwrap();
+        let engine = Engine::new(protocol.clone(), &scenario, 0).unwrap();
+        let shown = match protocol.performance() {
+            Some(rule) => format!("{:.3}", performance(&engine, rule).unwrap().score),
+            None => {
+                let records = engine.run_cpu(&mut |_| Ok(())).unwrap();
+                format!("{:.1} %", 100.0 * scores(&protocol, &records).overall)
+            }
+        };
+        assert!(
+            cell.starts_with(&format!("**{shown},")),
+            "{preset} on {board}: {shown}, the docs say {cell}"
+        );
+    }
+}

@@ -1,7 +1,7 @@
 //! The built-in presets: the files under `assets/scenarios/`, compiled in.
 
 /// The built-in presets: (name, TOML text).
-pub const PRESETS: [(&str, &str); 9] = [
+pub const PRESETS: [(&str, &str); 13] = [
     ("book-sim", include_str!("../../../../assets/scenarios/book-sim.toml")),
     (
         "book-sim-book-k",
@@ -28,6 +28,22 @@ pub const PRESETS: [(&str, &str); 9] = [
     (
         "dfki-tvlqr",
         include_str!("../../../../assets/scenarios/dfki-tvlqr.toml"),
+    ),
+    (
+        "dfki-book-law-v1",
+        include_str!("../../../../assets/scenarios/dfki-book-law-v1.toml"),
+    ),
+    (
+        "dfki-book-law-v2",
+        include_str!("../../../../assets/scenarios/dfki-book-law-v2.toml"),
+    ),
+    (
+        "dfki-book-law-perf-v1",
+        include_str!("../../../../assets/scenarios/dfki-book-law-perf-v1.toml"),
+    ),
+    (
+        "dfki-book-law-perf-v2",
+        include_str!("../../../../assets/scenarios/dfki-book-law-perf-v2.toml"),
     ),
 ];
 
