@@ -360,7 +360,12 @@ fn the_robustness_window_scores_the_scenario_in_the_background() {
 fn the_robustness_window_says_why_a_score_is_zero() {
     // book-sim's law on the DFKI arm: no run of dfki-v1 reaches the top in 10 s.
     let mut h = harness("book-sim", false);
+    // The window opens on the book's own protocol for the book's pendubot.
     h.key_press(egui::Key::U);
+    h.step();
+    assert_eq!(h.state().robustness().protocol(), "book");
+    assert!(h.query_by_label_contains("computing book on").is_some());
+    h.state_mut().robustness_mut().choose_protocol("dfki-v1");
     h.step();
     let start = Instant::now();
     while h.state().robustness().outcome.is_none() && start.elapsed() < Duration::from_secs(300) {

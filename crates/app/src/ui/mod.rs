@@ -148,6 +148,10 @@ impl LabApp {
         &self.robustness
     }
 
+    pub fn robustness_mut(&mut self) -> &mut robustness::RobustnessPanel {
+        &mut self.robustness
+    }
+
     /// The Book window: open or not, and which figure.
     pub fn book_mut(&mut self) -> &mut book::BookPanel {
         &mut self.book

@@ -42,6 +42,9 @@ pub struct RobustnessPanel {
     pub(crate) open: bool,
     /// The protocol's name (a built-in one).
     pub(crate) protocol: String,
+    /// The user picked the protocol; until then it follows the scenario (see
+    /// [`suggested_protocol`]).
+    pub(crate) chosen: bool,
     /// The seed of the noise and pulse draws (the CLI's default).
     pub(crate) seed: u32,
     pub(crate) debounce: Duration,
@@ -58,11 +61,27 @@ pub struct RobustnessPanel {
     pub(crate) message: String,
 }
 
+/// The protocol the window opens on for `scenario`: `book` for a controller built for
+/// the book's pendubot (its model's thetas are the book's), whose minutes-long
+/// swing-ups no DFKI protocol's 10 s horizon sees the end of; `dfki-v1` for any other.
+pub(crate) fn suggested_protocol(scenario: &Scenario) -> &'static str {
+    let book = pendubot_core::model::Params::BOOK.theta;
+    let built_for_book = scenario.model().is_ok_and(|m| {
+        m.params
+            .theta
+            .iter()
+            .zip(book)
+            .all(|(a, b)| (a - b).abs() <= 1e-9 * b.abs())
+    });
+    if built_for_book { "book" } else { "dfki-v1" }
+}
+
 impl Default for RobustnessPanel {
     fn default() -> Self {
         Self {
             open: false,
             protocol: "dfki-v1".into(),
+            chosen: false,
             seed: 0,
             debounce: DEBOUNCE,
             seen: None,
@@ -76,6 +95,18 @@ impl Default for RobustnessPanel {
 }
 
 impl RobustnessPanel {
+    /// Picks the protocol, as the window's menu does: it no longer follows the
+    /// scenario.
+    pub fn choose_protocol(&mut self, name: &str) {
+        self.protocol = name.to_string();
+        self.chosen = true;
+    }
+
+    /// The protocol the window scores under.
+    pub fn protocol(&self) -> &str {
+        &self.protocol
+    }
+
     #[cfg(test)]
     pub(crate) fn busy(&self) -> bool {
         self.job.is_some()
@@ -256,6 +287,9 @@ impl RobustnessPanel {
     /// The window's contents for the edited scenario `current`.
     pub(crate) fn ui(&mut self, ui: &mut egui::Ui, current: &Scenario) {
         self.poll(ui.ctx());
+        if !self.chosen {
+            self.protocol = suggested_protocol(current).to_string();
+        }
         self.watch(ui.ctx(), current);
         ui.horizontal(|ui| {
             ui.label("protocol");
@@ -263,7 +297,9 @@ impl RobustnessPanel {
                 .selected_text(self.protocol.clone())
                 .show_ui(ui, |ui| {
                     for name in robustness_protocols() {
-                        ui.selectable_value(&mut self.protocol, name.to_string(), name);
+                        if ui.selectable_label(self.protocol == name, name).clicked() {
+                            self.choose_protocol(name);
+                        }
                     }
                 });
             ui.label(format!("seed {}", self.seed));
@@ -399,6 +435,19 @@ mod tests {
         assert!(!second.is_stopped(), "a new job");
         drop(panel);
         assert!(second.is_stopped(), "closing the app cancels it too");
+    }
+
+    #[test]
+    fn the_window_opens_on_the_book_protocol_for_the_books_pendubot_and_dfki_v1_else() {
+        for (preset, protocol) in [
+            ("book-sim", "book"),
+            ("hanging", "book"),
+            ("dfki-pendubot", "dfki-v1"),
+            ("dfki-energy-pfl", "dfki-v1"),
+        ] {
+            let scenario = Scenario::preset(preset).expect("preset");
+            assert_eq!(suggested_protocol(&scenario), protocol, "{preset}");
+        }
     }
 
     #[test]
