@@ -140,9 +140,7 @@ pub(crate) fn run(args: LeaderboardArgs) -> Result<i32> {
             for name in &names {
                 check_output("--out", &picture_path(out, name, several))?;
             }
-            let painter = Painter::new(args.adapter.as_deref(), "leaderboard")?;
-            painter.check_size(size)?;
-            Some(painter)
+            Some(Painter::for_size(args.adapter.as_deref(), "leaderboard", size)?)
         }
         None => None,
     };

@@ -37,9 +37,12 @@ mod drawn {
             Ok(Painter(maker))
         }
 
-        /// Refuses a picture size this adapter cannot draw.
-        pub(crate) fn check_size(&self, size: [u32; 2]) -> Result<()> {
-            Ok(self.0.check_size(size, map_frame_scale(size))?)
+        /// The adapter a picture of `what` of `size` is drawn on, found, and the size
+        /// refused where this adapter cannot draw it, before any work starts.
+        pub(crate) fn for_size(adapter: Option<&str>, what: &str, size: [u32; 2]) -> Result<Painter> {
+            let painter = Painter::new(adapter, what)?;
+            painter.0.check_size(size, map_frame_scale(size))?;
+            Ok(painter)
         }
 
         /// A map's heatmap, RGBA.
@@ -138,8 +141,8 @@ mod refused {
             )
         }
 
-        pub(crate) fn check_size(&self, _size: [u32; 2]) -> Result<()> {
-            match *self {}
+        pub(crate) fn for_size(adapter: Option<&str>, what: &str, _size: [u32; 2]) -> Result<Painter> {
+            Painter::new(adapter, what)
         }
 
         pub(crate) fn map(&mut self, _: &Map, _: &Scenario, _: &str, _: [u32; 2]) -> Result<Vec<u8>> {

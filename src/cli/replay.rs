@@ -148,11 +148,7 @@ pub(crate) fn run(args: ReplayArgs) -> Result<i32> {
     let size = parse_size(&args.size)?;
     // The adapter is found, and the size checked, before any replay runs.
     let mut painter = match &args.out {
-        Some(_) => {
-            let painter = Painter::new(args.adapter.as_deref(), "replay's picture")?;
-            painter.check_size(size)?;
-            Some(painter)
-        }
+        Some(_) => Some(Painter::for_size(args.adapter.as_deref(), "replay's picture", size)?),
         None => None,
     };
     let record = Record::load(&args.record)?;

@@ -159,11 +159,7 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     }
     // The picture's adapter before the runs, so that a missing one costs no time.
     let mut maker = match &args.out {
-        Some(_) => {
-            let maker = Painter::new(args.adapter.as_deref(), "picture")?;
-            maker.check_size(size)?;
-            Some(maker)
-        }
+        Some(_) => Some(Painter::for_size(args.adapter.as_deref(), "picture", size)?),
         None => None,
     };
     let protocol = engine.protocol();

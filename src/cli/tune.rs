@@ -127,11 +127,7 @@ pub(crate) fn run(args: TuneArgs) -> Result<i32> {
     let size = parse_size(&args.size)?;
     // The adapter is found, and the size checked, before any run.
     let mut painter = match &args.pareto {
-        Some(_) => {
-            let painter = Painter::new(args.adapter.as_deref(), "Pareto front")?;
-            painter.check_size(size)?;
-            Some(painter)
-        }
+        Some(_) => Some(Painter::for_size(args.adapter.as_deref(), "Pareto front", size)?),
         None => None,
     };
     let names: Vec<String> = keys

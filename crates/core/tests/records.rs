@@ -31,6 +31,23 @@ fn trace(setup: &Setup, seconds: f64, every: u64) -> String {
     String::from_utf8(out).unwrap()
 }
 
+/// The ten parameters identify estimates, of `model`, in the order of its keys.
+fn identifiable_values(model: &pendubot_core::model::Model) -> [f64; 10] {
+    let t = model.params.theta;
+    [
+        t[0],
+        t[1],
+        t[2],
+        t[3],
+        t[4],
+        model.rotor.inertia,
+        model.friction[0],
+        model.friction[1],
+        model.coulomb[0],
+        model.coulomb[1],
+    ]
+}
+
 /// The friction preset's plant (rotor, viscous and Coulomb friction), its friction
 /// made larger so that a swing-up of a few seconds excites each term well.
 const PLANT: [&str; 5] = [
@@ -95,18 +112,7 @@ fn identify_recovers_a_noise_free_plant_within_one_percent() {
     base.rotor.inertia = 0.0;
     let found = identify(std::slice::from_ref(&record), &base, &IdentifyOptions::default()).unwrap();
     let truth = setup.model;
-    let want = [
-        truth.params.theta[0],
-        truth.params.theta[1],
-        truth.params.theta[2],
-        truth.params.theta[3],
-        truth.params.theta[4],
-        truth.rotor.inertia,
-        truth.friction[0],
-        truth.friction[1],
-        truth.coulomb[0],
-        truth.coulomb[1],
-    ];
+    let want = identifiable_values(&truth);
     assert_eq!(found.estimates.len(), IDENTIFIABLE.len());
     for (e, w) in found.estimates.iter().zip(want) {
         let rel = (e.value - w).abs() / w.abs();
@@ -135,18 +141,7 @@ fn identify_recovers_a_noisy_plant_within_its_standard_errors() {
     let record = Record::parse(&trace(&setup, 20.0, 2), "own.csv").unwrap();
     let found = identify(std::slice::from_ref(&record), &setup.model, &IdentifyOptions::default()).unwrap();
     let truth = setup.model;
-    let want = [
-        truth.params.theta[0],
-        truth.params.theta[1],
-        truth.params.theta[2],
-        truth.params.theta[3],
-        truth.params.theta[4],
-        truth.rotor.inertia,
-        truth.friction[0],
-        truth.friction[1],
-        truth.coulomb[0],
-        truth.coulomb[1],
-    ];
+    let want = identifiable_values(&truth);
     for (e, w) in found.estimates.iter().zip(want) {
         eprintln!(
             "{}: {} (truth {w}, se {:.2e}, off by {:.2} se)",
@@ -199,18 +194,7 @@ fn the_standard_errors_of_noisy_records_are_what_the_errors_are() {
         let record = Record::parse(&trace(&setup, 20.0, 2), "own.csv").unwrap();
         let found = identify(std::slice::from_ref(&record), &setup.model, &IdentifyOptions::default()).unwrap();
         let truth = setup.model;
-        let want = [
-            truth.params.theta[0],
-            truth.params.theta[1],
-            truth.params.theta[2],
-            truth.params.theta[3],
-            truth.params.theta[4],
-            truth.rotor.inertia,
-            truth.friction[0],
-            truth.friction[1],
-            truth.coulomb[0],
-            truth.coulomb[1],
-        ];
+        let want = identifiable_values(&truth);
         for (e, w) in found.estimates.iter().zip(want) {
             let z = ((e.value - w) / e.std_error).abs();
             within[0] += usize::from(z <= 1.0);

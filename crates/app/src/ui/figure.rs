@@ -456,13 +456,7 @@ pub(crate) fn figure_ui(ui: &mut egui::Ui, data: &FigureData) {
 
 /// The figure as a whole frame (the headless path): white for print unless dark.
 pub fn figure_frame_ui(ui: &mut egui::Ui, data: &FigureData) {
-    let mut frame = egui::Frame::central_panel(ui.style());
-    if !ui.visuals().dark_mode {
-        frame = frame.fill(Color32::WHITE);
-    }
-    egui::CentralPanel::default()
-        .frame(frame)
-        .show(ui, |ui| figure_ui(ui, data));
+    super::look::print_frame_ui(ui, |ui| figure_ui(ui, data));
 }
 
 /// Time and angle marks far enough apart that egui_plot draws their numbers in full

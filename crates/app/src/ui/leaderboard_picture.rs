@@ -55,13 +55,7 @@ const OURS: Color32 = Color32::from_rgb(220, 100, 0);
 
 /// The picture as a whole frame (the headless path): white for print unless dark.
 pub fn board_frame_ui(ui: &mut egui::Ui, picture: &BoardPicture) {
-    let mut frame = egui::Frame::central_panel(ui.style());
-    if !ui.visuals().dark_mode {
-        frame = frame.fill(Color32::WHITE);
-    }
-    egui::CentralPanel::default()
-        .frame(frame)
-        .show(ui, |ui| board_ui(ui, picture));
+    super::look::print_frame_ui(ui, |ui| board_ui(ui, picture));
 }
 
 /// The caption, then the panels four to a row, each a horizontal bar per entry (the

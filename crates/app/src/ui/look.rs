@@ -53,3 +53,13 @@ impl Look {
 pub(super) fn bare(frame: egui::Frame) -> egui::Frame {
     frame.fill(egui::Color32::TRANSPARENT)
 }
+
+/// `draw` as a whole frame of the headless path's pictures (figures, scores, boards,
+/// replays, fronts): a central panel, white for print unless the theme is dark.
+pub(crate) fn print_frame_ui(ui: &mut egui::Ui, draw: impl FnOnce(&mut egui::Ui)) {
+    let mut frame = egui::Frame::central_panel(ui.style());
+    if !ui.visuals().dark_mode {
+        frame = frame.fill(egui::Color32::WHITE);
+    }
+    egui::CentralPanel::default().frame(frame).show(ui, draw);
+}

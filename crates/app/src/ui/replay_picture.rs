@@ -121,11 +121,5 @@ pub(crate) fn replay_ui(ui: &mut egui::Ui, picture: &ReplayPicture) {
 
 /// The picture as a whole frame (the headless path): white for print unless dark.
 pub fn replay_frame_ui(ui: &mut egui::Ui, picture: &ReplayPicture) {
-    let mut frame = egui::Frame::central_panel(ui.style());
-    if !ui.visuals().dark_mode {
-        frame = frame.fill(Color32::WHITE);
-    }
-    egui::CentralPanel::default()
-        .frame(frame)
-        .show(ui, |ui| replay_ui(ui, picture));
+    super::look::print_frame_ui(ui, |ui| replay_ui(ui, picture));
 }

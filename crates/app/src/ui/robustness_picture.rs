@@ -148,13 +148,7 @@ pub(crate) fn picture_ui(ui: &mut egui::Ui, picture: &Picture) {
 
 /// The picture as a whole frame (the headless path): white for print unless dark.
 pub fn picture_frame_ui(ui: &mut egui::Ui, picture: &Picture) {
-    let mut frame = egui::Frame::central_panel(ui.style());
-    if !ui.visuals().dark_mode {
-        frame = frame.fill(Color32::WHITE);
-    }
-    egui::CentralPanel::default()
-        .frame(frame)
-        .show(ui, |ui| picture_ui(ui, picture));
+    super::look::print_frame_ui(ui, |ui| picture_ui(ui, picture));
 }
 
 fn panel_ui(ui: &mut egui::Ui, panel: &Panel, index: usize, cell: egui::Vec2) {

@@ -92,11 +92,5 @@ pub(crate) fn pareto_ui(ui: &mut egui::Ui, picture: &ParetoPicture) {
 
 /// The picture as a whole frame (the headless path): white for print unless dark.
 pub fn pareto_frame_ui(ui: &mut egui::Ui, picture: &ParetoPicture) {
-    let mut frame = egui::Frame::central_panel(ui.style());
-    if !ui.visuals().dark_mode {
-        frame = frame.fill(Color32::WHITE);
-    }
-    egui::CentralPanel::default()
-        .frame(frame)
-        .show(ui, |ui| pareto_ui(ui, picture));
+    super::look::print_frame_ui(ui, |ui| pareto_ui(ui, picture));
 }
