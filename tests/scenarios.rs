@@ -372,3 +372,35 @@ fn the_zeroed_controller_stalls_on_the_identified_plant() {
     let e = setup.model.energy(&x) - p.energy_top();
     assert!((e - stall).abs() < 0.02, "E - E_top = {e}, the stall's {stall}");
 }
+
+#[test]
+fn the_level_set_takes_the_balancers_lyapunov_matrix_or_its_riccati_solution() {
+    use pendubot_core::control::solve_riccati;
+    let mut s = Scenario::preset("dfki-pendubot").expect("preset");
+    s.set("switch.lyapunov_level=5").expect("level");
+    let lyapunov = s
+        .setup()
+        .expect("valid")
+        .supervisor
+        .rule
+        .lyapunov
+        .expect("a level set")
+        .0;
+    s.set("switch.level_matrix=riccati").expect("word");
+    let setup = s.setup().expect("valid");
+    let (p, level) = setup.supervisor.rule.lyapunov.expect("a level set");
+    let b = &s.balance;
+    let ric = solve_riccati(&setup.control_params.linearization(), &[b.q1, b.dq1, b.q2, b.dq2], b.r).expect("riccati");
+    assert_eq!((p, level), (ric.p, 5.0), "the platform's y'Sy");
+    assert_ne!(p, lyapunov);
+    // The book's K has no Riccati solution.
+    s.set("balance.law=book").expect("law");
+    let e = s.setup().unwrap_err().to_string();
+    assert!(
+        e.contains("switch.level_matrix") && e.contains("balance.law = riccati"),
+        "{e}"
+    );
+    // Off by default: the level set, where there is one, is the Lyapunov matrix's.
+    let book = Scenario::preset("book-sim").expect("preset");
+    assert_eq!(book.switch.level_matrix, pendubot_core::scenario::LevelMatrix::Lyapunov);
+}

@@ -14,7 +14,7 @@ mod field;
 use field::Field;
 pub(crate) use field::Word;
 
-use super::{BalanceLaw, InertiaAbout, PulseSection, Scenario, SpeedWord, SwingLaw, TrackingGains};
+use super::{BalanceLaw, InertiaAbout, LevelMatrix, PulseSection, Scenario, SpeedWord, SwingLaw, TrackingGains};
 
 /// A closed or half-open interval of valid values.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -262,7 +262,8 @@ keys! {
     SwitchDq1 => "switch.dq1", [switch.dq1], "rad/s", Kind::Number(Range::positive(1e4)), "switching box: half-width around dq1 = 0 (default 0.2)";
     SwitchQ2 => "switch.q2", [switch.q2], "rad", Kind::Number(Range::positive(1e3)), "switching box: half-width around q2 = 0, q2 wrapped into (-pi, pi] (default 0.3)";
     SwitchDq2 => "switch.dq2", [switch.dq2], "rad/s", Kind::Number(Range::positive(1e4)), "switching box: half-width around dq2 = 0 (default 0.2)";
-    SwitchLyapunovLevel => "switch.lyapunov_level", [switch.lyapunov_level], "", Kind::Number(Range::closed(0.0, 1e12)), "also require e'Pe <= level for the balancer's Lyapunov matrix P (0: off)";
+    SwitchLyapunovLevel => "switch.lyapunov_level", [switch.lyapunov_level], "", Kind::Number(Range::closed(0.0, 1e12)), "also require e'Pe <= level, P as switch.level_matrix says (0: off)";
+    SwitchLevelMatrix => "switch.level_matrix", [switch.level_matrix], "", Kind::Word(LevelMatrix::NAMES), "the matrix P of the level set e'Pe: lyapunov (the balancer's closed-loop Lyapunov matrix, the default) or riccati (its LQR's Riccati solution S: the DFKI platform's y'Sy catch; needs balance.law = riccati)";
     SwitchReswing => "switch.reswing", [switch.reswing], "", Kind::Flag, "fall back to the swing-up when the balancer has lost the arm (outside the lost box, or above lost_level), and switch again on re-entering the box (default false: the book switches once)";
     SwitchLostQ1 => "switch.lost_q1", [switch.lost_q1], "rad", Kind::Number(Range::positive(1e3)), "lost box: half-width around q1 = pi/2, at least switch.q1 (default 1)";
     SwitchLostDq1 => "switch.lost_dq1", [switch.lost_dq1], "rad/s", Kind::Number(Range::positive(1e4)), "lost box: half-width around dq1 = 0, at least switch.dq1 (default 10)";

@@ -550,6 +550,9 @@ pub struct SwitchSection {
     pub dq2: f64,
     /// The level that `e^T P e` must not exceed to switch (0: not required).
     pub lyapunov_level: f64,
+    /// The matrix P of the level set: the balancer's Lyapunov matrix, or its Riccati
+    /// solution.
+    pub level_matrix: LevelMatrix,
     /// Whether the swing-up takes over again when the balancer has lost the arm.
     pub reswing: bool,
     /// Half-width of the lost box around q1 = pi/2, rad.
@@ -573,6 +576,7 @@ impl Default for SwitchSection {
             q2,
             dq2,
             lyapunov_level: 0.0,
+            level_matrix: LevelMatrix::Lyapunov,
             reswing: false,
             lost_q1: 1.0,
             lost_dq1: 10.0,
@@ -645,6 +649,18 @@ impl TrackingSection {
     fn is_default(&self) -> bool {
         *self == Self::default()
     }
+}
+
+/// The matrix of the switch's level set (`switch.level_matrix`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LevelMatrix {
+    /// `lyapunov`: the balancer's closed-loop Lyapunov matrix P (`A_cl' P + P A_cl = -(Q + K'RK)`).
+    #[default]
+    Lyapunov,
+    /// `riccati`: the Riccati solution S of the balancer's LQR, as the DFKI platform's
+    /// controllers catch where `y'Sy` is under their level.
+    Riccati,
 }
 
 /// The balancer (`balance.law`).

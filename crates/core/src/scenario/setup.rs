@@ -5,7 +5,7 @@ use std::sync::Arc;
 use nalgebra::{Matrix4, Vector4};
 
 use super::{
-    BalanceLaw, InertiaAbout, JointWord, Key, ParamsSection, Scenario, ScenarioError, SpeedWord, SwingLaw,
+    BalanceLaw, InertiaAbout, JointWord, Key, LevelMatrix, ParamsSection, Scenario, ScenarioError, SpeedWord, SwingLaw,
     TRAJECTORIES, TrackingGains,
 };
 use crate::control::{
@@ -133,6 +133,7 @@ impl Setup {
             | Key::TrackingQfQ2
             | Key::TrackingQfDq2
             | Key::SwitchLyapunovLevel
+            | Key::SwitchLevelMatrix
             | Key::BalanceLaw
             | Key::BalanceQ1
             | Key::BalanceDq1
@@ -588,27 +589,35 @@ impl Scenario {
             SwingLaw::PflEnergy => BalancerChoice::None,
             SwingLaw::Energy | SwingLaw::Pfl | SwingLaw::Trajectory | SwingLaw::None => self.balancer_choice(),
         };
-        let (balancer, q, r) = match choice {
+        let (balancer, q, r, riccati) = match choice {
             BalancerChoice::Riccati { q, r } => {
                 let ric = solve_riccati(&lin, &q, r)?;
-                (Some(LinearBalancer { k: ric.k }), q, r)
+                (Some(LinearBalancer { k: ric.k }), q, r, Some(ric.p))
             }
-            BalancerChoice::Book => (Some(LinearBalancer::BOOK), [1.0; 4], 1.0),
-            BalancerChoice::None => (None, [1.0; 4], 1.0),
+            BalancerChoice::Book => (Some(LinearBalancer::BOOK), [1.0; 4], 1.0, None),
+            BalancerChoice::None => (None, [1.0; 4], 1.0, None),
         };
         let s = &self.switch;
         let bounds = [s.q1, s.dq1, s.q2, s.dq2];
         let level = s.lyapunov_level;
+        // The level set's matrix: the balancer's Lyapunov matrix, or (as the DFKI
+        // platform's y'Sy catch) its LQR's Riccati solution.
+        let level_matrix = |b: &LinearBalancer, key: Key| match s.level_matrix {
+            LevelMatrix::Lyapunov => lyapunov_matrix(&lin, &b.k, &q, r).ok_or_else(|| {
+                invalid(
+                    key.name(),
+                    "the balancer does not stabilize the linearization, so it has no quadratic Lyapunov function",
+                )
+            }),
+            LevelMatrix::Riccati => riccati.ok_or_else(|| {
+                invalid(
+                    Key::SwitchLevelMatrix.name(),
+                    "riccati needs the Riccati balancer (balance.law = riccati): the book's K has no Riccati solution",
+                )
+            }),
+        };
         let lyapunov = match (level > 0.0, &balancer) {
-            (true, Some(b)) => Some((
-                lyapunov_matrix(&lin, &b.k, &q, r).ok_or_else(|| {
-                    invalid(
-                        Key::SwitchLyapunovLevel.name(),
-                        "the balancer does not stabilize the linearization, so it has no quadratic Lyapunov function",
-                    )
-                })?,
-                level,
-            )),
+            (true, Some(b)) => Some((level_matrix(b, Key::SwitchLyapunovLevel)?, level)),
             _ => None,
         };
         let lost = if s.reswing {
@@ -639,15 +648,7 @@ impl Scenario {
                             format!("{} must be above switch.lyapunov_level = {level}", s.lost_level),
                         ));
                     }
-                    Some((
-                        lyapunov_matrix(&lin, &b.k, &q, r).ok_or_else(|| {
-                            invalid(
-                                Key::SwitchLostLevel.name(),
-                                "the balancer does not stabilize the linearization, so it has no quadratic Lyapunov function",
-                            )
-                        })?,
-                        s.lost_level,
-                    ))
+                    Some((level_matrix(b, Key::SwitchLostLevel)?, s.lost_level))
                 }
             };
             Some(LostRule {

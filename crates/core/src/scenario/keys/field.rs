@@ -1,7 +1,9 @@
 //! How the keys read and write the fields of a scenario, and the words of a file.
 
 use super::Value;
-use crate::scenario::{BalanceLaw, InertiaAbout, JointWord, PulseSection, SpeedWord, SwingLaw, TrackingGains};
+use crate::scenario::{
+    BalanceLaw, InertiaAbout, JointWord, LevelMatrix, PulseSection, SpeedWord, SwingLaw, TrackingGains,
+};
 
 /// How a key's field on [`Scenario`] reads and writes a [`Value`].
 pub(super) trait Field {
@@ -114,6 +116,17 @@ impl Word for TrackingGains {
         match self {
             TrackingGains::Tvlqr => "tvlqr",
             TrackingGains::File => "file",
+        }
+    }
+}
+
+impl Word for LevelMatrix {
+    const ALL: &'static [Self] = &[LevelMatrix::Lyapunov, LevelMatrix::Riccati];
+    const NAMES: &'static [&'static str] = &["lyapunov", "riccati"];
+    fn name(self) -> &'static str {
+        match self {
+            LevelMatrix::Lyapunov => "lyapunov",
+            LevelMatrix::Riccati => "riccati",
         }
     }
 }
