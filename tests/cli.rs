@@ -34,7 +34,11 @@ fn scenarios_lists_every_preset_one_line_each() {
             "dfki-pendubot",
             "dfki-pendubot-friction",
             "dfki-energy-pfl",
-            "dfki-tvlqr"
+            "dfki-tvlqr",
+            "dfki-book-law-v1",
+            "dfki-book-law-v2",
+            "dfki-book-law-perf-v1",
+            "dfki-book-law-perf-v2"
         ]
     );
     // The descriptions start in one column, past the longest name.
