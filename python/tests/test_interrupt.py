@@ -8,6 +8,16 @@ import pytest
 import pendubot_lab as pl
 
 
+@pytest.fixture(autouse=True)
+def python_handles_ctrl_c():
+    # A process a shell without job control starts in the background inherits SIGINT
+    # ignored, and Python then installs no handler of its own: give it the one an
+    # interactive Python has, so that Ctrl+C is what these tests send.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 def interrupt_after(seconds):
     threading.Timer(seconds, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
 
