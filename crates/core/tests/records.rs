@@ -3,7 +3,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
 use pendubot_core::output::{csv_header, csv_row};
-use pendubot_core::record::{IDENTIFIABLE, IdentifyOptions, Record, ReplayOptions, identify, replay};
+use pendubot_core::record::{
+    IDENTIFIABLE, IdentifyOptions, Record, ReplayOptions, identifiable_values, identify, replay,
+};
 use pendubot_core::scenario::{Key, Scenario, Setup};
 
 fn setup_of(preset: &str, sets: &[&str]) -> Setup {
@@ -29,23 +31,6 @@ fn trace(setup: &Setup, seconds: f64, every: u64) -> String {
     })
     .unwrap();
     String::from_utf8(out).unwrap()
-}
-
-/// The ten parameters identify estimates, of `model`, in the order of its keys.
-fn identifiable_values(model: &pendubot_core::model::Model) -> [f64; 10] {
-    let t = model.params.theta;
-    [
-        t[0],
-        t[1],
-        t[2],
-        t[3],
-        t[4],
-        model.rotor.inertia,
-        model.friction[0],
-        model.friction[1],
-        model.coulomb[0],
-        model.coulomb[1],
-    ]
 }
 
 /// The friction preset's plant (rotor, viscous and Coulomb friction), its friction

@@ -103,7 +103,7 @@ pub(crate) fn phase_ui(
             // The reference and the record: their whole paths, and where they are now.
             for reference in data.references.iter() {
                 let colour = reference.kind.colour();
-                wrapped_path_ui(plot, &reference.name, &reference.phase_path(), units, faint(colour));
+                wrapped_path_ui(plot, &reference.name, reference.phase_path(), units, faint(colour));
                 if let Some(x) = reference.at(now) {
                     let q2 = pendubot_core::model::wrap_angle(x.q2);
                     plot.points(Points::new("", vec![[q2, x.dq2]]).radius(3.5).color(colour));

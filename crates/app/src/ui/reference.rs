@@ -57,6 +57,9 @@ pub struct Reference {
     pub name: String,
     t: Vec<f64>,
     x: Vec<State>,
+    /// Link 2's path in the phase plot, (q2 wrapped, dq2) at every sample: made once,
+    /// not on every frame.
+    phase: Vec<[f64; 2]>,
 }
 
 impl Reference {
@@ -68,22 +71,33 @@ impl Reference {
         }
         let traj = scenario.trajectory().ok()?;
         let t0 = traj.t.first().copied().unwrap_or(0.0);
-        Some(Reference {
-            kind: ReferenceKind::Trajectory,
-            name: "reference".to_string(),
-            t: traj.t.iter().map(|t| t - t0).collect(),
-            x: traj.x,
-        })
+        Some(Reference::new(
+            ReferenceKind::Trajectory,
+            "reference".to_string(),
+            traj.t.iter().map(|t| t - t0).collect(),
+            traj.x,
+        ))
     }
 
     /// `record`'s measured run, named `name`, its clock from 0 at its first sample.
     pub fn of_record(record: &Record, name: String) -> Reference {
         let t0 = record.samples.first().map_or(0.0, |s| s.t);
-        Reference {
-            kind: ReferenceKind::Record,
+        Reference::new(
+            ReferenceKind::Record,
             name,
-            t: record.samples.iter().map(|s| s.t - t0).collect(),
-            x: record.samples.iter().map(|s| s.state).collect(),
+            record.samples.iter().map(|s| s.t - t0).collect(),
+            record.samples.iter().map(|s| s.state).collect(),
+        )
+    }
+
+    fn new(kind: ReferenceKind, name: String, t: Vec<f64>, x: Vec<State>) -> Reference {
+        let phase = x.iter().map(|x| [wrap_angle(x.q2), x.dq2]).collect();
+        Reference {
+            kind,
+            name,
+            t,
+            x,
+            phase,
         }
     }
 
@@ -116,8 +130,8 @@ impl Reference {
     }
 
     /// Link 2's path in the phase plot: (q2 wrapped, dq2) at every sample.
-    pub(crate) fn phase_path(&self) -> Vec<[f64; 2]> {
-        self.x.iter().map(|x| [wrap_angle(x.q2), x.dq2]).collect()
+    pub(crate) fn phase_path(&self) -> &[[f64; 2]] {
+        &self.phase
     }
 
     /// (t, q) of the samples between `from` and `to`, `q` picking the coordinate.

@@ -253,8 +253,8 @@ fn with_speeds_of_angles(record: &Record, smoother: Smoother) -> Record {
     }
 }
 
-/// The base plant's value of each identifiable parameter.
-fn values(model: &Model) -> [f64; 10] {
+/// `model`'s value of each identifiable parameter, in the order of [`IDENTIFIABLE`].
+pub fn identifiable_values(model: &Model) -> [f64; 10] {
     let t = model.params.theta;
     [
         t[0],
@@ -289,7 +289,7 @@ pub fn identify(records: &[Record], base: &Model, options: &IdentifyOptions) -> 
         }
     }
     let p = free.len();
-    let fixed = values(base);
+    let fixed = identifiable_values(base);
     let (g, gr, k) = (base.params.g, base.rotor.gear_ratio, base.coulomb_steepness);
     // Rows: two per sample, the records one after another; `segments` marks where
     // each record's samples begin, for the residuals' autocorrelation.

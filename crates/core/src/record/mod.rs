@@ -9,7 +9,8 @@ mod replay;
 mod smooth;
 
 pub use identify::{
-    Estimate, IDENTIFIABLE, Identified, IdentifyError, IdentifyOptions, Speeds, identify, scenario_with_plant,
+    Estimate, IDENTIFIABLE, Identified, IdentifyError, IdentifyOptions, Speeds, identifiable_values, identify,
+    scenario_with_plant,
 };
 pub use load::{Format, RecordError};
 pub use replay::{HorizonError, OverlayPoint, ReplayError, ReplayOptions, ReplayReport, replay};
