@@ -321,6 +321,15 @@ fn scores_of(
     Ok(Ok(out))
 }
 
+/// `made` becomes the best where there is none yet or it scores higher (a refused
+/// trial scores below every score).
+fn keep_best(best: &mut Option<Trial>, made: &Trial) {
+    let score = |t: &Trial| t.score.unwrap_or(-1.0);
+    if best.as_ref().is_none_or(|b| score(made) > score(b)) {
+        *best = Some(made.clone());
+    }
+}
+
 /// A point in the unit box drawn from `seed` (SplitMix64: small, and the same on
 /// every machine).
 fn drawn_start(n: usize, seed: u64) -> Vec<f64> {
@@ -397,12 +406,7 @@ pub fn tune(
         let first = values_at(&start);
         let result = scores_of(objective, scenario, keys, &first, seed)?;
         let made = trial(first, result, index);
-        if best
-            .as_ref()
-            .is_none_or(|b| made.score.unwrap_or(-1.0) > b.score.unwrap_or(-1.0))
-        {
-            best = Some(made.clone());
-        }
+        keep_best(&mut best, &made);
         all.push(made);
         if let Some(b) = &best {
             progress(index, 0, all.len(), b);
@@ -444,9 +448,7 @@ pub fn tune(
                 return Err(e);
             }
             for made in trials.borrow_mut().drain(..) {
-                if made.score.unwrap_or(-1.0) > best.as_ref().and_then(|b| b.score).unwrap_or(-1.0) {
-                    best = Some(made.clone());
-                }
+                keep_best(&mut best, &made);
                 all.push(made);
             }
             if let Some(b) = &best {
