@@ -688,6 +688,6 @@ mod tests {
     #[test]
     fn the_layers_below_keep_the_commands_limits_and_codes() {
         assert_eq!(pendubot_batch::robustness::MAX_STEPS, MAX_STEPS);
-        assert_eq!(pendubot_app::ui::window::EXIT_DISPLAY_LOST, EXIT_MACHINE);
+        assert_eq!(pendubot_app::ui::x11::EXIT_DISPLAY_LOST, EXIT_MACHINE);
     }
 }

@@ -36,6 +36,8 @@ mod toolbar;
 pub mod tune_picture;
 #[cfg(feature = "window")]
 pub mod window;
+#[cfg(feature = "window")]
+pub mod x11;
 
 pub(crate) use actions::{Action, KICK_PER_LINK, Window};
 pub use actions::{KICK_AMPLITUDE, KICK_WIDTH};

@@ -10,6 +10,7 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::window::{Fullscreen, Window, WindowId};
 
 use super::LabApp;
+use super::x11;
 use crate::worker::Worker;
 use pendubot_core::scenario::Scenario;
 use pendubot_gpu::{self as gpu, AdapterPolicy, Gpu};
@@ -36,82 +37,6 @@ fn resident_bytes() -> Option<u64> {
     Some(pages * 4096)
 }
 
-/// The exit code of a lost display connection: a failure of the machine, not of the
-/// input (`cli::EXIT_MACHINE`, the README's 3).
-pub const EXIT_DISPLAY_LOST: i32 = 3;
-
-/// The line and exit code when the connection to the X server is lost: the server
-/// ended, or the window was killed from outside (`xkill`, `xdotool windowkill`).
-const DISPLAY_LOST: &str = "error: the connection to the display was closed (the X server ended, or the window was killed from outside); the app ends\n";
-
-/// Xlib's handler of a lost connection, which must not return: one line and
-/// [`EXIT_DISPLAY_LOST`], the files being written removed first. Xlib's own
-/// prints several lines and exits with 1, which is `simulate`'s "diverged".
-unsafe extern "C" fn display_lost(_display: *mut std::ffi::c_void) -> std::ffi::c_int {
-    let _held = pendubot_core::cancel::remove_all_and_hold();
-    #[expect(
-        clippy::let_underscore_must_use,
-        reason = "stderr is the last place left to report to, and the process ends next"
-    )]
-    let _ = std::io::Write::write_all(&mut std::io::stderr(), DISPLAY_LOST.as_bytes());
-    // SAFETY: `_exit` ends the process at once; no Rust state is used after it.
-    unsafe { libc::_exit(EXIT_DISPLAY_LOST) }
-}
-
-/// Installs [`display_lost`] in the libX11 that winit loaded (none is loaded on
-/// Wayland: nothing to do then).
-fn on_display_lost_exit() {
-    type Handler = unsafe extern "C" fn(*mut std::ffi::c_void) -> std::ffi::c_int;
-    type SetHandler = unsafe extern "C" fn(Option<Handler>) -> Option<Handler>;
-    // SAFETY: `RTLD_NOLOAD` only looks up a library this process loaded already (winit
-    // opened the X connection through it); the symbol is Xlib's documented
-    // `XIOErrorHandler XSetIOErrorHandler(XIOErrorHandler)`, whose C type `SetHandler`
-    // is; the handle stays open for the process's life (one more reference).
-    unsafe {
-        let lib = libc::dlopen(c"libX11.so.6".as_ptr(), libc::RTLD_LAZY | libc::RTLD_NOLOAD);
-        if lib.is_null() {
-            return;
-        }
-        let set = libc::dlsym(lib, c"XSetIOErrorHandler".as_ptr());
-        if set.is_null() {
-            return;
-        }
-        let set: SetHandler = std::mem::transmute::<*mut std::ffi::c_void, SetHandler>(set);
-        set(Some(display_lost));
-    }
-}
-
-/// A round trip to the X server (none on Wayland): on a lost connection Xlib calls
-/// [`display_lost`], which ends the process.
-fn check_display(event_loop: &ActiveEventLoop) {
-    use winit::raw_window_handle::{HasDisplayHandle, RawDisplayHandle};
-    let Ok(handle) = event_loop.display_handle() else {
-        return;
-    };
-    let RawDisplayHandle::Xlib(xlib) = handle.as_raw() else {
-        return;
-    };
-    let Some(display) = xlib.display else {
-        return;
-    };
-    type Sync = unsafe extern "C" fn(*mut std::ffi::c_void, std::ffi::c_int) -> std::ffi::c_int;
-    // SAFETY: as in `on_display_lost_exit`; `int XSync(Display *, Bool)` is Xlib's,
-    // called with winit's open display, which Xlib serializes (winit called
-    // `XInitThreads`).
-    unsafe {
-        let lib = libc::dlopen(c"libX11.so.6".as_ptr(), libc::RTLD_LAZY | libc::RTLD_NOLOAD);
-        if lib.is_null() {
-            return;
-        }
-        let sync = libc::dlsym(lib, c"XSync".as_ptr());
-        if sync.is_null() {
-            return;
-        }
-        let sync: Sync = std::mem::transmute::<*mut std::ffi::c_void, Sync>(sync);
-        sync(display.as_ptr(), 0);
-    }
-}
-
 /// Opens the window and runs until it is closed.
 pub fn run(options: Options) -> Result<()> {
     let event_loop = EventLoop::new().map_err(|e| {
@@ -127,7 +52,7 @@ pub fn run(options: Options) -> Result<()> {
         )
     })?;
     event_loop.set_control_flow(ControlFlow::Wait);
-    on_display_lost_exit();
+    x11::on_display_lost_exit(&event_loop);
     let mut app = WindowApp {
         options: Some(options),
         running: None,
@@ -491,9 +416,9 @@ fn claim_screenshot_name(dir: &std::path::Path, stamp: u64, count: &mut u32) -> 
 impl WindowApp {
     /// The window was destroyed from outside: stop the worker and end, as a close.
     /// A surface also goes when the X server ends: then the connection is checked
-    /// first, and its loss ends the app as [`display_lost`] says.
+    /// first, and its loss ends the app as [`x11::on_display_lost_exit`] says.
     fn closed_from_outside(&mut self, event_loop: &ActiveEventLoop) {
-        check_display(event_loop);
+        x11::check_display();
         #[expect(
             clippy::let_underscore_must_use,
             reason = "standard output may be closed: the exit code tells all the same"
