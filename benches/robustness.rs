@@ -79,7 +79,9 @@ fn score_gpu(c: &mut Criterion) {
         group.throughput(Throughput::Elements(runs));
         group.bench_function(label, |b| {
             b.iter(|| {
-                let records = engine.run_gpu(&gpu, &mut |_| Ok(())).expect("runs");
+                let records = engine
+                    .run_gpu(&gpu, pendubot_batch::Precision::F32, &mut |_| Ok(()))
+                    .expect("runs");
                 std::hint::black_box(scores(engine.protocol(), &records))
             })
         });

@@ -575,6 +575,14 @@ fn basin_rejects_bad_input_with_exit_code_2() {
         &["--x", Q1, "--y", Q2, "--backend", "cpu", "--lanes", "sse"],
         "invalid value 'sse' for '--lanes <KIND>'",
     );
+    assert_rejected(
+        &["--x", Q1, "--y", Q2, "--backend", "cpu", "--precision", "f64"],
+        "--precision f64: it chooses the GPU batch's float type; use it with --backend gpu or --compare (the CPU batch is always f64)",
+    );
+    assert_rejected(
+        &["--x", Q1, "--y", Q2, "--precision", "f16"],
+        "invalid value 'f16' for '--precision <TYPE>'",
+    );
 }
 
 #[test]

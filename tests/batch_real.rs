@@ -11,7 +11,7 @@ use pendubot_core::scenario::Scenario;
 use pendubot_core::sim::{Channel, gaussians, pcg4d};
 
 mod common;
-use common::{gpu_map_whole_and_split, software_gpu};
+use common::{gpu_map_whole_and_split, gpu_map_whole_and_split_in, software_gpu};
 
 fn axis(text: &str) -> Axis {
     Axis::parse(text).expect("a valid axis")
@@ -357,4 +357,48 @@ fn split_batches_of_a_real_plant_give_the_same_map() {
         run_gpu(&gpu, &s, &spec).expect("GPU map")
     };
     assert_ne!(whole.cells, undelayed.cells);
+}
+
+/// In f64 the GPU batch follows the CPU to round-off: for the book's loop and for a real
+/// plant with every effect on, every cell has the CPU's outcome and switch step, and
+/// its peak torque and smallest denominator agree to 1e-9 (measured on lavapipe: 4e-12
+/// at most; the shader's operations are not the CPU's in the same order, so the last
+/// bits differ in most cells); whole and split alike.
+#[test]
+fn in_f64_the_gpu_map_follows_the_cpu_to_round_off() {
+    let gpu = software_gpu();
+    let real = book_sim_with(&[
+        "plant.scale.theta5=1.05",
+        "plant.rotor_inertia=1e-5",
+        "friction.coulomb_shoulder=0.002",
+        "friction.elbow=0.001",
+        "sim.control_period=0.002",
+        "sensor.encoder_counts=4096",
+        "sensor.speed=difference",
+        "sensor.speed_cutoff=50",
+        "sensor.noise_q1=0.0005",
+        "sensor.noise_dq2=0.01",
+        "sensor.delay=0.004",
+        "actuator.response=0.8",
+        "actuator.torque_noise=0.02",
+        "actuator.torque_limit=2.5",
+        "disturbance.pulse=[{ joint = \"elbow\", t = 0.5, width = 0.05, amplitude = 0.2 }]",
+        "switch.reswing=true",
+        "plant.seed=3",
+    ]);
+    let near = |a: f64, b: f64| a == b || ((a - b) / b).abs() < 1e-9;
+    for (name, scenario, duration) in [("book-sim", book_sim_with(&[]), 4.0), ("real", real, 2.0)] {
+        let spec = near_top_map(8, duration);
+        let on_gpu = gpu_map_whole_and_split_in(&gpu, &scenario, &spec, batch::Precision::F64);
+        let on_cpu = run_cpu(&scenario, &spec).expect("CPU map");
+        let classes: HashSet<OutcomeClass> = on_cpu.cells.iter().map(|o| o.class()).collect();
+        assert!(classes.len() >= 2, "{name}: one class only, {:?}", on_cpu.counts());
+        for (i, (g, c)) in on_gpu.cells.iter().zip(&on_cpu.cells).enumerate() {
+            let same = g.class() == c.class()
+                && g.switch_time == c.switch_time
+                && near(g.peak_tau, c.peak_tau)
+                && near(g.min_denominator, c.min_denominator);
+            assert!(same, "{name}, cell {i}: GPU {g:?}, CPU {c:?}");
+        }
+    }
 }

@@ -359,6 +359,11 @@ fn a_malformed_protocol_file_is_exit_2_with_its_file_and_line() {
         &[("--csv", "out.csv")],
         "unknown protocol 'dfki-v9'",
     );
+    assert_rejected_with(
+        &["robustness", "--precision", "f64"],
+        &[("--csv", "out.csv")],
+        "--precision f64: it chooses the GPU batch's float type; use it with --backend gpu (the CPU batch is always f64)",
+    );
 }
 
 #[test]

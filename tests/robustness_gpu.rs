@@ -61,7 +61,9 @@ fn cpu_and_gpu_agree_on_every_run_of_the_deterministic_criteria() {
     let protocol = v1_with(&["model", "torque_step_response", "time_delay"]);
     let engine = Engine::new(protocol, &book_controller(), 0).expect("engine");
     let cpu = engine.run_cpu(&mut |_| Ok(())).expect("cpu");
-    let on_gpu = engine.run_gpu(&gpu, &mut |_| Ok(())).expect("gpu");
+    let on_gpu = engine
+        .run_gpu(&gpu, pendubot_batch::Precision::F32, &mut |_| Ok(()))
+        .expect("gpu");
     let differ = disagreements(&engine, &cpu, &on_gpu);
     assert!(
         differ.is_empty(),
@@ -94,7 +96,9 @@ fn the_energy_pfl_peer_agrees_except_late_swing_ups() {
     let peer = Scenario::preset("dfki-energy-pfl").expect("preset");
     let engine = Engine::new(protocol, &peer, 0).expect("engine");
     let cpu = engine.run_cpu(&mut |_| Ok(())).expect("cpu");
-    let on_gpu = engine.run_gpu(&gpu, &mut |_| Ok(())).expect("gpu");
+    let on_gpu = engine
+        .run_gpu(&gpu, pendubot_batch::Precision::F32, &mut |_| Ok(()))
+        .expect("gpu");
     let differ = disagreements(&engine, &cpu, &on_gpu);
     assert!(
         differ.len() <= 13,
@@ -123,6 +127,41 @@ fn the_energy_pfl_peer_agrees_except_late_swing_ups() {
     assert!(early >= 2, "only {early} runs swing up before {late} s");
 }
 
+/// In f64 the GPU judges every run as the CPU does, the peer's slow swing-ups too:
+/// all 672 runs of dfki-v1 for `dfki-energy-pfl` succeed or fail as on the CPU, at the
+/// same step (in f32, 36 differ), so the scores are the CPU's. The goal is 99 %; on
+/// lavapipe it is every run.
+#[test]
+fn in_f64_every_run_of_the_peer_is_judged_as_on_the_cpu() {
+    let gpu = software_gpu();
+    let peer = Scenario::preset("dfki-energy-pfl").expect("preset");
+    let engine = Engine::new(Protocol::load("dfki-v1").expect("v1"), &peer, 0).expect("engine");
+    let cpu = engine.run_cpu(&mut |_| Ok(())).expect("cpu");
+    let on_gpu = engine
+        .run_gpu(&gpu, pendubot_batch::Precision::F64, &mut |_| Ok(()))
+        .expect("gpu");
+    assert_eq!(cpu.len(), 672);
+    let differ = disagreements(&engine, &cpu, &on_gpu);
+    assert!(
+        differ.is_empty(),
+        "{} runs differ:\n{}",
+        differ.len(),
+        differ.join("\n")
+    );
+    for (c, g) in cpu.iter().zip(&on_gpu) {
+        assert_eq!(c.swing_up_time, g.swing_up_time, "{:?}", c.spec);
+        assert!(
+            (c.peak_torque - g.peak_torque).abs() <= 1e-9 * c.peak_torque,
+            "{:?}",
+            c.spec
+        );
+    }
+    assert_eq!(scores(engine.protocol(), &cpu), scores(engine.protocol(), &on_gpu));
+    // Not a trivial protocol: some runs succeed, others not.
+    let successes = cpu.iter().filter(|r| r.success).count();
+    assert!(successes > 30 && successes < 640, "{successes} of 672");
+}
+
 /// `pendubot robustness --backend gpu` prints the leaderboard's row, as on the CPU.
 #[test]
 fn the_command_runs_on_the_gpu_and_prints_the_cpus_table() {
@@ -136,25 +175,36 @@ fn the_command_runs_on_the_gpu_and_prints_the_cpus_table() {
     text.replace_range(at..start, "");
     std::fs::write(&protocol, text).expect("write");
     let p = protocol.to_string_lossy().into_owned();
+    // "gpu f64": the GPU batch in f64.
     let table = |backend: &str| {
-        let o = pendubot(&[
+        let (backend_name, precision) = backend.split_once(' ').unwrap_or((backend, "f32"));
+        let mut args = vec![
             "robustness",
             "--scenario",
             "dfki-pendubot",
             "--protocol",
             &p,
             "--backend",
-            backend,
-        ]);
+            backend_name,
+        ];
+        if backend_name == "gpu" {
+            args.extend(["--precision", precision]);
+        }
+        let o = pendubot(&args);
         assert!(o.status.success(), "{backend}: {}", stderr(&o));
         let out = String::from_utf8_lossy(&o.stdout).into_owned();
-        let label = if backend == "gpu" { "GPU f32" } else { "CPU f64" };
+        let label = match backend {
+            "gpu" => "GPU f32",
+            "gpu f64" => "GPU f64",
+            _ => "CPU f64",
+        };
         assert!(out.lines().next().is_some_and(|l| l.contains(label)), "{out}");
         out.lines().skip(1).collect::<Vec<_>>().join("\n")
     };
     let gpu = table("gpu");
     assert!(gpu.starts_with("| Time delay | Overall |"), "{gpu}");
     assert_eq!(gpu, table("cpu"));
+    assert_eq!(table("gpu f64"), table("cpu"));
 }
 
 /// The peer's law on the GPU is the CPU's: the first seconds of its swing-up from

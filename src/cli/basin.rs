@@ -14,8 +14,8 @@ use crate::cli::{
     is_stdout, stdout_output,
 };
 use pendubot_batch::{
-    Axis, BatchError, CellSetups, Counts, CpuLanes, Map, MapSpec, Outcome, OutcomeClass, Sink, agreement_of_classes,
-    run_cpu_cells_with,
+    Axis, BatchError, CellSetups, Counts, CpuLanes, Map, MapSpec, Outcome, OutcomeClass, Precision, Sink,
+    agreement_of_classes, run_cpu_cells_with,
 };
 #[cfg(feature = "gpu")]
 use pendubot_batch::{GpuBatchOptions, run_gpu_cells_told};
@@ -76,6 +76,10 @@ pub struct BasinArgs {
     /// The GPU adapter, by (part of) its name.
     #[arg(long, value_name = "NAME")]
     pub adapter: Option<String>,
+    /// The GPU batch's float type (default f32): f64 where the adapter has double
+    /// precision in shaders (SHADER_F64). The CPU batch is always f64.
+    #[arg(long, value_enum, value_name = "TYPE")]
+    pub precision: Option<Precision>,
     #[command(flatten)]
     pub output: MapOutputs,
     /// Compute only shard I of N (whole rows, an even split) and write it to --part;
@@ -146,11 +150,33 @@ pub fn write_csv(w: &mut dyn Write, map: &Map) -> std::io::Result<()> {
     write_csv_rows(w, &map.spec, 0, &map.cells)
 }
 
-/// The PNG's label of a backend.
-pub(crate) fn backend_label(backend: Backend) -> &'static str {
-    match backend {
-        Backend::Gpu => "GPU f32",
-        Backend::Cpu => "CPU f64",
+/// The PNG's (and a part's) label of a backend: the GPU batch in `precision`, or the
+/// CPU batch, always f64.
+pub(crate) fn backend_label(backend: Backend, precision: Precision) -> &'static str {
+    match (backend, precision) {
+        (Backend::Gpu, Precision::F32) => "GPU f32",
+        (Backend::Gpu, Precision::F64) => "GPU f64",
+        (Backend::Cpu, _) => "CPU f64",
+    }
+}
+
+/// Every backend's label.
+pub(crate) const BACKEND_LABELS: [&str; 3] = ["GPU f32", "GPU f64", "CPU f64"];
+
+/// `--precision` is the GPU batch's: refused where no GPU batch runs. `compare`: the
+/// command's `--compare`, if it has one.
+pub(crate) fn check_precision(
+    precision: Option<Precision>,
+    backend: Backend,
+    compare: Option<bool>,
+) -> Result<Precision> {
+    match precision {
+        Some(p) if backend == Backend::Cpu && compare != Some(true) => anyhow::bail!(
+            "--precision {}: it chooses the GPU batch's float type; use it with --backend gpu{} (the CPU batch is always f64)",
+            p.name(),
+            if compare.is_some() { " or --compare" } else { "" }
+        ),
+        p => Ok(p.unwrap_or_default()),
     }
 }
 
@@ -189,7 +215,15 @@ fn run_shard(
         Counts::of(outcomes.iter().map(Outcome::class)),
         (spec.duration / scenario.sim.dt).round(),
     )?;
-    write_part(part, scenario, spec, backend_label(args.backend), shard, &outcomes)?;
+    let precision = args.precision.unwrap_or_default();
+    write_part(
+        part,
+        scenario,
+        spec,
+        backend_label(args.backend, precision),
+        shard,
+        &outcomes,
+    )?;
     reports.print(format_args!(
         "wrote {} (shard {} of {}: rows {}..{})\n",
         if reports.to_stderr {
@@ -252,10 +286,13 @@ fn compute(
         Backend::Gpu => {
             let gpu = pendubot_gpu::headless(args.adapter.as_deref())?;
             let name = pendubot_gpu::describe(&gpu.adapter.get_info());
-            let options = GpuBatchOptions::default();
+            let options = GpuBatchOptions {
+                precision: args.precision.unwrap_or_default(),
+                ..GpuBatchOptions::default()
+            };
             let done = &mut |n: usize| bar.inc(n as u64);
             run_gpu_cells_told(&gpu, scenario, spec, options, cells, sink, done, Stop::process())?;
-            format!("GPU f32, {name}")
+            format!("GPU {}, {name}", options.precision.name())
         }
         #[cfg(not(feature = "gpu"))]
         Backend::Gpu => return Err(Backend::not_built()),
@@ -388,6 +425,7 @@ fn check_lanes(args: &BasinArgs) -> Result<()> {
 
 pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     check_lanes(&args)?;
+    let precision = check_precision(args.precision, args.backend, Some(args.compare))?;
     let mut scenario = args.scenario.load_unvalidated()?;
     let x = Axis::parse(&args.x).context("--x")?;
     let y = Axis::parse(&args.y).context("--y")?;
@@ -532,7 +570,7 @@ pub(crate) fn run(args: BasinArgs) -> Result<i32> {
     }
     if let (Some(path), Some(frames)) = (&args.output.out, &mut frames) {
         let rgba = frames
-            .map(&map, &scenario, backend_label(args.backend), [png_w, png_h])
+            .map(&map, &scenario, backend_label(args.backend, precision), [png_w, png_h])
             .context("--out")?;
         staged.push(pendubot_core::output::stage_png(path, png_w, png_h, &rgba).context("--out")?);
     }

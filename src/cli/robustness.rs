@@ -10,9 +10,10 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 
-use super::basin::Backend;
+use super::basin::{Backend, check_precision};
 use super::pictures::{Painter, parse_size};
 use super::{LARGE_STEPS, Reports, ScenarioArgs, Stdout, check_distinct, check_output, is_stdout, stdout_output};
+use pendubot_batch::Precision;
 use pendubot_batch::robustness::{Engine, Protocol, RobustnessError, RunRecord, Scores, scores};
 use pendubot_core::cancel::Stop;
 use pendubot_core::output::{Staged, commit, number, stage_png, write_staged};
@@ -45,6 +46,10 @@ pub struct RobustnessArgs {
     /// The adapter the runs (--backend gpu) and the picture go on, by (part of) its name.
     #[arg(long, value_name = "NAME")]
     pub adapter: Option<String>,
+    /// The GPU batch's float type (default f32): f64 where the adapter has double
+    /// precision in shaders (SHADER_F64). The CPU runs are always f64.
+    #[arg(long, value_enum, value_name = "TYPE")]
+    pub precision: Option<Precision>,
 }
 
 /// The CSV header of [`write_csv`].
@@ -178,6 +183,7 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     } else {
         indicatif::ProgressBar::hidden()
     };
+    let precision = check_precision(args.precision, args.backend, None)?;
     // The compute adapter before the runs too, and out of their time.
     let gpu = match args.backend {
         #[cfg(feature = "gpu")]
@@ -196,8 +202,12 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     let (records, label) = match &gpu {
         #[cfg(feature = "gpu")]
         Some(gpu) => (
-            engine.run_gpu(gpu, &mut progress)?,
-            format!("GPU f32, {}", pendubot_gpu::describe(&gpu.adapter.get_info())),
+            engine.run_gpu(gpu, precision, &mut progress)?,
+            format!(
+                "GPU {}, {}",
+                precision.name(),
+                pendubot_gpu::describe(&gpu.adapter.get_info())
+            ),
         ),
         #[cfg(not(feature = "gpu"))]
         Some(never) => match *never {},

@@ -13,7 +13,7 @@ use clap::Args;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::cli::basin::{Backend, MapOutputs, backend_label, image_size, parse_grid, write_csv, write_csv_rows};
+use crate::cli::basin::{BACKEND_LABELS, MapOutputs, image_size, parse_grid, write_csv, write_csv_rows};
 use crate::cli::pictures::Painter;
 use crate::cli::{MAX_STEPS, Stdout, check_steps, is_stdout};
 use pendubot_batch::{Axis, Map, MapSpec, Outcome};
@@ -350,7 +350,7 @@ fn map_of(path: &Path, part: &Part) -> Result<(Scenario, MapSpec)> {
             ))
         );
     }
-    let backends = [Backend::Gpu, Backend::Cpu].map(backend_label);
+    let backends = BACKEND_LABELS;
     if !backends.contains(&part.backend.as_str()) {
         bail!(
             "{}",

@@ -102,19 +102,40 @@ pub fn software_gpu() -> Gpu {
     gpu
 }
 
-/// `scenario`'s map of `spec` on the GPU, whole and split (a third of the steps per
-/// dispatch, 10 cells a batch), asserted to be the same map; the whole one.
+/// `scenario`'s map of `spec` on the GPU in f32, whole and split (a third of the
+/// steps per dispatch, 10 cells a batch), asserted to be the same map; the whole one.
 #[track_caller]
 pub fn gpu_map_whole_and_split(
     gpu: &Gpu,
     scenario: &pendubot_core::scenario::Scenario,
     spec: &pendubot_batch::MapSpec,
 ) -> pendubot_batch::Map {
-    use pendubot_batch::{GpuBatchOptions, run_gpu, run_gpu_with};
-    let whole = run_gpu(gpu, scenario, spec).expect("GPU map");
+    gpu_map_whole_and_split_in(gpu, scenario, spec, pendubot_batch::Precision::F32)
+}
+
+/// [`gpu_map_whole_and_split`] in `precision`.
+#[track_caller]
+pub fn gpu_map_whole_and_split_in(
+    gpu: &Gpu,
+    scenario: &pendubot_core::scenario::Scenario,
+    spec: &pendubot_batch::MapSpec,
+    precision: pendubot_batch::Precision,
+) -> pendubot_batch::Map {
+    use pendubot_batch::{GpuBatchOptions, run_gpu_with};
+    let whole = run_gpu_with(
+        gpu,
+        scenario,
+        spec,
+        GpuBatchOptions {
+            precision,
+            ..GpuBatchOptions::default()
+        },
+    )
+    .expect("GPU map");
     let options = GpuBatchOptions {
         steps_per_dispatch: 333,
         max_cells_per_batch: 10,
+        precision,
         ..GpuBatchOptions::default()
     };
     let split = run_gpu_with(gpu, scenario, spec, options).expect("split GPU map");

@@ -1,5 +1,5 @@
-//! The batch in a wgpu compute shader (`shaders/batch.wgsl`), f32, one invocation per
-//! cell. Long runs go in several dispatches (the state stays in a storage buffer), so
+//! The batch in a wgpu compute shader (`shaders/batch.wgsl`), in f32 or (where the
+//! adapter has `SHADER_F64`) f64, one invocation per cell. Long runs go in several dispatches (the state stays in a storage buffer), so
 //! that no dispatch runs long enough to trip a driver's watchdog; grids beyond the
 //! device's limits go in several batches. Cells of a real plant (`super::real`) take
 //! the shader's general path; the book's cells keep its book path.
@@ -7,8 +7,9 @@
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
-use super::real::{PlantGpu, columns, is_real, pack_plant};
-use super::{BALANCE_TOLERANCE, BatchError, CellSetups, Map, MapSpec, Outcome, Sink, collect};
+use super::gpu64::{CellGpu64, InF32, InF64, PlantGpu64, RunGpu64, ShaderFloat};
+use super::real::{columns, is_real, pack_plant};
+use super::{BALANCE_TOLERANCE, BatchError, CellSetups, Map, MapSpec, Outcome, Precision, Sink, collect};
 use pendubot_core::cancel::Stop;
 use pendubot_core::control::{Mode, SwingUp};
 use pendubot_core::model::State;
@@ -29,6 +30,8 @@ pub struct GpuBatchOptions {
     pub work_per_dispatch: u64,
     /// At most this many cells per batch (besides the device's own limits).
     pub max_cells_per_batch: usize,
+    /// The shader's float type: f32 on every adapter, f64 where it has `SHADER_F64`.
+    pub precision: Precision,
 }
 
 impl Default for GpuBatchOptions {
@@ -36,19 +39,21 @@ impl Default for GpuBatchOptions {
         Self {
             steps_per_dispatch: 2000,
             work_per_dispatch: 20_000_000,
-            // 2^17 cells: about 90 MB for a batch in all (its packed cells and runs,
-            // their buffers, the readback and the outcomes: 680 bytes a cell), so that a
+            // 2^17 cells: about 90 MB for a batch in f32 in all (its packed cells and
+            // runs, their buffers, the readback and the outcomes: 680 bytes a cell; f64
+            // doubles the packed part), so that a
             // 4096 x 4096 basin stays under 1 GiB even on a software adapter, whose
             // buffers are host memory; the setups are built in pieces as they are packed.
             // A real plant adds its packed plant and buffer (672 bytes a cell) and its
             // memory (16 bytes per period of the batch's longest delay, plus 32): at the
             // longest delay, 2^17 cells take about 310 MB.
             max_cells_per_batch: 1 << 17,
+            precision: Precision::F32,
         }
     }
 }
 
-/// Everything that may vary between cells (the shader's `Cell`).
+/// Everything that may vary between cells (the shader's `Cell`), in f32.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub(crate) struct CellGpu {
@@ -65,7 +70,7 @@ pub(crate) struct CellGpu {
     pub(crate) judge_flags: [u32; 4],
 }
 
-/// A run's state between dispatches (the shader's `Run`).
+/// A run's state between dispatches (the shader's `Run`), in f32.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub(crate) struct RunGpu {
@@ -86,6 +91,7 @@ pub(crate) struct DispatchGpu {
     pub(crate) memory_stride: u32,
 }
 
+/// No denominator seen yet (the shader's `NO_DENOMINATOR`, an f32 in either type).
 const NO_DENOMINATOR: f32 = 3.0e38;
 
 fn steps_of(setup: &Setup, duration: f64) -> Result<u32, BatchError> {
@@ -99,7 +105,7 @@ fn steps_of(setup: &Setup, duration: f64) -> Result<u32, BatchError> {
 
 /// A cell's controller and run; its thetas are the controller's model (the plant's
 /// too, for a book cell).
-fn pack(setup: &Setup, steps: u32) -> CellGpu {
+fn pack(setup: &Setup, steps: u32) -> CellGpu64 {
     let sup = &setup.supervisor;
     let [t1, t2, t3, t4, t5] = setup.control_params.theta;
     let g = setup.control_params.g;
@@ -126,58 +132,54 @@ fn pack(setup: &Setup, steps: u32) -> CellGpu {
         level = law.level;
         pfl = [law.k[0], law.k[1], law.k[2], law.kick];
     }
-    let f = |v: [f64; 4]| v.map(|a| a as f32);
-    CellGpu {
-        theta: f([t1, t2, t3, t4]),
-        theta5_g_b: f([t5, g, b1, b2]),
-        gains: f([gains.kp, gains.kd, gains.ke, setup.config.torque_limit.unwrap_or(0.0)]),
-        k: f(k),
-        bounds: f(sup.rule.bounds),
+    CellGpu64 {
+        theta: [t1, t2, t3, t4],
+        theta5_g_b: [t5, g, b1, b2],
+        gains: [gains.kp, gains.kd, gains.ke, setup.config.torque_limit.unwrap_or(0.0)],
+        k,
+        bounds: sup.rule.bounds,
         p,
-        misc: f([level, setup.config.dt, pfl_kp, pfl_kd]),
+        misc: [level, setup.config.dt, pfl_kp, pfl_kd],
         flags: [
             steps,
             setup.config.hold_steps.unwrap_or(0),
             law,
             u32::from(sup.balancer.is_some()),
         ],
+        pad_flags: [0; 4],
         judge: [0.0; 4],
-        pfl: f(pfl),
+        pfl,
         judge_flags: [0; 4],
+        pad_end: [0; 4],
     }
 }
 
-fn initial_run(x: &State) -> RunGpu {
+fn initial_run(x: &State) -> RunGpu64 {
     // q2 wrapped, as the shader keeps it (only its sin and cos enter the dynamics).
     let x = [x.q1, x.dq1, pendubot_core::model::wrap_angle(x.q2), x.dq2];
-    RunGpu {
-        x: x.map(|v| v as f32),
+    RunGpu64 {
+        x,
         comp: [0.0; 4],
-        stats: [0.0, NO_DENOMINATOR, 0.0, 0.0],
+        stats: [0.0, f64::from(NO_DENOMINATOR), 0.0, 0.0],
         flags: [0; 4],
         verdict: [0; 4],
     }
 }
 
-fn outcome(run: &RunGpu, dt: f64) -> Outcome {
-    let x = State::new(
-        f64::from(run.x[0]),
-        f64::from(run.x[1]),
-        f64::from(run.x[2]),
-        f64::from(run.x[3]),
-    );
+fn outcome(run: &RunGpu64, dt: f64) -> Outcome {
+    let x = State::new(run.x[0], run.x[1], run.x[2], run.x[3]);
     let mode = if run.flags[0] == 1 { Mode::Balance } else { Mode::Swing };
     let diverged_in = (run.flags[1] != 0).then_some(mode);
     let balanced = diverged_in.is_none()
         && mode == Mode::Balance
         && x.error_from_top().iter().all(|e| e.abs() < BALANCE_TOLERANCE);
-    let min_denominator = f64::from(run.stats[1]);
+    let min_denominator = run.stats[1];
     Outcome {
         // flags[3] marks a switch, flags[2] its step (0: the initial state was admitted).
         switch_time: (run.flags[3] != 0).then(|| f64::from(run.flags[2]) * dt),
         balanced,
         diverged_in,
-        peak_tau: f64::from(run.stats[0]),
+        peak_tau: run.stats[0],
         min_denominator: if min_denominator >= f64::from(NO_DENOMINATOR) {
             f64::INFINITY
         } else {
@@ -197,12 +199,19 @@ struct Pipeline {
     pipeline: wgpu::ComputePipeline,
 }
 
-/// The batch's pipeline (entry point `main`) or the noise readback's (`noise`).
-fn pipeline(device: &wgpu::Device, entry_point: &str) -> Result<Pipeline, BatchError> {
+/// The batch's pipeline (entry point `main`) or the noise readback's (`noise`), in
+/// `precision`; f64 needs an adapter with `SHADER_F64`.
+fn pipeline(gpu: &Gpu, entry_point: &str, precision: Precision) -> Result<Pipeline, BatchError> {
+    let device = &gpu.device;
+    if precision == Precision::F64 && !device.features().contains(wgpu::Features::SHADER_F64) {
+        return Err(BatchError::NoF64 {
+            adapter: pendubot_gpu::describe(&gpu.adapter.get_info()),
+        });
+    }
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("shaders/batch.wgsl"),
-        source: wgpu::ShaderSource::Wgsl(crate::shader::source(crate::Precision::F32).into()),
+        source: wgpu::ShaderSource::Wgsl(crate::shader::source(precision).into()),
     });
     let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
         binding,
@@ -244,15 +253,15 @@ fn pipeline(device: &wgpu::Device, entry_point: &str) -> Result<Pipeline, BatchE
 }
 
 /// The most cells one batch may hold on this device.
-fn cells_per_batch(limits: &wgpu::Limits, options: &GpuBatchOptions) -> usize {
+fn cells_per_batch<T: ShaderFloat>(limits: &wgpu::Limits, options: &GpuBatchOptions) -> usize {
     let by_groups = limits.max_compute_workgroups_per_dimension as u64 * u64::from(WORKGROUP);
-    let by_binding = limits.max_storage_buffer_binding_size / size_of::<CellGpu>() as u64;
-    let by_buffer = limits.max_buffer_size / size_of::<CellGpu>() as u64;
+    let by_binding = limits.max_storage_buffer_binding_size / size_of::<T::Cell>() as u64;
+    let by_buffer = limits.max_buffer_size / size_of::<T::Cell>() as u64;
     let n = by_groups.min(by_binding).min(by_buffer);
     (n as usize).min(options.max_cells_per_batch).max(1)
 }
 
-/// The map on the GPU, f32, with explicit batch sizes (tests use small ones to check
+/// The map on the GPU, with explicit batch sizes (tests use small ones to check
 /// that split runs give the same result).
 pub fn run_gpu_with(
     gpu: &Gpu,
@@ -270,31 +279,57 @@ const PACK_CHUNK: usize = 1 << 14;
 /// about 7 on lavapipe with every effect on (`cargo bench --bench batch`), rounded up.
 const REAL_STEP_COST: u64 = 8;
 
-/// A batch packed for the shader.
-#[derive(Default)]
-struct Packed {
-    cells: Vec<CellGpu>,
-    runs: Vec<RunGpu>,
+/// A batch packed for the shader, in its float type.
+struct Packed<T: ShaderFloat> {
+    cells: Vec<T::Cell>,
+    runs: Vec<T::Run>,
     /// One per cell (zeros for a book cell), or none while every cell is a book cell.
-    plants: Vec<PlantGpu>,
+    plants: Vec<T::Plant>,
     dts: Vec<f64>,
+    /// The longest run, in steps.
+    steps: u32,
+    /// The longest sensor delay of a real plant, in control periods (none: no real
+    /// plant).
+    delay: Option<u32>,
 }
 
-impl Packed {
-    fn push(&mut self, setup: &Setup, duration: f64) -> Result<(), BatchError> {
+impl<T: ShaderFloat> Packed<T> {
+    fn new() -> Self {
+        Packed {
+            cells: Vec::new(),
+            runs: Vec::new(),
+            plants: Vec::new(),
+            dts: Vec::new(),
+            steps: 0,
+            delay: None,
+        }
+    }
+
+    /// Packs a cell; a judged run (a protocol's) has the success test of `judge`.
+    fn push(&mut self, setup: &Setup, duration: f64, judge: Option<JudgeBox>) -> Result<(), BatchError> {
         if matches!(setup.supervisor.swing, SwingUp::Trajectory(_)) {
             return Err(BatchError::LawNotOnGpu("trajectory"));
         }
         if is_real(setup) {
             if self.plants.is_empty() {
-                self.plants.resize(self.cells.len(), PlantGpu::zeroed());
+                self.plants.resize(self.cells.len(), T::plant(&PlantGpu64::zeroed()));
             }
-            self.plants.push(pack_plant(setup)?);
+            let plant = pack_plant(setup)?;
+            self.delay = Some(self.delay.unwrap_or(0).max(plant.delay_periods()));
+            self.plants.push(T::plant(&plant));
         } else if !self.plants.is_empty() {
-            self.plants.push(PlantGpu::zeroed());
+            self.plants.push(T::plant(&PlantGpu64::zeroed()));
         }
-        self.cells.push(pack(setup, steps_of(setup, duration)?));
-        self.runs.push(initial_run(&setup.initial));
+        let mut cell = pack(setup, steps_of(setup, duration)?);
+        if let Some(judge) = judge {
+            let [t_q1, t_q2, t_dq1, t_dq2] = judge.tolerance;
+            // The shader's order is error_from_top's: (q1, dq1, q2, dq2).
+            cell.judge = [t_q1, t_dq1, t_q2, t_dq2];
+            cell.judge_flags = [if judge.stop_inside { 1 } else { 2 }, 0, 0, 0];
+        }
+        self.steps = self.steps.max(cell.flags[0]);
+        self.cells.push(T::cell(&cell));
+        self.runs.push(T::run(&initial_run(&setup.initial)));
         self.dts.push(setup.config.dt);
         Ok(())
     }
@@ -302,7 +337,7 @@ impl Packed {
     /// vec4s of the shader's memory per cell: the difference's angles and filter, and
     /// the ring of the longest delay's true states (0: no real plant).
     fn memory_stride(&self) -> u32 {
-        match self.plants.iter().map(PlantGpu::delay_periods).max() {
+        match self.delay {
             Some(delay) => delay + 2,
             None => 0,
         }
@@ -353,46 +388,84 @@ pub fn run_gpu_cells_told(
     done: &mut dyn FnMut(usize),
     stop: &Stop,
 ) -> Result<(), BatchError> {
-    let mut setups = CellSetups::new(scenario, spec)?;
-    let device = &gpu.device;
-    let pipeline = pipeline(device, "main")?;
-    let limits = device.limits();
-    let per_batch = cells_per_batch(&limits, &options);
-    let n = cells.end.min(spec.cells());
-    for first in (cells.start..n).step_by(per_batch) {
-        let end = (first + per_batch).min(n);
-        let mut packed = Packed::default();
-        for start in (first..end).step_by(PACK_CHUNK) {
-            for s in setups.setups(start..(start + PACK_CHUNK).min(end))? {
-                packed.push(&s, spec.duration)?;
-            }
-        }
-        let runs = run_packed(gpu, &pipeline, &limits, &options, &packed, done, stop)?;
-        let outcomes: Vec<Outcome> = runs.iter().zip(&packed.dts).map(|(r, &dt)| outcome(r, dt)).collect();
-        sink(first, &outcomes)?;
+    let setups = CellSetups::new(scenario, spec)?;
+    let mut map = MapRun {
+        gpu,
+        options,
+        setups,
+        spec,
+        cells,
+        sink,
+        done,
+        stop,
+    };
+    match options.precision {
+        Precision::F32 => map.run::<InF32>(),
+        Precision::F64 => map.run::<InF64>(),
     }
-    Ok(())
+}
+
+/// A map's cells on the GPU: what [`run_gpu_cells_told`] was given.
+struct MapRun<'a, 's> {
+    gpu: &'a Gpu,
+    options: GpuBatchOptions,
+    setups: CellSetups<'a>,
+    spec: &'a MapSpec,
+    cells: std::ops::Range<usize>,
+    sink: Sink<'s>,
+    done: &'a mut dyn FnMut(usize),
+    stop: &'a Stop,
+}
+
+impl MapRun<'_, '_> {
+    fn run<T: ShaderFloat>(&mut self) -> Result<(), BatchError> {
+        let pipeline = pipeline(self.gpu, "main", T::PRECISION)?;
+        let limits = self.gpu.device.limits();
+        let per_batch = cells_per_batch::<T>(&limits, &self.options);
+        let n = self.cells.end.min(self.spec.cells());
+        for first in (self.cells.start..n).step_by(per_batch) {
+            let end = (first + per_batch).min(n);
+            let mut packed = Packed::<T>::new();
+            for start in (first..end).step_by(PACK_CHUNK) {
+                for s in self.setups.setups(start..(start + PACK_CHUNK).min(end))? {
+                    packed.push(&s, self.spec.duration, None)?;
+                }
+            }
+            let runs = run_packed(
+                self.gpu,
+                &pipeline,
+                &limits,
+                &self.options,
+                &packed,
+                self.done,
+                self.stop,
+            )?;
+            let outcomes: Vec<Outcome> = runs.iter().zip(&packed.dts).map(|(r, &dt)| outcome(r, dt)).collect();
+            (self.sink)(first, &outcomes)?;
+        }
+        Ok(())
+    }
 }
 
 /// A packed batch on the GPU, in as many parts as the device's buffers need: every
 /// run's state at its end; `done` is told of the cells' progress after each dispatch.
-fn run_packed(
+fn run_packed<T: ShaderFloat>(
     gpu: &Gpu,
     pipeline: &Pipeline,
     limits: &wgpu::Limits,
     options: &GpuBatchOptions,
-    packed: &Packed,
+    packed: &Packed<T>,
     done: &mut dyn FnMut(usize),
     stop: &Stop,
-) -> Result<Vec<RunGpu>, BatchError> {
-    let total_steps = packed.cells.iter().map(|c| c.flags[0]).max().unwrap_or(0);
+) -> Result<Vec<RunGpu64>, BatchError> {
+    let total_steps = packed.steps;
     // A real plant's step costs several of a book cell's (about 7 on lavapipe).
     let stride = packed.memory_stride();
     let cost = if stride == 0 { 1 } else { REAL_STEP_COST };
     let by_work = (options.work_per_dispatch / (packed.cells.len().max(1) as u64 * cost)).clamp(1, u64::from(u32::MAX));
     let steps_per_dispatch = options.steps_per_dispatch.min(by_work as u32).max(1);
     // Real plants take more memory a cell: as many cells at a time as fit.
-    let per_cell = (u64::from(stride) * 16).max(size_of::<PlantGpu>() as u64);
+    let per_cell = (u64::from(stride) * T::VEC4_BYTES).max(size_of::<T::Plant>() as u64);
     let fit = if stride == 0 {
         packed.cells.len().max(1)
     } else {
@@ -406,7 +479,7 @@ fn run_packed(
         } else {
             &packed.plants[range.clone()]
         };
-        let work = Work {
+        let work = Work::<T> {
             cells: &packed.cells[range.clone()],
             runs: &packed.runs[range],
             plants,
@@ -472,35 +545,37 @@ pub fn run_gpu_judged(
     progress: &mut dyn FnMut(usize) -> Result<(), BatchError>,
     stop: &Stop,
 ) -> Result<Vec<JudgedRun>, BatchError> {
-    let pipeline = pipeline(&gpu.device, "main")?;
+    match options.precision {
+        Precision::F32 => judged::<InF32>(gpu, setups, judge, options, progress, stop),
+        Precision::F64 => judged::<InF64>(gpu, setups, judge, options, progress, stop),
+    }
+}
+
+/// [`run_gpu_judged`] in the shader's float type `T`.
+fn judged<T: ShaderFloat>(
+    gpu: &Gpu,
+    setups: &[Setup],
+    judge: JudgeBox,
+    options: GpuBatchOptions,
+    progress: &mut dyn FnMut(usize) -> Result<(), BatchError>,
+    stop: &Stop,
+) -> Result<Vec<JudgedRun>, BatchError> {
+    let pipeline = pipeline(gpu, "main", T::PRECISION)?;
     let limits = gpu.device.limits();
-    let per_batch = cells_per_batch(&limits, &options);
-    let [t_q1, t_q2, t_dq1, t_dq2] = judge.tolerance;
-    // The shader's order is error_from_top's: (q1, dq1, q2, dq2).
-    let tolerance = [t_q1, t_dq1, t_q2, t_dq2].map(|v| v as f32);
-    let kind = if judge.stop_inside { 1 } else { 2 };
+    let per_batch = cells_per_batch::<T>(&limits, &options);
     let mut out = Vec::with_capacity(setups.len());
     for chunk in setups.chunks(per_batch) {
-        let mut packed = Packed::default();
+        let mut packed = Packed::<T>::new();
         for setup in chunk {
-            packed.push(setup, setup.duration)?;
-            if let Some(cell) = packed.cells.last_mut() {
-                cell.judge = tolerance;
-                cell.judge_flags = [kind, 0, 0, 0];
-            }
+            packed.push(setup, setup.duration, Some(judge))?;
         }
         let runs = run_packed(gpu, &pipeline, &limits, &options, &packed, &mut |_| {}, stop)?;
         out.extend(runs.iter().zip(&packed.dts).map(|(r, &dt)| JudgedRun {
             first_inside: (r.verdict[0] != 0).then(|| f64::from(r.verdict[1]) * dt),
             last_inside: r.verdict[2] != 0,
             diverged: r.flags[1] != 0,
-            last_state: State::new(
-                f64::from(r.x[0]),
-                f64::from(r.x[1]),
-                f64::from(r.x[2]),
-                f64::from(r.x[3]),
-            ),
-            peak_tau: f64::from(r.stats[0]),
+            last_state: State::new(r.x[0], r.x[1], r.x[2], r.x[3]),
+            peak_tau: r.stats[0],
         }));
         progress(out.len())?;
     }
@@ -508,11 +583,11 @@ pub fn run_gpu_judged(
 }
 
 /// What one run of the shader works on.
-struct Work<'a> {
-    cells: &'a [CellGpu],
-    runs: &'a [RunGpu],
+struct Work<'a, T: ShaderFloat> {
+    cells: &'a [T::Cell],
+    runs: &'a [T::Run],
     /// One per cell, or empty when every cell is a book cell (`memory_stride` 0).
-    plants: &'a [PlantGpu],
+    plants: &'a [T::Plant],
     memory_stride: u32,
 }
 
@@ -525,7 +600,7 @@ struct Bound {
     run_bytes: u64,
 }
 
-fn bind(gpu: &Gpu, pipeline: &Pipeline, work: &Work) -> Result<Bound, BatchError> {
+fn bind<T: ShaderFloat>(gpu: &Gpu, pipeline: &Pipeline, work: &Work<T>) -> Result<Bound, BatchError> {
     let device = &gpu.device;
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
     let storage = |label, contents: &[u8], usage| {
@@ -536,7 +611,7 @@ fn bind(gpu: &Gpu, pipeline: &Pipeline, work: &Work) -> Result<Bound, BatchError
         })
     };
     // A book batch binds one unused plant and memory element.
-    let none = [PlantGpu::zeroed()];
+    let none = [T::plant(&PlantGpu64::zeroed())];
     let plants = if work.plants.is_empty() { &none[..] } else { work.plants };
     let cell_buffer = storage(
         "batch cells",
@@ -557,7 +632,7 @@ fn bind(gpu: &Gpu, pipeline: &Pipeline, work: &Work) -> Result<Bound, BatchError
     // Zeros, as wgpu initializes every buffer.
     let memory = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("batch memory"),
-        size: (work.cells.len() as u64 * u64::from(work.memory_stride)).max(1) * 16,
+        size: (work.cells.len() as u64 * u64::from(work.memory_stride)).max(1) * T::VEC4_BYTES,
         usage: wgpu::BufferUsages::STORAGE,
         mapped_at_creation: false,
     });
@@ -616,24 +691,31 @@ fn dispatch(encoder: &mut wgpu::CommandEncoder, pipeline: &Pipeline, bound: &Bou
     pass.dispatch_workgroups(cell_count.div_ceil(WORKGROUP), 1, 1);
 }
 
-/// Copies the runs out and reads them back.
-fn finish(gpu: &Gpu, bound: &Bound, mut encoder: wgpu::CommandEncoder) -> Result<Vec<RunGpu>, BatchError> {
+/// Copies the runs out and reads them back, in f64.
+fn finish<T: ShaderFloat>(
+    gpu: &Gpu,
+    bound: &Bound,
+    mut encoder: wgpu::CommandEncoder,
+) -> Result<Vec<RunGpu64>, BatchError> {
     encoder.copy_buffer_to_buffer(&bound.run_buffer, 0, &bound.readback, 0, bound.run_bytes);
     let submission = gpu.queue.submit([encoder.finish()]);
     Ok(read_buffer(&gpu.device, &bound.readback, submission, |bytes| {
-        bytemuck::pod_collect_to_vec::<u8, RunGpu>(bytes)
+        bytemuck::pod_collect_to_vec::<u8, T::Run>(bytes)
+            .iter()
+            .map(T::widen)
+            .collect()
     })?)
 }
 
-fn run_batch(
+fn run_batch<T: ShaderFloat>(
     gpu: &Gpu,
     pipeline: &Pipeline,
-    work: &Work,
+    work: &Work<T>,
     total_steps: u32,
     steps_per_dispatch: u32,
     steps_done: &mut dyn FnMut(u32),
     stop: &Stop,
-) -> Result<Vec<RunGpu>, BatchError> {
+) -> Result<Vec<RunGpu64>, BatchError> {
     let (device, queue) = (&gpu.device, &gpu.queue);
     let bound = bind(gpu, pipeline, work)?;
     let cell_count = work.cells.len() as u32;
@@ -653,7 +735,7 @@ fn run_batch(
             dispatch(&mut encoder, pipeline, &bound, cell_count);
         }
         if last {
-            let runs = finish(gpu, &bound, encoder)?;
+            let runs = finish::<T>(gpu, &bound, encoder)?;
             steps_done(total_steps);
             return Ok(runs);
         }
@@ -686,9 +768,9 @@ pub fn noise_on_gpu(
     count: u32,
     channel: Channel,
 ) -> Result<Vec<NoiseDraw>, BatchError> {
-    let pipeline = pipeline(&gpu.device, "noise")?;
+    let pipeline = pipeline(gpu, "noise", Precision::F32)?;
     let runs = vec![RunGpu::zeroed(); count.max(1) as usize];
-    let work = Work {
+    let work = Work::<InF32> {
         cells: &[CellGpu::zeroed()],
         runs: &runs,
         plants: &[],
@@ -706,13 +788,14 @@ pub fn noise_on_gpu(
         .device
         .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("noise") });
     dispatch(&mut encoder, &pipeline, &bound, count);
-    let runs = finish(gpu, &bound, encoder)?;
+    let runs = finish::<InF32>(gpu, &bound, encoder)?;
     Ok(runs
         .iter()
         .take(count as usize)
         .map(|r| NoiseDraw {
             words: r.flags,
-            normals: r.x,
+            // Exact: the f32 shader's numbers, widened.
+            normals: r.x.map(|v| v as f32),
         })
         .collect())
 }

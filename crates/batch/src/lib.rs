@@ -10,7 +10,6 @@ mod cpu;
 #[cfg(feature = "gpu")]
 mod gpu;
 #[cfg(feature = "gpu")]
-#[allow(dead_code, reason = "the f64 batch's buffers, laid out ahead of its packing")]
 mod gpu64;
 #[cfg(feature = "gpu")]
 mod real;
@@ -98,6 +97,10 @@ pub enum BatchError {
         "GPU batch: a sensor delay of {periods} control periods, the shader keeps at most {MAX_GPU_DELAY_PERIODS} (run it with --backend cpu)"
     )]
     DelayTooLong { periods: u32 },
+    #[error(
+        "--precision f64: the adapter {adapter} has no double precision in shaders (SHADER_F64); use --precision f32, or another adapter with --adapter NAME"
+    )]
+    NoF64 { adapter: String },
     #[error("GPU batch: the shader has no {0} law yet; run it with --backend cpu")]
     LawNotOnGpu(&'static str),
     /// Writing the outcomes as they come failed.

@@ -1,11 +1,12 @@
 //! A cell's real plant for the GPU batch (the shader's `Plant`): the plant apart from
 //! the controller's model, its rotor and Coulomb friction, the sensors, the motor, the
-//! pulses and the re-engaging rule, packed in f32 for the shader's general path, which
+//! pulses and the re-engaging rule, packed in f64 (and given the shader in its float type) for the shader's general path, which
 //! mirrors the core's (`src/sim/general.rs`, `src/sim/hardware.rs`).
 
 use bytemuck::{Pod, Zeroable};
 
 use super::BatchError;
+use super::gpu64::PlantGpu64;
 use pendubot_core::control::SwingUp;
 use pendubot_core::scenario::Setup;
 use pendubot_core::sim::{Joint, SpeedSource, is_book_loop};
@@ -20,7 +21,7 @@ const DIFFERENCE: u32 = 8;
 const SENSOR_NOISE: u32 = 16;
 const LOST_RULE: u32 = 32;
 
-/// A cell's real plant (the shader's `Plant`); all zeros for a book cell.
+/// A cell's real plant (the shader's `Plant`) in f32; all zeros for a book cell.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub(crate) struct PlantGpu {
@@ -37,13 +38,6 @@ pub(crate) struct PlantGpu {
     pub(crate) pulses: [[f32; 4]; MAX_GPU_PULSES],
 }
 
-impl PlantGpu {
-    /// The sensor delay, in control periods.
-    pub(super) fn delay_periods(&self) -> u32 {
-        self.flags[1]
-    }
-}
-
 /// Whether a cell leaves the book's loop: the plant differs from the controller's
 /// model or from the five-theta form, the hardware is not ideal, the supervisor may
 /// give the arm up, or the law is Energy PFL (whose mode follows its own catch): the
@@ -55,7 +49,7 @@ pub(super) fn is_real(setup: &Setup) -> bool {
 }
 
 /// The real plant of a cell that [`is_real`], checked against the shader's limits.
-pub(super) fn pack_plant(setup: &Setup) -> Result<PlantGpu, BatchError> {
+pub(super) fn pack_plant(setup: &Setup) -> Result<PlantGpu64, BatchError> {
     let model = &setup.model;
     let hw = &setup.hardware;
     let sensor = &hw.sensor;
@@ -99,39 +93,36 @@ pub(super) fn pack_plant(setup: &Setup) -> Result<PlantGpu, BatchError> {
     options |= bit(sensor.speed == SpeedSource::Difference, DIFFERENCE);
     options |= bit(sensor.noise != [0.0; 4], SENSOR_NOISE);
     options |= bit(lost.is_some(), LOST_RULE);
-    let mut pulses = [[0.0f32; 4]; MAX_GPU_PULSES];
+    let mut pulses = [[0.0; 4]; MAX_GPU_PULSES];
     for (slot, p) in pulses.iter_mut().zip(&hw.pulses) {
         let joint = match p.joint {
             Joint::Shoulder => 0.0,
             Joint::Elbow => 1.0,
         };
-        *slot = f([p.t, p.width, p.amplitude, joint]);
+        *slot = [p.t, p.width, p.amplitude, joint];
     }
-    Ok(PlantGpu {
-        theta: f([t1, t2, t3, t4]),
-        theta5_g_k: f([t5, model.params.g, model.coulomb_steepness, d22 - d12]),
-        friction: f([model.friction[0], model.friction[1], model.coulomb[0], model.coulomb[1]]),
-        mass: f([d11, d12, d22, d11 * d22 - d12 * d12]),
-        sensor: f([count, low_pass, period, 0.0]),
-        noise: f(sensor.noise),
-        motor: f([hw.motor.response, hw.motor.torque_noise, lost_level, 0.0]),
-        lost: f(lost_bounds),
+    Ok(PlantGpu64 {
+        theta: [t1, t2, t3, t4],
+        theta5_g_k: [t5, model.params.g, model.coulomb_steepness, d22 - d12],
+        friction: [model.friction[0], model.friction[1], model.coulomb[0], model.coulomb[1]],
+        mass: [d11, d12, d22, d11 * d22 - d12 * d12],
+        sensor: [count, low_pass, period, 0.0],
+        noise: sensor.noise,
+        motor: [hw.motor.response, hw.motor.torque_noise, lost_level, 0.0],
+        lost: lost_bounds,
         lost_p,
         flags: [hw.seed, sensor.delay_periods, options, hw.pulses.len() as u32],
+        pad_flags: [0; 4],
         pulses,
     })
 }
 
-fn f(v: [f64; 4]) -> [f32; 4] {
-    v.map(|a| a as f32)
-}
-
-/// A 4x4 matrix by columns, in f32.
-pub(super) fn columns(p: &nalgebra::Matrix4<f64>) -> [[f32; 4]; 4] {
-    let mut cols = [[0.0f32; 4]; 4];
+/// A 4x4 matrix by columns.
+pub(super) fn columns(p: &nalgebra::Matrix4<f64>) -> [[f64; 4]; 4] {
+    let mut cols = [[0.0; 4]; 4];
     for (j, col) in cols.iter_mut().enumerate() {
         for (i, v) in col.iter_mut().enumerate() {
-            *v = p[(i, j)] as f32;
+            *v = p[(i, j)];
         }
     }
     cols

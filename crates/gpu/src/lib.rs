@@ -99,7 +99,7 @@ fn rank(policy: AdapterPolicy, info: &wgpu::AdapterInfo) -> u32 {
 }
 
 /// Picks an adapter by `policy` (or by name), optionally one that can present to
-/// `surface`, and opens a device with the adapter's own limits.
+/// `surface`, and opens a device with the adapter's own limits (and its `SHADER_F64`).
 pub fn request(
     instance: wgpu::Instance,
     policy: AdapterPolicy,
@@ -154,6 +154,8 @@ pub fn request(
     let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
         label: Some("pendubot"),
         required_limits: adapter.limits(),
+        // Double precision in shaders where the adapter has it (the batch's f64).
+        required_features: adapter.features() & wgpu::Features::SHADER_F64,
         ..Default::default()
     }))
     .map_err(|e| GpuError::Device {

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use super::SuccessKind;
 use super::{Judge, Perturbation, Physical, Protocol, PulseDraw, RobustnessError, Target};
 #[cfg(feature = "gpu")]
-use crate::{GpuBatchOptions, JudgeBox, run_gpu_judged};
+use crate::{GpuBatchOptions, JudgeBox, Precision, run_gpu_judged};
 use pendubot_core::cancel::Stop;
 use pendubot_core::scenario::{
     ActuatorSection, InertiaAbout, JointWord, Key, PulseSection, Scenario, ScenarioError, Setup,
@@ -482,16 +482,20 @@ impl Engine {
         Ok(records)
     }
 
-    /// Every run on the GPU batch (f32, `shaders/batch.wgsl`), judged in the shader at
-    /// every step by the success test, as [`Self::run_cpu`] judges them; `progress` as
-    /// there. The records come in the order of [`Self::specs`]. In f32 a run that
-    /// swings up late, after many swings, may go the other way than in f64: for the
-    /// dfki-pendubot gains every run of dfki-v1 and dfki-v2 agrees; for the peer's
-    /// Energy PFL, which swings up slowly, 36 of dfki-v1's 672 runs differ (lavapipe).
+    /// Every run on the GPU batch (`shaders/batch.wgsl`, in `precision`), judged in the
+    /// shader at every step by the success test, as [`Self::run_cpu`] judges them;
+    /// `progress` as there. The records come in the order of [`Self::specs`]. In f32 a
+    /// run that swings up late, after many swings, may go the other way than in f64:
+    /// for the dfki-pendubot gains every run of dfki-v1 and dfki-v2 agrees; for the
+    /// peer's Energy PFL, which swings up slowly, 36 of dfki-v1's 672 runs differ
+    /// (lavapipe). In f64 ([`Precision::F64`], where the adapter has `SHADER_F64`) the
+    /// shader follows the CPU to round-off: every run of dfki-v1 and dfki-v2 agrees,
+    /// for the peer's law too, at the same step (lavapipe).
     #[cfg(feature = "gpu")]
     pub fn run_gpu(
         &self,
         gpu: &Gpu,
+        precision: Precision,
         progress: &mut dyn FnMut(&[RunRecord]) -> Result<(), RobustnessError>,
     ) -> Result<Vec<RunRecord>, RobustnessError> {
         let specs = self.specs();
@@ -510,7 +514,10 @@ impl Engine {
                 gpu,
                 &setups,
                 judge,
-                GpuBatchOptions::default(),
+                GpuBatchOptions {
+                    precision,
+                    ..GpuBatchOptions::default()
+                },
                 &mut |_| Ok(()),
                 &self.stop,
             )?;
