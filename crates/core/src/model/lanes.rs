@@ -349,17 +349,9 @@ impl<L: Lane> Plant<L> {
         if !REAL {
             return viscous;
         }
-        let zero = L::splat(0.0);
-        let part = |on: bool, cf: L, dq: L| {
-            if on {
-                L::select(cf.eq(zero), zero, cf * math::atan(e.steepness * dq))
-            } else {
-                zero
-            }
-        };
         [
-            viscous[0] + part(coulomb[0], e.cf1, x.dq1),
-            viscous[1] + part(coulomb[1], e.cf2, x.dq2),
+            viscous[0] + coulomb_part(coulomb[0], e.cf1, e.steepness, x.dq1),
+            viscous[1] + coulomb_part(coulomb[1], e.cf2, e.steepness, x.dq2),
         ]
     }
 
@@ -393,5 +385,18 @@ impl<L: Lane> Plant<L> {
             gain1: m22 * inv,
             gain2: -m12 * inv,
         }
+    }
+}
+
+/// A joint's smooth Coulomb friction `cf atan(k dq)`, zero where `cf` is (or `on` is
+/// false). A function, not a closure, so that it is inlined and compiled with the
+/// caller's instructions.
+#[inline(always)]
+fn coulomb_part<L: Lane>(on: bool, cf: L, steepness: L, dq: L) -> L {
+    let zero = L::splat(0.0);
+    if on {
+        L::select(cf.eq(zero), zero, cf * math::atan(steepness * dq))
+    } else {
+        zero
     }
 }

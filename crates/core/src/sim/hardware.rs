@@ -5,7 +5,6 @@
 
 use std::collections::VecDeque;
 
-use super::noise::{Channel, gaussians};
 use crate::model::State;
 
 /// How the controller gets the joint speeds.
@@ -178,6 +177,8 @@ pub(crate) struct Instruments {
     last_angles: Option<[f64; 2]>,
     /// The low-pass filter's output.
     filtered: [f64; 2],
+    /// The low-pass filter's period, cut-off and gain, once computed.
+    low_pass: Option<(f64, f64, f64)>,
     /// The torque the motor applied at the last instant.
     pub applied: f64,
     /// The last measurement and the torque the controller asked for with it.
@@ -191,16 +192,19 @@ impl Instruments {
             history: VecDeque::new(),
             last_angles: None,
             filtered: [0.0; 2],
+            low_pass: None,
             applied: 0.0,
             measured: None,
             desired: 0.0,
         }
     }
 
-    /// The measurement at control instant `k` (period `period` seconds) of true
-    /// state `x`: delayed, quantized, noisy, speeds measured or estimated.
+    /// The measurement (period `period` seconds) of true state `x`: delayed,
+    /// quantized, noisy, speeds measured or estimated. `z` is the instant's draws of
+    /// the sensor's channel (`gaussians(hw.seed, k, Channel::Sensor)` at instant `k`),
+    /// used where the sensor has noise.
     #[inline(always)]
-    pub fn measure(&mut self, hw: &Hardware, k: u64, period: f64, x: State) -> State {
+    pub fn measure(&mut self, hw: &Hardware, period: f64, x: State, z: [f64; 4]) -> State {
         let s = &hw.sensor;
         // Transport delay: the state of `delay_periods` instants ago; before the run
         // has that much history, the oldest (the sensor read the start at rest there).
@@ -209,11 +213,7 @@ impl Instruments {
             self.history.pop_front();
         }
         let seen = self.history.front().copied().unwrap_or(x);
-        let z = if s.noise == [0.0; 4] {
-            [0.0; 4]
-        } else {
-            gaussians(hw.seed, k, Channel::Sensor)
-        };
+        let z = if s.noise == [0.0; 4] { [0.0; 4] } else { z };
         let read = |q: f64| quantize(q, s.encoder_counts);
         let q1 = read(seen.q1) + s.noise[0] * z[0];
         let q2 = read(seen.q2) + s.noise[1] * z[1];
@@ -226,8 +226,16 @@ impl Instruments {
                 };
                 self.last_angles = Some([q1, q2]);
                 if s.speed_cutoff > 0.0 && self.measured.is_some() {
-                    // First-order low-pass, discretized exactly for a sample-and-hold.
-                    let a = 1.0 - crate::math::exp(-std::f64::consts::TAU * s.speed_cutoff * period);
+                    // First-order low-pass, discretized exactly for a sample-and-hold;
+                    // its gain is computed once for the period and cut-off.
+                    let a = match self.low_pass {
+                        Some((p, c, a)) if p == period && c == s.speed_cutoff => a,
+                        _ => {
+                            let a = 1.0 - crate::math::exp(-std::f64::consts::TAU * s.speed_cutoff * period);
+                            self.low_pass = Some((period, s.speed_cutoff, a));
+                            a
+                        }
+                    };
                     self.filtered = [0, 1].map(|i| self.filtered[i] + a * (raw[i] - self.filtered[i]));
                 } else {
                     self.filtered = raw;
@@ -240,10 +248,12 @@ impl Instruments {
         m
     }
 
-    /// The torque the motor applies at control instant `k` when asked for `desired`:
-    /// its response, then its noise, then the saturation at `limit`, in that order.
+    /// The torque the motor applies when asked for `desired`: its response, then its
+    /// noise, then the saturation at `limit`, in that order. `z` is the instant's first
+    /// draw of the torque's channel (`gaussians(hw.seed, k, Channel::Torque)[0]` at
+    /// instant `k`), used where the motor has noise.
     #[inline(always)]
-    pub fn actuate(&mut self, hw: &Hardware, k: u64, desired: f64, limit: Option<f64>) -> f64 {
+    pub fn actuate(&mut self, hw: &Hardware, desired: f64, limit: Option<f64>, z: f64) -> f64 {
         let m = &hw.motor;
         let mut u = if m.response == 1.0 {
             desired
@@ -251,7 +261,7 @@ impl Instruments {
             self.applied + m.response * (desired - self.applied)
         };
         if m.torque_noise != 0.0 {
-            u += m.torque_noise * gaussians(hw.seed, k, Channel::Torque)[0];
+            u += m.torque_noise * z;
         }
         if let Some(limit) = limit {
             u = u.clamp(-limit, limit);
@@ -276,6 +286,7 @@ pub(crate) fn quantize(q: f64, counts: u32) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::noise::{Channel, gaussians};
 
     #[test]
     fn an_encoder_reads_to_the_nearest_count() {
@@ -304,7 +315,7 @@ mod tests {
         // q1 = 0.01 k rad: the controller sees instant k - 2 (the start until then).
         let states: Vec<State> = (0..5).map(|k| State::new(0.01 * k as f64, 1.0, 0.0, 0.0)).collect();
         let seen: Vec<State> = (0..5)
-            .map(|k| ins.measure(&hw, k, period, states[k as usize]))
+            .map(|k| ins.measure(&hw, period, states[k as usize], [0.0; 4]))
             .collect();
         // Instants 0, 1, 2 read q1 = 0; instant 3 reads 0.01 (1.59 counts: 2 counts),
         // instant 4 reads 0.02 (3.18 counts: 3 counts).
@@ -329,10 +340,11 @@ mod tests {
             ..Hardware::IDEAL
         };
         let mut ins = Instruments::new();
-        assert_eq!(ins.actuate(&hw, 0, 4.0, Some(3.0)), 2.0);
-        assert_eq!(ins.actuate(&hw, 1, 4.0, Some(3.0)), 3.0);
+        // The draw is not used: the motor has no noise.
+        assert_eq!(ins.actuate(&hw, 4.0, Some(3.0), 0.7), 2.0);
+        assert_eq!(ins.actuate(&hw, 4.0, Some(3.0), 0.7), 3.0);
         // From the saturated 3, half way to 4 is 3.5, saturated to 3 again.
-        assert_eq!(ins.actuate(&hw, 2, 4.0, Some(3.0)), 3.0);
+        assert_eq!(ins.actuate(&hw, 4.0, Some(3.0), 0.7), 3.0);
         let noisy = Hardware {
             motor: Motor {
                 response: 1.0,
@@ -343,7 +355,7 @@ mod tests {
         };
         let mut ins = Instruments::new();
         let z = gaussians(5, 9, Channel::Torque)[0];
-        assert_eq!(ins.actuate(&noisy, 9, 1.0, None), 1.0 + 0.2 * z);
+        assert_eq!(ins.actuate(&noisy, 1.0, None, z), 1.0 + 0.2 * z);
     }
 
     #[test]

@@ -9,6 +9,8 @@
 
 use std::f64::consts::TAU;
 
+use crate::lane::Lane;
+
 /// `pcg4d`: four 32-bit words from four.
 #[inline(always)]
 pub fn pcg4d(v: [u32; 4]) -> [u32; 4] {
@@ -48,21 +50,44 @@ pub fn uniform(word: u32) -> f64 {
 /// and the channel: Box-Muller on the hash's four words.
 #[inline(always)]
 pub fn gaussians(seed: u32, instant: u64, channel: Channel) -> [f64; 4] {
-    // The instant's high bits (below 2^40 steps) share the last word with the channel.
-    let w = pcg4d([
-        seed,
-        instant as u32,
-        ((instant >> 32) as u32) << 8 | channel as u32,
-        0x9e37_79b9,
-    ]);
-    let pair = |a: u32, b: u32| {
-        let r = (-2.0 * crate::math::ln(uniform(a))).sqrt();
-        let (s, c) = crate::math::sin_cos(TAU * uniform(b));
-        [r * c, r * s]
-    };
-    let [a, b] = pair(w[0], w[1]);
-    let [c, d] = pair(w[2], w[3]);
+    gaussians_in::<f64>(|_| (seed, instant), channel)
+}
+
+/// [`gaussians`] of each lane's seed and instant (`draw(lane)`), over the lanes: the
+/// hash lane by lane, the logarithms, roots, sines and cosines over the lanes, which
+/// give each lane the bits it gets alone.
+#[inline(always)]
+pub fn gaussians_in<L: Lane>(draw: impl Fn(usize) -> (u32, u64), channel: Channel) -> [L; 4] {
+    let words: [[u32; 4]; 8] = std::array::from_fn(|i| {
+        if i < L::WIDTH {
+            let (seed, instant) = draw(i);
+            // The instant's high bits (below 2^40 steps) share the last word with the
+            // channel.
+            pcg4d([
+                seed,
+                instant as u32,
+                ((instant >> 32) as u32) << 8 | channel as u32,
+                0x9e37_79b9,
+            ])
+        } else {
+            [0; 4]
+        }
+    });
+    let [u0, u1, u2, u3] = [0, 1, 2, 3].map(|j| L::from_fn(|i| uniform(words[i][j])));
+    let [a, b] = box_muller(u0, u1);
+    let [c, d] = box_muller(u2, u3);
     [a, b, c, d]
+}
+
+/// Two standard normal numbers of two uniforms (Box-Muller). A function, not a
+/// closure, so that it is inlined into the caller and compiled with its instructions
+/// (a closure left out of line keeps the baseline's, whose `mul_add` is a library
+/// call).
+#[inline(always)]
+fn box_muller<L: Lane>(a: L, b: L) -> [L; 2] {
+    let r = (L::splat(-2.0) * crate::math::ln(a)).sqrt();
+    let (s, c) = crate::math::sin_cos(L::splat(TAU) * b);
+    [r * c, r * s]
 }
 
 #[cfg(test)]

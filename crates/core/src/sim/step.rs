@@ -12,6 +12,7 @@
 //! runs lane by lane as plain scalar code.
 
 use super::hardware::{Hardware, Instruments, pulse_torques};
+use super::noise::{Channel, gaussians_in};
 use super::{Divergence, EXACT_TRIG_EVERY, RUNAWAY_SPEED, StepEvent};
 use crate::control::{Law, Mode, saturate};
 use crate::lane::Lane;
@@ -390,15 +391,25 @@ impl<L: Lane> ClosedLoop<L> {
         }
         let mut seen = *x;
         let mut measured = 0u32;
+        let seeds: [u32; 8] = std::array::from_fn(|i| if i < L::WIDTH { self.lanes[i].hardware.seed } else { 0 });
+        let instant = move |i: usize| (seeds[i], steps[i] / period);
         if REAL {
             let span = period as f64 * self.dt;
+            let noisy = (0..L::WIDTH).any(|i| due[i] && self.lanes[i].hardware.sensor.noise != [0.0; 4]);
+            // Every lane's draws at once, over the lanes: each gets the bits of its own.
+            let z: [L; 4] = if noisy {
+                gaussians_in(instant, Channel::Sensor)
+            } else {
+                [L::splat(0.0); 4]
+            };
             for i in 0..L::WIDTH {
                 let lane = &mut self.lanes[i];
                 if !due[i] || lane.exact {
                     continue;
                 }
                 let now = x.state(i);
-                let m = lane.instruments.measure(&lane.hardware, steps[i] / period, span, now);
+                let draws = z.map(|z| z.lane(i));
+                let m = lane.instruments.measure(&lane.hardware, span, now, draws);
                 seen.set_state(i, m);
                 measured |= 1 << i;
                 let ti = t.lane(i);
@@ -418,6 +429,12 @@ impl<L: Lane> ClosedLoop<L> {
                 None => law.torque(t, x, terms0),
             }
         };
+        let torque_noise = REAL && (0..L::WIDTH).any(|i| due[i] && self.lanes[i].hardware.motor.torque_noise != 0.0);
+        let z: L = if torque_noise {
+            gaussians_in(instant, Channel::Torque)[0]
+        } else {
+            L::splat(0.0)
+        };
         for i in 0..L::WIDTH {
             let lane = &mut self.lanes[i];
             if !due[i] {
@@ -425,7 +442,7 @@ impl<L: Lane> ClosedLoop<L> {
             }
             let tau = if REAL {
                 lane.instruments
-                    .actuate(&lane.hardware, steps[i] / period, desired.lane(i), lane.limit)
+                    .actuate(&lane.hardware, desired.lane(i), lane.limit, z.lane(i))
             } else {
                 saturate(desired.lane(i), self.limit.lane(i))
             };
