@@ -402,8 +402,7 @@ impl<L: Lane> ClosedLoop<L> {
             } else {
                 [L::splat(0.0); 4]
             };
-            for i in 0..L::WIDTH {
-                let lane = &mut self.lanes[i];
+            for (i, lane) in self.lanes.iter_mut().enumerate().take(L::WIDTH) {
                 if !due[i] || lane.exact {
                     continue;
                 }
@@ -435,8 +434,7 @@ impl<L: Lane> ClosedLoop<L> {
         } else {
             L::splat(0.0)
         };
-        for i in 0..L::WIDTH {
-            let lane = &mut self.lanes[i];
+        for (i, lane) in self.lanes.iter_mut().enumerate().take(L::WIDTH) {
             if !due[i] {
                 continue;
             }
