@@ -253,7 +253,7 @@ fn a_part_is_checked_as_strictly_as_the_command_line_and_its_totals_are_bounded(
         0,
         "backend = \"CPU f64\"",
         "backend = \"abacus\"",
-        "backend = \"abacus\": a part's backend is one of \"GPU f32\", \"CPU f64\"",
+        "backend = \"abacus\": a part's backend is one of \"GPU f32\", \"GPU f64\", \"CPU f64\"",
     );
 }
 
