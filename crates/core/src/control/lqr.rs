@@ -59,6 +59,11 @@ fn solve_lyapunov(m: &Matrix4<f64>, n: &Matrix4<f64>) -> Option<Matrix4<f64>> {
 /// The quadratic Lyapunov function `e^T P e` of the closed loop `A - B K`:
 /// `(A - BK)^T P + P (A - BK) = -(Q + K^T R K)`. None if `A - B K` is not Hurwitz.
 pub fn lyapunov_matrix(lin: &Linearization, k: &[f64; 4], q: &[f64; 4], r: f64) -> Option<Matrix4<f64>> {
+    let key = Inputs::of(lin, q, r, Some(k));
+    LYAPUNOV.with_borrow_mut(|memo| memo.get_or(key, || lyapunov_matrix_solved(lin, k, q, r)))
+}
+
+fn lyapunov_matrix_solved(lin: &Linearization, k: &[f64; 4], q: &[f64; 4], r: f64) -> Option<Matrix4<f64>> {
     let kr = RowVector4::from(*k);
     let closed = lin.a - lin.b * kr;
     if closed.complex_eigenvalues().iter().any(|l| l.re >= 0.0) {
@@ -71,6 +76,64 @@ pub fn lyapunov_matrix(lin: &Linearization, k: &[f64; 4], q: &[f64; 4], r: f64) 
 /// The LQR for weights `Q = diag(q)` and `R = r`: the matrix sign function of the
 /// Hamiltonian gives the stabilizing solution, Newton-Kleinman steps refine it.
 pub fn solve_riccati(lin: &Linearization, q: &[f64; 4], r: f64) -> Result<Riccati, LqrError> {
+    let key = Inputs::of(lin, q, r, None);
+    RICCATI.with_borrow_mut(|memo| memo.get_or(key, || riccati_solved(lin, q, r)))
+}
+
+/// The bits of a solve's inputs: `A`, `B`, `Q`, `R` (and `K` for a Lyapunov matrix).
+#[derive(Clone, Copy, PartialEq, Eq)]
+struct Inputs([u64; 29]);
+
+impl Inputs {
+    fn of(lin: &Linearization, q: &[f64; 4], r: f64, k: Option<&[f64; 4]>) -> Inputs {
+        let mut bits = [0u64; 29];
+        let values = lin
+            .a
+            .iter()
+            .chain(lin.b.iter())
+            .chain(q)
+            .chain(std::iter::once(&r))
+            .chain(k.into_iter().flatten());
+        for (slot, v) in bits.iter_mut().zip(values) {
+            *slot = v.to_bits();
+        }
+        Inputs(bits)
+    }
+}
+
+/// The last few solves of this thread, by their inputs: a protocol's hundreds of runs
+/// (and a tune's candidates' runs) share one controller, so one solve serves them, with
+/// the very bits it gave the first time.
+struct Memo<T> {
+    solved: Vec<(Inputs, T)>,
+}
+
+impl<T: Clone> Memo<T> {
+    const KEPT: usize = 8;
+
+    const fn new() -> Self {
+        Memo { solved: Vec::new() }
+    }
+
+    fn get_or(&mut self, key: Inputs, solve: impl FnOnce() -> T) -> T {
+        if let Some((_, v)) = self.solved.iter().find(|(k, _)| *k == key) {
+            return v.clone();
+        }
+        let v = solve();
+        if self.solved.len() == Self::KEPT {
+            self.solved.remove(0);
+        }
+        self.solved.push((key, v.clone()));
+        v
+    }
+}
+
+thread_local! {
+    static RICCATI: std::cell::RefCell<Memo<Result<Riccati, LqrError>>> = const { std::cell::RefCell::new(Memo::new()) };
+    static LYAPUNOV: std::cell::RefCell<Memo<Option<Matrix4<f64>>>> = const { std::cell::RefCell::new(Memo::new()) };
+}
+
+fn riccati_solved(lin: &Linearization, q: &[f64; 4], r: f64) -> Result<Riccati, LqrError> {
     if !(r.is_finite() && r > 0.0) {
         return Err(LqrError::Weights(format!("R = {r} must be a positive number")));
     }
@@ -172,5 +235,41 @@ impl Controller for LinearBalancer {
 
     fn mode(&self) -> Mode {
         Mode::Balance
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, reason = "tests fail loud")]
+    use super::*;
+    use crate::model::Params;
+
+    /// A remembered solve is the solve, bit for bit, whatever was solved between;
+    /// inputs that differ in one weight, or in one bit of A, get their own.
+    #[test]
+    fn a_remembered_solve_is_a_fresh_one() {
+        let lin = Params::BOOK.linearization();
+        let first = solve_riccati(&lin, &[1.0; 4], 1.0).expect("solvable");
+        let other = solve_riccati(&lin, &[2.0, 1.0, 1.0, 1.0], 1.0).expect("solvable");
+        assert_ne!(first.p, other.p);
+        let mut nudged = lin;
+        nudged.a[(1, 0)] = f64::from_bits(nudged.a[(1, 0)].to_bits() + 1);
+        let moved = solve_riccati(&nudged, &[1.0; 4], 1.0).expect("solvable");
+        assert_eq!(moved, riccati_solved(&nudged, &[1.0; 4], 1.0).expect("solvable"));
+        // More solves than the memo keeps: the first is solved again, the same.
+        for i in 0..2 * Memo::<()>::KEPT {
+            solve_riccati(&lin, &[1.0 + i as f64, 1.0, 1.0, 1.0], 1.0).expect("solvable");
+        }
+        for again in [
+            solve_riccati(&lin, &[1.0; 4], 1.0),
+            riccati_solved(&lin, &[1.0; 4], 1.0),
+        ] {
+            assert_eq!(again.expect("solvable"), first);
+        }
+        let k = first.k;
+        assert_eq!(
+            lyapunov_matrix(&lin, &k, &[1.0; 4], 1.0),
+            lyapunov_matrix_solved(&lin, &k, &[1.0; 4], 1.0)
+        );
     }
 }
