@@ -2,7 +2,7 @@
 //! two numeric scenario keys (a start map sweeps `initial.*`, a gain map `gains.*`),
 //! run to a fixed time on the CPU in f64 across all cores ([`run_cpu`], the reference:
 //! exactly the core's [`Simulation`](pendubot_core::sim::Simulation)) or in a wgpu compute
-//! shader in f32 ([`run_gpu`], `shaders/batch.wgsl`).
+//! shader in f32 or f64 ([`run_gpu`], `shaders/batch.wgsl`).
 
 mod boundary;
 mod cells;
