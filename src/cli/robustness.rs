@@ -183,6 +183,13 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     } else {
         indicatif::ProgressBar::hidden()
     };
+    #[cfg_attr(
+        not(feature = "gpu"),
+        expect(
+            unused_variables,
+            reason = "without the GPU batch only the refusal on the CPU is checked"
+        )
+    )]
     let precision = check_precision(args.precision, args.backend, None)?;
     // The compute adapter before the runs too, and out of their time.
     let gpu = match args.backend {
