@@ -91,6 +91,13 @@ pub struct BasinArgs {
     pub part: Option<PathBuf>,
 }
 
+impl BasinArgs {
+    /// The GPU batch's float type: `--precision`, f32 unless given.
+    fn gpu_precision(&self) -> Precision {
+        self.precision.unwrap_or_default()
+    }
+}
+
 /// `N` or `WxH`, both positive.
 pub(crate) fn parse_grid(text: &str) -> Result<(usize, usize), BatchError> {
     let number = |s: &str| s.trim().parse::<usize>().ok();
@@ -215,7 +222,7 @@ fn run_shard(
         Counts::of(outcomes.iter().map(Outcome::class)),
         (spec.duration / scenario.sim.dt).round(),
     )?;
-    let precision = args.precision.unwrap_or_default();
+    let precision = args.gpu_precision();
     write_part(
         part,
         scenario,
@@ -280,19 +287,23 @@ fn compute(
                 CpuLanes::Scalar => "the scalar step".to_string(),
                 _ => format!("{} lanes", lanes.as_str()),
             };
-            format!("CPU f64 ({kind}), {} threads", rayon::current_num_threads())
+            format!(
+                "{} ({kind}), {} threads",
+                backend_label(Backend::Cpu, Precision::F64),
+                rayon::current_num_threads()
+            )
         }
         #[cfg(feature = "gpu")]
         Backend::Gpu => {
             let gpu = pendubot_gpu::headless(args.adapter.as_deref())?;
             let name = pendubot_gpu::describe(&gpu.adapter.get_info());
             let options = GpuBatchOptions {
-                precision: args.precision.unwrap_or_default(),
+                precision: args.gpu_precision(),
                 ..GpuBatchOptions::default()
             };
             let done = &mut |n: usize| bar.inc(n as u64);
             run_gpu_cells_told(&gpu, scenario, spec, options, cells, sink, done, Stop::process())?;
-            format!("GPU {}, {name}", options.precision.name())
+            format!("{}, {name}", backend_label(Backend::Gpu, options.precision))
         }
         #[cfg(not(feature = "gpu"))]
         Backend::Gpu => return Err(Backend::not_built()),

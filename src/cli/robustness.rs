@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 
-use super::basin::{Backend, check_precision};
+use super::basin::{Backend, backend_label, check_precision};
 use super::pictures::{Painter, parse_size};
 use super::{LARGE_STEPS, Reports, ScenarioArgs, Stdout, check_distinct, check_output, is_stdout, stdout_output};
 use pendubot_batch::Precision;
@@ -183,13 +183,6 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
     } else {
         indicatif::ProgressBar::hidden()
     };
-    #[cfg_attr(
-        not(feature = "gpu"),
-        expect(
-            unused_variables,
-            reason = "without the GPU batch only the refusal on the CPU is checked"
-        )
-    )]
     let precision = check_precision(args.precision, args.backend, None)?;
     // The compute adapter before the runs too, and out of their time.
     let gpu = match args.backend {
@@ -211,8 +204,8 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
         Some(gpu) => (
             engine.run_gpu(gpu, precision, &mut progress)?,
             format!(
-                "GPU {}, {}",
-                precision.name(),
+                "{}, {}",
+                backend_label(Backend::Gpu, precision),
                 pendubot_gpu::describe(&gpu.adapter.get_info())
             ),
         ),
@@ -220,7 +213,11 @@ pub(crate) fn run(args: RobustnessArgs) -> Result<i32> {
         Some(never) => match *never {},
         None => (
             engine.run_cpu(&mut progress)?,
-            format!("CPU f64, {} threads", rayon::current_num_threads()),
+            format!(
+                "{}, {} threads",
+                backend_label(Backend::Cpu, precision),
+                rayon::current_num_threads()
+            ),
         ),
     };
     bar.finish_and_clear();
