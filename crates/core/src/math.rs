@@ -235,27 +235,34 @@ pub fn atan<L: Lane>(x: L) -> L {
     let ax = x.abs();
     let one = L::splat(1.0);
     let zero = L::splat(0.0);
-    let c0 = ax.ge(L::splat(0.4375));
-    let c1 = ax.ge(L::splat(0.6875));
-    let c2 = ax.ge(L::splat(1.1875));
     let c3 = ax.ge(L::splat(2.4375));
-    let pick = |v: [f64; 4], none: L| {
-        let mut r = L::select(c0, L::splat(v[0]), none);
-        r = L::select(c1, L::splat(v[1]), r);
-        r = L::select(c2, L::splat(v[2]), r);
-        L::select(c3, L::splat(v[3]), r)
+    let c0 = ax.ge(L::splat(0.4375));
+    // Where every lane lies in the outermost range (a fast joint under a steep Coulomb
+    // law) or the innermost (one nearly at rest), its quotient and offset are taken
+    // without the selects: the same operations on the same values, so the same bits.
+    let (t, hi, lo) = if L::all(c3) {
+        (-one / ax, L::splat(ATAN_HI[3]), L::splat(ATAN_LO[3]))
+    } else if !L::any(c0) {
+        (ax / one, zero, zero)
+    } else {
+        let c1 = ax.ge(L::splat(0.6875));
+        let c2 = ax.ge(L::splat(1.1875));
+        let pick = |v: [f64; 4], none: L| {
+            let mut r = L::select(c0, L::splat(v[0]), none);
+            r = L::select(c1, L::splat(v[1]), r);
+            r = L::select(c2, L::splat(v[2]), r);
+            L::select(c3, L::splat(v[3]), r)
+        };
+        let mut num = L::select(c0, L::splat(2.0) * ax - one, ax);
+        num = L::select(c1, ax - one, num);
+        num = L::select(c2, ax - L::splat(1.5), num);
+        num = L::select(c3, -one, num);
+        let mut den = L::select(c0, L::splat(2.0) + ax, one);
+        den = L::select(c1, ax + one, den);
+        den = L::select(c2, one + L::splat(1.5) * ax, den);
+        den = L::select(c3, ax, den);
+        (num / den, pick(ATAN_HI, zero), pick(ATAN_LO, zero))
     };
-    let mut num = L::select(c0, L::splat(2.0) * ax - one, ax);
-    num = L::select(c1, ax - one, num);
-    num = L::select(c2, ax - L::splat(1.5), num);
-    num = L::select(c3, -one, num);
-    let mut den = L::select(c0, L::splat(2.0) + ax, one);
-    den = L::select(c1, ax + one, den);
-    den = L::select(c2, one + L::splat(1.5) * ax, den);
-    den = L::select(c3, ax, den);
-    let t = num / den;
-    let hi = pick(ATAN_HI, zero);
-    let lo = pick(ATAN_LO, zero);
 
     let z = t * t;
     let w = z * z;

@@ -302,6 +302,11 @@ fn special_values() {
 fn all_arguments(count: usize) -> Vec<f64> {
     let mut v = sin_cos_arguments(count, 1);
     v.extend(atan_arguments(count, 2));
+    // Sorted, so that whole groups of lanes fall in one range of atan's reduction (it
+    // takes those without its selects) and others straddle two.
+    let mut sorted = atan_arguments(count, 5);
+    sorted.sort_by(f64::total_cmp);
+    v.extend(sorted);
     v.extend(exp_arguments(count, 3));
     v.extend(ln_arguments(count, 4));
     v

@@ -3,8 +3,7 @@
 //! default (the book's ideal loop: exact state, torque at once); the simulator routes
 //! a run with all of them off through its ideal path, bit for bit as before.
 
-use std::collections::VecDeque;
-
+use crate::lane::Lane;
 use crate::model::State;
 
 /// How the controller gets the joint speeds.
@@ -98,32 +97,35 @@ pub struct Pulse {
 impl Pulse {
     /// Beyond this many widths from its centre a pulse is taken as zero (its tail is
     /// below 1e-14 of the peak), so a run pays only for the pulses near it.
-    const REACH: f64 = 8.0;
+    pub(super) const REACH: f64 = 8.0;
 
-    /// The pulse's torque at time `t`, N m (zero where its tail is below 1e-14 of the peak).
+    /// The pulse's torque at each lane's time `t`, N m (zero where its tail is below
+    /// 1e-14 of the peak).
     #[inline(always)]
-    pub fn torque(&self, t: f64) -> f64 {
-        let s = (t - self.t) / self.width;
-        if s.abs() > Self::REACH {
-            0.0
-        } else {
-            self.amplitude * crate::math::exp(-0.5 * s * s)
+    pub fn torque<L: Lane>(&self, t: L) -> L {
+        let s = (t - L::splat(self.t)) / L::splat(self.width);
+        let off = s.abs().gt(L::splat(Self::REACH));
+        let zero = L::splat(0.0);
+        if L::all(off) {
+            return zero;
         }
+        let on = L::splat(self.amplitude) * crate::math::exp(L::splat(-0.5) * s * s);
+        L::select(off, zero, on)
     }
 }
 
-/// The torques of all pulses at time `t` on (shoulder, elbow). Inlined where it is
-/// called, as the sensors' and the motor's code is: the step compiled for FMA then runs
-/// their fused multiply-adds as instructions, not calls.
+/// The torques of all pulses at each lane's time `t` on (shoulder, elbow). Inlined where
+/// it is called, as the sensors' and the motor's code is: the step compiled for FMA then
+/// runs their fused multiply-adds as instructions, not calls.
 #[inline(always)]
-pub fn pulse_torques(pulses: &[Pulse], t: f64) -> [f64; 2] {
-    let mut tau = [0.0; 2];
+pub fn pulse_torques<L: Lane>(pulses: &[Pulse], t: L) -> [L; 2] {
+    let mut tau = [L::splat(0.0); 2];
     for p in pulses {
         let i = match p.joint {
             Joint::Shoulder => 0,
             Joint::Elbow => 1,
         };
-        tau[i] += p.torque(t);
+        tau[i] = tau[i] + p.torque(t);
     }
     tau
 }
@@ -169,10 +171,12 @@ impl Hardware {
 
 /// The running state of the sensors and the motor: what they remember from one
 /// control instant to the next.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub(crate) struct Instruments {
-    /// True states of the last `delay_periods + 1` instants, the oldest first.
-    history: VecDeque<State>,
+    /// True states of the last `delay_periods + 1` instants: a ring whose oldest entry
+    /// is at `oldest`.
+    history: Vec<State>,
+    oldest: usize,
     /// The angles measured at the last instant, for the backward difference.
     last_angles: Option<[f64; 2]>,
     /// The low-pass filter's output.
@@ -189,7 +193,8 @@ pub(crate) struct Instruments {
 impl Instruments {
     pub fn new() -> Self {
         Self {
-            history: VecDeque::new(),
+            history: Vec::new(),
+            oldest: 0,
             last_angles: None,
             filtered: [0.0; 2],
             low_pass: None,
@@ -208,11 +213,7 @@ impl Instruments {
         let s = &hw.sensor;
         // Transport delay: the state of `delay_periods` instants ago; before the run
         // has that much history, the oldest (the sensor read the start at rest there).
-        self.history.push_back(x);
-        while self.history.len() > s.delay_periods as usize + 1 {
-            self.history.pop_front();
-        }
-        let seen = self.history.front().copied().unwrap_or(x);
+        let seen = self.delayed(x, s.delay_periods as usize + 1);
         let z = if s.noise == [0.0; 4] { [0.0; 4] } else { z };
         let read = |q: f64| quantize(q, s.encoder_counts);
         let q1 = read(seen.q1) + s.noise[0] * z[0];
@@ -246,6 +247,26 @@ impl Instruments {
         let m = State::new(q1, dq1 + s.noise[2] * z[2], q2, dq2 + s.noise[3] * z[3]);
         self.measured = Some(m);
         m
+    }
+
+    /// Keeps `x` as the newest of the last `kept` true states and gives the oldest of
+    /// them.
+    #[inline(always)]
+    fn delayed(&mut self, x: State, kept: usize) -> State {
+        let h = &mut self.history;
+        if h.len() == kept {
+            // Full: the newest takes the oldest's place, and the next is the oldest now.
+            h[self.oldest] = x;
+            self.oldest = if self.oldest + 1 == kept { 0 } else { self.oldest + 1 };
+        } else {
+            // Filling, or the delay changed: oldest first again, then at most `kept`.
+            h.rotate_left(self.oldest);
+            self.oldest = 0;
+            h.push(x);
+            let excess = h.len().saturating_sub(kept);
+            h.drain(..excess);
+        }
+        h.get(self.oldest).copied().unwrap_or(x)
     }
 
     /// The torque the motor applies when asked for `desired`: its response, then its
@@ -327,6 +348,23 @@ mod tests {
         for (got, want) in dq.iter().zip(expected) {
             // (3 - 2) counts, subtracted in radians: exact to an ulp of the angle.
             assert!((got - want).abs() < 1e-12, "{dq:?} vs {expected:?}");
+        }
+    }
+
+    #[test]
+    fn the_delay_keeps_the_newest_states_when_it_changes_mid_run() {
+        // The ring against a queue that keeps the newest `delay + 1` states, oldest
+        // first, while the delay grows and shrinks.
+        let mut ins = Instruments::new();
+        let mut queue = std::collections::VecDeque::new();
+        let delays = [2, 2, 2, 2, 2, 5, 5, 5, 5, 5, 5, 5, 5, 1, 1, 1, 0, 0, 3, 3, 3, 3, 3, 3];
+        for (k, delay) in delays.into_iter().enumerate() {
+            let x = State::new(k as f64, 0.0, 0.0, 0.0);
+            queue.push_back(x);
+            while queue.len() > delay + 1 {
+                queue.pop_front();
+            }
+            assert_eq!(ins.delayed(x, delay + 1), queue[0], "instant {k}, delay {delay}");
         }
     }
 

@@ -14,19 +14,32 @@ use crate::lane::Lane;
 /// `pcg4d`: four 32-bit words from four.
 #[inline(always)]
 pub fn pcg4d(v: [u32; 4]) -> [u32; 4] {
-    let mut v = v.map(|x| x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223));
+    pcg4d_lanes(v.map(|x| [x])).map(|[x]| x)
+}
+
+/// [`pcg4d`] of `N` inputs at once, word `j` of input `i` at `v[j][i]`: plain loops over
+/// the inputs, which the lanes' code turns into vector instructions.
+#[inline(always)]
+fn pcg4d_lanes<const N: usize>(mut v: [[u32; N]; 4]) -> [[u32; N]; 4] {
+    for x in v.as_flattened_mut() {
+        *x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+    }
     mix(&mut v);
-    v = v.map(|x| x ^ (x >> 16));
+    for x in v.as_flattened_mut() {
+        *x ^= *x >> 16;
+    }
     mix(&mut v);
     v
 }
 
 #[inline(always)]
-fn mix(v: &mut [u32; 4]) {
-    v[0] = v[0].wrapping_add(v[1].wrapping_mul(v[3]));
-    v[1] = v[1].wrapping_add(v[2].wrapping_mul(v[0]));
-    v[2] = v[2].wrapping_add(v[0].wrapping_mul(v[1]));
-    v[3] = v[3].wrapping_add(v[1].wrapping_mul(v[2]));
+fn mix<const N: usize>(v: &mut [[u32; N]; 4]) {
+    for i in 0..N {
+        v[0][i] = v[0][i].wrapping_add(v[1][i].wrapping_mul(v[3][i]));
+        v[1][i] = v[1][i].wrapping_add(v[2][i].wrapping_mul(v[0][i]));
+        v[2][i] = v[2][i].wrapping_add(v[0][i].wrapping_mul(v[1][i]));
+        v[3][i] = v[3][i].wrapping_add(v[1][i].wrapping_mul(v[2][i]));
+    }
 }
 
 /// What a draw is for: each has its own stream.
@@ -58,22 +71,18 @@ pub fn gaussians(seed: u32, instant: u64, channel: Channel) -> [f64; 4] {
 /// give each lane the bits it gets alone.
 #[inline(always)]
 pub fn gaussians_in<L: Lane>(draw: impl Fn(usize) -> (u32, u64), channel: Channel) -> [L; 4] {
-    let words: [[u32; 4]; 8] = std::array::from_fn(|i| {
-        if i < L::WIDTH {
-            let (seed, instant) = draw(i);
-            // The instant's high bits (below 2^40 steps) share the last word with the
-            // channel.
-            pcg4d([
-                seed,
-                instant as u32,
-                ((instant >> 32) as u32) << 8 | channel as u32,
-                0x9e37_79b9,
-            ])
-        } else {
-            [0; 4]
-        }
-    });
-    let [u0, u1, u2, u3] = [0, 1, 2, 3].map(|j| L::from_fn(|i| uniform(words[i][j])));
+    let mut v = [[0u32; 8]; 4];
+    for i in 0..L::WIDTH.min(8) {
+        let (seed, instant) = draw(i);
+        // The instant's high bits (below 2^40 steps) share the third word with the
+        // channel.
+        v[0][i] = seed;
+        v[1][i] = instant as u32;
+        v[2][i] = ((instant >> 32) as u32) << 8 | channel as u32;
+        v[3][i] = 0x9e37_79b9;
+    }
+    let words = pcg4d_lanes(v);
+    let [u0, u1, u2, u3] = words.map(|w| L::from_fn(|i| uniform(w[i])));
     let [a, b] = box_muller(u0, u1);
     let [c, d] = box_muller(u2, u3);
     [a, b, c, d]

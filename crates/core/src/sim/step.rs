@@ -57,6 +57,8 @@ pub struct ClosedLoop<L: Lane> {
     pulsed: bool,
     /// Times at and beyond which every lane's pulses are surely 0 (see [`reach`]).
     pulse_reach: (f64, f64),
+    /// Every lane has the same pulses (they are then computed over the lanes at once).
+    shared_pulses: bool,
     /// The integration step, s.
     pub dt: f64,
     /// Control instants every this many steps (None: the law at every RK stage).
@@ -121,6 +123,7 @@ impl ClosedLoop<f64> {
             coulomb,
             pulsed: !parts.hardware.pulses.is_empty(),
             pulse_reach: reach(&parts.hardware.pulses),
+            shared_pulses: true,
             dt: parts.dt,
             period: parts.period,
             steps: 0.0,
@@ -192,6 +195,7 @@ impl<L: Lane> ClosedLoop<L> {
             coulomb: [false; 2],
             pulsed: false,
             pulse_reach: (f64::INFINITY, f64::NEG_INFINITY),
+            shared_pulses: true,
             dt: first.dt,
             period: first.period,
             steps: s(0.0),
@@ -253,6 +257,8 @@ impl<L: Lane> ClosedLoop<L> {
         if let (Some(lane), Some(own)) = (self.lanes.get_mut(i), run.lanes.first()) {
             *lane = own.clone();
         }
+        let first = self.lanes.first().map(|lane| &lane.hardware.pulses);
+        self.shared_pulses = self.lanes.iter().all(|lane| Some(&lane.hardware.pulses) == first);
     }
 
     /// Lane `i`'s steps taken.
@@ -310,6 +316,9 @@ impl<L: Lane> ClosedLoop<L> {
         // Far from every pulse each torque is exactly 0, and so is their sum.
         let far = t.le(L::splat(a)) | t.ge(L::splat(b));
         if self.pulsed && !L::all(far) {
+            if let (true, Some(first)) = (self.shared_pulses, self.lanes.first()) {
+                return pulse_torques(&first.hardware.pulses, t);
+            }
             for (i, lane) in self.lanes.iter().enumerate() {
                 let [a, b] = pulse_torques(&lane.hardware.pulses, t.lane(i));
                 p1.set_lane(i, a);
@@ -453,17 +462,19 @@ impl<L: Lane> ClosedLoop<L> {
     }
 }
 
-/// Times `(a, b)` at and outside which every pulse's torque is surely 0: there
-/// `fl(t - centre)` is beyond 16 widths (rounding is monotone, and the bounds are checked
-/// so), so `fl(fl(t - centre) / width)` is beyond 16, past the 8 widths where
-/// [`super::Pulse::torque`] stops. A pulse whose check fails (a width that is not a
-/// positive number) is never skipped; no pulses: nothing to skip.
+/// Times `(a, b)` at and outside which every pulse's torque is surely 0: 9 widths from
+/// its centre, where [`super::Pulse::torque`]'s own `fl(fl(t - centre) / width)` is
+/// checked to lie beyond the 8 widths where it stops (that quotient is monotone in `t`,
+/// so it lies beyond them at every time outside too). A pulse whose check fails (a width
+/// that is not a positive number) is never skipped; no pulses: nothing to skip.
 fn reach(pulses: &[super::Pulse]) -> (f64, f64) {
     let mut span = (f64::INFINITY, f64::NEG_INFINITY);
     for p in pulses {
         let (c, w) = (p.t, p.width);
-        let (a, b) = (c - 32.0 * w, c + 32.0 * w);
-        let (a, b) = if w > 0.0 && (a - c) < -16.0 * w && (b - c) > 16.0 * w {
+        let s = |t: f64| (t - c) / w;
+        let (a, b) = (c - 9.0 * w, c + 9.0 * w);
+        let reach = super::Pulse::REACH;
+        let (a, b) = if w > 0.0 && s(a) < -reach && s(b) > reach {
             (a, b)
         } else {
             (f64::NEG_INFINITY, f64::INFINITY)
