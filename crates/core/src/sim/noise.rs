@@ -33,6 +33,10 @@ fn pcg4d_lanes<const N: usize>(mut v: [[u32; N]; 4]) -> [[u32; N]; 4] {
 }
 
 #[inline(always)]
+#[allow(
+    clippy::needless_range_loop,
+    reason = "each input's four words lie in four arrays, at one index"
+)]
 fn mix<const N: usize>(v: &mut [[u32; N]; 4]) {
     for i in 0..N {
         v[0][i] = v[0][i].wrapping_add(v[1][i].wrapping_mul(v[3][i]));
@@ -72,6 +76,10 @@ pub fn gaussians(seed: u32, instant: u64, channel: Channel) -> [f64; 4] {
 #[inline(always)]
 pub fn gaussians_in<L: Lane>(draw: impl Fn(usize) -> (u32, u64), channel: Channel) -> [L; 4] {
     let mut v = [[0u32; 8]; 4];
+    #[allow(
+        clippy::needless_range_loop,
+        reason = "each input's four words lie in four arrays, at one index"
+    )]
     for i in 0..L::WIDTH.min(8) {
         let (seed, instant) = draw(i);
         // The instant's high bits (below 2^40 steps) share the third word with the
