@@ -23,8 +23,11 @@ fn arguments() -> Vec<f64> {
 
 macro_rules! wide_kernel {
     ($name:ident, $lane:ty, $body:expr) => {
+        wide_kernel!($name, "avx2,fma", $lane, $body);
+    };
+    ($name:ident, $features:literal, $lane:ty, $body:expr) => {
         #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2,fma")]
+        #[target_feature(enable = $features)]
         fn $name(xs: &[f64], out: &mut [f64]) {
             const W: usize = <$lane as Lane>::WIDTH;
             for (x, o) in xs.chunks_exact(W).zip(out.chunks_exact_mut(W)) {
@@ -44,7 +47,23 @@ fn sum_sin_cos<L: Lane>(x: L) -> L {
     s + c
 }
 
+/// A Box-Muller pair on uniforms made of the arguments, summed: the noise's work.
+#[inline(always)]
+fn box_muller<L: Lane>(x: L) -> L {
+    let u = (x * L::splat(0.025)).abs().min(L::splat(0.999)) + L::splat(0.0005);
+    let r = (L::splat(-2.0) * math::ln(u)).sqrt();
+    let (s, c) = math::sin_cos(L::splat(std::f64::consts::TAU) * (L::splat(1.0) - u));
+    r * c + r * s
+}
+
 wide_kernel!(sin_cos_x1, f64, sum_sin_cos::<f64>);
+wide_kernel!(box_muller_x4, F64x4, box_muller::<F64x4>);
+wide_kernel!(
+    box_muller_x8_512,
+    "avx2,fma,avx512f,avx512dq,avx512vl",
+    F64x8,
+    box_muller::<F64x8>
+);
 wide_kernel!(atan_x1, f64, math::atan::<f64>);
 wide_kernel!(sin_cos_x4, F64x4, sum_sin_cos::<F64x4>);
 wide_kernel!(sin_cos_x8, F64x8, sum_sin_cos::<F64x8>);
@@ -52,6 +71,23 @@ wide_kernel!(atan_x4, F64x4, math::atan::<F64x4>);
 wide_kernel!(atan_x8, F64x8, math::atan::<F64x8>);
 wide_kernel!(exp_x4, F64x4, |x: F64x4| math::exp(x * F64x4::splat(0.1)));
 wide_kernel!(ln_x4, F64x4, |x: F64x4| math::ln(x.abs()));
+wide_kernel!(ln_x8, F64x8, |x: F64x8| math::ln(x.abs()));
+// Eight lanes in code compiled for AVX-512, as the batch's AVX-512 lanes are.
+wide_kernel!(
+    sin_cos_x8_512,
+    "avx2,fma,avx512f,avx512dq,avx512vl",
+    F64x8,
+    sum_sin_cos::<F64x8>
+);
+wide_kernel!(
+    atan_x8_512,
+    "avx2,fma,avx512f,avx512dq,avx512vl",
+    F64x8,
+    math::atan::<F64x8>
+);
+wide_kernel!(ln_x8_512, "avx2,fma,avx512f,avx512dq,avx512vl", F64x8, |x: F64x8| {
+    math::ln(x.abs())
+});
 
 fn scalar(xs: &[f64], out: &mut [f64], f: impl Fn(f64) -> f64) {
     for (x, o) in xs.iter().zip(out.iter_mut()) {
@@ -86,7 +122,10 @@ fn bench(c: &mut Criterion) {
     }
     #[cfg(target_arch = "x86_64")]
     if avx2 {
-        let wide: [(&str, Kernel); 8] = [
+        let wide: [(&str, Kernel); 10] = [
+            ("box_muller, math::<F64x4> avx2+fma", |x, o| unsafe {
+                box_muller_x4(x, o)
+            }),
             ("sin_cos, math::<f64> avx2+fma", |x, o| unsafe { sin_cos_x1(x, o) }),
             ("atan, math::<f64> avx2+fma", |x, o| unsafe { atan_x1(x, o) }),
             ("sin_cos, math::<F64x4> avx2+fma", |x, o| unsafe { sin_cos_x4(x, o) }),
@@ -95,6 +134,25 @@ fn bench(c: &mut Criterion) {
             ("atan, math::<F64x8> avx2+fma", |x, o| unsafe { atan_x8(x, o) }),
             ("exp, math::<F64x4> avx2+fma", |x, o| unsafe { exp_x4(x, o) }),
             ("ln, math::<F64x4> avx2+fma", |x, o| unsafe { ln_x4(x, o) }),
+            ("ln, math::<F64x8> avx2+fma", |x, o| unsafe { ln_x8(x, o) }),
+        ];
+        for (name, f) in wide {
+            group.bench_function(name, |b| b.iter(|| f(black_box(&xs), &mut out)));
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    if avx2
+        && is_x86_feature_detected!("avx512f")
+        && is_x86_feature_detected!("avx512dq")
+        && is_x86_feature_detected!("avx512vl")
+    {
+        let wide: [(&str, Kernel); 4] = [
+            ("box_muller, math::<F64x8> avx512", |x, o| unsafe {
+                box_muller_x8_512(x, o)
+            }),
+            ("sin_cos, math::<F64x8> avx512", |x, o| unsafe { sin_cos_x8_512(x, o) }),
+            ("atan, math::<F64x8> avx512", |x, o| unsafe { atan_x8_512(x, o) }),
+            ("ln, math::<F64x8> avx512", |x, o| unsafe { ln_x8_512(x, o) }),
         ];
         for (name, f) in wide {
             group.bench_function(name, |b| b.iter(|| f(black_box(&xs), &mut out)));
