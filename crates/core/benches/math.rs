@@ -1,5 +1,7 @@
-//! The portable math over four and eight lanes in AVX2+FMA code against the C library's
-//! functions one element at a time: `cargo bench -p pendubot-core --bench math`.
+//! The portable math over four and eight lanes in AVX2+FMA code (and eight in AVX-512
+//! code, as the batch's AVX-512 lanes run it), and the sensor noise's draws, against the
+//! C library's functions one element at a time: `cargo bench -p pendubot-core --bench
+//! math`.
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,
@@ -10,6 +12,7 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pendubot_core::lane::{F64x4, F64x8, Lane};
 use pendubot_core::math;
+use pendubot_core::sim::{self, Channel};
 use std::hint::black_box;
 
 const COUNT: usize = 4096;
@@ -47,22 +50,21 @@ fn sum_sin_cos<L: Lane>(x: L) -> L {
     s + c
 }
 
-/// A Box-Muller pair on uniforms made of the arguments, summed: the noise's work.
+/// The noise's work at one control instant: a sensor's four normal numbers (the hash,
+/// two Box-Muller pairs) per lane, the instant made of the argument's bits, summed.
 #[inline(always)]
-fn box_muller<L: Lane>(x: L) -> L {
-    let u = (x * L::splat(0.025)).abs().min(L::splat(0.999)) + L::splat(0.0005);
-    let r = (L::splat(-2.0) * math::ln(u)).sqrt();
-    let (s, c) = math::sin_cos(L::splat(std::f64::consts::TAU) * (L::splat(1.0) - u));
-    r * c + r * s
+fn sensor_noise<L: Lane>(x: L) -> L {
+    let [a, b, c, d] = sim::gaussians_in::<L>(|i| (7, x.lane(i).to_bits()), Channel::Sensor);
+    (a + b) + (c + d)
 }
 
 wide_kernel!(sin_cos_x1, f64, sum_sin_cos::<f64>);
-wide_kernel!(box_muller_x4, F64x4, box_muller::<F64x4>);
+wide_kernel!(sensor_noise_x4, F64x4, sensor_noise::<F64x4>);
 wide_kernel!(
-    box_muller_x8_512,
+    sensor_noise_x8_512,
     "avx2,fma,avx512f,avx512dq,avx512vl",
     F64x8,
-    box_muller::<F64x8>
+    sensor_noise::<F64x8>
 );
 wide_kernel!(atan_x1, f64, math::atan::<f64>);
 wide_kernel!(sin_cos_x4, F64x4, sum_sin_cos::<F64x4>);
@@ -120,11 +122,12 @@ fn bench(c: &mut Criterion) {
     for (name, f) in scalars {
         group.bench_function(name, |b| b.iter(|| scalar(black_box(&xs), &mut out, f)));
     }
+    let mut wide: Vec<(&str, Kernel)> = Vec::new();
     #[cfg(target_arch = "x86_64")]
     if avx2 {
-        let wide: [(&str, Kernel); 10] = [
-            ("box_muller, math::<F64x4> avx2+fma", |x, o| unsafe {
-                box_muller_x4(x, o)
+        wide.extend([
+            ("sensor noise, sim::gaussians_in::<F64x4> avx2+fma", |x, o| unsafe {
+                sensor_noise_x4(x, o)
             }),
             ("sin_cos, math::<f64> avx2+fma", |x, o| unsafe { sin_cos_x1(x, o) }),
             ("atan, math::<f64> avx2+fma", |x, o| unsafe { atan_x1(x, o) }),
@@ -135,10 +138,7 @@ fn bench(c: &mut Criterion) {
             ("exp, math::<F64x4> avx2+fma", |x, o| unsafe { exp_x4(x, o) }),
             ("ln, math::<F64x4> avx2+fma", |x, o| unsafe { ln_x4(x, o) }),
             ("ln, math::<F64x8> avx2+fma", |x, o| unsafe { ln_x8(x, o) }),
-        ];
-        for (name, f) in wide {
-            group.bench_function(name, |b| b.iter(|| f(black_box(&xs), &mut out)));
-        }
+        ] as [(&str, Kernel); 10]);
     }
     #[cfg(target_arch = "x86_64")]
     if avx2
@@ -146,17 +146,17 @@ fn bench(c: &mut Criterion) {
         && is_x86_feature_detected!("avx512dq")
         && is_x86_feature_detected!("avx512vl")
     {
-        let wide: [(&str, Kernel); 4] = [
-            ("box_muller, math::<F64x8> avx512", |x, o| unsafe {
-                box_muller_x8_512(x, o)
+        wide.extend([
+            ("sensor noise, sim::gaussians_in::<F64x8> avx512", |x, o| unsafe {
+                sensor_noise_x8_512(x, o)
             }),
             ("sin_cos, math::<F64x8> avx512", |x, o| unsafe { sin_cos_x8_512(x, o) }),
             ("atan, math::<F64x8> avx512", |x, o| unsafe { atan_x8_512(x, o) }),
             ("ln, math::<F64x8> avx512", |x, o| unsafe { ln_x8_512(x, o) }),
-        ];
-        for (name, f) in wide {
-            group.bench_function(name, |b| b.iter(|| f(black_box(&xs), &mut out)));
-        }
+        ] as [(&str, Kernel); 4]);
+    }
+    for (name, f) in wide {
+        group.bench_function(name, |b| b.iter(|| f(black_box(&xs), &mut out)));
     }
     group.finish();
 }

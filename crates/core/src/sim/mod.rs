@@ -8,7 +8,7 @@ mod step;
 mod trace;
 
 pub use hardware::{Hardware, Joint, Motor, Pulse, Sensor, SpeedSource, pulse_torques};
-pub use noise::{Channel, gaussians, pcg4d, uniform};
+pub use noise::{Channel, gaussians, gaussians_in, pcg4d, uniform};
 pub use step::{ClosedLoop, LaneRun, RunParts, step};
 pub use trace::{Decimated, LEVEL_CAPACITY, Trace, TraceSet};
 
