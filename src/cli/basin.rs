@@ -159,7 +159,7 @@ pub fn write_csv(w: &mut dyn Write, map: &Map) -> std::io::Result<()> {
 
 /// The PNG's (and a part's) label of a backend: the GPU batch in `precision`, or the
 /// CPU batch, always f64.
-pub(crate) fn backend_label(backend: Backend, precision: Precision) -> &'static str {
+pub(crate) const fn backend_label(backend: Backend, precision: Precision) -> &'static str {
     match (backend, precision) {
         (Backend::Gpu, Precision::F32) => "GPU f32",
         (Backend::Gpu, Precision::F64) => "GPU f64",
@@ -168,7 +168,11 @@ pub(crate) fn backend_label(backend: Backend, precision: Precision) -> &'static 
 }
 
 /// Every backend's label.
-pub(crate) const BACKEND_LABELS: [&str; 3] = ["GPU f32", "GPU f64", "CPU f64"];
+pub(crate) const BACKEND_LABELS: [&str; 3] = [
+    backend_label(Backend::Gpu, Precision::F32),
+    backend_label(Backend::Gpu, Precision::F64),
+    backend_label(Backend::Cpu, Precision::F64),
+];
 
 /// `--precision` is the GPU batch's: refused where no GPU batch runs. `compare`: the
 /// command's `--compare`, if it has one.

@@ -229,7 +229,8 @@ pub const AT: [f64; 11] = [
 /// quotient whose numerator, denominator and offset `atan(c)` are selected per lane:
 /// `[0, 7/16)`: t = x; `[7/16, 11/16)`: c = 1/2, t = (2x-1)/(2+x); `[11/16, 19/16)`: c = 1,
 /// t = (x-1)/(x+1); `[19/16, 39/16)`: c = 3/2, t = (x-3/2)/(1+3x/2); beyond: c = inf,
-/// t = -1/x.
+/// t = -1/x. A group whose lanes all lie in the first range or all beyond the last
+/// takes its own range's quotient without the selects.
 #[inline(always)]
 pub fn atan<L: Lane>(x: L) -> L {
     let ax = x.abs();
@@ -243,7 +244,8 @@ pub fn atan<L: Lane>(x: L) -> L {
     let (t, hi, lo) = if L::all(c3) {
         (-one / ax, L::splat(ATAN_HI[3]), L::splat(ATAN_LO[3]))
     } else if !L::any(c0) {
-        (ax / one, zero, zero)
+        // t = x / 1 = x exactly.
+        (ax, zero, zero)
     } else {
         let c1 = ax.ge(L::splat(0.6875));
         let c2 = ax.ge(L::splat(1.1875));
