@@ -230,7 +230,7 @@ impl<const N: usize> Group<N> {
 
     /// Lane `i`'s run as it stands.
     pub(crate) fn cell_run(&self, i: usize) -> CellRun {
-        let lane = &self.run.lanes[i];
+        let lane = &self.run.lanes()[i];
         CellRun {
             state: self.run.x.state(i),
             steps: self.run.steps(i),

@@ -86,8 +86,9 @@ pub struct ClosedLoop<L: Lane> {
     pub peak_tau: L,
     /// The smallest denominator of (5.33) where the energy law ran.
     pub min_denominator: L,
-    /// The lanes' own parts.
-    pub lanes: Vec<LaneRun>,
+    /// The lanes' own parts (read through [`ClosedLoop::lanes`]: written here only, so
+    /// that `shared_pulses` stays true to them).
+    pub(crate) lanes: Vec<LaneRun>,
 }
 
 /// The parts of one run, for [`ClosedLoop::new`].
@@ -259,6 +260,11 @@ impl<L: Lane> ClosedLoop<L> {
         }
         let first = self.lanes.first().map(|lane| &lane.hardware.pulses);
         self.shared_pulses = self.lanes.iter().all(|lane| Some(&lane.hardware.pulses) == first);
+    }
+
+    /// The lanes' own parts: hardware, records, divergence.
+    pub fn lanes(&self) -> &[LaneRun] {
+        &self.lanes
     }
 
     /// Lane `i`'s steps taken.
