@@ -225,10 +225,18 @@ pub type F64x4 = F64s<4>;
 /// Eight lanes: one AVX-512 register, two AVX2 registers.
 pub type F64x8 = F64s<8>;
 
-/// One boolean per lane of an [`F64s<N>`].
+/// One boolean per lane of an [`F64s<N>`], as the 64 bits of its lane: all ones for
+/// true, zeros for false (the form a vector compare gives, so masks stay in vector
+/// registers).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(transparent)]
-pub struct Mask<const N: usize>(pub [bool; N]);
+pub struct Mask<const N: usize>(pub [u64; N]);
+
+/// A lane's mask bits for `b`.
+#[inline(always)]
+const fn bits_of(b: bool) -> u64 {
+    0u64.wrapping_sub(b as u64)
+}
 
 impl<const N: usize> F64s<N> {
     #[inline(always)]
@@ -241,7 +249,11 @@ impl<const N: usize> F64s<N> {
     }
     #[inline(always)]
     fn test(self, o: Self, f: impl Fn(f64, f64) -> bool) -> Mask<N> {
-        Mask(core::array::from_fn(|i| f(self.0[i], o.0[i])))
+        Mask(core::array::from_fn(|i| bits_of(f(self.0[i], o.0[i]))))
+    }
+    #[inline(always)]
+    fn test_one(self, f: impl Fn(f64) -> bool) -> Mask<N> {
+        Mask(core::array::from_fn(|i| bits_of(f(self.0[i]))))
     }
 }
 
@@ -367,31 +379,33 @@ impl<const N: usize> Lane for F64s<N> {
     }
     #[inline(always)]
     fn is_finite(self) -> Mask<N> {
-        Mask(self.0.map(f64::is_finite))
+        self.test_one(f64::is_finite)
     }
     #[inline(always)]
     fn is_nan(self) -> Mask<N> {
-        Mask(self.0.map(f64::is_nan))
+        self.test_one(f64::is_nan)
     }
     #[inline(always)]
     fn is_sign_negative(self) -> Mask<N> {
-        Mask(self.0.map(f64::is_sign_negative))
+        self.test_one(f64::is_sign_negative)
     }
     #[inline(always)]
     fn select(m: Mask<N>, a: Self, b: Self) -> Self {
-        Self(core::array::from_fn(|i| if m.0[i] { a.0[i] } else { b.0[i] }))
+        Self(core::array::from_fn(|i| {
+            f64::from_bits((a.0[i].to_bits() & m.0[i]) | (b.0[i].to_bits() & !m.0[i]))
+        }))
     }
     #[inline(always)]
     fn any(m: Mask<N>) -> bool {
-        m.0.iter().fold(false, |acc, &b| acc | b)
+        m.0.iter().fold(0, |acc, &b| acc | b) != 0
     }
     #[inline(always)]
     fn all(m: Mask<N>) -> bool {
-        m.0.iter().fold(true, |acc, &b| acc & b)
+        m.0.iter().fold(!0, |acc, &b| acc & b) != 0
     }
     #[inline(always)]
     fn mask_lane(m: Mask<N>, i: usize) -> bool {
-        m.0[i]
+        m.0[i] != 0
     }
     #[inline(always)]
     fn exp2i(k: Self) -> Self {
@@ -461,7 +475,7 @@ mod tests {
             assert_eq!(c.lane(i).to_bits(), (x.mul_add(0.25, x) / 0.25 - x).to_bits());
         }
         let m = a.lt(F64x4::splat(0.0));
-        assert_eq!(m, Mask([true, true, false, false]));
+        assert_eq!(m, Mask([!0, !0, 0, 0]));
         assert!(F64x4::any(m) && !F64x4::all(m));
         assert_eq!(F64x4::select(m, -a, a), a.abs());
         assert_eq!(<F64x4 as Lane>::WIDTH, 4);
