@@ -75,6 +75,8 @@ pub trait Lane:
     fn all(m: Self::Mask) -> bool;
     /// Lane `i` of `m`.
     fn mask_lane(m: Self::Mask, i: usize) -> bool;
+    /// The lanes of `m` as bits: bit `i` set where lane `i` holds.
+    fn bits(m: Self::Mask) -> u64;
     /// `2^k` for integer-valued lanes `k` in `[-1022, 1023]` (built from the exponent
     /// field; other `k` give unspecified finite or infinite values, never a trap).
     fn exp2i(k: Self) -> Self;
@@ -204,6 +206,10 @@ impl Lane for f64 {
     #[inline(always)]
     fn mask_lane(m: bool, _i: usize) -> bool {
         m
+    }
+    #[inline(always)]
+    fn bits(m: bool) -> u64 {
+        u64::from(m)
     }
     #[inline(always)]
     fn exp2i(k: Self) -> Self {
@@ -406,6 +412,10 @@ impl<const N: usize> Lane for F64s<N> {
     #[inline(always)]
     fn mask_lane(m: Mask<N>, i: usize) -> bool {
         m.0[i] != 0
+    }
+    #[inline(always)]
+    fn bits(m: Mask<N>) -> u64 {
+        m.0.iter().enumerate().fold(0, |acc, (i, &b)| acc | (b & 1) << i)
     }
     #[inline(always)]
     fn exp2i(k: Self) -> Self {

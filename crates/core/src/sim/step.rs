@@ -675,15 +675,15 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
         cl.trig = std::array::from_fn(|k| L::select(ok, trig[k], trig0[k]));
     }
     // With exact sensors the supervisor decides on the true state after every step.
-    let may = ok & law.may_change(&next);
-    if L::any(may) {
-        for i in 0..L::WIDTH {
-            let lane = &mut cl.lanes[i];
-            if L::mask_lane(may, i) && lane.exact {
-                let (ti, xi) = (cl.steps.lane(i) * dt, next.state(i));
-                if law.decide(i, ti, &xi) {
-                    record_change(lane, law.mode(i), ti, xi);
-                }
+    let mut may = L::bits(ok & law.may_change(&next));
+    while may != 0 {
+        let i = may.trailing_zeros() as usize;
+        may &= may - 1;
+        let lane = &mut cl.lanes[i];
+        if lane.exact {
+            let (ti, xi) = (cl.steps.lane(i) * dt, next.state(i));
+            if law.decide(i, ti, &xi) {
+                record_change(lane, law.mode(i), ti, xi);
             }
         }
     }
