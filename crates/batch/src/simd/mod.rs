@@ -82,8 +82,9 @@ impl CpuLanes {
     }
 }
 
-/// One register per operation (4 lanes of AVX2, 8 of AVX-512): groups of two registers
-/// (two independent chains) were no faster, measured, and with AVX-512 slower (spills).
+/// One register per operation (4 lanes of AVX2, 8 of AVX-512): the lanes' step is bound
+/// by the instructions it issues, and groups of two registers (two independent chains)
+/// are slower, measured (spills).
 const AVX2_LANES: usize = 4;
 /// The scalar step's cells stepped in turn on one thread: one run's RK stages are a
 /// single chain of dependent operations, and the core overlaps two chains better.
