@@ -233,10 +233,11 @@ pub type F64x8 = F64s<8>;
 
 /// One boolean per lane of an [`F64s<N>`], as the 64 bits of its lane: all ones for
 /// true, zeros for false (the form a vector compare gives, so masks stay in vector
-/// registers).
+/// registers). Made only by the compares and the mask operations, which keep every
+/// lane all ones or zeros, as the bit selects need.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(transparent)]
-pub struct Mask<const N: usize>(pub [u64; N]);
+pub struct Mask<const N: usize>([u64; N]);
 
 /// A lane's mask bits for `b`.
 #[inline(always)]
@@ -487,6 +488,10 @@ mod tests {
         let m = a.lt(F64x4::splat(0.0));
         assert_eq!(m, Mask([!0, !0, 0, 0]));
         assert!(F64x4::any(m) && !F64x4::all(m));
+        assert_eq!(F64x4::bits(m), 0b0011);
+        assert_eq!(F64x4::bits(!m), 0b1100);
+        assert!(F64x4::all(m | !m) && !F64x4::any(m & !m));
+        assert_eq!(<f64 as Lane>::bits(true), 1);
         assert_eq!(F64x4::select(m, -a, a), a.abs());
         assert_eq!(<F64x4 as Lane>::WIDTH, 4);
     }
