@@ -28,6 +28,10 @@ macro_rules! wide_kernel {
     ($name:ident, $lane:ty, $body:expr) => {
         wide_kernel!($name, "avx2,fma", $lane, $body);
     };
+    // Eight lanes in code compiled for AVX-512, as the batch's AVX-512 lanes are.
+    (avx512 $name:ident, $body:expr) => {
+        wide_kernel!($name, "avx2,fma,avx512f,avx512dq,avx512vl", F64x8, $body);
+    };
     ($name:ident, $features:literal, $lane:ty, $body:expr) => {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $features)]
@@ -60,12 +64,7 @@ fn sensor_noise<L: Lane>(x: L) -> L {
 
 wide_kernel!(sin_cos_x1, f64, sum_sin_cos::<f64>);
 wide_kernel!(sensor_noise_x4, F64x4, sensor_noise::<F64x4>);
-wide_kernel!(
-    sensor_noise_x8_512,
-    "avx2,fma,avx512f,avx512dq,avx512vl",
-    F64x8,
-    sensor_noise::<F64x8>
-);
+wide_kernel!(avx512 sensor_noise_x8_512, sensor_noise::<F64x8>);
 wide_kernel!(atan_x1, f64, math::atan::<f64>);
 wide_kernel!(sin_cos_x4, F64x4, sum_sin_cos::<F64x4>);
 wide_kernel!(sin_cos_x8, F64x8, sum_sin_cos::<F64x8>);
@@ -74,22 +73,9 @@ wide_kernel!(atan_x8, F64x8, math::atan::<F64x8>);
 wide_kernel!(exp_x4, F64x4, |x: F64x4| math::exp(x * F64x4::splat(0.1)));
 wide_kernel!(ln_x4, F64x4, |x: F64x4| math::ln(x.abs()));
 wide_kernel!(ln_x8, F64x8, |x: F64x8| math::ln(x.abs()));
-// Eight lanes in code compiled for AVX-512, as the batch's AVX-512 lanes are.
-wide_kernel!(
-    sin_cos_x8_512,
-    "avx2,fma,avx512f,avx512dq,avx512vl",
-    F64x8,
-    sum_sin_cos::<F64x8>
-);
-wide_kernel!(
-    atan_x8_512,
-    "avx2,fma,avx512f,avx512dq,avx512vl",
-    F64x8,
-    math::atan::<F64x8>
-);
-wide_kernel!(ln_x8_512, "avx2,fma,avx512f,avx512dq,avx512vl", F64x8, |x: F64x8| {
-    math::ln(x.abs())
-});
+wide_kernel!(avx512 sin_cos_x8_512, sum_sin_cos::<F64x8>);
+wide_kernel!(avx512 atan_x8_512, math::atan::<F64x8>);
+wide_kernel!(avx512 ln_x8_512, |x: F64x8| math::ln(x.abs()));
 
 fn scalar(xs: &[f64], out: &mut [f64], f: impl Fn(f64) -> f64) {
     for (x, o) in xs.iter().zip(out.iter_mut()) {
