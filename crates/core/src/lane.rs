@@ -39,9 +39,12 @@ pub trait Lane:
     fn mul_add(self, a: Self, b: Self) -> Self;
     /// `|self|`.
     fn abs(self) -> Self;
-    /// The smaller; a NaN lane gives the other operand ([`f64::min`]).
+    /// The smaller; a NaN lane gives the other operand ([`f64::min`]). Of `0` and `-0`
+    /// either may come back (as from `f64::min`, which the compiler may fold or not),
+    /// so the step uses it only where the sign of a zero cannot matter.
     fn min(self, o: Self) -> Self;
-    /// The larger; a NaN lane gives the other operand ([`f64::max`]).
+    /// The larger; a NaN lane gives the other operand ([`f64::max`]); of `0` and `-0`,
+    /// either (see [`Lane::min`]).
     fn max(self, o: Self) -> Self;
     /// The largest integer not above.
     fn floor(self) -> Self;
@@ -107,6 +110,41 @@ fn split_exponent_one(x: f64) -> (f64, f64) {
     (m, e)
 }
 
+/// The element-wise operations of [`Lane`], each `f64`'s method of the same name in
+/// every lane: listed once, for the one lane (`one`) and for [`F64s`] (`many`).
+macro_rules! element_wise {
+    ($how:ident) => {
+        element_wise!(@unary $how: abs floor round_ties_even sqrt);
+        element_wise!(@binary $how: min max copysign);
+        element_wise!(@test $how: is_finite is_nan is_sign_negative);
+        element_wise!(@compare $how: lt <, le <=, gt >, ge >=, eq ==);
+    };
+    (@unary $how:ident: $($f:ident)*) => {
+        $(#[inline(always)]
+        fn $f(self) -> Self { element_wise!(@map $how self, f64::$f) })*
+    };
+    (@binary $how:ident: $($f:ident)*) => {
+        $(#[inline(always)]
+        fn $f(self, o: Self) -> Self { element_wise!(@zip $how self, o, f64::$f) })*
+    };
+    (@test $how:ident: $($f:ident)*) => {
+        $(#[inline(always)]
+        fn $f(self) -> Self::Mask { element_wise!(@test_one $how self, f64::$f) })*
+    };
+    (@compare $how:ident: $($f:ident $op:tt),*) => {
+        $(#[inline(always)]
+        fn $f(self, o: Self) -> Self::Mask { element_wise!(@compare_two $how self, o, $op) })*
+    };
+    (@map one $x:ident, $f:expr) => { $f($x) };
+    (@map many $x:ident, $f:expr) => { $x.map($f) };
+    (@zip one $x:ident, $o:ident, $f:expr) => { $f($x, $o) };
+    (@zip many $x:ident, $o:ident, $f:expr) => { $x.zip($o, $f) };
+    (@test_one one $x:ident, $f:expr) => { $f($x) };
+    (@test_one many $x:ident, $f:expr) => { $x.test_one($f) };
+    (@compare_two one $x:ident, $o:ident, $op:tt) => { $x $op $o };
+    (@compare_two many $x:ident, $o:ident, $op:tt) => { $x.test($o, |a, b| a $op b) };
+}
+
 impl Lane for f64 {
     type Mask = bool;
     const WIDTH: usize = 1;
@@ -131,66 +169,8 @@ impl Lane for f64 {
     fn mul_add(self, a: Self, b: Self) -> Self {
         f64::mul_add(self, a, b)
     }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        f64::abs(self)
-    }
-    #[inline(always)]
-    fn min(self, o: Self) -> Self {
-        f64::min(self, o)
-    }
-    #[inline(always)]
-    fn max(self, o: Self) -> Self {
-        f64::max(self, o)
-    }
-    #[inline(always)]
-    fn floor(self) -> Self {
-        f64::floor(self)
-    }
-    #[inline(always)]
-    fn round_ties_even(self) -> Self {
-        f64::round_ties_even(self)
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        f64::sqrt(self)
-    }
-    #[inline(always)]
-    fn copysign(self, sign: Self) -> Self {
-        f64::copysign(self, sign)
-    }
-    #[inline(always)]
-    fn lt(self, o: Self) -> bool {
-        self < o
-    }
-    #[inline(always)]
-    fn le(self, o: Self) -> bool {
-        self <= o
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> bool {
-        self > o
-    }
-    #[inline(always)]
-    fn ge(self, o: Self) -> bool {
-        self >= o
-    }
-    #[inline(always)]
-    fn eq(self, o: Self) -> bool {
-        self == o
-    }
-    #[inline(always)]
-    fn is_finite(self) -> bool {
-        f64::is_finite(self)
-    }
-    #[inline(always)]
-    fn is_nan(self) -> bool {
-        f64::is_nan(self)
-    }
-    #[inline(always)]
-    fn is_sign_negative(self) -> bool {
-        f64::is_sign_negative(self)
-    }
+    element_wise!(one);
+
     #[inline(always)]
     fn select(m: bool, a: Self, b: Self) -> Self {
         if m { a } else { b }
@@ -336,66 +316,8 @@ impl<const N: usize> Lane for F64s<N> {
     fn mul_add(self, a: Self, b: Self) -> Self {
         Self(core::array::from_fn(|i| self.0[i].mul_add(a.0[i], b.0[i])))
     }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        self.map(f64::abs)
-    }
-    #[inline(always)]
-    fn min(self, o: Self) -> Self {
-        self.zip(o, f64::min)
-    }
-    #[inline(always)]
-    fn max(self, o: Self) -> Self {
-        self.zip(o, f64::max)
-    }
-    #[inline(always)]
-    fn floor(self) -> Self {
-        self.map(f64::floor)
-    }
-    #[inline(always)]
-    fn round_ties_even(self) -> Self {
-        self.map(f64::round_ties_even)
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        self.map(f64::sqrt)
-    }
-    #[inline(always)]
-    fn copysign(self, sign: Self) -> Self {
-        self.zip(sign, f64::copysign)
-    }
-    #[inline(always)]
-    fn lt(self, o: Self) -> Mask<N> {
-        self.test(o, |a, b| a < b)
-    }
-    #[inline(always)]
-    fn le(self, o: Self) -> Mask<N> {
-        self.test(o, |a, b| a <= b)
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> Mask<N> {
-        self.test(o, |a, b| a > b)
-    }
-    #[inline(always)]
-    fn ge(self, o: Self) -> Mask<N> {
-        self.test(o, |a, b| a >= b)
-    }
-    #[inline(always)]
-    fn eq(self, o: Self) -> Mask<N> {
-        self.test(o, |a, b| a == b)
-    }
-    #[inline(always)]
-    fn is_finite(self) -> Mask<N> {
-        self.test_one(f64::is_finite)
-    }
-    #[inline(always)]
-    fn is_nan(self) -> Mask<N> {
-        self.test_one(f64::is_nan)
-    }
-    #[inline(always)]
-    fn is_sign_negative(self) -> Mask<N> {
-        self.test_one(f64::is_sign_negative)
-    }
+    element_wise!(many);
+
     #[inline(always)]
     fn select(m: Mask<N>, a: Self, b: Self) -> Self {
         Self(core::array::from_fn(|i| {
@@ -451,6 +373,9 @@ macro_rules! per_lane {
             /// Lane `i`'s.
             #[inline(always)]
             pub fn get(&self, i: usize) -> $name<f64> { $name { $($field: self.$field.lane(i)),* } }
+            /// `a`'s lanes where `m` holds, `b`'s elsewhere.
+            #[inline(always)]
+            pub fn select(m: L::Mask, a: &Self, b: &Self) -> Self { Self { $($field: L::select(m, a.$field, b.$field)),* } }
         }
     };
 }
@@ -473,6 +398,52 @@ mod tests {
             let (m, e) = Lane::split_exponent(x);
             assert!((1.0..2.0).contains(&m), "{x}: m = {m}");
             assert_eq!(m * 2f64.powf(e), x, "{x} = {m} * 2^{e}");
+        }
+    }
+
+    #[test]
+    fn every_element_wise_operation_is_f64s_own_in_every_lane() {
+        // Pairs that are equal (0 and -0 among them), ordered either way, or with NaN.
+        let xs = [-2.5, -0.0, 0.0, 0.5, 1.5, 2.5, f64::INFINITY, f64::NAN];
+        let ys = [f64::NAN, f64::INFINITY, -0.0, 0.5, 0.5, -3.0, -0.0, -2.5];
+        let (a, b) = (F64x8::from_fn(|i| xs[i]), F64x8::from_fn(|i| ys[i]));
+        let one = |v: f64| v.to_bits();
+        for i in 0..8 {
+            let (x, y) = (xs[i], ys[i]);
+            let unary: [(F64x8, f64, f64); 4] = [
+                (a.abs(), Lane::abs(x), x.abs()),
+                (a.floor(), Lane::floor(x), x.floor()),
+                (a.round_ties_even(), Lane::round_ties_even(x), x.round_ties_even()),
+                (a.sqrt(), Lane::sqrt(x), x.sqrt()),
+            ];
+            let binary: [(F64x8, f64, f64); 3] = [
+                (a.min(b), Lane::min(x, y), x.min(y)),
+                (a.max(b), Lane::max(x, y), x.max(y)),
+                (a.copysign(b), Lane::copysign(x, y), x.copysign(y)),
+            ];
+            for (k, (lanes, lane, own)) in unary.into_iter().chain(binary).enumerate() {
+                // Of 0 and -0, min and max may give either sign: the value is what counts.
+                let zeros = (k == 4 || k == 5) && x == 0.0 && y == 0.0;
+                let one = |v: f64| if zeros { v.abs().to_bits() } else { one(v) };
+                assert_eq!(
+                    (one(lanes.lane(i)), one(lane)),
+                    (one(own), one(own)),
+                    "op {k} at {x}, {y}"
+                );
+            }
+            let tests: [(Mask<8>, bool, bool); 8] = [
+                (a.is_finite(), Lane::is_finite(x), x.is_finite()),
+                (a.is_nan(), Lane::is_nan(x), x.is_nan()),
+                (a.is_sign_negative(), Lane::is_sign_negative(x), x.is_sign_negative()),
+                (a.lt(b), Lane::lt(x, y), x < y),
+                (a.le(b), Lane::le(x, y), x <= y),
+                (a.gt(b), Lane::gt(x, y), x > y),
+                (a.ge(b), Lane::ge(x, y), x >= y),
+                (a.eq(b), Lane::eq(x, y), x == y),
+            ];
+            for (k, (lanes, lane, own)) in tests.into_iter().enumerate() {
+                assert_eq!((F64x8::mask_lane(lanes, i), lane), (own, own), "test {k} at {x}, {y}");
+            }
         }
     }
 
