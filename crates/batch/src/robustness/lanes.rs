@@ -113,7 +113,7 @@ impl Engine {
                     (false, verdict || steps >= horizon)
                 };
                 if ended {
-                    let peak = group.run.peak_tau.lane(lane);
+                    let peak = group.run.tally.peak_tau.lane(lane);
                     records.push((slot.index, self.record(specs[slot.index], &slot.judge, diverged, peak)));
                     slots[lane] = None;
                     self.refill(&mut group, &mut slots, lane, &mut queue, sims, specs, &mut records);

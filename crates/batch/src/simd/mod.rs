@@ -238,8 +238,8 @@ impl<const N: usize> Group<N> {
             switch_time: lane.switched.map(|(t, _)| t),
             mode: self.law.supervisors[i].mode(),
             diverged: lane.diverged.is_some(),
-            peak_tau: self.run.peak_tau.lane(i),
-            min_denominator: self.run.min_denominator.lane(i),
+            peak_tau: self.run.tally.peak_tau.lane(i),
+            min_denominator: self.run.tally.min_denominator.lane(i),
         }
     }
 

@@ -9,7 +9,7 @@ mod trace;
 
 pub use hardware::{Hardware, Joint, Motor, Pulse, Sensor, SpeedSource, pulse_torques};
 pub use noise::{Channel, gaussians, gaussians_in, pcg4d, uniform};
-pub use step::{ClosedLoop, LaneRun, RunParts, step};
+pub use step::{ClosedLoop, LaneRun, RunParts, Tally, step};
 pub use trace::{Decimated, LEVEL_CAPACITY, Trace, TraceSet};
 
 use thiserror::Error;
@@ -259,21 +259,21 @@ impl<C: Controller> Simulation<C> {
     /// `integral of dq1 tau1 dt`, the work the motor did, J: in the book's loop, the change
     /// of `E` (5.15).
     pub fn work(&self) -> f64 {
-        self.run.work
+        self.run.tally.work
     }
     /// `integral of dq1^2 dt`, what V has lost by (5.26).
     pub fn dissipation(&self) -> f64 {
-        self.run.dissipation
+        self.run.tally.dissipation
     }
     /// The largest `|tau1|` applied so far, N m.
     pub fn peak_tau(&self) -> f64 {
-        self.run.peak_tau
+        self.run.tally.peak_tau
     }
     /// The smallest denominator of (5.33) where the energy law was evaluated: at every
     /// RK stage under continuous feedback, at every sampling instant under a hold
     /// (infinite if it never was).
     pub fn min_denominator(&self) -> f64 {
-        self.run.min_denominator
+        self.run.tally.min_denominator
     }
     /// When and where the supervisor first handed over to the balancer.
     pub fn switched(&self) -> Option<(f64, State)> {
@@ -285,11 +285,11 @@ impl<C: Controller> Simulation<C> {
     }
     /// The work of the disturbance pulses so far, J.
     pub fn disturbance_work(&self) -> f64 {
-        self.run.disturbance_work
+        self.run.tally.disturbance_work
     }
     /// The energy friction took out so far, J.
     pub fn friction_loss(&self) -> f64 {
-        self.run.friction_loss
+        self.run.tally.friction_loss
     }
     /// How often the balancer lost the arm and the swing-up took over again.
     pub fn reswings(&self) -> u32 {

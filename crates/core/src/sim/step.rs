@@ -15,7 +15,7 @@ use super::hardware::{Hardware, Instruments, pulse_torques};
 use super::noise::{Channel, gaussians_in};
 use super::{Divergence, EXACT_TRIG_EVERY, RUNAWAY_SPEED, StepEvent};
 use crate::control::{Law, Mode, saturate};
-use crate::lane::Lane;
+use crate::lane::{Lane, per_lane};
 use crate::model::{Affine, Plant, State, States, Terms, Thetas, rotate};
 
 /// What one lane of a [`ClosedLoop`] keeps apart from its values in the lanes: its
@@ -74,21 +74,41 @@ pub struct ClosedLoop<L: Lane> {
     trig: [L; 4],
     /// The torque held since the last control instant.
     pub held: L,
-    /// `integral of dq1 tau dt`, the work the motor did.
-    pub work: L,
-    /// `integral of dq1^2 dt`, which (5.26) says V loses.
-    pub dissipation: L,
-    /// `integral of (dq1 d1 + dq2 d2) dt`, the work of the disturbance pulses.
-    pub disturbance_work: L,
-    /// `integral of dq . friction dt`, the energy friction took out.
-    pub friction_loss: L,
-    /// The largest `|tau1|` applied.
-    pub peak_tau: L,
-    /// The smallest denominator of (5.33) where the energy law ran.
-    pub min_denominator: L,
+    /// What the run tallies.
+    pub tally: Tally<L>,
     /// The lanes' own parts (read through [`ClosedLoop::lanes`]: written here only, so
     /// that `shared_pulses` stays true to them).
     pub(crate) lanes: Vec<LaneRun>,
+}
+
+per_lane! {
+    /// What a closed loop tallies over its run, per lane.
+    pub struct Tally {
+        /// `integral of dq1 tau dt`, the work the motor did.
+        work,
+        /// `integral of dq1^2 dt`, which (5.26) says V loses.
+        dissipation,
+        /// `integral of (dq1 d1 + dq2 d2) dt`, the work of the disturbance pulses.
+        disturbance_work,
+        /// `integral of dq . friction dt`, the energy friction took out.
+        friction_loss,
+        /// The largest `|tau1|` applied.
+        peak_tau,
+        /// The smallest denominator of (5.33) where the energy law ran.
+        min_denominator,
+    }
+}
+
+impl Tally {
+    /// Nothing tallied yet (no denominator seen: infinite).
+    const START: Tally = Tally {
+        work: 0.0,
+        dissipation: 0.0,
+        disturbance_work: 0.0,
+        friction_loss: 0.0,
+        peak_tau: 0.0,
+        min_denominator: f64::INFINITY,
+    };
 }
 
 /// The parts of one run, for [`ClosedLoop::new`].
@@ -132,12 +152,7 @@ impl ClosedLoop<f64> {
             x,
             trig: x.trig(),
             held: 0.0,
-            work: 0.0,
-            dissipation: 0.0,
-            disturbance_work: 0.0,
-            friction_loss: 0.0,
-            peak_tau: 0.0,
-            min_denominator: f64::INFINITY,
+            tally: Tally::START,
             lanes: vec![LaneRun {
                 exact: parts.hardware.sensor.is_exact(),
                 hardware: parts.hardware,
@@ -204,12 +219,7 @@ impl<L: Lane> ClosedLoop<L> {
             x: States::splat(&first.x),
             trig: first.trig.map(s),
             held: s(0.0),
-            work: s(0.0),
-            dissipation: s(0.0),
-            disturbance_work: s(0.0),
-            friction_loss: s(0.0),
-            peak_tau: s(0.0),
-            min_denominator: s(0.0),
+            tally: Tally::splat(&first.tally),
             lanes: Vec::with_capacity(L::WIDTH),
         };
         for (i, run) in runs.iter().enumerate() {
@@ -249,12 +259,7 @@ impl<L: Lane> ClosedLoop<L> {
             t.set_lane(i, r);
         }
         self.held.set_lane(i, run.held);
-        self.work.set_lane(i, run.work);
-        self.dissipation.set_lane(i, run.dissipation);
-        self.disturbance_work.set_lane(i, run.disturbance_work);
-        self.friction_loss.set_lane(i, run.friction_loss);
-        self.peak_tau.set_lane(i, run.peak_tau);
-        self.min_denominator.set_lane(i, run.min_denominator);
+        self.tally.put(i, &run.tally);
         if let (Some(lane), Some(own)) = (self.lanes.get_mut(i), run.lanes.first()) {
             *lane = own.clone();
         }
@@ -285,32 +290,20 @@ impl<L: Lane> ClosedLoop<L> {
         self.running.set_lane(i, 0.0);
     }
 
-    /// The lanes that run.
+    /// The torque of each lane's law at `y` (`terms` of the plant; the law's own model's
+    /// where it differs) and its denominator of (5.33).
     #[inline(always)]
-    fn running_mask(&self) -> L::Mask {
-        self.running.eq(L::splat(1.0))
-    }
-
-    /// The controller's model as the terms use it.
-    #[inline(always)]
-    fn control_thetas(&self) -> &Thetas<L> {
-        self.control.as_ref().unwrap_or(&self.plant.thetas)
-    }
-
-    /// A mask of the lanes for which `f` holds.
-    #[inline(always)]
-    fn mask(f: impl Fn(usize) -> bool) -> L::Mask {
-        L::from_fn(|i| f64::from(u8::from(f(i)))).eq(L::splat(1.0))
-    }
-
-    /// The torque of each lane's law at a stage (`terms` of the plant; the law's own
-    /// model's where it differs), saturated, and its denominator of (5.33).
-    #[inline(always)]
-    fn control<W: Law<L>>(&self, law: &W, t: L, y: &States<L>, trig: [L; 4], terms: &Terms<L>) -> (L, L) {
-        let (tau, d) = match &self.control {
+    fn law_torque<W: Law<L>>(&self, law: &W, t: L, y: &States<L>, trig: [L; 4], terms: &Terms<L>) -> (L, L) {
+        match &self.control {
             Some(c) => law.torque(t, y, &c.terms(y, trig)),
             None => law.torque(t, y, terms),
-        };
+        }
+    }
+
+    /// [`Self::law_torque`] at a stage, saturated.
+    #[inline(always)]
+    fn control<W: Law<L>>(&self, law: &W, t: L, y: &States<L>, trig: [L; 4], terms: &Terms<L>) -> (L, L) {
+        let (tau, d) = self.law_torque(law, t, y, trig, terms);
         (if self.limited { saturate(tau, self.limit) } else { tau }, d)
     }
 
@@ -338,21 +331,11 @@ impl<L: Lane> ClosedLoop<L> {
     #[inline(always)]
     fn derivative<const REAL: bool>(&self, t: L, y: &States<L>, terms: &Terms<L>, tau: L) -> Derivative<L> {
         let friction = self.plant.friction::<REAL>(y, self.coulomb);
-        let zero = L::splat(0.0);
-        if !REAL {
-            return Derivative {
-                dq1: y.dq1,
-                dq2: y.dq2,
-                acc: self.plant.accelerations::<false>(terms, friction),
-                tau,
-                disturbance_power: zero,
-                friction_power: zero,
-            };
-        }
-        let [p1, p2] = self.pulses(t);
+        // The book's loop has no pulses: +0, whose subtraction leaves every value's bits.
+        let [p1, p2] = if REAL { self.pulses(t) } else { [L::splat(0.0); 2] };
         let acc = self
             .plant
-            .accelerations::<true>(terms, [friction[0] - p1, friction[1] - p2]);
+            .accelerations::<REAL>(terms, [friction[0] - p1, friction[1] - p2]);
         Derivative {
             dq1: y.dq1,
             dq2: y.dq2,
@@ -433,15 +416,13 @@ impl<L: Lane> ClosedLoop<L> {
             }
         }
         let (desired, d) = if measured != 0 {
-            let is_measured = Self::mask(|i| measured & (1 << i) != 0);
+            let is_measured = L::from_fn(|i| f64::from(measured >> i & 1)).eq(L::splat(1.0));
             let exact = seen.trig();
             let trig = std::array::from_fn(|k| L::select(is_measured, exact[k], trig0[k]));
-            law.torque(t, &seen, &self.control_thetas().terms(&seen, trig))
+            let thetas = self.control.as_ref().unwrap_or(&self.plant.thetas);
+            law.torque(t, &seen, &thetas.terms(&seen, trig))
         } else {
-            match &self.control {
-                Some(c) => law.torque(t, x, &c.terms(x, trig0)),
-                None => law.torque(t, x, terms0),
-            }
+            self.law_torque(law, t, x, trig0, terms0)
         };
         let torque_noise = REAL && (0..L::WIDTH).any(|i| due[i] && self.lanes[i].hardware.motor.torque_noise != 0.0);
         let z: L = if torque_noise {
@@ -460,9 +441,8 @@ impl<L: Lane> ClosedLoop<L> {
                 saturate(desired.lane(i), self.limit.lane(i))
             };
             self.held.set_lane(i, tau);
-            let m = self.min_denominator.lane(i);
-            if d.lane(i) < m {
-                self.min_denominator.set_lane(i, d.lane(i));
+            if d.lane(i) < self.tally.min_denominator.lane(i) {
+                self.tally.min_denominator.set_lane(i, d.lane(i));
             }
         }
     }
@@ -578,7 +558,7 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
     let x = cl.x;
     // t = steps * dt, not a running sum, so times stay exact multiples of dt.
     let t = cl.steps * L::splat(dt);
-    let running = cl.running_mask();
+    let running = cl.running.eq(L::splat(1.0));
     let all = L::all(running);
     // Only the running lanes' values are used: the others are kept out of the slow paths.
     let partly = (!all).then_some(running);
@@ -639,18 +619,18 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
     };
     let keep = |new: L, old: L| if all { new } else { L::select(running, new, old) };
     // The smallest denominator over every stage where the law ran, not only the first.
-    let m = lowest(lowest(lowest(lowest(cl.min_denominator, d1), d2), d3), d4);
-    cl.min_denominator = keep(m, cl.min_denominator);
-    cl.peak_tau = keep(cl.peak_tau.max(tau0.abs()), cl.peak_tau);
-    cl.work = keep(w.mul_add(rk_sum!(k => k.dq1 * k.tau), cl.work), cl.work);
-    cl.dissipation = keep(w.mul_add(rk_sum!(k => k.dq1 * k.dq1), cl.dissipation), cl.dissipation);
+    let tally = &mut cl.tally;
+    let m = lowest(lowest(lowest(lowest(tally.min_denominator, d1), d2), d3), d4);
+    tally.min_denominator = keep(m, tally.min_denominator);
+    tally.peak_tau = keep(tally.peak_tau.max(tau0.abs()), tally.peak_tau);
+    tally.work = keep(w.mul_add(rk_sum!(k => k.dq1 * k.tau), tally.work), tally.work);
+    let dissipation = w.mul_add(rk_sum!(k => k.dq1 * k.dq1), tally.dissipation);
+    tally.dissipation = keep(dissipation, tally.dissipation);
     if REAL {
-        let disturbance = w.mul_add(rk_sum!(k => k.disturbance_power), cl.disturbance_work);
-        cl.disturbance_work = keep(disturbance, cl.disturbance_work);
-        cl.friction_loss = keep(
-            w.mul_add(rk_sum!(k => k.friction_power), cl.friction_loss),
-            cl.friction_loss,
-        );
+        let disturbance = w.mul_add(rk_sum!(k => k.disturbance_power), tally.disturbance_work);
+        tally.disturbance_work = keep(disturbance, tally.disturbance_work);
+        let friction = w.mul_add(rk_sum!(k => k.friction_power), tally.friction_loss);
+        tally.friction_loss = keep(friction, tally.friction_loss);
     }
     let sound = next.sound(RUNAWAY_SPEED);
     let ok = running & sound;
@@ -666,12 +646,7 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
         cl.x = next;
         cl.trig = trig;
     } else {
-        cl.x = States {
-            q1: L::select(ok, next.q1, x.q1),
-            dq1: L::select(ok, next.dq1, x.dq1),
-            q2: L::select(ok, next.q2, x.q2),
-            dq2: L::select(ok, next.dq2, x.dq2),
-        };
+        cl.x = States::select(ok, &next, &x);
         cl.trig = std::array::from_fn(|k| L::select(ok, trig[k], trig0[k]));
     }
     // With exact sensors the supervisor decides on the true state after every step.
