@@ -3,7 +3,7 @@
 //! once over [`Lane`] gives each lane exactly the bits the `f64` version gives.
 //!
 //! Every operation here is an IEEE 754 basic operation (correctly rounded: add, sub,
-//! mul, div, sqrt, fused multiply-add) or exact (abs, min, max, floor, round, compares,
+//! mul, div, sqrt, fused multiply-add) or exact (abs, min, max, floor, compares,
 //! selects, bit moves), so its result is the same on every machine. [`F64s`] is plain
 //! arrays and element-wise loops: inside a function compiled with
 //! `#[target_feature(enable = "avx2,fma")]` (or AVX-512) everything inlines and LLVM
@@ -48,8 +48,6 @@ pub trait Lane:
     fn max(self, o: Self) -> Self;
     /// The largest integer not above.
     fn floor(self) -> Self;
-    /// The nearest integer, ties to even.
-    fn round_ties_even(self) -> Self;
     /// The correctly rounded square root.
     fn sqrt(self) -> Self;
     /// The magnitude of `self` with the sign bit of `sign`.
@@ -114,7 +112,7 @@ fn split_exponent_one(x: f64) -> (f64, f64) {
 /// every lane: listed once, for the one lane (`one`) and for [`F64s`] (`many`).
 macro_rules! element_wise {
     ($how:ident) => {
-        element_wise!(@unary $how: abs floor round_ties_even sqrt);
+        element_wise!(@unary $how: abs floor sqrt);
         element_wise!(@binary $how: min max copysign);
         element_wise!(@test $how: is_finite is_nan is_sign_negative);
         element_wise!(@compare $how: lt <, le <=, gt >, ge >=, eq ==);
@@ -410,10 +408,9 @@ mod tests {
         let one = |v: f64| v.to_bits();
         for i in 0..8 {
             let (x, y) = (xs[i], ys[i]);
-            let unary: [(F64x8, f64, f64); 4] = [
+            let unary: [(F64x8, f64, f64); 3] = [
                 (a.abs(), Lane::abs(x), x.abs()),
                 (a.floor(), Lane::floor(x), x.floor()),
-                (a.round_ties_even(), Lane::round_ties_even(x), x.round_ties_even()),
                 (a.sqrt(), Lane::sqrt(x), x.sqrt()),
             ];
             let binary: [(F64x8, f64, f64); 3] = [
@@ -423,7 +420,7 @@ mod tests {
             ];
             for (k, (lanes, lane, own)) in unary.into_iter().chain(binary).enumerate() {
                 // Of 0 and -0, min and max may give either sign: the value is what counts.
-                let zeros = (k == 4 || k == 5) && x == 0.0 && y == 0.0;
+                let zeros = (k == 3 || k == 4) && x == 0.0 && y == 0.0;
                 let one = |v: f64| if zeros { v.abs().to_bits() } else { one(v) };
                 assert_eq!(
                     (one(lanes.lane(i)), one(lane)),
