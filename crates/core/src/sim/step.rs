@@ -300,11 +300,23 @@ impl<L: Lane> ClosedLoop<L> {
         }
     }
 
-    /// [`Self::law_torque`] at a stage, saturated.
+    /// The torque at a stage: the one held since the last control instant, else the law's
+    /// here ([`Self::law_torque`], saturated) with its denominator of (5.33).
     #[inline(always)]
-    fn control<W: Law<L>>(&self, law: &W, t: L, y: &States<L>, trig: [L; 4], terms: &Terms<L>) -> (L, L) {
+    fn control<W: Law<L>>(
+        &self,
+        law: &W,
+        t: L,
+        y: &States<L>,
+        trig: [L; 4],
+        terms: &Terms<L>,
+        held: Option<L>,
+    ) -> (L, Option<L>) {
+        if let Some(tau) = held {
+            return (tau, None);
+        }
         let (tau, d) = self.law_torque(law, t, y, trig, terms);
-        (if self.limited { saturate(tau, self.limit) } else { tau }, d)
+        (if self.limited { saturate(tau, self.limit) } else { tau }, Some(d))
     }
 
     /// The disturbance pulses on (shoulder, elbow) at each lane's time `t`.
@@ -358,13 +370,7 @@ impl<L: Lane> ClosedLoop<L> {
         held: Option<L>,
     ) -> (Derivative<L>, Option<L>) {
         let terms = self.plant.thetas.terms(y, trig);
-        let (tau, d) = match held {
-            Some(tau) => (tau, None),
-            None => {
-                let (tau, d) = self.control(law, t, y, trig, &terms);
-                (tau, Some(d))
-            }
-        };
+        let (tau, d) = self.control(law, t, y, trig, &terms, held);
         (self.derivative::<REAL>(t, y, &terms, tau), d)
     }
 
@@ -577,13 +583,7 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
         cl.held
     });
     // The law at the step's start: the first stage reuses the terms just computed.
-    let (tau0, d1) = match held {
-        Some(tau) => (tau, None),
-        None => {
-            let (tau, d) = cl.control(law, t, &x, trig0, &terms0);
-            (tau, Some(d))
-        }
-    };
+    let (tau0, d1) = cl.control(law, t, &x, trig0, &terms0, held);
     let k1 = cl.derivative::<REAL>(t, &x, &terms0, tau0);
     let half = L::splat(0.5 * dt);
     let full = L::splat(dt);
