@@ -408,38 +408,41 @@ mod tests {
         let one = |v: f64| v.to_bits();
         for i in 0..8 {
             let (x, y) = (xs[i], ys[i]);
-            let unary: [(F64x8, f64, f64); 3] = [
-                (a.abs(), Lane::abs(x), x.abs()),
-                (a.floor(), Lane::floor(x), x.floor()),
-                (a.sqrt(), Lane::sqrt(x), x.sqrt()),
+            let values: [(&str, F64x8, f64, f64); 6] = [
+                ("abs", a.abs(), Lane::abs(x), x.abs()),
+                ("floor", a.floor(), Lane::floor(x), x.floor()),
+                ("sqrt", a.sqrt(), Lane::sqrt(x), x.sqrt()),
+                ("min", a.min(b), Lane::min(x, y), x.min(y)),
+                ("max", a.max(b), Lane::max(x, y), x.max(y)),
+                ("copysign", a.copysign(b), Lane::copysign(x, y), x.copysign(y)),
             ];
-            let binary: [(F64x8, f64, f64); 3] = [
-                (a.min(b), Lane::min(x, y), x.min(y)),
-                (a.max(b), Lane::max(x, y), x.max(y)),
-                (a.copysign(b), Lane::copysign(x, y), x.copysign(y)),
-            ];
-            for (k, (lanes, lane, own)) in unary.into_iter().chain(binary).enumerate() {
+            for (name, lanes, lane, own) in values {
                 // Of 0 and -0, min and max may give either sign: the value is what counts.
-                let zeros = (k == 3 || k == 4) && x == 0.0 && y == 0.0;
-                let one = |v: f64| if zeros { v.abs().to_bits() } else { one(v) };
+                let tie = matches!(name, "min" | "max") && x == 0.0 && y == 0.0;
+                let one = |v: f64| if tie { v.abs().to_bits() } else { one(v) };
                 assert_eq!(
                     (one(lanes.lane(i)), one(lane)),
                     (one(own), one(own)),
-                    "op {k} at {x}, {y}"
+                    "{name} at {x}, {y}"
                 );
             }
-            let tests: [(Mask<8>, bool, bool); 8] = [
-                (a.is_finite(), Lane::is_finite(x), x.is_finite()),
-                (a.is_nan(), Lane::is_nan(x), x.is_nan()),
-                (a.is_sign_negative(), Lane::is_sign_negative(x), x.is_sign_negative()),
-                (a.lt(b), Lane::lt(x, y), x < y),
-                (a.le(b), Lane::le(x, y), x <= y),
-                (a.gt(b), Lane::gt(x, y), x > y),
-                (a.ge(b), Lane::ge(x, y), x >= y),
-                (a.eq(b), Lane::eq(x, y), x == y),
+            let tests: [(&str, Mask<8>, bool, bool); 8] = [
+                ("is_finite", a.is_finite(), Lane::is_finite(x), x.is_finite()),
+                ("is_nan", a.is_nan(), Lane::is_nan(x), x.is_nan()),
+                (
+                    "is_sign_negative",
+                    a.is_sign_negative(),
+                    Lane::is_sign_negative(x),
+                    x.is_sign_negative(),
+                ),
+                ("lt", a.lt(b), Lane::lt(x, y), x < y),
+                ("le", a.le(b), Lane::le(x, y), x <= y),
+                ("gt", a.gt(b), Lane::gt(x, y), x > y),
+                ("ge", a.ge(b), Lane::ge(x, y), x >= y),
+                ("eq", a.eq(b), Lane::eq(x, y), x == y),
             ];
-            for (k, (lanes, lane, own)) in tests.into_iter().enumerate() {
-                assert_eq!((F64x8::mask_lane(lanes, i), lane), (own, own), "test {k} at {x}, {y}");
+            for (name, lanes, lane, own) in tests {
+                assert_eq!((F64x8::mask_lane(lanes, i), lane), (own, own), "{name} at {x}, {y}");
             }
         }
     }
