@@ -5,9 +5,11 @@
 //! Every operation here is an IEEE 754 basic operation (correctly rounded: add, sub,
 //! mul, div, sqrt, fused multiply-add) or exact (abs, min, max, floor, compares,
 //! selects, bit moves), so its result is the same on every machine. [`F64s`] is plain
-//! arrays and element-wise loops: inside a function compiled with
-//! `#[target_feature(enable = "avx2,fma")]` (or AVX-512) everything inlines and LLVM
-//! turns the loops into vector instructions; elsewhere it is correct and scalar.
+//! arrays and element-wise loops, portable: inside a function compiled with
+//! `#[target_feature(enable = "avx2,fma")]` (or AVX-512) LLVM turns the loops into
+//! vector instructions, but keeps many values in memory between them; elsewhere it is
+//! correct and scalar. A lane type may also be a machine's vector register itself (the
+//! batch's x86 lanes are), as long as every operation gives `f64`'s bits in each lane.
 
 use core::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 

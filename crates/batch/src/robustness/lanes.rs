@@ -8,8 +8,7 @@ use std::collections::VecDeque;
 
 use super::Judge;
 use super::engine::{Engine, RunRecord, RunSpec};
-use crate::simd::{CpuLanes, Group};
-use pendubot_core::lane::Lane;
+use crate::simd::{CpuLanes, Group, GroupLanes, Ymm, Zmm};
 use pendubot_core::scenario::Setup;
 use pendubot_core::sim::Simulation;
 
@@ -41,8 +40,8 @@ impl Engine {
         let mut records: Vec<Option<RunRecord>> = vec![None; specs.len()];
         for (_, queue) in queues {
             let done = match lanes {
-                CpuLanes::Avx2 => self.run_queue::<4>(lanes, &sims, specs, queue),
-                CpuLanes::Avx512 => self.run_queue::<8>(lanes, &sims, specs, queue),
+                CpuLanes::Avx2 => self.run_queue::<Ymm>(&sims, specs, queue),
+                CpuLanes::Avx512 => self.run_queue::<Zmm>(&sims, specs, queue),
                 CpuLanes::Scalar => queue
                     .into_iter()
                     .map(|i| (i, self.judge_alone(specs[i], &sims[i])))
@@ -68,10 +67,9 @@ impl Engine {
             .collect()
     }
 
-    /// One queue of runs that share a group's keys, `N` lanes at a time.
-    fn run_queue<const N: usize>(
+    /// One queue of runs that share a group's keys, the lanes of `L` at a time.
+    fn run_queue<L: GroupLanes>(
         &self,
-        lanes: CpuLanes,
         sims: &[Simulation],
         specs: &[RunSpec],
         queue: Vec<usize>,
@@ -82,16 +80,16 @@ impl Engine {
         let Some(&first) = queue.front() else {
             return records;
         };
-        let padded: Vec<Simulation> = (0..N).map(|_| sims[first].clone()).collect();
-        let Some(mut group) = Group::<N>::of(&padded) else {
+        let padded: Vec<Simulation> = (0..L::WIDTH).map(|_| sims[first].clone()).collect();
+        let Some(mut group) = Group::<L>::of(&padded) else {
             // Not a group the lanes run: each alone.
             return queue
                 .into_iter()
                 .map(|i| (i, self.judge_alone(specs[i], &sims[i])))
                 .collect();
         };
-        let mut slots: Vec<Option<Slot>> = (0..N).map(|_| None).collect();
-        for lane in 0..N {
+        let mut slots: Vec<Option<Slot>> = (0..L::WIDTH).map(|_| None).collect();
+        for lane in 0..L::WIDTH {
             self.refill(&mut group, &mut slots, lane, &mut queue, sims, specs, &mut records);
         }
         let mut steps = 0u64;
@@ -99,10 +97,10 @@ impl Engine {
             if steps.is_multiple_of(POLL) && self.stopped() {
                 break;
             }
-            group.run(lanes, 1);
+            group.run(1);
             steps += 1;
             let inside = self.inside(&group);
-            for lane in 0..N {
+            for lane in 0..L::WIDTH {
                 let Some(slot) = &mut slots[lane] else { continue };
                 let run = &group.run;
                 let (diverged, ended) = if !run.is_running(lane) {
@@ -124,18 +122,18 @@ impl Engine {
     }
 
     /// The lanes whose state is within the success test's tolerances of the top.
-    fn inside<const N: usize>(&self, group: &Group<N>) -> [bool; N] {
+    fn inside<L: GroupLanes>(&self, group: &Group<L>) -> Vec<bool> {
         let judge = Judge::new(self.protocol().success);
-        std::array::from_fn(|i| judge.inside(&group.run.x.state(i)))
+        (0..L::WIDTH).map(|i| judge.inside(&group.run.x.state(i))).collect()
     }
 
     /// Lane `lane` takes the next run of the queue that has not ended at its start (a
     /// run judged at t = 0, or one the lanes' law cannot take, is judged here); with
     /// none left, the lane stops.
     #[allow(clippy::too_many_arguments, reason = "the queue's parts, borrowed apart")]
-    fn refill<const N: usize>(
+    fn refill<L: GroupLanes>(
         &self,
-        group: &mut Group<N>,
+        group: &mut Group<L>,
         slots: &mut [Option<Slot>],
         lane: usize,
         queue: &mut VecDeque<usize>,

@@ -4,20 +4,31 @@
 //! step, so every lane's run is bit-identical to the scalar step's, and so are the
 //! outcomes.
 //!
-//! The lanes are plain `[f64; N]` arrays worked on element by element inside functions
-//! compiled for AVX2 + FMA or AVX-512, which LLVM vectorizes (ymm / zmm `vfmadd...pd`
-//! in the release build). A lane that diverges stops (its state frozen) while the
-//! others go on.
+//! The lanes are the vector registers themselves ([`Ymm`], [`Zmm`] in `registers.rs`),
+//! stepped inside functions compiled for AVX2 + FMA or AVX-512, so that every lane
+//! operation is one instruction on registers. A lane that diverges stops (its state
+//! frozen) while the others go on.
 //!
 //! Not covered, so run by the scalar step instead: a group that mixes the ideal loop
 //! and a real plant, and a group whose cells differ in the step or the control period.
 
 use super::{BALANCE_TOLERANCE, Outcome};
 use pendubot_core::control::{Controller, Mode, SupervisorLaw};
-use pendubot_core::lane::{F64s, Lane};
+use pendubot_core::lane::Lane;
 use pendubot_core::model::State;
 use pendubot_core::scenario::Setup;
 use pendubot_core::sim::{ClosedLoop, Simulation, step};
+
+#[cfg(target_arch = "x86_64")]
+mod registers;
+#[cfg(target_arch = "x86_64")]
+pub(crate) use registers::{Ymm, Zmm};
+/// Elsewhere no kind of lanes is available ([`CpuLanes::is_available`]), and the
+/// portable lanes stand in for the registers' types.
+#[cfg(not(target_arch = "x86_64"))]
+pub(crate) type Ymm = pendubot_core::lane::F64x4;
+#[cfg(not(target_arch = "x86_64"))]
+pub(crate) type Zmm = pendubot_core::lane::F64x8;
 
 /// How the CPU batch steps its cells (`basin --lanes`; every kind gives the same runs,
 /// bit for bit).
@@ -68,8 +79,10 @@ impl CpuLanes {
     pub fn width(self) -> usize {
         match self {
             CpuLanes::Scalar => SCALAR_IN_TURN,
-            CpuLanes::Avx2 => AVX2_LANES,
-            CpuLanes::Avx512 => AVX512_LANES,
+            // One register per operation: two (two independent chains) are slower,
+            // measured (spills).
+            CpuLanes::Avx2 => Ymm::WIDTH,
+            CpuLanes::Avx512 => Zmm::WIDTH,
         }
     }
 
@@ -82,14 +95,9 @@ impl CpuLanes {
     }
 }
 
-/// One register per operation (4 lanes of AVX2, 8 of AVX-512): the lanes' step is bound
-/// by the instructions it issues, and groups of two registers (two independent chains)
-/// are slower, measured (spills).
-const AVX2_LANES: usize = 4;
 /// The scalar step's cells stepped in turn on one thread: one run's RK stages are a
 /// single chain of dependent operations, and the core overlaps two chains better.
 const SCALAR_IN_TURN: usize = 2;
-const AVX512_LANES: usize = 8;
 
 /// How a run ended: what [`Outcome`] needs, and the final state and step count, so that
 /// a test can compare a lane with the scalar step bit for bit.
@@ -195,8 +203,8 @@ pub fn simulate_cells_with(lanes: CpuLanes, setups: &[Setup], duration: f64) -> 
         let sims: Vec<Simulation> = group.iter().map(Setup::simulation).collect();
         match lanes {
             CpuLanes::Scalar => runs.extend(run_scalar(sims, duration)),
-            CpuLanes::Avx2 => runs.extend(run_group::<AVX2_LANES>(lanes, sims, duration)),
-            CpuLanes::Avx512 => runs.extend(run_group::<AVX512_LANES>(lanes, sims, duration)),
+            CpuLanes::Avx2 => runs.extend(run_group::<Ymm>(sims, duration)),
+            CpuLanes::Avx512 => runs.extend(run_group::<Zmm>(sims, duration)),
         }
     }
     runs
@@ -211,16 +219,20 @@ fn run_scalar(mut sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
 }
 
 /// A group of lanes and their supervisors.
-pub(crate) struct Group<const N: usize> {
-    pub(crate) run: ClosedLoop<F64s<N>>,
-    pub(crate) law: SupervisorLaw<F64s<N>>,
+pub(crate) struct Group<L: Lane> {
+    pub(crate) run: ClosedLoop<L>,
+    pub(crate) law: SupervisorLaw<L>,
     /// The book's ideal loop in every lane.
     pub(crate) ideal: bool,
 }
 
-impl<const N: usize> Group<N> {
-    /// The group of `sims` (exactly `N`, of one step, control period and path).
+impl<L: GroupLanes> Group<L> {
+    /// The group of `sims` (exactly [`Lane::WIDTH`], of one step, control period and
+    /// path); None also where the CPU lacks the lanes' instructions.
     pub(crate) fn of(sims: &[Simulation]) -> Option<Self> {
+        if !L::KIND.is_available() {
+            return None;
+        }
         let loops: Vec<&ClosedLoop<f64>> = sims.iter().map(Simulation::closed_loop).collect();
         Some(Group {
             run: ClosedLoop::gather(&loops)?,
@@ -244,23 +256,57 @@ impl<const N: usize> Group<N> {
     }
 
     /// `steps` steps of every running lane, compiled for the CPU's lanes.
-    pub(crate) fn run(&mut self, lanes: CpuLanes, steps: u64) {
-        match lanes {
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: the callers run a kind only where the CPU has its features.
-            CpuLanes::Avx2 => unsafe { run_avx2(self, steps) },
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above.
-            CpuLanes::Avx512 => unsafe { run_avx512(self, steps) },
-            _ => run_lanes(self, steps),
-        }
+    pub(crate) fn run(&mut self, steps: u64) {
+        L::run(self, steps);
     }
 }
 
-/// One group of at most `N` cells: in the lanes if they share the step, the control
-/// period and the path (ideal or real); else with the scalar step. A short group is
-/// padded with copies of its first cell, whose runs are dropped.
-fn run_group<const N: usize>(lanes: CpuLanes, sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
+/// A lane type of the batch: the kind of lanes it needs, and the step compiled for it.
+pub(crate) trait GroupLanes: Lane {
+    /// The CPU's lanes the type runs in.
+    const KIND: CpuLanes;
+    /// `steps` steps of every running lane of `group`.
+    fn run(group: &mut Group<Self>, steps: u64);
+}
+
+#[cfg(target_arch = "x86_64")]
+impl GroupLanes for Ymm {
+    const KIND: CpuLanes = CpuLanes::Avx2;
+    fn run(group: &mut Group<Self>, steps: u64) {
+        // SAFETY: a group exists only where the CPU has its kind (`Group::of`).
+        unsafe { run_avx2(group, steps) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl GroupLanes for Zmm {
+    const KIND: CpuLanes = CpuLanes::Avx512;
+    fn run(group: &mut Group<Self>, steps: u64) {
+        // SAFETY: as above.
+        unsafe { run_avx512(group, steps) }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+impl GroupLanes for Ymm {
+    const KIND: CpuLanes = CpuLanes::Avx2;
+    fn run(group: &mut Group<Self>, steps: u64) {
+        run_lanes(group, steps)
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+impl GroupLanes for Zmm {
+    const KIND: CpuLanes = CpuLanes::Avx512;
+    fn run(group: &mut Group<Self>, steps: u64) {
+        run_lanes(group, steps)
+    }
+}
+
+/// One group of at most [`Lane::WIDTH`] cells: in the lanes if they share the step, the
+/// control period and the path (ideal or real); else with the scalar step. A short group
+/// is padded with copies of its first cell, whose runs are dropped.
+fn run_group<L: GroupLanes>(sims: Vec<Simulation>, duration: f64) -> Vec<CellRun> {
     let Some(first) = sims.first() else {
         return Vec::new();
     };
@@ -269,18 +315,18 @@ fn run_group<const N: usize>(lanes: CpuLanes, sims: Vec<Simulation>, duration: f
     }
     let steps = first.steps_until(duration);
     let count = sims.len();
-    let padded: Vec<Simulation> = (0..N).map(|i| sims.get(i).unwrap_or(first).clone()).collect();
-    let Some(mut group) = Group::<N>::of(&padded) else {
+    let padded: Vec<Simulation> = (0..L::WIDTH).map(|i| sims.get(i).unwrap_or(first).clone()).collect();
+    let Some(mut group) = Group::<L>::of(&padded) else {
         return run_scalar(sims, duration);
     };
-    group.run(lanes, steps);
+    group.run(steps);
     (0..count).map(|i| group.cell_run(i)).collect()
 }
 
 /// The steps, the path chosen once (the ideal loop compiled without the effects it
 /// lacks).
 #[inline(always)]
-fn run_lanes<const N: usize>(group: &mut Group<N>, steps: u64) {
+fn run_lanes<L: GroupLanes>(group: &mut Group<L>, steps: u64) {
     if group.ideal {
         for _ in 0..steps {
             step::<_, _, false>(&mut group.run, &mut group.law);
@@ -294,13 +340,13 @@ fn run_lanes<const N: usize>(group: &mut Group<N>, steps: u64) {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn run_avx2<const N: usize>(group: &mut Group<N>, steps: u64) {
+fn run_avx2<L: GroupLanes>(group: &mut Group<L>, steps: u64) {
     run_lanes(group, steps);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-fn run_avx512<const N: usize>(group: &mut Group<N>, steps: u64) {
+fn run_avx512<L: GroupLanes>(group: &mut Group<L>, steps: u64) {
     run_lanes(group, steps);
 }
 
