@@ -4,15 +4,15 @@
 //! gets the bits `f64` gives (checked against `f64`'s own operations by the tests below).
 //!
 //! The core's portable lanes (`F64s`, plain arrays) give the same bits, but LLVM keeps
-//! most of an array's values in memory between operations; held as the register types
-//! they stay in registers, and the ideal loop's start map takes about two thirds of the
-//! time (see docs/benchmarks.md).
+//! many of an array's values on the stack between operations; held as the register
+//! types they stay in registers, and the ideal loop's start map takes about two thirds
+//! of the time (see docs/benchmarks.md).
 //!
-//! A value of these types exists only where the CPU has its instructions: they are
-//! made only inside this module's crate, by a [`super::Group`], which refuses a kind
-//! the CPU lacks ([`super::CpuLanes::is_available`]). That is what makes the `unsafe`
-//! calls of the intrinsics below sound.
-#![allow(unsafe_code, reason = "the x86 intrinsics; see the module's invariant")]
+//! A value of these types exists only where the CPU has its instructions: the types are
+//! the batch crate's own, their values made only by a [`super::Group`] and the step it
+//! runs, and [`super::Group::of`] refuses a kind the CPU lacks
+//! ([`super::CpuLanes::is_available`]). That is what makes the `unsafe` calls of the
+//! intrinsics below sound.
 
 use core::arch::x86_64::*;
 use core::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
@@ -47,58 +47,6 @@ pub struct Zmm(__m512d);
 #[repr(transparent)]
 pub struct ZmmMask(u8);
 
-impl BitAnd for YmmMask {
-    type Output = YmmMask;
-    #[inline(always)]
-    fn bitand(self, o: YmmMask) -> YmmMask {
-        // SAFETY: the module's invariant (the CPU has the instructions).
-        YmmMask(unsafe { _mm256_and_pd(self.0, o.0) })
-    }
-}
-
-impl BitOr for YmmMask {
-    type Output = YmmMask;
-    #[inline(always)]
-    fn bitor(self, o: YmmMask) -> YmmMask {
-        // SAFETY: the module's invariant.
-        YmmMask(unsafe { _mm256_or_pd(self.0, o.0) })
-    }
-}
-
-impl Not for YmmMask {
-    type Output = YmmMask;
-    #[inline(always)]
-    fn not(self) -> YmmMask {
-        // SAFETY: the module's invariant.
-        YmmMask(unsafe { _mm256_xor_pd(self.0, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) })
-    }
-}
-
-impl BitAnd for ZmmMask {
-    type Output = ZmmMask;
-    #[inline(always)]
-    fn bitand(self, o: ZmmMask) -> ZmmMask {
-        ZmmMask(self.0 & o.0)
-    }
-}
-
-impl BitOr for ZmmMask {
-    type Output = ZmmMask;
-    #[inline(always)]
-    fn bitor(self, o: ZmmMask) -> ZmmMask {
-        ZmmMask(self.0 | o.0)
-    }
-}
-
-impl Not for ZmmMask {
-    type Output = ZmmMask;
-    #[inline(always)]
-    fn not(self) -> ZmmMask {
-        // Eight lanes, eight bits: every bit is a lane's.
-        ZmmMask(!self.0)
-    }
-}
-
 /// [`Lane`] for a register type `$t` of `$n` lanes: written once, with the register's
 /// intrinsics (of `f64` vectors, then of the same bits as 64-bit integers) named.
 macro_rules! register_lanes {
@@ -109,7 +57,10 @@ macro_rules! register_lanes {
         [$cast:ident $uncast:ident $set1i:ident $andi:ident $ori:ident $shl:ident $shr:ident],
         select($sm:ident, $sa:ident, $sb:ident) $select:expr,
         bits($bm:ident) $bits:expr,
-        sign($sx:ident) $sign:expr $(,)?
+        sign($sx:ident) $sign:expr,
+        and($aa:ident, $ab:ident) $and_mask:expr,
+        or($oa:ident, $ob:ident) $or_mask:expr,
+        not($na:ident) $not_mask:expr $(,)?
     ) => {
         // SAFETY (every `unsafe` below): the module's invariant, that the CPU has the
         // register's instructions; and an array of `$n` f64 is the register's bytes.
@@ -125,6 +76,33 @@ macro_rules! register_lanes {
             #[inline(always)]
             fn compare<const P: i32>(self, o: $t) -> $mask {
                 $mask(unsafe { $cmp::<P>(self.0, o.0) })
+            }
+        }
+
+        impl BitAnd for $mask {
+            type Output = $mask;
+            #[inline(always)]
+            fn bitand(self, o: $mask) -> $mask {
+                let ($aa, $ab) = (self.0, o.0);
+                $mask($and_mask)
+            }
+        }
+
+        impl BitOr for $mask {
+            type Output = $mask;
+            #[inline(always)]
+            fn bitor(self, o: $mask) -> $mask {
+                let ($oa, $ob) = (self.0, o.0);
+                $mask($or_mask)
+            }
+        }
+
+        impl Not for $mask {
+            type Output = $mask;
+            #[inline(always)]
+            fn not(self) -> $mask {
+                let $na = self.0;
+                $mask($not_mask)
             }
         }
 
@@ -312,6 +290,9 @@ register_lanes! {
     bits(m) unsafe { _mm256_movemask_pd(m) } as u64,
     // The lanes as signed integers below 0: the sign bit set.
     sign(x) _mm256_castsi256_pd(_mm256_cmpgt_epi64(_mm256_setzero_si256(), _mm256_castpd_si256(x))),
+    and(a, b) unsafe { _mm256_and_pd(a, b) },
+    or(a, b) unsafe { _mm256_or_pd(a, b) },
+    not(a) unsafe { _mm256_xor_pd(a, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) },
 }
 
 register_lanes! {
@@ -325,6 +306,10 @@ register_lanes! {
     bits(m) u64::from(m),
     // Each lane's top bit (AVX-512 DQ).
     sign(x) _mm512_movepi64_mask(_mm512_castpd_si512(x)),
+    and(a, b) a & b,
+    or(a, b) a | b,
+    // Eight lanes, eight bits: every bit is a lane's.
+    not(a) !a,
 }
 
 #[cfg(test)]
