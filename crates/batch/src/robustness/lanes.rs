@@ -92,6 +92,8 @@ impl Engine {
         for lane in 0..L::WIDTH {
             self.refill(&mut group, &mut slots, lane, &mut queue, sims, specs, &mut records);
         }
+        // Whether a lane's state is within the success test's tolerances of the top.
+        let success = Judge::new(self.protocol().success);
         let mut steps = 0u64;
         while slots.iter().any(Option::is_some) {
             if steps.is_multiple_of(POLL) && self.stopped() {
@@ -99,7 +101,6 @@ impl Engine {
             }
             group.run(1);
             steps += 1;
-            let inside = self.inside(&group);
             for lane in 0..L::WIDTH {
                 let Some(slot) = &mut slots[lane] else { continue };
                 let run = &group.run;
@@ -107,7 +108,8 @@ impl Engine {
                     (true, true)
                 } else {
                     let steps = run.steps(lane);
-                    let verdict = slot.judge.observe_inside(steps as f64 * run.dt, inside[lane]);
+                    let inside = success.inside(&run.x.state(lane));
+                    let verdict = slot.judge.observe_inside(steps as f64 * run.dt, inside);
                     (false, verdict || steps >= horizon)
                 };
                 if ended {
@@ -119,12 +121,6 @@ impl Engine {
             }
         }
         records
-    }
-
-    /// The lanes whose state is within the success test's tolerances of the top.
-    fn inside<L: GroupLanes>(&self, group: &Group<L>) -> Vec<bool> {
-        let judge = Judge::new(self.protocol().success);
-        (0..L::WIDTH).map(|i| judge.inside(&group.run.x.state(i))).collect()
     }
 
     /// Lane `lane` takes the next run of the queue that has not ended at its start (a
