@@ -1,7 +1,8 @@
 //! The lane types of the CPU batch on x86-64: [`Ymm`], four `f64` lanes in one AVX2
-//! register, and [`Zmm`], eight in one AVX-512 register, every [`Lane`] operation one
-//! IEEE instruction (or an exact bit operation) over the whole register, so each lane
-//! gets the bits `f64` gives (checked against `f64`'s own operations by the tests below).
+//! register, and [`Zmm`], eight in one AVX-512 register, every [`Lane`] operation an
+//! IEEE instruction over the whole register (or exact bit operations; `min` and `max` add
+//! a select for `f64`'s NaN rule), so each lane gets the bits `f64` gives (checked
+//! against `f64`'s own operations by the tests below).
 //!
 //! The core's portable lanes (`F64s`, plain arrays) give the same bits, but LLVM keeps
 //! many of an array's values on the stack between operations; held as the register
@@ -46,6 +47,20 @@ pub struct Zmm(__m512d);
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(transparent)]
 pub struct ZmmMask(u8);
+
+/// The IEEE operators `$trait` of a register type `$t`, each through its intrinsic `$f`.
+macro_rules! arithmetic {
+    ($t:ident: $($trait:ident $method:ident $f:ident),*) => {$(
+        impl $trait for $t {
+            type Output = $t;
+            #[inline(always)]
+            fn $method(self, o: $t) -> $t {
+                // SAFETY: the module's invariant (the CPU has the register's instructions).
+                $t(unsafe { $f(self.0, o.0) })
+            }
+        }
+    )*};
+}
 
 /// [`Lane`] for a register type `$t` of `$n` lanes: written once, with the register's
 /// intrinsics (of `f64` vectors, then of the same bits as 64-bit integers) named.
@@ -106,37 +121,7 @@ macro_rules! register_lanes {
             }
         }
 
-        impl Add for $t {
-            type Output = $t;
-            #[inline(always)]
-            fn add(self, o: $t) -> $t {
-                $t(unsafe { $add(self.0, o.0) })
-            }
-        }
-
-        impl Sub for $t {
-            type Output = $t;
-            #[inline(always)]
-            fn sub(self, o: $t) -> $t {
-                $t(unsafe { $sub(self.0, o.0) })
-            }
-        }
-
-        impl Mul for $t {
-            type Output = $t;
-            #[inline(always)]
-            fn mul(self, o: $t) -> $t {
-                $t(unsafe { $mul(self.0, o.0) })
-            }
-        }
-
-        impl Div for $t {
-            type Output = $t;
-            #[inline(always)]
-            fn div(self, o: $t) -> $t {
-                $t(unsafe { $div(self.0, o.0) })
-            }
-        }
+        arithmetic!($t: Add add $add, Sub sub $sub, Mul mul $mul, Div div $div);
 
         impl Neg for $t {
             type Output = $t;
