@@ -1,5 +1,5 @@
-//! The portable math over four and eight lanes in AVX2+FMA code (and eight in AVX-512
-//! code, as the batch's AVX-512 lanes run it), and the sensor noise's draws, against the
+//! The portable math over four and eight lanes (plain arrays, the tests' lane type) in
+//! AVX2+FMA code (and eight in AVX-512 code), and the sensor noise's draws, against the
 //! C library's functions one element at a time: `cargo bench -p pendubot-core --bench
 //! math`.
 #![allow(
@@ -8,9 +8,14 @@
     clippy::panic,
     reason = "benchmarks fail loudly"
 )]
+#![cfg_attr(not(target_arch = "x86_64"), allow(unused, reason = "the wide kernels are x86-64's"))]
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use pendubot_core::lane::{F64x4, F64x8, Lane};
+#[path = "../tests/arrays/mod.rs"]
+mod arrays;
+
+use arrays::{F64x4, F64x8};
+use pendubot_core::lane::Lane;
 use pendubot_core::math;
 use pendubot_core::sim::{self, Channel};
 use std::hint::black_box;

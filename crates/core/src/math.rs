@@ -5,7 +5,7 @@
 //! loop run on two machines would drift apart. Here every function is a fixed sequence
 //! of IEEE basic operations (each fused multiply-add written out with
 //! [`Lane::mul_add`]) and selects, with no branch on a lane's value on the way: lane `i`
-//! of `sin(F64x8)` is bit for bit `sin::<f64>` of lane `i`, wherever it runs.
+//! of `sin` over eight lanes is bit for bit `sin::<f64>` of lane `i`, wherever it runs.
 //!
 //! The polynomials are the minimax kernels of fdlibm (Sun Microsystems, 1993; "Permission
 //! to use, copy, modify, and distribute this software is freely granted, provided that

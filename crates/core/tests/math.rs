@@ -5,7 +5,10 @@
 //! release: `cargo test --release -p pendubot-core --test math -- --ignored`.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, reason = "tests fail loud")]
 
-use pendubot_core::lane::{F64x4, F64x8, Lane};
+mod arrays;
+
+use arrays::{F64x4, F64x8};
+use pendubot_core::lane::Lane;
 use pendubot_core::math;
 
 /// SplitMix64: a seeded, reproducible stream of arguments.

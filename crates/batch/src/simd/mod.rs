@@ -23,12 +23,12 @@ use pendubot_core::sim::{ClosedLoop, Simulation, step};
 mod registers;
 #[cfg(target_arch = "x86_64")]
 pub(crate) use registers::{Ymm, Zmm};
-/// Elsewhere no kind of lanes is available ([`CpuLanes::is_available`]), and the
-/// portable lanes stand in for the registers' types.
+/// Elsewhere no kind of lanes is available ([`CpuLanes::is_available`]), and `f64`, one
+/// lane of the scalar step, stands in for the registers' types.
 #[cfg(not(target_arch = "x86_64"))]
-pub(crate) type Ymm = pendubot_core::lane::F64x4;
+pub(crate) type Ymm = f64;
 #[cfg(not(target_arch = "x86_64"))]
-pub(crate) type Zmm = pendubot_core::lane::F64x8;
+pub(crate) type Zmm = f64;
 
 /// How the CPU batch steps its cells (`basin --lanes`; every kind gives the same runs,
 /// bit for bit).
@@ -288,16 +288,8 @@ impl GroupLanes for Zmm {
 }
 
 #[cfg(not(target_arch = "x86_64"))]
-impl GroupLanes for Ymm {
-    const KIND: CpuLanes = CpuLanes::Avx2;
-    fn run(group: &mut Group<Self>, steps: u64) {
-        run_lanes(group, steps)
-    }
-}
-
-#[cfg(not(target_arch = "x86_64"))]
-impl GroupLanes for Zmm {
-    const KIND: CpuLanes = CpuLanes::Avx512;
+impl GroupLanes for f64 {
+    const KIND: CpuLanes = CpuLanes::Scalar;
     fn run(group: &mut Group<Self>, steps: u64) {
         run_lanes(group, steps)
     }

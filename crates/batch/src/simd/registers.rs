@@ -1,13 +1,14 @@
 //! The lane types of the CPU batch on x86-64: [`Ymm`], four `f64` lanes in one AVX2
 //! register, and [`Zmm`], eight in one AVX-512 register, every [`Lane`] operation an
-//! IEEE instruction over the whole register (or exact bit operations; `min` and `max` add
-//! a select for `f64`'s NaN rule), so each lane gets the bits `f64` gives (checked
-//! against `f64`'s own operations by the tests below).
+//! IEEE instruction over the whole register, or exact bit operations (the operations
+//! that follow from these, `min`, `max`, `gt`, `is_finite`, `any`, ..., are the
+//! [`Lane`] trait's own), so each lane gets the bits `f64` gives (checked against `f64`'s
+//! own operations by the tests below).
 //!
-//! The core's portable lanes (`F64s`, plain arrays) give the same bits, but LLVM keeps
-//! many of an array's values on the stack between operations; held as the register
-//! types they stay in registers, and the ideal loop's start map takes about two thirds
-//! of the time (see docs/benchmarks.md).
+//! Plain arrays of lanes give the same bits, but LLVM keeps many of an array's values
+//! on the stack between operations; held as the register types they stay in registers,
+//! and the ideal loop's start map takes about two thirds of the time (see
+//! docs/benchmarks.md).
 //!
 //! A value of these types exists only where the CPU has its instructions: the types are
 //! the batch crate's own, their values made only by a [`super::Group`] and the step it
@@ -67,12 +68,11 @@ macro_rules! arithmetic {
 macro_rules! register_lanes {
     (
         $t:ident($v:ty; $n:literal), $mask:ident,
-        [$set1:ident $add:ident $sub:ident $mul:ident $div:ident $fmadd:ident $min:ident $max:ident
+        [$set1:ident $add:ident $sub:ident $mul:ident $div:ident $fmadd:ident
             $sqrt:ident $xor:ident $and:ident $andnot:ident $or:ident $floor:ident $cmp:ident],
         [$cast:ident $uncast:ident $set1i:ident $andi:ident $ori:ident $shl:ident $shr:ident],
         select($sm:ident, $sa:ident, $sb:ident) $select:expr,
         bits($bm:ident) $bits:expr,
-        sign($sx:ident) $sign:expr,
         and($aa:ident, $ab:ident) $and_mask:expr,
         or($oa:ident, $ob:ident) $or_mask:expr,
         not($na:ident) $not_mask:expr $(,)?
@@ -164,15 +164,6 @@ macro_rules! register_lanes {
                 $t(unsafe { $andnot($set1(-0.0), self.0) })
             }
             #[inline(always)]
-            fn min(self, o: Self) -> Self {
-                // `vminpd` gives `o` where either is NaN; `f64::min` gives the number.
-                Self::select(o.is_nan(), self, $t(unsafe { $min(self.0, o.0) }))
-            }
-            #[inline(always)]
-            fn max(self, o: Self) -> Self {
-                Self::select(o.is_nan(), self, $t(unsafe { $max(self.0, o.0) }))
-            }
-            #[inline(always)]
             fn floor(self) -> Self {
                 $t(unsafe { $floor::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(self.0) })
             }
@@ -194,46 +185,13 @@ macro_rules! register_lanes {
                 self.compare::<_CMP_LE_OQ>(o)
             }
             #[inline(always)]
-            fn gt(self, o: Self) -> $mask {
-                self.compare::<_CMP_GT_OQ>(o)
-            }
-            #[inline(always)]
-            fn ge(self, o: Self) -> $mask {
-                self.compare::<_CMP_GE_OQ>(o)
-            }
-            #[inline(always)]
             fn eq(self, o: Self) -> $mask {
                 self.compare::<_CMP_EQ_OQ>(o)
-            }
-            #[inline(always)]
-            fn is_finite(self) -> $mask {
-                self.abs().lt(Self::splat(f64::INFINITY))
-            }
-            #[inline(always)]
-            fn is_nan(self) -> $mask {
-                self.compare::<_CMP_UNORD_Q>(self)
-            }
-            #[inline(always)]
-            fn is_sign_negative(self) -> $mask {
-                let $sx = self.0;
-                $mask(unsafe { $sign })
             }
             #[inline(always)]
             fn select(m: $mask, a: Self, b: Self) -> Self {
                 let ($sm, $sa, $sb) = (m.0, a.0, b.0);
                 $t(unsafe { $select })
-            }
-            #[inline(always)]
-            fn any(m: $mask) -> bool {
-                Self::bits(m) != 0
-            }
-            #[inline(always)]
-            fn all(m: $mask) -> bool {
-                Self::bits(m) == (1 << $n) - 1
-            }
-            #[inline(always)]
-            fn mask_lane(m: $mask, i: usize) -> bool {
-                Self::bits(m) >> i & 1 != 0
             }
             #[inline(always)]
             fn bits(m: $mask) -> u64 {
@@ -266,15 +224,13 @@ macro_rules! register_lanes {
 register_lanes! {
     Ymm(__m256d; 4), YmmMask,
     [_mm256_set1_pd _mm256_add_pd _mm256_sub_pd _mm256_mul_pd _mm256_div_pd _mm256_fmadd_pd
-        _mm256_min_pd _mm256_max_pd _mm256_sqrt_pd _mm256_xor_pd _mm256_and_pd _mm256_andnot_pd
+        _mm256_sqrt_pd _mm256_xor_pd _mm256_and_pd _mm256_andnot_pd
         _mm256_or_pd _mm256_round_pd _mm256_cmp_pd],
     [_mm256_castpd_si256 _mm256_castsi256_pd _mm256_set1_epi64x _mm256_and_si256 _mm256_or_si256
         _mm256_slli_epi64 _mm256_srli_epi64],
     // A mask's lanes are all ones or zeros, and `blendv` goes by each lane's top bit.
     select(m, a, b) _mm256_blendv_pd(b, a, m),
     bits(m) unsafe { _mm256_movemask_pd(m) } as u64,
-    // The lanes as signed integers below 0: the sign bit set.
-    sign(x) _mm256_castsi256_pd(_mm256_cmpgt_epi64(_mm256_setzero_si256(), _mm256_castpd_si256(x))),
     and(a, b) unsafe { _mm256_and_pd(a, b) },
     or(a, b) unsafe { _mm256_or_pd(a, b) },
     not(a) unsafe { _mm256_xor_pd(a, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) },
@@ -283,14 +239,12 @@ register_lanes! {
 register_lanes! {
     Zmm(__m512d; 8), ZmmMask,
     [_mm512_set1_pd _mm512_add_pd _mm512_sub_pd _mm512_mul_pd _mm512_div_pd _mm512_fmadd_pd
-        _mm512_min_pd _mm512_max_pd _mm512_sqrt_pd _mm512_xor_pd _mm512_and_pd _mm512_andnot_pd
+        _mm512_sqrt_pd _mm512_xor_pd _mm512_and_pd _mm512_andnot_pd
         _mm512_or_pd _mm512_roundscale_pd _mm512_cmp_pd_mask],
     [_mm512_castpd_si512 _mm512_castsi512_pd _mm512_set1_epi64 _mm512_and_si512 _mm512_or_si512
         _mm512_slli_epi64 _mm512_srli_epi64],
     select(m, a, b) _mm512_mask_blend_pd(m, b, a),
     bits(m) u64::from(m),
-    // Each lane's top bit (AVX-512 DQ).
-    sign(x) _mm512_movepi64_mask(_mm512_castpd_si512(x)),
     and(a, b) a & b,
     or(a, b) a | b,
     // Eight lanes, eight bits: every bit is a lane's.
@@ -432,13 +386,18 @@ mod tests {
                 assert_eq!(powers.lane(i), 2f64.powi(k(i) as i32), "{name} exp2i of {}", k(i));
             }
         }
+        // Setting the last lane leaves the others.
         let mut a = L::splat(1.5);
         a.set_lane(n - 1, -2.0);
-        assert_eq!((a.lane(0), a.lane(n - 1)), (1.5, -2.0), "{name} set_lane");
+        let want: Vec<f64> = (0..n).map(|i| if i == n - 1 { -2.0 } else { 1.5 }).collect();
+        assert_eq!((0..n).map(|i| a.lane(i)).collect::<Vec<_>>(), want, "{name} set_lane");
     }
 
     #[test]
     fn the_register_lanes_are_f64_in_every_lane() {
+        // The one lane first: its operations are `f64`'s own, and the operations the
+        // trait derives (`gt`, `any`, ...) agree with `f64`'s.
+        every_operation_is_f64s_own::<f64>("f64");
         let mut checked = Vec::new();
         if CpuLanes::Avx2.is_available() {
             every_operation_is_f64s_own::<Ymm>("Ymm");
