@@ -150,9 +150,11 @@ macro_rules! register_lanes {
             }
             #[inline(always)]
             fn set_lane(&mut self, i: usize, v: f64) {
-                let mut lanes = self.lanes();
-                lanes[i] = v;
-                *self = $t::of(lanes);
+                // A select in the register: a store of one lane and a load of the whole
+                // register through memory would stall the load (10 % of the real plant's
+                // profile, where a measured state is written lane by lane).
+                let at = Self::from_fn(|j| j as f64).eq(Self::splat(i as f64));
+                *self = Self::select(at, Self::splat(v), *self);
             }
             #[inline(always)]
             fn mul_add(self, a: Self, b: Self) -> Self {
@@ -386,11 +388,17 @@ mod tests {
                 assert_eq!(powers.lane(i), 2f64.powi(k(i) as i32), "{name} exp2i of {}", k(i));
             }
         }
-        // Setting the last lane leaves the others.
-        let mut a = L::splat(1.5);
-        a.set_lane(n - 1, -2.0);
-        let want: Vec<f64> = (0..n).map(|i| if i == n - 1 { -2.0 } else { 1.5 }).collect();
-        assert_eq!((0..n).map(|i| a.lane(i)).collect::<Vec<_>>(), want, "{name} set_lane");
+        // Setting a lane leaves the others.
+        for at in 0..n {
+            let mut a = L::from_fn(|i| i as f64 + 0.5);
+            a.set_lane(at, -2.0);
+            let want: Vec<f64> = (0..n).map(|i| if i == at { -2.0 } else { i as f64 + 0.5 }).collect();
+            assert_eq!(
+                (0..n).map(|i| a.lane(i)).collect::<Vec<_>>(),
+                want,
+                "{name} set_lane {at}"
+            );
+        }
     }
 
     #[test]
