@@ -1,5 +1,6 @@
 //! The portable math against the `libm` crate (fdlibm, itself within 1 ulp), and bit for
-//! bit across lane widths and instruction sets.
+//! bit across lane widths and instruction sets; first, that the lane types these tests
+//! use (plain arrays, and `f64`) do every operation as `f64` does.
 //!
 //! The normal suite sweeps 10^5 arguments per function; the full sweep of 10^7 runs in
 //! release: `cargo test --release -p pendubot-core --test math -- --ignored`.
@@ -7,7 +8,7 @@
 
 mod arrays;
 
-use arrays::{F64x4, F64x8};
+use arrays::{F64x4, F64x8, Mask};
 use pendubot_core::lane::Lane;
 use pendubot_core::math;
 
@@ -345,6 +346,74 @@ fn every_lane_width_gives_the_bits_of_f64() {
     let args = all_arguments(20_000);
     check_lanes::<F64x4>(&args, evaluate, "F64x4");
     check_lanes::<F64x8>(&args, evaluate, "F64x8");
+}
+
+#[test]
+fn every_operation_of_the_test_lanes_and_of_f64_is_f64s_own_in_every_lane() {
+    // Pairs that are equal (0 and -0 among them), ordered either way, or with NaN.
+    let xs = [-2.5, -0.0, 0.0, 0.5, 1.5, 2.5, f64::INFINITY, f64::NAN];
+    let ys = [f64::NAN, f64::INFINITY, -0.0, 0.5, 0.5, -3.0, -0.0, -2.5];
+    let (a, b) = (F64x8::from_fn(|i| xs[i]), F64x8::from_fn(|i| ys[i]));
+    let one = |v: f64| v.to_bits();
+    for i in 0..8 {
+        let (x, y) = (xs[i], ys[i]);
+        let values: [(&str, F64x8, f64, f64); 6] = [
+            ("abs", a.abs(), Lane::abs(x), x.abs()),
+            ("floor", a.floor(), Lane::floor(x), x.floor()),
+            ("sqrt", a.sqrt(), Lane::sqrt(x), x.sqrt()),
+            ("min", a.min(b), Lane::min(x, y), x.min(y)),
+            ("max", a.max(b), Lane::max(x, y), x.max(y)),
+            ("copysign", a.copysign(b), Lane::copysign(x, y), x.copysign(y)),
+        ];
+        for (name, lanes, lane, own) in values {
+            // Of 0 and -0, min and max may give either sign: the value is what counts.
+            let tie = matches!(name, "min" | "max") && x == 0.0 && y == 0.0;
+            let one = |v: f64| if tie { v.abs().to_bits() } else { one(v) };
+            assert_eq!(
+                (one(lanes.lane(i)), one(lane)),
+                (one(own), one(own)),
+                "{name} at {x}, {y}"
+            );
+        }
+        let tests: [(&str, Mask<8>, bool, bool); 8] = [
+            ("is_finite", a.is_finite(), Lane::is_finite(x), x.is_finite()),
+            ("is_nan", a.is_nan(), Lane::is_nan(x), x.is_nan()),
+            (
+                "is_sign_negative",
+                a.is_sign_negative(),
+                Lane::is_sign_negative(x),
+                x.is_sign_negative(),
+            ),
+            ("lt", a.lt(b), Lane::lt(x, y), x < y),
+            ("le", a.le(b), Lane::le(x, y), x <= y),
+            ("gt", a.gt(b), Lane::gt(x, y), x > y),
+            ("ge", a.ge(b), Lane::ge(x, y), x >= y),
+            ("eq", a.eq(b), Lane::eq(x, y), x == y),
+        ];
+        for (name, lanes, lane, own) in tests {
+            assert_eq!((F64x8::mask_lane(lanes, i), lane), (own, own), "{name} at {x}, {y}");
+        }
+    }
+}
+
+#[test]
+fn the_test_lanes_are_element_wise() {
+    let a = F64x4::from_fn(|i| i as f64 - 1.5);
+    let b = F64x4::splat(0.25);
+    let c = a.mul_add(b, a) / b - a;
+    for i in 0..4 {
+        let x = a.lane(i);
+        assert_eq!(c.lane(i).to_bits(), (x.mul_add(0.25, x) / 0.25 - x).to_bits());
+    }
+    let m = a.lt(F64x4::splat(0.0));
+    assert_eq!(m, Mask([true, true, false, false]));
+    assert!(F64x4::any(m) && !F64x4::all(m));
+    assert_eq!(F64x4::bits(m), 0b0011);
+    assert_eq!(F64x4::bits(!m), 0b1100);
+    assert!(F64x4::all(m | !m) && !F64x4::any(m & !m));
+    assert_eq!(<f64 as Lane>::bits(true), 1);
+    assert_eq!(F64x4::select(m, -a, a), a.abs());
+    assert_eq!(<F64x4 as Lane>::WIDTH, 4);
 }
 
 #[cfg(target_arch = "x86_64")]
