@@ -6,8 +6,8 @@
 //!
 //! The lanes are the vector registers themselves ([`Ymm`], [`Zmm`] in `registers.rs`),
 //! stepped inside functions compiled for AVX2 + FMA or AVX-512, so that a lane
-//! operation is an instruction on registers, not a loop over an array. A lane that diverges stops (its state
-//! frozen) while the others go on.
+//! operation is an instruction on registers, not a loop over an array. A lane that
+//! diverges stops (its state frozen) while the others go on.
 //!
 //! Not covered, so run by the scalar step instead: a group that mixes the ideal loop
 //! and a real plant, and a group whose cells differ in the step or the control period.
