@@ -6,8 +6,8 @@
 //! Every operation here is an IEEE 754 basic operation (correctly rounded: add, sub,
 //! mul, div, sqrt, fused multiply-add) or exact (abs, min, max, floor, compares,
 //! selects, bit moves), so its result is the same on every machine. The operations that
-//! follow from others (`gt` from `lt`, `any` from `bits`, ...) are written once here,
-//! for every lane type.
+//! follow from others (`gt` from `lt`, `abs` from `copysign`, `any` from `bits`, ...)
+//! are written once here, for every lane type.
 
 use core::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
@@ -37,8 +37,11 @@ pub trait Lane:
     fn set_lane(&mut self, i: usize, v: f64);
     /// `self * a + b` with one rounding (IEEE fusedMultiplyAdd, [`f64::mul_add`]).
     fn mul_add(self, a: Self, b: Self) -> Self;
-    /// `|self|`.
-    fn abs(self) -> Self;
+    /// `|self|`: the sign bit cleared, as [`f64::abs`] does (a NaN's too).
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.copysign(Self::splat(0.0))
+    }
     /// The smaller; a NaN lane gives the other operand ([`f64::min`]). Of `0` and `-0`
     /// either may come back (as from `f64::min`, which the compiler may fold or not),
     /// so the step uses it only where the sign of a zero cannot matter.

@@ -1,7 +1,7 @@
 //! The lane types of the CPU batch on x86-64: [`Ymm`], four `f64` lanes in one AVX2
 //! register, and [`Zmm`], eight in one AVX-512 register, every [`Lane`] operation an
 //! IEEE instruction over the whole register, or exact bit operations (the operations
-//! that follow from these, `min`, `max`, `gt`, `is_finite`, `any`, ..., are the
+//! that follow from these, `abs`, `min`, `max`, `gt`, `is_finite`, `any`, ..., are the
 //! [`Lane`] trait's own), so each lane gets the bits `f64` gives (checked against `f64`'s
 //! own operations by the tests below).
 //!
@@ -49,19 +49,31 @@ pub struct Zmm(__m512d);
 #[repr(transparent)]
 pub struct ZmmMask(u8);
 
-/// The IEEE operators `$trait` of a register type `$t`, each through its intrinsic `$f`.
-macro_rules! arithmetic {
-    ($t:ident: $($trait:ident $method:ident $f:ident),*) => {$(
+/// The operators `$trait` of a register type or mask `$t`, each through its intrinsic
+/// `$f` (of two operands, or of one).
+macro_rules! operators {
+    ($t:ident: $($trait:ident $method:ident $f:ident $(, $o:ident)?);*) => {$(
         impl $trait for $t {
             type Output = $t;
             #[inline(always)]
-            fn $method(self, o: $t) -> $t {
+            fn $method(self $(, $o: $t)?) -> $t {
                 // SAFETY: the module's invariant (the CPU has the register's instructions).
-                $t(unsafe { $f(self.0, o.0) })
+                $t(unsafe { $f(self.0 $(, $o.0)?) })
             }
         }
     )*};
 }
+
+/// The lanes of a [`YmmMask`] flipped: all ones and all zeros swapped.
+#[inline(always)]
+unsafe fn ymm_not(m: __m256d) -> __m256d {
+    // SAFETY: the module's invariant.
+    unsafe { _mm256_xor_pd(m, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) }
+}
+
+operators!(YmmMask: BitAnd bitand _mm256_and_pd, o; BitOr bitor _mm256_or_pd, o; Not not ymm_not);
+// Eight lanes, eight bits: every bit of the mask is a lane's.
+operators!(ZmmMask: BitAnd bitand _kand_mask8, o; BitOr bitor _kor_mask8, o; Not not _knot_mask8);
 
 /// [`Lane`] for a register type `$t` of `$n` lanes: written once, with the register's
 /// intrinsics (of `f64` vectors, then of the same bits as 64-bit integers) named.
@@ -72,57 +84,12 @@ macro_rules! register_lanes {
             $sqrt:ident $xor:ident $and:ident $andnot:ident $or:ident $floor:ident $cmp:ident],
         [$cast:ident $uncast:ident $set1i:ident $andi:ident $ori:ident $shl:ident $shr:ident],
         select($sm:ident, $sa:ident, $sb:ident) $select:expr,
-        bits($bm:ident) $bits:expr,
-        and($aa:ident, $ab:ident) $and_mask:expr,
-        or($oa:ident, $ob:ident) $or_mask:expr,
-        not($na:ident) $not_mask:expr $(,)?
+        bits($bm:ident) $bits:expr $(,)?
     ) => {
+        operators!($t: Add add $add, o; Sub sub $sub, o; Mul mul $mul, o; Div div $div, o);
+
         // SAFETY (every `unsafe` below): the module's invariant, that the CPU has the
         // register's instructions; and an array of `$n` f64 is the register's bytes.
-        impl $t {
-            #[inline(always)]
-            fn lanes(self) -> [f64; $n] {
-                unsafe { core::mem::transmute::<$v, [f64; $n]>(self.0) }
-            }
-            #[inline(always)]
-            fn of(lanes: [f64; $n]) -> $t {
-                $t(unsafe { core::mem::transmute::<[f64; $n], $v>(lanes) })
-            }
-            #[inline(always)]
-            fn compare<const P: i32>(self, o: $t) -> $mask {
-                $mask(unsafe { $cmp::<P>(self.0, o.0) })
-            }
-        }
-
-        impl BitAnd for $mask {
-            type Output = $mask;
-            #[inline(always)]
-            fn bitand(self, o: $mask) -> $mask {
-                let ($aa, $ab) = (self.0, o.0);
-                $mask($and_mask)
-            }
-        }
-
-        impl BitOr for $mask {
-            type Output = $mask;
-            #[inline(always)]
-            fn bitor(self, o: $mask) -> $mask {
-                let ($oa, $ob) = (self.0, o.0);
-                $mask($or_mask)
-            }
-        }
-
-        impl Not for $mask {
-            type Output = $mask;
-            #[inline(always)]
-            fn not(self) -> $mask {
-                let $na = self.0;
-                $mask($not_mask)
-            }
-        }
-
-        arithmetic!($t: Add add $add, Sub sub $sub, Mul mul $mul, Div div $div);
-
         impl Neg for $t {
             type Output = $t;
             #[inline(always)]
@@ -142,11 +109,11 @@ macro_rules! register_lanes {
             }
             #[inline(always)]
             fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
-                $t::of(core::array::from_fn(f))
+                $t(unsafe { core::mem::transmute::<[f64; $n], $v>(core::array::from_fn(f)) })
             }
             #[inline(always)]
             fn lane(self, i: usize) -> f64 {
-                self.lanes()[i]
+                (unsafe { core::mem::transmute::<$v, [f64; $n]>(self.0) })[i]
             }
             #[inline(always)]
             fn set_lane(&mut self, i: usize, v: f64) {
@@ -159,11 +126,6 @@ macro_rules! register_lanes {
             #[inline(always)]
             fn mul_add(self, a: Self, b: Self) -> Self {
                 $t(unsafe { $fmadd(self.0, a.0, b.0) })
-            }
-            #[inline(always)]
-            fn abs(self) -> Self {
-                // The sign bit cleared, as `f64::abs` does.
-                $t(unsafe { $andnot($set1(-0.0), self.0) })
             }
             #[inline(always)]
             fn floor(self) -> Self {
@@ -180,15 +142,15 @@ macro_rules! register_lanes {
             }
             #[inline(always)]
             fn lt(self, o: Self) -> $mask {
-                self.compare::<_CMP_LT_OQ>(o)
+                $mask(unsafe { $cmp::<_CMP_LT_OQ>(self.0, o.0) })
             }
             #[inline(always)]
             fn le(self, o: Self) -> $mask {
-                self.compare::<_CMP_LE_OQ>(o)
+                $mask(unsafe { $cmp::<_CMP_LE_OQ>(self.0, o.0) })
             }
             #[inline(always)]
             fn eq(self, o: Self) -> $mask {
-                self.compare::<_CMP_EQ_OQ>(o)
+                $mask(unsafe { $cmp::<_CMP_EQ_OQ>(self.0, o.0) })
             }
             #[inline(always)]
             fn select(m: $mask, a: Self, b: Self) -> Self {
@@ -233,9 +195,6 @@ register_lanes! {
     // A mask's lanes are all ones or zeros, and `blendv` goes by each lane's top bit.
     select(m, a, b) _mm256_blendv_pd(b, a, m),
     bits(m) unsafe { _mm256_movemask_pd(m) } as u64,
-    and(a, b) unsafe { _mm256_and_pd(a, b) },
-    or(a, b) unsafe { _mm256_or_pd(a, b) },
-    not(a) unsafe { _mm256_xor_pd(a, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) },
 }
 
 register_lanes! {
@@ -247,10 +206,6 @@ register_lanes! {
         _mm512_slli_epi64 _mm512_srli_epi64],
     select(m, a, b) _mm512_mask_blend_pd(m, b, a),
     bits(m) u64::from(m),
-    and(a, b) a & b,
-    or(a, b) a | b,
-    // Eight lanes, eight bits: every bit is a lane's.
-    not(a) !a,
 }
 
 #[cfg(test)]
