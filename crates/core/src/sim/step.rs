@@ -53,9 +53,8 @@ pub struct ClosedLoop<L: Lane> {
     limited: bool,
     /// Some lane has Coulomb friction at the shoulder, at the elbow.
     coulomb: [bool; 2],
-    /// Some lane has disturbance pulses.
-    pulsed: bool,
-    /// Times at and beyond which every lane's pulses are surely 0 (see [`reach`]).
+    /// Times at and beyond which every lane's pulses are surely 0 (see [`reach`]; none:
+    /// every time).
     pulse_reach: (f64, f64),
     /// Every lane has the same pulses (they are then computed over the lanes at once).
     shared_pulses: bool,
@@ -142,7 +141,6 @@ impl ClosedLoop<f64> {
             limit: parts.limit.unwrap_or(f64::INFINITY),
             limited: parts.limit.is_some(),
             coulomb,
-            pulsed: !parts.hardware.pulses.is_empty(),
             pulse_reach: reach(&parts.hardware.pulses),
             shared_pulses: true,
             dt: parts.dt,
@@ -170,7 +168,6 @@ impl ClosedLoop<f64> {
     pub fn add_pulse(&mut self, pulse: super::Pulse) {
         if let Some(lane) = self.lanes.first_mut() {
             lane.hardware.pulses.push(pulse);
-            self.pulsed = true;
             self.pulse_reach = reach(&lane.hardware.pulses);
         }
     }
@@ -180,7 +177,6 @@ impl ClosedLoop<f64> {
         self.coulomb = [plant.extras.cf1 != 0.0, plant.extras.cf2 != 0.0];
         self.plant = plant;
         self.control = control;
-        self.pulsed = !hardware.pulses.is_empty();
         self.pulse_reach = reach(&hardware.pulses);
         self.period = period;
         if let Some(lane) = self.lanes.first_mut() {
@@ -209,7 +205,6 @@ impl<L: Lane> ClosedLoop<L> {
             limit: s(first.limit),
             limited: false,
             coulomb: [false; 2],
-            pulsed: false,
             pulse_reach: (f64::INFINITY, f64::NEG_INFINITY),
             shared_pulses: true,
             dt: first.dt,
@@ -247,11 +242,8 @@ impl<L: Lane> ClosedLoop<L> {
         self.limit.set_lane(i, run.limit);
         self.limited |= run.limited;
         self.coulomb = [self.coulomb[0] | run.coulomb[0], self.coulomb[1] | run.coulomb[1]];
-        self.pulsed |= run.pulsed;
-        if run.pulsed {
-            let (a, b) = run.pulse_reach;
-            self.pulse_reach = (self.pulse_reach.0.min(a), self.pulse_reach.1.max(b));
-        }
+        let (a, b) = run.pulse_reach;
+        self.pulse_reach = (self.pulse_reach.0.min(a), self.pulse_reach.1.max(b));
         self.steps.set_lane(i, run.steps);
         self.running.set_lane(i, run.running);
         self.x.put(i, &run.x);
@@ -300,33 +292,15 @@ impl<L: Lane> ClosedLoop<L> {
         }
     }
 
-    /// The torque at a stage: the one held since the last control instant, else the law's
-    /// here ([`Self::law_torque`], saturated) with its denominator of (5.33).
-    #[inline(always)]
-    fn control<W: Law<L>>(
-        &self,
-        law: &W,
-        t: L,
-        y: &States<L>,
-        trig: [L; 4],
-        terms: &Terms<L>,
-        held: Option<L>,
-    ) -> (L, Option<L>) {
-        if let Some(tau) = held {
-            return (tau, None);
-        }
-        let (tau, d) = self.law_torque(law, t, y, trig, terms);
-        (if self.limited { saturate(tau, self.limit) } else { tau }, Some(d))
-    }
-
     /// The disturbance pulses on (shoulder, elbow) at each lane's time `t`.
     #[inline(always)]
     fn pulses(&self, t: L) -> [L; 2] {
         let (mut p1, mut p2) = (L::splat(0.0), L::splat(0.0));
         let (a, b) = self.pulse_reach;
-        // Far from every pulse each torque is exactly 0, and so is their sum.
+        // Far from every pulse (at every time, without pulses) each torque is exactly 0,
+        // and so is their sum.
         let far = t.le(L::splat(a)) | t.ge(L::splat(b));
-        if self.pulsed && !L::all(far) {
+        if !L::all(far) {
             if let (true, Some(first)) = (self.shared_pulses, self.lanes.first()) {
                 return pulse_torques(&first.hardware.pulses, t);
             }
@@ -339,39 +313,39 @@ impl<L: Lane> ClosedLoop<L> {
         [p1, p2]
     }
 
-    /// The derivative at `y` (terms `terms` of the plant) under torque `tau`.
+    /// The derivative at a stage state `y` (trig values `trig`, terms `terms` of the
+    /// plant): under the torque held since the last control instant, else the law's here
+    /// ([`Self::law_torque`], saturated); and the law's denominator of (5.33) where it ran.
     #[inline(always)]
-    fn derivative<const REAL: bool>(&self, t: L, y: &States<L>, terms: &Terms<L>, tau: L) -> Derivative<L> {
+    fn stage_derivative<W: Law<L>, const REAL: bool>(
+        &self,
+        law: &W,
+        t: L,
+        (y, trig, terms): (&States<L>, [L; 4], &Terms<L>),
+        held: Option<L>,
+    ) -> (Derivative<L>, Option<L>) {
+        let (tau, d) = match held {
+            Some(tau) => (tau, None),
+            None => {
+                let (tau, d) = self.law_torque(law, t, y, trig, terms);
+                (if self.limited { saturate(tau, self.limit) } else { tau }, Some(d))
+            }
+        };
         let friction = self.plant.friction::<REAL>(y, self.coulomb);
         // The book's loop has no pulses: +0, whose subtraction leaves every value's bits.
         let [p1, p2] = if REAL { self.pulses(t) } else { [L::splat(0.0); 2] };
         let acc = self
             .plant
             .accelerations::<REAL>(terms, [friction[0] - p1, friction[1] - p2]);
-        Derivative {
+        let k = Derivative {
             dq1: y.dq1,
             dq2: y.dq2,
             acc,
             tau,
             disturbance_power: y.dq1.mul_add(p1, y.dq2 * p2),
             friction_power: y.dq1.mul_add(friction[0], y.dq2 * friction[1]),
-        }
-    }
-
-    /// The derivative at a stage state whose trig values are `trig`: under the held
-    /// torques, or the law's here; and the law's denominator where it ran.
-    #[inline(always)]
-    fn stage_derivative<W: Law<L>, const REAL: bool>(
-        &self,
-        law: &W,
-        t: L,
-        y: &States<L>,
-        trig: [L; 4],
-        held: Option<L>,
-    ) -> (Derivative<L>, Option<L>) {
-        let terms = self.plant.thetas.terms(y, trig);
-        let (tau, d) = self.control(law, t, y, trig, &terms, held);
-        (self.derivative::<REAL>(t, y, &terms, tau), d)
+        };
+        (k, d)
     }
 
     /// The control instants of the lanes due at this step (every `period` steps of
@@ -406,29 +380,28 @@ impl<L: Lane> ClosedLoop<L> {
             } else {
                 [L::splat(0.0); 4]
             };
-            for (i, lane) in self.lanes.iter_mut().enumerate().take(L::WIDTH) {
-                if !due[i] || lane.exact {
-                    continue;
-                }
-                let now = x.state(i);
-                let draws = z.map(|z| z.lane(i));
-                let m = lane.instruments.measure(&lane.hardware, span, now, draws);
-                seen.set_state(i, m);
-                measured |= 1 << i;
-                let ti = t.lane(i);
-                if law.decide(i, ti, &m) {
-                    record_change(lane, law.mode(i), ti, now);
+            for (i, lane) in self.lanes.iter_mut().enumerate() {
+                if due[i] && !lane.exact {
+                    let now = x.state(i);
+                    let draws = z.map(|z| z.lane(i));
+                    let m = lane.instruments.measure(&lane.hardware, span, now, draws);
+                    seen.set_state(i, m);
+                    measured |= 1 << i;
+                    let ti = t.lane(i);
+                    if law.decide(i, ti, &m) {
+                        record_change(lane, law.mode(i), ti, now);
+                    }
                 }
             }
         }
-        let (desired, d) = if measured != 0 {
+        let (desired, d) = if measured == 0 {
+            self.law_torque(law, t, x, trig0, terms0)
+        } else {
+            // The measured lanes' trig values computed afresh from what was read.
             let is_measured = L::from_fn(|i| f64::from(measured >> i & 1)).eq(L::splat(1.0));
             let exact = seen.trig();
             let trig = std::array::from_fn(|k| L::select(is_measured, exact[k], trig0[k]));
-            let thetas = self.control.as_ref().unwrap_or(&self.plant.thetas);
-            law.torque(t, &seen, &thetas.terms(&seen, trig))
-        } else {
-            self.law_torque(law, t, x, trig0, terms0)
+            self.law_torque(law, t, &seen, trig, &self.plant.thetas.terms(&seen, trig))
         };
         let torque_noise = REAL && (0..L::WIDTH).any(|i| due[i] && self.lanes[i].hardware.motor.torque_noise != 0.0);
         let z: L = if torque_noise {
@@ -436,10 +409,7 @@ impl<L: Lane> ClosedLoop<L> {
         } else {
             L::splat(0.0)
         };
-        for (i, lane) in self.lanes.iter_mut().enumerate().take(L::WIDTH) {
-            if !due[i] {
-                continue;
-            }
+        for (i, lane) in self.lanes.iter_mut().enumerate().filter(|(i, _)| due[*i]) {
             let tau = if REAL {
                 lane.instruments
                     .actuate(&lane.hardware, desired.lane(i), lane.limit, z.lane(i))
@@ -460,20 +430,13 @@ impl<L: Lane> ClosedLoop<L> {
 /// so it lies beyond them at every time outside too). A pulse whose check fails (a width
 /// that is not a positive number) is never skipped; no pulses: nothing to skip.
 fn reach(pulses: &[super::Pulse]) -> (f64, f64) {
-    let mut span = (f64::INFINITY, f64::NEG_INFINITY);
-    for p in pulses {
-        let (c, w) = (p.t, p.width);
-        let s = |t: f64| (t - c) / w;
-        let (a, b) = (c - 9.0 * w, c + 9.0 * w);
-        let reach = super::Pulse::REACH;
-        let (a, b) = if w > 0.0 && s(a) < -reach && s(b) > reach {
-            (a, b)
-        } else {
-            (f64::NEG_INFINITY, f64::INFINITY)
-        };
-        span = (span.0.min(a), span.1.max(b));
-    }
-    span
+    let everywhere = (f64::NEG_INFINITY, f64::INFINITY);
+    pulses.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+        let (a, b) = (p.t - 9.0 * p.width, p.t + 9.0 * p.width);
+        let s = |t: f64| (t - p.t) / p.width;
+        let sure = p.width > 0.0 && s(a) < -super::Pulse::REACH && s(b) > super::Pulse::REACH;
+        if sure { (lo.min(a), hi.max(b)) } else { everywhere }
+    })
 }
 
 /// The derivative at one RK stage: the speeds, and the accelerations kept as
@@ -582,20 +545,18 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
         cl.instants::<W, REAL>(law, period, t, &x, trig0, &terms0);
         cl.held
     });
-    // The law at the step's start: the first stage reuses the terms just computed.
-    let (tau0, d1) = cl.control(law, t, &x, trig0, &terms0, held);
-    let k1 = cl.derivative::<REAL>(t, &x, &terms0, tau0);
-    let half = L::splat(0.5 * dt);
-    let full = L::splat(dt);
+    // The first stage reuses the step's terms; the others compute their own.
+    let (k1, d1) = cl.stage_derivative::<W, REAL>(law, t, (&x, trig0, &terms0), held);
+    let (half, full) = (L::splat(0.5 * dt), L::splat(dt));
     let (t_half, t_full) = (t + half, t + full);
-    let (y2, trig2) = stage(&x, trig0, &k1, half, partly);
-    let (k2, d2) = cl.stage_derivative::<W, REAL>(law, t_half, &y2, trig2, held);
-    let (y3, trig3) = stage(&x, trig0, &k2, half, partly);
-    let (k3, d3) = cl.stage_derivative::<W, REAL>(law, t_half, &y3, trig3, held);
-    let (y4, trig4) = stage(&x, trig0, &k3, full, partly);
-    let (k4, d4) = cl.stage_derivative::<W, REAL>(law, t_full, &y4, trig4, held);
-    let w = L::splat(dt / 6.0);
-    let two = L::splat(2.0);
+    let at = |(y, trig): (States<L>, [L; 4])| (y, trig, cl.plant.thetas.terms(&y, trig));
+    let (y2, trig2, terms2) = at(stage(&x, trig0, &k1, half, partly));
+    let (k2, d2) = cl.stage_derivative::<W, REAL>(law, t_half, (&y2, trig2, &terms2), held);
+    let (y3, trig3, terms3) = at(stage(&x, trig0, &k2, half, partly));
+    let (k3, d3) = cl.stage_derivative::<W, REAL>(law, t_half, (&y3, trig3, &terms3), held);
+    let (y4, trig4, terms4) = at(stage(&x, trig0, &k3, full, partly));
+    let (k4, d4) = cl.stage_derivative::<W, REAL>(law, t_full, (&y4, trig4, &terms4), held);
+    let (w, two) = (L::splat(dt / 6.0), L::splat(2.0));
     // k1 + 2 (k2 + k3) + k4 of one component: written out, not through a function
     // pointer, so that it compiles inline with the lanes' instructions.
     macro_rules! rk_sum {
@@ -622,15 +583,14 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
     let tally = &mut cl.tally;
     let m = lowest(lowest(lowest(lowest(tally.min_denominator, d1), d2), d3), d4);
     tally.min_denominator = keep(m, tally.min_denominator);
-    tally.peak_tau = keep(tally.peak_tau.max(tau0.abs()), tally.peak_tau);
-    tally.work = keep(w.mul_add(rk_sum!(k => k.dq1 * k.tau), tally.work), tally.work);
-    let dissipation = w.mul_add(rk_sum!(k => k.dq1 * k.dq1), tally.dissipation);
-    tally.dissipation = keep(dissipation, tally.dissipation);
+    tally.peak_tau = keep(tally.peak_tau.max(k1.tau.abs()), tally.peak_tau);
+    // An integral's RK4 update, in the running lanes.
+    let integrate = |sum: L, k_sum: L| keep(w.mul_add(k_sum, sum), sum);
+    tally.work = integrate(tally.work, rk_sum!(k => k.dq1 * k.tau));
+    tally.dissipation = integrate(tally.dissipation, rk_sum!(k => k.dq1 * k.dq1));
     if REAL {
-        let disturbance = w.mul_add(rk_sum!(k => k.disturbance_power), tally.disturbance_work);
-        tally.disturbance_work = keep(disturbance, tally.disturbance_work);
-        let friction = w.mul_add(rk_sum!(k => k.friction_power), tally.friction_loss);
-        tally.friction_loss = keep(friction, tally.friction_loss);
+        tally.disturbance_work = integrate(tally.disturbance_work, rk_sum!(k => k.disturbance_power));
+        tally.friction_loss = integrate(tally.friction_loss, rk_sum!(k => k.friction_power));
     }
     let sound = next.sound(RUNAWAY_SPEED);
     let ok = running & sound;
@@ -650,12 +610,9 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
         cl.trig = std::array::from_fn(|k| L::select(ok, trig[k], trig0[k]));
     }
     // With exact sensors the supervisor decides on the true state after every step.
-    let mut may = L::bits(ok & law.may_change(&next));
-    while may != 0 {
-        let i = may.trailing_zeros() as usize;
-        may &= may - 1;
-        let lane = &mut cl.lanes[i];
-        if lane.exact {
+    let may = ok & law.may_change(&next);
+    for (i, lane) in cl.lanes.iter_mut().enumerate() {
+        if L::mask_lane(may, i) && lane.exact {
             let (ti, xi) = (cl.steps.lane(i) * dt, next.state(i));
             if law.decide(i, ti, &xi) {
                 record_change(lane, law.mode(i), ti, xi);
@@ -668,10 +625,7 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
 /// stays).
 #[cold]
 fn diverge<L: Lane>(cl: &mut ClosedLoop<L>, next: &States<L>, bad: L::Mask) {
-    for (i, lane) in cl.lanes.iter_mut().enumerate() {
-        if !L::mask_lane(bad, i) {
-            continue;
-        }
+    for (i, lane) in cl.lanes.iter_mut().enumerate().filter(|(i, _)| L::mask_lane(bad, *i)) {
         let t = cl.steps.lane(i) * cl.dt;
         let y = next.state(i);
         lane.diverged = Some(if !y.is_finite() {
