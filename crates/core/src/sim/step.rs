@@ -53,8 +53,8 @@ pub struct ClosedLoop<L: Lane> {
     limited: bool,
     /// Some lane has Coulomb friction at the shoulder, at the elbow.
     coulomb: [bool; 2],
-    /// Times at and beyond which every lane's pulses are surely 0 (see [`reach`]; none:
-    /// every time).
+    /// Times at and beyond which every lane's pulses are surely 0 (see [`reach`]; without
+    /// pulses `(inf, -inf)`, so that every time lies beyond).
     pulse_reach: (f64, f64),
     /// Every lane has the same pulses (they are then computed over the lanes at once).
     shared_pulses: bool,
@@ -313,21 +313,22 @@ impl<L: Lane> ClosedLoop<L> {
         [p1, p2]
     }
 
-    /// The derivative at a stage state `y` (trig values `trig`, terms `terms` of the
-    /// plant): under the torque held since the last control instant, else the law's here
-    /// ([`Self::law_torque`], saturated); and the law's denominator of (5.33) where it ran.
+    /// The derivative at a stage (its state `y`, trig values `trig` and terms of the plant
+    /// `terms`, as [`Self::stage`] gives them): under the torque held since the last
+    /// control instant, else the law's here ([`Self::law_torque`], saturated); and the
+    /// law's denominator of (5.33) where it ran.
     #[inline(always)]
     fn stage_derivative<W: Law<L>, const REAL: bool>(
         &self,
         law: &W,
         t: L,
-        (y, trig, terms): (&States<L>, [L; 4], &Terms<L>),
+        (y, trig, terms): &(States<L>, [L; 4], Terms<L>),
         held: Option<L>,
     ) -> (Derivative<L>, Option<L>) {
         let (tau, d) = match held {
             Some(tau) => (tau, None),
             None => {
-                let (tau, d) = self.law_torque(law, t, y, trig, terms);
+                let (tau, d) = self.law_torque(law, t, y, *trig, terms);
                 (if self.limited { saturate(tau, self.limit) } else { tau }, Some(d))
             }
         };
@@ -346,6 +347,32 @@ impl<L: Lane> ClosedLoop<L> {
             friction_power: y.dq1.mul_add(friction[0], y.dq2 * friction[1]),
         };
         (k, d)
+    }
+
+    /// A stage state `x + h k`, with its trig values from the step's own by rotation (by
+    /// nothing in the lanes that are not `running`: their values are not used, and a NaN
+    /// there would take the rotation's slow path), and its terms of the plant.
+    #[inline(always)]
+    fn stage(
+        &self,
+        x: &States<L>,
+        [s1, c1, s2, c2]: [L; 4],
+        k: &Derivative<L>,
+        h: L,
+        running: Option<L::Mask>,
+    ) -> (States<L>, [L; 4], Terms<L>) {
+        let (d1, d2) = (h * k.dq1, h * k.dq2);
+        let (s1, c1) = rotate(s1, c1, only(running, d1));
+        let (s2, c2) = rotate(s2, c2, only(running, d2));
+        let (dq1, dq2) = k.speeds_after(x.dq1, x.dq2, h);
+        let y = States {
+            q1: x.q1 + d1,
+            dq1,
+            q2: x.q2 + d2,
+            dq2,
+        };
+        let trig = [s1, c1, s2, c2];
+        (y, trig, self.plant.thetas.terms(&y, trig))
     }
 
     /// The control instants of the lanes due at this step (every `period` steps of
@@ -401,7 +428,8 @@ impl<L: Lane> ClosedLoop<L> {
             let is_measured = L::from_fn(|i| f64::from(measured >> i & 1)).eq(L::splat(1.0));
             let exact = seen.trig();
             let trig = std::array::from_fn(|k| L::select(is_measured, exact[k], trig0[k]));
-            self.law_torque(law, t, &seen, trig, &self.plant.thetas.terms(&seen, trig))
+            let thetas = self.control.as_ref().unwrap_or(&self.plant.thetas);
+            law.torque(t, &seen, &thetas.terms(&seen, trig))
         };
         let torque_noise = REAL && (0..L::WIDTH).any(|i| due[i] && self.lanes[i].hardware.motor.torque_noise != 0.0);
         let z: L = if torque_noise {
@@ -463,30 +491,6 @@ impl<L: Lane> Derivative<L> {
     }
 }
 
-/// A stage state `x + h k`, with its trig values from the step's own by rotation (by
-/// nothing in the lanes that are not `running`: their values are not used, and a NaN
-/// there would take the rotation's slow path).
-#[inline(always)]
-fn stage<L: Lane>(
-    x: &States<L>,
-    [s1, c1, s2, c2]: [L; 4],
-    k: &Derivative<L>,
-    h: L,
-    running: Option<L::Mask>,
-) -> (States<L>, [L; 4]) {
-    let (d1, d2) = (h * k.dq1, h * k.dq2);
-    let (s1, c1) = rotate(s1, c1, only(running, d1));
-    let (s2, c2) = rotate(s2, c2, only(running, d2));
-    let (dq1, dq2) = k.speeds_after(x.dq1, x.dq2, h);
-    let y = States {
-        q1: x.q1 + d1,
-        dq1,
-        q2: x.q2 + d2,
-        dq2,
-    };
-    (y, [s1, c1, s2, c2])
-}
-
 /// `d` in the lanes `running` says (all where it is None), 0 elsewhere.
 #[inline(always)]
 fn only<L: Lane>(running: Option<L::Mask>, d: L) -> L {
@@ -546,16 +550,12 @@ pub fn step<L: Lane, W: Law<L>, const REAL: bool>(cl: &mut ClosedLoop<L>, law: &
         cl.held
     });
     // The first stage reuses the step's terms; the others compute their own.
-    let (k1, d1) = cl.stage_derivative::<W, REAL>(law, t, (&x, trig0, &terms0), held);
+    let (k1, d1) = cl.stage_derivative::<W, REAL>(law, t, &(x, trig0, terms0), held);
     let (half, full) = (L::splat(0.5 * dt), L::splat(dt));
     let (t_half, t_full) = (t + half, t + full);
-    let at = |(y, trig): (States<L>, [L; 4])| (y, trig, cl.plant.thetas.terms(&y, trig));
-    let (y2, trig2, terms2) = at(stage(&x, trig0, &k1, half, partly));
-    let (k2, d2) = cl.stage_derivative::<W, REAL>(law, t_half, (&y2, trig2, &terms2), held);
-    let (y3, trig3, terms3) = at(stage(&x, trig0, &k2, half, partly));
-    let (k3, d3) = cl.stage_derivative::<W, REAL>(law, t_half, (&y3, trig3, &terms3), held);
-    let (y4, trig4, terms4) = at(stage(&x, trig0, &k3, full, partly));
-    let (k4, d4) = cl.stage_derivative::<W, REAL>(law, t_full, (&y4, trig4, &terms4), held);
+    let (k2, d2) = cl.stage_derivative::<W, REAL>(law, t_half, &cl.stage(&x, trig0, &k1, half, partly), held);
+    let (k3, d3) = cl.stage_derivative::<W, REAL>(law, t_half, &cl.stage(&x, trig0, &k2, half, partly), held);
+    let (k4, d4) = cl.stage_derivative::<W, REAL>(law, t_full, &cl.stage(&x, trig0, &k3, full, partly), held);
     let (w, two) = (L::splat(dt / 6.0), L::splat(2.0));
     // k1 + 2 (k2 + k3) + k4 of one component: written out, not through a function
     // pointer, so that it compiles inline with the lanes' instructions.
